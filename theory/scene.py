@@ -1,0 +1,328 @@
+"""A scene: one steady plane-shear case, as a small frozen value.
+
+A scene is loaded from a TOML file in ``inputs/`` (or built from keyword arguments, as the
+command line does) and carries only what its case needs: an EE scene has no ``psi`` and no
+``H``; a BE scene has ``psi`` but no ``H``.  Unknown or irrelevant keys are errors.
+
+All quantities are dimensionless in units of the sphere diameter ``d``, the particle density
+``rho`` and the pressure ``p``: velocities in ``(p/rho)^(1/2)``, times in ``d (rho/p)^(1/2)``.
+
+Example (``inputs/bb-h10-u1.toml``)::
+
+    case = "BB"
+    U = 1.0
+    H = 10.0
+    psi = "pi/4"
+    e = 0.7
+    mu = 0.5          # epsilon = 0.53, nu_s = 0.587 from the literature table below
+
+    [dem]
+    wall_area = 100.0
+
+The identity of a scene is the SHA-256 of its key-sorted JSON (the habit of signac's
+``calc_id``); its first 12 hex digits name run folders and, when no seed is given, derive the
+DEM random seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import ParameterError
+
+CASES = ("EE", "BE", "BB")
+
+#: Paper defaults (Berzi & Jenkins 2015, Sec. III).
+PAPER_DOI = "10.1063/1.4914920"
+DEFAULTS = {"e": 0.7, "mu": 0.5, "psi": math.pi / 4, "H": 10.0}
+
+#: Contact friction -> (effective restitution epsilon, jamming fraction nu_s), as used by
+#: Berzi & Jenkins 2015 (doi:10.1063/1.4914920, Sec. III) after Larcher & Jenkins 2013
+#: (Phys. Fluids 25, 113301) for epsilon and Chialvo, Sun & Sundaresan 2012
+#: (doi:10.1103/PhysRevE.85.021305) for nu_s.  Both entries are for e = 0.7.
+FRICTION_TABLE = {0.5: (0.53, 0.587), 0.1: (0.59, 0.613)}
+
+WALL_LAYOUTS = ("random", "regular")
+
+
+def _check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where=""):
+    """Raise ParameterError unless lo < value < hi (bounds open or closed as given)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ParameterError(name, value, "must be a finite number", where)
+    bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
+    bad_hi = hi is not None and (value >= hi if hi_open else value > hi)
+    if bad_lo or bad_hi:
+        left = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
+        right = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
+        if lo is not None and hi is not None:
+            allowed = f"must lie in {left}, {right}"
+        elif lo is not None:
+            allowed = f"must be {'>' if lo_open else '>='} {lo:g}"
+        else:
+            allowed = f"must be {'<' if hi_open else '<='} {hi:g}"
+        raise ParameterError(name, value, allowed, where)
+    return float(value)
+
+
+_PI_EXPR = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
+
+
+def parse_angle(value, name="psi", where=""):
+    """An angle in radians, given as a number or as a string like ``"pi/4"`` or ``"3*pi/8"``."""
+    if isinstance(value, str):
+        m = _PI_EXPR.match(value)
+        if not m:
+            raise ParameterError(name, value, "must be a number in radians or a string like 'pi/4'", where)
+        num = float(m.group(1)) if m.group(1) else 1.0
+        den = float(m.group(2)) if m.group(2) else 1.0
+        if den == 0:
+            raise ParameterError(name, value, "division by zero", where)
+        return num * math.pi / den
+    return value
+
+
+@dataclass(frozen=True)
+class DemSettings:
+    """What only the DEM view of a scene needs (the ``[dem]`` table of a scene file).
+
+    wall_area:   area of each wall in d^2 (square, periodic in x and z).
+    stiffness:   normal contact stiffness k/(p d); large values approach the rigid limit.
+    timestep:    time step as a fraction of the binary collision time t_c (dt = t_c/timestep).
+    seed:        random seed; derived from the scene hash when not given.
+    target_se:   relative standard error of s/p at which production stops.
+    max_time:    limit on simulated production time, in d (rho/p)^(1/2).
+    wall_layout: "random" (glued spheres at random, mean spacing from psi) or "regular".
+    stresses:    whether the dumps carry what stress profiles need.
+    """
+
+    wall_area: float = 100.0
+    stiffness: float = 1.0e4
+    timestep: float = 50.0
+    seed: int | None = None
+    target_se: float = 0.01
+    max_time: float = 2000.0
+    wall_layout: str = "random"
+    stresses: bool = True
+
+    def validate(self, where: str = "") -> "DemSettings":
+        w = f"{where}[dem]" if where else "[dem]"
+        _check_range("wall_area", self.wall_area, 0, None, where=w)
+        _check_range("stiffness", self.stiffness, 0, None, where=w)
+        _check_range("timestep", self.timestep, 1, None, where=w)
+        _check_range("target_se", self.target_se, 0, 1, where=w)
+        _check_range("max_time", self.max_time, 0, None, where=w)
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 1):
+            raise ParameterError("seed", self.seed, "must be a positive integer", w)
+        if self.wall_layout not in WALL_LAYOUTS:
+            raise ParameterError("wall_layout", self.wall_layout, f"must be one of {', '.join(WALL_LAYOUTS)}", w)
+        if not isinstance(self.stresses, bool):
+            raise ParameterError("stresses", self.stresses, "must be true or false", w)
+        return self
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One steady plane-shear case (dimensionless in d, rho, p).
+
+    case:    "EE" (two erodible boundaries), "BE" (erodible bottom at y = 0, bumpy top wall at
+             y = delta, as in Fig. 1 of the paper) or "BB" (two bumpy walls).
+    U:       velocity of the upper boundary relative to the lower one, in (p/rho)^(1/2).
+    e:       normal coefficient of restitution.
+    epsilon: effective coefficient of restitution (includes the effect of friction).
+    nu_s:    volume fraction at which g0 diverges; the erodible bed sits at 0.99 nu_s.
+    mu:      contact friction (the DEM needs it; the theory uses epsilon and nu_s).
+    psi:     bumpiness of the rigid wall(s), radians (BE and BB only).
+    H:       hold-up, flowing spheres per unit wall area d^2 (BB only).
+    dem:     DEM settings, or None for a theory-only scene.
+    """
+
+    case: str
+    U: float
+    e: float = DEFAULTS["e"]
+    epsilon: float = 0.53
+    nu_s: float = 0.587
+    mu: float | None = DEFAULTS["mu"]
+    psi: float | None = None
+    H: float | None = None
+    name: str = ""
+    description: str = ""
+    dem: DemSettings | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_params(cls, case: str, U: float, *, where: str = "", dem: Mapping | DemSettings | None = None,
+                    name: str = "", description: str = "", **params: Any) -> "Scene":
+        """Build and validate a scene; paper defaults apply to what is not given.
+
+        ``params`` may hold ``e``, ``mu``, ``epsilon``, ``nu_s``, ``psi`` and ``H``; a value of
+        None means "not given".  Keys that the case does not use are errors.
+        """
+        if not isinstance(case, str) or case.upper() not in CASES:
+            raise ParameterError("case", case, f"must be one of {', '.join(CASES)}", where)
+        case = case.upper()
+        params = {k: v for k, v in params.items() if v is not None}
+        allowed = {"e", "mu", "epsilon", "nu_s", "psi", "H"}
+        unknown = sorted(set(params) - allowed)
+        if unknown:
+            raise ParameterError(unknown[0], params[unknown[0]], f"unknown parameter; allowed: {', '.join(sorted(allowed))}", where)
+        if case == "EE":
+            for key in ("psi", "H"):
+                if key in params:
+                    raise ParameterError(key, params[key], f"not used by case EE (two erodible boundaries)", where)
+        if case == "BE" and "H" in params:
+            raise ParameterError("H", params["H"], "not used by case BE (the erodible bed sets the gap)", where)
+
+        U = _check_range("U", U, 0, None, lo_open=False, where=where)
+        e = _check_range("e", params.get("e", DEFAULTS["e"]), 0, 1, hi_open=False, where=where)
+        mu = params.get("mu")
+        if mu is not None:
+            mu = _check_range("mu", mu, 0, None, lo_open=False, where=where)
+        eps, nu_s = params.get("epsilon"), params.get("nu_s")
+        if eps is None or nu_s is None:
+            lookup = DEFAULTS["mu"] if mu is None else mu
+            if mu == 0.0 and eps is None:
+                eps = e  # frictionless spheres: no rotational dissipation, epsilon = e
+            if (eps is None or nu_s is None) and lookup in FRICTION_TABLE and (e == DEFAULTS["e"]):
+                t_eps, t_nus = FRICTION_TABLE[lookup]
+                eps = t_eps if eps is None else eps
+                nu_s = t_nus if nu_s is None else nu_s
+            if eps is None or nu_s is None:
+                missing = "epsilon" if eps is None else "nu_s"
+                raise ParameterError(missing, None, f"must be given: the literature table has entries only for "
+                                     f"e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
+        if mu is None:
+            mu = DEFAULTS["mu"] if (eps, nu_s) == FRICTION_TABLE[DEFAULTS["mu"]] else None
+        eps = _check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
+        nu_s = _check_range("nu_s", nu_s, 0.4, 0.64, where=where)
+        psi = H = None
+        if case in ("BE", "BB"):
+            psi = parse_angle(params.get("psi", DEFAULTS["psi"]), where=where)
+            psi = _check_range("psi", psi, 0, math.pi / 2, hi_open=False, where=where)
+        if case == "BB":
+            H = _check_range("H", params.get("H", DEFAULTS["H"]), 0, None, where=where)
+        if isinstance(dem, Mapping):
+            dem = _dem_from_mapping(dem, where)
+        elif dem is not None:
+            dem = dem.validate(where)
+        return cls(case=case, U=U, e=e, epsilon=eps, nu_s=nu_s, mu=mu, psi=psi, H=H,
+                   name=str(name), description=str(description), dem=dem)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping, where: str = "") -> "Scene":
+        data = dict(data)
+        if "case" not in data:
+            raise ParameterError("case", None, f"must be given (one of {', '.join(CASES)})", where)
+        if "U" not in data:
+            raise ParameterError("U", None, "must be given (top-wall velocity in (p/rho)^(1/2), >= 0)", where)
+        case, U = data.pop("case"), data.pop("U")
+        dem = data.pop("dem", None)
+        if dem is not None and not isinstance(dem, Mapping):
+            raise ParameterError("dem", dem, "must be a table", where)
+        name = data.pop("name", "")
+        description = data.pop("description", "")
+        data.pop("reference", None)  # free text, e.g. a DOI; not part of the physics
+        return cls.from_params(case, U, where=where, dem=dem, name=name, description=description, **data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Scene":
+        path = Path(path)
+        try:
+            with path.open("rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise ParameterError("scene", str(path), "file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError("scene", str(path), f"is not valid TOML ({exc})") from None
+        scene = cls.from_mapping(data, where=path.name)
+        if not scene.name:
+            scene = dataclasses.replace(scene, name=path.stem)
+        return scene
+
+    # ------------------------------------------------------------------ identity
+    def physics(self) -> dict:
+        """The values that define the physics (what the hash covers), without None entries."""
+        d = {"case": self.case, "U": self.U, "e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s,
+             "mu": self.mu, "psi": self.psi, "H": self.H}
+        if self.dem is not None:
+            d["dem"] = dataclasses.asdict(self.dem)
+        return {k: v for k, v in d.items() if v is not None}
+
+    def to_dict(self) -> dict:
+        d = self.physics()
+        if self.name:
+            d["name"] = self.name
+        if self.description:
+            d["description"] = self.description
+        return d
+
+    @property
+    def hash(self) -> str:
+        """SHA-256 of the key-sorted JSON of the physics, as 64 hex digits."""
+        blob = json.dumps(self.physics(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+    @property
+    def short_hash(self) -> str:
+        return self.hash[:12]
+
+    @property
+    def seed(self) -> int:
+        """The DEM seed: the one given, else derived from the hash (1 .. 2^31 - 1)."""
+        if self.dem is not None and self.dem.seed is not None:
+            return self.dem.seed
+        return int(self.hash[:8], 16) % (2**31 - 2) + 1
+
+    def theory_params(self) -> dict:
+        """Keywords for :func:`theory.solve` (what the theory of this case uses)."""
+        d = {"e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s}
+        if self.psi is not None:
+            d["psi"] = self.psi
+        if self.H is not None:
+            d["H"] = self.H
+        return d
+
+    def to_toml(self) -> str:
+        """The scene as TOML text that :meth:`load` reads back to an equal scene."""
+        lines = []
+        for key, value in self.to_dict().items():
+            if key == "dem":
+                continue
+            lines.append(f"{key} = {_toml_value(value)}")
+        if self.dem is not None:
+            lines.append("")
+            lines.append("[dem]")
+            for key, value in dataclasses.asdict(self.dem).items():
+                if value is not None:
+                    lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _dem_from_mapping(data: Mapping, where: str) -> DemSettings:
+    names = {f.name for f in dataclasses.fields(DemSettings)}
+    w = f"{where}[dem]" if where else "[dem]"
+    for key in data:
+        if key not in names:
+            raise ParameterError(key, data[key], f"unknown DEM setting; allowed: {', '.join(sorted(names))}", w)
+    values = dict(data)
+    for key in ("wall_area", "stiffness", "timestep", "target_se", "max_time"):
+        if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
+            values[key] = float(values[key])
+    return DemSettings(**values).validate(where)
