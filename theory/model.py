@@ -1,0 +1,330 @@
+"""Constitutive model of Table I (dense limit of extended kinetic theory), errata applied.
+
+Everything is dimensionless: lengths in d, densities in rho, stresses in p, so T is in p/rho
+and velocities in (p/rho)^(1/2).  With ``phi = nu G = nu^2 g0`` every coefficient of Table I is a
+constant times ``phi``::
+
+    f1 = a1 phi,   a1 = 2 (1 + e)
+    f2 = a2 phi,   a2 = 8 J / (5 sqrt(pi))
+    f3 = a3 phi,   a3 = 12 (1 - epsilon^2) / sqrt(pi)
+    f4 = a4 phi,   a4 = 4 M / sqrt(pi)
+
+with (errata) ``J = (1+e)/2 + (pi/4)(3e-1)(1+e)^2 / [24 - (1-e)(11-e)]`` and
+``M = (1+e)/2 + (9 pi/8)(2e-1)(1+e)^2 / (9 + 7e)``.  ``e`` enters f1, J, M, B and u_B; the
+effective restitution ``epsilon`` enters f3, f0, Q_E and Q_B.
+
+The radial distribution function ``g0`` and the correlation-length function ``f0`` are
+pluggable *forms*: any object with
+
+* ``g0.derivatives(nu) -> (g0, dg0/dnu, d2g0/dnu2)`` and ``g0.nu_s`` (where it diverges), and
+* ``f0.derivatives(nu, model) -> (f0, df0/dnu)``
+
+can replace the paper's :class:`G0Paper` and :class:`F0Paper` (see :func:`as_g0`, :func:`as_f0`
+for plain callables).  Calibration fits the parameters of these forms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .errors import ParameterError
+
+SQRT_PI = math.sqrt(math.pi)
+
+#: The erodible bed sits at this fraction of nu_s (Sec. II of the paper).
+BED_FRACTION = 0.99
+
+
+# ---------------------------------------------------------------------- Table I coefficients
+def J_of(e: float) -> float:
+    """Viscosity factor J(e), errata form; J(1) = 1 + pi/12."""
+    return (1 + e) / 2 + (math.pi / 4) * (3 * e - 1) * (1 + e) ** 2 / (24 - (1 - e) * (11 - e))
+
+
+def M_of(e: float) -> float:
+    """Conductivity factor M(e) as printed (= (1+e)/2 + (9 pi/8)(2e-1)(1+e)^2/(9+7e)); M(1) = 1 + 9 pi/32."""
+    return (1 + e) / 2 + (9 * math.pi / 8) * (2 * e - 1) * (1 + e) ** 3 / ((1 + e) * (16 - 7 * (1 - e)))
+
+
+# ---------------------------------------------------------------------- g0 forms
+@dataclass(frozen=True)
+class G0Paper:
+    """Radial distribution function at contact of Vescovi et al. (2014), as used by the paper.
+
+    ``g0 = f g_CS + (1 - f) 2/(nu_s - nu)`` with the Carnahan-Starling ``g_CS = (2-nu)/(2(1-nu)^3)``
+    and ``f = (nu^2 - 0.8 nu + nu_s (0.8 - nu_s)) / (0.8 nu_s - 0.16 - nu_s^2)`` for nu > 0.4,
+    ``f = 1`` below (errata).  ``f`` factorises as ``(nu_s - nu)(nu + nu_s - 0.8)/(nu_s - 0.4)^2``.
+    """
+
+    nu_s: float = 0.587
+    params = ("nu_s",)
+
+    def __post_init__(self):
+        if not (0.4 < self.nu_s < 0.64):
+            raise ParameterError("nu_s", self.nu_s, "must lie in (0.4, 0.64)")
+
+    def derivatives(self, nu):
+        nu = np.asarray(nu, dtype=float)
+        nus = self.nu_s
+        om = 1.0 - nu
+        gcs = (2.0 - nu) / (2.0 * om**3)
+        gcs1 = (5.0 - 2.0 * nu) / (2.0 * om**4)
+        gcs2 = (9.0 - 3.0 * nu) / om**5
+        x = nus - nu
+        gs, gs1, gs2 = 2.0 / x, 2.0 / x**2, 4.0 / x**3
+        D = (nus - 0.4) ** 2
+        dense = nu > 0.4
+        f = np.where(dense, x * (nu + nus - 0.8) / D, 1.0)
+        f1 = np.where(dense, (0.8 - 2.0 * nu) / D, 0.0)
+        f2 = np.where(dense, -2.0 / D, 0.0)
+        g = f * gcs + (1 - f) * gs
+        g1 = f1 * (gcs - gs) + f * gcs1 + (1 - f) * gs1
+        g2 = f2 * (gcs - gs) + 2 * f1 * (gcs1 - gs1) + f * gcs2 + (1 - f) * gs2
+        return g, g1, g2
+
+    def __call__(self, nu):
+        return self.derivatives(nu)[0]
+
+
+# ---------------------------------------------------------------------- f0 forms
+@dataclass(frozen=True)
+class F0Paper:
+    """``f0 = (f2/f3)^(1/2) [coeff (1 - epsilon) (nu - nu_0)/(nu_c - nu) + 1]^exponent``.
+
+    The paper's values are coeff = 26/15, nu_0 = 0.49, nu_c = 0.64, exponent = 3/2; f0 diverges
+    at nu_c, the random close packing of frictional spheres.
+    """
+
+    coeff: float = 26.0 / 15.0
+    nu_0: float = 0.49
+    nu_c: float = 0.64
+    exponent: float = 1.5
+    params = ("coeff", "nu_0", "nu_c", "exponent")
+
+    def bracket(self, nu, epsilon):
+        c = self.coeff * (1.0 - epsilon)
+        K = 1.0 + c * (nu - self.nu_0) / (self.nu_c - nu)
+        K1 = c * (self.nu_c - self.nu_0) / (self.nu_c - nu) ** 2
+        return K, K1
+
+    def derivatives(self, nu, model: "Model"):
+        nu = np.asarray(nu, dtype=float)
+        K, K1 = self.bracket(nu, model.epsilon)
+        R = math.sqrt(model.a2 / model.a3)
+        Kp = np.power(K, self.exponent - 1.0)
+        return R * Kp * K, R * self.exponent * Kp * K1
+
+    def __call__(self, nu, model: "Model"):
+        return self.derivatives(nu, model)[0]
+
+
+# ---------------------------------------------------------------------- plain callables
+_FD_STEP = 1e-5  # relative step of the central differences used for plain callables
+
+
+@dataclass(frozen=True)
+class _CallableG0:
+    func: Callable
+    nu_s: float
+    params = ()
+
+    def derivatives(self, nu):
+        nu = np.asarray(nu, dtype=float)
+        h = _FD_STEP
+        gm, g0, gp = self.func(nu - h), self.func(nu), self.func(nu + h)
+        return g0, (gp - gm) / (2 * h), (gp - 2 * g0 + gm) / h**2
+
+
+@dataclass(frozen=True)
+class _CallableF0:
+    func: Callable
+    params = ()
+
+    def derivatives(self, nu, model):
+        nu = np.asarray(nu, dtype=float)
+        h = _FD_STEP
+        return self.func(nu), (self.func(nu + h) - self.func(nu - h)) / (2 * h)
+
+
+def as_g0(obj, nu_s: float | None = None):
+    """Normalise a g0 given as a form, a plain callable ``g0(nu)`` (needs ``nu_s``), or None."""
+    if obj is None:
+        return G0Paper(nu_s if nu_s is not None else 0.587)
+    if hasattr(obj, "derivatives"):
+        if not hasattr(obj, "nu_s"):
+            raise ParameterError("g0", obj, "a g0 form needs an attribute nu_s (where it diverges)")
+        return obj
+    if callable(obj):
+        if nu_s is None:
+            raise ParameterError("nu_s", None, "must be given with a plain callable g0")
+        return _CallableG0(obj, nu_s)
+    raise ParameterError("g0", obj, "must be a form with derivatives(nu) or a callable g0(nu)")
+
+
+def as_f0(obj):
+    """Normalise an f0 given as a form, a plain callable ``f0(nu)``, or None (the paper's)."""
+    if obj is None:
+        return F0Paper()
+    if hasattr(obj, "derivatives"):
+        return obj
+    if callable(obj):
+        return _CallableF0(obj)
+    raise ParameterError("f0", obj, "must be a form with derivatives(nu, model) or a callable f0(nu)")
+
+
+# ---------------------------------------------------------------------- the model
+class Model:
+    """Material (e, epsilon) with the g0 and f0 forms; all Table I functions of nu.
+
+    ``nu_s`` is that of the g0 form (where g0 diverges); the erodible bed is at
+    ``nu_bed = 0.99 nu_s``.
+    """
+
+    def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float = 0.587, g0=None, f0=None):
+        if not (0 < e <= 1):
+            raise ParameterError("e", e, "must lie in (0, 1]")
+        if not (0 < epsilon <= 1):
+            raise ParameterError("epsilon", epsilon, "must lie in (0, 1]")
+        self.e = float(e)
+        self.epsilon = float(epsilon)
+        self.g0_form = as_g0(g0, nu_s)
+        self.f0_form = as_f0(f0)
+        self.nu_s = float(self.g0_form.nu_s)
+        self.nu_bed = BED_FRACTION * self.nu_s
+        self.J = J_of(e)
+        self.M = M_of(e)
+        self.a1 = 2.0 * (1.0 + e)
+        self.a2 = 8.0 * self.J / (5.0 * SQRT_PI)
+        self.a3 = 12.0 * (1.0 - epsilon**2) / SQRT_PI
+        self.a4 = 4.0 * self.M / SQRT_PI
+
+    def __repr__(self):
+        return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
+                f"g0={self.g0_form!r}, f0={self.f0_form!r})")
+
+    def with_forms(self, g0=None, f0=None) -> "Model":
+        return Model(self.e, self.epsilon, self.nu_s, g0=g0 or self.g0_form, f0=f0 or self.f0_form)
+
+    # --- Table I -----------------------------------------------------------------
+    def g0(self, nu):
+        return self.g0_form.derivatives(nu)[0]
+
+    def f0(self, nu):
+        return self.f0_form.derivatives(nu, self)[0]
+
+    def phi(self, nu):
+        """``phi = nu^2 g0`` and its first two derivatives."""
+        nu = np.asarray(nu, dtype=float)
+        g, g1, g2 = self.g0_form.derivatives(nu)
+        return nu * nu * g, 2 * nu * g + nu * nu * g1, 2 * g + 4 * nu * g1 + nu * nu * g2
+
+    def f1(self, nu):
+        return self.a1 * self.phi(nu)[0]
+
+    def f2(self, nu):
+        return self.a2 * self.phi(nu)[0]
+
+    def f3(self, nu):
+        return self.a3 * self.phi(nu)[0]
+
+    def f4(self, nu):
+        return self.a4 * self.phi(nu)[0]
+
+    def temperature(self, nu):
+        """T = p/(rho f1), in p/rho."""
+        return 1.0 / self.f1(nu)
+
+    # --- the ODE right-hand sides ------------------------------------------------------
+    def interior(self, nu):
+        """Functions of nu alone that make up the ODEs, with their nu-derivatives.
+
+        With ``T = 1/f1`` (Eq. 2) the system (7)-(9) reads ``nu' = Q A``, ``u' = s B`` and
+        ``Q' = s^2 B - C/s``; returns ``(A, A', B, B', C, C')``.
+        """
+        ph, ph1, ph2 = self.phi(nu)
+        f0, f01 = self.f0_form.derivatives(nu, self)
+        lp = ph1 / ph
+        A = self.a1**1.5 * ph**1.5 / (self.a4 * ph1)
+        A1 = A * (1.5 * lp - ph2 / ph1)
+        B = math.sqrt(self.a1) / (self.a2 * np.sqrt(ph))
+        B1 = -0.5 * B * lp
+        C = self.a3 * self.a2 * self.a1**-2.5 / (np.sqrt(ph) * f0)
+        C1 = C * (-0.5 * lp - f01 / f0)
+        return A, A1, B, B1, C, C1
+
+    # --- simple shear ---------------------------------------------------------------
+    def simple_shear(self, nu):
+        """Homogeneous simple shear at volume fraction nu: ``(s/p, I)``.
+
+        With Q = 0, ``s u' = Gamma`` gives ``s/p = (f2/f1)(f3/(f0 f2))^(1/3)`` and the inertial
+        parameter ``I = u' d/(p/rho)^(1/2) = (f3/(f0 f2))^(1/3) / f1^(1/2)``.  g0 cancels from
+        ``s/p``, which is therefore finite at nu_s (the yield stress ratio).
+        """
+        nu = np.asarray(nu, dtype=float)
+        ratio = np.cbrt(self.a3 / (self.a2 * self.f0(nu)))
+        mu = self.a2 / self.a1 * ratio
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inertial = ratio / np.sqrt(self.f1(nu))  # 0 at nu_s, where T -> 0
+        return mu, inertial
+
+    def yield_stress_ratio(self) -> float:
+        """s/p of simple shear at nu = nu_s (where g0 diverges and T -> 0)."""
+        return float(self.a2 / self.a1 * np.cbrt(self.a3 / (self.a2 * self.f0(self.nu_s))))
+
+    # --- boundary conditions -----------------------------------------------------------
+    def erodible_flux(self, nu, s):
+        """Q_E of Eq. (10) with d/L: ``-2 p T^(1/2) [3 M (1 - epsilon) d/(pi L)]^(1/2)``.
+
+        ``L = f0 u' d^2/T^(1/2)`` with ``u' = s/(f2 T^(1/2))`` gives ``L = f0 s a1/a2``.
+        Returns ``(Q_E, dQ_E/dnu, dQ_E/ds)``.
+        """
+        ph, ph1, _ = self.phi(nu)
+        f0, f01 = self.f0_form.derivatives(nu, self)
+        L = f0 * s * self.a1 / self.a2
+        q = -2.0 / math.sqrt(self.a1 * ph) * math.sqrt(3.0 * self.M * (1.0 - self.epsilon) / (math.pi * L))
+        return q, q * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * q / s
+
+    def bumpy_constants(self, psi: float):
+        """The psi-dependent constants of Eqs. (11)-(12), computed without cancellation."""
+        half = math.sin(psi / 2.0)
+        one_minus_cos = 2.0 * half * half
+        cos = math.cos(psi)
+        D = (2.0 / 3.0) * one_minus_cos * (2.0 + cos) / (1.0 + cos)  # errata bracket
+        k1 = 5.0 * (1.0 + self.e) / (2.0**2.5 * self.J)
+        k2 = 5.0 * (1.0 + self.e) / (2.0**1.5 * self.J)
+        kq = 2.0**1.5 / ((1.0 + cos) * SQRT_PI)  # 2^(3/2) (1 - cos) csc^2 / sqrt(pi)
+        return D, k1, k2, kq, math.sin(psi) ** 2
+
+    def bumpy_slip(self, nu, s, psi):
+        """Slip velocity u_B of Eq. (11) (errata): returns ``(u_B, du_B/dnu, du_B/ds)``."""
+        D, k1, k2, _, sin2 = self.bumpy_constants(psi)
+        g, g1, _ = self.g0_form.derivatives(nu)
+        ph, ph1, _ = self.phi(nu)
+        G, G1 = nu * g, g + nu * g1
+        Bc = math.pi * (1.0 + 5.0 / (8.0 * G)) / (12.0 * math.sqrt(2.0))
+        Bc1 = -math.pi * 5.0 / (8.0 * G * G) / (12.0 * math.sqrt(2.0)) * G1
+        coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
+        coef1 = -k1 * sin2 * Bc1 / D
+        sqrtT = 1.0 / math.sqrt(self.a1 * ph)
+        base = math.sqrt(math.pi / 2.0) * s * sqrtT
+        uB = coef * base
+        duB = base * (coef1 - 0.5 * coef * ph1 / ph)
+        return uB, duB, uB / s
+
+    def bumpy_flux(self, nu, s, psi):
+        """Q_B of Eq. (12) with d/L: returns ``(Q_B, dQ_B/dnu, dQ_B/ds)`` (and u_B's triple)."""
+        _, _, _, kq, _ = self.bumpy_constants(psi)
+        uB, duB, duBs = self.bumpy_slip(nu, s, psi)
+        ph, ph1, _ = self.phi(nu)
+        f0, f01 = self.f0_form.derivatives(nu, self)
+        L = f0 * s * self.a1 / self.a2
+        diss = kq * (1.0 - self.epsilon) / (math.sqrt(self.a1 * ph) * L)
+        q = s * uB - diss
+        dq_nu = s * duB - diss * (-0.5 * ph1 / ph - f01 / f0)
+        dq_s = uB + s * duBs + diss / s
+        return (q, dq_nu, dq_s), (uB, duB, duBs)

@@ -1,0 +1,717 @@
+"""Steady plane shear at fixed pressure between erodible and/or bumpy boundaries.
+
+The unknowns are the profiles of volume fraction ``nu`` and fluctuation-energy flux ``Q`` on
+``xi = y/delta`` in [0, 1], the shear stress ``s`` and the gap ``delta`` (all in d, rho, p).
+With ``T = 1/f1(nu)`` (Eq. 2) the balances (7)-(9) become::
+
+    d nu/d xi = delta Q A(nu)                nu' = Q/(T^(3/2) f4 (ln f1)_nu)
+    d Q/d xi  = delta (s^2 B(nu) - C(nu)/s)  Q'  = s^2/(T^(1/2) f2) - Gamma
+    d u/d xi  = delta s B(nu)                u'  = s/(T^(1/2) f2)
+
+``u`` does not enter the other two, so it is eliminated: its two boundary values become one
+integral condition, evaluated by Clenshaw-Curtis quadrature.  Four conditions close the
+system: one flux condition at each boundary, the velocity difference, and either the bed
+volume fraction (an erodible boundary) or the hold-up H (two bumpy walls).
+
+Discretisation: rectangular Chebyshev collocation (Driscoll & Hale 2016) on N + 1 Lobatto
+nodes, Newton's method with the exact Jacobian and affine-invariant damping (Deuflhard), and
+N raised until the Chebyshev coefficients of nu and Q have decayed to the tolerance.  A result
+labelled ``converged`` has also passed an independent residual check of the ODEs and boundary
+conditions on a uniform grid between the nodes.  Sweeps continue along a parameter with a
+secant predictor and halve the step where Newton fails.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from . import chebyshev as cheb
+from .errors import ParameterError
+from .model import Model
+from .scene import CASES, DEFAULTS, Scene
+
+log = logging.getLogger(__name__)
+
+#: What each status means (the habit of scipy's solve_bvp TERMINATION_MESSAGES).
+TERMINATION_MESSAGES = {
+    "converged": "Newton converged, the Chebyshev coefficients decayed to the tolerance and the "
+                 "independent residual check passed.",
+    "max_iterations": "The maximum number of Newton iterations was reached without convergence.",
+    "singular": "The Newton matrix is singular.",
+    "out_of_domain": "The iteration left the physical domain 0 < nu < nu_s, s > 0, delta > 0.",
+    "resolution": "The maximum number of collocation nodes was reached before the Chebyshev "
+                  "coefficients decayed to the tolerance.",
+    "residual": "Newton converged but the independent residual check between the nodes failed.",
+    "no_solution": "No steady solution exists for these parameters.",
+}
+
+# Tuning constants of the solver, in one place.
+NODES_INITIAL = 16        # Lobatto intervals for a cold start
+NODES_MAX = 384           # give up refining beyond this (status "resolution")
+REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
+MAX_ITER = 40             # Newton iterations per resolution level
+DAMPING_MIN = 1.0 / 1024  # smallest damping factor before declaring failure
+FULL_STEP_BELOW = 1e-3    # scaled Newton steps this small are taken without a damping test
+FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu_s, s = 0 or delta = 0
+RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
+RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
+CONTINUATION_HALVINGS = 8  # a failed continuation step is split at most 2^8 times
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """A boundary: ``erodible``, ``bumpy`` (with bumpiness psi) or ``adiabatic``.
+
+    ``adiabatic`` (no slip, no energy flux) is not in the paper; it makes homogeneous simple
+    shear a boundary-value problem, which the tests use.
+    """
+
+    kind: str
+    psi: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in ("erodible", "bumpy", "adiabatic"):
+            raise ParameterError("boundary", self.kind, "must be erodible, bumpy or adiabatic")
+        if (self.kind == "bumpy") != (self.psi is not None):
+            raise ParameterError("psi", self.psi, "a bumpy boundary needs psi, the others none")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A boundary-value problem: model, boundaries at y = 0 and y = delta, U and maybe H."""
+
+    model: Model
+    bottom: Boundary
+    top: Boundary
+    U: float
+    H: float | None = None
+
+    @property
+    def closure(self) -> str:
+        """Which condition fixes the level of nu: the bed fraction, or the hold-up H."""
+        if self.bottom.kind == "erodible":
+            return "bed_bottom"
+        if self.top.kind == "erodible":
+            return "bed_top"
+        return "holdup"
+
+    def __post_init__(self):
+        if self.closure == "holdup" and (self.H is None or self.H <= 0):
+            raise ParameterError("H", self.H, "must be > 0 when neither boundary is erodible")
+        if self.closure != "holdup" and self.H is not None:
+            raise ParameterError("H", self.H, "not used when a boundary is erodible")
+
+
+def make_problem(case: str, U: float, model: Model, psi=None, H=None) -> Problem:
+    case = case.upper()
+    if case == "EE":
+        return Problem(model, Boundary("erodible"), Boundary("erodible"), U)
+    if case == "BE":
+        return Problem(model, Boundary("erodible"), Boundary("bumpy", psi), U)
+    if case == "BB":
+        return Problem(model, Boundary("bumpy", psi), Boundary("bumpy", psi), U, H)
+    raise ParameterError("case", case, f"must be one of {', '.join(CASES)}")
+
+
+# ---------------------------------------------------------------------- boundary terms
+def _flux_and_slip(model: Model, b: Boundary, nu: float, s: float):
+    """Energy flux *into the flow* from the boundary and the slip; each as (value, d/dnu, d/ds)."""
+    if b.kind == "erodible":
+        return model.erodible_flux(nu, s), (0.0, 0.0, 0.0)
+    if b.kind == "bumpy":
+        return model.bumpy_flux(nu, s, b.psi)
+    return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+
+# ---------------------------------------------------------------------- residual and Jacobian
+def _unpack(z, N):
+    n1 = N + 1
+    return z[:n1], z[n1:2 * n1], z[2 * n1], z[2 * n1 + 1]
+
+
+def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
+    """Residual (and Jacobian) of the collocation system for the unknowns z = [nu, Q, s, delta]."""
+    xi, D, W, P, PD = cheb.grid(N)
+    m = problem.model
+    n1 = N + 1
+    nu, Q, s, delta = _unpack(z, N)
+    A, A1, B, B1, C, C1 = m.interior(nu)
+    F1 = Q * A
+    F2 = s * s * B - C / s
+    R = np.empty(2 * n1 + 2)
+    R[:N] = PD @ nu - delta * (P @ F1)
+    R[N:2 * N] = PD @ Q - delta * (P @ F2)
+    # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
+    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nu[0], s)
+    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, nu[N], s)
+    iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
+    R[iB] = Q[0] - qb
+    R[iT] = Q[N] + qt
+    integral = W @ B
+    R[iU] = delta * s * integral + ub + ut - problem.U
+    closure = problem.closure
+    if closure == "bed_bottom":
+        R[iC] = nu[0] - m.nu_bed
+    elif closure == "bed_top":
+        R[iC] = nu[N] - m.nu_bed
+    else:
+        R[iC] = (6.0 / math.pi) * delta * (W @ nu) - problem.H
+    if not jacobian:
+        return R, None
+    n = 2 * n1 + 2
+    Jm = np.zeros((n, n))
+    # d/dnu, d/dQ, d/ds, d/ddelta of the collocated ODE for nu
+    Jm[:N, :n1] = PD - delta * (P * (Q * A1))
+    Jm[:N, n1:2 * n1] = -delta * (P * A)
+    Jm[:N, 2 * n1 + 1] = -(P @ F1)
+    # ... and for Q
+    Jm[N:2 * N, :n1] = -delta * (P * (s * s * B1 - C1 / s))
+    Jm[N:2 * N, n1:2 * n1] = PD
+    Jm[N:2 * N, 2 * n1] = -delta * (P @ (2 * s * B + C / (s * s)))
+    Jm[N:2 * N, 2 * n1 + 1] = -(P @ F2)
+    # boundary rows
+    Jm[iB, n1] = 1.0
+    Jm[iB, 0] = -qb_n
+    Jm[iB, 2 * n1] = -qb_s
+    Jm[iT, 2 * n1 - 1] = 1.0
+    Jm[iT, N] = qt_n
+    Jm[iT, 2 * n1] = qt_s
+    Jm[iU, :n1] = delta * s * W * B1
+    Jm[iU, 0] += ub_n
+    Jm[iU, N] += ut_n
+    Jm[iU, 2 * n1] = delta * integral + ub_s + ut_s
+    Jm[iU, 2 * n1 + 1] = s * integral
+    if closure == "bed_bottom":
+        Jm[iC, 0] = 1.0
+    elif closure == "bed_top":
+        Jm[iC, N] = 1.0
+    else:
+        Jm[iC, :n1] = (6.0 / math.pi) * delta * W
+        Jm[iC, 2 * n1 + 1] = (6.0 / math.pi) * (W @ nu)
+    return R, Jm
+
+
+def _scales(z, N):
+    nu, Q, s, delta = _unpack(z, N)
+    qs = max(float(np.max(np.abs(Q))), 1e-300)
+    sc = np.empty_like(z)
+    sc[:N + 1] = 1.0
+    sc[N + 1:2 * N + 2] = qs
+    sc[-2] = abs(s)
+    sc[-1] = abs(delta)
+    return sc
+
+
+def _max_step(problem, z, dz, N):
+    """Largest alpha in (0, 1] that keeps 0 < nu < nu_s, s > 0 and delta > 0 (fraction to boundary)."""
+    nu, _, s, delta = _unpack(z, N)
+    dnu, _, ds, dd = _unpack(dz, N)
+    alpha = 1.0
+    nu_s = problem.model.nu_s
+    up = dnu > 0
+    if up.any():
+        alpha = min(alpha, FRACTION_TO_BOUNDARY * float(np.min((nu_s - nu[up]) / dnu[up])))
+    down = dnu < 0
+    if down.any():
+        alpha = min(alpha, FRACTION_TO_BOUNDARY * float(np.min(nu[down] / -dnu[down])))
+    if ds < 0:
+        alpha = min(alpha, FRACTION_TO_BOUNDARY * s / -ds)
+    if dd < 0:
+        alpha = min(alpha, FRACTION_TO_BOUNDARY * delta / -dd)
+    return alpha
+
+
+def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
+    """Damped Newton iteration.  Returns (z, status, iterations)."""
+    z = z0.copy()
+    try:
+        R, Jm = residual(problem, z, N)
+    except FloatingPointError:
+        return z, "out_of_domain", 0
+    if not np.all(np.isfinite(R)):
+        return z, "out_of_domain", 0
+    for it in range(1, max_iter + 1):
+        try:
+            lu = scipy.linalg.lu_factor(Jm, check_finite=False)
+        except (ValueError, np.linalg.LinAlgError):
+            return z, "singular", it
+        if not np.all(np.isfinite(lu[0])) or np.any(np.diag(lu[0]) == 0):
+            return z, "singular", it
+        dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+        sc = _scales(z, N)
+        norm = float(np.max(np.abs(dz) / sc))
+        if not math.isfinite(norm):
+            return z, "singular", it
+        alpha = min(1.0, _max_step(problem, z, dz, N))
+        if norm < tol and alpha == 1.0:
+            return z + dz, "converged", it
+        if alpha == 1.0 and norm < FULL_STEP_BELOW:
+            z = z + dz
+            R, Jm = residual(problem, z, N)
+            if not np.all(np.isfinite(R)):
+                return z, "out_of_domain", it
+            continue
+        # affine-invariant damping: accept when the simplified Newton correction shrinks
+        while True:
+            if alpha < DAMPING_MIN:
+                return z, "out_of_domain" if _max_step(problem, z, dz, N) < DAMPING_MIN else "max_iterations", it
+            trial = z + alpha * dz
+            with np.errstate(all="ignore"):
+                Rt, _ = residual(problem, trial, N, jacobian=False)
+            if np.all(np.isfinite(Rt)):
+                dbar = scipy.linalg.lu_solve(lu, Rt, check_finite=False)
+                if float(np.max(np.abs(dbar) / sc)) <= (1.0 - alpha / 4.0) * norm:
+                    break
+            alpha /= 2.0
+        z = trial
+        R, Jm = residual(problem, z, N)
+    return z, "max_iterations", max_iter
+
+
+# ---------------------------------------------------------------------- the result
+@dataclass
+class Solution:
+    """The result of a solve, converged or not (check ``status`` or ``converged``).
+
+    Profiles are on the mesh ``y`` (in d, from the lower boundary); ``stress_ratio`` is s/p,
+    ``thickness`` delta/d, ``inertial_parameter`` U/delta (velocities in (p/rho)^(1/2)).
+    """
+
+    case: str
+    U: float
+    params: dict
+    status: str
+    message: str
+    stress_ratio: float = math.nan
+    thickness: float = math.nan
+    y: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    nu: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    u: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    T: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    Q: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    slip_bottom: float = math.nan
+    slip_top: float = math.nan
+    iterations: int = 0
+    nodes: int = 0
+    residual: float = math.nan
+    resolution: float = math.nan
+    solve_time: float = 0.0
+    limit: dict = field(default_factory=dict)
+    _z: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    @property
+    def success(self) -> bool:
+        return self.converged
+
+    @property
+    def inertial_parameter(self) -> float:
+        return self.U / self.thickness if self.thickness and math.isfinite(self.thickness) else math.nan
+
+    def profile(self, y_new) -> dict:
+        """nu, u, T, Q interpolated (spectrally) at positions y_new in d, 0 <= y <= delta."""
+        if not self.converged:
+            raise ValueError(f"solution has status {self.status!r}: no profile to interpolate")
+        y_new = np.asarray(y_new, dtype=float)
+        if np.any(y_new < -1e-12 * self.thickness) or np.any(y_new > self.thickness * (1 + 1e-12)):
+            raise ParameterError("y", None, f"must lie in [0, delta] = [0, {self.thickness:.6g}]")
+        xi = np.clip(y_new / self.thickness, 0.0, 1.0)
+        vals = cheb.interpolate(np.vstack([self.nu, self.u, self.T, self.Q]), xi.ravel())
+        return {k: vals[i].reshape(y_new.shape) for i, k in enumerate(("nu", "u", "T", "Q"))}
+
+    def summary(self) -> dict:
+        """A JSON-ready dict (non-finite numbers become None)."""
+        def num(x):
+            return float(x) if x is not None and math.isfinite(x) else None
+
+        d = {"case": self.case, "U": self.U, "stress_ratio": num(self.stress_ratio),
+             "thickness": num(self.thickness), "status": self.status, "message": self.message,
+             "converged": self.converged, "inertial_parameter": num(self.inertial_parameter),
+             "slip_bottom": num(self.slip_bottom), "slip_top": num(self.slip_top),
+             "nu_bottom": num(self.nu[0]) if self.nu.size else None,
+             "nu_top": num(self.nu[-1]) if self.nu.size else None,
+             "nu_max": num(self.nu.max()) if self.nu.size else None,
+             "nu_min": num(self.nu.min()) if self.nu.size else None,
+             "iterations": self.iterations, "nodes": self.nodes, "residual": num(self.residual),
+             "solve_time_s": self.solve_time, **{k: v for k, v in self.params.items() if not callable(v)}}
+        if self.limit:
+            d["limit"] = {k: num(v) if isinstance(v, float) else v for k, v in self.limit.items()}
+        return d
+
+    def report(self) -> str:
+        lines = [f"case {self.case}, U = {self.U:g} (p/rho)^1/2: {self.status}", f"  {self.message}"]
+        if self.converged:
+            lines += [f"  s/p            = {self.stress_ratio:.10g}",
+                      f"  delta/d        = {self.thickness:.10g}",
+                      f"  U/delta        = {self.inertial_parameter:.6g}",
+                      f"  slips          = {self.slip_bottom:.6g} (bottom), {self.slip_top:.6g} (top)",
+                      f"  nu             = {self.nu.min():.6g} .. {self.nu.max():.6g}",
+                      f"  nodes, iters   = {self.nodes}, {self.iterations}; residual {self.residual:.2e}"]
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- building blocks
+def _homogeneous(m: Model, nu):
+    """(s/p, shear rate u') of simple shear at nu."""
+    ratio, rate = m.simple_shear(nu)
+    return float(ratio), float(rate)
+
+
+def be_collapse_limit(m: Model, psi: float) -> dict:
+    """The BE band as delta -> 0: nu -> nu_bed, Q(0) = Q(delta) so Q_B + Q_E = 0 fixes s, and
+    U -> u_B(nu_bed, s).  Below this U no BE band exists."""
+    nu = m.nu_bed
+
+    def g(log_s):
+        s = math.exp(log_s)
+        return m.bumpy_flux(nu, s, psi)[0][0] + m.erodible_flux(nu, s)[0]
+
+    lo, hi = math.log(1e-6), math.log(1e6)
+    if g(lo) * g(hi) > 0:
+        return {}
+    s_star = math.exp(scipy.optimize.brentq(g, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps))
+    U_min = float(m.bumpy_slip(nu, s_star, psi)[0])
+    return {"U_min": U_min, "stress_ratio": s_star, "nu_bed": nu}
+
+
+def cold_guess(problem: Problem, N: int) -> np.ndarray:
+    """A uniform-shear starting point: nu uniform, s and shear rate of simple shear at that nu."""
+    m = problem.model
+    xi = cheb.grid(N)[0]
+
+    def slips(nu, s):
+        tot = 0.0
+        for b in (problem.bottom, problem.top):
+            if b.kind == "bumpy":
+                tot += float(m.bumpy_slip(nu, s, b.psi)[0])
+        return tot
+
+    if problem.closure == "holdup":
+        def mismatch(nu):
+            s, rate = _homogeneous(m, nu)
+            return problem.U - slips(nu, s) - rate * math.pi * problem.H / (6.0 * nu)
+
+        lo, hi = 0.3, m.nu_s * (1 - 1e-9)
+        try:
+            nu0 = scipy.optimize.brentq(mismatch, lo, hi, xtol=1e-12) if mismatch(lo) * mismatch(hi) < 0 else hi
+        except ValueError:
+            nu0 = 0.5 * (lo + hi)
+        nu0 = min(nu0, m.nu_s * (1 - 1e-6))
+        s0, rate = _homogeneous(m, nu0)
+        delta0 = math.pi * problem.H / (6.0 * nu0)
+    else:
+        nu0 = m.nu_bed
+        s0, rate = _homogeneous(m, nu0)
+        delta0 = max((problem.U - slips(nu0, s0)) / rate, 0.5)
+    qb = _flux_and_slip(m, problem.bottom, nu0, s0)[0][0]
+    qt = -_flux_and_slip(m, problem.top, nu0, s0)[0][0]
+    Q0 = qb + (qt - qb) * xi
+    return np.concatenate([np.full(N + 1, nu0), Q0, [s0, delta0]])
+
+
+def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
+    """Move a state vector to another number of nodes by Chebyshev interpolation."""
+    if N_old == N_new:
+        return z.copy()
+    nu, Q, s, delta = _unpack(z, N_old)
+    xi = cheb.grid(N_new)[0]
+    vals = cheb.interpolate(np.vstack([nu, Q]), xi)
+    return np.concatenate([vals[0], vals[1], [s, delta]])
+
+
+def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
+    """Independent check of a solution between the collocation nodes.
+
+    The Chebyshev interpolants of nu and Q are differentiated (as series, not with the
+    collocation matrices) on a uniform grid that avoids the nodes; each ODE residual is
+    scaled by the size of its terms, each boundary residual by the size of its terms.
+    """
+    m = problem.model
+    nu, Q, s, delta = _unpack(z, N)
+    M = 2 * N + 3
+    xi_t = (np.arange(M) + 0.5) / M
+    x_t = 1.0 - 2.0 * xi_t
+    cn, cq = cheb.coefficients(nu), cheb.coefficients(Q)
+    nu_t = np.polynomial.chebyshev.chebval(x_t, cn)
+    Q_t = np.polynomial.chebyshev.chebval(x_t, cq)
+    dnu_t = -2.0 * np.polynomial.chebyshev.chebval(x_t, np.polynomial.chebyshev.chebder(cn))
+    dQ_t = -2.0 * np.polynomial.chebyshev.chebval(x_t, np.polynomial.chebyshev.chebder(cq))
+    if np.any(nu_t >= m.nu_s) or np.any(nu_t <= 0):
+        return math.inf
+    A, _, B, _, C, _ = m.interior(nu_t)
+    r1 = np.max(np.abs(dnu_t - delta * Q_t * A)) / max(delta * np.max(np.abs(A)) * np.max(np.abs(Q)), 1e-300)
+    prod, diss = delta * s * s * B, delta * C / s
+    r2 = np.max(np.abs(dQ_t - (prod - diss))) / np.max(prod + diss)
+    # boundary conditions, each relative to its own terms
+    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[0], s)
+    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[-1], s)
+    qs = max(np.max(np.abs(Q)), 1e-300)
+    u_int = delta * s * (cheb.grid(N)[2] @ B_nodes(m, nu))
+    rb = [abs(Q[0] - qb) / qs, abs(Q[-1] + qt) / qs,
+          abs(u_int + ub + ut - problem.U) / max(problem.U, 1e-300)]
+    if problem.closure == "holdup":
+        rb.append(abs((6 / math.pi) * delta * (cheb.grid(N)[2] @ nu) - problem.H) / problem.H)
+    else:
+        i = 0 if problem.closure == "bed_bottom" else -1
+        rb.append(abs(nu[i] - m.nu_bed) / m.nu_bed)
+    return float(max(r1, r2, *rb))
+
+
+def B_nodes(m: Model, nu):
+    return m.interior(nu)[2]
+
+
+def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
+                    message=None, limit=None) -> Solution:
+    m = problem.model
+    sol = Solution(case=case, U=problem.U, params=params, status=status,
+                   message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
+                   resolution=resolution, limit=limit or {})
+    if z is not None:
+        nu, Q, s, delta = _unpack(z, N)
+        sol._z = z
+        sol.stress_ratio, sol.thickness = float(s), float(delta)
+        sol.y = delta * cheb.grid(N)[0]
+        sol.nu, sol.Q = nu.copy(), Q.copy()
+        if np.all((nu > 0) & (nu < m.nu_s)) and s > 0 and delta > 0:
+            sol.T = m.temperature(nu)
+            ub = _flux_and_slip(m, problem.bottom, nu[0], s)[1][0]
+            ut = _flux_and_slip(m, problem.top, nu[-1], s)[1][0]
+            sol.slip_bottom, sol.slip_top = float(ub), float(ut)
+            sol.u = ub + delta * s * cheb.cumulative(m.interior(nu)[2])
+    sol.solve_time = time.perf_counter() - t0
+    return sol
+
+
+def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | None, N0: int,
+                   tol: float, max_nodes: int = NODES_MAX) -> Solution:
+    """Newton at N, then raise N until the coefficients decay; then the residual check."""
+    t0 = time.perf_counter()
+    N = N0
+    z = cold_guess(problem, N) if z0 is None else z0
+    total = 0
+    with np.errstate(all="ignore"):
+        while True:
+            z, status, iters = newton(problem, z, N, tol)
+            total += iters
+            if status != "converged":
+                return _build_solution(problem, case, params, z, N, status, total, t0)
+            nu, Q, _, _ = _unpack(z, N)
+            res = max(cheb.tail(nu - nu.mean()) * np.ptp(nu) / max(nu.mean(), 1e-300), cheb.tail(Q))
+            if res <= tol:
+                break
+            if N >= max_nodes:
+                return _build_solution(problem, case, params, z, N, "resolution", total, t0, res)
+            N_new = min(max_nodes, int(math.ceil(N * REFINE_FACTOR)))
+            z, N = resample(z, N, N_new), N_new
+        check = residual_check(problem, z, N)
+    status = "converged" if check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR) else "residual"
+    sol = _build_solution(problem, case, params, z, N, status, total, t0, res)
+    sol.residual = check
+    return sol
+
+
+# ---------------------------------------------------------------------- public API
+def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None):
+    scene = Scene.from_params(case, 1.0, e=e, epsilon=epsilon, nu_s=nu_s, psi=psi, H=H, mu=mu)
+    model = Model(scene.e, scene.epsilon, scene.nu_s, g0=g0, f0=f0)
+    params = scene.theory_params()
+    if g0 is not None:
+        params["g0"] = repr(model.g0_form)
+        params["nu_s"] = model.nu_s
+    if f0 is not None:
+        params["f0"] = repr(model.f0_form)
+    return scene.case, model, params, scene.psi, scene.H
+
+
+def _check_U(U):
+    if isinstance(U, bool) or not isinstance(U, (int, float, np.floating, np.integer)) or not math.isfinite(U) or U < 0:
+        raise ParameterError("U", U, "must be a finite number >= 0")
+    return float(U)
+
+
+def _no_shear(case, U, params, t0):
+    return Solution(case=case, U=U, params=params, status="no_solution",
+                    message="U = 0: without shear there is no steady collisional flow (s = 0 and the "
+                            "dissipation C/s diverges).", solve_time=time.perf_counter() - t0)
+
+
+def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None = None,
+          nu_s: float | None = None, psi: float | None = None, H: float | None = None,
+          mu: float | None = None, g0=None, f0=None, tol: float = 1e-10, nodes: int | None = None,
+          max_nodes: int = NODES_MAX, guess: Solution | None = None) -> Solution:
+    """Solve one steady problem at fixed pressure; unknowns delta and s.
+
+    Parameters default to the paper's (e = 0.7, epsilon = 0.53, nu_s = 0.587, psi = pi/4,
+    H = 10).  ``g0`` and ``f0`` replace the paper's forms (see :mod:`theory.model`).
+    ``guess`` is a previous solution to start from.  Always returns a :class:`Solution`.
+    """
+    t0 = time.perf_counter()
+    U = _check_U(U)
+    if not (isinstance(tol, float) and 0 < tol < 1e-2):
+        raise ParameterError("tol", tol, "must be a float in (0, 1e-2)")
+    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
+    problem = make_problem(case, U, model, psi, H)
+    return _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, t0)
+
+
+def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, t0):
+    U = problem.U
+    if U == 0:
+        return _no_shear(case, U, params, t0)
+    limit = {}
+    if case == "BE":
+        limit = be_collapse_limit(problem.model, problem.top.psi)
+        if limit and U <= limit["U_min"]:
+            return Solution(case=case, U=U, params=params, status="no_solution", limit=limit,
+                            message=(f"No BE band for U <= U_min = {limit['U_min']:.6g}: as U -> U_min the band "
+                                     f"collapses to zero thickness (delta -> 0, s/p -> {limit['stress_ratio']:.6g})."),
+                            solve_time=time.perf_counter() - t0)
+    if guess is not None and guess._z is not None:
+        N0 = guess.nodes - 1
+        z0 = guess._z
+        if nodes is not None and nodes != N0:
+            z0, N0 = resample(z0, N0, nodes), nodes
+    else:
+        N0, z0 = (nodes or NODES_INITIAL), None
+    sol = _solve_problem(problem, case, params, z0, N0, tol, max_nodes)
+    if not sol.converged and guess is None:
+        # continuation from a velocity where a cold start is reliable
+        anchor = _anchor_velocity(problem)
+        if anchor is not None and not math.isclose(anchor, U):
+            path = np.geomspace(anchor, U, 12)
+            sols = _continue(problem, case, params, path, tol, nodes, max_nodes)
+            if sols[-1].converged:
+                sol = sols[-1]
+    sol.limit = limit
+    sol.solve_time = time.perf_counter() - t0
+    return sol
+
+
+def _anchor_velocity(problem: Problem) -> float | None:
+    """A velocity at which the uniform cold start converges (searched on a few values)."""
+    for U in (1.0, 0.5, 2.0, 0.3, 3.0):
+        p = dataclasses.replace(problem, U=U)
+        if _solve_problem(p, "", {}, None, NODES_INITIAL, 1e-8).converged:
+            return U
+    return None
+
+
+def _continue(problem: Problem, case, params, values, tol, nodes, max_nodes, attr="U") -> list[Solution]:
+    """Continuation along ``attr`` of the problem (or of the model) through ``values``."""
+    sols: list[Solution] = []
+    prev: list[tuple[float, np.ndarray, int]] = []  # last two converged (value, z, N)
+    for target in values:
+        t0 = time.perf_counter()
+        sol = _step_to(problem, case, params, attr, target, prev, tol, nodes, max_nodes, depth=0)
+        sol.solve_time = time.perf_counter() - t0
+        sols.append(sol)
+        if sol.converged:
+            prev = (prev + [(float(target), sol._z, sol.nodes - 1)])[-2:]
+    return sols
+
+
+def _with(problem: Problem, attr: str, value: float) -> Problem:
+    if attr in ("U", "H"):
+        return dataclasses.replace(problem, **{attr: float(value)})
+    if attr == "psi":
+        b = lambda bd: Boundary("bumpy", float(value)) if bd.kind == "bumpy" else bd
+        return dataclasses.replace(problem, bottom=b(problem.bottom), top=b(problem.top))
+    m = problem.model
+    kw = {"e": m.e, "epsilon": m.epsilon, "nu_s": m.nu_s, "g0": None if attr == "nu_s" else m.g0_form,
+          "f0": m.f0_form}
+    kw[attr] = float(value)
+    return dataclasses.replace(problem, model=Model(**kw))
+
+
+def _step_to(problem, case, params, attr, target, prev, tol, nodes, max_nodes, depth):
+    p = _with(problem, attr, target)
+    if attr == "U" and target == 0:
+        return _no_shear(case, 0.0, params, time.perf_counter())
+    if not prev:
+        return _solve_with_fallback(p, case, {**params, attr: float(target)} if attr != "U" else params,
+                                    tol, nodes, max_nodes, None, time.perf_counter())
+    # secant predictor from the last two converged points
+    v1, z1, N1 = prev[-1]
+    if len(prev) == 2:
+        v0, z0, N0 = prev[-2]
+        z0 = resample(z0, N0, N1)
+        w = (target - v1) / (v1 - v0) if v1 != v0 else 0.0
+        guess = z1 + w * (z1 - z0)
+        _, _, s_g, d_g = _unpack(guess, N1)
+        if not (s_g > 0 and d_g > 0 and np.all(guess[:N1 + 1] < p.model.nu_s) and np.all(guess[:N1 + 1] > 0)):
+            guess = z1
+    else:
+        guess = z1
+    par = {**params, attr: float(target)} if attr != "U" else params
+    sol = _solve_problem(p, case, par, guess, N1, tol, max_nodes)
+    if sol.converged or depth >= CONTINUATION_HALVINGS:
+        return sol
+    mid = 0.5 * (v1 + target)
+    half = _step_to(problem, case, params, attr, mid, prev, tol, nodes, max_nodes, depth + 1)
+    if not half.converged:
+        return sol
+    prev2 = (prev + [(mid, half._z, half.nodes - 1)])[-2:]
+    return _step_to(problem, case, params, attr, target, prev2, tol, nodes, max_nodes, depth + 1)
+
+
+def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
+          mu=None, g0=None, f0=None, tol: float = 1e-10, nodes: int | None = None,
+          max_nodes: int = NODES_MAX) -> list[Solution]:
+    """Solutions along U by continuation (secant predictor, step halving where Newton fails).
+
+    The values are visited in the order given; start where solutions are easy (the middle of
+    the paper's range) or let the first point fall back on its own continuation.
+    """
+    U_values = [_check_U(U) for U in U_values]
+    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
+    problem = make_problem(case, U_values[0] if U_values else 1.0, model, psi, H)
+    limit = be_collapse_limit(model, psi) if case == "BE" else {}
+    out: list[Solution | None] = [None] * len(U_values)
+    todo = []
+    for i, U in enumerate(U_values):
+        if U == 0 or (limit and U <= limit["U_min"]):
+            out[i] = _solve_with_fallback(dataclasses.replace(problem, U=U), case, params, tol, nodes, max_nodes,
+                                          None, time.perf_counter())
+        else:
+            todo.append(i)
+    sols = _continue(problem, case, params, [U_values[i] for i in todo], tol, nodes, max_nodes)
+    for i, s in zip(todo, sols):
+        s.limit = limit
+        out[i] = s
+    return out  # type: ignore[return-value]
+
+
+def continuation(case: str, name: str, values: Sequence[float], *, U: float, **params) -> list[Solution]:
+    """Solutions along any one of U, H, psi, e, epsilon or nu_s with the others fixed."""
+    allowed = ("U", "H", "psi", "e", "epsilon", "nu_s")
+    if name not in allowed:
+        raise ParameterError("name", name, f"must be one of {', '.join(allowed)}")
+    if name == "U":
+        return sweep(case, values, **params)
+    tol = params.pop("tol", 1e-10)
+    g0, f0 = params.pop("g0", None), params.pop("f0", None)
+    first = {**params, name: values[0]} if name != "U" else params
+    case, model, base, psi, H = _model_and_params(case, first.get("e"), first.get("epsilon"), first.get("nu_s"),
+                                                  first.get("psi"), first.get("H"), g0, f0)
+    for v in values:  # validate every value before any work
+        Scene.from_params(case, U, **{**{k: base.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")}, name: v})
+    problem = make_problem(case, _check_U(U), model, psi, H)
+    return _continue(problem, case, base, list(values), tol, None, NODES_MAX, attr=name)
+
+
+def solve_scene(scene: Scene, **kw) -> Solution:
+    """Solve the theory for a scene (its case, U and material)."""
+    return solve(scene.case, scene.U, **scene.theory_params(), **kw)
