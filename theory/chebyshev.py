@@ -46,6 +46,20 @@ def grid(N: int):
     return xi, D, W, P, PD
 
 
+@lru_cache(maxsize=64)
+def check_grid(N: int):
+    """(xi_t, E, ED): a uniform grid of 2N + 3 cell centres in (0, 1), which avoids the nodes,
+    with the matrices that evaluate the interpolant and its derivative there."""
+    M = 2 * N + 3
+    xi_t = (np.arange(M) + 0.5) / M
+    x = np.cos(np.pi * np.arange(N + 1) / N)
+    E = barycentric_matrix(x, 1.0 - 2.0 * xi_t)
+    ED = E @ grid(N)[1]
+    for a in (xi_t, E, ED):
+        a.setflags(write=False)
+    return xi_t, E, ED
+
+
 def clenshaw_curtis(N: int) -> np.ndarray:
     """Clenshaw-Curtis weights on [-1, 1] at x_j = cos(pi j/N) (Trefethen's clencurt)."""
     theta = np.pi * np.arange(N + 1) / N

@@ -69,6 +69,8 @@ class G0Paper:
             raise ParameterError("nu_s", self.nu_s, "must lie in (0.4, 0.64)")
 
     def derivatives(self, nu):
+        if isinstance(nu, float):
+            return self._scalar(nu)
         nu = np.asarray(nu, dtype=float)
         nus = self.nu_s
         om = 1.0 - nu
@@ -86,6 +88,22 @@ class G0Paper:
         g1 = f1 * (gcs - gs) + f * gcs1 + (1 - f) * gs1
         g2 = f2 * (gcs - gs) + 2 * f1 * (gcs1 - gs1) + f * gcs2 + (1 - f) * gs2
         return g, g1, g2
+
+    def _scalar(self, nu: float):
+        """The same as :meth:`derivatives` for one float, without numpy overhead."""
+        nus = self.nu_s
+        om = 1.0 - nu
+        gcs, gcs1, gcs2 = (2.0 - nu) / (2.0 * om**3), (5.0 - 2.0 * nu) / (2.0 * om**4), (9.0 - 3.0 * nu) / om**5
+        x = nus - nu
+        gs, gs1, gs2 = 2.0 / x, 2.0 / x**2, 4.0 / x**3
+        if nu > 0.4:
+            D = (nus - 0.4) ** 2
+            f, f1, f2 = x * (nu + nus - 0.8) / D, (0.8 - 2.0 * nu) / D, -2.0 / D
+        else:
+            f, f1, f2 = 1.0, 0.0, 0.0
+        return (f * gcs + (1 - f) * gs,
+                f1 * (gcs - gs) + f * gcs1 + (1 - f) * gs1,
+                f2 * (gcs - gs) + 2 * f1 * (gcs1 - gs1) + f * gcs2 + (1 - f) * gs2)
 
     def __call__(self, nu):
         return self.derivatives(nu)[0]
@@ -113,10 +131,11 @@ class F0Paper:
         return K, K1
 
     def derivatives(self, nu, model: "Model"):
-        nu = np.asarray(nu, dtype=float)
+        if not isinstance(nu, float):
+            nu = np.asarray(nu, dtype=float)
         K, K1 = self.bracket(nu, model.epsilon)
         R = math.sqrt(model.a2 / model.a3)
-        Kp = np.power(K, self.exponent - 1.0)
+        Kp = K ** (self.exponent - 1.0)
         return R * Kp * K, R * self.exponent * Kp * K1
 
     def __call__(self, nu, model: "Model"):
@@ -202,6 +221,7 @@ class Model:
         self.a2 = 8.0 * self.J / (5.0 * SQRT_PI)
         self.a3 = 12.0 * (1.0 - epsilon**2) / SQRT_PI
         self.a4 = 4.0 * self.M / SQRT_PI
+        self._bumpy_cache: dict = {}
 
     def __repr__(self):
         return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
@@ -277,51 +297,61 @@ class Model:
         return float(self.a2 / self.a1 * np.cbrt(self.a3 / (self.a2 * self.f0(self.nu_s))))
 
     # --- boundary conditions -----------------------------------------------------------
+    def _point(self, nu: float):
+        """Scalars at one boundary value of nu: (g0, g0', phi, phi', f0, f0')."""
+        nu = float(nu)
+        g, g1, _ = self.g0_form.derivatives(nu)
+        f0, f01 = self.f0_form.derivatives(nu, self)
+        return float(g), float(g1), nu * nu * g, 2 * nu * g + nu * nu * g1, float(f0), float(f01)
+
     def erodible_flux(self, nu, s):
         """Q_E of Eq. (10) with d/L: ``-2 p T^(1/2) [3 M (1 - epsilon) d/(pi L)]^(1/2)``.
 
         ``L = f0 u' d^2/T^(1/2)`` with ``u' = s/(f2 T^(1/2))`` gives ``L = f0 s a1/a2``.
         Returns ``(Q_E, dQ_E/dnu, dQ_E/ds)``.
         """
-        ph, ph1, _ = self.phi(nu)
-        f0, f01 = self.f0_form.derivatives(nu, self)
+        _, _, ph, ph1, f0, f01 = self._point(nu)
         L = f0 * s * self.a1 / self.a2
         q = -2.0 / math.sqrt(self.a1 * ph) * math.sqrt(3.0 * self.M * (1.0 - self.epsilon) / (math.pi * L))
         return q, q * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * q / s
 
     def bumpy_constants(self, psi: float):
         """The psi-dependent constants of Eqs. (11)-(12), computed without cancellation."""
-        half = math.sin(psi / 2.0)
-        one_minus_cos = 2.0 * half * half
-        cos = math.cos(psi)
-        D = (2.0 / 3.0) * one_minus_cos * (2.0 + cos) / (1.0 + cos)  # errata bracket
-        k1 = 5.0 * (1.0 + self.e) / (2.0**2.5 * self.J)
-        k2 = 5.0 * (1.0 + self.e) / (2.0**1.5 * self.J)
-        kq = 2.0**1.5 / ((1.0 + cos) * SQRT_PI)  # 2^(3/2) (1 - cos) csc^2 / sqrt(pi)
-        return D, k1, k2, kq, math.sin(psi) ** 2
+        cached = self._bumpy_cache.get(psi)
+        if cached is None:
+            half = math.sin(psi / 2.0)
+            one_minus_cos = 2.0 * half * half
+            cos = math.cos(psi)
+            D = (2.0 / 3.0) * one_minus_cos * (2.0 + cos) / (1.0 + cos)  # errata bracket
+            k1 = 5.0 * (1.0 + self.e) / (2.0**2.5 * self.J)
+            k2 = 5.0 * (1.0 + self.e) / (2.0**1.5 * self.J)
+            kq = 2.0**1.5 / ((1.0 + cos) * SQRT_PI)  # 2^(3/2) (1 - cos) csc^2 / sqrt(pi)
+            cached = self._bumpy_cache[psi] = (D, k1, k2, kq, math.sin(psi) ** 2)
+        return cached
+
+    def _slip(self, nu, s, psi, point):
+        D, k1, k2, _, sin2 = self.bumpy_constants(psi)
+        g, g1, ph, ph1, _, _ = point
+        G, G1 = nu * g, g + nu * g1
+        c = math.pi / (12.0 * math.sqrt(2.0))
+        Bc = c * (1.0 + 5.0 / (8.0 * G))
+        Bc1 = -c * 5.0 / (8.0 * G * G) * G1
+        coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
+        coef1 = -k1 * sin2 * Bc1 / D
+        base = math.sqrt(math.pi / 2.0) * s / math.sqrt(self.a1 * ph)
+        uB = coef * base
+        return uB, base * (coef1 - 0.5 * coef * ph1 / ph), uB / s
 
     def bumpy_slip(self, nu, s, psi):
         """Slip velocity u_B of Eq. (11) (errata): returns ``(u_B, du_B/dnu, du_B/ds)``."""
-        D, k1, k2, _, sin2 = self.bumpy_constants(psi)
-        g, g1, _ = self.g0_form.derivatives(nu)
-        ph, ph1, _ = self.phi(nu)
-        G, G1 = nu * g, g + nu * g1
-        Bc = math.pi * (1.0 + 5.0 / (8.0 * G)) / (12.0 * math.sqrt(2.0))
-        Bc1 = -math.pi * 5.0 / (8.0 * G * G) / (12.0 * math.sqrt(2.0)) * G1
-        coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
-        coef1 = -k1 * sin2 * Bc1 / D
-        sqrtT = 1.0 / math.sqrt(self.a1 * ph)
-        base = math.sqrt(math.pi / 2.0) * s * sqrtT
-        uB = coef * base
-        duB = base * (coef1 - 0.5 * coef * ph1 / ph)
-        return uB, duB, uB / s
+        return self._slip(float(nu), s, psi, self._point(nu))
 
     def bumpy_flux(self, nu, s, psi):
-        """Q_B of Eq. (12) with d/L: returns ``(Q_B, dQ_B/dnu, dQ_B/ds)`` (and u_B's triple)."""
-        _, _, _, kq, _ = self.bumpy_constants(psi)
-        uB, duB, duBs = self.bumpy_slip(nu, s, psi)
-        ph, ph1, _ = self.phi(nu)
-        f0, f01 = self.f0_form.derivatives(nu, self)
+        """Q_B of Eq. (12) with d/L: returns ``(Q_B, dQ_B/dnu, dQ_B/ds)`` and u_B's triple."""
+        kq = self.bumpy_constants(psi)[3]
+        point = self._point(nu)
+        uB, duB, duBs = self._slip(float(nu), s, psi, point)
+        _, _, ph, ph1, f0, f01 = point
         L = f0 * s * self.a1 / self.a2
         diss = kq * (1.0 - self.epsilon) / (math.sqrt(self.a1 * ph) * L)
         q = s * uB - diss

@@ -434,43 +434,33 @@ def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
 def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     """Independent check of a solution between the collocation nodes.
 
-    The Chebyshev interpolants of nu and Q are differentiated (as series, not with the
-    collocation matrices) on a uniform grid that avoids the nodes; each ODE residual is
-    scaled by the size of its terms, each boundary residual by the size of its terms.
+    The interpolants of nu and Q and their derivatives are evaluated on a uniform grid of
+    cell centres that avoids every node, where the ODEs were never imposed; each ODE residual
+    is scaled by the size of its terms, each boundary residual by the size of its own terms.
     """
     m = problem.model
     nu, Q, s, delta = _unpack(z, N)
-    M = 2 * N + 3
-    xi_t = (np.arange(M) + 0.5) / M
-    x_t = 1.0 - 2.0 * xi_t
-    cn, cq = cheb.coefficients(nu), cheb.coefficients(Q)
-    nu_t = np.polynomial.chebyshev.chebval(x_t, cn)
-    Q_t = np.polynomial.chebyshev.chebval(x_t, cq)
-    dnu_t = -2.0 * np.polynomial.chebyshev.chebval(x_t, np.polynomial.chebyshev.chebder(cn))
-    dQ_t = -2.0 * np.polynomial.chebyshev.chebval(x_t, np.polynomial.chebyshev.chebder(cq))
+    _, E, ED = cheb.check_grid(N)
+    nu_t, Q_t, dnu_t, dQ_t = E @ nu, E @ Q, ED @ nu, ED @ Q
     if np.any(nu_t >= m.nu_s) or np.any(nu_t <= 0):
         return math.inf
     A, _, B, _, C, _ = m.interior(nu_t)
-    r1 = np.max(np.abs(dnu_t - delta * Q_t * A)) / max(delta * np.max(np.abs(A)) * np.max(np.abs(Q)), 1e-300)
+    qs = max(float(np.max(np.abs(Q))), 1e-300)
+    r1 = np.max(np.abs(dnu_t - delta * Q_t * A)) / max(delta * float(np.max(np.abs(A))) * qs, 1e-300)
     prod, diss = delta * s * s * B, delta * C / s
     r2 = np.max(np.abs(dQ_t - (prod - diss))) / np.max(prod + diss)
-    # boundary conditions, each relative to its own terms
     (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[0], s)
     (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[-1], s)
-    qs = max(np.max(np.abs(Q)), 1e-300)
-    u_int = delta * s * (cheb.grid(N)[2] @ B_nodes(m, nu))
+    W = cheb.grid(N)[2]
+    u_int = delta * s * (W @ m.interior(nu)[2])
     rb = [abs(Q[0] - qb) / qs, abs(Q[-1] + qt) / qs,
           abs(u_int + ub + ut - problem.U) / max(problem.U, 1e-300)]
     if problem.closure == "holdup":
-        rb.append(abs((6 / math.pi) * delta * (cheb.grid(N)[2] @ nu) - problem.H) / problem.H)
+        rb.append(abs((6 / math.pi) * delta * (W @ nu) - problem.H) / problem.H)
     else:
         i = 0 if problem.closure == "bed_bottom" else -1
         rb.append(abs(nu[i] - m.nu_bed) / m.nu_bed)
     return float(max(r1, r2, *rb))
-
-
-def B_nodes(m: Model, nu):
-    return m.interior(nu)[2]
 
 
 def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
