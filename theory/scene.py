@@ -78,6 +78,10 @@ _PI_EXPR = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d
 def parse_angle(value, name="psi", where=""):
     """An angle in radians, given as a number or as a string like ``"pi/4"`` or ``"3*pi/8"``."""
     if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
         m = _PI_EXPR.match(value)
         if not m:
             raise ParameterError(name, value, "must be a number in radians or a string like 'pi/4'", where)

@@ -24,6 +24,7 @@ secant predictor and halve the step where Newton fails.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -61,6 +62,7 @@ REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
 MAX_ITER = 40             # Newton iterations per resolution level
 DAMPING_MIN = 1.0 / 1024  # smallest damping factor before declaring failure
 FULL_STEP_BELOW = 1e-3    # scaled Newton steps this small are taken without a damping test
+CHORD_CONTRACTION = 0.2   # chord steps (reused Jacobian) go on while each is 5x smaller than the last
 FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu_s, s = 0 or delta = 0
 RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
 RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
@@ -230,40 +232,70 @@ def _max_step(problem, z, dz, N):
     return alpha
 
 
-def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
-    """Damped Newton iteration.  Returns (z, status, iterations)."""
-    z = z0.copy()
+def _factor(Jm):
     try:
-        R, Jm = residual(problem, z, N)
-    except FloatingPointError:
-        return z, "out_of_domain", 0
+        lu = scipy.linalg.lu_factor(Jm, check_finite=False)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    d = np.diag(lu[0])
+    if not np.all(np.isfinite(lu[0])) or np.any(d == 0):
+        return None
+    return lu
+
+
+def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
+    """Damped Newton iteration with chord steps near convergence.
+
+    Far from the solution each step gets a fresh Jacobian and affine-invariant damping
+    (accepted when the simplified Newton correction shrinks).  Once the scaled steps are small,
+    the factorised Jacobian is reused (chord steps) while they contract by CHORD_CONTRACTION.
+    Returns ``(z, status, iterations, lu)``; ``lu`` factorises a Jacobian near ``z``.
+    """
+    z = z0.copy()
+    R, Jm = residual(problem, z, N)
     if not np.all(np.isfinite(R)):
-        return z, "out_of_domain", 0
+        return z, "out_of_domain", 0, None
+    lu, fresh, prev = None, True, math.inf
     for it in range(1, max_iter + 1):
-        try:
-            lu = scipy.linalg.lu_factor(Jm, check_finite=False)
-        except (ValueError, np.linalg.LinAlgError):
-            return z, "singular", it
-        if not np.all(np.isfinite(lu[0])) or np.any(np.diag(lu[0]) == 0):
-            return z, "singular", it
+        if fresh:
+            lu = _factor(Jm)
+            if lu is None:
+                return z, "singular", it, None
         dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
         sc = _scales(z, N)
         norm = float(np.max(np.abs(dz) / sc))
+        if not fresh and not norm <= CHORD_CONTRACTION * prev:
+            R, Jm = residual(problem, z, N)
+            lu, fresh = _factor(Jm), True
+            if lu is None:
+                return z, "singular", it, None
+            dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+            norm = float(np.max(np.abs(dz) / sc))
         if not math.isfinite(norm):
-            return z, "singular", it
+            return z, "singular", it, lu
         alpha = min(1.0, _max_step(problem, z, dz, N))
-        if norm < tol and alpha == 1.0:
-            return z + dz, "converged", it
         if alpha == 1.0 and norm < FULL_STEP_BELOW:
             z = z + dz
-            R, Jm = residual(problem, z, N)
+            if norm < tol:
+                return z, "converged", it, lu
+            prev = norm
+            R, _ = residual(problem, z, N, jacobian=False)
+            fresh = False
             if not np.all(np.isfinite(R)):
-                return z, "out_of_domain", it
+                return z, "out_of_domain", it, lu
             continue
-        # affine-invariant damping: accept when the simplified Newton correction shrinks
+        if not fresh:  # a large step: take it with the Jacobian of this point
+            R, Jm = residual(problem, z, N)
+            lu = _factor(Jm)
+            if lu is None:
+                return z, "singular", it, None
+            dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+            norm = float(np.max(np.abs(dz) / sc))
+            alpha = min(1.0, _max_step(problem, z, dz, N))
         while True:
             if alpha < DAMPING_MIN:
-                return z, "out_of_domain" if _max_step(problem, z, dz, N) < DAMPING_MIN else "max_iterations", it
+                status = "out_of_domain" if _max_step(problem, z, dz, N) < DAMPING_MIN else "max_iterations"
+                return z, status, it, lu
             trial = z + alpha * dz
             with np.errstate(all="ignore"):
                 Rt, _ = residual(problem, trial, N, jacobian=False)
@@ -274,7 +306,8 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             alpha /= 2.0
         z = trial
         R, Jm = residual(problem, z, N)
-    return z, "max_iterations", max_iter
+        fresh, prev = True, math.inf
+    return z, "max_iterations", max_iter, lu
 
 
 # ---------------------------------------------------------------------- the result
@@ -284,6 +317,7 @@ class Solution:
 
     Profiles are on the mesh ``y`` (in d, from the lower boundary); ``stress_ratio`` is s/p,
     ``thickness`` delta/d, ``inertial_parameter`` U/delta (velocities in (p/rho)^(1/2)).
+    ``T`` and ``u`` are computed from ``nu`` on first use.
     """
 
     case: str
@@ -295,8 +329,6 @@ class Solution:
     thickness: float = math.nan
     y: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     nu: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    u: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    T: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     Q: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     slip_bottom: float = math.nan
     slip_top: float = math.nan
@@ -307,6 +339,31 @@ class Solution:
     solve_time: float = 0.0
     limit: dict = field(default_factory=dict)
     _z: np.ndarray | None = field(default=None, repr=False)
+    _lu: tuple | None = field(default=None, repr=False)
+    _problem: Problem | None = field(default=None, repr=False)
+
+    @property
+    def physical(self) -> bool:
+        """Whether the profiles lie in 0 < nu < nu_s with s > 0 and delta > 0."""
+        if self._problem is None or not self.nu.size:
+            return False
+        nus = self._problem.model.nu_s
+        return bool(np.all((self.nu > 0) & (self.nu < nus)) and self.stress_ratio > 0 and self.thickness > 0)
+
+    @functools.cached_property
+    def T(self) -> np.ndarray:
+        """Granular temperature T = p/(rho f1(nu)), in p/rho."""
+        if not self.physical:
+            return np.full(self.nu.shape, math.nan)
+        return self._problem.model.temperature(self.nu)
+
+    @functools.cached_property
+    def u(self) -> np.ndarray:
+        """Mean velocity, from u(0) = slip_bottom and u' = s B(nu) integrated spectrally."""
+        if not self.physical:
+            return np.full(self.nu.shape, math.nan)
+        B = self._problem.model.interior(self.nu)[2]
+        return self.slip_bottom + self.thickness * self.stress_ratio * cheb.cumulative(B)
 
     @property
     def converged(self) -> bool:
@@ -464,25 +521,47 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
 
 
 def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
-                    message=None, limit=None) -> Solution:
+                    message=None, limit=None, lu=None) -> Solution:
     m = problem.model
     sol = Solution(case=case, U=problem.U, params=params, status=status,
                    message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
-                   resolution=resolution, limit=limit or {})
+                   resolution=resolution, limit=limit or {}, _problem=problem, _lu=lu)
     if z is not None:
         nu, Q, s, delta = _unpack(z, N)
         sol._z = z
         sol.stress_ratio, sol.thickness = float(s), float(delta)
         sol.y = delta * cheb.grid(N)[0]
         sol.nu, sol.Q = nu.copy(), Q.copy()
-        if np.all((nu > 0) & (nu < m.nu_s)) and s > 0 and delta > 0:
-            sol.T = m.temperature(nu)
-            ub = _flux_and_slip(m, problem.bottom, nu[0], s)[1][0]
-            ut = _flux_and_slip(m, problem.top, nu[-1], s)[1][0]
-            sol.slip_bottom, sol.slip_top = float(ub), float(ut)
-            sol.u = ub + delta * s * cheb.cumulative(m.interior(nu)[2])
+        if sol.physical:
+            sol.slip_bottom = float(_flux_and_slip(m, problem.bottom, nu[0], s)[1][0])
+            sol.slip_top = float(_flux_and_slip(m, problem.top, nu[-1], s)[1][0])
     sol.solve_time = time.perf_counter() - t0
     return sol
+
+
+def _resolution(z, N) -> float:
+    """Relative size of the last Chebyshev coefficients of nu (about its mean) and Q."""
+    nu, Q, _, _ = _unpack(z, N)
+    return max(cheb.tail(nu - nu.mean()) * np.ptp(nu) / nu.mean(), cheb.tail(Q))
+
+
+def _nodes_needed(z, N, tol) -> int:
+    """N at which the coefficients should reach tol, from their geometric decay rate."""
+    nu, Q, _, _ = _unpack(z, N)
+    need = N
+    for v, scale in ((nu - nu.mean(), np.ptp(nu) / nu.mean()), (Q, 1.0)):
+        c = np.abs(cheb.coefficients(v))
+        cmax = c.max()
+        if cmax == 0:
+            continue
+        k = np.arange(N // 2, N + 1)
+        logc = np.log(np.maximum(c[k] / cmax * scale, 1e-300))
+        rate = -np.polyfit(k, logc, 1)[0] if len(k) > 2 else 0.0
+        if rate > 0.05:
+            need = max(need, int(math.ceil(k[-1] + (logc.max() - math.log(tol)) / rate)) + 2)
+        else:
+            need = max(need, int(math.ceil(N * REFINE_FACTOR)))
+    return need
 
 
 def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | None, N0: int,
@@ -494,21 +573,20 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
     total = 0
     with np.errstate(all="ignore"):
         while True:
-            z, status, iters = newton(problem, z, N, tol)
+            z, status, iters, lu = newton(problem, z, N, tol)
             total += iters
             if status != "converged":
                 return _build_solution(problem, case, params, z, N, status, total, t0)
-            nu, Q, _, _ = _unpack(z, N)
-            res = max(cheb.tail(nu - nu.mean()) * np.ptp(nu) / max(nu.mean(), 1e-300), cheb.tail(Q))
+            res = _resolution(z, N)
             if res <= tol:
                 break
             if N >= max_nodes:
                 return _build_solution(problem, case, params, z, N, "resolution", total, t0, res)
-            N_new = min(max_nodes, int(math.ceil(N * REFINE_FACTOR)))
+            N_new = min(max_nodes, max(N + 4, min(_nodes_needed(z, N, tol), 2 * N)))
             z, N = resample(z, N, N_new), N_new
         check = residual_check(problem, z, N)
     status = "converged" if check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR) else "residual"
-    sol = _build_solution(problem, case, params, z, N, status, total, t0, res)
+    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu)
     sol.residual = check
     return sol
 
@@ -532,10 +610,23 @@ def _check_U(U):
     return float(U)
 
 
+def _check_tol(tol):
+    if isinstance(tol, bool) or not isinstance(tol, (float, int)) or not (0 < tol < 1e-2):
+        raise ParameterError("tol", tol, "must be a number in (0, 1e-2)")
+    return float(tol)
+
+
 def _no_shear(case, U, params, t0):
     return Solution(case=case, U=U, params=params, status="no_solution",
                     message="U = 0: without shear there is no steady collisional flow (s = 0 and the "
                             "dissipation C/s diverges).", solve_time=time.perf_counter() - t0)
+
+
+def _no_band(case, U, params, limit, t0):
+    return Solution(case=case, U=U, params=params, status="no_solution", limit=limit,
+                    message=(f"No BE band for U <= U_min = {limit['U_min']:.6g}: as U -> U_min the band "
+                             f"collapses to zero thickness (delta -> 0, s/p -> {limit['stress_ratio']:.6g})."),
+                    solve_time=time.perf_counter() - t0)
 
 
 def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None = None,
@@ -550,39 +641,32 @@ def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None 
     """
     t0 = time.perf_counter()
     U = _check_U(U)
-    if not (isinstance(tol, float) and 0 < tol < 1e-2):
-        raise ParameterError("tol", tol, "must be a float in (0, 1e-2)")
+    tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
     problem = make_problem(case, U, model, psi, H)
-    return _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, t0)
+    limit = be_collapse_limit(model, psi) if case == "BE" else {}
+    return _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0)
 
 
-def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, t0):
+def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0):
     U = problem.U
     if U == 0:
         return _no_shear(case, U, params, t0)
-    limit = {}
-    if case == "BE":
-        limit = be_collapse_limit(problem.model, problem.top.psi)
-        if limit and U <= limit["U_min"]:
-            return Solution(case=case, U=U, params=params, status="no_solution", limit=limit,
-                            message=(f"No BE band for U <= U_min = {limit['U_min']:.6g}: as U -> U_min the band "
-                                     f"collapses to zero thickness (delta -> 0, s/p -> {limit['stress_ratio']:.6g})."),
-                            solve_time=time.perf_counter() - t0)
+    if limit and U <= limit["U_min"]:
+        return _no_band(case, U, params, limit, t0)
     if guess is not None and guess._z is not None:
-        N0 = guess.nodes - 1
-        z0 = guess._z
+        N0, z0 = guess.nodes - 1, guess._z
         if nodes is not None and nodes != N0:
             z0, N0 = resample(z0, N0, nodes), nodes
     else:
         N0, z0 = (nodes or NODES_INITIAL), None
     sol = _solve_problem(problem, case, params, z0, N0, tol, max_nodes)
     if not sol.converged and guess is None:
-        # continuation from a velocity where a cold start is reliable
-        anchor = _anchor_velocity(problem)
-        if anchor is not None and not math.isclose(anchor, U):
-            path = np.geomspace(anchor, U, 12)
-            sols = _continue(problem, case, params, path, tol, nodes, max_nodes)
+        # continuation from a velocity at which a cold start is reliable
+        anchor = _anchor(problem, tol, max_nodes, limit)
+        if anchor is not None and not math.isclose(anchor.U, U):
+            path = np.geomspace(anchor.U, U, 12)[1:]
+            sols = _continue(problem, case, params, path, tol, max_nodes, start=anchor)
             if sols[-1].converged:
                 sol = sols[-1]
     sol.limit = limit
@@ -590,34 +674,26 @@ def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, t0
     return sol
 
 
-def _anchor_velocity(problem: Problem) -> float | None:
-    """A velocity at which the uniform cold start converges (searched on a few values)."""
-    for U in (1.0, 0.5, 2.0, 0.3, 3.0):
-        p = dataclasses.replace(problem, U=U)
-        if _solve_problem(p, "", {}, None, NODES_INITIAL, 1e-8).converged:
-            return U
-    return None
+ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)
 
 
-def _continue(problem: Problem, case, params, values, tol, nodes, max_nodes, attr="U") -> list[Solution]:
-    """Continuation along ``attr`` of the problem (or of the model) through ``values``."""
-    sols: list[Solution] = []
-    prev: list[tuple[float, np.ndarray, int]] = []  # last two converged (value, z, N)
-    for target in values:
-        t0 = time.perf_counter()
-        sol = _step_to(problem, case, params, attr, target, prev, tol, nodes, max_nodes, depth=0)
-        sol.solve_time = time.perf_counter() - t0
-        sols.append(sol)
+def _anchor(problem: Problem, tol, max_nodes, limit) -> Solution | None:
+    """A converged cold start at one of a few velocities, or None."""
+    for U in ANCHOR_VELOCITIES:
+        if U == problem.U or (limit and U <= limit["U_min"]):
+            continue
+        sol = _solve_problem(dataclasses.replace(problem, U=U), "", {}, None, NODES_INITIAL, tol, max_nodes)
         if sol.converged:
-            prev = (prev + [(float(target), sol._z, sol.nodes - 1)])[-2:]
-    return sols
+            return sol
+    return None
 
 
 def _with(problem: Problem, attr: str, value: float) -> Problem:
     if attr in ("U", "H"):
         return dataclasses.replace(problem, **{attr: float(value)})
     if attr == "psi":
-        b = lambda bd: Boundary("bumpy", float(value)) if bd.kind == "bumpy" else bd
+        def b(bd):
+            return Boundary("bumpy", float(value)) if bd.kind == "bumpy" else bd
         return dataclasses.replace(problem, bottom=b(problem.bottom), top=b(problem.top))
     m = problem.model
     kw = {"e": m.e, "epsilon": m.epsilon, "nu_s": m.nu_s, "g0": None if attr == "nu_s" else m.g0_form,
@@ -626,80 +702,132 @@ def _with(problem: Problem, attr: str, value: float) -> Problem:
     return dataclasses.replace(problem, model=Model(**kw))
 
 
-def _step_to(problem, case, params, attr, target, prev, tol, nodes, max_nodes, depth):
-    p = _with(problem, attr, target)
-    if attr == "U" and target == 0:
-        return _no_shear(case, 0.0, params, time.perf_counter())
-    if not prev:
-        return _solve_with_fallback(p, case, {**params, attr: float(target)} if attr != "U" else params,
-                                    tol, nodes, max_nodes, None, time.perf_counter())
-    # secant predictor from the last two converged points
-    v1, z1, N1 = prev[-1]
-    if len(prev) == 2:
-        v0, z0, N0 = prev[-2]
-        z0 = resample(z0, N0, N1)
-        w = (target - v1) / (v1 - v0) if v1 != v0 else 0.0
-        guess = z1 + w * (z1 - z0)
-        _, _, s_g, d_g = _unpack(guess, N1)
-        if not (s_g > 0 and d_g > 0 and np.all(guess[:N1 + 1] < p.model.nu_s) and np.all(guess[:N1 + 1] > 0)):
-            guess = z1
+def _tangent(problem: Problem, attr: str, value: float, sol: Solution) -> np.ndarray | None:
+    """dz/d(attr) at a converged solution: -J^(-1) dR/d(attr) (exact for U, else differenced)."""
+    if sol._lu is None:
+        return None
+    N = sol.nodes - 1
+    if attr == "U":
+        dR = np.zeros_like(sol._z)
+        dR[2 * N + 2] = -1.0
     else:
-        guess = z1
-    par = {**params, attr: float(target)} if attr != "U" else params
-    sol = _solve_problem(p, case, par, guess, N1, tol, max_nodes)
+        h = 1e-7 * max(abs(value), 1e-3)
+        R0, _ = residual(_with(problem, attr, value), sol._z, N, jacobian=False)
+        R1, _ = residual(_with(problem, attr, value + h), sol._z, N, jacobian=False)
+        dR = (R1 - R0) / h
+    t = -scipy.linalg.lu_solve(sol._lu, dR, check_finite=False)
+    return t if np.all(np.isfinite(t)) else None
+
+
+def _predict(prev, target, nu_s):
+    """Quadratic extrapolation from the last converged points and their tangents."""
+    v1, z1, N1, t1 = prev[-1]
+    h = target - v1
+    if t1 is None:
+        return z1, N1
+    z = z1 + h * t1
+    if len(prev) == 2 and prev[-2][3] is not None and prev[-2][2] == N1 and prev[-2][0] != v1:
+        v0, _, _, t0 = prev[-2]
+        z = z + 0.5 * h * h * (t1 - t0) / (v1 - v0)
+    nu, _, s, delta = _unpack(z, N1)
+    if not (s > 0 and delta > 0 and np.all(nu < nu_s) and np.all(nu > 0)):
+        return z1, N1
+    return z, N1
+
+
+def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", start=None) -> list[Solution]:
+    """Continuation along ``attr`` of the problem (U, H, psi) or of the model (e, epsilon,
+    nu_s) through ``values``, from ``start`` (a converged Solution) or a cold start."""
+    sols: list[Solution] = []
+    prev: list = []
+    if start is not None and start.converged:
+        v = getattr(start, "U") if attr == "U" else float(start.params.get(attr, math.nan))
+        prev = [(v, start._z, start.nodes - 1, _tangent(_with(problem, attr, v), attr, v, start))]
+    limit = be_collapse_limit(problem.model, problem.top.psi) if case == "BE" and attr == "U" else {}
+    for target in values:
+        t0 = time.perf_counter()
+        par = {**params, attr: float(target)} if attr != "U" else params
+        p = _with(problem, attr, target)
+        if attr == "U" and (target == 0 or (limit and target <= limit["U_min"])):
+            sol = _no_shear(case, 0.0, par, t0) if target == 0 else _no_band(case, target, par, limit, t0)
+        elif not prev:
+            sol = _solve_with_fallback(p, case, par, tol, None, max_nodes, None, limit, t0)
+        else:
+            sol = _step_to(problem, case, par, attr, target, prev, tol, max_nodes, 0)
+        sol.solve_time = time.perf_counter() - t0
+        if attr == "U":
+            sol.limit = limit
+        sols.append(sol)
+        if sol.converged:
+            prev = (prev + [(float(target), sol._z, sol.nodes - 1, _tangent(p, attr, target, sol))])[-2:]
+    return sols
+
+
+def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth):
+    p = _with(problem, attr, target)
+    guess, N = _predict(prev, target, p.model.nu_s)
+    sol = _solve_problem(p, case, par, guess, N, tol, max_nodes)
     if sol.converged or depth >= CONTINUATION_HALVINGS:
         return sol
+    v1 = prev[-1][0]
     mid = 0.5 * (v1 + target)
-    half = _step_to(problem, case, params, attr, mid, prev, tol, nodes, max_nodes, depth + 1)
+    half = _step_to(problem, case, par, attr, mid, prev, tol, max_nodes, depth + 1)
     if not half.converged:
         return sol
-    prev2 = (prev + [(mid, half._z, half.nodes - 1)])[-2:]
-    return _step_to(problem, case, params, attr, target, prev2, tol, nodes, max_nodes, depth + 1)
+    prev2 = (prev + [(mid, half._z, half.nodes - 1, _tangent(_with(problem, attr, mid), attr, mid, half))])[-2:]
+    return _step_to(problem, case, par, attr, target, prev2, tol, max_nodes, depth + 1)
 
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
-          mu=None, g0=None, f0=None, tol: float = 1e-10, nodes: int | None = None,
-          max_nodes: int = NODES_MAX) -> list[Solution]:
-    """Solutions along U by continuation (secant predictor, step halving where Newton fails).
+          mu=None, g0=None, f0=None, tol: float = 1e-10, max_nodes: int = NODES_MAX) -> list[Solution]:
+    """Solutions at each U by continuation, returned in the order given.
 
-    The values are visited in the order given; start where solutions are easy (the middle of
-    the paper's range) or let the first point fall back on its own continuation.
+    The sweep starts at the value nearest U = 1 (where a cold start is reliable) and continues
+    outwards in both directions, with a tangent predictor and step halving where Newton fails.
     """
     U_values = [_check_U(U) for U in U_values]
+    tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
-    problem = make_problem(case, U_values[0] if U_values else 1.0, model, psi, H)
-    limit = be_collapse_limit(model, psi) if case == "BE" else {}
-    out: list[Solution | None] = [None] * len(U_values)
-    todo = []
-    for i, U in enumerate(U_values):
-        if U == 0 or (limit and U <= limit["U_min"]):
-            out[i] = _solve_with_fallback(dataclasses.replace(problem, U=U), case, params, tol, nodes, max_nodes,
-                                          None, time.perf_counter())
-        else:
-            todo.append(i)
-    sols = _continue(problem, case, params, [U_values[i] for i in todo], tol, nodes, max_nodes)
-    for i, s in zip(todo, sols):
-        s.limit = limit
-        out[i] = s
-    return out  # type: ignore[return-value]
+    if not U_values:
+        return []
+    problem = make_problem(case, U_values[0], model, psi, H)
+    order = np.argsort(U_values, kind="stable")
+    Us = np.asarray(U_values)[order]
+    positive = Us > 0
+    k = int(np.argmin(np.where(positive, np.abs(np.log(np.where(positive, Us, 1.0))), np.inf)))
+    up = list(range(k, len(Us)))
+    down = list(range(k - 1, -1, -1))
+    out: list = [None] * len(Us)
+    first = _continue(problem, case, params, [Us[i] for i in up], tol, max_nodes)
+    for i, sol in zip(up, first):
+        out[i] = sol
+    start = first[0] if first and first[0].converged else None
+    for i, sol in zip(down, _continue(problem, case, params, [Us[i] for i in down], tol, max_nodes, start=start)):
+        out[i] = sol
+    result = [None] * len(Us)
+    for rank, idx in enumerate(order):
+        result[idx] = out[rank]
+    return result
 
 
-def continuation(case: str, name: str, values: Sequence[float], *, U: float, **params) -> list[Solution]:
-    """Solutions along any one of U, H, psi, e, epsilon or nu_s with the others fixed."""
+def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol: float = 1e-10,
+                 g0=None, f0=None, **params) -> list[Solution]:
+    """Solutions along any one of H, psi, e, epsilon or nu_s (or U) with the others fixed,
+    visited in the order given."""
     allowed = ("U", "H", "psi", "e", "epsilon", "nu_s")
     if name not in allowed:
         raise ParameterError("name", name, f"must be one of {', '.join(allowed)}")
     if name == "U":
-        return sweep(case, values, **params)
-    tol = params.pop("tol", 1e-10)
-    g0, f0 = params.pop("g0", None), params.pop("f0", None)
-    first = {**params, name: values[0]} if name != "U" else params
-    case, model, base, psi, H = _model_and_params(case, first.get("e"), first.get("epsilon"), first.get("nu_s"),
-                                                  first.get("psi"), first.get("H"), g0, f0)
+        return sweep(case, values, tol=tol, g0=g0, f0=f0, **params)
+    tol = _check_tol(tol)
+    values = [float(v) for v in values]
     for v in values:  # validate every value before any work
-        Scene.from_params(case, U, **{**{k: base.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")}, name: v})
+        _model_and_params(case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: v},
+                          g0=g0, f0=f0)
+    case, model, base, psi, H = _model_and_params(
+        case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: values[0]}, g0=g0, f0=f0)
     problem = make_problem(case, _check_U(U), model, psi, H)
-    return _continue(problem, case, base, list(values), tol, None, NODES_MAX, attr=name)
+    return _continue(problem, case, base, values, tol, NODES_MAX, attr=name)
 
 
 def solve_scene(scene: Scene, **kw) -> Solution:
