@@ -204,7 +204,8 @@ class Model:
     ``nu_bed = 0.99 nu_s``.
     """
 
-    def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float = 0.587, g0=None, f0=None):
+    def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float = 0.587, g0=None, f0=None,
+                 bed_fraction: float = BED_FRACTION):
         if not (0 < e <= 1):
             raise ParameterError("e", e, "must lie in (0, 1]")
         if not (0 < epsilon <= 1):
@@ -214,7 +215,10 @@ class Model:
         self.g0_form = as_g0(g0, nu_s)
         self.f0_form = as_f0(f0)
         self.nu_s = float(self.g0_form.nu_s)
-        self.nu_bed = BED_FRACTION * self.nu_s
+        if not (0 < bed_fraction < 1):
+            raise ParameterError("bed_fraction", bed_fraction, "must lie in (0, 1)")
+        self.bed_fraction = float(bed_fraction)
+        self.nu_bed = self.bed_fraction * self.nu_s
         self.J = J_of(e)
         self.M = M_of(e)
         self.a1 = 2.0 * (1.0 + e)
@@ -225,10 +229,17 @@ class Model:
 
     def __repr__(self):
         return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
-                f"g0={self.g0_form!r}, f0={self.f0_form!r})")
+                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r})")
 
-    def with_forms(self, g0=None, f0=None) -> "Model":
-        return Model(self.e, self.epsilon, self.nu_s, g0=g0 or self.g0_form, f0=f0 or self.f0_form)
+    def replace(self, **changes) -> "Model":
+        """A copy with some of e, epsilon, nu_s, g0, f0, bed_fraction changed (a new nu_s
+        rebuilds the paper's g0 form)."""
+        kw = {"e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s, "g0": self.g0_form,
+              "f0": self.f0_form, "bed_fraction": self.bed_fraction}
+        if "nu_s" in changes and "g0" not in changes:
+            kw["g0"] = None
+        kw.update(changes)
+        return Model(**kw)
 
     # --- Table I -----------------------------------------------------------------
     def g0(self, nu):

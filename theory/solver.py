@@ -564,8 +564,14 @@ def _nodes_needed(z, N, tol) -> int:
     return need
 
 
+def solve_problem(problem: Problem, tol: float = 1e-10, nodes: int = NODES_INITIAL, max_nodes: int = NODES_MAX,
+                  max_iter: int = MAX_ITER, guess: np.ndarray | None = None, case: str = "") -> Solution:
+    """Solve any :class:`Problem` (any pair of boundaries) from a cold start or a state vector."""
+    return _solve_problem(problem, case, {}, guess, nodes, _check_tol(tol), max_nodes, max_iter)
+
+
 def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | None, N0: int,
-                   tol: float, max_nodes: int = NODES_MAX) -> Solution:
+                   tol: float, max_nodes: int = NODES_MAX, max_iter: int = MAX_ITER) -> Solution:
     """Newton at N, then raise N until the coefficients decay; then the residual check."""
     t0 = time.perf_counter()
     N = N0
@@ -573,7 +579,7 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
     total = 0
     with np.errstate(all="ignore"):
         while True:
-            z, status, iters, lu = newton(problem, z, N, tol)
+            z, status, iters, lu = newton(problem, z, N, tol, max_iter)
             total += iters
             if status != "converged":
                 return _build_solution(problem, case, params, z, N, status, total, t0)
@@ -592,10 +598,20 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
 
 
 # ---------------------------------------------------------------------- public API
-def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None):
+def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=None):
+    if model is not None:
+        given = [k for k, v in dict(e=e, epsilon=epsilon, nu_s=nu_s, g0=g0, f0=f0, mu=mu).items() if v is not None]
+        if given:
+            raise ParameterError(given[0], None, "give either a model or the material parameters, not both")
+        if not isinstance(model, Model):
+            raise ParameterError("model", model, "must be a theory.model.Model")
+        e, epsilon, nu_s = model.e, model.epsilon, model.nu_s
     scene = Scene.from_params(case, 1.0, e=e, epsilon=epsilon, nu_s=nu_s, psi=psi, H=H, mu=mu)
-    model = Model(scene.e, scene.epsilon, scene.nu_s, g0=g0, f0=f0)
+    if model is None:
+        model = Model(scene.e, scene.epsilon, scene.nu_s, g0=g0, f0=f0)
     params = scene.theory_params()
+    if model.bed_fraction != 0.99:
+        params["bed_fraction"] = model.bed_fraction
     if g0 is not None:
         params["g0"] = repr(model.g0_form)
         params["nu_s"] = model.nu_s
@@ -631,18 +647,19 @@ def _no_band(case, U, params, limit, t0):
 
 def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None = None,
           nu_s: float | None = None, psi: float | None = None, H: float | None = None,
-          mu: float | None = None, g0=None, f0=None, tol: float = 1e-10, nodes: int | None = None,
-          max_nodes: int = NODES_MAX, guess: Solution | None = None) -> Solution:
+          mu: float | None = None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
+          nodes: int | None = None, max_nodes: int = NODES_MAX, guess: Solution | None = None) -> Solution:
     """Solve one steady problem at fixed pressure; unknowns delta and s.
 
     Parameters default to the paper's (e = 0.7, epsilon = 0.53, nu_s = 0.587, psi = pi/4,
     H = 10).  ``g0`` and ``f0`` replace the paper's forms (see :mod:`theory.model`).
+    ``model`` (a :class:`~theory.model.Model`) replaces e, epsilon, nu_s, g0 and f0 at once.
     ``guess`` is a previous solution to start from.  Always returns a :class:`Solution`.
     """
     t0 = time.perf_counter()
     U = _check_U(U)
     tol = _check_tol(tol)
-    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
+    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
     problem = make_problem(case, U, model, psi, H)
     limit = be_collapse_limit(model, psi) if case == "BE" else {}
     return _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0)
@@ -695,11 +712,7 @@ def _with(problem: Problem, attr: str, value: float) -> Problem:
         def b(bd):
             return Boundary("bumpy", float(value)) if bd.kind == "bumpy" else bd
         return dataclasses.replace(problem, bottom=b(problem.bottom), top=b(problem.top))
-    m = problem.model
-    kw = {"e": m.e, "epsilon": m.epsilon, "nu_s": m.nu_s, "g0": None if attr == "nu_s" else m.g0_form,
-          "f0": m.f0_form}
-    kw[attr] = float(value)
-    return dataclasses.replace(problem, model=Model(**kw))
+    return dataclasses.replace(problem, model=problem.model.replace(**{attr: float(value)}))
 
 
 def _tangent(problem: Problem, attr: str, value: float, sol: Solution) -> np.ndarray | None:
@@ -779,7 +792,8 @@ def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth):
 
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
-          mu=None, g0=None, f0=None, tol: float = 1e-10, max_nodes: int = NODES_MAX) -> list[Solution]:
+          mu=None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
+          max_nodes: int = NODES_MAX) -> list[Solution]:
     """Solutions at each U by continuation, returned in the order given.
 
     The sweep starts at the value nearest U = 1 (where a cold start is reliable) and continues
@@ -787,7 +801,7 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
     """
     U_values = [_check_U(U) for U in U_values]
     tol = _check_tol(tol)
-    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu)
+    case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
     if not U_values:
         return []
     problem = make_problem(case, U_values[0], model, psi, H)
