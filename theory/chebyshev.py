@@ -119,10 +119,8 @@ def coefficients(values: np.ndarray) -> np.ndarray:
 
 
 def tail(values: np.ndarray) -> float:
-    """Size of the last three Chebyshev coefficients relative to the largest: a resolution gauge."""
-    c = np.abs(coefficients(values))
-    scale = c.max()
-    return float(c[-3:].max() / scale) if scale > 0 else 0.0
+    """Largest magnitude among the last three Chebyshev coefficients: a resolution gauge."""
+    return float(np.abs(coefficients(values)[-3:]).max())
 
 
 def cumulative(values: np.ndarray) -> np.ndarray:

@@ -190,20 +190,22 @@ class Scene:
         if mu is not None:
             mu = _check_range("mu", mu, 0, None, lo_open=False, where=where)
         eps, nu_s = params.get("epsilon"), params.get("nu_s")
-        if eps is None or nu_s is None:
-            lookup = DEFAULTS["mu"] if mu is None else mu
+        if mu is None:
+            # paper defaults: mu = 0.5 with epsilon = 0.53 and nu_s = 0.587
+            mu = DEFAULTS["mu"]
+            eps = FRICTION_TABLE[mu][0] if eps is None else eps
+            nu_s = FRICTION_TABLE[mu][1] if nu_s is None else nu_s
+        elif eps is None or nu_s is None:
             if mu == 0.0 and eps is None:
                 eps = e  # frictionless spheres: no rotational dissipation, epsilon = e
-            if (eps is None or nu_s is None) and lookup in FRICTION_TABLE and (e == DEFAULTS["e"]):
-                t_eps, t_nus = FRICTION_TABLE[lookup]
+            if (eps is None or nu_s is None) and mu in FRICTION_TABLE and e == DEFAULTS["e"]:
+                t_eps, t_nus = FRICTION_TABLE[mu]
                 eps = t_eps if eps is None else eps
                 nu_s = t_nus if nu_s is None else nu_s
             if eps is None or nu_s is None:
                 missing = "epsilon" if eps is None else "nu_s"
-                raise ParameterError(missing, None, f"must be given: the literature table has entries only for "
-                                     f"e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
-        if mu is None:
-            mu = DEFAULTS["mu"] if (eps, nu_s) == FRICTION_TABLE[DEFAULTS["mu"]] else None
+                raise ParameterError(missing, None, f"must be given with mu = {mu:g}: the literature table has "
+                                     f"entries only for e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
         eps = _check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
         nu_s = _check_range("nu_s", nu_s, 0.4, 0.64, where=where)
         psi = H = None

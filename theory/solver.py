@@ -28,6 +28,7 @@ import functools
 import logging
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -202,9 +203,17 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     return R, Jm
 
 
-def _scales(z, N):
+FLUX_FLOOR = 1e-3  # fluxes are measured against max(|Q|, FLUX_FLOOR * s U), the work of the stress
+
+
+def _flux_scale(problem: Problem, z, N) -> float:
     nu, Q, s, delta = _unpack(z, N)
-    qs = max(float(np.max(np.abs(Q))), 1e-300)
+    return max(float(np.max(np.abs(Q))), FLUX_FLOOR * abs(s) * problem.U, 1e-300)
+
+
+def _scales(problem, z, N):
+    nu, Q, s, delta = _unpack(z, N)
+    qs = _flux_scale(problem, z, N)
     sc = np.empty_like(z)
     sc[:N + 1] = 1.0
     sc[N + 1:2 * N + 2] = qs
@@ -234,7 +243,9 @@ def _max_step(problem, z, dz, N):
 
 def _factor(Jm):
     try:
-        lu = scipy.linalg.lu_factor(Jm, check_finite=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)  # singular: reported as a status
+            lu = scipy.linalg.lu_factor(Jm, check_finite=False)
     except (ValueError, np.linalg.LinAlgError):
         return None
     d = np.diag(lu[0])
@@ -262,7 +273,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             if lu is None:
                 return z, "singular", it, None
         dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
-        sc = _scales(z, N)
+        sc = _scales(problem, z, N)
         norm = float(np.max(np.abs(dz) / sc))
         if not fresh and not norm <= CHORD_CONTRACTION * prev:
             R, Jm = residual(problem, z, N)
@@ -502,7 +513,7 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     if np.any(nu_t >= m.nu_s) or np.any(nu_t <= 0):
         return math.inf
     A, _, B, _, C, _ = m.interior(nu_t)
-    qs = max(float(np.max(np.abs(Q))), 1e-300)
+    qs = _flux_scale(problem, z, N)
     r1 = np.max(np.abs(dnu_t - delta * Q_t * A)) / max(delta * float(np.max(np.abs(A))) * qs, 1e-300)
     prod, diss = delta * s * s * B, delta * C / s
     r2 = np.max(np.abs(dQ_t - (prod - diss))) / np.max(prod + diss)
@@ -539,26 +550,25 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
     return sol
 
 
-def _resolution(z, N) -> float:
-    """Relative size of the last Chebyshev coefficients of nu (about its mean) and Q."""
+def _resolution(problem, z, N) -> float:
+    """Last Chebyshev coefficients of nu relative to nu, and of Q relative to the flux scale."""
     nu, Q, _, _ = _unpack(z, N)
-    return max(cheb.tail(nu - nu.mean()) * np.ptp(nu) / nu.mean(), cheb.tail(Q))
+    return max(cheb.tail(nu) / float(np.mean(nu)), cheb.tail(Q) / _flux_scale(problem, z, N))
 
 
-def _nodes_needed(z, N, tol) -> int:
+def _nodes_needed(problem, z, N, tol) -> int:
     """N at which the coefficients should reach tol, from their geometric decay rate."""
     nu, Q, _, _ = _unpack(z, N)
     need = N
-    for v, scale in ((nu - nu.mean(), np.ptp(nu) / nu.mean()), (Q, 1.0)):
+    for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
         c = np.abs(cheb.coefficients(v))
-        cmax = c.max()
-        if cmax == 0:
-            continue
         k = np.arange(N // 2, N + 1)
-        logc = np.log(np.maximum(c[k] / cmax * scale, 1e-300))
-        rate = -np.polyfit(k, logc, 1)[0] if len(k) > 2 else 0.0
-        if rate > 0.05:
-            need = max(need, int(math.ceil(k[-1] + (logc.max() - math.log(tol)) / rate)) + 2)
+        logc = np.log(np.maximum(c[k] / scale, 1e-300))
+        if logc.max() <= math.log(tol):
+            continue
+        slope, intercept = np.polyfit(k, logc, 1)
+        if slope < -0.05:  # geometric decay: extrapolate the fitted line down to tol
+            need = max(need, int(math.ceil((intercept - math.log(tol)) / -slope)) + 2)
         else:
             need = max(need, int(math.ceil(N * REFINE_FACTOR)))
     return need
@@ -583,12 +593,12 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
             total += iters
             if status != "converged":
                 return _build_solution(problem, case, params, z, N, status, total, t0)
-            res = _resolution(z, N)
+            res = _resolution(problem, z, N)
             if res <= tol:
                 break
             if N >= max_nodes:
                 return _build_solution(problem, case, params, z, N, "resolution", total, t0, res)
-            N_new = min(max_nodes, max(N + 4, min(_nodes_needed(z, N, tol), 2 * N)))
+            N_new = min(max_nodes, max(N + 4, min(_nodes_needed(problem, z, N, tol), 2 * N)))
             z, N = resample(z, N, N_new), N_new
         check = residual_check(problem, z, N)
     status = "converged" if check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR) else "residual"
