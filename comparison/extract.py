@@ -1,0 +1,191 @@
+"""From dumps (or a run folder) to :class:`~comparison.profiles.Profiles`.
+
+:class:`Extraction` follows MDAnalysis's ``AnalysisBase``: every parameter and every file
+header is checked in ``__init__``; :meth:`Extraction.run` reads the frames; ``results`` raises
+:class:`~comparison.errors.NotComputedError` until then.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from theory.errors import ParameterError
+
+from .errors import DumpError, NotComputedError
+from .profiles import AXES, ProfileAccumulator, Profiles
+from .reader import LammpsDump, iter_contacts
+from .slabs import make_edges
+
+log = logging.getLogger(__name__)
+
+DEFAULT_BIN_FRACTION = 0.25   # default bin width, in diameters
+DEFAULT_BLOCK_FRAMES = 10
+
+
+class Extraction:
+    """Bin LAMMPS dumps into profiles across the gap.
+
+    dumps:        one or more per-atom dumps, in time order (a frame repeated at a file
+                  boundary, as after a restart, is used once)
+    contacts:     matching contact dumps (``dump local``, same steps), or None for no stress
+    bin_width:    slab width; default a quarter of the flowing spheres' mean diameter
+    edges:        explicit bin edges (overrides bin_width/range); else from the first frame's
+                  box along ``axis``, widened by the largest radius, one edge at the box's
+                  lower bound (where LAMMPS's ``bin/1d ... lower`` starts)
+    start_step, stop_step: frames outside [start, stop] are skipped
+    dt, diameter, density: what a bare dump lacks (see :class:`~comparison.reader.LammpsDump`)
+    """
+
+    def __init__(self, dumps, *, contacts=None, bin_width=None, axis="y", flow="x", edges=None,
+                 block_frames=DEFAULT_BLOCK_FRAMES, flow_types=(1,), dt=None, diameter=None, density=None,
+                 start_step=None, stop_step=None, meta=None):
+        if isinstance(dumps, (str, Path)):
+            dumps = [dumps]
+        if not dumps:
+            raise ParameterError("dumps", None, "give at least one dump file")
+        if axis not in AXES:
+            raise ParameterError("axis", axis, "must be one of x, y, z")
+        if flow not in AXES or flow == axis:
+            raise ParameterError("flow", flow, f"must be one of x, y, z other than the axis {axis}")
+        if bin_width is not None and not (isinstance(bin_width, (int, float)) and math.isfinite(bin_width)
+                                          and bin_width > 0):
+            raise ParameterError("bin_width", bin_width, "must be a finite number > 0")
+        if not (isinstance(block_frames, int) and block_frames >= 1):
+            raise ParameterError("block_frames", block_frames, "must be an integer >= 1")
+        self.dumps = [LammpsDump(p, dt=dt, diameter=diameter, density=density) for p in dumps]
+        if contacts is not None:
+            if isinstance(contacts, (str, Path)):
+                contacts = [contacts]
+            for c in contacts:
+                if not Path(c).is_file():
+                    raise ParameterError("contacts", str(c), "file not found")
+            contacts = [Path(c) for c in contacts]
+        self.contacts = contacts
+        self.bin_width = bin_width
+        self.axis, self.flow = axis, flow
+        self.edges = None if edges is None else np.asarray(edges, dtype=float)
+        self.block_frames = block_frames
+        self.flow_types = tuple(flow_types)
+        self.start_step, self.stop_step = start_step, stop_step
+        self.meta = dict(meta or {})
+        self._results = None
+        self.timing = None
+
+    def __repr__(self):
+        return (f"Extraction(dumps={[str(d.path) for d in self.dumps]}, bin_width={self.bin_width}, "
+                f"axis={self.axis!r}, block_frames={self.block_frames})")
+
+    @property
+    def results(self) -> Profiles:
+        if self._results is None:
+            raise NotComputedError("Extraction.results", "call run() first")
+        return self._results
+
+    # ------------------------------------------------------------------ frames
+    def _frames(self):
+        last = None
+        for dump in self.dumps:
+            for fr in dump:
+                if last is not None and fr.step <= last[0]:
+                    if fr.step == last[0]:
+                        continue  # the first frame of a continued run repeats the last one
+                    raise DumpError(dump.path, fr.index, f"steps go backwards ({last[0]} then {fr.step}): "
+                                    "give the dumps in time order", fr.step)
+                last = (fr.step, dump.path)
+                if self.start_step is not None and fr.step < self.start_step:
+                    continue
+                if self.stop_step is not None and fr.step > self.stop_step:
+                    continue
+                yield fr
+
+    def _contact_frames(self):
+        last = None
+        for path in self.contacts:
+            for c in iter_contacts(path):
+                if last is not None and c.step == last:
+                    continue
+                last = c.step
+                yield path, c
+
+    def run(self) -> "Extraction":
+        t0 = _time.perf_counter()
+        acc = None
+        citer = self._contact_frames() if self.contacts else None
+        pending = None
+        n_pf = 0
+        last_step = None
+        for fr in self._frames():
+            if acc is None:
+                acc = self._accumulator(fr)
+            cf = None
+            if citer is not None:
+                while pending is None or pending[1].step < fr.step:
+                    pending = next(citer, None)
+                    if pending is None:
+                        raise DumpError(self.contacts[-1], None, f"has no contact frame at step {fr.step} "
+                                        "(the contact dump must be written at the dump's steps)")
+                if pending[1].step != fr.step:
+                    raise DumpError(pending[0], pending[1].index, f"has no contact frame at step {fr.step} "
+                                    f"(next is step {pending[1].step})", pending[1].step)
+                cf = pending[1]
+            acc.add_frame(fr, cf)
+            n_pf += fr.n_atoms
+            last_step = fr.step
+        if acc is None:
+            raise ParameterError("frames", 0, "no frames in the chosen step range")
+        acc.finish(last_step)
+        meta = {"sources": [str(d.path) for d in self.dumps],
+                "contacts": [str(c) for c in self.contacts] if self.contacts else [],
+                "dt": self.dumps[0].dt, **self.meta}
+        self._results = acc.result(**meta)
+        elapsed = _time.perf_counter() - t0
+        self.timing = {"seconds": elapsed, "particle_frames": n_pf,
+                       "particle_frames_per_second": n_pf / elapsed if elapsed > 0 else math.inf}
+        log.info("extracted %d particle-frames in %.2f s (%.3g per second)", n_pf, elapsed,
+                 self.timing["particle_frames_per_second"])
+        return self
+
+    def _accumulator(self, fr) -> ProfileAccumulator:
+        a = AXES[self.axis]
+        flow = np.isin(fr.types, self.flow_types)
+        if not flow.any():
+            raise ParameterError("flow_types", list(self.flow_types), f"no atom of these types in the first frame "
+                                 f"(types present: {sorted(set(fr.types.tolist()))})")
+        if self.edges is not None:
+            edges = self.edges
+        else:
+            w = self.bin_width
+            if w is None:
+                w = DEFAULT_BIN_FRACTION * 2.0 * float(np.mean(fr.radius[flow]))
+            rmax = float(fr.radius.max())
+            edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=fr.lo[a])
+        area = float(np.prod(np.delete(fr.length, a)))
+        return ProfileAccumulator(edges, area, axis=self.axis, flow=self.flow, flow_types=self.flow_types,
+                                  block_frames=self.block_frames)
+
+
+def extract(dumps, **kwargs) -> Profiles:
+    """Shortcut: ``Extraction(dumps, **kwargs).run().results``."""
+    return Extraction(dumps, **kwargs).run().results
+
+
+def extract_run(run, **kwargs) -> Profiles:
+    """Profiles of a finished run folder; its scene and summary supply what the dump lacks."""
+    from .runfolder import RunFolder
+
+    rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
+    kwargs.setdefault("dt", rf.dt)
+    kwargs.setdefault("diameter", 1.0)
+    kwargs.setdefault("density", 1.0)
+    if rf.contacts is not None:
+        kwargs.setdefault("contacts", rf.contacts)
+    if rf.t_steady is not None and rf.dt and "start_step" not in kwargs:
+        kwargs["start_step"] = int(math.ceil(rf.t_steady / rf.dt - 1e-9))
+    meta = kwargs.pop("meta", {})
+    meta = {"run": str(rf.path), "scene_hash": rf.scene.hash, **meta}
+    return Extraction(rf.dump, meta=meta, **kwargs).run().results
