@@ -1,0 +1,350 @@
+"""The LAMMPS deck for one scene: plane shear between bumpy walls at fixed pressure.
+
+:func:`plan` turns a scene into the numbers of a run (geometry, contact model, output
+intervals); :func:`render_deck` writes them as a deck that reads like one written by hand (a
+block of ``index`` variables under banner comments, then the commands that use them, with
+explicit conditional blocks generated here, not text substitution); :func:`write_deck` lays
+out a run folder with ``scene.toml``, ``walls.data`` (the box and the glued wall spheres) and
+``deck.in``.  The deck runs as it is: ``mpirun -np 2 lmp -in deck.in`` in the run folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from theory.errors import ParameterError
+from theory.scene import DemSettings, Scene
+
+from . import contact, walls
+
+#: Volume fraction of the dilute random insertion of the flowing spheres.
+INSERT_FRACTION = 0.20
+#: Durations, in d (rho/p)^(1/2).
+T_PREP = 20.0          # compaction at rest
+T_SHEAR_HAND = 50.0    # shear before production when the deck runs by hand
+T_SEGMENT = 1.0        # between restart files and control checks
+T_WALLS = 0.05         # averaging interval of a walls.dat row
+T_DUMP = 2.0           # between dump frames
+CHUNK_EVERY = 10       # steps between samples of the binned averages
+CHUNK_WIDTH = 0.2      # bin width in y, d
+#: Extra room above the top wall at insertion, d (the layer dilates under shear).
+HEADROOM = 4.0
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: Scene
+    dem: DemSettings
+    Lx: float
+    Lz: float
+    bottom: walls.WallArray
+    top: walls.WallArray
+    n_flow: int
+    y_top0: float
+    y_ins_lo: float
+    y_ins_hi: float
+    ylo: float
+    yhi: float
+    kn: float
+    kt: float
+    t_c: float
+    dt: float
+    n_walls: int
+    n_seg: int
+    n_dump: int
+    t_prep: float = T_PREP
+
+    @property
+    def wall_area(self) -> float:
+        return self.Lx * self.Lz
+
+    @property
+    def n_wall(self) -> int:
+        return self.bottom.n + self.top.n
+
+    @property
+    def frictional(self) -> bool:
+        return bool(self.scene.mu)
+
+
+def _dem(scene: Scene) -> DemSettings:
+    return scene.dem if scene.dem is not None else DemSettings()
+
+
+def plan(scene: Scene) -> Plan:
+    """The numbers of a run for a scene (BB only: the DEM has two bumpy walls)."""
+    if scene.case != "BB":
+        raise ParameterError("case", scene.case, "the DEM runs case BB only (two bumpy walls; H sets the hold-up)")
+    dem = _dem(scene).validate()
+    bottom, top = walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed)
+    Lx, Lz = bottom.Lx, bottom.Lz
+    area = Lx * Lz
+    n_flow = max(1, round(scene.H * area))
+    h_ins = n_flow * contact.SPHERE_MASS / (INSERT_FRACTION * area)
+    y_ins_lo = 1.0
+    y_ins_hi = y_ins_lo + h_ins
+    y_top0 = y_ins_hi + 1.0
+    kn = dem.stiffness
+    t_c = contact.collision_time(kn, scene.e)
+    dt = t_c / dem.timestep
+    n_walls = max(1, round(T_WALLS / dt))
+    n_dump = max(n_walls, round(T_DUMP / dt / n_walls) * n_walls)
+    n_seg = max(n_walls, round(T_SEGMENT / dt / n_walls) * n_walls)
+    n_seg = math.lcm(n_seg, n_walls)
+    return Plan(scene=scene, dem=dem, Lx=Lx, Lz=Lz, bottom=bottom, top=top, n_flow=n_flow,
+                y_top0=y_top0, y_ins_lo=y_ins_lo, y_ins_hi=y_ins_hi, ylo=-2.0,
+                yhi=y_top0 + HEADROOM + 2.0, kn=kn, kt=contact.KT_OVER_KN * kn, t_c=t_c, dt=dt,
+                n_walls=n_walls, n_seg=n_seg, n_dump=n_dump)
+
+
+def _g(x: float) -> str:
+    """A number as LAMMPS reads it back exactly."""
+    return repr(float(x)) if isinstance(x, float) else str(x)
+
+
+def render_walls_data(p: Plan) -> str:
+    """LAMMPS data file (atom_style sphere): the box and the wall spheres of types 2 and 3."""
+    lines = [f"shearband walls: {p.bottom.layout} arrays, psi = {p.scene.psi!r}, "
+             f"realised psi = {p.bottom.psi!r} (bottom) {p.top.psi!r} (top)", "",
+             f"{p.n_wall} atoms", "3 atom types", "",
+             f"0.0 {_g(p.Lx)} xlo xhi", f"{_g(p.ylo)} {_g(p.yhi)} ylo yhi", f"0.0 {_g(p.Lz)} zlo zhi", "",
+             "Atoms # sphere", ""]
+    k = 0
+    for typ, arr, y in ((2, p.bottom, 0.0), (3, p.top, p.y_top0)):
+        for x, z in arr.xz:
+            k += 1
+            lines.append(f"{k} {typ} 1.0 1.0 {float(x)!r} {float(y)!r} {float(z)!r}")
+    return "\n".join(lines) + "\n"
+
+
+def _banner(title: str) -> list[str]:
+    return ["", "# " + "-" * 76, f"# {title}", "# " + "-" * 76]
+
+
+def render_deck(p: Plan) -> str:
+    """The deck text.  Every value a user may change is an ``index`` variable at the top."""
+    s, d = p.scene, p.dem
+    L: list[str] = []
+    add = L.append
+    add("# " + "=" * 76)
+    add("# shearband: steady plane shear of identical spheres between rigid bumpy walls")
+    add("# at fixed pressure (Berzi & Jenkins 2015, Phys. Fluids 27, 033303)")
+    add(f"# scene {s.name or s.case} ({s.short_hash}): case {s.case}, U = {s.U!r}, H = {s.H!r}, "
+        f"psi = {s.psi!r}, e = {s.e!r}, mu = {s.mu!r}")
+    add("#")
+    add("# Units: d = rho = p = 1 (units lj): sphere mass pi/6, velocities in (p/rho)^(1/2),")
+    add("# times in d (rho/p)^(1/2).  Atom types: 1 flowing, 2 bottom wall, 3 top wall.")
+    add("# Run by hand in this folder:   mpirun -np 2 lmp -in deck.in")
+    add("# Phases: preparation (compaction at rest), shear, production; by hand each")
+    add("# phase lasts a fixed time, under `shearband dem run` the harness ends shear at")
+    add("# steady state and production at the target standard error of s/p.")
+    add("# " + "=" * 76)
+
+    L += _banner("parameters (index variables: override with  -var NAME VALUE)")
+    v = [
+        ("U", _g(s.U), "top-wall velocity in x, (p/rho)^(1/2)"),
+        ("p", "1.0", "load on the top wall per unit area"),
+        ("e", _g(s.e), "normal coefficient of restitution"),
+    ]
+    if p.frictional:
+        v.append(("mu", _g(s.mu), "contact (sliding) friction"))
+    v += [
+        ("kn", _g(p.kn), "normal stiffness k/(p d)"),
+    ]
+    if p.frictional:
+        v.append(("kt", _g(p.kt), f"tangential stiffness ({contact.KT_OVER_KN:.6g} kn)"))
+    v += [
+        ("dt", _g(p.dt), f"time step: binary collision time {p.t_c!r} / {d.timestep!r}"),
+        ("n_flow", str(p.n_flow), f"flowing spheres: H {s.H!r} x wall area {p.wall_area!r}"),
+        ("seed", str(s.seed), "random seed of the insertion"),
+        ("t_prep", _g(p.t_prep), "preparation: compaction at rest"),
+        ("t_shear", _g(T_SHEAR_HAND), "shear before production (the harness ends it at steady state)"),
+        ("t_prod", _g(d.max_time), "production time limit"),
+        ("n_seg", str(p.n_seg), "steps per segment (restart file, control check)"),
+        ("n_walls", str(p.n_walls), "steps averaged into one row of walls.dat"),
+        ("n_dump", str(p.n_dump), "steps between dump frames"),
+        ("control", "0", "1: read control.in after each segment (the harness sets steady, stop there)"),
+        ("resume", "0", "1: continue from the restart file resume_file"),
+        ("resume_file", "none", "restart file to continue from"),
+        ("resume_phase", "prep", "phase to continue: prep, shear or prod"),
+        ("t_prod_start", "-1", "time production started (when resuming production)"),
+    ]
+    w = max(len(n) for n, _, _ in v)
+    wv = max(len(val) for _, val, _ in v)
+    for name, val, note in v:
+        add(f"variable {name:<{w}} index {val:<{wv}}  # {note}")
+    add("")
+    add("# derived values")
+    add("variable load        equal -v_p*lx*lz/count(top)      # per top-wall sphere, in y")
+    add("variable steady      equal 0")
+    add("variable stop        equal 0")
+
+    L += _banner("system: box and wall spheres from walls.data, flowing spheres at random")
+    add("units           lj")
+    add("atom_style      sphere")
+    add("atom_modify     map array")
+    add("dimension       3")
+    add("boundary        p f p")
+    add("comm_modify     vel yes")
+    add("newton          off")
+    add("processors      * 1 *                  # split x and z only: the spheres fill a slab in y")
+    add('if "${resume} == 1" then "jump SELF resume_system"')
+    add("read_data       walls.data")
+    add(f"region          insertion block INF INF {_g(p.y_ins_lo)} {_g(p.y_ins_hi)} INF INF units box")
+    add("create_atoms    1 random ${n_flow} ${seed} insertion overlap 1.0 maxtry 1000 units box")
+    add("set             type 1 diameter 1.0")
+    add("set             type 1 density 1.0")
+    add("velocity        all set 0.0 0.0 0.0 units box")
+    add("jump            SELF system_ready")
+    add("label           resume_system")
+    add("read_restart    ${resume_file}")
+    add("label           system_ready")
+    add("group           flow type 1")
+    add("group           bottom type 2")
+    add("group           top type 3")
+
+    L += _banner("contacts: linear spring-dashpot, damping that realises e exactly")
+    add("pair_style      granular")
+    if p.frictional:
+        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
+        add(f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{mu}}")
+    else:
+        add("# frictionless: LAMMPS needs a tangential keyword; this one gives zero force")
+        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
+        add("                tangential linear_nohistory 0.0 0.0")
+    add("neighbor        0.2 bin")
+    add("neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3")
+    add("timestep        ${dt}")
+
+    L += _banner("walls: bottom frozen; top rigid, free in y under the load p A, x velocity set")
+    add("fix             integrate flow nve/sphere")
+    add("fix             bottom_wall bottom freeze")
+    add("fix             top_load top addforce 0.0 v_load 0.0")
+    add('if "${resume} == 0" then "velocity top set 0.0 0.0 0.0 units box"')
+    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+
+    L += _banner("measurements")
+    add("variable        y_bottom  equal xcm(bottom,y)")
+    add("variable        y_top     equal xcm(top,y)")
+    add("variable        gap       equal v_y_top-v_y_bottom")
+    add("variable        t         equal time")
+    add("compute         ymin flow reduce min y")
+    add("compute         ymax flow reduce max y")
+    add("compute         vtop top reduce ave vx vy")
+    add("variable        clear_bottom equal c_ymin-v_y_bottom")
+    add("variable        clear_top    equal v_y_top-c_ymax")
+    add("compute         ke_flow flow ke")
+    add("compute         dist all pair/local dist cutoff radius")
+    add("compute         max_overlap all reduce max c_dist inputs local")
+    add("compute         min_dist all reduce min c_dist inputs local")
+    add("variable        overlap equal 1.0-c_min_dist")
+    add("variable        wmode string file")
+    add('if "${resume} == 1" then "variable wmode string append"')
+    add("# forces on the walls from the flowing spheres: fix freeze and fix addforce report the")
+    add("# total force on their group before they change it")
+    add("fix             walls_out all ave/time 1 ${n_walls} ${n_walls} v_t v_gap &")
+    add("                f_top_load[1] f_top_load[2] f_top_load[3] &")
+    add("                f_bottom_wall[1] f_bottom_wall[2] f_bottom_wall[3] &")
+    add("                v_y_bottom v_y_top c_vtop[1] c_vtop[2] &")
+    add('                ${wmode} walls.dat format " %20.15g" &')
+    add('                title2 "# step time gap Ftop_x Ftop_y Ftop_z Fbot_x Fbot_y Fbot_z '
+        'y_wall_bottom y_wall_top vtop_x vtop_y"')
+    add("fix             diag_out all ave/time ${n_walls} 1 ${n_walls} v_t c_ke_flow v_overlap &")
+    add("                v_clear_bottom v_clear_top ${wmode} diag.dat format \" %20.15g\" &")
+    add('                title2 "# step time ke_flow max_overlap clear_bottom clear_top"')
+    add("thermo          ${n_seg}")
+    add("thermo_style    custom step time v_gap f_top_load[1] f_top_load[2] c_ke_flow v_overlap cpu")
+    add("thermo_modify   norm no flush yes")
+    add('if "${resume} == 1" then "jump SELF ${resume_phase}"')
+
+    L += _banner("phase 1, preparation: compaction at rest under the load")
+    add("label           prep")
+    add('print           "SHEARBAND phase prep step $(step) time $(time)"')
+    add("label           prep_loop")
+    add("run             ${n_seg}")
+    add("write_restart   restart/step.$(step).restart")
+    add('print           "SHEARBAND restart $(step) prep" append restart/index.txt screen yes')
+    add('if "$(time) < ${t_prep}" then "jump SELF prep_loop"')
+
+    L += _banner("phase 2, shear: the top wall moves at U")
+    add("label           shear_start")
+    add("unfix           top_wall")
+    add("velocity        top set ${U} 0.0 0.0 units box")
+    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+    add("variable        t_shear_end equal $(time)+${t_shear}")
+    add("label           shear")
+    add('print           "SHEARBAND phase shear step $(step) time $(time)"')
+    add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
+    add("label           shear_loop")
+    add("run             ${n_seg}")
+    add("write_restart   restart/step.$(step).restart")
+    add('print           "SHEARBAND restart $(step) shear" append restart/index.txt screen yes')
+    add('if "${control} == 1" then "include control.in"')
+    add('if "${steady} == 0 && $(time) < ${t_shear_end}" then "jump SELF shear_loop"')
+
+    L += _banner("phase 3, production: dumps, binned averages, wall forces")
+    add("label           prod")
+    add('if "${t_prod_start} < 0" then "variable t_prod_begin equal $(time)" &')
+    add('                else "variable t_prod_begin equal ${t_prod_start}"')
+    add("variable        t_prod_end equal ${t_prod_begin}+${t_prod}")
+    add('print           "SHEARBAND phase prod step $(step) time $(time)"')
+    add("variable        append string no")
+    add('if "${resume} == 1" then "variable append string yes"')
+    add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz")
+    add('dump_modify     production sort id format float %20.15g append ${append}')
+    if d.stresses:
+        add("# contacts: force on atom id1 from atom id2 = (fn_x, fn_y, fn_z) + (ft_x, ft_y, ft_z);")
+        add("# branch (bx, by, bz) = x(id1) - x(id2), minimum image")
+        add("compute         contact_ids all property/local patom1 patom2 cutoff radius")
+        add("compute         contact_f all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius")
+        add("dump            contacts all local ${n_dump} contacts.dump c_contact_ids[1] c_contact_ids[2] &")
+        add("                c_contact_f[1] c_contact_f[2] c_contact_f[3] c_contact_f[4] c_contact_f[5] &")
+        add("                c_contact_f[6] c_contact_f[7] c_contact_f[8] c_contact_f[9]")
+        names = ["id1", "id2", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z", "bx", "by", "bz"]
+        cols = " ".join(f"colname {k} {n}" for k, n in enumerate(names, 1))
+        add(f"dump_modify     contacts {cols} &")
+        add("                format float %20.15g append ${append}")
+    add(f"compute         bins flow chunk/atom bin/1d y 0.0 {_g(CHUNK_WIDTH)} units box")
+    add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
+    add("                density/number vx ${wmode} chunks.dat format %20.15g")
+    add("label           prod_loop")
+    add("run             ${n_seg}")
+    add("write_restart   restart/step.$(step).restart")
+    add('print           "SHEARBAND restart $(step) prod" append restart/index.txt screen yes')
+    add('if "${control} == 1" then "include control.in"')
+    add('if "${stop} == 0 && $(time) < ${t_prod_end}" then "jump SELF prod_loop"')
+    add('print           "SHEARBAND done step $(step) time $(time)"')
+    return "\n".join(L) + "\n"
+
+
+def run_folder_name(scene: Scene) -> str:
+    return f"{scene.name or scene.case}-{scene.short_hash}"
+
+
+def resolve_folder(scene: Scene, out_dir, exact: bool = False) -> Path:
+    out = Path(out_dir)
+    if exact or out.name == run_folder_name(scene):
+        return out
+    return out / run_folder_name(scene)
+
+
+def write_deck(scene: Scene, out_dir, exact: bool = False) -> Path:
+    """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path."""
+    p = plan(scene)
+    folder = resolve_folder(scene, out_dir, exact)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "restart").mkdir(exist_ok=True)
+    (folder / "scene.toml").write_text(scene.to_toml())
+    (folder / "walls.data").write_text(render_walls_data(p))
+    deck = folder / "deck.in"
+    deck.write_text(render_deck(p))
+    return deck
+
+
+def with_dem(scene: Scene, **changes) -> Scene:
+    """The scene with DEM settings changed (validated)."""
+    dem = dataclasses.replace(_dem(scene), **changes).validate()
+    return dataclasses.replace(scene, dem=dem)

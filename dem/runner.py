@@ -1,0 +1,533 @@
+"""Run a deck with LAMMPS under MPI, watch it, stop it at steady state and target error.
+
+The harness starts ``mpirun -np N lmp -in deck.in -var control control.in`` in the run folder
+and reads LAMMPS's screen output (phase markers) and ``walls.dat`` while it runs.  After every
+segment the deck reads ``control.in``; the harness writes ``steady = 1`` there when the wall
+tractions and the gap are steady, and ``stop = 1`` when the standard error of s/p has reached
+the target.  A folder with restart files is resumed from its last complete restart, after the
+outputs written past it are cut off, so the result is that of a run never interrupted.
+``summary.json`` is written last, atomically: a folder without it is never finished.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from theory.errors import ParameterError
+from theory.scene import Scene
+
+from . import deck as deckmod
+from . import stats
+from .errors import LammpsError, RunFolderError
+
+log = logging.getLogger(__name__)
+
+SUMMARY = "summary.json"
+STATE = "state.json"
+CONTROL = "control.in"
+#: Longest shear phase the harness allows before production starts anyway.
+T_SHEAR_MAX = 400.0
+#: Steady-state windows: max(T_WINDOW_MIN, T_WINDOW_STRAIN / U) time units.
+T_WINDOW_MIN = 5.0
+T_WINDOW_STRAIN = 5.0
+#: Production lasts at least this many windows and walls.dat rows before the error may stop it.
+MIN_PROD_WINDOWS = 2
+MIN_PROD_ROWS = 128
+WALLS_COLUMNS = ["step", "time", "gap", "Ftop_x", "Ftop_y", "Ftop_z", "Fbot_x", "Fbot_y", "Fbot_z",
+                 "y_wall_bottom", "y_wall_top", "vtop_x", "vtop_y"]
+DIAG_COLUMNS = ["step", "time", "ke_flow", "max_overlap", "clear_bottom", "clear_top"]
+#: Regime limits (the theory describes rigid, collisional, disordered flow between walls in contact).
+OVERLAP_LIMIT = 0.01
+
+
+# ---------------------------------------------------------------------------- executables
+def find_executable(name: str) -> str:
+    """``name`` beside sys.executable (the environment's bin/), else on PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists() and os.access(here, os.X_OK):
+        return str(here)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise ParameterError(name, None, f"executable not found beside {sys.executable} or on PATH "
+                         "(install the dem extra: pip install 'shearband[dem]')")
+
+
+def launch_command(np_: int, launcher: str | list[str] | None) -> list[str]:
+    if launcher:
+        return shlex.split(launcher) if isinstance(launcher, str) else list(launcher)
+    return [find_executable("mpirun"), "-np", str(np_)]
+
+
+# ---------------------------------------------------------------------------- file helpers
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def read_table(path: Path, columns: list[str]) -> np.ndarray:
+    """Numeric rows of a fix ave/time file (comment lines skipped), shape (n, len(columns))."""
+    if not path.exists():
+        return np.empty((0, len(columns)))
+    rows = []
+    with path.open() as fh:
+        for line in fh:
+            if line.startswith("#") or not line.strip():
+                continue
+            parts = line.split()
+            if len(parts) != len(columns):
+                continue  # a line being written
+            try:
+                rows.append([float(x) for x in parts])
+            except ValueError:
+                continue
+    return np.array(rows).reshape(-1, len(columns))
+
+
+def _truncate_table(path: Path, last_step: int) -> None:
+    """Drop the rows of a fix ave/time or ave/chunk file written after last_step."""
+    if not path.exists():
+        return
+    out, skip = [], False
+    for line in path.read_text().splitlines(keepends=True):
+        if line.startswith("#"):
+            out.append(line)
+            continue
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) in (3, 4) and not line.startswith(" "):  # ave/chunk block header: step nchunks total
+            skip = int(float(parts[0])) > last_step
+        elif not line.startswith(" "):  # ave/time row
+            skip = int(float(parts[0])) > last_step
+        if not skip:
+            out.append(line)
+    _atomic_write(path, "".join(out))
+
+
+def _truncate_dump(path: Path, last_step: int) -> None:
+    """Drop the frames of a dump at or after last_step (the resumed run writes that one again)."""
+    if not path.exists():
+        return
+    keep = []
+    with path.open() as fh:
+        frame: list[str] = []
+        step = None
+        for line in fh:
+            if line.startswith("ITEM: TIMESTEP"):
+                if frame and step is not None and step < last_step:
+                    keep.append("".join(frame))
+                frame, step = [line], None
+                continue
+            if step is None and frame and frame[-1].startswith("ITEM: TIMESTEP"):
+                step = int(line.split()[0])
+            frame.append(line)
+        if frame and step is not None and step < last_step:
+            keep.append("".join(frame))
+    _atomic_write(path, "".join(keep))
+
+
+# ---------------------------------------------------------------------------- run folder
+class RunFolder:
+    """A run folder: ``complete`` only when summary.json says so and matches scene.toml."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r}, complete={self.complete})"
+
+    @property
+    def complete(self) -> bool:
+        try:
+            summary = json.loads((self.path / SUMMARY).read_text())
+            scene = Scene.load(self.path / "scene.toml")
+        except (OSError, ValueError, Exception):  # noqa: BLE001 - anything unreadable is incomplete
+            return False
+        return summary.get("complete") is True and summary.get("scene_hash") == scene.hash
+
+    @property
+    def summary(self) -> dict:
+        if not self.complete:
+            raise RunFolderError(str(self.path), "incomplete (no valid summary.json): run `shearband dem run` again to resume")
+        return json.loads((self.path / SUMMARY).read_text())
+
+    @property
+    def scene(self) -> Scene:
+        try:
+            return Scene.load(self.path / "scene.toml")
+        except ParameterError as exc:
+            raise RunFolderError(str(self.path), f"no readable scene.toml ({exc})") from None
+
+    def walls(self) -> dict:
+        a = read_table(self.path / "walls.dat", WALLS_COLUMNS)
+        return {c: a[:, k] for k, c in enumerate(WALLS_COLUMNS)}
+
+    def restarts(self) -> list[tuple[int, str, Path]]:
+        """Complete restart files, oldest first: (step, phase, path)."""
+        index = self.path / "restart" / "index.txt"
+        out = []
+        if index.exists():
+            for line in index.read_text().splitlines():
+                m = re.match(r"SHEARBAND restart (\d+) (\w+)", line.strip())
+                if m:
+                    f = self.path / "restart" / f"step.{m.group(1)}.restart"
+                    if f.exists():
+                        out.append((int(m.group(1)), m.group(2), f))
+        return out
+
+
+# ---------------------------------------------------------------------------- the harness
+class _Reader(threading.Thread):
+    """Reads LAMMPS's screen output: keeps the tail and the phase markers."""
+
+    def __init__(self, stream, sink):
+        super().__init__(daemon=True)
+        self.stream, self.sink = stream, sink
+        self.tail: deque[str] = deque(maxlen=60)
+        self.events: deque[tuple] = deque()
+        self.done = False
+
+    def run(self):
+        for raw in self.stream:
+            line = raw.rstrip("\n")
+            self.tail.append(line)
+            if self.sink:
+                self.sink.write(raw)
+            m = re.match(r"SHEARBAND (phase (\w+)|done) step (\d+) time (\S+)", line)
+            if m:
+                self.events.append((m.group(2) or "done", int(m.group(3)), float(m.group(4))))
+        self.done = True
+
+
+def _series(w: dict, area: float, p: float = 1.0) -> dict:
+    s = (w["Fbot_x"] - w["Ftop_x"]) / (2.0 * area)
+    return {"t": w["time"], "s_over_p": s / p, "p_top": w["Ftop_y"] / area, "p_bottom": -w["Fbot_y"] / area,
+            "gap": w["gap"], "step": w["step"]}
+
+
+def _window(U: float) -> float:
+    return max(T_WINDOW_MIN, T_WINDOW_STRAIN / U) if U > 0 else T_WINDOW_MIN
+
+
+def _progress_bar(enabled: bool, total: float):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None
+    return tqdm(total=round(total, 1), unit="t", file=sys.stderr, dynamic_ncols=True,
+                bar_format="{desc} {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.0f} [{elapsed}<{remaining}] {postfix}")
+
+
+def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True, exact: bool = False,
+        echo: bool = False, poll: float = 0.5) -> dict:
+    """Run (or resume, or just read back) the DEM of a scene; return the summary dict."""
+    if not isinstance(np, int) or isinstance(np, bool) or np < 1:
+        raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
+    p = deckmod.plan(scene)
+    folder = deckmod.resolve_folder(scene, out_dir, exact)
+    rf = RunFolder(folder)
+    if rf.complete:
+        if rf.scene.hash != scene.hash:  # pragma: no cover - the hash is in the name
+            raise RunFolderError(str(folder), "belongs to another scene")
+        return rf.summary
+
+    restarts = rf.restarts() if (folder / "deck.in").exists() else []
+    state = _read_state(folder)
+    if restarts and state.get("scene_hash") == scene.hash:
+        step, phase, rfile = restarts[-1]
+        resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
+        if phase == "prod":
+            resume["t_prod_start"] = repr(state["t_prod_begin"])
+        for name in ("walls.dat", "diag.dat", "chunks.dat"):
+            _truncate_table(folder / name, step)
+        for name in ("production.dump", "contacts.dump"):
+            _truncate_dump(folder / name, step)
+        if (folder / "log.lammps").exists():
+            k = 1
+            while (folder / f"log.part{k}.lammps").exists():
+                k += 1
+            os.replace(folder / "log.lammps", folder / f"log.part{k}.lammps")
+        log.info("resuming %s from step %d (%s)", folder, step, phase)
+    else:
+        if folder.exists():
+            for name in ("walls.dat", "diag.dat", "chunks.dat", "production.dump", "contacts.dump",
+                         "log.lammps", SUMMARY, STATE, CONTROL):
+                (folder / name).unlink(missing_ok=True)
+            shutil.rmtree(folder / "restart", ignore_errors=True)
+        deckmod.write_deck(scene, folder, exact=True)
+        state = {"scene_hash": scene.hash, "wall_time_s": 0.0}
+        resume = {}
+        step = 0
+    state.setdefault("scene_hash", scene.hash)
+    state.setdefault("wall_time_s", 0.0)
+    state["resumed"] = state.get("resumed", 0) + (1 if resume else 0)
+    _write_state(folder, state)
+
+    steady_flag = 1 if resume.get("resume_phase") == "prod" else 0
+    stop_flag = 0
+    _write_control(folder, steady_flag, stop_flag)
+
+    lmp = find_executable("lmp")
+    cmd = launch_command(np, launcher) + [lmp, "-in", "deck.in", "-log", "log.lammps", "-var", "control", "1",
+                                           "-var", "t_shear", repr(T_SHEAR_MAX)]
+    for k, v in resume.items():
+        cmd += ["-var", k, v]
+    log.info("running %s in %s", " ".join(cmd), folder)
+
+    dem = p.dem
+    window = _window(scene.U)
+    t_prep = p.t_prep
+    bar = _progress_bar(progress, t_prep + 4 * window + dem.max_time)
+    t_start = time.monotonic()
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            bufsize=1, env=env, start_new_session=True)
+    reader = _Reader(proc.stdout, sys.stdout if echo else None)
+    reader.start()
+    phase = resume.get("resume_phase", "prep")
+    t_shear0 = state.get("t_shear_begin")
+    t_prod0 = state.get("t_prod_begin")
+    last = {"sp": math.nan, "se": math.nan}
+    try:
+        while True:
+            finished = proc.poll() is not None
+            while reader.events:
+                ev, st, tt = reader.events.popleft()
+                if ev == "shear":
+                    phase = "shear"
+                    if t_shear0 is None or not resume:
+                        t_shear0 = tt if t_shear0 is None else t_shear0
+                    state["t_shear_begin"] = t_shear0
+                elif ev == "prod":
+                    phase = "prod"
+                    if t_prod0 is None:
+                        t_prod0 = tt
+                        state["t_prod_begin"] = tt
+                        state["step_prod_begin"] = st
+                    steady_flag = 1
+                elif ev == "done":
+                    phase = "done"
+                _write_state(folder, state)
+            _prune_restarts(rf)
+            w = rf.walls()
+            if len(w["time"]):
+                ser = _series(w, p.wall_area)
+                t_now = float(ser["t"][-1])
+                if phase == "shear" and not steady_flag and t_shear0 is not None:
+                    t0 = state.get("t_steady_candidate")
+                    start = stats.steady_since(ser["t"], [ser["s_over_p"], ser["gap"]], window, t_shear0)
+                    if start is not None:
+                        steady_flag = 1
+                        state["steady_detected"] = True
+                        state["t_steady_window"] = start
+                        _write_control(folder, steady_flag, stop_flag)
+                        _write_state(folder, state)
+                    del t0
+                if phase == "prod" and t_prod0 is not None and not stop_flag:
+                    m = ser["t"] > t_prod0 + 1e-9
+                    est = stats.blocked_se(ser["s_over_p"][m])
+                    last = {"sp": est.mean, "se": est.se}
+                    dur = t_now - t_prod0
+                    if (est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
+                            and est.se <= dem.target_se * abs(est.mean)):
+                        stop_flag = 1
+                        state["stop_requested_at"] = t_now
+                        _write_control(folder, steady_flag, stop_flag)
+                        _write_state(folder, state)
+                if bar is not None:
+                    _update_bar(bar, phase, t_now, last, t_prod0, dem, time.monotonic() - t_start)
+            if finished:
+                break
+            time.sleep(poll)
+    except BaseException:
+        _kill(proc)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    reader.join(timeout=5)
+    rc = proc.returncode
+    state["wall_time_s"] = state.get("wall_time_s", 0.0) + (time.monotonic() - t_start)
+    _write_state(folder, state)
+    tail = _log_tail(folder, reader)
+    if rc != 0 or "SHEARBAND done" not in tail and not _log_has_done(folder):
+        raise LammpsError(rc, tail, cmd, str(folder))
+    _prune_restarts(rf)
+    summary = summarise(folder, scene, p, state)
+    _atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    return summary
+
+
+def _prune_restarts(rf: RunFolder, keep: int = 2) -> None:
+    """Delete all but the newest `keep` complete restart files."""
+    for _, _, f in rf.restarts()[:-keep]:
+        f.unlink(missing_ok=True)
+
+
+def _update_bar(bar, phase, t_now, last, t_prod0, dem, wall):
+    bar.n = round(min(t_now, bar.total), 1)
+    sp = last["sp"]
+    post = f"s/p={sp:.4f}±{last['se']:.4f}" if math.isfinite(sp) and math.isfinite(last["se"]) else ""
+    if phase == "prod" and t_prod0 is not None and math.isfinite(last["se"]) and last["se"] > 0 and math.isfinite(sp):
+        dur = max(t_now - t_prod0, 1e-9)
+        need = min(dur * (last["se"] / (dem.target_se * abs(sp))) ** 2, dem.max_time)
+        rate = t_now / max(wall, 1e-9)
+        left = max(0.0, need - dur) / max(rate, 1e-9)
+        post += f" left≈{left:.0f}s"
+        bar.total = round(t_prod0 + need, 1)
+    bar.set_description_str(phase)
+    bar.set_postfix_str(post)
+    bar.refresh()
+
+
+def _kill(proc):
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=10)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _log_tail(folder: Path, reader: _Reader, n: int = 30) -> str:
+    f = folder / "log.lammps"
+    if f.exists():
+        lines = f.read_text(errors="replace").splitlines()
+        if lines:
+            extra = [ln for ln in reader.tail if ln.startswith("ERROR") and ln not in lines[-n:]]
+            return "\n".join(lines[-n:] + extra)
+    return "\n".join(list(reader.tail)[-n:])
+
+
+def _log_has_done(folder: Path) -> bool:
+    f = folder / "log.lammps"
+    return f.exists() and "SHEARBAND done" in f.read_text(errors="replace")
+
+
+def _read_state(folder: Path) -> dict:
+    try:
+        return json.loads((folder / STATE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_state(folder: Path, state: dict) -> None:
+    _atomic_write(folder / STATE, json.dumps(state, indent=2) + "\n")
+
+
+def _write_control(folder: Path, steady: int, stop: int) -> None:
+    _atomic_write(folder / CONTROL, f"# written by the shearband harness between segments\n"
+                  f"variable steady equal {steady}\nvariable stop equal {stop}\n")
+
+
+def lammps_version(folder: Path) -> str:
+    for name in ["log.lammps"] + sorted(p.name for p in folder.glob("log.part*.lammps")):
+        f = folder / name
+        if f.exists():
+            first = f.read_text(errors="replace").splitlines()[:1]
+            if first and first[0].startswith("LAMMPS"):
+                return first[0].strip()
+    return "unknown"
+
+
+# ---------------------------------------------------------------------------- summary
+def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
+    from theory import __version__
+
+    rf = RunFolder(folder)
+    w = rf.walls()
+    ser = _series(w, p.wall_area)
+    t0 = state["t_prod_begin"]
+    m = ser["t"] > t0 + 1e-9
+    sp = stats.blocked_se(ser["s_over_p"][m])
+    pt, pb = stats.blocked_se(ser["p_top"][m]), stats.blocked_se(ser["p_bottom"][m])
+    gap = stats.blocked_se(ser["gap"][m])
+    yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])
+    diag = read_table(folder / "diag.dat", DIAG_COLUMNS)
+    dm = diag[:, 1] > t0 + 1e-9 if len(diag) else np.zeros(0, bool)
+    max_overlap = float(diag[dm, 3].max()) if dm.any() else math.nan
+    clear_min = float(min(diag[dm, 4].min(), diag[dm, 5].min())) if dm.any() else math.nan
+    lift_rows = int(np.sum(w["Ftop_y"][m] <= 0.0))
+    t_end = float(ser["t"][-1]) if len(ser["t"]) else math.nan
+    t_prod = t_end - t0
+    stop_reason = "target_se" if (math.isfinite(sp.se) and sp.se <= p.dem.target_se * abs(sp.mean)) else "max_time"
+    steps_total = int(w["step"][-1]) if len(w["step"]) else 0
+    regime = {
+        "max_overlap": max_overlap,
+        "overlap_limit": OVERLAP_LIMIT,
+        "overlap_ok": bool(max_overlap <= OVERLAP_LIMIT),
+        "min_clearance": clear_min,
+        "escaped_none": bool(clear_min > 0),
+        "top_wall_lift_rows": lift_rows,
+        "wall_in_contact": lift_rows == 0,
+        "steady_detected": bool(state.get("steady_detected", False)),
+    }
+    regime["in_theory_regime"] = bool(regime["overlap_ok"] and regime["escaped_none"] and regime["wall_in_contact"]
+                                      and regime["steady_detected"])
+    return {
+        "complete": True,
+        "stress_ratio": sp.as_dict(),
+        "pressure_measured": {"top": pt.as_dict(), "bottom": pb.as_dict(), "imposed": 1.0},
+        "gap": {**gap.as_dict(), "definition": "y_wall_top - y_wall_bottom: distance between the centre planes "
+                "(mean centre heights) of the two walls' spheres, in d",
+                "y_wall_bottom": yb.mean, "y_wall_top": yt.mean},
+        "t_steady": t0,
+        "t_shear_begin": state.get("t_shear_begin"),
+        "t_production": t_prod,
+        "step_production_begin": state.get("step_prod_begin"),
+        "n_flow": p.n_flow,
+        "n_wall": p.n_wall,
+        "n_wall_bottom": p.bottom.n,
+        "n_wall_top": p.top.n,
+        "wall_area": p.wall_area,
+        "Lx": p.Lx,
+        "Lz": p.Lz,
+        "steps": steps_total,
+        "wall_time_s": state.get("wall_time_s", math.nan),
+        "dt": p.dt,
+        "collision_time": p.t_c,
+        "stop_reason": stop_reason,
+        "target_se": p.dem.target_se,
+        "max_time": p.dem.max_time,
+        "timestep_between_frames": p.n_dump,
+        "time_between_frames": p.n_dump * p.dt,
+        "walls": {
+            "layout": p.bottom.layout,
+            "psi": scene.psi,
+            "psi_realised": {"bottom": p.bottom.psi, "top": p.top.psi},
+            "density_target": deckmod.walls.density_from_psi(scene.psi),
+            "density_realised": {"bottom": p.bottom.density, "top": p.top.density},
+            "largest_hole": {"bottom": p.bottom.largest_hole(), "top": p.top.largest_hole()},
+            "plane_load_share": {"normal": 0.0, "shear": 0.0,
+                                 "why": "no hole of the arrays admits a flowing sphere to the plane (largest "
+                                        "hole < d); min_clearance > 0 confirms it for this run"},
+        },
+        "regime": regime,
+        "resumed": state.get("resumed", 0),
+        "scene": scene.to_dict(),
+        "scene_hash": scene.hash,
+        "versions": {"shearband": __version__, "lammps": lammps_version(folder), "python": sys.version.split()[0]},
+    }

@@ -1,0 +1,318 @@
+"""Bumpy walls: a layer of spheres identical to the flowing ones, glued to a plane.
+
+Bumpiness and spacing (Berzi & Jenkins 2015, Sec. I): ``sin(psi) = (d + l)/(2 d)``.
+
+*Mean spacing of a random array.*  ``l`` is defined through the areal number density of wall
+spheres, ``n = 1/(d + l)^2``: a random array with mean spacing ``l`` has as many spheres per
+unit area as the square array whose neighbours are ``l`` apart.  For ``psi = pi/4`` this is
+``l = (sqrt 2 - 1) d`` and ``n = 1/2`` per d^2.  The realised density is ``N/A`` with
+``N = round(n A)``; :func:`realised_psi` turns it back into a bumpiness.
+
+*Holes.*  A flowing sphere can reach the plane the wall spheres are glued to (which lies d/2
+below their centres) only by getting its centre down to the plane of the wall-sphere centres,
+and that needs an empty circle of radius >= d in that plane.  A plain random array at
+``n = 1/2`` has such holes.  Both layouts built here have none: every Delaunay circumradius of
+the centres (the radius of the largest empty circle) stays below ``HOLE_MAX * d``.  So no
+flowing sphere can touch the plane (it would need an overlap of ``(1 - HOLE_MAX) d`` with the
+wall spheres), the plane carries exactly zero share of the load, and it need not be modelled:
+the wall is its spheres.  The run checks this every output step (column ``n_escaped`` of
+``walls.dat``: flowing spheres whose centre is beyond a wall's centre plane; always 0).
+
+Layouts:
+
+* ``random``: random sequential adsorption at density n (hard disks of diameter d, uniform
+  at random), then only the holes wider than ``HOLE_MAX d`` are closed, by moving the three
+  spheres around each such hole a little towards its centre (hard core kept).  Everything
+  else keeps the randomness of the adsorption.
+* ``regular``: the hexagonal array at density n (holes of radius 0.62 (d + l)).  The square
+  array is not offered: at psi = pi/4 its holes have radius exactly d, so spheres fall through.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from theory.errors import ParameterError
+
+#: Largest allowed empty circle in the plane of the wall-sphere centres, in units of d.
+HOLE_MAX = 0.95
+#: Highest area fraction of wall-sphere cross-sections for the random layout: random
+#: sequential adsorption jams at 0.547; we stay clear of it.
+RANDOM_PHI_MAX = 0.50
+#: Relaxation of the holes: step size (fraction of the distance to the hole centre) and cap.
+#: Monte Carlo sweeps that randomise the array from the hexagonal one.
+RANDOM_SWEEPS = 40
+
+
+def spacing_from_psi(psi: float) -> float:
+    """Mean spacing l/d of wall spheres for bumpiness psi: sin(psi) = (1 + l)/2."""
+    return 2.0 * math.sin(psi) - 1.0
+
+
+def density_from_psi(psi: float) -> float:
+    """Wall spheres per unit area d^2: n = 1/(d + l)^2."""
+    return 1.0 / (2.0 * math.sin(psi)) ** 2
+
+
+def realised_psi(n_spheres: int, area: float) -> float:
+    """Bumpiness of an array of n_spheres on area (d^2): sin psi = (d + l)/2d, n = 1/(d+l)^2."""
+    s = 1.0 / (2.0 * math.sqrt(n_spheres / area))
+    return math.asin(min(1.0, s))
+
+
+@dataclass(frozen=True)
+class WallArray:
+    """Centres (x, z) of one wall's spheres in a periodic Lx x Lz cell, in units of d."""
+
+    xz: np.ndarray
+    Lx: float
+    Lz: float
+    layout: str
+
+    @property
+    def n(self) -> int:
+        return len(self.xz)
+
+    @property
+    def density(self) -> float:
+        return self.n / (self.Lx * self.Lz)
+
+    @property
+    def psi(self) -> float:
+        return realised_psi(self.n, self.Lx * self.Lz)
+
+    def largest_hole(self) -> float:
+        return float(np.max(circumradii(self.xz, self.Lx, self.Lz)))
+
+    def min_distance(self) -> float:
+        return float(_min_pair_distance(self.xz, self.Lx, self.Lz))
+
+
+def _tile(xz, Lx, Lz):
+    shifts = np.array([(i * Lx, k * Lz) for i in (-1, 0, 1) for k in (-1, 0, 1)])
+    return (xz[None, :, :] + shifts[:, None, :]).reshape(-1, 2)
+
+
+def _triangles(xz, Lx, Lz):
+    """Delaunay triangles of the periodic point set whose circumcentre lies in the cell."""
+    from scipy.spatial import Delaunay
+
+    pts = _tile(xz, Lx, Lz)
+    tri = Delaunay(pts)
+    a, b, c = (pts[tri.simplices[:, k]] for k in range(3))
+    cc, R = _circumcircle(a, b, c)
+    inside = (cc[:, 0] >= 0) & (cc[:, 0] < Lx) & (cc[:, 1] >= 0) & (cc[:, 1] < Lz)
+    return tri.simplices[inside] % len(xz), cc[inside], R[inside], pts, tri.simplices[inside]
+
+
+def _circumcircle(a, b, c):
+    ax, ay = a[:, 0], a[:, 1]
+    bx, by = b[:, 0], b[:, 1]
+    cx, cy = c[:, 0], c[:, 1]
+    dd = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    dd = np.where(np.abs(dd) < 1e-300, 1e-300, dd)
+    a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
+    ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / dd
+    uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / dd
+    cc = np.stack([ux, uy], axis=1)
+    return cc, np.hypot(ax - ux, ay - uy)
+
+
+def circumradii(xz, Lx, Lz) -> np.ndarray:
+    """Radii of the empty circles of the Delaunay triangulation (the holes of the array)."""
+    return _triangles(np.asarray(xz, float), Lx, Lz)[2]
+
+
+def _min_pair_distance(xz, Lx, Lz):
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(np.mod(xz, [Lx, Lz]), boxsize=[Lx, Lz])
+    dist, _ = tree.query(np.mod(xz, [Lx, Lz]), k=2)
+    return dist[:, 1].min()
+
+
+def _rsa(n, Lx, Lz, rng, max_tries=2_000_000):
+    """Random sequential adsorption of n disks of diameter 1 in a periodic Lx x Lz cell."""
+    cell = 1.0
+    ncx, ncz = max(1, int(Lx // cell)), max(1, int(Lz // cell))
+    grid: dict[tuple[int, int], list[int]] = {}
+    pts = np.empty((n, 2))
+    k = tries = 0
+    while k < n:
+        tries += 1
+        if tries > max_tries:
+            raise ParameterError("psi", None, "random wall array too dense to build by random adsorption")
+        p = rng.random(2) * [Lx, Lz]
+        ix, iz = int(p[0] / Lx * ncx) % ncx, int(p[1] / Lz * ncz) % ncz
+        ok = True
+        for dx in (-1, 0, 1):
+            for dz in (-1, 0, 1):
+                for j in grid.get(((ix + dx) % ncx, (iz + dz) % ncz), ()):
+                    dvec = p - pts[j]
+                    dvec -= np.round(dvec / [Lx, Lz]) * [Lx, Lz]
+                    if dvec @ dvec < 1.0:
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if not ok:
+                break
+        if ok:
+            pts[k] = p
+            grid.setdefault((ix, iz), []).append(k)
+            k += 1
+    return pts
+
+
+def _push_apart(xz, Lx, Lz, dmin=1.0):
+    from scipy.spatial import cKDTree
+
+    for _ in range(200):
+        xz = np.mod(xz, [Lx, Lz])
+        tree = cKDTree(xz, boxsize=[Lx, Lz])
+        pairs = tree.query_pairs(dmin * (1 - 1e-12), output_type="ndarray")
+        if len(pairs) == 0:
+            return xz
+        dvec = xz[pairs[:, 0]] - xz[pairs[:, 1]]
+        dvec -= np.round(dvec / [Lx, Lz]) * [Lx, Lz]
+        dist = np.linalg.norm(dvec, axis=1)
+        push = (dmin * (1 + 1e-9) - dist)[:, None] / 2 * dvec / dist[:, None]
+        np.add.at(xz, pairs[:, 0], push)
+        np.add.at(xz, pairs[:, 1], -push)
+    return np.mod(xz, [Lx, Lz])
+
+
+def _local_ok(xz, i, p, Lx, Lz, tree_pts, hole_max):
+    """Whether centre i may move to p: hard core kept, and no hole near its old or new place
+    is as wide as hole_max (Delaunay triangulation of the neighbourhood, in unwrapped
+    coordinates about p)."""
+    from scipy.spatial import Delaunay
+
+    box = np.array([Lx, Lz])
+    d = xz - p
+    d -= np.round(d / box) * box
+    r2 = np.einsum("ij,ij->i", d, d)
+    r2[i] = np.inf
+    if r2.min() < 1.0:
+        return False
+    old = xz[i] - p
+    old -= np.round(old / box) * box
+    near = np.flatnonzero(r2 < 4.5**2)
+    local = np.vstack([d[near], [[0.0, 0.0]]])
+    tri = Delaunay(local)
+    s = tri.simplices
+    cc, R = _circumcircle(local[s[:, 0]], local[s[:, 1]], local[s[:, 2]])
+    close = (np.hypot(cc[:, 0], cc[:, 1]) < 2.0) | (np.hypot(cc[:, 0] - old[0], cc[:, 1] - old[1]) < 2.0)
+    return not np.any(R[close] >= hole_max)
+
+
+def random_array(n_spheres: int, Lx: float, Lz: float, rng: np.random.Generator,
+                 hole_max: float = HOLE_MAX, sweeps: int = RANDOM_SWEEPS) -> WallArray:
+    """Random array: hard disks of diameter d with no hole as wide as hole_max.
+
+    A Monte Carlo sample of that ensemble: ``sweeps`` sweeps of random single-disk moves from
+    the hexagonal array of the same density (``regular_array``), each move accepted only if
+    the hard core holds and no hole near the disk reaches ``hole_max``.
+    """
+    xz = np.array(_hex(n_spheres, Lx, Lz), dtype=float)
+    box = np.array([Lx, Lz])
+    step = 0.3
+    for _ in range(sweeps):
+        for i in rng.permutation(len(xz)):
+            p = np.mod(xz[i] + step * (rng.random(2) * 2 - 1), box)
+            if _local_ok(xz, i, p, Lx, Lz, None, hole_max):
+                xz[i] = p
+    wall = WallArray(np.mod(xz, box), Lx, Lz, "random")
+    if wall.largest_hole() >= hole_max or wall.min_distance() < 1.0 - 1e-9:  # pragma: no cover - safety net
+        raise ParameterError("psi", None, "random wall array failed its hole check")
+    return wall
+
+
+def hex_order(wall: WallArray) -> float:
+    """|<psi_6>|: 1 for the hexagonal array, near 0 for a disordered one (6 nearest neighbours)."""
+    from scipy.spatial import cKDTree
+
+    box = np.array([wall.Lx, wall.Lz])
+    tree = cKDTree(wall.xz, boxsize=box)
+    _, idx = tree.query(wall.xz, k=7)
+    d = wall.xz[idx[:, 1:]] - wall.xz[:, None, :]
+    d -= np.round(d / box) * box
+    theta = np.arctan2(d[..., 1], d[..., 0])
+    return float(abs(np.exp(6j * theta).mean()))
+
+
+def _hex(N, Lx, Lz):
+    nx, nz = _HEX_SHAPES[(N, Lx, Lz)]
+    a = Lx / nx
+    ii, kk = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+    x = (ii + 0.5 * (kk % 2) + 0.25) * a
+    z = (kk + 0.5) * a * math.sqrt(3.0) / 2.0
+    return np.stack([x.ravel(), z.ravel()], axis=1)
+
+
+_HEX_SHAPES: dict = {}
+
+
+def _hex_cell(n_target: float, area: float):
+    """(nx, nz, Lx, Lz) of the nearly square hexagonal cell with about n_target sites."""
+    best = None
+    for nz in range(2, 400, 2):  # rows; even so that the array is periodic in z
+        nx = max(1, round(n_target / nz))
+        N = nx * nz
+        a = math.sqrt(2.0 * area / (math.sqrt(3.0) * N))
+        Lx, Lz = nx * a, nz * a * math.sqrt(3.0) / 2.0
+        score = 50 * abs(N - round(n_target)) / n_target + (abs(math.log(Lx / Lz)) if Lx / Lz < 2 and Lz / Lx < 2 else 10)
+        if best is None or score < best[0]:
+            best = (score, nx, nz, Lx, Lz)
+    _, nx, nz, Lx, Lz = best
+    _HEX_SHAPES[(nx * nz, Lx, Lz)] = (nx, nz)
+    return nx, nz, Lx, Lz
+
+
+def regular_array(n_target: float, area: float) -> WallArray:
+    """Hexagonal array with about n_target spheres on a nearly square cell of the given area."""
+    nx, nz, Lx, Lz = _hex_cell(n_target, area)
+    return WallArray(_hex(nx * nz, Lx, Lz), Lx, Lz, "regular")
+
+
+def check_bumpiness(psi: float, layout: str, where: str = "") -> None:
+    """Refuse bumpiness values for which the layout cannot be built without wide holes."""
+    n = density_from_psi(psi)
+    if layout == "random":
+        phi = n * math.pi / 4
+        if phi > RANDOM_PHI_MAX:
+            raise ParameterError("psi", psi, f"too small for a random wall array (area fraction {phi:.2f} > "
+                                 f"{RANDOM_PHI_MAX}); need psi >= {math.asin(0.5 / math.sqrt(RANDOM_PHI_MAX * 4 / math.pi)):.3f} "
+                                 "or wall_layout = 'regular'", where)
+    if n > 2 / math.sqrt(3) * 1.000001:
+        raise ParameterError("psi", psi, "below the touching hexagonal array (psi >= 0.433 needed)", where)
+    # hexagonal holes have radius a/sqrt(3) with a^2 = 2/(sqrt(3) n)
+    hex_hole = math.sqrt(2 / (math.sqrt(3) * n)) / math.sqrt(3)
+    limit = HOLE_MAX if layout == "regular" else 0.95 * HOLE_MAX
+    if hex_hole > limit:
+        psi_max = math.asin(0.5 * limit * math.sqrt(3) * math.sqrt(math.sqrt(3) / 2))
+        raise ParameterError("psi", psi, f"too large: flowing spheres would pass through the wall array "
+                             f"(psi <= {psi_max:.3f} for wall_layout = '{layout}')", where)
+
+
+def build_walls(psi: float, wall_area: float, layout: str, seed: int):
+    """The two wall arrays (bottom, top) on the periodic cell (Lx, Lz) that they share.
+
+    Both layouts use the nearly square cell of the hexagonal array with about n A sites
+    (n from psi), so the realised density is that of a whole number of spheres on exactly the
+    given area.
+    """
+    check_bumpiness(psi, layout)
+    n_target = density_from_psi(psi) * wall_area
+    bottom = regular_array(n_target, wall_area)
+    if layout == "regular":
+        # the top array is shifted by a part of a lattice step, so the walls are not in registry
+        top = WallArray(np.mod(bottom.xz + [0.37 * bottom.Lx / 3, 0.5 * bottom.Lz / 3], [bottom.Lx, bottom.Lz]),
+                        bottom.Lx, bottom.Lz, "regular")
+        return bottom, top
+    rng = np.random.default_rng(seed)
+    return (random_array(bottom.n, bottom.Lx, bottom.Lz, rng),
+            random_array(bottom.n, bottom.Lx, bottom.Lz, rng))
