@@ -68,25 +68,38 @@ class G0Paper:
         if not (0.4 < self.nu_s < 0.64):
             raise ParameterError("nu_s", self.nu_s, "must lie in (0.4, 0.64)")
 
-    def derivatives(self, nu):
-        if isinstance(nu, float):
+    def derivatives(self, nu, x=None):
+        """(g0, g0', g0'') at nu; ``x = nu_s - nu`` may be given exactly (near jamming nu_s - nu
+        computed from nu loses digits)."""
+        if isinstance(nu, float) and x is None:
             return self._scalar(nu)
         nu = np.asarray(nu, dtype=float)
         nus = self.nu_s
+        if x is None:
+            x = nus - nu
         om = 1.0 - nu
-        gcs = (2.0 - nu) / (2.0 * om**3)
-        gcs1 = (5.0 - 2.0 * nu) / (2.0 * om**4)
-        gcs2 = (9.0 - 3.0 * nu) / om**5
-        x = nus - nu
-        gs, gs1, gs2 = 2.0 / x, 2.0 / x**2, 4.0 / x**3
+        om2 = om * om
+        om4 = om2 * om2
+        gcs = (2.0 - nu) / (2.0 * om2 * om)
+        gcs1 = (5.0 - 2.0 * nu) / (2.0 * om4)
+        gcs2 = (9.0 - 3.0 * nu) / (om4 * om)
+        rx = 1.0 / x
+        gs = 2.0 * rx
+        gs1 = gs * rx
+        gs2 = 2.0 * gs1 * rx
         D = (nus - 0.4) ** 2
-        dense = nu > 0.4
-        f = np.where(dense, x * (nu + nus - 0.8) / D, 1.0)
-        f1 = np.where(dense, (0.8 - 2.0 * nu) / D, 0.0)
-        f2 = np.where(dense, -2.0 / D, 0.0)
-        g = f * gcs + (1 - f) * gs
-        g1 = f1 * (gcs - gs) + f * gcs1 + (1 - f) * gs1
-        g2 = f2 * (gcs - gs) + 2 * f1 * (gcs1 - gs1) + f * gcs2 + (1 - f) * gs2
+        f = x * (nu + nus - 0.8) / D
+        f1 = (0.8 - 2.0 * nu) / D
+        f2 = -2.0 / D
+        if nu.size and nu.min() <= 0.4:  # Carnahan-Starling below 0.4 (errata)
+            dilute = nu <= 0.4
+            f = np.where(dilute, 1.0, f)
+            f1 = np.where(dilute, 0.0, f1)
+            f2 = np.where(dilute, 0.0, f2)
+        a, b = gcs - gs, 1.0 - f
+        g = f * a + gs
+        g1 = f1 * a + f * gcs1 + b * gs1
+        g2 = f2 * a + 2 * f1 * (gcs1 - gs1) + f * gcs2 + b * gs2
         return g, g1, g2
 
     def _scalar(self, nu: float):
@@ -248,10 +261,10 @@ class Model:
     def f0(self, nu):
         return self.f0_form.derivatives(nu, self)[0]
 
-    def phi(self, nu):
-        """``phi = nu^2 g0`` and its first two derivatives."""
+    def phi(self, nu, x=None):
+        """``phi = nu^2 g0`` and its first two derivatives (``x = nu_s - nu`` if known exactly)."""
         nu = np.asarray(nu, dtype=float)
-        g, g1, g2 = self.g0_form.derivatives(nu)
+        g, g1, g2 = self.g0_form.derivatives(nu) if x is None else self._g0_x(nu, x)
         return nu * nu * g, 2 * nu * g + nu * nu * g1, 2 * g + 4 * nu * g1 + nu * nu * g2
 
     def f1(self, nu):
@@ -271,13 +284,19 @@ class Model:
         return 1.0 / self.f1(nu)
 
     # --- the ODE right-hand sides ------------------------------------------------------
-    def interior(self, nu):
+    def _g0_x(self, nu, x):
+        try:
+            return self.g0_form.derivatives(nu, x=x)
+        except TypeError:  # a form that does not take x
+            return self.g0_form.derivatives(nu)
+
+    def interior(self, nu, x=None):
         """Functions of nu alone that make up the ODEs, with their nu-derivatives.
 
         With ``T = 1/f1`` (Eq. 2) the system (7)-(9) reads ``nu' = Q A``, ``u' = s B`` and
         ``Q' = s^2 B - C/s``; returns ``(A, A', B, B', C, C')``.
         """
-        ph, ph1, ph2 = self.phi(nu)
+        ph, ph1, ph2 = self.phi(nu, x)
         f0, f01 = self.f0_form.derivatives(nu, self)
         lp = ph1 / ph
         A = self.a1**1.5 * ph**1.5 / (self.a4 * ph1)

@@ -82,7 +82,7 @@ def solve_reference(case: str, U: float, model: Model, psi: float | None = None,
 
     def bc(ya, yb, p):
         s, delta = p
-        nu_bed = 0.99 * m.nu_s
+        nu_bed = m.nu_bed  # 0.99 nu_s unless the model moves the bed
         if case == "EE":
             return np.array([ya[1], yb[1] - U, ya[2] - Q_E(m, ya[0], s), yb[2] + Q_E(m, yb[0], s), ya[0] - nu_bed])
         if case == "BE":

@@ -67,7 +67,7 @@ CHORD_CONTRACTION = 0.2   # chord steps (reused Jacobian) go on while each is 5x
 FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu_s, s = 0 or delta = 0
 RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
 RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
-CONTINUATION_HALVINGS = 8  # a failed continuation step is split at most 2^8 times
+CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 times
 
 
 @dataclass(frozen=True)
@@ -137,21 +137,40 @@ def _flux_and_slip(model: Model, b: Boundary, nu: float, s: float):
 
 # ---------------------------------------------------------------------- residual and Jacobian
 def _unpack(z, N):
+    """(w, Q, s, delta) of a state vector; the first block is w = ln(nu_s - nu)."""
     n1 = N + 1
     return z[:n1], z[n1:2 * n1], z[2 * n1], z[2 * n1 + 1]
 
 
+def to_nu(problem: Problem, w):
+    """Volume fraction from the unknown w = ln(nu_s - nu)."""
+    return problem.model.nu_s - np.exp(w)
+
+
+def to_w(problem: Problem, nu):
+    return np.log(problem.model.nu_s - np.asarray(nu, dtype=float))
+
+
 def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
-    """Residual (and Jacobian) of the collocation system for the unknowns z = [nu, Q, s, delta]."""
+    """Residual (and Jacobian) of the collocation system for z = [w, Q, s, delta].
+
+    The volume fraction is carried as ``w = ln(nu_s - nu)``: every coefficient behaves like a
+    power of ``nu_s - nu`` near jamming, so in w the problem stays smooth and Newton's linear
+    model good even when nu is within 1e-9 of nu_s, and nu < nu_s holds by construction.
+    ``dw/dxi = -(dnu/dxi)/(nu_s - nu) = -delta Q A/x`` with ``x = nu_s - nu``.
+    """
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
-    nu, Q, s, delta = _unpack(z, N)
-    A, A1, B, B1, C, C1 = m.interior(nu)
-    F1 = Q * A
+    w, Q, s, delta = _unpack(z, N)
+    x = np.exp(w)
+    nu = m.nu_s - x
+    A, A1, B, B1, C, C1 = m.interior(nu, x)
+    Ax = A / x
+    F1 = -Q * Ax
     F2 = s * s * B - C / s
     R = np.empty(2 * n1 + 2)
-    R[:N] = PD @ nu - delta * (P @ F1)
+    R[:N] = PD @ w - delta * (P @ F1)
     R[N:2 * N] = PD @ Q - delta * (P @ F2)
     # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
     (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nu[0], s)
@@ -163,34 +182,34 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     R[iU] = delta * s * integral + ub + ut - problem.U
     closure = problem.closure
     if closure == "bed_bottom":
-        R[iC] = nu[0] - m.nu_bed
+        R[iC] = w[0] - math.log(m.nu_s - m.nu_bed)
     elif closure == "bed_top":
-        R[iC] = nu[N] - m.nu_bed
+        R[iC] = w[N] - math.log(m.nu_s - m.nu_bed)
     else:
         R[iC] = (6.0 / math.pi) * delta * (W @ nu) - problem.H
     if not jacobian:
         return R, None
     n = 2 * n1 + 2
     Jm = np.zeros((n, n))
-    # d/dnu, d/dQ, d/ds, d/ddelta of the collocated ODE for nu
-    Jm[:N, :n1] = PD - delta * (P * (Q * A1))
-    Jm[:N, n1:2 * n1] = -delta * (P * A)
+    # d/dw, d/dQ, d/ds, d/ddelta of the collocated ODE for w (dnu/dw = -x)
+    Jm[:N, :n1] = PD - delta * (P * (Q * (A1 + Ax)))
+    Jm[:N, n1:2 * n1] = delta * (P * Ax)
     Jm[:N, 2 * n1 + 1] = -(P @ F1)
     # ... and for Q
-    Jm[N:2 * N, :n1] = -delta * (P * (s * s * B1 - C1 / s))
+    Jm[N:2 * N, :n1] = delta * (P * ((s * s * B1 - C1 / s) * x))
     Jm[N:2 * N, n1:2 * n1] = PD
     Jm[N:2 * N, 2 * n1] = -delta * (P @ (2 * s * B + C / (s * s)))
     Jm[N:2 * N, 2 * n1 + 1] = -(P @ F2)
     # boundary rows
     Jm[iB, n1] = 1.0
-    Jm[iB, 0] = -qb_n
+    Jm[iB, 0] = qb_n * x[0]
     Jm[iB, 2 * n1] = -qb_s
     Jm[iT, 2 * n1 - 1] = 1.0
-    Jm[iT, N] = qt_n
+    Jm[iT, N] = -qt_n * x[N]
     Jm[iT, 2 * n1] = qt_s
-    Jm[iU, :n1] = delta * s * W * B1
-    Jm[iU, 0] += ub_n
-    Jm[iU, N] += ut_n
+    Jm[iU, :n1] = -delta * s * W * B1 * x
+    Jm[iU, 0] -= ub_n * x[0]
+    Jm[iU, N] -= ut_n * x[N]
     Jm[iU, 2 * n1] = delta * integral + ub_s + ut_s
     Jm[iU, 2 * n1 + 1] = s * integral
     if closure == "bed_bottom":
@@ -198,7 +217,7 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     elif closure == "bed_top":
         Jm[iC, N] = 1.0
     else:
-        Jm[iC, :n1] = (6.0 / math.pi) * delta * W
+        Jm[iC, :n1] = -(6.0 / math.pi) * delta * W * x
         Jm[iC, 2 * n1 + 1] = (6.0 / math.pi) * (W @ nu)
     return R, Jm
 
@@ -212,46 +231,53 @@ def _flux_scale(problem: Problem, z, N) -> float:
 
 
 def _scales(problem, z, N):
-    nu, Q, s, delta = _unpack(z, N)
-    qs = _flux_scale(problem, z, N)
+    """Scales of the unknowns for the step norm: w absolutely (a relative change of nu_s - nu),
+    Q against the flux scale, s and delta relatively."""
     sc = np.empty_like(z)
     sc[:N + 1] = 1.0
-    sc[N + 1:2 * N + 2] = qs
-    sc[-2] = abs(s)
-    sc[-1] = abs(delta)
+    sc[N + 1:2 * N + 2] = _flux_scale(problem, z, N)
+    sc[-2] = abs(z[-2])
+    sc[-1] = abs(z[-1])
     return sc
 
 
+MAX_LOG_STEP = 2.0  # a damped step changes nu_s - nu by at most a factor e^2
+
+
 def _max_step(problem, z, dz, N):
-    """Largest alpha in (0, 1] that keeps 0 < nu < nu_s, s > 0 and delta > 0 (fraction to boundary)."""
-    nu, _, s, delta = _unpack(z, N)
-    dnu, _, ds, dd = _unpack(dz, N)
+    """Largest alpha in (0, 1] that keeps nu > 0, s > 0, delta > 0 (fraction to boundary) and
+    changes w = ln(nu_s - nu) by at most MAX_LOG_STEP."""
+    n1 = N + 1
+    w, dw = z[:n1], dz[:n1]
     alpha = 1.0
-    nu_s = problem.model.nu_s
-    up = dnu > 0
+    big = float(np.max(np.abs(dw)))
+    if big > MAX_LOG_STEP:
+        alpha = MAX_LOG_STEP / big
+    up = dw > 0  # nu > 0  <=>  w < ln(nu_s)
     if up.any():
-        alpha = min(alpha, FRACTION_TO_BOUNDARY * float(np.min((nu_s - nu[up]) / dnu[up])))
-    down = dnu < 0
-    if down.any():
-        alpha = min(alpha, FRACTION_TO_BOUNDARY * float(np.min(nu[down] / -dnu[down])))
-    if ds < 0:
-        alpha = min(alpha, FRACTION_TO_BOUNDARY * s / -ds)
-    if dd < 0:
-        alpha = min(alpha, FRACTION_TO_BOUNDARY * delta / -dd)
+        room = (math.log(problem.model.nu_s) - w[up]) / dw[up]
+        alpha = min(alpha, FRACTION_TO_BOUNDARY * float(room.min()))
+    for k in (-2, -1):  # s and delta
+        if dz[k] < 0:
+            alpha = min(alpha, FRACTION_TO_BOUNDARY * z[k] / -dz[k])
     return alpha
 
 
+_GETRF, _GETRS = scipy.linalg.get_lapack_funcs(("getrf", "getrs"), (np.empty((2, 2)),))
+
+
 def _factor(Jm):
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)  # singular: reported as a status
-            lu = scipy.linalg.lu_factor(Jm, check_finite=False)
-    except (ValueError, np.linalg.LinAlgError):
+    """LU factors of the Newton matrix (LAPACK getrf, without scipy's per-call checks), or
+    None if it is singular or not finite."""
+    lu, piv, info = _GETRF(Jm)
+    if info != 0 or not np.all(np.isfinite(lu)):
         return None
-    d = np.diag(lu[0])
-    if not np.all(np.isfinite(lu[0])) or np.any(d == 0):
-        return None
-    return lu
+    return lu, piv
+
+
+def _lu_solve(lu, b):
+    x, info = _GETRS(lu[0], lu[1], b)
+    return x
 
 
 def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
@@ -272,7 +298,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             lu = _factor(Jm)
             if lu is None:
                 return z, "singular", it, None
-        dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+        dz = -_lu_solve(lu, R)
         sc = _scales(problem, z, N)
         norm = float(np.max(np.abs(dz) / sc))
         if not fresh and not norm <= CHORD_CONTRACTION * prev:
@@ -280,7 +306,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             lu, fresh = _factor(Jm), True
             if lu is None:
                 return z, "singular", it, None
-            dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+            dz = -_lu_solve(lu, R)
             norm = float(np.max(np.abs(dz) / sc))
         if not math.isfinite(norm):
             return z, "singular", it, lu
@@ -300,7 +326,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             lu = _factor(Jm)
             if lu is None:
                 return z, "singular", it, None
-            dz = -scipy.linalg.lu_solve(lu, R, check_finite=False)
+            dz = -_lu_solve(lu, R)
             norm = float(np.max(np.abs(dz) / sc))
             alpha = min(1.0, _max_step(problem, z, dz, N))
         while True:
@@ -311,7 +337,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             with np.errstate(all="ignore"):
                 Rt, _ = residual(problem, trial, N, jacobian=False)
             if np.all(np.isfinite(Rt)):
-                dbar = scipy.linalg.lu_solve(lu, Rt, check_finite=False)
+                dbar = _lu_solve(lu, Rt)
                 if float(np.max(np.abs(dbar) / sc)) <= (1.0 - alpha / 4.0) * norm:
                     break
             alpha /= 2.0
@@ -361,19 +387,24 @@ class Solution:
         nus = self._problem.model.nu_s
         return bool(np.all((self.nu > 0) & (self.nu < nus)) and self.stress_ratio > 0 and self.thickness > 0)
 
+    def _x(self):
+        """nu_s - nu at the nodes, exactly (from the unknown w = ln(nu_s - nu))."""
+        return np.exp(self._z[:self.nodes])
+
     @functools.cached_property
     def T(self) -> np.ndarray:
         """Granular temperature T = p/(rho f1(nu)), in p/rho."""
         if not self.physical:
             return np.full(self.nu.shape, math.nan)
-        return self._problem.model.temperature(self.nu)
+        m = self._problem.model
+        return 1.0 / (m.a1 * m.phi(self.nu, self._x())[0])
 
     @functools.cached_property
     def u(self) -> np.ndarray:
         """Mean velocity, from u(0) = slip_bottom and u' = s B(nu) integrated spectrally."""
         if not self.physical:
             return np.full(self.nu.shape, math.nan)
-        B = self._problem.model.interior(self.nu)[2]
+        B = self._problem.model.interior(self.nu, self._x())[2]
         return self.slip_bottom + self.thickness * self.stress_ratio * cheb.cumulative(B)
 
     @property
@@ -486,41 +517,45 @@ def cold_guess(problem: Problem, N: int) -> np.ndarray:
     qb = _flux_and_slip(m, problem.bottom, nu0, s0)[0][0]
     qt = -_flux_and_slip(m, problem.top, nu0, s0)[0][0]
     Q0 = qb + (qt - qb) * xi
-    return np.concatenate([np.full(N + 1, nu0), Q0, [s0, delta0]])
+    return np.concatenate([np.full(N + 1, math.log(m.nu_s - nu0)), Q0, [s0, delta0]])
 
 
 def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
     """Move a state vector to another number of nodes by Chebyshev interpolation."""
     if N_old == N_new:
         return z.copy()
-    nu, Q, s, delta = _unpack(z, N_old)
+    w, Q, s, delta = _unpack(z, N_old)
     xi = cheb.grid(N_new)[0]
-    vals = cheb.interpolate(np.vstack([nu, Q]), xi)
+    vals = cheb.interpolate(np.vstack([w, Q]), xi)
     return np.concatenate([vals[0], vals[1], [s, delta]])
 
 
 def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     """Independent check of a solution between the collocation nodes.
 
-    The interpolants of nu and Q and their derivatives are evaluated on a uniform grid of
-    cell centres that avoids every node, where the ODEs were never imposed; each ODE residual
-    is scaled by the size of its terms, each boundary residual by the size of its own terms.
+    The interpolants of w = ln(nu_s - nu) and Q and their derivatives are evaluated on a uniform
+    grid of cell centres that avoids every node, where the ODEs were never imposed; each ODE
+    residual is scaled by the size of its terms, each boundary residual by its own terms.
     """
     m = problem.model
-    nu, Q, s, delta = _unpack(z, N)
+    w, Q, s, delta = _unpack(z, N)
+    nu = to_nu(problem, w)
     _, E, ED = cheb.check_grid(N)
-    nu_t, Q_t, dnu_t, dQ_t = E @ nu, E @ Q, ED @ nu, ED @ Q
-    if np.any(nu_t >= m.nu_s) or np.any(nu_t <= 0):
+    w_t, Q_t, dw_t, dQ_t = E @ w, E @ Q, ED @ w, ED @ Q
+    x_t = np.exp(w_t)
+    nu_t = m.nu_s - x_t
+    if np.any(nu_t <= 0):
         return math.inf
-    A, _, B, _, C, _ = m.interior(nu_t)
+    A, _, B, _, C, _ = m.interior(nu_t, x_t)
     qs = _flux_scale(problem, z, N)
-    r1 = np.max(np.abs(dnu_t - delta * Q_t * A)) / max(delta * float(np.max(np.abs(A))) * qs, 1e-300)
+    Ax = A / x_t
+    r1 = np.max(np.abs(dw_t + delta * Q_t * Ax)) / max(delta * float(np.max(np.abs(Ax))) * qs, 1e-300)
     prod, diss = delta * s * s * B, delta * C / s
     r2 = np.max(np.abs(dQ_t - (prod - diss))) / np.max(prod + diss)
     (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[0], s)
     (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[-1], s)
     W = cheb.grid(N)[2]
-    u_int = delta * s * (W @ m.interior(nu)[2])
+    u_int = delta * s * (W @ m.interior(nu, np.exp(w))[2])
     rb = [abs(Q[0] - qb) / qs, abs(Q[-1] + qt) / qs,
           abs(u_int + ub + ut - problem.U) / max(problem.U, 1e-300)]
     if problem.closure == "holdup":
@@ -538,7 +573,8 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
                    message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
                    resolution=resolution, limit=limit or {}, _problem=problem, _lu=lu)
     if z is not None:
-        nu, Q, s, delta = _unpack(z, N)
+        w, Q, s, delta = _unpack(z, N)
+        nu = to_nu(problem, w)
         sol._z = z
         sol.stress_ratio, sol.thickness = float(s), float(delta)
         sol.y = delta * cheb.grid(N)[0]
@@ -552,13 +588,15 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
 
 def _resolution(problem, z, N) -> float:
     """Last Chebyshev coefficients of nu relative to nu, and of Q relative to the flux scale."""
-    nu, Q, _, _ = _unpack(z, N)
+    w, Q, _, _ = _unpack(z, N)
+    nu = to_nu(problem, w)
     return max(cheb.tail(nu) / float(np.mean(nu)), cheb.tail(Q) / _flux_scale(problem, z, N))
 
 
 def _nodes_needed(problem, z, N, tol) -> int:
     """N at which the coefficients should reach tol, from their geometric decay rate."""
-    nu, Q, _, _ = _unpack(z, N)
+    w, Q, _, _ = _unpack(z, N)
+    nu = to_nu(problem, w)
     need = N
     for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
         c = np.abs(cheb.coefficients(v))
@@ -738,7 +776,7 @@ def _tangent(problem: Problem, attr: str, value: float, sol: Solution) -> np.nda
         R0, _ = residual(_with(problem, attr, value), sol._z, N, jacobian=False)
         R1, _ = residual(_with(problem, attr, value + h), sol._z, N, jacobian=False)
         dR = (R1 - R0) / h
-    t = -scipy.linalg.lu_solve(sol._lu, dR, check_finite=False)
+    t = -_lu_solve(sol._lu, dR)
     return t if np.all(np.isfinite(t)) else None
 
 
@@ -752,8 +790,8 @@ def _predict(prev, target, nu_s):
     if len(prev) == 2 and prev[-2][3] is not None and prev[-2][2] == N1 and prev[-2][0] != v1:
         v0, _, _, t0 = prev[-2]
         z = z + 0.5 * h * h * (t1 - t0) / (v1 - v0)
-    nu, _, s, delta = _unpack(z, N1)
-    if not (s > 0 and delta > 0 and np.all(nu < nu_s) and np.all(nu > 0)):
+    w, _, s, delta = _unpack(z, N1)
+    if not (s > 0 and delta > 0 and np.all(w < math.log(nu_s))):
         return z1, N1
     return z, N1
 

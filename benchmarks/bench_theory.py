@@ -1,0 +1,207 @@
+"""Speed and accuracy of the theory solver; prints its numbers (no assertions).
+
+    python benchmarks/bench_theory.py [--out out/bench] [--quick]
+
+1. Work-precision: time per solve and relative error in s/p and delta against a tight
+   reference (tol 1e-13, refined mesh), at several tolerances, for representative points.
+2. The full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for H = 5, 10, 50;
+   30 values of U in [0.1, 3] each) by continuation: total time, and the largest error of any
+   point against the reference.
+3. The same set with a plain scipy.integrate.solve_bvp transcription (theory/reference.py),
+   warm-started along U, at the same accuracy: total time and the speed ratio, from this run.
+Single-threaded BLAS is forced so that "one core" holds.
+"""
+
+from __future__ import annotations
+
+import os
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[var] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from theory import reference, solve, sweep  # noqa: E402
+from theory.model import Model  # noqa: E402
+from theory.paper import CURVES  # noqa: E402
+
+U_SET = np.linspace(0.1, 3.0, 30)
+
+
+def timed(fn, repeat=3):
+    best = math.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def references():
+    """Tight solutions at every point of the paper set (independent solves, refined mesh)."""
+    refs = {}
+    for label, (case, kw) in CURVES.items():
+        refs[label] = sweep(case, U_SET, tol=1e-13, **kw)
+    return refs
+
+
+def rel_err(sols, refs):
+    es, ed = [], []
+    for s, r in zip(sols, refs):
+        if not r.converged:
+            continue
+        if not s.converged:
+            return math.inf, math.inf
+        es.append(abs(s.stress_ratio / r.stress_ratio - 1))
+        ed.append(abs(s.thickness / r.thickness - 1))
+    return max(es), max(ed)
+
+
+def work_precision(refs, tols):
+    rows = []
+    for tol in tols:
+        t, out = timed(lambda: {lab: sweep(case, U_SET, tol=tol, **kw) for lab, (case, kw) in CURVES.items()})
+        err = [rel_err(out[lab], refs[lab]) for lab in CURVES]
+        n = sum(len(v) for v in out.values())
+        nodes = np.mean([s.nodes for v in out.values() for s in v if s.converged])
+        rows.append({"tol": tol, "time_total_s": t, "time_per_point_ms": 1e3 * t / n, "mean_nodes": nodes,
+                     "max_err_stress_ratio": max(e[0] for e in err), "max_err_thickness": max(e[1] for e in err)})
+    return rows
+
+
+def single_points(tols):
+    """Cold single solves (no continuation), the cost a command-line user sees."""
+    rows = []
+    for case, U, kw in (("EE", 1.0, {}), ("BE", 1.0, {}), ("BB", 1.0, {}), ("BB", 9.5, {})):
+        ref = solve(case, U, tol=1e-13, **kw)
+        for tol in tols:
+            t, s = timed(lambda: solve(case, U, tol=tol, **kw))
+            rows.append({"case": case, "U": U, "tol": tol, "time_ms": 1e3 * t, "nodes": s.nodes,
+                         "err_stress_ratio": abs(s.stress_ratio / ref.stress_ratio - 1),
+                         "err_thickness": abs(s.thickness / ref.thickness - 1)})
+    return rows
+
+
+def baseline(refs, tol):
+    """Plain solve_bvp along U, each point started from the previous one."""
+    m_cache = {}
+    t0 = time.perf_counter()
+    worst = [0.0, 0.0]
+    npts = 0
+    for label, (case, kw) in CURVES.items():
+        model = m_cache.setdefault(label, Model(epsilon=kw.get("epsilon", 0.53), nu_s=kw.get("nu_s", 0.587)))
+        guess = None
+        for U, r in zip(U_SET, refs[label]):
+            if not r.converged:
+                continue
+            if guess is None:  # the first point from a coarse version of the answer, as a user with bvp4c would
+                guess = reference.guess_from(solve(case, U, tol=1e-4, **kw), n_mesh=21)
+            s, d, res = reference.solve_reference(case, U, model, psi=kw.get("psi", math.pi / 4), H=kw.get("H"),
+                                                  guess=guess, tol=tol)
+            npts += 1
+            if res.status != 0:
+                worst = [math.inf, math.inf]
+                guess = None
+                continue
+            worst[0] = max(worst[0], abs(s / r.stress_ratio - 1))
+            worst[1] = max(worst[1], abs(d / r.thickness - 1))
+            guess = (res.x, res.y, res.p)
+    return time.perf_counter() - t0, worst, npts
+
+
+def cli_cold_start():
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "theory.cli", "solve", "--case", "BB", "--U", "1", "--json"],
+                   check=True, capture_output=True)
+    return time.perf_counter() - t
+
+
+def plot(rows_wp, rows_sp, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    t = [r["time_per_point_ms"] for r in rows_wp]
+    a.loglog(t, [max(r["max_err_stress_ratio"], 1e-17) for r in rows_wp], "o-", label="s/p")
+    a.loglog(t, [max(r["max_err_thickness"], 1e-17) for r in rows_wp], "s-", label="delta")
+    for r, x in zip(rows_wp, t):
+        a.annotate(f"tol {r['tol']:.0e}", (x, max(r["max_err_thickness"], 1e-17)), fontsize=7)
+    a.set_xlabel("time per point along a sweep (ms)")
+    a.set_ylabel("largest relative error over the paper set")
+    a.set_title("continuation (paper set, 210 points)")
+    a.legend()
+    for case in ("EE", "BE", "BB"):
+        sel = [r for r in rows_sp if r["case"] == case and r["U"] == 1.0]
+        b.loglog([r["time_ms"] for r in sel], [max(r["err_thickness"], 1e-17) for r in sel], "o-", label=f"{case}, U = 1")
+    sel = [r for r in rows_sp if r["U"] == 9.5]
+    b.loglog([r["time_ms"] for r in sel], [max(r["err_thickness"], 1e-17) for r in sel], "o-", label="BB, U = 9.5")
+    b.set_xlabel("time per cold solve (ms)")
+    b.set_ylabel("relative error in delta")
+    b.set_title("single cold solves")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="out/bench")
+    ap.add_argument("--quick", action="store_true", help="skip the solve_bvp baseline")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    print("reference solutions (tol 1e-13) ...", flush=True)
+    refs = references()
+    tols = [1e-4, 1e-6, 1e-8, 1e-9, 1e-10, 1e-12]
+    wp = work_precision(refs, tols)
+    print("\n1. paper set by continuation (7 curves x 30 U), one core")
+    print(f"{'tol':>8} {'total s':>9} {'ms/point':>9} {'nodes':>6} {'max err s/p':>12} {'max err delta':>14}")
+    for r in wp:
+        print(f"{r['tol']:8.0e} {r['time_total_s']:9.4f} {r['time_per_point_ms']:9.3f} {r['mean_nodes']:6.1f} "
+              f"{r['max_err_stress_ratio']:12.2e} {r['max_err_thickness']:14.2e}")
+    ok = [r for r in wp if r["max_err_stress_ratio"] < 1e-8 and r["max_err_thickness"] < 1e-8]
+    best = min(ok, key=lambda r: r["time_total_s"]) if ok else None
+    if best:
+        print(f"   cheapest tolerance with every point below 1e-8: tol {best['tol']:.0e}, "
+              f"{best['time_total_s'] * 1e3:.1f} ms for the whole set (target: under 100 ms)")
+
+    sp = single_points([1e-6, 1e-8, 1e-10, 1e-12])
+    print("\n2. single cold solves")
+    print(f"{'case':>4} {'U':>5} {'tol':>8} {'ms':>8} {'nodes':>6} {'err s/p':>10} {'err delta':>10}")
+    for r in sp:
+        print(f"{r['case']:>4} {r['U']:5g} {r['tol']:8.0e} {r['time_ms']:8.2f} {r['nodes']:6d} "
+              f"{r['err_stress_ratio']:10.1e} {r['err_thickness']:10.1e}")
+    print(f"\n   command line, cold (python start, imports, one BB solve): {cli_cold_start():.2f} s; "
+          f"nothing is compiled, so there is no first-call cost beyond imports")
+
+    result = {"work_precision": wp, "single": sp}
+    if not args.quick and best:
+        print("\n3. plain solve_bvp transcription along U, warm-started, same set")
+        for btol in (1e-8, 1e-9, 1e-10):
+            t, worst, n = baseline(refs, btol)
+            print(f"   solve_bvp tol {btol:.0e}: {t:.2f} s for {n} points ({1e3 * t / n:.1f} ms/point), "
+                  f"max err s/p {worst[0]:.1e}, delta {worst[1]:.1e}")
+            if worst[0] < 1e-8 and worst[1] < 1e-8:
+                ratio = t / best["time_total_s"]
+                print(f"   at the same accuracy (< 1e-8): collocation is {ratio:.0f} times faster "
+                      f"(target: at least 100)")
+                result["baseline"] = {"tol": btol, "time_s": t, "points": n, "err": worst, "ratio": ratio}
+                break
+    plot(wp, sp, out / "theory_work_precision.png")
+    (out / "bench_theory.json").write_text(json.dumps(result, indent=1, default=float))
+    print(f"\nwrote {out}/theory_work_precision.png and bench_theory.json")
+
+
+if __name__ == "__main__":
+    main()
