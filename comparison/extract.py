@@ -18,7 +18,7 @@ from theory.errors import ParameterError
 
 from .errors import DumpError, NotComputedError
 from .profiles import AXES, ProfileAccumulator, Profiles
-from .reader import LammpsDump, iter_contacts
+from .reader import READERS, iter_contacts
 from .slabs import make_edges
 
 log = logging.getLogger(__name__)
@@ -34,16 +34,18 @@ class Extraction:
                   boundary, as after a restart, is used once)
     contacts:     matching contact dumps (``dump local``, same steps), or None for no stress
     bin_width:    slab width; default a quarter of the flowing spheres' mean diameter
-    edges:        explicit bin edges (overrides bin_width/range); else from the first frame's
-                  box along ``axis``, widened by the largest radius, one edge at the box's
-                  lower bound (where LAMMPS's ``bin/1d ... lower`` starts)
+    edges:        explicit bin edges (overrides bin_width); else the first frame's box along
+                  ``axis``, widened by the largest radius, with an edge at 0 (as the run
+                  folders' ``bin/1d y 0.0 width``, so bins match chunks.dat)
     start_step, stop_step: frames outside [start, stop] are skipped
     dt, diameter, density: what a bare dump lacks (see :class:`~comparison.reader.LammpsDump`)
+    reader:       "mdanalysis" (MDAnalysis's DumpReader, the default) or "numpy" (the same
+                  frames, several times faster; see :class:`~comparison.reader.FastDump`)
     """
 
     def __init__(self, dumps, *, contacts=None, bin_width=None, axis="y", flow="x", edges=None,
                  block_frames=DEFAULT_BLOCK_FRAMES, flow_types=(1,), dt=None, diameter=None, density=None,
-                 start_step=None, stop_step=None, meta=None):
+                 start_step=None, stop_step=None, meta=None, reader="mdanalysis"):
         if isinstance(dumps, (str, Path)):
             dumps = [dumps]
         if not dumps:
@@ -57,7 +59,10 @@ class Extraction:
             raise ParameterError("bin_width", bin_width, "must be a finite number > 0")
         if not (isinstance(block_frames, int) and block_frames >= 1):
             raise ParameterError("block_frames", block_frames, "must be an integer >= 1")
-        self.dumps = [LammpsDump(p, dt=dt, diameter=diameter, density=density) for p in dumps]
+        if reader not in READERS:
+            raise ParameterError("reader", reader, f"must be one of {', '.join(READERS)}")
+        self.reader = reader
+        self.dumps = [READERS[reader](p, dt=dt, diameter=diameter, density=density) for p in dumps]
         if contacts is not None:
             if isinstance(contacts, (str, Path)):
                 contacts = [contacts]
@@ -163,7 +168,7 @@ class Extraction:
             if w is None:
                 w = DEFAULT_BIN_FRACTION * 2.0 * float(np.mean(fr.radius[flow]))
             rmax = float(fr.radius.max())
-            edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=fr.lo[a])
+            edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=0.0)
         area = float(np.prod(np.delete(fr.length, a)))
         return ProfileAccumulator(edges, area, axis=self.axis, flow=self.flow, flow_types=self.flow_types,
                                   block_frames=self.block_frames)

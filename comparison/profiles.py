@@ -76,6 +76,7 @@ SUM_SHAPES = {
     "kin": (None, 3, 3),
     "contact": (None, 3, 3),
     "outside": (),
+    "sphere_volume": (),
 }
 
 
@@ -139,6 +140,7 @@ class ProfileAccumulator:
         flow = np.isin(frame.types, self.flow_types)
         sv = (4.0 / 3.0) * math.pi * frame.radius**3
         s["vol_all"] += scatter(bins, vol, nb)
+        s["sphere_volume"] += float(sv.sum())
         s["outside"] += float(outside[flow].sum())
         fr = flow[rows]
         rows_f, bins_f, vol_f = rows[fr], bins[fr], vol[fr]
@@ -371,8 +373,12 @@ class Profiles:
 
     # ------------------------------------------------------------------ checks
     def particle_volume(self) -> float:
-        """Mean volume of all spheres inside the bins, per frame."""
+        """Mean volume of all spheres inside the bins, per frame (from the slab volumes)."""
         return float(self.sums["vol_all"].sum() / self.n_frames)
+
+    def sphere_volume(self) -> float:
+        """Mean volume of all spheres per frame, from their radii alone."""
+        return float(self.sums["sphere_volume"].sum() / self.n_frames)
 
     # ------------------------------------------------------------------ output
     def table(self, names=("nu", "u", "T", "sigma_xy", "sigma_yy")) -> list[dict]:

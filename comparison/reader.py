@@ -150,7 +150,16 @@ class _Tap:
 
 
 def _tapped_reader_class():
-    from MDAnalysis.coordinates.LAMMPS import DumpReader
+    import logging
+
+    # MDAnalysis logs warnings about optional modules (netCDF4, ...) on import: not ours to show
+    mda_log = logging.getLogger("MDAnalysis")
+    level = mda_log.level
+    mda_log.setLevel(logging.ERROR)
+    try:
+        from MDAnalysis.coordinates.LAMMPS import DumpReader
+    finally:
+        mda_log.setLevel(level)
 
     class _TappedDumpReader(DumpReader):
         format = []  # not registered with MDAnalysis's format guessing
@@ -284,11 +293,12 @@ class LammpsDump:
                 raise ValueError
         except ValueError:
             raise DumpError(self.path, index, "malformed BOX BOUNDS", step) from None
-        flags = tap.box_header.split()[3:6]
+        return self._assemble(index, step, bounds, tap.box_header.split()[3:6], ts.data)
+
+    def _assemble(self, index, step, bounds, flags, d) -> Frame:
         periodic = np.array([f == "pp" for f in flags] + [False] * (3 - len(flags)))
         lo, hi = bounds[:, 0].copy(), bounds[:, 1].copy()
         L = hi - lo
-        d = ts.data
         cx, cy, cz = CONVENTIONS[self.convention]
         raw = np.column_stack([d[cx], d[cy], d[cz]]).astype(float)
         if self.convention.startswith("scaled"):
@@ -345,7 +355,7 @@ _ID2 = ("id2", "patom2", "atom2", "j")
 _F = ("fx", "fy", "fz")
 _FN = ("fnx", "fny", "fnz")
 _FT = ("ftx", "fty", "ftz")
-_BRANCH = ("dx", "dy", "dz")
+_BRANCH = (("dx", "dy", "dz"), ("bx", "by", "bz"))
 _GENERIC = re.compile(r"^[cfv]_\w+(\[\d+\])?$")
 
 
@@ -353,11 +363,12 @@ def contact_columns(path: Path, names: list[str]) -> dict:
     """Map the columns of a contact dump to their meaning.
 
     Named columns (``dump_modify colname``): ``id1 id2`` and either ``fx fy fz`` (total force)
-    or ``fnx fny fnz`` plus ``ftx fty ftz`` (normal and tangential parts, summed), and
-    optionally the branch vector ``dx dy dz``.  Unnamed columns (``c_ID[k]``) follow the
+    or ``fnx fny fnz`` plus ``ftx fty ftz`` (normal and tangential parts, summed; ``fn_x`` and
+    the like too), and optionally the branch vector ``dx dy dz`` or ``bx by bz`` (first centre
+    minus second, minimum image).  Unnamed columns (``c_ID[k]``) follow the
     run-folder contract: id1 id2 fx fy fz [dx dy dz].
     """
-    low = [n.lower() for n in names]
+    low = [n.lower().replace("_", "") for n in names]     # fn_x and fnx alike
 
     def find(options):
         return next((low.index(o) for o in options if o in low), None)
@@ -371,7 +382,7 @@ def contact_columns(path: Path, names: list[str]) -> dict:
             spec["force"] = [[low.index(c) for c in _FN], [low.index(c) for c in _FT]]
         else:
             raise DumpError(path, 0, f"contact dump columns {names} name no force (fx fy fz, or fnx.. and ftx..)")
-        spec["branch"] = [low.index(c) for c in _BRANCH] if all(c in low for c in _BRANCH) else None
+        spec["branch"] = next(([low.index(c) for c in b] for b in _BRANCH if all(c in low for c in b)), None)
         return spec
     if all(_GENERIC.match(n) for n in names) and len(names) in (5, 8):
         return {"id1": 0, "id2": 1, "force": [[2, 3, 4]], "branch": [5, 6, 7] if len(names) == 8 else None}
@@ -428,3 +439,55 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
             yield ContactFrame(index, step, data[:, spec["id1"]].astype(np.int64),
                                data[:, spec["id2"]].astype(np.int64), force, branch)
             index += 1
+
+
+class FastDump(LammpsDump):
+    """The same frames as :class:`LammpsDump`, parsed with numpy instead of MDAnalysis.
+
+    MDAnalysis's DumpReader parses atom lines one at a time in Python (about 10^5
+    particle-frames per second here); this reads a frame's atom block in one ``numpy`` call,
+    several times faster, for runs whose dumps come faster than that.  Same checks, same
+    errors; the test suite holds it to MDAnalysis's frames to round-off.
+    """
+
+    def __iter__(self) -> Iterator[Frame]:
+        cols = self.columns
+        ncol = len(cols)
+        idx = {c: cols.index(c) for c in self._wanted}
+        index = 0
+        with _open_text(self.path) as fh:
+            while True:
+                line = fh.readline()
+                if not line:
+                    return
+                step = None
+                try:
+                    if not line.startswith("ITEM: TIMESTEP"):
+                        raise ValueError(f"expected 'ITEM: TIMESTEP', got {line.strip()[:40]!r}")
+                    step = int(fh.readline())
+                    if not fh.readline().startswith("ITEM: NUMBER OF ATOMS"):
+                        raise ValueError("expected 'ITEM: NUMBER OF ATOMS'")
+                    n = int(fh.readline())
+                    if n != self.n_atoms:
+                        raise ValueError(f"number of atoms changed from {self.n_atoms} to {n}")
+                    box_header = fh.readline()
+                    if not box_header.startswith("ITEM: BOX BOUNDS") or "xy" in box_header.split():
+                        raise ValueError("expected an orthogonal 'ITEM: BOX BOUNDS'")
+                    bounds = np.array([fh.readline().split()[:2] for _ in range(3)], dtype=float)
+                    atoms = fh.readline()
+                    if atoms.split()[2:] != cols:
+                        raise ValueError("the columns changed")
+                    text = "".join(fh.readline() for _ in range(n))
+                    data = np.array(text.split(), dtype=float)
+                    if data.size != n * ncol:
+                        raise ValueError(f"expected {n} atom lines of {ncol} columns")
+                except (ValueError, IndexError, EOFError, OSError) as exc:
+                    raise DumpError(self.path, index, f"truncated or malformed frame ({exc})", step) from None
+                data = data.reshape(n, ncol)
+                data = data[np.argsort(data[:, idx["id"]], kind="stable")]
+                d = {c: data[:, j] for c, j in idx.items()}
+                yield self._assemble(index, step, bounds, box_header.split()[3:6], d)
+                index += 1
+
+
+READERS = {"mdanalysis": LammpsDump, "numpy": FastDump}

@@ -156,6 +156,21 @@ def read_walls(path: Path, area=None, t_min=None, t_max=None) -> dict:
 
 
 # ---------------------------------------------------------------------- chunks.dat
+_NUMBER = re.compile(r"[-+]?(?:nan|inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", re.IGNORECASE)
+
+
+def _numbers(line: str, ncol: int, path: Path, lineno: int) -> list[float]:
+    """The numbers of a row; splits numbers that a format without a leading space ran together
+    (``0.11-0.0005``), and refuses a row whose count is still wrong."""
+    parts = line.split()
+    if len(parts) != ncol:
+        parts = _NUMBER.findall(line)
+    if len(parts) != ncol:
+        raise RunFolderError(path, f"line {lineno}: expected {ncol} numbers, found {len(parts)} (write the file "
+                                   "with format \" %20.15g\", leading space, so columns cannot run together)")
+    return [float(v) for v in parts]
+
+
 def read_chunks(path: Path) -> dict:
     """LAMMPS ``fix ave/chunk`` output: per output step, one row per chunk.
 
@@ -181,7 +196,9 @@ def read_chunks(path: Path) -> dict:
             continue
         try:
             step, nch = int(head[0]), int(head[1])
-            rows = np.array([[float(v) for v in lines[i + 1 + k].split()] for k in range(nch)])
+            if i + nch >= len(lines):
+                raise IndexError
+            rows = np.array([_numbers(lines[i + 1 + k], len(names), path, i + 2 + k) for k in range(nch)])
         except (ValueError, IndexError):
             raise RunFolderError(path, f"truncated or malformed block at line {i + 1}") from None
         steps.append(step)

@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("MDAnalysis")
 
 from comparison.errors import DumpError
-from comparison.reader import LammpsDump, iter_contacts
+from comparison.reader import FastDump, LammpsDump, iter_contacts
 from comparison.synthetic import write_contacts, write_dump
 from theory.errors import ParameterError, ShearbandError
 
@@ -35,14 +35,15 @@ def _frames(n_frames=2, seed=1):
     ("id", "type", "diameter", "mass", "xsu", "ysu", "zsu", "vx", "vy", "vz"),
 ])
 @pytest.mark.parametrize("suffix", ["", ".gz"])
-def test_any_column_order_convention_and_compression(tmp_path, columns, suffix):
+@pytest.mark.parametrize("Reader", [LammpsDump, FastDump])
+def test_any_column_order_convention_and_compression(tmp_path, columns, suffix, Reader):
     frames = _frames()
     # atoms written out of id order: the reader sorts by id
     for fr in frames:
         fr["order"] = [3, 0, 4, 1, 2]
     path = tmp_path / f"a.dump{suffix}"
     write_dump(path, frames, lo=LO, hi=HI, columns=columns, extra={"c_extra": 7.0, "q": -1.0, "ix": 0})
-    got = list(LammpsDump(path, dt=0.002))
+    got = list(Reader(path, dt=0.002))
     assert len(got) == 2
     for fr, g in zip(frames, got):
         # positions in the simulation's own frame (MDAnalysis alone would subtract LO), float64
@@ -88,13 +89,14 @@ def _write_text(path, text):
 
 
 @pytest.mark.parametrize("suffix", ["", ".gz"])
-def test_truncated_dump_names_file_and_frame(tmp_path, suffix):
+@pytest.mark.parametrize("Reader", [LammpsDump, FastDump])
+def test_truncated_dump_names_file_and_frame(tmp_path, suffix, Reader):
     src = tmp_path / "full.dump"
     write_dump(src, _frames(3), lo=LO, hi=HI)
     lines = src.read_text().splitlines(keepends=True)
     cut = tmp_path / f"cut.dump{suffix}"
     _write_text(cut, "".join(lines[: 14 * 2 + 11]))          # two whole frames and part of the third
-    d = LammpsDump(cut)
+    d = Reader(cut)
     with pytest.raises(DumpError) as err:
         list(d)
     msg = str(err.value)
@@ -103,14 +105,15 @@ def test_truncated_dump_names_file_and_frame(tmp_path, suffix):
     assert isinstance(err.value, ShearbandError) and isinstance(err.value, ValueError)
 
 
-def test_malformed_number_names_frame(tmp_path):
+@pytest.mark.parametrize("Reader", [LammpsDump, FastDump])
+def test_malformed_number_names_frame(tmp_path, Reader):
     src = tmp_path / "bad.dump"
     write_dump(src, _frames(3), lo=LO, hi=HI)
     lines = src.read_text().splitlines(keepends=True)
     lines[14 + 9 + 2] = lines[14 + 9 + 2].replace(" ", " abc ", 1)   # an atom line of frame 1
     src.write_text("".join(lines))
     with pytest.raises(DumpError, match=r"bad.dump, frame 1"):
-        list(LammpsDump(src))
+        list(Reader(src))
 
 
 def test_not_a_dump_and_missing_columns(tmp_path):
