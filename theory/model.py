@@ -63,6 +63,8 @@ class G0Paper:
 
     nu_s: float = 0.587
     params = ("nu_s",)
+    #: where the form is less smooth (f'' jumps at 0.4): spectral convergence is lost across it
+    kinks = (0.4,)
 
     def __post_init__(self):
         if not (0.4 < self.nu_s < 0.64):

@@ -59,11 +59,13 @@ TERMINATION_MESSAGES = {
 # Tuning constants of the solver, in one place.
 NODES_INITIAL = 16        # Lobatto intervals for a cold start
 NODES_MAX = 384           # give up refining beyond this (status "resolution")
+NODES_ACROSS_KINK = 160   # ... or beyond this where nu crosses a kink of g0 (algebraic convergence)
 REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
 MAX_ITER = 40             # Newton iterations per resolution level
 DAMPING_MIN = 1.0 / 1024  # smallest damping factor before declaring failure
 FULL_STEP_BELOW = 1e-3    # scaled Newton steps this small are taken without a damping test
 CHORD_CONTRACTION = 0.2   # chord steps (reused Jacobian) go on while each is 5x smaller than the last
+ROUNDOFF_STEP = 1e-6      # profile steps below this that no longer shrink are taken as roundoff
 FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu_s, s = 0 or delta = 0
 RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
 RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
@@ -314,6 +316,11 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
         if alpha == 1.0 and norm < FULL_STEP_BELOW:
             z = z + dz
             if norm < tol:
+                return z, "converged", it, lu
+            # at roundoff: the profile steps have stopped shrinking near jamming, where the
+            # conditioning limits w, while s and delta are already converged
+            if (fresh and norm < ROUNDOFF_STEP and norm > CHORD_CONTRACTION * prev
+                    and max(abs(dz[-2] / sc[-2]), abs(dz[-1] / sc[-1])) < tol):
                 return z, "converged", it, lu
             prev = norm
             R, _ = residual(problem, z, N, jacobian=False)
@@ -634,13 +641,24 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
             res = _resolution(problem, z, N)
             if res <= tol:
                 break
-            if N >= max_nodes:
-                return _build_solution(problem, case, params, z, N, "resolution", total, t0, res)
-            N_new = min(max_nodes, max(N + 4, min(_nodes_needed(problem, z, N, tol), 2 * N)))
+            nu = to_nu(problem, z[:N + 1])
+            kinks = [k for k in getattr(problem.model.g0_form, "kinks", ()) if nu.min() < k < nu.max()]
+            cap = min(max_nodes, NODES_ACROSS_KINK) if kinks else max_nodes
+            if N >= cap:
+                msg = (f"{TERMINATION_MESSAGES['resolution']} Coefficient tail {res:.1e} > tol {tol:.0e} at "
+                       f"{N + 1} nodes.")
+                if kinks:
+                    msg += (f" The profile crosses nu = {kinks[0]:g}, where g0 is only once continuously "
+                            f"differentiable (the errata's blend), so the series converges only algebraically; "
+                            f"a looser tol is reachable, and the dense-limit theory is outside its range there.")
+                return _build_solution(problem, case, params, z, N, "resolution", total, t0, res, message=msg)
+            N_new = min(cap, max(N + 4, min(_nodes_needed(problem, z, N, tol), 2 * N)))
             z, N = resample(z, N, N_new), N_new
         check = residual_check(problem, z, N)
-    status = "converged" if check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR) else "residual"
-    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu)
+    limit = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
+    status = "converged" if check <= limit else "residual"
+    msg = None if status == "converged" else f"{TERMINATION_MESSAGES['residual']} Residual {check:.1e} > {limit:.0e}."
+    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu, message=msg)
     sol.residual = check
     return sol
 
@@ -730,7 +748,8 @@ def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, li
         # continuation from a velocity at which a cold start is reliable
         anchor = _anchor(problem, tol, max_nodes, limit)
         if anchor is not None and not math.isclose(anchor.U, U):
-            path = np.geomspace(anchor.U, U, 12)[1:]
+            steps = max(4, int(math.ceil(abs(math.log(U / anchor.U)) / math.log(FALLBACK_RATIO))))
+            path = np.geomspace(anchor.U, U, steps + 1)[1:]
             sols = _continue(problem, case, params, path, tol, max_nodes, start=anchor)
             if sols[-1].converged:
                 sol = sols[-1]
@@ -740,6 +759,7 @@ def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, li
 
 
 ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)
+FALLBACK_RATIO = 1.2  # continuation from an anchor changes U by at most this factor per step
 
 
 def _anchor(problem: Problem, tol, max_nodes, limit) -> Solution | None:
