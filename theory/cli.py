@@ -117,6 +117,8 @@ def _cmd_sweep(args) -> int:
 
     from .solver import sweep
 
+    if args.U is None and not args.scene:
+        args.U = args.U_min  # the sweep sets U; the scene needs a value to validate
     scene = scene_from_args(args)
     if args.n < 2:
         raise ParameterError("--n", args.n, "must be >= 2")
