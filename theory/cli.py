@@ -21,8 +21,8 @@ from .scene import CASES, Scene
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
-#: Packages that contribute subcommands through ``<package>.cli.register(subparsers)``.
-PLUGINS = ("dem", "comparison")
+#: Modules that contribute subcommands through ``register(subparsers)``.
+PLUGINS = ("dem.cli", "comparison.cli", "comparison.validate_cli")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -168,9 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name in PLUGINS:
         try:
-            module = importlib.import_module(f"{name}.cli")
+            module = importlib.import_module(name)
         except ModuleNotFoundError as exc:
-            if exc.name not in (name, f"{name}.cli"):
+            if exc.name not in (name, name.split(".")[0]):
                 raise
             continue
         module.register(sub)
