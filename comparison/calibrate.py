@@ -226,6 +226,7 @@ class Calibration:
     g0_fit: Fit
     f0_fit: Fit | None
     model: object
+    original: object = None
     before: list = field(default_factory=list)
     after: list = field(default_factory=list)
 
@@ -261,10 +262,10 @@ class Calibration:
         if axes is None:
             _, axes = plt.subplots(1, 3, figsize=(12, 3.8))
         P = self.points
-        nu = np.linspace(max(0.45, float(np.nanmin(P.nu)) - 0.02), min(float(np.nanmax(P.nu)) + 0.02,
-                                                                           self.g0_fit.values[0] - 1e-3), 200)
-        orig = original or _model(self.model.e, self.model.epsilon, 0.587)
+        orig = original or self.original or _model(self.model.e, self.model.epsilon, 0.587)
         fitted = self.model
+        top = min(float(np.nanmax(P.nu)) + 0.02, orig.nu_s - 2e-3, fitted.nu_s - 2e-3)
+        nu = np.linspace(max(0.45, float(np.nanmin(P.nu)) - 0.02), top, 200)
         for ax, key, fn in ((axes[0], "g0", "g0"), (axes[1], "f2", "f2"), (axes[2], "f0", "f0")):
             m = P.homogeneous if key == "f0" else np.ones(len(P.nu), dtype=bool)
             ax.errorbar(P.nu[m], getattr(P, key)[m], yerr=getattr(P, key + "_se")[m], fmt="o", ms=3, capsize=2,
@@ -288,6 +289,7 @@ class Calibration:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         axes = self.plot()
+        axes[0].figure.tight_layout()
         axes[0].figure.savefig(out / "calibration.png", dpi=120, bbox_inches="tight")
         plt.close(axes[0].figure)
         (out / "calibration.md").write_text("# Calibration of g0 and f0\n\n" + self.report() + "\n")
@@ -331,7 +333,7 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
         model = _model(e, eps, g0.form.nu_s, g0=g0.form, f0=f0.form)
     except ParameterError:
         f0 = None
-    cal = Calibration(points, g0, f0, model)
+    cal = Calibration(points, g0, f0, model, original=_model(e, eps, scenes[0].nu_s))
     if compare_after:
         for rf, prof in zip(folders, profs):
             c0 = compare_run(rf, prof)

@@ -1,0 +1,137 @@
+"""The comparison with the theory, against a stand-in solution with answers known by hand,
+and the compare / calibrate commands on the short real run."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("MDAnalysis")
+
+from comparison.compare import compare, markdown_table
+from comparison.extract import extract_run
+from comparison.runfolder import RunFolder
+from theory.cli import main
+from theory.errors import ParameterError
+
+RUN = Path(__file__).parent / "data" / "comparison" / "run"
+
+
+class StandIn:
+    """A theory solution with profiles given as functions of y (theory frame)."""
+
+    def __init__(self, thickness, stress_ratio, U, nu, u, T, converged=True):
+        self.thickness, self.stress_ratio, self.U = thickness, stress_ratio, U
+        self._f = {"nu": nu, "u": u, "T": T}
+        self.converged = converged
+        self.status = "converged" if converged else "max_iterations"
+        self.y = np.linspace(0, thickness, 11)
+
+    def profile(self, y):
+        y = np.asarray(y, dtype=float)
+        return {k: f(y) for k, f in self._f.items()}
+
+
+@pytest.fixture(scope="module")
+def prof():
+    return extract_run(RUN, bin_width=0.25)
+
+
+@pytest.fixture(scope="module")
+def rf():
+    return RunFolder.open(RUN)
+
+
+def _dem_as_functions(prof, y0, U):
+    """Stand-in profiles that interpolate the DEM's own, so every distance must vanish."""
+    ok = prof.nu > 0
+    yt = prof.y[ok] - y0
+    return (lambda y: np.interp(y, yt, prof.nu[ok]), lambda y: np.interp(y, yt, prof.u[ok]),
+            lambda y: np.interp(y, yt, prof.T[ok]))
+
+
+def test_identical_profiles_give_zero_distance(prof, rf):
+    yb, yt = rf.y_walls
+    y0 = yb + 0.5
+    delta = (yt - yb) - 1.0                       # centre-plane gap less one diameter
+    nu, u, T = _dem_as_functions(prof, y0, 2.0)
+    sol = StandIn(delta, 0.47504480526457, 2.0, nu, u, T)
+    c = compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt, U=2.0, stress_ratio=rf.stress_ratio())
+    d = {r["quantity"]: r for r in c.rows}
+    assert d["s/p"]["distance"] == pytest.approx(0.0, abs=1e-14)
+    assert d["delta/d"]["distance"] == pytest.approx(0.0, abs=1e-14)
+    for q in ("nu (core)", "u/U (core)", "T^1/2 (core)"):
+        assert d[q]["distance"] == pytest.approx(0.0, abs=1e-12)
+        assert d[q]["verdict"] == "pass"
+    assert c.dem["core_bins"] > 5
+    assert c.ok
+
+
+def test_distances_by_hand(prof, rf):
+    yb, yt = rf.y_walls
+    delta_dem = (yt - yb) - 1.0
+    # theory: delta 10 percent larger, s/p = 0.5, nu 0.02 above the DEM's everywhere, T 21 percent
+    # larger (T^1/2 10 percent), u/U 0.03 lower
+    nu, u, T = _dem_as_functions(prof, yb + 0.5, 2.0)
+    sol = StandIn(delta_dem * 1.1, 0.5, 2.0, lambda y: nu(y) + 0.02, lambda y: u(y) - 0.06,
+                  lambda y: T(y) * 1.21)
+    c = compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt, U=2.0, stress_ratio=(0.40, 0.01))
+    d = {r["quantity"]: r for r in c.rows}
+    assert d["s/p"]["distance"] == pytest.approx(0.40 / 0.5 - 1, rel=1e-12)
+    assert d["delta/d"]["distance"] == pytest.approx(1 / 1.1 - 1, rel=1e-12)
+    assert d["nu (core)"]["distance"] == pytest.approx(0.02, rel=1e-9)
+    assert d["u/U (core)"]["distance"] == pytest.approx(0.03, rel=1e-9)
+    assert d["T^1/2 (core)"]["distance"] == pytest.approx(abs(1 / 1.1 - 1), rel=1e-9)
+    assert d["s/p"]["verdict"] == "fail" and d["nu (core)"]["verdict"] == "pass"
+    md = markdown_table([c])
+    assert "| s/p |" in md and "fail" in md and md.count("\n") == 2 + 5
+
+
+def test_wall_offset_moves_the_boundary(prof, rf):
+    yb, yt = rf.y_walls
+    nu, u, T = _dem_as_functions(prof, yb + 0.5, 2.0)
+    sol = StandIn(5.0, 0.5, 2.0, nu, u, T)
+    a = compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt, U=2.0, wall_offset=0.5)
+    b = compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt, U=2.0, wall_offset=0.0)
+    assert b.dem["thickness"] - a.dem["thickness"] == pytest.approx(1.0, rel=1e-12)
+    assert a.mapping["theory_y0_in_dem"] == pytest.approx(yb + 0.5)
+    assert 0 < a.dem["holdup_outside"] < b.dem["holdup_outside"] + 0.2
+
+
+def test_unconverged_theory_is_refused(prof, rf):
+    yb, yt = rf.y_walls
+    sol = StandIn(5.0, 0.5, 2.0, None, None, None, converged=False)
+    with pytest.raises(ParameterError, match="did not converge"):
+        compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt)
+
+
+def test_compare_command_writes_table_figures_json(tmp_path, capsys):
+    pytest.importorskip("theory.solver")
+    rc = main(["compare", str(RUN), "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    (run,) = js["runs"]
+    assert run["theory"]["status"] == "converged"
+    assert {r["quantity"] for r in run["rows"]} >= {"s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)"}
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["comparison.json", "comparison.md", "profiles-run.png", "runs.png"]
+    md = (tmp_path / "comparison.md").read_text()
+    assert "| run | U | quantity |" in md and "Tolerances" in md
+
+
+def test_calibrate_command(tmp_path, capsys):
+    pytest.importorskip("theory.solver")
+    rc = main(["calibrate", str(RUN), "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert set(js["g0"]["params"]) == {"nu_s"} and js["g0"]["se"]["nu_s"] is not None
+    assert js["distance_before"] and js["distance_after"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["calibration.json", "calibration.md", "calibration.png"]
+
+
+def test_compare_refuses_unfinished_run(tmp_path, capsys):
+    rc = main(["compare", str(tmp_path)])
+    assert rc == 2
+    assert "no summary.json" in capsys.readouterr().err
