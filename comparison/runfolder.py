@@ -73,7 +73,14 @@ class RunFolder:
 
     @property
     def y_walls(self) -> tuple[float | None, float | None]:
-        return _float(self.summary.get("y_wall_bottom")), _float(self.summary.get("y_wall_top"))
+        """Mean centre heights of the bottom and top wall spheres (top level of summary.json,
+        or inside its ``gap`` entry, as dem writes them)."""
+        gap = self.summary.get("gap") if isinstance(self.summary.get("gap"), dict) else {}
+        out = []
+        for key in ("y_wall_bottom", "y_wall_top"):
+            v = self.summary.get(key, gap.get(key))
+            out.append(_float(v.get("mean") if isinstance(v, dict) else v))
+        return out[0], out[1]
 
     def stress_ratio(self) -> tuple[float, float]:
         sr = self.summary.get("stress_ratio", {})

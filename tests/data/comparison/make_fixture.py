@@ -59,6 +59,12 @@ def make_run(RUN: Path, bindir: Path | None = None, gz: bool = True, **overrides
                 shutil.copy(Path(tmp) / name, RUN / name)
         for name in ("walls.dat", "chunks.dat"):
             shutil.copy(Path(tmp) / name, RUN / name)
+    write_summary(RUN, run_vars, gz)
+    return RUN
+
+
+def write_summary(RUN: Path, run_vars: dict, gz: bool = True) -> None:
+    """scene.toml and summary.json in the layout dem writes (dem/runner.py ``summarise``)."""
     (RUN / "scene.toml").write_text(SCENE.format(U=float(run_vars["U"]), H=N_FLOW / L**2,
                                                  psi=math.asin(SPACING / 2), area=L * L))
     w = np.loadtxt(RUN / "walls.dat")
@@ -72,11 +78,11 @@ def make_run(RUN: Path, bindir: Path | None = None, gz: bool = True, **overrides
         "complete": True,
         "note": "written by tests/data/comparison/make_fixture.py, not by dem; frames are instantaneous",
         "stress_ratio": {"mean": float(np.mean(-fxt / fyt)), "se": float(np.std(-fxt / fyt, ddof=1) / math.sqrt(len(t)))},
-        "pressure_measured": {"top": float(np.mean(fyt) / area), "bottom": float(-np.mean(fyb) / area)},
+        "pressure_measured": {"top": {"mean": float(np.mean(fyt) / area)},
+                              "bottom": {"mean": float(-np.mean(fyb) / area)}, "imposed": 1.0},
         "gap": {"mean": float(gap.mean()), "se": float(gap.std(ddof=1) / math.sqrt(len(gap))),
-                "definition": "distance between the centre planes of the wall spheres"},
-        "y_wall_bottom": float(y[types == 2].mean()),
-        "y_wall_top": float(y[types == 3].mean()),
+                "definition": "y_wall_top - y_wall_bottom: distance between the centre planes of the walls' spheres",
+                "y_wall_bottom": float(y[types == 2].mean()), "y_wall_top": float(y[types == 3].mean())},
         "t_steady": float(t[0]),
         "n_flow": N_FLOW,
         "wall_area": area,
@@ -84,7 +90,6 @@ def make_run(RUN: Path, bindir: Path | None = None, gz: bool = True, **overrides
         "timestep_between_frames": run_vars["every"],
     }
     (RUN / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return RUN
 
 
 def main():
