@@ -320,8 +320,9 @@ class Model:
         nu = np.asarray(nu, dtype=float)
         ratio = np.cbrt(self.a3 / (self.a2 * self.f0(nu)))
         mu = self.a2 / self.a1 * ratio
+        below = nu < self.nu_s
         with np.errstate(divide="ignore", invalid="ignore"):
-            inertial = ratio / np.sqrt(self.f1(nu))  # 0 at nu_s, where T -> 0
+            inertial = np.where(below, ratio / np.sqrt(self.f1(np.where(below, nu, 0.5))), 0.0)  # T -> 0 at nu_s
         return mu, inertial
 
     def yield_stress_ratio(self) -> float:
