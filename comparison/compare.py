@@ -51,13 +51,14 @@ class Comparison:
     rows: list
     profiles: dict = field(repr=False)
     mapping: dict = field(default_factory=dict)
+    name: str = ""
 
     @property
     def ok(self) -> bool:
         return all(r["verdict"] == "pass" for r in self.rows)
 
     def to_dict(self) -> dict:
-        return {"scene": self.scene.to_dict() if hasattr(self.scene, "to_dict") else str(self.scene),
+        return {"name": self.name, "scene": self.scene.to_dict() if hasattr(self.scene, "to_dict") else str(self.scene),
                 "U": self.U, "dem": self.dem, "theory": self.theory, "rows": self.rows,
                 "mapping": self.mapping, "ok": self.ok}
 
@@ -99,7 +100,7 @@ def _verdict(value, tol):
 
 def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: float | None = None,
             stress_ratio=None, wall_offset: float = WALL_OFFSET, core_margin: float = CORE_MARGIN,
-            scene=None, tolerances: dict | None = None) -> Comparison:
+            scene=None, tolerances: dict | None = None, gap_se: float | None = None, name: str = "") -> Comparison:
     """Compare DEM ``profiles`` with a theory ``solution`` (duck-typed: ``y, nu, u, T,
     stress_ratio, thickness, converged, profile(y)``).
 
@@ -149,7 +150,7 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
     rows = [
         {"quantity": "s/p", "dem": sr, "dem_se": sr_se, "theory": float(solution.stress_ratio),
          "distance": _rel(sr, solution.stress_ratio), "measure": "relative error", "tolerance": tol["stress_ratio"]},
-        {"quantity": "delta/d", "dem": delta_dem, "dem_se": None, "theory": delta_th,
+        {"quantity": "delta/d", "dem": delta_dem, "dem_se": gap_se, "theory": delta_th,
          "distance": _rel(delta_dem, delta_th), "measure": "relative error", "tolerance": tol["thickness"]},
         {"quantity": "nu (core)", "dem": float(np.mean(profiles.nu[inside])) if inside.any() else math.nan,
          "dem_se": None, "theory": float(np.mean(th["nu"])) if inside.any() else math.nan,
@@ -174,7 +175,7 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
                 "theory_y": yy, "theory_nu": thp["nu"], "theory_u_over_U": thp["u"] / U,
                 "theory_sqrtT": np.sqrt(thp["T"])}
     dem = {"stress_ratio": sr, "stress_ratio_se": sr_se, "stress_ratio_source": sr_source,
-           "thickness": delta_dem, "core_bins": int(inside.sum()), "holdup_outside": frac_out}
+           "thickness": delta_dem, "thickness_se": gap_se, "core_bins": int(inside.sum()), "holdup_outside": frac_out}
     theory = {"stress_ratio": float(solution.stress_ratio), "thickness": delta_th,
               "status": solution.status, "slip_bottom": float(getattr(solution, "slip_bottom", math.nan)),
               "slip_top": float(getattr(solution, "slip_top", math.nan))}
@@ -182,7 +183,7 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
                "theory_y0_in_dem": y0, "core_margin": core_margin,
                "definition": "theory boundary at the plane tangent to the wall spheres (centre plane "
                              "+- wall_offset); delta_DEM = centre-plane gap - 2 wall_offset"}
-    return Comparison(scene, U, dem, theory, rows, figp, mapping)
+    return Comparison(scene, U, dem, theory, rows, figp, mapping, name)
 
 
 def _f(x, fmt=".4g"):
@@ -196,7 +197,7 @@ def markdown_table(comparisons) -> str:
     lines = ["| run | U | quantity | DEM | DEM s.e. | theory | distance | measure | tolerance | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for c in comparisons:
-        name = getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
+        name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
             lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {_f(r['dem'])} | {_f(r['dem_se'], '.2g')} | "
                          f"{_f(r['theory'])} | {_f(r['distance'], '+.3f')} | {r['measure']} | "
@@ -218,7 +219,8 @@ def plot_runs(comparisons, curves=None, axes=None):
     U = np.array([c.U for c in comparisons])
     a1.errorbar(U, [c.dem["stress_ratio"] for c in comparisons],
                 yerr=[c.dem["stress_ratio_se"] for c in comparisons], fmt="o", capsize=3, label="DEM")
-    a2.plot(U, [c.dem["thickness"] for c in comparisons], "o", label="DEM")
+    a2.errorbar(U, [c.dem["thickness"] for c in comparisons],
+                yerr=[c.dem.get("thickness_se") or 0.0 for c in comparisons], fmt="o", capsize=3, label="DEM")
     for label, (Uc, sr, th) in (curves or {}).items():
         a1.plot(Uc, sr, "-", label=f"theory {label}")
         a2.plot(Uc, th, "-", label=f"theory {label}")
@@ -253,9 +255,11 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
 
         raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top (the wall centre heights)")
     sr = rf.stress_ratio()
+    gap = rf.summary.get("gap")
+    gap_se = gap.get("se") if isinstance(gap, dict) else None
     return compare(profiles, solution, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U,
                    stress_ratio=sr if sr[0] is not None else None, wall_offset=wall_offset,
-                   core_margin=core_margin, scene=rf.scene)
+                   core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name)
 
 
 def to_json(obj) -> str:

@@ -135,3 +135,22 @@ def test_compare_refuses_unfinished_run(tmp_path, capsys):
     rc = main(["compare", str(tmp_path)])
     assert rc == 2
     assert "no summary.json" in capsys.readouterr().err
+
+
+def test_compare_several_runs_draws_them_against_U(tmp_path, capsys):
+    pytest.importorskip("theory.solver")
+    import shutil
+
+    b = tmp_path / "runB"
+    shutil.copytree(RUN, b)
+    scene = (b / "scene.toml").read_text().replace("U = 2.0", "U = 1.5")
+    (b / "scene.toml").write_text(scene)
+    out = tmp_path / "cmp"
+    rc = main(["compare", str(RUN), str(b), "--out", str(out), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in js["runs"]] == ["run", "runB"]
+    assert [r["U"] for r in js["runs"]] == [2.0, 1.5]
+    assert (out / "runs.png").stat().st_size > 1000
+    md = (out / "comparison.md").read_text()
+    assert "| run | 2 |" in md and "| runB | 1.5 |" in md

@@ -218,3 +218,21 @@ def test_block_standard_error_of_independent_frames(tmp_path):
     ref = vx.std(ddof=1) / 8
     assert prof.se("u")[i] == pytest.approx(ref, rel=0.5)
     assert prof.se("u")[i] >= ref * (1 - 1e-12)       # level 0 is one of the candidates
+
+
+def test_branch_vectors_from_the_dump_match_positions(tmp_path):
+    # dem's contact columns: id1 id2 fn_x fn_y fn_z ft_x ft_y ft_z bx by bz
+    pos = [[3.85, 1.9, 1.0], [0.15, 1.0, 1.0], [2.0, 3.0, 1.0]]
+    frames = [{"step": 7, "pos": pos, "vel": [[0, 0, 0]] * 3}]
+    dump = _write(tmp_path, frames)
+    plain, named = tmp_path / "plain.dump", tmp_path / "named.dump"
+    fn, ft = np.array([0.3, 1.5, 0.0]), np.array([0.1, 0.5, -0.1])
+    write_contacts(plain, [{"step": 7, "rows": [[1, 2, *(fn + ft)], [3, 1, 0.2, 0.4, 0.0]]}], lo=BOX_LO, hi=BOX_HI)
+    write_contacts(named, [{"step": 7, "rows": [[1, 2, *fn, *ft, -0.3, 0.9, 0.0],
+                                                [3, 1, 0.2, 0.4, 0.0, 0, 0, 0, -1.85, 1.1, 0.0]]}],
+                   lo=BOX_LO, hi=BOX_HI, names=("id1", "id2", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z",
+                                                "bx", "by", "bz"))
+    a = extract(dump, contacts=plain, bin_width=0.25)
+    b = extract(dump, contacts=named, bin_width=0.25)
+    np.testing.assert_allclose(b.sigma_contact, a.sigma_contact, rtol=1e-13, atol=1e-15)
+    assert np.abs(a.sigma_contact).sum() > 0
