@@ -25,7 +25,6 @@ for plain callables).  Calibration fits the parameters of these forms.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable

@@ -73,7 +73,7 @@ def solve_reference(case: str, U: float, model: Model, psi: float | None = None,
 
     def fun(xi, y, p):
         s, delta = p
-        nu, u, Q = y[0], y[1], y[2]
+        nu, Q = y[0], y[2]
         dnu, du, dQ = rhs(m, nu, Q, s)
         out = [delta * dnu, delta * du, delta * dQ]
         if bb:

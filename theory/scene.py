@@ -32,7 +32,7 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -180,7 +180,7 @@ class Scene:
         if case == "EE":
             for key in ("psi", "H"):
                 if key in params:
-                    raise ParameterError(key, params[key], f"not used by case EE (two erodible boundaries)", where)
+                    raise ParameterError(key, params[key], "not used by case EE (two erodible boundaries)", where)
         if case == "BE" and "H" in params:
             raise ParameterError("H", params["H"], "not used by case BE (the erodible bed sets the gap)", where)
 

@@ -14,11 +14,13 @@ system: one flux condition at each boundary, the velocity difference, and either
 volume fraction (an erodible boundary) or the hold-up H (two bumpy walls).
 
 Discretisation: rectangular Chebyshev collocation (Driscoll & Hale 2016) on N + 1 Lobatto
-nodes, Newton's method with the exact Jacobian and affine-invariant damping (Deuflhard), and
-N raised until the Chebyshev coefficients of nu and Q have decayed to the tolerance.  A result
-labelled ``converged`` has also passed an independent residual check of the ODEs and boundary
-conditions on a uniform grid between the nodes.  Sweeps continue along a parameter with a
-secant predictor and halve the step where Newton fails.
+nodes, with the volume fraction carried as ``w = ln(nu_s - nu)`` (smooth up to jamming);
+Newton's method with the exact Jacobian, affine-invariant damping (Deuflhard) and chord steps
+near convergence; N raised until the Chebyshev coefficients of nu and Q have decayed to the
+tolerance.  A result labelled ``converged`` has also passed an independent residual check of
+the ODEs and boundary conditions on a uniform grid between the nodes.  Sweeps continue along a
+parameter with a tangent predictor (from the factorised Jacobian) and halve the step where
+Newton fails.
 """
 
 from __future__ import annotations
@@ -28,9 +30,8 @@ import functools
 import logging
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 import scipy.linalg
@@ -39,7 +40,7 @@ import scipy.optimize
 from . import chebyshev as cheb
 from .errors import ParameterError
 from .model import Model
-from .scene import CASES, DEFAULTS, Scene
+from .scene import CASES, Scene
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +67,7 @@ DAMPING_MIN = 1.0 / 1024  # smallest damping factor before declaring failure
 FULL_STEP_BELOW = 1e-3    # scaled Newton steps this small are taken without a damping test
 CHORD_CONTRACTION = 0.2   # chord steps (reused Jacobian) go on while each is 5x smaller than the last
 ROUNDOFF_STEP = 1e-6      # profile steps below this that no longer shrink are taken as roundoff
-FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu_s, s = 0 or delta = 0
+FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu = 0, s = 0 or delta = 0
 RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
 RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
 CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 times
@@ -822,7 +823,7 @@ def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", 
     sols: list[Solution] = []
     prev: list = []
     if start is not None and start.converged:
-        v = getattr(start, "U") if attr == "U" else float(start.params.get(attr, math.nan))
+        v = start.U if attr == "U" else float(start.params.get(attr, math.nan))
         prev = [(v, start._z, start.nodes - 1, _tangent(_with(problem, attr, v), attr, v, start))]
     limit = be_collapse_limit(problem.model, problem.top.psi) if case == "BE" and attr == "U" else {}
     for target in values:
