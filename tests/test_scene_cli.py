@@ -117,9 +117,30 @@ def test_bad_input_is_one_line_exit_2(args, name):
 
 
 def test_sweep_command():
-    r = run_cli("sweep", "--case", "EE", "--U-min", "0.5", "--U-max", "2", "--n", "4", "--json")
+    r = run_cli("sweep", "--case", "EE", "--min", "0.5", "--max", "2", "--n", "4", "--json")
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)
     assert [row["U"] for row in rows] == [0.5, 1.0, 1.5, 2.0]
     ratios = [row["stress_ratio"] for row in rows]
     assert ratios == sorted(ratios, reverse=True)  # EE: velocity weakening
+
+
+def test_sweep_along_H_matches_single_solves():
+    r = run_cli("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "5", "--max", "15", "--n", "3", "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    from theory import solve
+    for row in rows:
+        assert row["stress_ratio"] == pytest.approx(solve("BB", 1.0, H=row["H"]).stress_ratio, rel=1e-9)
+
+
+def test_simple_shear_and_transition_commands():
+    r = run_cli("simple-shear", "--nu", "0.55", "0.587", "--json")
+    d = json.loads(r.stdout)
+    assert d["rows"][-1]["stress_ratio"] == pytest.approx(d["yield_stress_ratio"], rel=1e-12)
+    assert d["rows"][-1]["inertial_parameter"] == 0.0
+    r = run_cli("transition", "--H", "10", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["U_ri"] < d["U_split"] < d["U_fill"]
+    assert run_cli("transition", "--H", "-1").returncode == 2

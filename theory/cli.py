@@ -112,28 +112,94 @@ def _cmd_paper(args) -> int:
     return EXIT_OK
 
 
+SWEEP_PARAMS = ("U", "H", "psi", "e", "epsilon", "nu_s")
+
+
 def _cmd_sweep(args) -> int:
     import numpy as np
 
-    from .solver import sweep
+    from .solver import continuation, sweep
 
-    if args.U is None and not args.scene:
-        args.U = args.U_min  # the sweep sets U; the scene needs a value to validate
+    if args.along not in SWEEP_PARAMS:
+        raise ParameterError("--along", args.along, f"must be one of {', '.join(SWEEP_PARAMS)}")
+    if args.U is None and not args.scene and args.along == "U":
+        args.U = args.min  # the sweep sets U; the scene needs a value to validate
     scene = scene_from_args(args)
     if args.n < 2:
         raise ParameterError("--n", args.n, "must be >= 2")
-    if not (0 < args.U_min < args.U_max):
-        raise ParameterError("--U-min/--U-max", (args.U_min, args.U_max), "need 0 < U_min < U_max")
-    U = np.geomspace(args.U_min, args.U_max, args.n) if args.log else np.linspace(args.U_min, args.U_max, args.n)
-    sols = sweep(scene.case, U, **scene.theory_params())
+    if not (args.min < args.max) or (args.log and args.min <= 0):
+        raise ParameterError("--min/--max", (args.min, args.max), "need min < max (and min > 0 with --log)")
+    values = np.geomspace(args.min, args.max, args.n) if args.log else np.linspace(args.min, args.max, args.n)
+    params = scene.theory_params()
+    if args.along == "U":
+        sols = sweep(scene.case, values, **params)
+    else:
+        params.pop(args.along, None)
+        sols = continuation(scene.case, args.along, list(values), U=scene.U, **params)
     rows = [s.summary() for s in sols]
+    for r, v in zip(rows, values):
+        r[args.along] = float(v)
     if args.json:
         print(json.dumps(rows, default=_json_default))
     else:
-        print(f"{'U':>10} {'s/p':>12} {'delta/d':>12} {'I':>10}  status")
+        print(f"{args.along:>10} {'s/p':>12} {'delta/d':>12} {'U/delta':>10}  status")
         for r in rows:
-            print(f"{r['U']:10.4g} {_fmt(r['stress_ratio'])} {_fmt(r['thickness'])} {_fmt(r['inertial_parameter'], 10)}  {r['status']}")
-    return EXIT_OK if all(s.converged for s in sols) else EXIT_FAILED
+            print(f"{r[args.along]:10.4g} {_fmt(r['stress_ratio'])} {_fmt(r['thickness'])} "
+                  f"{_fmt(r['inertial_parameter'], 10)}  {r['status']}")
+    return EXIT_OK if all(s.converged or s.status == "no_solution" for s in sols) else EXIT_FAILED
+
+
+def _cmd_simple_shear(args) -> int:
+    import numpy as np
+
+    from .model import Model
+
+    scene = Scene.from_params("EE", 1.0, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s, mu=args.mu)
+    m = Model(scene.e, scene.epsilon, scene.nu_s)
+    nu = np.asarray(args.nu if args.nu else np.linspace(0.45, m.nu_s, 12), dtype=float)
+    if np.any((nu <= 0) | (nu > m.nu_s)):
+        raise ParameterError("--nu", args.nu, f"must lie in (0, nu_s = {m.nu_s:g}]")
+    ratio, inertial = m.simple_shear(nu)
+    rows = [{"nu": float(a), "stress_ratio": float(b), "inertial_parameter": float(c)}
+            for a, b, c in zip(nu, ratio, inertial)]
+    out = {"yield_stress_ratio": m.yield_stress_ratio(), "nu_s": m.nu_s, "rows": rows}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"yield stress ratio (simple shear at nu_s = {m.nu_s:g}): {out['yield_stress_ratio']:.6f}")
+        print(f"{'nu':>8} {'s/p':>10} {'I':>10}")
+        for r in rows:
+            print(f"{r['nu']:8.4f} {r['stress_ratio']:10.6f} {r['inertial_parameter']:10.6f}")
+    return EXIT_OK
+
+
+def _cmd_transition(args) -> int:
+    import numpy as np
+
+    from .transition import transition
+
+    if not (args.H > 0):
+        raise ParameterError("--H", args.H, "must be > 0")
+    scene = Scene.from_params("BB", 1.0, H=args.H, psi=args.psi, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s,
+                              mu=args.mu)
+    t = transition(scene.H, np.geomspace(0.05, 10, 60), psi=scene.psi, e=scene.e, epsilon=scene.epsilon,
+                   nu_s=scene.nu_s)
+    out = {"H": t.H, "U_ri": t.U_ri, "U_split": t.U_split, "U_fill": t.U_fill, "plateau": t.plateau,
+           "nu_bed": t.nu_bed, "notes": t.notes}
+    U, r, regime = t.composite()
+    i = int(np.nanargmin(r))
+    out["minimum"] = {"U": float(U[i]), "stress_ratio": float(r[i])}
+    if args.json:
+        print(json.dumps(out, allow_nan=False, default=_json_default))
+    else:
+        print(f"BB -> BE transition at H = {t.H:g}:")
+        print(f"  rate-independent plateau s/p = {t.plateau:.5f} below U_ri = {t.U_ri:.4g} (bands 1 d thick)")
+        print(f"  BB centre reaches nu_bed = {t.nu_bed:.5f} at U_split = {t.U_split:.4g}")
+        print(f"  the central bed vanishes at U_fill = {t.U_fill:.4g}")
+        print(f"  minimum s/p {r[i]:.5f} at U = {U[i]:.4g}")
+        for n in t.notes:
+            print(f"  note: {n}")
+    return EXIT_OK
 
 
 def _fmt(x, width=12):
@@ -152,14 +218,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_solve)
 
-    p = sub.add_parser("sweep", help="continuation along U")
+    p = sub.add_parser("sweep", help="continuation along U (or H, psi, e, epsilon, nu_s)")
     add_scene_arguments(p)
-    p.add_argument("--U-min", dest="U_min", type=float, default=0.1)
-    p.add_argument("--U-max", dest="U_max", type=float, default=3.0)
-    p.add_argument("--n", type=int, default=30)
-    p.add_argument("--log", action="store_true", help="geometric spacing in U")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--along", default="U", help=f"parameter to vary: one of {', '.join(SWEEP_PARAMS)}")
+    p.add_argument("--min", type=float, default=0.1, help="first value (default 0.1)")
+    p.add_argument("--max", type=float, default=3.0, help="last value (default 3)")
+    p.add_argument("--n", type=int, default=30, help="number of values (default 30)")
+    p.add_argument("--log", action="store_true", help="geometric spacing")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("simple-shear", help="homogeneous simple shear: s/p and I against nu, and the yield ratio")
+    p.add_argument("--nu", type=float, nargs="+", help="volume fractions (default 12 values from 0.45 to nu_s)")
+    for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
+        p.add_argument(flag, dest=dest, type=float)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_simple_shear)
+
+    p = sub.add_parser("transition", help="BB -> BE transition at hold-up H (Fig. 6)")
+    p.add_argument("--H", type=float, default=10.0)
+    p.add_argument("--psi", type=str)
+    for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
+        p.add_argument(flag, dest=dest, type=float)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_transition)
 
     p = sub.add_parser("paper", help="write Figs. 2-6 of the paper and the table of its claims")
     p.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
