@@ -18,10 +18,10 @@ import numpy as np
 
 #: A profile value agrees with its reference when within this many standard errors.
 N_SIGMA = 3.0
-
-
 #: Fewest blocks for a statistical check to give a verdict.
 MIN_BLOCKS_CHECK = 8
+
+
 
 
 def volume_check(prof, box_height: float | None = None, rtol: float = 1e-9) -> dict:
@@ -35,36 +35,48 @@ def volume_check(prof, box_height: float | None = None, rtol: float = 1e-9) -> d
 
 
 def chunks_check(prof, chunks: dict, step_range=None, rtol: float = 1e-9) -> dict:
-    """Compare centre-binned density and velocity with fix ave/chunk rows in ``step_range``."""
+    """Compare centre-binned density and velocity with fix ave/chunk rows in ``step_range``.
+
+    Exact agreement (to ``rtol``) is expected when LAMMPS sampled the dump steps; otherwise
+    (dem averages every few steps between dumps) agreement within the standard errors.
+    """
     steps = chunks["steps"]
     lo, hi = step_range if step_range is not None else (steps.min(), steps.max())
     keep = (steps >= lo) & (steps <= hi)
     if not keep.any():
         return {"ok": None, "note": "no chunk rows in the profiles' step range"}
+    cp = prof.centre_profiles()
     coord = chunks["coord"]
-    idx = np.searchsorted(prof.y, coord - 1e-9)
-    width = np.median(np.diff(coord)) if len(coord) > 1 else prof.bin_width
-    if abs(width - prof.bin_width) > 1e-9 * prof.bin_width or np.any(idx >= len(prof.y)) or \
-            not np.allclose(prof.y[np.minimum(idx, len(prof.y) - 1)], coord, atol=1e-9):
-        return {"ok": None, "note": f"chunk bins (width {width:g}) do not coincide with the profile's "
-                                    f"(width {prof.bin_width:g}); extract with the same bins to check"}
+    if len(coord) != len(cp["coord"]) or not np.allclose(cp["coord"], coord, atol=1e-9):
+        return {"ok": None, "note": "chunk bins do not coincide with the profile's centre bins; extract the "
+                                    "run folder (which bins centres on chunks.dat's edges) or use its bin width"}
     n_l = chunks["n"][keep].mean(axis=0)
     cnt = chunks["ncount"][keep]
     with np.errstate(invalid="ignore", divide="ignore"):
         v_l = (chunks["vx"][keep] * cnt).sum(axis=0) / cnt.sum(axis=0)
-    n_m, v_m = prof.n[idx], prof.vx_count[idx]
+    n_m, v_m = cp["n"], cp["vx"]
     scale_n = max(float(np.max(np.abs(n_l))), 1e-300)
     dn = float(np.max(np.abs(n_m - n_l)))
     good = np.isfinite(v_l) & np.isfinite(v_m)
     dv = float(np.max(np.abs(v_m[good] - v_l[good]))) if good.any() else 0.0
     scale_v = max(float(np.max(np.abs(v_l[good]))) if good.any() else 1.0, 1e-300)
-    # statistical comparison when LAMMPS averaged other samples than the dump frames
-    se_n = prof.se("n")[idx]
-    z = np.abs(n_m - n_l) / np.where(se_n > 0, se_n, np.inf)
     exact = dn <= rtol * scale_n and dv <= rtol * scale_v
-    return {"max_abs_n": dn, "max_rel_n": dn / scale_n, "max_abs_vx": dv, "max_rel_vx": dv / scale_v,
-            "max_z_n": float(np.nanmax(z)) if z.size else 0.0, "exact": bool(exact),
-            "ok": bool(exact or np.nanmax(z) <= N_SIGMA + 1)}
+    se_n = cp["n_se"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = np.abs(n_m - n_l) / se_n
+    z = z[np.isfinite(z) & (se_n > 0)]
+    zmax = float(z.max()) if z.size else math.nan
+    out = {"max_abs_n": dn, "max_rel_n": dn / scale_n, "max_abs_vx": dv, "max_rel_vx": dv / scale_v,
+           "max_z_n": zmax, "exact": bool(exact), "bins": int(len(coord)), "rows": int(keep.sum())}
+    if exact:
+        out["ok"] = True
+    elif prof.n_blocks < MIN_BLOCKS_CHECK:
+        out["ok"] = None
+        out["note"] = f"{prof.n_blocks} blocks: too few for a statistical verdict"
+    else:
+        # the largest of many z-scores: allow for the number of bins compared
+        out["ok"] = bool(zmax <= N_SIGMA + 1)
+    return out
 
 
 def core_mask(prof, y_bottom: float, y_top: float) -> np.ndarray:

@@ -57,8 +57,10 @@ def register(subparsers) -> None:
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"),
                    help="slab width in d (default a quarter diameter)")
     p.add_argument("--contacts", nargs="+", help="contact dumps (dump local), for the contact stress")
-    p.add_argument("--block-frames", dest="block_frames", type=_pos_int("--block-frames"), default=10,
-                   help="frames per block of the uncertainty estimate (default 10)")
+    p.add_argument("--block-frames", dest="block_frames", type=_pos_int("--block-frames"),
+                   help="frames per block of the uncertainty estimate (default: 1, or more for at most 256 blocks)")
+    p.add_argument("--mean-window", dest="mean_window", type=_pos_int("--mean-window"),
+                   help="frames pooled for the local mean velocity that T is measured about (default 100)")
     p.add_argument("--flow-types", dest="flow_types", type=_types, default=(1,),
                    help="atom types of the flowing spheres (default 1)")
     p.add_argument("--reader", default="mdanalysis", choices=("mdanalysis", "numpy"),
@@ -101,6 +103,7 @@ def cmd_extract(args) -> int:
         raise ParameterError("--flow", args.flow, f"must differ from --axis {args.axis}")
     ins = [Path(p) for p in args.inputs]
     common = dict(bin_width=args.bin_width, axis=args.axis, flow=args.flow, block_frames=args.block_frames,
+                  mean_window=args.mean_window,
                   flow_types=args.flow_types, reader=args.reader)
     checks = {}
     if len(ins) == 1 and ins[0].is_dir():

@@ -18,13 +18,13 @@ from theory.errors import ParameterError
 
 from .errors import DumpError, NotComputedError
 from .profiles import AXES, ProfileAccumulator, Profiles
-from .reader import READERS, iter_contacts
+from .reader import READERS, count_frames, iter_contacts
 from .slabs import make_edges
 
 log = logging.getLogger(__name__)
 
 DEFAULT_BIN_FRACTION = 0.25   # default bin width, in diameters
-DEFAULT_BLOCK_FRAMES = 10
+MAX_BLOCKS = 256     # automatic block length: frames / MAX_BLOCKS, at least one frame
 
 
 class Extraction:
@@ -44,8 +44,8 @@ class Extraction:
     """
 
     def __init__(self, dumps, *, contacts=None, bin_width=None, axis="y", flow="x", edges=None,
-                 block_frames=DEFAULT_BLOCK_FRAMES, flow_types=(1,), dt=None, diameter=None, density=None,
-                 start_step=None, stop_step=None, meta=None, reader="mdanalysis"):
+                 block_frames=None, mean_window=None, flow_types=(1,), dt=None, diameter=None, density=None,
+                 start_step=None, stop_step=None, meta=None, reader="mdanalysis", chunk_edges=None):
         if isinstance(dumps, (str, Path)):
             dumps = [dumps]
         if not dumps:
@@ -57,8 +57,10 @@ class Extraction:
         if bin_width is not None and not (isinstance(bin_width, (int, float)) and math.isfinite(bin_width)
                                           and bin_width > 0):
             raise ParameterError("bin_width", bin_width, "must be a finite number > 0")
-        if not (isinstance(block_frames, int) and block_frames >= 1):
+        if block_frames is not None and not (isinstance(block_frames, int) and block_frames >= 1):
             raise ParameterError("block_frames", block_frames, "must be an integer >= 1")
+        if mean_window is not None and not (isinstance(mean_window, int) and mean_window >= 1):
+            raise ParameterError("mean_window", mean_window, "must be an integer >= 1")
         if reader not in READERS:
             raise ParameterError("reader", reader, f"must be one of {', '.join(READERS)}")
         self.reader = reader
@@ -75,6 +77,8 @@ class Extraction:
         self.axis, self.flow = axis, flow
         self.edges = None if edges is None else np.asarray(edges, dtype=float)
         self.block_frames = block_frames
+        self.mean_window = mean_window
+        self.chunk_edges = chunk_edges
         self.flow_types = tuple(flow_types)
         self.start_step, self.stop_step = start_step, stop_step
         self.meta = dict(meta or {})
@@ -170,8 +174,13 @@ class Extraction:
             rmax = float(fr.radius.max())
             edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=0.0)
         area = float(np.prod(np.delete(fr.length, a)))
+        bf = self.block_frames
+        if bf is None:
+            n = sum(count_frames(d.path) for d in self.dumps)
+            bf = max(1, math.ceil(n / MAX_BLOCKS))
+        self.block_frames_used = bf
         return ProfileAccumulator(edges, area, axis=self.axis, flow=self.flow, flow_types=self.flow_types,
-                                  block_frames=self.block_frames)
+                                  block_frames=bf, mean_window=self.mean_window, chunk_edges=self.chunk_edges)
 
 
 def extract(dumps, **kwargs) -> Profiles:
@@ -189,6 +198,13 @@ def extract_run(run, **kwargs) -> Profiles:
     kwargs.setdefault("density", 1.0)
     if rf.contacts is not None:
         kwargs.setdefault("contacts", rf.contacts)
+    if rf.chunks is not None and "chunk_edges" not in kwargs:
+        from .runfolder import read_chunks
+
+        coord = read_chunks(rf.chunks)["coord"]
+        if len(coord) > 1:
+            wc = float(np.median(np.diff(coord)))
+            kwargs["chunk_edges"] = np.append(coord - wc / 2, coord[-1] + wc / 2)
     if rf.t_steady is not None and rf.dt and "start_step" not in kwargs:
         kwargs["start_step"] = int(math.ceil(rf.t_steady / rf.dt - 1e-9))
     meta = kwargs.pop("meta", {})

@@ -15,8 +15,9 @@ run of consecutive frames; for each bin of the stack of slabs it holds
 ``cmass``,      sums of ``m``, ``m v`` (3) and ``m y`` over the flowing-sphere centres in the
 ``cmom``,       slab: the block's local mean velocity ``cmom/cmass`` at the height
 ``cmy``         ``cmy/cmass`` (which lies inside the slab, so the heights increase)
-``kin``         sum of ``w m c c`` (3x3), ``c = v - u(y_i)`` the fluctuation about the block's
-                mean velocity profile at the particle's own height: the points
+``kin``         sum of ``w m c c`` (3x3), ``c = v - u(y_i)`` the fluctuation about the mean
+                velocity profile of the block's *window* (``mean_window`` frames, default
+                100, a whole number of blocks) at the particle's own height: the points
                 ``(cmy/cmass, cmom/cmass)`` joined linearly (extrapolated at the ends), so a
                 linear velocity profile is subtracted exactly
 ``contact``     sum over contacts of ``r f`` times the fraction of the branch vector ``r``
@@ -24,11 +25,13 @@ run of consecutive frames; for each bin of the stack of slabs it holds
                 the second)
 ==============  =====================================================================
 
-so blocks, halves of a run and replicas merge by adding (:meth:`Profiles.merge`).  The
-temperature is ``T = tr(kin) / (3 mass)``: one third of the mean square fluctuation about the
-*local* mean velocity, never ``<v^2> - <v>^2``.  The block's own mean profile is used, so the
-sums of a block do not depend on other blocks (bias: the mean is estimated from the block's
-samples, which lowers T by about 1/(samples per bin and block); keep blocks long).
+so blocks, halves of a run and replicas merge by adding (:meth:`Profiles.merge`; exactly so
+when the pieces split at a window boundary).  The temperature is ``T = tr(kin) / (3 mass)``:
+one third of the mean square fluctuation about the *local* mean velocity, never
+``<v^2> - <v>^2``.  The mean profile is pooled over a window of frames, so blocks can be short
+(fine blocking for the uncertainties) while the reference profile has many samples per bin (a
+mean estimated from n samples lowers T by about 1/n).  ``chunk_count``/``chunk_vx`` are the
+centre counts and velocities on optional separate edges (those of a run's chunks.dat).
 
 Stresses use LAMMPS's sign (``compute pressure``): compressive positive,
 ``sigma_ab = [sum m c_a c_b + sum r_a f_b] / V``.  ``sigma[y, x]`` is the x-traction on planes of
@@ -77,11 +80,18 @@ SUM_SHAPES = {
     "contact": (None, 3, 3),
     "outside": (),
     "sphere_volume": (),
+    "chunk_count": ("c",),
+    "chunk_vx": ("c",),
 }
 
+#: Frames pooled for the local mean velocity profile (the temperature's reference).
+DEFAULT_MEAN_WINDOW = 100
 
-def _empty_sums(nb):
-    return {k: np.zeros(tuple(nb if s is None else s for s in shape)) for k, shape in SUM_SHAPES.items()}
+
+def _empty_sums(nb, nc=0):
+    size = {None: nb, "c": nc}
+    return {k: np.zeros(tuple(size.get(s, s) if not isinstance(s, int) else s for s in shape))
+            for k, shape in SUM_SHAPES.items()}
 
 
 class ProfileAccumulator:
@@ -94,7 +104,8 @@ class ProfileAccumulator:
     block_frames: frames per block (the unit of the uncertainty estimate and of merging)
     """
 
-    def __init__(self, edges, area, *, axis="y", flow="x", flow_types=(1,), block_frames=10):
+    def __init__(self, edges, area, *, axis="y", flow="x", flow_types=(1,), block_frames=10, mean_window=None,
+                 chunk_edges=None):
         edges = np.asarray(edges, dtype=float)
         if edges.ndim != 1 or len(edges) < 2 or not np.all(np.isfinite(edges)):
             raise ParameterError("edges", None, "need at least two finite bin edges")
@@ -107,8 +118,22 @@ class ProfileAccumulator:
             raise ParameterError("flow", flow, f"must be one of x, y, z other than the axis {axis}")
         if not (isinstance(block_frames, int) and block_frames >= 1):
             raise ParameterError("block_frames", block_frames, "must be an integer >= 1")
+        if mean_window is None:
+            mean_window = max(block_frames, DEFAULT_MEAN_WINDOW)
+        if not (isinstance(mean_window, int) and mean_window >= 1):
+            raise ParameterError("mean_window", mean_window, "must be an integer >= 1")
         if not (math.isfinite(area) and area > 0):
             raise ParameterError("area", area, "must be a finite number > 0")
+        if chunk_edges is not None:
+            chunk_edges = np.asarray(chunk_edges, dtype=float)
+            cw = np.diff(chunk_edges)
+            if chunk_edges.ndim != 1 or len(chunk_edges) < 2 or not np.all(cw > 0) or \
+                    not np.allclose(cw, cw[0], rtol=1e-9, atol=0):
+                raise ParameterError("chunk_edges", None, "must be increasing and uniformly spaced")
+        self.chunk_edges = chunk_edges
+        self.nc = 0 if chunk_edges is None else len(chunk_edges) - 1
+        # whole sum-blocks per mean window
+        self.window_blocks = max(1, -(-mean_window // block_frames))
         self.edges = edges
         self.width = float(w[0])
         self.area = float(area)
@@ -120,7 +145,9 @@ class ProfileAccumulator:
         self.centres = 0.5 * (edges[1:] + edges[:-1])
         self.blocks: list[dict] = []
         self.block_steps: list[tuple[int, int]] = []
-        self._pending: list = []
+        self._window: list[dict] = []        # closed sum-blocks waiting for the window's mean profile
+        self._window_steps: list[tuple[int, int]] = []
+        self._pending: list = []             # per frame: (block in window, bins, w m, y, v)
         self._cur = None
 
     # ------------------------------------------------------------------ per frame
@@ -132,7 +159,7 @@ class ProfileAccumulator:
             raise ParameterError("area", area, f"the box cross-section changed (expected {self.area:.12g}); "
                                  "profiles need a fixed area normal to the axis")
         if self._cur is None:
-            self._cur = _empty_sums(self.nb)
+            self._cur = _empty_sums(self.nb, self.nc)
             self._first_step = frame.step
         s, nb, a = self._cur, self.nb, self.a
         y = frame.pos[:, a]
@@ -158,8 +185,14 @@ class ProfileAccumulator:
         s["cmass"] += scatter(cb[ok], mc, nb)
         s["cmom"] += scatter(cb[ok], mc[:, None] * frame.vel[flow][ok], nb)
         s["cmy"] += scatter(cb[ok], mc * yi[ok], nb)
-        # kept for the second pass (fluctuations about the block's mean profile)
-        self._pending.append((bins_f, wm, y[rows_f], frame.vel[rows_f]))
+        if self.nc:
+            ce = self.chunk_edges
+            kb = np.floor((yi - ce[0]) / (ce[1] - ce[0])).astype(np.int64)
+            okc = (kb >= 0) & (kb < self.nc)
+            s["chunk_count"] += np.bincount(kb[okc], minlength=self.nc)[: self.nc]
+            s["chunk_vx"] += np.bincount(kb[okc], weights=frame.vel[flow][okc, self.f], minlength=self.nc)[: self.nc]
+        # kept for the second pass (fluctuations about the window's mean profile)
+        self._pending.append((len(self._window), bins_f, wm, y[rows_f], frame.vel[rows_f]))
         s["n_frames"] += 1
         if contacts is not None:
             self._add_contacts(frame, contacts, s)
@@ -196,33 +229,39 @@ class ProfileAccumulator:
         s["contact"] += scatter(bins, frac[:, None, None] * rf[rows], self.nb)
 
     def _close_block(self, last_step):
-        s = self._cur
-        if s is None:
+        if self._cur is None:
             return
-        # second pass: the block's mean velocity profile at each particle's own height
+        self._window.append(self._cur)
+        self._window_steps.append((self._first_step, last_step))
+        self._cur = None
+        if len(self._window) >= self.window_blocks:
+            self._close_window()
+
+    def _close_window(self):
+        """Second pass: the window's mean velocity profile at each particle's own height."""
+        if not self._window:
+            return
+        cmass = sum(b["cmass"] for b in self._window)
+        cmom = sum(b["cmom"] for b in self._window)
+        cmy = sum(b["cmy"] for b in self._window)
         with np.errstate(invalid="ignore", divide="ignore"):
-            u = s["cmom"] / s["cmass"][:, None]
-            ybar = s["cmy"] / s["cmass"]
-        good = s["cmass"] > 0
-        kin = np.zeros((self.nb, 3, 3))
+            u = cmom / cmass[:, None]
+            ybar = cmy / cmass
+        good = cmass > 0
         if good.any():
             xc, uc = ybar[good], u[good]
-            for bins_f, wm, yp, vp in self._pending:
+            for k, bins_f, wm, yp, vp in self._pending:
                 c = vp - interp_linear(yp, xc, uc)
-                kin += scatter(bins_f, wm[:, None, None] * c[:, :, None] * c[:, None, :], self.nb)
-        s["kin"] = kin
-        self.blocks.append(s)
-        self.block_steps.append((self._first_step, last_step))
-        self._cur = None
-        self._pending = []
+                self._window[k]["kin"] += scatter(bins_f, wm[:, None, None] * c[:, :, None] * c[:, None, :], self.nb)
+        self.blocks.extend(self._window)
+        self.block_steps.extend(self._window_steps)
+        self._window, self._window_steps, self._pending = [], [], []
 
-    def finish(self, last_step=None, keep_partial=True):
-        """Close the last (partial) block; returns the number of blocks."""
+    def finish(self, last_step=None):
+        """Close the last (partial) block and window; returns the number of blocks."""
         if self._cur is not None:
-            if keep_partial:
-                self._close_block(last_step if last_step is not None else self._first_step)
-            else:
-                self._cur, self._pending = None, []
+            self._close_block(last_step if last_step is not None else self._first_step)
+        self._close_window()
         return len(self.blocks)
 
     def result(self, **meta) -> "Profiles":
@@ -231,7 +270,9 @@ class ProfileAccumulator:
             raise ParameterError("frames", 0, "no frames were read: nothing to average")
         sums = {k: np.stack([b[k] for b in self.blocks]) for k in SUM_SHAPES}
         settings = {"axis": self.axis, "flow": self.flow, "flow_types": list(self.flow_types),
-                    "block_frames": self.block_frames}
+                    "block_frames": self.block_frames, "mean_window_blocks": self.window_blocks}
+        if self.nc:
+            meta = {**meta, "chunk_edges": self.chunk_edges.tolist()}
         return Profiles(self.edges, self.area, sums, np.array(self.block_steps, dtype=np.int64), settings, meta)
 
 
@@ -372,6 +413,27 @@ class Profiles:
     __add__ = merge
 
     # ------------------------------------------------------------------ checks
+    def centre_profiles(self) -> dict:
+        """Number density and mean flow velocity of the flowing-sphere centres, binned as
+        LAMMPS's ``fix ave/chunk`` bins them: on the chunk edges when they were given, else on
+        the profile's bins.  Returns ``coord, n, vx, n_se``."""
+        edges = np.asarray(self.meta.get("chunk_edges") or [], dtype=float)
+        if edges.size > 1 and self.sums["chunk_count"].shape[-1] == edges.size - 1:
+            ck, cv = "chunk_count", "chunk_vx"
+        else:
+            edges, ck, cv = self.edges, "count", "vx_count"
+        vol = self.area * (edges[1] - edges[0])
+
+        def q(s):
+            nf = np.asarray(s["n_frames"], dtype=float)[..., None]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return {"n": s[ck] / (nf * vol), "vx": s[cv] / s[ck]}
+
+        tot = q({k: self.sums[k].sum(axis=0) for k in ("n_frames", ck, cv)})
+        se = blocking.blocked_se({k: self.sums[k] for k in ("n_frames", ck, cv)}, q)
+        return {"coord": 0.5 * (edges[1:] + edges[:-1]), "n": tot["n"], "vx": tot["vx"], "n_se": se["n"],
+                "vx_se": se["vx"]}
+
     def particle_volume(self) -> float:
         """Mean volume of all spheres inside the bins, per frame (from the slab volumes)."""
         return float(self.sums["vol_all"].sum() / self.n_frames)

@@ -329,6 +329,22 @@ class LammpsDump:
         return Frame(index, step, time, lo, hi, periodic, ids, types, radius, mass, pos, vel)
 
 
+def count_frames(path) -> int:
+    """Number of ``ITEM: TIMESTEP`` lines (frames begun) in a dump, by a fast byte scan."""
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    n, tail = 0, b""
+    key = b"ITEM: TIMESTEP"
+    with opener(path, "rb") as fh:
+        while True:
+            chunk = fh.read(1 << 22)
+            if not chunk:
+                return n
+            buf = tail + chunk
+            n += buf.count(key) - tail.count(key)
+            tail = buf[-(len(key) - 1):]  # a key split across chunks is counted once, in the next buf
+
+
 def _int_or_none(text):
     try:
         return int(text)

@@ -191,7 +191,7 @@ def test_two_halves_merge_to_the_whole(tmp_path):
     whole = _write(tmp_path, frames, name="whole.dump")
     a = _write(tmp_path, frames[:4], name="a.dump")
     b = _write(tmp_path, frames[4:], name="b.dump")
-    kw = dict(bin_width=0.5, block_frames=2)
+    kw = dict(bin_width=0.5, block_frames=2, mean_window=4)      # the halves split at a window boundary
     pw = extract(whole, **kw)
     pm = extract(a, **kw) + extract(b, **kw)
     for k in pw.sums:

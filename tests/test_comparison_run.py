@@ -77,7 +77,8 @@ def test_cli_extract_prints_json_and_writes_hdf5(tmp_path, capsys):
     row = next(r for r in js["bins"] if r["nu"] and r["nu"] > 0.3)
     for k in ("y", "nu", "u", "T", "sigma_xy", "sigma_yy", "nu_se", "u_se", "T_se", "sigma_xy_se", "sigma_yy_se"):
         assert k in row
-    assert js["checks"]["chunks"]["ok"] is None          # 0.5 bins do not match chunks.dat's 0.25
+    # centres are also counted on chunks.dat's own 0.25 bins, so the check holds at 0.5 bins too
+    assert js["checks"]["chunks"]["exact"] is True and js["checks"]["chunks"]["bins"] == 64
     import h5py
 
     with h5py.File(out) as h5:

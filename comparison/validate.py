@@ -1,0 +1,547 @@
+"""One command from scene to verdict: theory -> deck -> run -> extract -> compare -> report.
+
+:func:`validate` runs the chain for one scene into a report folder (by default
+``out/validate/<scene name>-<short hash>/``)::
+
+    scene.toml        the scene, as validated
+    theory.json       the theory's solution: summary and profiles at its Chebyshev nodes
+    run/              the DEM run folder (dem/runner.py; summary.json is written last)
+    profiles.h5       the DEM profiles (comparison/store.py)
+    comparison.json   distances and verdicts (comparison/compare.py)
+    profiles.png      DEM profiles beside the theory's
+    sweep.png         s/p and delta against U: this run beside the theory curve
+    report.md         what was run, with which versions; verdicts; figures; time per stage
+    results.h5        all of it in one HDF5 file, with the scene, its hash and the versions
+    stages.json       a marker per finished stage (its time, the scene hash)
+
+Each stage is skipped when its output exists and is complete (its marker with this scene's
+hash, or, for the run and the extraction, the complete ``summary.json`` / a ``profiles.h5`` of
+this scene), unless a stage before it had to run again.  Every file is written to a temporary
+name and renamed, so nothing half-written looks complete.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from theory.errors import ParameterError, SolverError
+from theory.scene import Scene
+
+log = logging.getLogger(__name__)
+
+STAGES = ("theory", "deck", "run", "extract", "compare", "report")
+DEFAULT_ROOT = Path("out") / "validate"
+MARKERS = "stages.json"
+#: Points of the theory curve in the report's s/p-against-U figure, and its span around U.
+CURVE_POINTS = 25
+CURVE_SPAN = (0.5, 1.5)
+
+
+def default_out(scene: Scene, root=DEFAULT_ROOT) -> Path:
+    """``<root>/<scene name>-<short hash>``."""
+    return Path(root) / f"{scene.name or scene.case}-{scene.short_hash}"
+
+
+# ---------------------------------------------------------------------- small helpers
+def atomic_write_text(path: Path, text: str) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _save_fig(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    try:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
+
+
+def _num(x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _json(obj) -> str:
+    from .compare import to_json
+
+    return to_json(obj)
+
+
+# ---------------------------------------------------------------------- a stored solution
+class StoredSolution:
+    """A theory solution read back from ``theory.json``: what :func:`comparison.compare.compare`
+    needs (``converged``, ``stress_ratio``, ``thickness``, ``U``, ``status``, slips and
+    ``profile(y)``, by the same Chebyshev interpolation as :meth:`theory.solver.Solution.profile`)."""
+
+    def __init__(self, data: dict):
+        self.data = data
+        s = data["summary"]
+        self.case, self.U, self.status = s["case"], float(s["U"]), s["status"]
+        self.stress_ratio = _num(s.get("stress_ratio")) or math.nan
+        self.thickness = _num(s.get("thickness")) or math.nan
+        self.slip_bottom = _num(s.get("slip_bottom")) or math.nan
+        self.slip_top = _num(s.get("slip_top")) or math.nan
+        self.solve_time = float(s.get("solve_time_s") or 0.0)
+        p = data.get("profiles") or {}
+        self.y = np.asarray(p.get("y", []), dtype=float)
+        self.nu = np.asarray(p.get("nu", []), dtype=float)
+        self.u = np.asarray(p.get("u", []), dtype=float)
+        self.T = np.asarray(p.get("T", []), dtype=float)
+        self.Q = np.asarray(p.get("Q", []), dtype=float)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+    def __repr__(self):
+        return f"StoredSolution(case={self.case!r}, U={self.U:g}, status={self.status!r})"
+
+    def profile(self, y_new) -> dict:
+        from theory import chebyshev as cheb
+
+        if not self.converged:
+            raise ValueError(f"solution has status {self.status!r}: no profile to interpolate")
+        y_new = np.asarray(y_new, dtype=float)
+        xi = np.clip(y_new / self.thickness, 0.0, 1.0)
+        vals = cheb.interpolate(np.vstack([self.nu, self.u, self.T, self.Q]), xi.ravel())
+        return {k: vals[i].reshape(y_new.shape) for i, k in enumerate(("nu", "u", "T", "Q"))}
+
+
+def solution_record(sol) -> dict:
+    rec = {"summary": sol.summary()}
+    if sol.converged:
+        rec["profiles"] = {k: np.asarray(getattr(sol, k), dtype=float).tolist() for k in ("y", "nu", "u", "T", "Q")}
+    return rec
+
+
+# ---------------------------------------------------------------------- the result
+@dataclass
+class StageRecord:
+    name: str
+    status: str            # "ran" or "skipped"
+    seconds: float         # time of this stage in this call
+    first_seconds: float   # time of the call that did the work
+    note: str = ""
+
+
+@dataclass
+class Validation:
+    """What :func:`validate` did: the report folder, each stage's record, the verdicts."""
+
+    scene: Scene
+    out: Path
+    stages: list = field(default_factory=list)
+    comparison: dict | None = None
+    summary: dict | None = None
+
+    @property
+    def ran(self) -> list[str]:
+        return [s.name for s in self.stages if s.status == "ran"]
+
+    @property
+    def skipped(self) -> list[str]:
+        return [s.name for s in self.stages if s.status == "skipped"]
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.comparison and self.comparison.get("ok"))
+
+    @property
+    def report(self) -> Path:
+        return self.out / "report.md"
+
+    @property
+    def results(self) -> Path:
+        return self.out / "results.h5"
+
+    def row(self) -> dict:
+        """One line of a sweep: the scene's U, H and what the DEM and the theory give."""
+        c = self.comparison or {}
+        return summary_row(self.scene, c, self.summary or {}, self.out)
+
+
+def summary_row(scene: Scene, comparison: dict, summary: dict, where) -> dict:
+    rows = {r["quantity"]: r for r in comparison.get("rows", [])}
+    sp, th = rows.get("s/p", {}), rows.get("delta/d", {})
+    dem = comparison.get("dem", {})
+    return {"name": scene.name, "case": scene.case, "U": scene.U, "H": scene.H, "psi": scene.psi,
+            "scene_hash": scene.hash, "folder": str(where),
+            "dem_stress_ratio": sp.get("dem"), "dem_stress_ratio_se": sp.get("dem_se"),
+            "theory_stress_ratio": sp.get("theory"), "dem_thickness": th.get("dem"),
+            "theory_thickness": th.get("theory"), "holdup_outside": dem.get("holdup_outside"),
+            "verdicts": {k: r.get("verdict") for k, r in rows.items()}, "ok": comparison.get("ok"),
+            "in_theory_regime": (summary.get("regime") or {}).get("in_theory_regime"),
+            "t_production": summary.get("t_production"), "wall_time_s": summary.get("wall_time_s")}
+
+
+# ---------------------------------------------------------------------- the chain
+class _Chain:
+    def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say):
+        self.scene, self.out, self.np, self.launcher = scene, out, np_, launcher
+        self.progress, self.reader, self.say = progress, reader, say
+        self.run_dir = out / "run"
+        self.markers = self._read_markers()
+        self.solution = None
+        self.profiles = None
+        self.comparison = None
+        self.summary = None
+
+    # markers --------------------------------------------------------------------------
+    def _read_markers(self) -> dict:
+        try:
+            data = json.loads((self.out / MARKERS).read_text())
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _marked(self, stage: str) -> bool:
+        m = self.markers.get(stage)
+        return isinstance(m, dict) and m.get("scene_hash") == self.scene.hash
+
+    def _mark(self, stage: str, seconds: float, note: str = "") -> None:
+        self.markers[stage] = {"scene_hash": self.scene.hash, "seconds": seconds, "note": note,
+                               "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+        atomic_write_text(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
+
+    def _unmark_from(self, stage: str) -> None:
+        for s in STAGES[STAGES.index(stage):]:
+            self.markers.pop(s, None)
+        atomic_write_text(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
+
+    # completeness of each stage's output ----------------------------------------------
+    def complete(self, stage: str) -> bool:
+        o = self.out
+        try:
+            if stage == "theory":
+                return self._marked(stage) and self._load_theory() is not None
+            if stage == "deck":
+                return (self._marked(stage) and (self.run_dir / "deck.in").is_file()
+                        and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
+            if stage == "run":
+                from dem import RunFolder
+
+                return RunFolder(self.run_dir).complete
+            if stage == "extract":
+                from .store import read_attrs
+
+                f = o / "profiles.h5"
+                return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
+            if stage == "compare":
+                return self._marked(stage) and json.loads((o / "comparison.json").read_text()).get("rows") is not None
+            if stage == "report":
+                return self._marked(stage) and (o / "report.md").is_file() and (o / "results.h5").is_file()
+        except Exception:  # noqa: BLE001 - anything unreadable is incomplete
+            return False
+        raise AssertionError(stage)
+
+    def _load_theory(self):
+        data = json.loads((self.out / "theory.json").read_text())
+        if data["summary"].get("U") != self.scene.U or data.get("scene_hash") != self.scene.hash:
+            return None
+        return StoredSolution(data)
+
+    # stages -----------------------------------------------------------------------------
+    def stage_theory(self):
+        from theory import solve_scene
+
+        sol = solve_scene(self.scene)
+        self.solution = sol
+        rec = solution_record(sol)
+        rec["scene_hash"] = self.scene.hash
+        atomic_write_text(self.out / "theory.json", _json(rec) + "\n")
+        if not sol.converged:
+            raise SolverError(sol.status, f"the theory did not converge for scene {self.scene.name or self.scene.case} "
+                              f"({sol.message}); no DEM run started")
+        return f"s/p = {sol.stress_ratio:.5f}, delta/d = {sol.thickness:.4f} ({sol.nodes} nodes)"
+
+    def stage_deck(self):
+        from dem import write_deck
+
+        deck = write_deck(self.scene, self.run_dir, exact=True)
+        return str(deck)
+
+    def stage_run(self):
+        from dem import run
+
+        self.summary = run(self.scene, self.run_dir, np=self.np, launcher=self.launcher, progress=self.progress,
+                           exact=True)
+        sp = self.summary["stress_ratio"]
+        return (f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}, gap = {self.summary['gap']['mean']:.4f} d, "
+                f"t_production = {self.summary['t_production']:.1f}, stop: {self.summary['stop_reason']}")
+
+    def stage_extract(self):
+        from .cli import run_checks
+        from .extract import extract_run
+        from .runfolder import RunFolder
+
+        rf = RunFolder.open(self.run_dir)
+        prof = extract_run(rf, reader=self.reader)
+        checks = run_checks(prof, rf)
+        prof.to_hdf5(self.out / "profiles.h5", {"scene": self.scene.to_toml(), "scene_hash": self.scene.hash,
+                                                 "checks": json.dumps(checks, default=str)})
+        self.profiles = prof
+        return f"{prof.n_frames} frames, {len(prof.y)} bins; checks: " + ", ".join(
+            f"{k} {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')}" for k, c in checks.items())
+
+    def stage_compare(self):
+        from .compare import compare_run
+        from .runfolder import RunFolder
+
+        rf = RunFolder.open(self.run_dir)
+        prof = self.profiles if self.profiles is not None else _read_profiles(self.out / "profiles.h5")
+        sol = self.solution or self._load_theory()
+        c = compare_run(rf, prof, solution=sol)
+        ax = c.plot()
+        _save_fig(ax.figure, self.out / "profiles.png")
+        self._sweep_figure(c)
+        d = c.to_dict()
+        d["figure_profiles"] = {k: np.asarray(v).tolist() for k, v in c.profiles.items()}
+        atomic_write_text(self.out / "comparison.json", _json(d) + "\n")
+        self.comparison = json.loads((self.out / "comparison.json").read_text())
+        fails = [r["quantity"] for r in c.rows if r["verdict"] == "fail"]
+        return "all verdicts pass" if c.ok else f"fail: {', '.join(fails) or 'n/a'}"
+
+    def _sweep_figure(self, c):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from theory import sweep
+
+        from .compare import plot_runs
+
+        s = self.scene
+        lo, hi = max(s.U * CURVE_SPAN[0], 0.05), max(s.U * CURVE_SPAN[1], 0.1)
+        grid = np.geomspace(lo, hi, CURVE_POINTS)
+        sols = [x for x in sweep(s.case, list(grid), **s.theory_params()) if x.converged]
+        curves = {}
+        if sols:
+            curves[f"{s.case} H={s.H:g}" if s.H else s.case] = (
+                np.array([x.U for x in sols]), np.array([x.stress_ratio for x in sols]),
+                np.array([x.thickness for x in sols]))
+        axes = plot_runs([c], curves)
+        _save_fig(axes[0].figure, self.out / "sweep.png")
+
+    def stage_report(self):
+        if self.comparison is None:
+            self.comparison = json.loads((self.out / "comparison.json").read_text())
+        if self.summary is None:
+            from dem import RunFolder
+
+            self.summary = RunFolder(self.run_dir).summary
+        write_results_h5(self)
+        atomic_write_text(self.out / "report.md", render_report(self))
+        return str(self.out / "report.md")
+
+
+def stored_comparison(scene, comp: dict):
+    """A :class:`comparison.compare.Comparison` rebuilt from ``comparison.json`` (no profiles)."""
+    import dataclasses
+
+    from .compare import Comparison
+
+    kw = dict(scene=scene, U=scene.U, dem=comp["dem"], theory=comp["theory"], rows=comp["rows"],
+              profiles={}, mapping=comp.get("mapping", {}))
+    if "name" in {f.name for f in dataclasses.fields(Comparison)}:
+        kw["name"] = scene.name or scene.case
+    return Comparison(**kw)
+
+
+def _read_profiles(path: Path):
+    from .profiles import Profiles
+
+    return Profiles.from_hdf5(path)
+
+
+def validate(scene: Scene, out=None, *, np: int = 2, launcher=None, progress: bool = True,
+             reader: str = "numpy", force: bool = False, say=None) -> Validation:
+    """Run the chain for ``scene`` into ``out`` (default :func:`default_out`); return what was done.
+
+    ``np`` MPI ranks (``mpirun -np N``) or ``launcher`` (e.g. ``"srun -n 4"``) for the DEM;
+    ``reader`` the dump parser of the extraction (``numpy`` or ``mdanalysis``, same frames);
+    ``force`` runs every stage again except a complete DEM run.  ``say`` receives one line per
+    stage (default: stderr).
+    """
+    if not isinstance(scene, Scene):
+        raise ParameterError("scene", type(scene).__name__, "must be a Scene (Scene.load('inputs/....toml'))")
+    if scene.dem is None:
+        raise ParameterError("dem", None, f"scene {scene.name or scene.case} has no [dem] table: it is theory-only "
+                             "(add a [dem] table, e.g. as in inputs/validate-bb-small.toml)")
+    if scene.case != "BB":
+        raise ParameterError("case", scene.case, "validate needs a DEM run, and the DEM runs case BB only")
+    if isinstance(np, bool) or not isinstance(np, int) or np < 1:
+        raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
+    if reader not in ("numpy", "mdanalysis"):
+        raise ParameterError("reader", reader, "must be numpy or mdanalysis")
+    out = Path(out) if out is not None else default_out(scene)
+    if (out / "scene.toml").is_file():
+        try:
+            other = Scene.load(out / "scene.toml")
+        except ParameterError:
+            other = None
+        if other is not None and other.hash != scene.hash:
+            raise ParameterError("--out", str(out), f"holds the report of another scene ({other.name}, hash "
+                                 f"{other.short_hash}); choose another folder")
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "scene.toml", scene.to_toml())
+    if say is None:
+        def say(line):
+            print(line, file=sys.stderr, flush=True)
+
+    chain = _Chain(scene, out, np, launcher, progress, reader, say)
+    result = Validation(scene, out)
+    dirty = False
+    label = scene.name or scene.case
+    say(f"validate {label} ({scene.short_hash}) -> {out}")
+    for k, stage in enumerate(STAGES, 1):
+        head = f"[{k}/{len(STAGES)}] {stage:8}"
+        skip = not dirty and chain.complete(stage) and not (force and stage != "run")
+        if skip:
+            first = float((chain.markers.get(stage) or {}).get("seconds", math.nan))
+            if not chain._marked(stage):  # complete output made outside validate (e.g. shearband dem run)
+                chain._mark(stage, first, "found complete")
+            say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
+            result.stages.append(StageRecord(stage, "skipped", 0.0, first))
+            continue
+        dirty = True
+        chain._unmark_from(stage)
+        say(f"{head} ...")
+        t0 = time.perf_counter()
+        note = getattr(chain, f"stage_{stage}")()
+        dt = time.perf_counter() - t0
+        chain._mark(stage, dt, note)
+        say(f"{head} done in {dt:.1f} s: {note}")
+        result.stages.append(StageRecord(stage, "ran", dt, dt, note))
+    chain.markers = chain._read_markers()
+    result.comparison = chain.comparison or json.loads((out / "comparison.json").read_text())
+    if chain.summary is None:
+        from dem import RunFolder
+
+        chain.summary = RunFolder(chain.run_dir).summary
+    result.summary = chain.summary
+    return result
+
+
+# ---------------------------------------------------------------------- report and results
+def _versions(chain) -> dict:
+    from theory.provenance import versions
+
+    v = versions()
+    lmp = ((chain.summary or {}).get("versions") or {}).get("lammps")
+    if lmp:
+        v["lammps (run)"] = lmp
+    return v
+
+
+def write_results_h5(chain) -> Path:
+    import h5py
+
+    from theory.provenance import write_h5_attrs
+
+    path = chain.out / "results.h5"
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    theory = json.loads((chain.out / "theory.json").read_text())
+    comp = chain.comparison
+    try:
+        with h5py.File(tmp, "w") as h5:
+            write_h5_attrs(h5, {"format": "shearband-validation/1", "versions": json.dumps(_versions(chain))},
+                           scene=chain.scene)
+            h5.attrs["stages"] = json.dumps(chain.markers)
+            g = h5.create_group("theory")
+            g.attrs["summary"] = _json(theory["summary"])
+            for k, v in (theory.get("profiles") or {}).items():
+                g[k] = np.asarray(v, dtype=float)
+            g = h5.create_group("dem")
+            g.attrs["summary"] = _json(chain.summary)
+            prof = _read_profiles(chain.out / "profiles.h5")
+            g["y"] = prof.y
+            for k in ("nu", "u", "T", "sigma_xy", "sigma_yy"):
+                try:
+                    g[k] = getattr(prof, k)
+                    g[k + "_se"] = prof.se(k)
+                except Exception:  # noqa: BLE001 - a run without contacts has no stresses
+                    continue
+            g = h5.create_group("comparison")
+            g.attrs["rows"] = _json(comp["rows"])
+            g.attrs["mapping"] = _json(comp.get("mapping", {}))
+            g.attrs["ok"] = bool(comp.get("ok"))
+            for k, v in (comp.get("figure_profiles") or {}).items():
+                g[k] = np.asarray([np.nan if x is None else x for x in v], dtype=float)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _fmt(x, spec=".4g"):
+    x = _num(x)
+    return "-" if x is None else format(x, spec)
+
+
+def render_report(chain) -> str:
+    from .compare import TOLERANCES, markdown_table
+
+    s, summ, comp = chain.scene, chain.summary, chain.comparison
+    theory = json.loads((chain.out / "theory.json").read_text())["summary"]
+
+    table = markdown_table([stored_comparison(s, comp)])
+
+    lines = [f"# Validation: {s.name or s.case} ({s.short_hash})", ""]
+    verdict = "all verdicts pass" if comp.get("ok") else "some verdicts fail or are n/a"
+    lines += [f"**{verdict}**; DEM in the regime of the theory: "
+              f"{'yes' if summ['regime'].get('in_theory_regime') else 'NO'}.", ""]
+    lines += ["## What was run", "",
+              f"- scene: `{s.name}`, hash `{s.hash}`",
+              f"- case {s.case}, U = {s.U:g} (p/rho)^1/2, H = {_fmt(s.H)}, psi = {_fmt(s.psi)}, e = {s.e:g}, "
+              f"mu = {_fmt(s.mu)}, epsilon = {s.epsilon:g}, nu_s = {s.nu_s:g}",
+              f"- DEM: wall_area = {s.dem.wall_area:g} d^2, stiffness = {s.dem.stiffness:g} p d, "
+              f"dt = t_c/{s.dem.timestep:g}, target_se = {s.dem.target_se:g}, max_time = {s.dem.max_time:g}, "
+              f"seed = {s.seed}, {summ['n_flow']} flowing and {summ['n_wall']} wall spheres",
+              f"- DEM production {summ['t_production']:.1f} d (rho/p)^1/2 after steady state at t = "
+              f"{summ['t_steady']:.1f}; stop: {summ['stop_reason']}; {summ['steps']} steps; "
+              f"LAMMPS wall time {summ['wall_time_s']:.1f} s",
+              f"- theory: status {theory['status']}, {theory['nodes']} nodes, residual {_fmt(theory.get('residual'), '.1e')}",
+              "", "Versions:", ""]
+    for k, v in _versions(chain).items():
+        lines.append(f"- {k}: {v}")
+    lines += ["", "## Verdicts", "", table, "Tolerances:", ""]
+    for k, (v, what) in TOLERANCES.items():
+        lines.append(f"- {what}: {v:g}")
+    lines += ["", f"The theory's boundaries sit at the planes tangent to the wall spheres; delta_DEM is the "
+              f"centre-plane gap less one diameter. Fraction of the hold-up outside the theory's gap: "
+              f"{_fmt(comp['dem'].get('holdup_outside'), '.3f')}.", "", "Regime of the DEM run:", ""]
+    for k, v in summ["regime"].items():
+        lines.append(f"- {k}: {v}")
+    lines += ["", "## Figures", "", "![profiles](profiles.png)", "", "![s/p and delta against U](sweep.png)", "",
+              "## Time in each stage", "", "| stage | seconds | when | note |", "|---|---|---|---|"]
+    for st in STAGES:
+        m = chain.markers.get(st) or {}
+        if st == "report":
+            lines.append("| report | (this file) | | |")
+            continue
+        note = str(m.get("note", "")).replace("|", "/")
+        lines.append(f"| {st} | {_fmt(m.get('seconds'), '.1f')} | {m.get('finished', '')} | {note} |")
+    lines += ["", "Files: `theory.json`, `run/` (DEM run folder), `profiles.h5`, `comparison.json`, "
+              "`results.h5` (all results, with the scene, its hash and the versions as attributes).", ""]
+    return "\n".join(lines)

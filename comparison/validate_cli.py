@@ -1,0 +1,156 @@
+"""``shearband validate``, ``sweep-dem``, ``slurm`` and ``gather`` (registered by theory.cli).
+
+Heavy imports happen inside the commands.  Bad input raises a ParameterError, which theory.cli
+turns into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from theory.errors import ParameterError
+
+EXIT_OK, EXIT_FAILED = 0, 1
+
+
+def _add_dem_overrides(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("DEM settings that override the scene's [dem] table (they change its hash)")
+    g.add_argument("--max-time", dest="max_time", type=float, help="limit on production time, d (rho/p)^(1/2)")
+    g.add_argument("--target-se", dest="target_se", type=float, help="relative standard error of s/p to stop at")
+    g.add_argument("--wall-area", dest="wall_area", type=float, help="area of each wall, d^2")
+
+
+def _overrides(args) -> dict:
+    return {k: getattr(args, k) for k in ("max_time", "target_se", "wall_area") if getattr(args, k, None) is not None}
+
+
+def load_scene(path, overrides: dict | None = None):
+    """A scene file, with DEM settings overridden (validated like the file's own)."""
+    import dataclasses
+
+    from theory.scene import Scene
+
+    scene = Scene.load(path)
+    if overrides:
+        if scene.dem is None:
+            raise ParameterError("scene", str(path), "has no [dem] table to override")
+        dem = dataclasses.replace(scene.dem, **{k: float(v) for k, v in overrides.items()})
+        scene = dataclasses.replace(scene, dem=dem.validate(Path(path).name))
+    return scene
+
+
+def _check_np(value, name="--np"):
+    if value < 1:
+        raise ParameterError(name, value, "must be a positive integer (MPI ranks)")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
+    p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
+    p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
+    p.add_argument("--np", type=int, default=2, help="MPI ranks of the DEM run (default 2)")
+    p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
+                   "'mpirun -np 8 -hostfile hosts'")
+    p.add_argument("--reader", default="numpy", choices=("numpy", "mdanalysis"),
+                   help="dump parser of the extraction (same frames; numpy is faster; default numpy)")
+    p.add_argument("--force", action="store_true", help="redo every stage except a complete DEM run")
+    p.add_argument("--strict", action="store_true", help="exit with 1 when a verdict fails")
+    p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar for the DEM run")
+    p.add_argument("--json", action="store_true", help="print one JSON object (stage records, verdicts)")
+    _add_dem_overrides(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = subparsers.add_parser("sweep-dem", help="validate a set of scenes, several at a time, and gather them")
+    p.add_argument("scenes", nargs="+", metavar="SCENE")
+    p.add_argument("--jobs", type=int, help="scenes run at once (default: cores // np)")
+    p.add_argument("--np", type=int, default=1, help="MPI ranks per scene (default 1)")
+    p.add_argument("--root", default="out/validate", help="parent of the report folders (default out/validate)")
+    p.add_argument("--out", default="out/sweep", help="folder of the gathered table and figure (default out/sweep)")
+    p.add_argument("--json", action="store_true")
+    _add_dem_overrides(p)
+    p.set_defaults(func=cmd_sweep_dem)
+
+    p = subparsers.add_parser("slurm", help="write a SLURM job-array script (one task per scene) and its gather step")
+    p.add_argument("scenes", nargs="+", metavar="SCENE")
+    p.add_argument("--out", required=True, help="folder for the scripts, the scenes and the results")
+    p.add_argument("--partition", help="SLURM partition")
+    p.add_argument("--ntasks", type=int, default=4, help="MPI ranks per scene (default 4)")
+    p.add_argument("--time", default="02:00:00", help="time limit per task, [D-]HH:MM:SS (default 02:00:00)")
+    p.add_argument("--launcher", default="srun", choices=("srun", "mpirun"),
+                   help="srun (default) or mpirun with a host file made from the allocation")
+    p.add_argument("--setup", action="append", default=[],
+                   help="a shell line run before shearband, e.g. 'source ~/venv/bin/activate' (repeatable)")
+    p.add_argument("--account", help="SLURM account")
+    p.set_defaults(func=cmd_slurm)
+
+    p = subparsers.add_parser("gather", help="gather validate report folders (or DEM run folders) into one table and figure")
+    p.add_argument("dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", required=True, help="folder of sweep.md, sweep.json, sweep.png")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_gather)
+
+
+def cmd_validate(args) -> int:
+    from .compare import to_json
+    from .validate import validate
+
+    _check_np(args.np)
+    scene = load_scene(args.scene, _overrides(args))
+    res = validate(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
+                   reader=args.reader, force=args.force)
+    if args.json:
+        print(to_json({"out": str(res.out), "report": str(res.report), "results": str(res.results),
+                       "stages": [vars(s) for s in res.stages], "ran": res.ran, "skipped": res.skipped,
+                       "ok": res.ok, "summary": res.row()}))
+    else:
+        row = res.row()
+        print(f"{scene.name}: s/p DEM {row['dem_stress_ratio']:.4f} ± {row['dem_stress_ratio_se']:.4f}, theory "
+              f"{row['theory_stress_ratio']:.4f}; delta/d DEM {row['dem_thickness']:.3f}, theory "
+              f"{row['theory_thickness']:.3f}; verdicts: "
+              + ", ".join(f"{k} {v}" for k, v in row["verdicts"].items()))
+        print(f"report: {res.report}")
+    return EXIT_FAILED if (args.strict and not res.ok) else EXIT_OK
+
+
+def cmd_sweep_dem(args) -> int:
+    from .compare import to_json
+    from .sweeps import run_sweep
+
+    _check_np(args.np)
+    scenes = [load_scene(p, _overrides(args)) for p in args.scenes]   # all checked before any work
+    res = run_sweep(scenes, root=args.root, out=args.out, jobs=args.jobs, np=args.np)
+    if args.json:
+        print(to_json(res))
+    else:
+        print(res["markdown"])
+        print("wrote " + ", ".join(res["files"]))
+    return EXIT_OK if not res["failed"] else EXIT_FAILED
+
+
+def cmd_slurm(args) -> int:
+    from .cluster import write_slurm
+
+    _check_np(args.ntasks, "--ntasks")
+    files = write_slurm(args.scenes, args.out, partition=args.partition, ntasks=args.ntasks, time=args.time,
+                        launcher=args.launcher, setup=args.setup, account=args.account)
+    for f in files:
+        print(f)
+    print(f"submit with: bash {Path(args.out) / 'submit.sh'}", file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_gather(args) -> int:
+    from .compare import to_json
+    from .sweeps import gather
+
+    res = gather(args.dirs, args.out)
+    if args.json:
+        print(to_json(res))
+    else:
+        print(res["markdown"])
+        print("wrote " + ", ".join(res["files"]))
+    return EXIT_OK
