@@ -236,3 +236,26 @@ def test_branch_vectors_from_the_dump_match_positions(tmp_path):
     b = extract(dump, contacts=named, bin_width=0.25)
     np.testing.assert_allclose(b.sigma_contact, a.sigma_contact, rtol=1e-13, atol=1e-15)
     assert np.abs(a.sigma_contact).sum() > 0
+
+
+def test_temperature_of_a_maxwellian_shear_with_one_frame_blocks(tmp_path):
+    # v = (gamma y, 0, 0) + N(0, sigma^2) per component: T = sigma^2.  Blocks of one frame; the
+    # reference profile pools the window, so T is not biased by a mean estimated from few samples
+    rng = np.random.default_rng(2)
+    sigma, gamma, n, nf = 0.1, 0.4, 60, 120
+    frames = []
+    for k in range(nf):
+        pos = np.column_stack([rng.uniform(0, 4, n), rng.uniform(1, 5, n), rng.uniform(0, 2, n)])
+        vel = np.column_stack([gamma * pos[:, 1], np.zeros(n), np.zeros(n)]) + rng.normal(0, sigma, (n, 3))
+        frames.append({"step": k, "pos": pos, "vel": vel})
+    path = _write(tmp_path, frames)
+    prof = extract(path, bin_width=0.5, block_frames=1)
+    core = (prof.y > 1.5) & (prof.y < 4.5)
+    samples = n * nf
+    T = np.average(prof.T[core], weights=prof.nu[core])
+    assert T == pytest.approx(sigma**2, rel=4 / math.sqrt(samples))          # ~ 5 % here
+    assert prof.n_blocks == nf
+    # a window of one frame: the mean from ~7 samples per bin per frame biases T low, visibly
+    lone = extract(path, bin_width=0.5, block_frames=1, mean_window=1)
+    T1 = np.average(lone.T[core], weights=lone.nu[core])
+    assert T1 < T * 0.93
