@@ -2,6 +2,7 @@
 
     /work/venv/bin/python benchmarks/bench_extract.py                 # synthetic dump, both readers
     /work/venv/bin/python benchmarks/bench_extract.py --lammps        # also a real run of deck.in
+    /work/venv/bin/python benchmarks/bench_extract.py --run RUN_DIR   # a dem run folder: vs its wall time
 
 Synthetic: a dump of --atoms spheres and --frames frames in the run-folder format, with a
 contact dump of ~3 contacts per sphere; the whole extraction (reading, binning, contact
@@ -72,7 +73,21 @@ def main(argv=None):
     ap.add_argument("--lammps", action="store_true", help="also time a real run of deck.in")
     ap.add_argument("--nprod", type=int, default=50000)
     ap.add_argument("--every", type=int, nargs="+", default=[100, 1000])
+    ap.add_argument("--run", nargs="*", default=[], help="dem run folders: extraction time against summary wall_time_s")
     args = ap.parse_args(argv)
+    for run in args.run:
+        import json
+
+        from comparison.extract import extract_run
+
+        wall = json.loads((Path(run) / "summary.json").read_text()).get("wall_time_s")
+        for reader in ("mdanalysis", "numpy"):
+            t0 = time.perf_counter()
+            prof = extract_run(run, reader=reader)
+            el = time.perf_counter() - t0
+            pf = prof.n_frames * int(prof.sphere_volume() / (np.pi / 6) + 0.5)
+            print(f"run {run}: {prof.n_frames} frames, {pf} particle-frames; extraction ({reader}) {el:.2f} s = "
+                  f"{pf / el:.3g} particle-frames/s; the run took {wall:.1f} s: analysis = {100 * el / wall:.2f} %")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         dump, contacts = synthetic(tmp, args.atoms, args.frames)

@@ -243,6 +243,9 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     from .runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
+    if rf.scene.case != "BB":
+        raise ParameterError("case", rf.scene.case, "a run folder is compared as two bumpy walls (BB): the wall "
+                             "mapping has no erodible boundary, and dem runs case BB only")
     if profiles is None:
         profiles = extract_run(rf, **extract_kwargs)
     if solution is None:

@@ -90,6 +90,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("gather", help="gather validate report folders (or DEM run folders) into one table and figure")
     p.add_argument("dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", required=True, help="folder of sweep.md, sweep.json, sweep.png")
+    p.add_argument("--allow-missing", dest="allow_missing", action="store_true",
+                   help="list unfinished folders in the table instead of stopping (as after a cluster sweep)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_gather)
 
@@ -147,7 +149,7 @@ def cmd_gather(args) -> int:
     from .compare import to_json
     from .sweeps import gather
 
-    res = gather(args.dirs, args.out)
+    res = gather(args.dirs, args.out, allow_missing=args.allow_missing)
     if args.json:
         print(to_json(res))
     else:
