@@ -142,19 +142,19 @@ def cmd_extract(args) -> int:
                        "checks": checks, "bins": rows}))
     else:
         print(f"{prof!r} -> {out}")
-        print(f"{'y':>9} {'nu':>9} {'u':>10} {'T':>11} {'sigma_xy':>10} {'sigma_yy':>10}")
+        names = ("nu", "u", "T", "sigma_xy", "sigma_yy")
+        print(f"{'y':>8} " + " ".join(f"{n:>10} {'+-':>8}" for n in names))
         for r in rows:
             if r["nu"]:
-                print(f"{r['y']:9.4f} {_g(r['nu'])} {_g(r['u'], 10)} {_g(r['T'], 11)} {_g(r['sigma_xy'], 10)} "
-                      f"{_g(r['sigma_yy'], 10)}")
+                print(f"{r['y']:8.3f} " + " ".join(f"{_g(r[n], 10)} {_g(r[n + '_se'], 8, '.2g')}" for n in names))
         for name, c in checks.items():
             print(f"check {name}: {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')} "
                   f"{json.dumps({k: v for k, v in c.items() if k != 'ok'}, default=str)}")
     return EXIT_OK
 
 
-def _g(x, w=9):
-    return f"{x:{w}.4g}" if x is not None else f"{'-':>{w}}"
+def _g(x, w=9, fmt=".4g"):
+    return f"{x:{w}{fmt}}" if x is not None else f"{'-':>{w}}"
 
 
 def run_checks(prof, rf) -> dict:
