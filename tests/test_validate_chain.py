@@ -1,0 +1,200 @@
+"""`shearband validate`: the chain on a tiny scene, its report and results file, the reuse of
+finished stages on a second run, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from comparison import validate as V
+from theory import solve
+from theory.errors import ParameterError
+from theory.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+SHEARBAND = [sys.executable, "-m", "theory.cli"]
+
+TINY = """name = "vtiny"
+case = "BB"
+U = 1.0
+H = 5.0
+psi = "pi/4"
+
+[dem]
+wall_area = 16.0
+max_time = 10.0
+target_se = 0.05
+"""
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    base = tmp_path_factory.mktemp("validate")
+    (base / "vtiny.toml").write_text(TINY)
+    scene = Scene.load(base / "vtiny.toml")
+    lines = []
+    t0 = time.perf_counter()
+    res = V.validate(scene, base / "report", np=1, progress=False, say=lines.append)
+    return scene, base, res, lines, time.perf_counter() - t0
+
+
+pytestmark = pytest.mark.dem
+
+
+def test_first_run_does_every_stage_and_shows_progress(done):
+    scene, base, res, lines, _ = done
+    assert res.ran == list(V.STAGES) and res.skipped == []
+    for stage in V.STAGES:   # a line when each stage starts and one when it ends
+        assert any(f"] {stage:8} ..." in ln for ln in lines), stage
+        assert any(f"] {stage:8} done in" in ln for ln in lines), stage
+    out = res.out
+    for name in ("scene.toml", "theory.json", "profiles.h5", "comparison.json", "profiles.png", "sweep.png",
+                 "report.md", "results.h5", "stages.json", "run/summary.json", "run/deck.in"):
+        assert (out / name).is_file(), name
+    assert not list(out.glob(".*tmp*")), "a temporary file was left behind"
+
+
+def test_numbers_come_from_the_dem_run_and_an_independent_solve(done):
+    scene, base, res, _, _ = done
+    summary = json.loads((res.out / "run" / "summary.json").read_text())
+    direct = solve("BB", 1.0, H=5.0)            # the paper's material and psi = pi/4, solved here
+    rows = {r["quantity"]: r for r in res.comparison["rows"]}
+    assert rows["s/p"]["dem"] == pytest.approx(summary["stress_ratio"]["mean"], rel=1e-12)
+    assert rows["s/p"]["dem_se"] == pytest.approx(summary["stress_ratio"]["se"], rel=1e-12)
+    assert rows["s/p"]["theory"] == pytest.approx(direct.stress_ratio, rel=1e-9)
+    assert rows["delta/d"]["theory"] == pytest.approx(direct.thickness, rel=1e-9)
+    # delta_DEM = centre-plane gap less one diameter (walls' tangent planes)
+    gap = summary["gap"]["y_wall_top"] - summary["gap"]["y_wall_bottom"]
+    assert rows["delta/d"]["dem"] == pytest.approx(gap - 1.0, rel=1e-12)
+    assert rows["s/p"]["distance"] == pytest.approx(summary["stress_ratio"]["mean"] / direct.stress_ratio - 1, rel=1e-9)
+    for r in rows.values():
+        if r["distance"] is not None:
+            assert r["verdict"] == ("pass" if abs(r["distance"]) <= r["tolerance"] else "fail")
+
+
+def test_report_names_run_versions_verdicts_figures_and_stage_times(done):
+    scene, _, res, _, _ = done
+    md = res.report.read_text()
+    assert scene.hash in md
+    assert "| run | U | quantity | DEM |" in md
+    for q in ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)"):
+        assert f"| {q} |" in md
+    assert "![profiles](profiles.png)" in md and "(sweep.png)" in md
+    assert "LAMMPS (" in md and "- numpy:" in md
+    markers = json.loads((res.out / "stages.json").read_text())
+    timing = md.split("## Time in each stage", 1)[1].splitlines()
+    for stage in V.STAGES[:-1]:
+        line = next(ln for ln in timing if ln.startswith(f"| {stage} |"))
+        assert f"{markers[stage]['seconds']:.1f}" in line
+    # the run stage's recorded time covers the LAMMPS wall time that dem measured
+    summary = json.loads((res.out / "run" / "summary.json").read_text())
+    assert markers["run"]["seconds"] >= summary["wall_time_s"]
+
+
+def test_results_h5_carries_scene_hash_versions_and_the_numbers(done):
+    scene, _, res, _, _ = done
+    theory = json.loads((res.out / "theory.json").read_text())
+    with h5py.File(res.results, "r") as h5:
+        assert h5.attrs["scene_hash"] == scene.hash
+        assert json.loads(h5.attrs["scene"])["H"] == 5.0
+        versions = json.loads(h5.attrs["versions"])
+        assert "numpy" in versions and versions["lammps (run)"].startswith("LAMMPS")
+        np.testing.assert_array_equal(h5["theory/nu"][()], np.array(theory["profiles"]["nu"]))
+        assert json.loads(h5["comparison"].attrs["rows"]) == res.comparison["rows"]
+        assert json.loads(h5["dem"].attrs["summary"])["scene_hash"] == scene.hash
+        nu = h5["dem/nu"][()]
+        # hold-up from the DEM profile: H = (6/pi) sum nu dy over the flowing spheres
+        dy = float(np.diff(h5["dem/y"][()])[0])
+        assert (6 / math.pi) * np.nansum(nu) * dy == pytest.approx(5.0, rel=0.02)
+
+
+def test_second_run_skips_every_stage_and_starts_no_lammps(done, monkeypatch):
+    scene, base, res, _, _ = done
+    import dem
+
+    def boom(*a, **k):
+        raise AssertionError("dem.run called on a finished run")
+
+    monkeypatch.setattr(dem, "run", boom)
+    before = {p.name: p.stat().st_mtime_ns for p in res.out.iterdir() if p.is_file()}
+    lines = []
+    again = V.validate(scene, res.out, np=1, progress=False, say=lines.append)
+    assert again.ran == [] and again.skipped == list(V.STAGES)
+    assert all("skipped" in ln for ln in lines[1:])
+    after = {p.name: p.stat().st_mtime_ns for p in res.out.iterdir() if p.is_file() and p.name in before}
+    changed = sorted(k for k in before if after.get(k) != before[k] and k != "scene.toml")
+    assert changed == []
+    assert again.comparison == res.comparison
+
+
+def test_a_lost_output_redoes_that_stage_and_those_after_it_only(done, monkeypatch):
+    scene, base, res, _, _ = done
+    import dem
+
+    monkeypatch.setattr(dem, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
+    (res.out / "profiles.h5").unlink()
+    again = V.validate(scene, res.out, np=1, progress=False, say=lambda s: None)
+    assert again.skipped == ["theory", "deck", "run"]
+    assert again.ran == ["extract", "compare", "report"]
+    assert again.comparison["rows"] == res.comparison["rows"]   # same frames, same numbers
+
+
+def test_a_marker_of_another_scene_is_not_trusted(done, monkeypatch):
+    scene, base, res, _, _ = done
+    markers = json.loads((res.out / "stages.json").read_text())
+    markers["compare"]["scene_hash"] = "0" * 64
+    (res.out / "stages.json").write_text(json.dumps(markers))
+    again = V.validate(scene, res.out, np=1, progress=False, say=lambda s: None)
+    assert again.ran == ["compare", "report"]
+
+
+def test_cli_second_run_json(done):
+    scene, base, res, _, _ = done
+    p = subprocess.run(SHEARBAND + ["validate", str(base / "vtiny.toml"), "--out", str(res.out), "--np", "1",
+                                    "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)
+    assert data["skipped"] == list(V.STAGES)
+    assert data["summary"]["dem_stress_ratio"] == pytest.approx(res.row()["dem_stress_ratio"])
+    assert "[6/6] report   skipped" in p.stderr
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["inputs/paper-bb-h10.toml"], "dem"),                       # theory-only scene
+    (["inputs/validate-bb-small.toml", "--np", "0"], "--np"),
+    (["inputs/validate-bb-small.toml", "--max-time", "-5"], "max_time"),
+    (["inputs/no-such-scene.toml"], "scene"),
+])
+def test_bad_input_is_one_line_naming_the_parameter(argv, word, tmp_path):
+    p = subprocess.run(SHEARBAND + ["validate"] + argv + ["--out", str(tmp_path / "r")], capture_output=True,
+                       text=True, cwd=ROOT, timeout=60)
+    assert p.returncode == 2
+    assert len(p.stderr.strip().splitlines()) == 1 and word in p.stderr
+    assert not (tmp_path / "r" / "run").exists()
+
+
+def test_another_scene_into_the_same_report_folder_is_refused(done):
+    scene, base, res, _, _ = done
+    import dataclasses
+
+    other = dataclasses.replace(scene, U=2.0)
+    with pytest.raises(ParameterError, match="--out"):
+        V.validate(other, res.out, np=1, progress=False, say=lambda s: None)
+
+
+@pytest.mark.slow
+def test_default_scene_finishes_under_ten_minutes(tmp_path):
+    """The README's main command on its default scene (2 cores, the machine otherwise idle)."""
+    scene = Scene.load(ROOT / "inputs" / "validate-bb-small.toml")
+    t0 = time.perf_counter()
+    res = V.validate(scene, tmp_path / "r", np=2, progress=False, say=lambda s: None)
+    assert res.ran == list(V.STAGES)
+    assert time.perf_counter() - t0 < 600
