@@ -267,7 +267,7 @@ def theory_curves(rows) -> dict:
             curve["be_U"] = [2 * s.U for s in be]
             curve["be_band"] = [s.thickness for s in be]
             if len(be) >= 2:
-                curve["be_slope_at_U"] = {f"{2 * be[i].U:.4g}": (be[i + 1].thickness - be[i].thickness)
+                curve["be_slope_at_U"] = {f"{be[i].U:.4g}": (be[i + 1].thickness - be[i].thickness)
                                           / (be[i + 1].U - be[i].U) for i in range(0, len(be) - 1, max(1, len(be) // 5))}
         out[label] = curve
     return out
@@ -302,7 +302,8 @@ def markdown(rows, curves, missing=()) -> str:
                   f"{PAPER_BE_SLOPES[1]:g} for BE flows."]
     for label, c in curves.items():
         if c.get("be_slope_at_U"):
-            lines += ["", f"Theory BE slope d(delta/d)/dU of each band ({label}), at U = " +
+            lines += ["", f"Theory BE slope d(delta/d)/dU_band of one BE band ({label} range), at the band's "
+                      "velocity U_band = U/2 = " +
                       ", ".join(f"{k}: {v:.3g}" for k, v in c["be_slope_at_U"].items())]
     if missing:
         lines += ["", "Missing or unfinished:", ""] + [f"- {m['folder']}: {m['error']}" for m in missing]
