@@ -132,13 +132,14 @@ def cmd_extract(args) -> int:
         prof = Extraction(ins, contacts=args.contacts, dt=args.dt, diameter=args.diameter, density=args.density,
                           meta={"scene_hash": scene.hash if scene else ""}, **common).run().results
         out = Path(args.out) if args.out else Path("profiles.h5")
-    attrs = {"scene": scene.to_toml() if scene else "", "scene_hash": scene.hash if scene else "",
-             "checks": json.dumps(checks, default=str)}
-    prof.to_hdf5(out, attrs)
+    attrs = {"checks": json.dumps(checks, default=str)}
+    if scene is None:
+        attrs.update(scene="", scene_hash="")
+    prof.to_hdf5(out, attrs, scene=scene)
     rows = prof.table()
     if args.json:
         print(to_json({"hdf5": str(out), "bin_width": prof.bin_width, "axis": args.axis, "n_frames": prof.n_frames,
-                       "n_blocks": prof.n_blocks, "scene_hash": attrs["scene_hash"], "has_stress": prof.has_stress,
+                       "n_blocks": prof.n_blocks, "scene_hash": scene.hash if scene else "", "has_stress": prof.has_stress,
                        "checks": checks, "bins": rows}))
     else:
         print(f"{prof!r} -> {out}")

@@ -454,11 +454,11 @@ class Profiles:
             rows.append(row)
         return rows
 
-    def to_hdf5(self, path, attrs: dict | None = None):
-        """Write to ``path`` atomically (a temporary name, then a rename)."""
+    def to_hdf5(self, path, attrs: dict | None = None, scene=None):
+        """Write to ``path`` atomically (a temporary name, then a rename), naming the scene."""
         from .store import write_profiles
 
-        write_profiles(self, path, attrs or {})
+        write_profiles(self, path, attrs or {}, scene=scene)
 
     @classmethod
     def from_hdf5(cls, path) -> "Profiles":

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -18,18 +17,6 @@ from .errors import ShearbandError
 from .profiles import SCALARS, Profiles
 
 FORMAT = "shearband-profiles/1"
-
-
-def software_versions() -> dict:
-    import importlib.metadata as md
-
-    out = {"python": platform.python_version()}
-    for name in ("shearband", "numpy", "scipy", "MDAnalysis", "h5py", "matplotlib", "lammps"):
-        try:
-            out[name] = md.version(name)
-        except md.PackageNotFoundError:
-            pass
-    return out
 
 
 class StoreError(ShearbandError, ValueError):
@@ -45,16 +32,20 @@ def atomic_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def write_profiles(prof: Profiles, path, attrs: dict) -> Path:
+def write_profiles(prof: Profiles, path, attrs: dict, scene=None) -> Path:
+    """Profiles to HDF5, with the project's provenance attributes (theory.provenance: versions,
+    time, ``scene`` as JSON and ``scene_hash``) and ``attrs``."""
     import h5py
+
+    from theory.provenance import write_h5_attrs
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = atomic_path(path)
     try:
         with h5py.File(tmp, "w") as h5:
+            write_h5_attrs(h5, scene=scene)
             h5.attrs["format"] = FORMAT
-            h5.attrs["versions"] = json.dumps(software_versions(), sort_keys=True)
             h5.attrs["settings"] = json.dumps(prof.settings, sort_keys=True)
             h5.attrs["meta"] = json.dumps(prof.meta, sort_keys=True, default=str)
             h5.attrs["area"] = prof.area

@@ -84,7 +84,8 @@ def test_cli_extract_prints_json_and_writes_hdf5(tmp_path, capsys):
     with h5py.File(out) as h5:
         scene = Scene.load(RUN / "scene.toml")
         assert h5.attrs["scene_hash"] == scene.hash
-        assert "case = \"BB\"" in h5.attrs["scene"]
+        assert json.loads(h5.attrs["scene"]) == scene.to_dict()
+        assert "created" in h5.attrs
         versions = json.loads(h5.attrs["versions"])
         assert "MDAnalysis" in versions and "numpy" in versions
         np.testing.assert_allclose(h5["profiles/nu"][:], [r["nu"] or 0 for r in js["bins"]], atol=1e-15)
