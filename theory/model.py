@@ -168,7 +168,7 @@ class _CallableG0:
 
     def derivatives(self, nu):
         nu = np.asarray(nu, dtype=float)
-        h = _FD_STEP
+        h = np.minimum(_FD_STEP, 0.1 * (self.nu_s - nu))  # never step across the singularity
         gm, g0, gp = self.func(nu - h), self.func(nu), self.func(nu + h)
         return g0, (gp - gm) / (2 * h), (gp - 2 * g0 + gm) / h**2
 
@@ -218,7 +218,7 @@ class Model:
     ``nu_bed = 0.99 nu_s``.
     """
 
-    def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float = 0.587, g0=None, f0=None,
+    def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float | None = None, g0=None, f0=None,
                  bed_fraction: float = BED_FRACTION):
         if not (0 < e <= 1):
             raise ParameterError("e", e, "must lie in (0, 1]")
@@ -226,9 +226,13 @@ class Model:
             raise ParameterError("epsilon", epsilon, "must lie in (0, 1]")
         self.e = float(e)
         self.epsilon = float(epsilon)
+        if nu_s is None and (g0 is None or not hasattr(g0, "derivatives")):
+            nu_s = 0.587
         self.g0_form = as_g0(g0, nu_s)
         self.f0_form = as_f0(f0)
         self.nu_s = float(self.g0_form.nu_s)
+        if nu_s is not None and not math.isclose(nu_s, self.nu_s, rel_tol=1e-14):
+            raise ParameterError("nu_s", nu_s, f"differs from that of the g0 form ({self.nu_s!r}); give one")
         if not (0 < bed_fraction < 1):
             raise ParameterError("bed_fraction", bed_fraction, "must lie in (0, 1)")
         self.bed_fraction = float(bed_fraction)

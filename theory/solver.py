@@ -675,7 +675,8 @@ def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=Non
         e, epsilon, nu_s = model.e, model.epsilon, model.nu_s
     scene = Scene.from_params(case, 1.0, e=e, epsilon=epsilon, nu_s=nu_s, psi=psi, H=H, mu=mu)
     if model is None:
-        model = Model(scene.e, scene.epsilon, scene.nu_s, g0=g0, f0=f0)
+        given_nu_s = nu_s if nu_s is not None else (None if hasattr(g0, "derivatives") else scene.nu_s)
+        model = Model(scene.e, scene.epsilon, given_nu_s, g0=g0, f0=f0)
     params = scene.theory_params()
     if model.bed_fraction != 0.99:
         params["bed_fraction"] = model.bed_fraction
