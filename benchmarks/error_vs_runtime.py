@@ -1,0 +1,413 @@
+"""Error against run time, for the theory and the DEM; prints its numbers, writes plots, and
+states the recommended defaults that follow from them.
+
+    python benchmarks/error_vs_runtime.py [--out out/error_vs_runtime] [--no-dem] [--no-theory]
+                                          [--quick]
+
+Theory (work-precision).  For EE, BE and BB (H = 10) at U = 1: the error of s/p, of delta and
+of the profile nu(y/delta) (largest difference on 201 points) against a reference solved at
+tol = 1e-13, and the solve time (best of 3), across tolerances (the mesh refined until the
+Chebyshev coefficients decay) and across fixed mesh sizes N (no refinement).
+
+DEM.  BB, H = 10, U = 1, paper material, np = 1 per run and two runs at once:
+
+* simulated time: one run of production time T_LONG; its first T of production (T from 10
+  to T_LONG) gives s/p and the gap with their blocked standard errors, and the profiles nu and
+  u/U (frames up to T), each with its distance to the whole run; wall time of the first T is
+  the run's wall time scaled by its share of the steps;
+* system size: wall areas 9 to 64 d^2 (90 to 640 flowing spheres), production T_SIZE each:
+  s/p and the gap, their errors, the distance to the largest system, and the wall time;
+* stiffness: k = 1e3, 1e4, 1e5 p d at 16 d^2: s/p and the gap, the largest overlap, and
+  the distance to the stiffest (the rigid limit the theory assumes).
+
+Distances are judged against the combined standard error: "within 2 s.e." means
+|x - x_ref| <= 2 (se^2 + se_ref^2)^(1/2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
+MESHES = (4, 6, 8, 12, 16, 24, 32)
+POINTS = (("EE", {}), ("BE", {}), ("BB", {"H": 10.0}))
+BASE = {"case": "BB", "U": 1.0, "H": 10.0, "psi": "pi/4", "e": 0.7, "mu": 0.5}
+T_LONG, T_SIZE = 400.0, 100.0
+AREAS = (9.0, 16.0, 36.0, 64.0)
+STIFFNESS = (1.0e3, 1.0e4, 1.0e5)
+QUICK = {"T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "STIFFNESS": (1.0e3, 1.0e4)}
+
+
+# ---------------------------------------------------------------------- theory
+def _timed(fn, repeat=3):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def _nu_on(sol, xi):
+    from theory import chebyshev as cheb
+
+    return cheb.interpolate(sol.nu, xi)
+
+
+def theory_part(out: Path) -> dict:
+    from theory import solve
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    xi = np.linspace(0.0, 1.0, 201)
+    res = {}
+    print("\n== theory: work-precision (error against a reference at tol 1e-13) ==")
+    print(f"{'case':5} {'series':6} {'value':>8} {'status':11} {'nodes':>5} {'ms':>8} {'err s/p':>9} {'err delta':>9} "
+          f"{'err nu(y)':>9}")
+    for case, kw in POINTS:
+        ref = solve(case, 1.0, tol=1e-13, **kw)
+        nu_ref = _nu_on(ref, xi)
+        rows = []
+        for series, values in (("tol", TOLS), ("mesh", MESHES)):
+            for v in values:
+                if series == "tol":
+                    fn = (lambda v=v: solve(case, 1.0, tol=v, **kw))
+                else:
+                    fn = (lambda v=v: solve(case, 1.0, tol=1e-13, nodes=v, max_nodes=v, **kw))
+                t, sol = _timed(fn)
+                if not np.isfinite(sol.stress_ratio) or not sol.nu.size:
+                    rows.append({"series": series, "value": v, "status": sol.status, "seconds": t})
+                    continue
+                e_sp = abs(sol.stress_ratio / ref.stress_ratio - 1)
+                e_d = abs(sol.thickness / ref.thickness - 1)
+                e_nu = float(np.max(np.abs(_nu_on(sol, xi) - nu_ref)))
+                rows.append({"series": series, "value": v, "status": sol.status, "nodes": sol.nodes, "seconds": t,
+                             "err_stress_ratio": e_sp, "err_thickness": e_d, "err_nu": e_nu})
+                print(f"{case:5} {series:6} {v:8.0e} {sol.status:11} {sol.nodes:5d} {1e3 * t:8.2f} {e_sp:9.1e} "
+                      f"{e_d:9.1e} {e_nu:9.1e}" if series == "tol" else
+                      f"{case:5} {series:6} {v:8d} {sol.status:11} {sol.nodes:5d} {1e3 * t:8.2f} {e_sp:9.1e} "
+                      f"{e_d:9.1e} {e_nu:9.1e}")
+        res[case] = {"reference": {"stress_ratio": ref.stress_ratio, "thickness": ref.thickness, "nodes": ref.nodes},
+                     "rows": rows}
+    print("(a fixed mesh N below what the tolerance needs ends with status 'resolution'; its time includes the "
+          "solver's fallback continuation, so the cheapest accurate solve is the adaptive one)")
+    _plot_theory(res, out / "theory_work_precision.png")
+    # recommendation: the loosest tolerance whose errors are all below 1e-8 in every case
+    ok_tols = []
+    for tol in TOLS:
+        errs = [max(r["err_stress_ratio"], r["err_thickness"], r["err_nu"]) for c in res.values()
+                for r in c["rows"] if r["series"] == "tol" and r["value"] == tol and "err_nu" in r]
+        if len(errs) == len(POINTS) and max(errs) < 1e-8:
+            ok_tols.append(tol)
+    res["recommended_tol"] = max(ok_tols) if ok_tols else None
+    t_def = [r["seconds"] for c in POINTS for r in res[c[0]]["rows"] if r["series"] == "tol" and r["value"] == 1e-10]
+    res["default_tol_ms"] = [1e3 * t for t in t_def]
+    return res
+
+
+def _plot_theory(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, key, title in zip(axes, ("err_stress_ratio", "err_thickness", "err_nu"),
+                              ("s/p", r"$\delta$", r"$\nu(y/\delta)$ (max)")):
+        for k, (case, _) in enumerate(POINTS):
+            for series, mk in (("tol", "o-"), ("mesh", "s--")):
+                rows = [r for r in res[case]["rows"] if r["series"] == series and key in r]
+                ax.loglog([1e3 * r["seconds"] for r in rows], [max(r[key], 1e-17) for r in rows], mk, color=f"C{k}",
+                          label=f"{case} by {'tolerance' if series == 'tol' else 'fixed mesh N'}")
+        ax.set_xlabel("solve time (ms)")
+        ax.set_ylabel(f"relative error of {title}" if key != "err_nu" else "error of nu")
+        ax.set_title(title)
+    axes[0].legend(fontsize=7)
+    _save(fig, path)
+
+
+def _save(fig, path):
+    from comparison.validate import _save_fig
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _save_fig(fig, path)
+
+
+# ---------------------------------------------------------------------- DEM
+def _scene(name, **dem):
+    from theory.scene import Scene
+
+    d = {"wall_area": 16.0, "target_se": 1e-4, "max_time": T_SIZE, **dem}
+    return Scene.from_mapping({**BASE, "name": name, "dem": d})
+
+
+def _run(scene, runs: Path):
+    from dem import run
+
+    t = time.perf_counter()
+    s = run(scene, runs, np=1, progress=False)
+    print(f"  {scene.name}: {s['n_flow']} spheres, t_production {s['t_production']:.0f}, s/p "
+          f"{s['stress_ratio']['mean']:.4f} ± {s['stress_ratio']['se']:.4f}, wall {s['wall_time_s']:.0f} s "
+          f"({time.perf_counter() - t:.0f} s here)", flush=True)
+    return s
+
+
+def _within(a, sa, b, sb, k=2.0):
+    return abs(a - b) <= k * math.hypot(sa, sb)
+
+
+def _truncations(folder: Path, summary: dict, times) -> list[dict]:
+    """s/p, the gap and the profiles from the first T of production of one run."""
+    from comparison.extract import extract_run
+    from comparison.runfolder import RunFolder
+    from dem import stats
+    from dem.runner import RunFolder as DemRun, _series
+
+    rf = DemRun(folder)
+    w = rf.walls()
+    ser = _series(w, summary["wall_area"])
+    t0 = summary["t_steady"]
+    crf = RunFolder.open(folder)
+    full = extract_run(crf, reader="numpy")
+    yb, yt = crf.y_walls
+    core = (full.y > yb + 1.5) & (full.y < yt - 1.5)
+    steps_total = summary["steps"]
+    out = []
+    for T in times:
+        m = (ser["t"] > t0 + 1e-9) & (ser["t"] <= t0 + T + 1e-9)
+        sp = stats.blocked_se(ser["s_over_p"][m])
+        gap = stats.blocked_se(ser["gap"][m])
+        stop = int(round((t0 + T) / summary["dt"]))
+        try:
+            part = extract_run(crf, reader="numpy", stop_step=stop)
+            d_nu = float(np.sqrt(np.nanmean((part.nu[core] - full.nu[core]) ** 2)))
+            d_u = float(np.sqrt(np.nanmean(((part.u[core] - full.u[core]) / BASE["U"]) ** 2)))
+            se_nu = float(np.nanmean(part.se("nu")[core]))
+            se_u = float(np.nanmean(part.se("u")[core]) / BASE["U"])
+        except Exception as exc:  # noqa: BLE001 - too few frames for a profile
+            d_nu = d_u = se_nu = se_u = math.nan
+            print(f"  (no profile at T = {T:g}: {exc})")
+        step_T = stop
+        wall = summary["wall_time_s"] * step_T / steps_total
+        out.append({"T": T, "wall_s": wall, "sp": sp.mean, "sp_se": sp.se, "gap": gap.mean, "gap_se": gap.se,
+                    "d_nu": d_nu, "d_u": d_u, "se_nu": se_nu, "se_u": se_u})
+    last = out[-1]
+    for r in out:
+        r["d_sp"] = r["sp"] - last["sp"]
+        r["d_gap"] = r["gap"] - last["gap"]
+    return out
+
+
+def dem_part(out: Path, quick: bool) -> dict:
+    g = dict(T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS)
+    if quick:
+        g.update(QUICK)
+    runs = out / "runs"
+    jobs = {"long": _scene("evr-long", max_time=g["T_LONG"], wall_area=16.0)}
+    for a in g["AREAS"]:
+        jobs[f"area{a:g}"] = _scene(f"evr-area{a:g}", wall_area=a, max_time=g["T_SIZE"])
+    for k in g["STIFFNESS"]:
+        jobs[f"k{k:g}"] = _scene(f"evr-k{k:g}", stiffness=k, max_time=g["T_SIZE"])
+    same = {}   # one run per distinct scene (k = 1e4 at 16 d^2 is also a system-size point)
+    for key, s in list(jobs.items()):
+        twin = next((k2 for k2, s2 in jobs.items() if k2 != key and k2 not in same and s2.physics() == s.physics()), None)
+        if twin is not None and key not in same.values():
+            same[key] = twin
+            del jobs[key]
+    print(f"\n== DEM: {len(jobs)} runs, two at a time (np = 1 each) ==", flush=True)
+    t0 = time.perf_counter()
+    summaries = {}
+    with cf.ThreadPoolExecutor(max_workers=2) as pool:
+        fut = {pool.submit(_run, s, runs): key for key, s in jobs.items()}
+        for f in cf.as_completed(fut):
+            try:
+                summaries[fut[f]] = f.result()
+            except Exception as exc:  # noqa: BLE001 - report and go on
+                print(f"  {fut[f]}: FAILED: {str(exc).splitlines()[0]}")
+    for key, twin in same.items():
+        if twin in summaries:
+            summaries[key] = summaries[twin]
+    print(f"  all runs: {time.perf_counter() - t0:.0f} s", flush=True)
+    res = {"settings": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()}}
+
+    # simulated time
+    if "long" in summaries:
+        s = summaries["long"]
+        folder = runs / f"evr-long-{jobs['long'].short_hash}"
+        times = [T for T in (10, 20, 40, 80, 160, 320) if T < s["t_production"]] + [s["t_production"]]
+        tr = _truncations(folder, s, times)
+        res["time"] = tr
+        print("\n-- DEM against simulated time (one run, its first T of production; distances to the whole run) --")
+        print(f"{'T':>6} {'wall s':>7} {'s/p':>8} {'se':>7} {'se/sp':>6} {'d s/p':>8} {'gap':>7} {'se':>6} {'d gap':>7} "
+              f"{'d nu':>7} {'se nu':>7} {'d u/U':>7} {'se u/U':>7}")
+        for r in tr:
+            print(f"{r['T']:6.0f} {r['wall_s']:7.1f} {r['sp']:8.4f} {r['sp_se']:7.4f} {r['sp_se'] / r['sp']:6.3f} "
+                  f"{r['d_sp']:+8.4f} {r['gap']:7.3f} {r['gap_se']:6.3f} {r['d_gap']:+7.3f} {r['d_nu']:7.4f} "
+                  f"{r['se_nu']:7.4f} {r['d_u']:7.4f} {r['se_u']:7.4f}")
+    # system size
+    areas = [a for a in g["AREAS"] if f"area{a:g}" in summaries]
+    if areas:
+        big = summaries[f"area{areas[-1]:g}"]
+        rows = []
+        print("\n-- DEM against system size (distance to the largest) --")
+        print(f"{'area':>6} {'n':>5} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} "
+              f"{'gap/H':>7} {'wall s per t':>12}")
+        for a in areas:
+            s = summaries[f"area{a:g}"]
+            sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
+            d = sp - big["stress_ratio"]["mean"]
+            ok = _within(sp, se, big["stress_ratio"]["mean"], big["stress_ratio"]["se"])
+            t_total = s["t_steady"] + s["t_production"]
+            rows.append({"area": a, "n_flow": s["n_flow"], "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d,
+                         "within_2se": ok, "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
+                         "wall_per_time": s["wall_time_s"] / t_total})
+            print(f"{a:6.0f} {s['n_flow']:5d} {s['wall_time_s']:7.0f} {sp:8.4f} {se:7.4f} {d:+8.4f} {str(ok):>5} "
+                  f"{s['gap']['mean']:7.3f} {s['gap']['mean'] / BASE['H']:7.4f} {rows[-1]['wall_per_time']:12.3f}")
+        res["size"] = rows
+    # stiffness
+    ks = [k for k in g["STIFFNESS"] if f"k{k:g}" in summaries]
+    if ks:
+        stiff = summaries[f"k{ks[-1]:g}"]
+        rows = []
+        print("\n-- DEM against contact stiffness (distance to the stiffest) --")
+        print(f"{'k':>8} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} {'d gap':>7} "
+              f"{'max overlap':>11} {'in regime':>9}")
+        for k in ks:
+            s = summaries[f"k{k:g}"]
+            sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
+            d = sp - stiff["stress_ratio"]["mean"]
+            ok = _within(sp, se, stiff["stress_ratio"]["mean"], stiff["stress_ratio"]["se"])
+            dg = s["gap"]["mean"] - stiff["gap"]["mean"]
+            rows.append({"k": k, "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d, "within_2se": ok,
+                         "gap": s["gap"]["mean"], "d_gap": dg, "max_overlap": s["regime"]["max_overlap"],
+                         "in_regime": s["regime"]["in_theory_regime"]})
+            print(f"{k:8.0e} {s['wall_time_s']:7.0f} {sp:8.4f} {se:7.4f} {d:+8.4f} {str(ok):>5} {s['gap']['mean']:7.3f} "
+                  f"{dg:+7.3f} {s['regime']['max_overlap']:11.2e} {str(s['regime']['in_theory_regime']):>9}")
+        res["stiffness"] = rows
+    _plot_dem(res, out / "dem_error_vs_runtime.png")
+    return res
+
+
+def _plot_dem(res, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4))
+    if "time" in res:
+        tr = res["time"][:-1]
+        T = [r["T"] for r in tr]
+        W = [r["wall_s"] for r in tr]
+        a = axes[0]
+        a.loglog(T, [r["sp_se"] / r["sp"] for r in tr], "o-", label="s.e. of s/p / s/p")
+        a.loglog(T, [max(abs(r["d_sp"]) / r["sp"], 1e-5) for r in tr], "s--", label="|s/p - longest| / s/p")
+        a.loglog(T, [r["gap_se"] / r["gap"] for r in tr], "o-", label="s.e. of gap / gap")
+        a.loglog(T, [max(abs(r["d_gap"]) / r["gap"], 1e-6) for r in tr], "s--", label="|gap - longest| / gap")
+        a.set_xlabel("production time T, d (rho/p)^1/2")
+        a.set_ylabel("relative error")
+        a.legend(fontsize=7)
+        b = axes[1]
+        b.loglog(W, [r["d_nu"] for r in tr], "o-", label="RMS nu - longest (core)")
+        b.loglog(W, [r["se_nu"] for r in tr], "o:", label="mean s.e. of nu")
+        b.loglog(W, [r["d_u"] for r in tr], "s-", label="RMS u/U - longest (core)")
+        b.loglog(W, [r["se_u"] for r in tr], "s:", label="mean s.e. of u/U")
+        b.set_xlabel("wall time, s (1 core)")
+        b.legend(fontsize=7)
+    if "size" in res:
+        a = axes[2]
+        rows = res["size"]
+        a.errorbar([r["n_flow"] for r in rows], [r["sp"] for r in rows], yerr=[r["sp_se"] for r in rows], fmt="o-",
+                   capsize=3)
+        a.set_xscale("log")
+        a.set_xlabel("flowing spheres (H = 10; wall area x 10)")
+        a.set_ylabel("s/p")
+        for r in rows:
+            a.annotate(f"{r['wall_s']:.0f} s", (r["n_flow"], r["sp"]), fontsize=7, xytext=(3, 3),
+                       textcoords="offset points")
+    if "stiffness" in res:
+        a = axes[3]
+        rows = res["stiffness"]
+        a.errorbar([r["k"] for r in rows], [r["sp"] for r in rows], yerr=[r["sp_se"] for r in rows], fmt="o-",
+                   capsize=3)
+        a.set_xscale("log")
+        a.set_xlabel("stiffness k/(p d)")
+        a.set_ylabel("s/p")
+        for r in rows:
+            a.annotate(f"{r['wall_s']:.0f} s, overlap {r['max_overlap']:.1g}", (r["k"], r["sp"]), fontsize=7,
+                       xytext=(3, 3), textcoords="offset points")
+    _save(fig, path)
+
+
+def recommend(th: dict | None, dm: dict | None) -> list[str]:
+    lines = []
+    if th:
+        tol = th.get("recommended_tol")
+        lines.append(f"theory: tol = 1e-10 (the default) costs {', '.join(f'{t:.1f}' for t in th['default_tol_ms'])} ms "
+                     f"for EE, BE, BB; the loosest tolerance with every error below 1e-8 is "
+                     f"{tol:.0e}" if tol else "theory: no tolerance tried reaches 1e-8 in every case")
+    if dm and "time" in dm:
+        tr = dm["time"]
+        for target in (0.02, 0.01):
+            ok = [r for r in tr[:-1] if r["sp_se"] / r["sp"] <= target and abs(r["d_sp"]) <= 2 * r["sp_se"]]
+            if ok:
+                r = ok[0]
+                lines.append(f"DEM: s/p to {100 * target:g} % (1 s.e.) at 160 flowing spheres needs T >= {r['T']:g} "
+                             f"(about {r['wall_s']:.0f} s on 1 core here); target_se = {target:g} stops there by itself")
+            else:
+                lines.append(f"DEM: no truncation of the longest run reaches {100 * target:g} % with its distance "
+                             f"within 2 s.e.")
+        ok = [r for r in tr[:-1] if r["d_nu"] <= 0.01]
+        if ok:
+            lines.append(f"DEM: nu profile within 0.01 (RMS) of the longest run from T = {ok[0]['T']:g}")
+    if dm and "size" in dm:
+        ok = [r for r in dm["size"] if r["within_2se"]]
+        if ok:
+            lines.append(f"DEM: the smallest wall area whose s/p is within 2 s.e. of the largest system's is "
+                         f"{ok[0]['area']:g} d^2 ({ok[0]['n_flow']} spheres at H = 10)")
+    if dm and "stiffness" in dm:
+        ok = [r for r in dm["stiffness"] if r["within_2se"] and r["in_regime"]]
+        if ok:
+            lines.append(f"DEM: the softest stiffness within 2 s.e. of the stiffest and in the regime of the theory "
+                         f"is k = {ok[0]['k']:g} p d (max overlap {ok[0]['max_overlap']:.2g} d)")
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="out/error_vs_runtime")
+    ap.add_argument("--no-dem", action="store_true")
+    ap.add_argument("--no-theory", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="shorter DEM runs (a smoke test of the script)")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    th = None if args.no_theory else theory_part(out)
+    dm = None if args.no_dem else dem_part(out, args.quick)
+    rec = recommend(th, dm)
+    print("\n== recommended ==")
+    for line in rec:
+        print("- " + line)
+    from comparison.compare import to_json
+    from comparison.validate import atomic_write_text
+
+    atomic_write_text(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
+    print(f"\nwrote {out}/error_vs_runtime.json, theory_work_precision.png, dem_error_vs_runtime.png "
+          f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,190 @@
+"""The stability matrix: the stiff and extreme cases of the theory and the DEM in one table.
+
+    python benchmarks/stability_matrix.py [--out out/stability] [--no-dem] [--no-theory]
+
+Theory: the cases of ``benchmarks/theory_extreme.py`` (run as it is, with ``--json``): each
+solved as a user would, its status and, where converged, the largest relative difference of
+s/p and delta to an independent solve_bvp transcription and to a finer re-solve.
+
+DEM: the table of ``benchmarks/dem_extreme.py`` when that script exists (run with ``--json``);
+and here, tiny runs (80 flowing spheres, 10 time units of production) at the edges of the DEM
+settings -- soft and stiff contacts, a coarse time step, fast shear, a thin layer -- each
+reported with whether it finished, whether it stayed in the regime of the theory (overlaps
+below 1 %, no sphere through a wall, top wall in contact, steady state detected) and why not;
+and the inputs the DEM refuses before any run.
+
+Prints the Markdown table and writes ``stability.md`` and ``stability.json`` into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+        "dem": {"wall_area": 16.0, "max_time": 10.0, "target_se": 0.05}}
+#: (label, changes to the scene, changes to its [dem] table)
+DEM_CASES = [
+    ("DEM reference: k = 1e4 p d, dt = t_c/50, U = 1, H = 5", {}, {}),
+    ("DEM soft contacts k = 1e2 p d", {}, {"stiffness": 1.0e2}),
+    ("DEM stiff contacts k = 1e5 p d", {}, {"stiffness": 1.0e5}),
+    ("DEM coarse time step dt = t_c/8", {}, {"timestep": 8.0}),
+    ("DEM fast shear U = 6", {"U": 6.0}, {}),
+    ("DEM thin layer H = 2", {"H": 2.0}, {}),
+    ("DEM frictionless mu = 0 (epsilon = e)", {"mu": 0.0, "nu_s": 0.636}, {}),
+]
+DEM_REFUSED = [
+    ("DEM of an EE scene", {"case": "EE", "U": 1.0}),
+    ("DEM stiffness = 0", {**TINY, "dem": {**TINY["dem"], "stiffness": 0.0}}),
+    ("DEM timestep = 1 (dt = t_c)", {**TINY, "dem": {**TINY["dem"], "timestep": 1.0}}),
+]
+
+
+def theory_rows() -> list[dict]:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "theory.json"
+        t = time.perf_counter()
+        p = subprocess.run([sys.executable, str(HERE / "theory_extreme.py"), "--json", str(out)],
+                           capture_output=True, text=True, cwd=ROOT)
+        if p.returncode != 0:
+            return [{"part": "theory", "case": "benchmarks/theory_extreme.py", "outcome": "script failed",
+                     "why": (p.stderr.strip().splitlines() or ["?"])[-1]}]
+        rows = json.loads(out.read_text())
+        print(f"theory_extreme.py: {len(rows)} cases in {time.perf_counter() - t:.1f} s", file=sys.stderr)
+    out_rows = []
+    for r in rows:
+        check = r.get("check") or {}
+        numeric = {k: v for k, v in check.items() if isinstance(v, (int, float))}
+        if r["status"] == "converged":
+            outcome = "WRONG (disagrees with a check)" if r.get("wrong") else "converged"
+            why = "; ".join(f"{k}: {v:.1e}" if isinstance(v, float) else f"{k}: {v}" for k, v in check.items())
+            why = f"independent checks {why}" if why else "converged (no independent check)"
+        else:
+            outcome = f"not converged ({r['status']})"
+            why = r.get("message", "")
+        out_rows.append({"part": "theory", "case": r["case"], "outcome": outcome,
+                         "numbers": f"s/p {_g(r.get('stress_ratio'))}, delta/d {_g(r.get('thickness'))}, "
+                                    f"{r.get('nodes')} nodes, {_g(r.get('time_ms'), '.0f')} ms",
+                         "why": why, "max_check": max(numeric.values()) if numeric else None})
+    return out_rows
+
+
+def dem_script_rows() -> list[dict]:
+    script = HERE / "dem_extreme.py"
+    if not script.exists():
+        return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": "absent",
+                 "numbers": "", "why": "the script is not in the repository; the DEM rows below are this script's"}]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "dem.json"
+        p = subprocess.run([sys.executable, str(script), "--json", str(out)], capture_output=True, text=True, cwd=ROOT)
+        if p.returncode == 0 and out.exists():
+            rows = json.loads(out.read_text())
+            return [{"part": "DEM", "case": str(r.get("case", r.get("name", "?"))),
+                     "outcome": str(r.get("outcome", r.get("status", "?"))),
+                     "numbers": ", ".join(f"{k} {v}" for k, v in r.items() if k not in ("case", "name", "outcome",
+                                                                                        "status", "why", "message")),
+                     "why": str(r.get("why", r.get("message", "")))} for r in (rows if isinstance(rows, list) else [])]
+        return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": f"script exit {p.returncode}",
+                 "numbers": "", "why": (p.stdout + p.stderr).strip()[-300:]}]
+
+
+def dem_rows(out: Path) -> list[dict]:
+    from dem import run
+    from theory.errors import ShearbandError
+    from theory.scene import Scene
+
+    rows = []
+    for label, changes, dem_changes in DEM_CASES:
+        data = {**TINY, **changes, "dem": {**TINY["dem"], **dem_changes}, "name": "stab"}
+        scene = Scene.from_mapping(data)
+        t = time.perf_counter()
+        try:
+            s = run(scene, out / "runs", np=1, progress=False)
+        except ShearbandError as exc:
+            rows.append({"part": "DEM", "case": label, "outcome": "failed",
+                         "numbers": f"{time.perf_counter() - t:.0f} s", "why": str(exc).splitlines()[0]})
+            print(f"{label}: failed: {str(exc).splitlines()[0]}", file=sys.stderr)
+            continue
+        reg = s["regime"]
+        bad = [k for k in ("overlap_ok", "escaped_none", "wall_in_contact", "steady_detected") if not reg[k]]
+        outcome = "finished, in regime" if reg["in_theory_regime"] else "finished, OUT of regime"
+        why = ("all regime checks pass" if not bad else "fails: " + ", ".join(bad)) + \
+              f"; max overlap {reg['max_overlap']:.2g} d (limit {reg['overlap_limit']:g})"
+        sp = s["stress_ratio"]
+        rows.append({"part": "DEM", "case": label, "outcome": outcome,
+                     "numbers": f"s/p {sp['mean']:.4f} ± {sp['se']:.4f}, gap {s['gap']['mean']:.3f} d, "
+                                f"{s['steps']} steps, {s['wall_time_s']:.0f} s",
+                     "why": why})
+        print(f"{label}: {outcome} ({time.perf_counter() - t:.0f} s)", file=sys.stderr)
+    from dem.deck import plan
+
+    for label, data in DEM_REFUSED:
+        try:
+            plan(Scene.from_mapping(data))
+            rows.append({"part": "DEM", "case": label, "outcome": "accepted", "numbers": "", "why": "not refused"})
+        except ShearbandError as exc:
+            rows.append({"part": "DEM", "case": label, "outcome": "refused before any run", "numbers": "",
+                         "why": str(exc)})
+    return rows
+
+
+def _g(x, spec=".5g"):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return "-"
+    return format(x, spec) if math.isfinite(x) else "-"
+
+
+def markdown(rows) -> str:
+    lines = ["| part | case | outcome | numbers | why |", "|---|---|---|---|---|"]
+    for r in rows:
+        cells = [str(r.get(k, "")).replace("|", "/").replace("\n", " ") for k in ("part", "case", "outcome",
+                                                                                 "numbers", "why")]
+        lines.append("| " + " | ".join(cells) + " |")
+    n_th = [r for r in rows if r["part"] == "theory"]
+    n_dem = [r for r in rows if r["part"] == "DEM" and r["outcome"] != "absent" and not r["outcome"].startswith("refused")]
+    n_ref = [r for r in rows if r["part"] == "DEM" and r["outcome"].startswith("refused")]
+    lines += ["", f"Theory: {sum(r['outcome'] == 'converged' for r in n_th)} of {len(n_th)} converged, "
+              f"{sum(r['outcome'].startswith('WRONG') for r in n_th)} wrong. DEM: "
+              f"{sum(r['outcome'] == 'finished, in regime' for r in n_dem)} of {len(n_dem)} runs finished in the regime "
+              f"of the theory, {sum('OUT' in r['outcome'] for r in n_dem)} finished outside it, "
+              f"{sum(r['outcome'] == 'failed' for r in n_dem)} failed; {len(n_ref)} bad inputs refused before any run."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="out/stability")
+    ap.add_argument("--no-dem", action="store_true", help="theory rows only (no LAMMPS)")
+    ap.add_argument("--no-theory", action="store_true", help="DEM rows only")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    if not args.no_theory:
+        rows += theory_rows()
+    if not args.no_dem:
+        rows += dem_script_rows()
+        rows += dem_rows(out)
+    md = "# Stability matrix\n\n" + markdown(rows)
+    print(md)
+    from comparison.validate import atomic_write_text
+
+    atomic_write_text(out / "stability.md", md)
+    atomic_write_text(out / "stability.json", json.dumps(rows, indent=1, default=str) + "\n")
+    print(f"wrote {out / 'stability.md'}, {out / 'stability.json'}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
