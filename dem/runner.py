@@ -252,6 +252,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
 
     restarts = rf.restarts() if (folder / "deck.in").exists() else []
     state = _read_state(folder)
+    if _alive(state.get("lammps_pids")):
+        raise RunFolderError(str(folder), f"LAMMPS is still running there (processes {state['lammps_pids']})")
     if restarts and state.get("scene_hash") == scene.hash:
         step, phase, rfile = restarts[-1]
         resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
@@ -302,6 +304,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     env.setdefault("OMP_NUM_THREADS", "1")
     proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             bufsize=1, env=env, start_new_session=True)
+    state["lammps_pids"] = [proc.pid]
+    _write_state(folder, state)
     reader = _Reader(proc.stdout, sys.stdout if echo else None)
     reader.start()
     phase = resume.get("resume_phase", "prep")
@@ -329,6 +333,11 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     phase = "done"
                 _write_state(folder, state)
             _prune_restarts(rf)
+            if not finished:
+                pids = [proc.pid] + descendants(proc.pid)
+                if pids != state["lammps_pids"]:
+                    state["lammps_pids"] = pids
+                    _write_state(folder, state)
             w = rf.walls()
             if len(w["time"]):
                 ser = _series(w, p.wall_area)
@@ -360,13 +369,14 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 break
             time.sleep(poll)
     except BaseException:
-        _kill(proc)
+        _kill(proc, state.get("lammps_pids", []))
         raise
     finally:
         if bar is not None:
             bar.close()
     reader.join(timeout=5)
     rc = proc.returncode
+    state.pop("lammps_pids", None)
     state["wall_time_s"] = state.get("wall_time_s", 0.0) + (time.monotonic() - t_start)
     _write_state(folder, state)
     tail = _log_tail(folder, reader)
@@ -400,16 +410,67 @@ def _update_bar(bar, phase, t_now, last, t_prod0, dem, wall):
     bar.refresh()
 
 
-def _kill(proc):
-    if proc.poll() is None:
+def _proc_table() -> dict[int, tuple[int, str]]:
+    """pid -> (parent pid, state) of every process (Linux /proc)."""
+    table = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=10)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        table[int(stat.parent.name)] = (int(fields[1]), fields[0])
+    return table
+
+
+def descendants(pid: int) -> list[int]:
+    """The processes started, directly or not, by pid (MPI launchers put ranks in sessions of
+    their own, so a process group does not reach them)."""
+    table = _proc_table()
+    children: dict[int, list[int]] = {}
+    for p, (pp, _) in table.items():
+        children.setdefault(pp, []).append(p)
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _alive(pids) -> bool:
+    """Whether any of the recorded LAMMPS processes still runs (zombies do not count)."""
+    if not pids:
+        return False
+    table = _proc_table()
+    for pid in pids:
+        if pid in table and table[pid][1] != "Z":
             try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if any(k in cmd for k in (b"lmp", b"mpirun", b"mpiexec", b"hydra", b"srun")):
+                return True
+    return False
+
+
+def kill_processes(pids, sig=signal.SIGKILL) -> None:
+    for pid in pids:
+        try:
+            os.kill(pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def _kill(proc, known=()):
+    if proc.poll() is None or _alive(list(known)):
+        pids = sorted(set(descendants(proc.pid)) | set(known))
+        kill_processes([proc.pid] + pids, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+        time.sleep(0.5)
+        kill_processes([proc.pid] + pids, signal.SIGKILL)
 
 
 def _log_tail(folder: Path, reader: _Reader, n: int = 30) -> str:

@@ -1,0 +1,205 @@
+"""Tiny plane-shear runs: pressure on both walls, run-folder contract, resume after a kill,
+LAMMPS failures, incomplete folders."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dem
+from dem import RunFolder, run
+from dem.errors import LammpsError
+from dem.runner import WALLS_COLUMNS, _alive, descendants, kill_processes, read_table
+from theory.scene import Scene
+
+pytestmark = pytest.mark.dem
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = dict(case="BB", U=1.0, H=5.0, psi="pi/4", dem={"wall_area": 25.0, "max_time": 30.0, "target_se": 0.02})
+
+
+def tiny(name="tiny", **dem_changes) -> Scene:
+    d = dict(TINY)
+    d["dem"] = {**TINY["dem"], **dem_changes}
+    return Scene.from_mapping({**d, "name": name})
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    scene = tiny()
+    summary = run(scene, out, np=2, progress=False)
+    return scene, out / f"tiny-{scene.short_hash}", summary
+
+
+def test_pressure_on_both_walls_is_p(tiny_run):
+    _, folder, s = tiny_run
+    for wall in ("top", "bottom"):
+        m, se = s["pressure_measured"][wall]["mean"], s["pressure_measured"][wall]["se"]
+        assert 0 < se < 0.1
+        assert abs(m - 1.0) < 3 * se, (wall, m, se)
+    # the stress ratio of a dense frictional flow (order 0.3 - 0.6) and a gap of H nu_s-ish spheres
+    assert 0.2 < s["stress_ratio"]["mean"] < 0.8
+    assert s["gap"]["mean"] == pytest.approx(s["gap"]["y_wall_top"] - s["gap"]["y_wall_bottom"])
+    assert 5 * (math.pi / 6) / 0.64 < s["gap"]["mean"] < 5 * (math.pi / 6) / 0.4 + 1.0
+
+
+def test_run_folder_contract(tiny_run):
+    scene, folder, s = tiny_run
+    rf = RunFolder(folder)
+    assert rf.complete and rf.summary == s and rf.scene.hash == scene.hash
+    for key in ("complete", "stress_ratio", "pressure_measured", "gap", "t_steady", "t_production", "n_flow", "n_wall",
+                "wall_area", "steps", "wall_time_s", "dt", "stop_reason", "timestep_between_frames", "scene",
+                "scene_hash", "versions"):
+        assert key in s, key
+    assert s["stop_reason"] in ("target_se", "max_time")
+    assert s["versions"]["lammps"].startswith("LAMMPS (22 Jul 2025")
+    assert s["regime"]["escaped_none"] and s["regime"]["overlap_ok"]
+    n_atoms = s["n_flow"] + s["n_wall"]
+    for name in ("deck.in", "log.lammps", "walls.dat", "production.dump", "contacts.dump", "chunks.dat", "scene.toml"):
+        assert (folder / name).exists(), name
+    assert list((folder / "restart").glob("*.restart"))
+    # walls.dat: header names the columns; steps strictly increasing
+    header = [ln for ln in (folder / "walls.dat").read_text().splitlines() if ln.startswith("# step")][0]
+    assert header.split()[1:] == WALLS_COLUMNS
+    w = read_table(folder / "walls.dat", WALLS_COLUMNS)
+    assert np.all(np.diff(w[:, 0]) > 0)
+    # production.dump: fixed count, sorted ids, full precision, frames every timestep_between_frames
+    frames = _dump_frames(folder / "production.dump")
+    steps = [f[0] for f in frames]
+    assert len(frames) >= 5
+    assert set(np.diff(steps)) == {s["timestep_between_frames"]}
+    for step, cols, rows in frames:
+        assert cols == ["id", "type", "radius", "mass", "x", "y", "z", "vx", "vy", "vz"]
+        assert len(rows) == n_atoms
+        ids = [int(r[0]) for r in rows]
+        assert ids == sorted(ids)
+    assert len(frames[0][2][0][4].rstrip("0")) > 10  # %20.15g, not %g
+    # contacts.dump at the same timesteps
+    cframes = _dump_frames(folder / "contacts.dump")
+    assert [f[0] for f in cframes] == steps
+
+
+def test_contact_columns_mean_what_runfolder_says(tiny_run):
+    """Normal force along the branch, tangential across it, and the contacts on the bottom wall
+    carry the load p A (on average over frames)."""
+    _, folder, s = tiny_run
+    nb = s["n_wall_bottom"]
+    loads = []
+    for step, cols, rows in _dump_frames(folder / "contacts.dump"):
+        assert cols == ["id1", "id2", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z", "bx", "by", "bz"]
+        a = np.array(rows, dtype=float)
+        ids, fn, ft, b = a[:, :2].astype(int), a[:, 2:5], a[:, 5:8], a[:, 8:11]
+        r = np.linalg.norm(b, axis=1)
+        assert np.all(r <= 1.0 + 1e-12)  # touching pairs only
+        nhat = b / r[:, None]
+        fnn = np.einsum("ij,ij->i", fn, nhat)
+        assert np.allclose(fn, fnn[:, None] * nhat, atol=1e-9 * max(1, np.abs(fn).max()))
+        assert np.allclose(np.einsum("ij,ij->i", ft, nhat), 0, atol=1e-9 * max(1, np.abs(ft).max()))
+        f = fn + ft
+        on_bottom = (ids[:, 0] <= nb) * f[:, 1] - (ids[:, 1] <= nb) * f[:, 1]
+        loads.append(on_bottom.sum() / s["wall_area"])
+    loads = np.array(loads)
+    assert abs(loads.mean() + 1.0) < 3 * loads.std(ddof=1) / math.sqrt(len(loads)) + 0.05
+
+
+def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
+    _, _, ref = tiny_run
+    scene = tiny()
+    code = ("import sys; sys.path.insert(0, %r); from tests.test_dem_run import tiny; from dem import run; "
+            "run(tiny(), %r, np=2, progress=False)" % (str(ROOT), str(tmp_path)))
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, start_new_session=True)
+    folder = tmp_path / f"tiny-{scene.short_hash}"
+    index = folder / "restart" / "index.txt"
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if index.exists() and sum(" prod" in ln for ln in index.read_text().splitlines()) >= 3:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the run never reached production")
+        state = json.loads((folder / "state.json").read_text())
+    finally:
+        # kill the harness and every LAMMPS process it started (the MPI launcher puts the ranks
+        # in sessions of their own, so they are named one by one)
+        pids = [proc.pid] + descendants(proc.pid)
+        kill_processes(pids, signal.SIGKILL)
+        proc.wait()
+    time.sleep(0.5)
+    assert not _alive(pids) and not _alive(state["lammps_pids"])
+    assert not RunFolder(folder).complete
+    s = run(scene, tmp_path, np=2, progress=False)
+    assert s["resumed"] == 1 and RunFolder(folder).complete
+    # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced
+    w = read_table(folder / "walls.dat", WALLS_COLUMNS)
+    assert np.all(np.diff(w[:, 0]) > 0) and len(set(np.diff(w[:, 0]))) == 1
+    steps = [f[0] for f in _dump_frames(folder / "production.dump")]
+    assert len(set(np.diff(steps))) == 1
+    assert [f[0] for f in _dump_frames(folder / "contacts.dump")] == steps
+    # statistically the same results as the uninterrupted run
+    for key in ("stress_ratio", "gap"):
+        d = abs(s[key]["mean"] - ref[key]["mean"])
+        assert d < 3 * math.hypot(s[key]["se"], ref[key]["se"]), key
+    for wall in ("top", "bottom"):
+        a, b = s["pressure_measured"][wall], ref["pressure_measured"][wall]
+        assert abs(a["mean"] - b["mean"]) < 3 * math.hypot(a["se"], b["se"])
+
+
+def test_lammps_failure_raises_with_return_code_and_log_tail(tmp_path, monkeypatch):
+    real = dem.deck.render_deck
+    monkeypatch.setattr(dem.deck, "render_deck", lambda p: real(p).replace("run             ${n_seg}",
+                                                                           "no_such_command 1", 1))
+    with pytest.raises(LammpsError) as err:
+        run(tiny("broken"), tmp_path, np=1, progress=False)
+    assert err.value.returncode != 0
+    assert "no_such_command" in err.value.log_tail
+    assert "return code" in str(err.value)
+    assert not RunFolder(tmp_path / f"broken-{tiny('broken').short_hash}").complete
+
+
+def test_incomplete_folders_are_not_finished(tiny_run, tmp_path):
+    scene, folder, s = tiny_run
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert not RunFolder(empty).complete
+    with pytest.raises(dem.RunFolderError):
+        RunFolder(empty).summary
+    # a summary that is not complete, or that belongs to another scene, does not count
+    (empty / "scene.toml").write_text(scene.to_toml())
+    (empty / "summary.json").write_text(json.dumps({**s, "complete": False}))
+    assert not RunFolder(empty).complete
+    (empty / "summary.json").write_text(json.dumps({**s, "scene_hash": "0" * 64}))
+    assert not RunFolder(empty).complete
+    (empty / "summary.json").write_text(json.dumps(s)[:-20])  # cut short
+    assert not RunFolder(empty).complete
+    (empty / "summary.json").write_text(json.dumps(s))
+    assert RunFolder(empty).complete
+
+
+def _dump_frames(path: Path):
+    """(timestep, column names, rows) of each frame of a LAMMPS dump (custom or local)."""
+    frames = []
+    lines = path.read_text().splitlines()
+    i = 0
+    while i < len(lines):
+        assert lines[i].startswith("ITEM: TIMESTEP")
+        step = int(lines[i + 1])
+        n = int(lines[i + 3])
+        j = i + 4
+        while not lines[j].startswith(("ITEM: ATOMS", "ITEM: ENTRIES")):
+            j += 1
+        cols = lines[j].split()[2:]
+        rows = [ln.split() for ln in lines[j + 1:j + 1 + n]]
+        frames.append((step, cols, rows))
+        i = j + 1 + n
+    return frames
