@@ -256,18 +256,32 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
         "near nu_s, T = 1/f1 varies strongly with nu, so T^1/2 and u' already vary by tens of per cent "
         "at U = 0.5, where nu is nearly uniform", partly=sb[0] > 3 * sa[0])
     # ranges stated in Sec. III
-    I = np.concatenate([[s.inertial_parameter for s in c.solutions if s.converged] for c in C.values()])
-    frac = float(np.mean((I >= 0.002) & (I <= 0.2)))
+    I = {lab: np.array([s.inertial_parameter for s in c.solutions if s.converged]) for lab, c in C.items()}
+    allI = np.concatenate(list(I.values()))
+    frac = float(np.mean((allI >= 0.002) & (allI <= 0.2)))
+    inside = {lab: float(np.mean((v >= 0.002) & (v <= 0.2))) for lab, v in I.items()}
     add("I-range", "Sec. III", "most results have an inertial parameter U/delta between 0.002 and 0.2",
-        f"{100 * frac:.0f}% of the points of Figs. 2-4 (range {I.min():.3g} to {I.max():.3g})", frac > 0.5)
-    numin = min(float(np.min(s.nu)) for c in C.values() for s in c.solutions if s.converged)
+        f"{100 * frac:.0f}% of the points of Figs. 2-4 (range {allI.min():.3g} to {allI.max():.3g})", frac > 0.5,
+        "share inside, by curve: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in inside.items())
+        + "; the EE and BE bands are about 6 times thinner than the paper's (see the slope claims), "
+          "so their U/delta is about 6 times larger")
+    lows = {lab: min(float(np.min(s.nu)) for s in c.solutions if s.converged) for lab, c in C.items()}
+    numin = min(lows.values())
     add("nu>0.5", "Sec. II", "the volume fraction is larger than 0.5 everywhere", f"smallest nu in Figs. 2-4: {numin:.4f}",
-        numin > 0.5)
-    fr = {H: _flux_fraction(sweep("BB", [0.1], H=float(H))[0]) for H in (5, 10, 20, 50)}
+        numin > 0.5, "below 0.5: " + ", ".join(f"{k} (down to {v:.3f})" for k, v in lows.items() if v <= 0.5))
+    fr = {}
+    for U in (0.1, 1.0):
+        sols = _continue(make_problem("BB", U, Model(), PI / 4, 5.0), "BB", {}, [5.0, 10.0, 20.0, 50.0, 100.0],
+                         1e-10, 384, attr="H")
+        fr[U] = {s.params.get("H"): _flux_fraction(s) for s in sols if s.converged}
+    txt = "; ".join(f"U = {U:g}: " + ", ".join(f"H = {H:g} {100 * v:.1f}%" for H, v in d.items()) for U, d in fr.items())
     add("BB-flux-10pc", "Sec. III",
-        "BB: the boundary energy flux exceeds 10% of the interior production for H below 20",
-        "; ".join(f"H = {H}: {100 * v:.1f}%" for H, v in fr.items()) + " (at U = 0.1)",
-        fr[5] > 0.1 and fr[10] > 0.1 and fr[50] < 0.1)
+        "BB: the boundary energy flux exceeds 10% of the interior production for H below 20", txt,
+        all(v > 0.1 for d in fr.values() for H, v in d.items() if H < 20)
+        and all(v < 0.1 for d in fr.values() for H, v in d.items() if H > 20),
+        "flux = Q(0) - Q(delta), production = s (U - slips); the share levels off at large H instead of "
+        "falling below 10%: at fixed U the total production s U does not grow with H, and neither does "
+        "the flux through the wall layers")
     # Fig. 6
     t = data.fig6
     Uc, rc, reg = t.composite()

@@ -390,10 +390,10 @@ class Solution:
     @property
     def physical(self) -> bool:
         """Whether the profiles lie in 0 < nu < nu_s with s > 0 and delta > 0."""
-        if self._problem is None or not self.nu.size:
+        if self._problem is None or not self.nu.size or self._z is None:
             return False
-        nus = self._problem.model.nu_s
-        return bool(np.all((self.nu > 0) & (self.nu < nus)) and self.stress_ratio > 0 and self.thickness > 0)
+        x = self._x()  # nu_s - nu, exact even where nu rounds to nu_s
+        return bool(np.all((self.nu > 0) & (x > 0)) and self.stress_ratio > 0 and self.thickness > 0)
 
     def _x(self):
         """nu_s - nu at the nodes, exactly (from the unknown w = ln(nu_s - nu))."""
