@@ -147,7 +147,7 @@ class ProfileAccumulator:
         self.block_steps: list[tuple[int, int]] = []
         self._window: list[dict] = []        # closed sum-blocks waiting for the window's mean profile
         self._window_steps: list[tuple[int, int]] = []
-        self._pending: list = []             # per frame: (block in window, bins, w m, y, v)
+        self._pending: list = []             # per frame: (block in window, y, radius, mass, v) of the flow
         self._cur = None
 
     # ------------------------------------------------------------------ per frame
@@ -191,8 +191,10 @@ class ProfileAccumulator:
             okc = (kb >= 0) & (kb < self.nc)
             s["chunk_count"] += np.bincount(kb[okc], minlength=self.nc)[: self.nc]
             s["chunk_vx"] += np.bincount(kb[okc], weights=frame.vel[flow][okc, self.f], minlength=self.nc)[: self.nc]
-        # kept for the second pass (fluctuations about the window's mean profile)
-        self._pending.append((len(self._window), bins_f, wm, y[rows_f], frame.vel[rows_f]))
+        # kept for the second pass (fluctuations about the window's mean profile): per flowing
+        # sphere only (48 bytes), the slab overlaps are recomputed then
+        self._pending.append((len(self._window), y[flow].copy(), frame.radius[flow].copy(),
+                              frame.mass[flow].copy(), frame.vel[flow].copy()))
         s["n_frames"] += 1
         if contacts is not None:
             self._add_contacts(frame, contacts, s)
@@ -250,9 +252,11 @@ class ProfileAccumulator:
         good = cmass > 0
         if good.any():
             xc, uc = ybar[good], u[good]
-            for k, bins_f, wm, yp, vp in self._pending:
-                c = vp - interp_linear(yp, xc, uc)
-                self._window[k]["kin"] += scatter(bins_f, wm[:, None, None] * c[:, :, None] * c[:, None, :], self.nb)
+            for k, yf, rf, mf, vf in self._pending:
+                rows, bins, vol, _ = sphere_slab_volumes(yf, rf, self.edges)
+                wm = vol / ((4.0 / 3.0) * math.pi * rf[rows] ** 3) * mf[rows]
+                c = (vf - interp_linear(yf, xc, uc))[rows]
+                self._window[k]["kin"] += scatter(bins, wm[:, None, None] * c[:, :, None] * c[:, None, :], self.nb)
         self.blocks.extend(self._window)
         self.block_steps.extend(self._window_steps)
         self._window, self._window_steps, self._pending = [], [], []
