@@ -56,6 +56,9 @@ class RunFolder:
         if not scene_file.is_file():
             raise RunFolderError(path, "has no scene.toml")
         scene = Scene.load(scene_file)
+        if "scene_hash" in summary and summary["scene_hash"] != scene.hash:
+            raise RunFolderError(path, "summary.json's scene_hash differs from the hash of scene.toml: the scene "
+                                 "changed after the run (dem's rule: such a folder is not a finished run)")
         dump = _find(path, "production.dump")
         if dump is None:
             raise RunFolderError(path, "has no production.dump")
@@ -198,7 +201,7 @@ def read_chunks(path: Path) -> dict:
     steps = []
     while i < len(lines):
         head = lines[i].split()
-        if not head:
+        if not head or lines[i].startswith("#"):   # a resumed run appends a new header
             i += 1
             continue
         try:

@@ -157,3 +157,21 @@ def test_numpy_reader_gives_the_same_profiles(prof):
     fast = extract_run(RUN, bin_width=0.25, block_frames=1, reader="numpy")
     for k in prof.sums:
         np.testing.assert_array_equal(fast.sums[k], prof.sums[k])
+
+
+def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(RUN, run)
+    text = (run / "chunks.dat").read_text().splitlines(keepends=True)
+    header = text[:3]
+    body = text[3:]
+    half = 1 + 64                                    # one block: its head line and 64 rows
+    (run / "chunks.dat").write_text("".join(header + body[: 5 * half] + header + body[5 * half:]))
+    a, b = read_chunks(RUN / "chunks.dat"), read_chunks(run / "chunks.dat")
+    np.testing.assert_array_equal(a["steps"], b["steps"])
+    np.testing.assert_array_equal(a["n"], b["n"])
+    s = json.loads((run / "summary.json").read_text())
+    s["scene_hash"] = "0" * 64
+    (run / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(RunFolderError, match="scene changed"):
+        RunFolder.open(run)
