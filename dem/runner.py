@@ -32,7 +32,7 @@ from theory.errors import ParameterError
 from theory.scene import Scene
 
 from . import deck as deckmod
-from . import stats
+from . import order, stats
 from .errors import LammpsError, RunFolderError
 
 log = logging.getLogger(__name__)
@@ -141,6 +141,38 @@ def _truncate_dump(path: Path, last_step: int) -> None:
         if frame and step is not None and step < last_step:
             keep.append("".join(frame))
     _atomic_write(path, "".join(keep))
+
+
+class _Tail:
+    """Reads the rows appended to a fix ave/time file since the last call (complete lines only)."""
+
+    def __init__(self, path: Path, columns: list[str]):
+        self.path, self.ncol = path, len(columns)
+        self.offset = 0
+        self.rows: list[list[float]] = []
+
+    def update(self) -> np.ndarray:
+        try:
+            with self.path.open("rb") as fh:
+                fh.seek(self.offset)
+                chunk = fh.read()
+        except OSError:
+            return self.array()
+        end = chunk.rfind(b"\n") + 1
+        self.offset += end
+        for line in chunk[:end].decode(errors="replace").splitlines():
+            if line.startswith("#") or not line.strip():
+                continue
+            parts = line.split()
+            if len(parts) == self.ncol:
+                try:
+                    self.rows.append([float(x) for x in parts])
+                except ValueError:
+                    pass
+        return self.array()
+
+    def array(self) -> np.ndarray:
+        return np.array(self.rows).reshape(-1, self.ncol)
 
 
 # ---------------------------------------------------------------------------- run folder
@@ -312,6 +344,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     t_shear0 = state.get("t_shear_begin")
     t_prod0 = state.get("t_prod_begin")
     last = {"sp": math.nan, "se": math.nan}
+    tail = _Tail(folder / "walls.dat", WALLS_COLUMNS)
     try:
         while True:
             finished = proc.poll() is not None
@@ -338,7 +371,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 if pids != state["lammps_pids"]:
                     state["lammps_pids"] = pids
                     _write_state(folder, state)
-            w = rf.walls()
+            wa = tail.update()
+            w = {c: wa[:, k] for k, c in enumerate(WALLS_COLUMNS)}
             if len(w["time"]):
                 ser = _series(w, p.wall_area)
                 t_now = float(ser["t"][-1])
@@ -546,8 +580,15 @@ def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
         "wall_in_contact": lift_rows == 0,
         "steady_detected": bool(state.get("steady_detected", False)),
     }
+    try:
+        lo = order.layer_order(folder / "production.dump", p.Lx, p.Lz)
+    except (OSError, ValueError, IndexError):
+        lo = {"q6_mean": math.nan, "solid_fraction": math.nan}
+    regime.update(lo)
+    regime["solid_fraction_limit"] = order.CRYSTAL_FRACTION
+    regime["crystallised"] = bool(lo["solid_fraction"] > order.CRYSTAL_FRACTION)
     regime["in_theory_regime"] = bool(regime["overlap_ok"] and regime["escaped_none"] and regime["wall_in_contact"]
-                                      and regime["steady_detected"])
+                                      and regime["steady_detected"] and not regime["crystallised"])
     return {
         "complete": True,
         "stress_ratio": sp.as_dict(),
