@@ -6,7 +6,7 @@ Theory: the cases of ``benchmarks/theory_extreme.py`` (run as it is, with ``--js
 solved as a user would, its status and, where converged, the largest relative difference of
 s/p and delta to an independent solve_bvp transcription and to a finer re-solve.
 
-DEM: the table of ``benchmarks/dem_extreme.py`` when that script exists (run with ``--json``);
+DEM: the rows of ``benchmarks/dem_extreme.py`` (its ``table.json``; ``--run-dem-extreme`` runs it first);
 and here, tiny runs (80 flowing spheres, 10 time units of production) at the edges of the DEM
 settings -- soft and stiff contacts, a coarse time step, fast shear, a thin layer -- each
 reported with whether it finished, whether it stayed in the regime of the theory (overlaps
@@ -79,23 +79,39 @@ def theory_rows() -> list[dict]:
     return out_rows
 
 
-def dem_script_rows() -> list[dict]:
+def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
+    """Rows of benchmarks/dem_extreme.py's table.json (run it first when ``run_it``)."""
     script = HERE / "dem_extreme.py"
     if not script.exists():
         return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": "absent",
                  "numbers": "", "why": "the script is not in the repository; the DEM rows below are this script's"}]
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "dem.json"
-        p = subprocess.run([sys.executable, str(script), "--json", str(out)], capture_output=True, text=True, cwd=ROOT)
-        if p.returncode == 0 and out.exists():
-            rows = json.loads(out.read_text())
-            return [{"part": "DEM", "case": str(r.get("case", r.get("name", "?"))),
-                     "outcome": str(r.get("outcome", r.get("status", "?"))),
-                     "numbers": ", ".join(f"{k} {v}" for k, v in r.items() if k not in ("case", "name", "outcome",
-                                                                                        "status", "why", "message")),
-                     "why": str(r.get("why", r.get("message", "")))} for r in (rows if isinstance(rows, list) else [])]
-        return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": f"script exit {p.returncode}",
-                 "numbers": "", "why": (p.stdout + p.stderr).strip()[-300:]}]
+    if run_it:
+        p = subprocess.run([sys.executable, str(script), "--out", str(table.parent)], cwd=ROOT)
+        if p.returncode != 0:
+            return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": f"script exit {p.returncode}",
+                     "numbers": "", "why": "see its output above"}]
+    if not table.is_file():
+        return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": "not run",
+                 "numbers": "", "why": f"no {table}: run `python benchmarks/dem_extreme.py --out {table.parent}` "
+                                      "(or this script with --run-dem-extreme) to add its rows"}]
+    rows = []
+    for r in json.loads(table.read_text()):
+        bad = []
+        if not (r.get("overlap") is not None and r["overlap"] <= 0.01):
+            bad.append(f"max overlap {_g(r.get('overlap'), '.2g')} d > 0.01 d")
+        if r.get("solid") is not None and r["solid"] > 0.5:
+            bad.append(f"solid-like fraction {_g(r.get('solid'), '.2f')} > 0.5 (crystallised)")
+        if not r.get("steady"):
+            bad.append("no steady state detected")
+        ok = bool(r.get("ok"))
+        why = "all regime checks pass" if ok else ("; ".join(bad) or "top wall lost contact or a sphere escaped")
+        rows.append({"part": "DEM (dem_extreme.py)", "case": f"k {r['stiffness']:.0e}, dt {r['dt']}, U {r['U']:g}, "
+                     f"H {r['H']:g} ({r['case']})",
+                     "outcome": "finished, in regime" if ok else "finished, OUT of regime",
+                     "numbers": f"s/p {_g(r['sp'], '.4f')} ± {_g(r['se'], '.4f')}, gap {_g(r['gap'], '.3f')} d, "
+                                f"{r['N']} spheres, {r['steps']} steps, {_g(r['wall'], '.0f')} s, stop {r['stop']}",
+                     "why": why})
+    return rows
 
 
 def dem_rows(out: Path) -> list[dict]:
@@ -153,8 +169,8 @@ def markdown(rows) -> str:
                                                                                  "numbers", "why")]
         lines.append("| " + " | ".join(cells) + " |")
     n_th = [r for r in rows if r["part"] == "theory"]
-    n_dem = [r for r in rows if r["part"] == "DEM" and r["outcome"] != "absent" and not r["outcome"].startswith("refused")]
-    n_ref = [r for r in rows if r["part"] == "DEM" and r["outcome"].startswith("refused")]
+    n_dem = [r for r in rows if r["part"].startswith("DEM") and r["outcome"] not in ("not run",) and r["outcome"] != "absent" and not r["outcome"].startswith("refused")]
+    n_ref = [r for r in rows if r["part"].startswith("DEM") and r["outcome"].startswith("refused")]
     lines += ["", f"Theory: {sum(r['outcome'] == 'converged' for r in n_th)} of {len(n_th)} converged, "
               f"{sum(r['outcome'].startswith('WRONG') for r in n_th)} wrong. DEM: "
               f"{sum(r['outcome'] == 'finished, in regime' for r in n_dem)} of {len(n_dem)} runs finished in the regime "
@@ -168,6 +184,9 @@ def main(argv=None):
     ap.add_argument("--out", default="out/stability")
     ap.add_argument("--no-dem", action="store_true", help="theory rows only (no LAMMPS)")
     ap.add_argument("--no-theory", action="store_true", help="DEM rows only")
+    ap.add_argument("--dem-table", default=str(ROOT / "runs" / "extreme" / "table.json"),
+                    help="table.json of benchmarks/dem_extreme.py (default runs/extreme/table.json)")
+    ap.add_argument("--run-dem-extreme", action="store_true", help="run benchmarks/dem_extreme.py first (long)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -175,7 +194,7 @@ def main(argv=None):
     if not args.no_theory:
         rows += theory_rows()
     if not args.no_dem:
-        rows += dem_script_rows()
+        rows += dem_script_rows(Path(args.dem_table), args.run_dem_extreme)
         rows += dem_rows(out)
     md = "# Stability matrix\n\n" + markdown(rows)
     print(md)
