@@ -97,9 +97,9 @@ def test_realised_wall_density_against_psi(layout):
     n = W.density_from_psi(psi)
     assert n == pytest.approx(0.5)                         # l = (sqrt 2 - 1) d: n = 1/(d + l)^2 = 1/2
     assert W.spacing_from_psi(psi) == pytest.approx(math.sqrt(2) - 1)
-    bottom, top = W.build_walls(psi, 400.0, layout, seed=7)
+    bottom, top = W.build_walls(psi, 200.0, layout, seed=7)
     for wall in (bottom, top):
-        assert wall.Lx * wall.Lz == pytest.approx(400.0, rel=1e-12)
+        assert wall.Lx * wall.Lz == pytest.approx(200.0, rel=1e-12)
         # a whole number of spheres: the density can miss n by at most half a sphere per area,
         # plus what the hexagonal cell's row count costs (< 2 percent here)
         assert abs(wall.density - n) / n < 0.02
