@@ -75,6 +75,9 @@ def main(argv=None):
     ap.add_argument("--every", type=int, nargs="+", default=[100, 1000])
     ap.add_argument("--run", nargs="*", default=[], help="dem run folders: extraction time against summary wall_time_s")
     args = ap.parse_args(argv)
+    from comparison.reader import _tapped_reader_class
+
+    _tapped_reader_class()          # import MDAnalysis once, outside the timings
     for run in args.run:
         import json
 
