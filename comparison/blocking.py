@@ -6,7 +6,8 @@ parts.  The standard error follows Flyvbjerg & Petersen (J. Chem. Phys. 91, 461 
 neighbouring blocks pairwise, level after level; at each level the scatter of the block values
 gives an estimate ``sqrt(var / (n - 1))``; once blocks are longer than the correlation time the
 estimates reach a plateau.  We take the largest estimate over the levels that still have at
-least :data:`MIN_BLOCKS` blocks (a conservative reading of the plateau).
+least :data:`MIN_BLOCKS` blocks (a conservative reading of the plateau); the first level counts
+whatever its size.
 """
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ import warnings
 
 import numpy as np
 
-#: Fewest blocks at a level for its scatter to count (fewer give a too noisy variance).
-MIN_BLOCKS = 4
+#: Fewest blocks at a level for its scatter to count (with fewer the variance estimate is too
+#: noisy: its relative error is about (2/(n-1))^(1/2), 53 percent at 8 blocks).
+MIN_BLOCKS = 8
 
 
 def merge_pairs(sums: dict) -> dict:
