@@ -45,10 +45,12 @@ TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
 POINTS = (("EE", {}), ("BE", {}), ("BB", {"H": 10.0}))
 BASE = {"case": "BB", "U": 1.0, "H": 10.0, "psi": "pi/4", "e": 0.7, "mu": 0.5}
-T_LONG, T_SIZE = 400.0, 100.0
+T_LONG, T_SIZE = 300.0, 100.0
+#: Wall area of the long run (16 d^2 drifts for hundreds of time units: see docs/validation.md).
+A_LONG = 36.0
 AREAS = (9.0, 16.0, 36.0, 64.0)
 STIFFNESS = (1.0e3, 1.0e4, 1.0e5)
-QUICK = {"T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "STIFFNESS": (1.0e3, 1.0e4)}
+QUICK = {"A_LONG": 16.0, "T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "STIFFNESS": (1.0e3, 1.0e4)}
 
 
 # ---------------------------------------------------------------------- theory
@@ -211,11 +213,11 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
 
 
 def dem_part(out: Path, quick: bool) -> dict:
-    g = dict(T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS)
+    g = dict(A_LONG=A_LONG, T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS)
     if quick:
         g.update(QUICK)
     runs = out / "runs"
-    jobs = {"long": _scene("evr-long", max_time=g["T_LONG"], wall_area=16.0)}
+    jobs = {"long": _scene("evr-long", max_time=g["T_LONG"], wall_area=g["A_LONG"])}
     for a in g["AREAS"]:
         jobs[f"area{a:g}"] = _scene(f"evr-area{a:g}", wall_area=a, max_time=g["T_SIZE"])
     for k in g["STIFFNESS"]:
@@ -249,7 +251,9 @@ def dem_part(out: Path, quick: bool) -> dict:
         times = [T for T in (10, 20, 40, 80, 160, 320) if T < s["t_production"]] + [s["t_production"]]
         tr = _truncations(folder, s, times)
         res["time"] = tr
-        print("\n-- DEM against simulated time (one run, its first T of production; distances to the whole run) --")
+        res["long_n_flow"] = s["n_flow"]
+        print(f"\n-- DEM against simulated time (one run of {s['n_flow']} spheres, {g['A_LONG']:g} d^2: its first T of "
+              "production; distances to the whole run) --")
         print(f"{'T':>6} {'wall s':>7} {'s/p':>8} {'se':>7} {'se/sp':>6} {'d s/p':>8} {'gap':>7} {'se':>6} {'d gap':>7} "
               f"{'d nu':>7} {'se nu':>7} {'d u/U':>7} {'se u/U':>7}")
         for r in tr:
@@ -364,7 +368,7 @@ def recommend(th: dict | None, dm: dict | None) -> list[str]:
             ok = [r for r in tr[:-1] if r["sp_se"] / r["sp"] <= target and abs(r["d_sp"]) <= 2 * r["sp_se"]]
             if ok:
                 r = ok[0]
-                lines.append(f"DEM: s/p to {100 * target:g} % (1 s.e.) at 160 flowing spheres needs T >= {r['T']:g} "
+                lines.append(f"DEM: s/p to {100 * target:g} % (1 s.e.) at {dm['long_n_flow']} flowing spheres needs T >= {r['T']:g} "
                              f"(about {r['wall_s']:.0f} s on 1 core here); target_se = {target:g} stops there by itself")
             else:
                 lines.append(f"DEM: no truncation of the longest run reaches {100 * target:g} % with its distance "

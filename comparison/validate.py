@@ -27,6 +27,7 @@ import json
 import logging
 import math
 import os
+import resource
 import sys
 import time
 from dataclasses import dataclass, field
@@ -73,6 +74,12 @@ def _save_fig(fig, path: Path) -> None:
     finally:
         tmp.unlink(missing_ok=True)
         plt.close(fig)
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished children (LAMMPS under mpirun included)."""
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
 def _num(x):
@@ -220,8 +227,8 @@ class _Chain:
         m = self.markers.get(stage)
         return isinstance(m, dict) and m.get("scene_hash") == self.scene.hash
 
-    def _mark(self, stage: str, seconds: float, note: str = "") -> None:
-        self.markers[stage] = {"scene_hash": self.scene.hash, "seconds": seconds, "note": note,
+    def _mark(self, stage: str, seconds: float, note: str = "", cpu: float | None = None) -> None:
+        self.markers[stage] = {"scene_hash": self.scene.hash, "seconds": seconds, "cpu_seconds": cpu, "note": note,
                                "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
         atomic_write_text(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
@@ -427,11 +434,11 @@ def validate(scene: Scene, out=None, *, np: int = 2, launcher=None, progress: bo
         dirty = True
         chain._unmark_from(stage)
         say(f"{head} ...")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         note = getattr(chain, f"stage_{stage}")()
-        dt = time.perf_counter() - t0
-        chain._mark(stage, dt, note)
-        say(f"{head} done in {dt:.1f} s: {note}")
+        dt, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+        chain._mark(stage, dt, note, cpu)
+        say(f"{head} done in {dt:.1f} s (CPU {cpu:.1f} s): {note}")
         result.stages.append(StageRecord(stage, "ran", dt, dt, note))
     chain.markers = chain._read_markers()
     result.comparison = chain.comparison or json.loads((out / "comparison.json").read_text())
@@ -534,14 +541,18 @@ def render_report(chain) -> str:
     for k, v in summ["regime"].items():
         lines.append(f"- {k}: {v}")
     lines += ["", "## Figures", "", "![profiles](profiles.png)", "", "![s/p and delta against U](sweep.png)", "",
-              "## Time in each stage", "", "| stage | seconds | when | note |", "|---|---|---|---|"]
+              "## Time in each stage", "",
+              "Wall time, and CPU time of the harness and of LAMMPS (all MPI ranks): on an otherwise idle machine "
+              "the wall time of the run stage is about its CPU time divided by the ranks.", "",
+              "| stage | seconds | CPU seconds | when | note |", "|---|---|---|---|---|"]
     for st in STAGES:
         m = chain.markers.get(st) or {}
         if st == "report":
-            lines.append("| report | (this file) | | |")
+            lines.append("| report | (this file) | | | |")
             continue
         note = str(m.get("note", "")).replace("|", "/")
-        lines.append(f"| {st} | {_fmt(m.get('seconds'), '.1f')} | {m.get('finished', '')} | {note} |")
+        lines.append(f"| {st} | {_fmt(m.get('seconds'), '.1f')} | {_fmt(m.get('cpu_seconds'), '.1f')} | "
+                     f"{m.get('finished', '')} | {note} |")
     lines += ["", "Files: `theory.json`, `run/` (DEM run folder), `profiles.h5`, `comparison.json`, "
               "`results.h5` (all results, with the scene, its hash and the versions as attributes).", ""]
     return "\n".join(lines)
