@@ -18,7 +18,7 @@ from theory.errors import ParameterError
 
 from .errors import DumpError, NotComputedError
 from .profiles import AXES, ProfileAccumulator, Profiles
-from .reader import READERS, count_frames, iter_contacts
+from .reader import READERS, check_contact_header, count_frames, iter_contacts
 from .slabs import make_edges
 
 log = logging.getLogger(__name__)
@@ -71,6 +71,7 @@ class Extraction:
             for c in contacts:
                 if not Path(c).is_file():
                     raise ParameterError("contacts", str(c), "file not found")
+                check_contact_header(Path(c))
             contacts = [Path(c) for c in contacts]
         self.contacts = contacts
         self.bin_width = bin_width
@@ -110,7 +111,7 @@ class Extraction:
                     continue
                 if self.stop_step is not None and fr.step > self.stop_step:
                     continue
-                yield fr
+                yield dump.path, fr
 
     def _contact_frames(self):
         last = None
@@ -128,7 +129,7 @@ class Extraction:
         pending = None
         n_pf = 0
         last_step = None
-        for fr in self._frames():
+        for path, fr in self._frames():
             if acc is None:
                 acc = self._accumulator(fr)
             cf = None
@@ -142,7 +143,10 @@ class Extraction:
                     raise DumpError(pending[0], pending[1].index, f"has no contact frame at step {fr.step} "
                                     f"(next is step {pending[1].step})", pending[1].step)
                 cf = pending[1]
-            acc.add_frame(fr, cf)
+            try:
+                acc.add_frame(fr, cf)
+            except ParameterError as exc:       # what the data, not the caller, got wrong
+                raise DumpError(path, fr.index, str(exc), fr.step) from None
             n_pf += fr.n_atoms
             last_step = fr.step
         if acc is None:

@@ -406,6 +406,20 @@ def contact_columns(path: Path, names: list[str]) -> dict:
                     "dump_modify colname (id1 id2 fx fy fz [dx dy dz])")
 
 
+def check_contact_header(path: Path) -> dict:
+    """Check the first frame's header of a contact dump (before any work); returns the column map."""
+    try:
+        with _open_text(path) as fh:
+            lines = [fh.readline() for _ in range(9)]
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise DumpError(path, None, f"cannot be read ({exc})") from None
+    if not lines[0].startswith("ITEM: TIMESTEP") or not lines[2].startswith("ITEM: NUMBER OF ENTRIES") \
+            or not lines[8].startswith("ITEM: ENTRIES"):
+        raise DumpError(path, 0, "is not a LAMMPS dump local (expected ITEM: TIMESTEP, NUMBER OF ENTRIES, "
+                        "BOX BOUNDS, ENTRIES)")
+    return contact_columns(path, lines[8].split()[2:])
+
+
 def iter_contacts(path) -> Iterator[ContactFrame]:
     """Frames of a LAMMPS ``dump local`` file of contacts (see :func:`contact_columns`)."""
     path = Path(path)

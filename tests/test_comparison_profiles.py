@@ -259,3 +259,19 @@ def test_temperature_of_a_maxwellian_shear_with_one_frame_blocks(tmp_path):
     lone = extract(path, bin_width=0.5, block_frames=1, mean_window=1)
     T1 = np.average(lone.T[core], weights=lone.nu[core])
     assert T1 < T * 0.93
+
+
+def test_bad_contact_file_and_changing_box_are_named(tmp_path):
+    from comparison.errors import DumpError
+
+    frames = [{"step": s, "pos": [[1, 2, 1], [1, 3, 1]], "vel": [[0, 0, 0]] * 2} for s in (0, 10)]
+    dump = _write(tmp_path, frames)
+    bad = tmp_path / "notlocal.dump"
+    bad.write_text(dump.read_text())                      # a per-atom dump given as contacts
+    with pytest.raises(DumpError, match="notlocal.dump, frame 0: is not a LAMMPS dump local"):
+        Extraction(dump, contacts=bad)                    # refused before any frame is read
+    frames[1]["hi"] = (5.0, 6.0, 2.0)                     # the box grows in x at frame 1
+    moving = tmp_path / "moving.dump"
+    write_dump(moving, frames, lo=BOX_LO, hi=BOX_HI)
+    with pytest.raises(DumpError, match=r"moving.dump, frame 1 \(step 10\): area"):
+        extract(moving)
