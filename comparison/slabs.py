@@ -63,9 +63,9 @@ def sphere_slab_volumes(yc, r, edges):
         return e, e, np.zeros(0), np.zeros(0)
     k = int(math.ceil(2.0 * float(r.max()) / w)) + 2
     bins = _window(yc - r, edges, k)                      # (n, k)
-    lo = edges[0] + w * bins
-    hi = lo + w
-    vol = _cap_volume_below(hi, yc[:, None], r[:, None]) - _cap_volume_below(lo, yc[:, None], r[:, None])
+    # the cap volume at the k + 1 edges of the window, differenced: one evaluation per edge
+    planes = edges[0] + w * np.concatenate([bins, bins[:, -1:] + 1], axis=1)
+    vol = np.diff(_cap_volume_below(planes, yc[:, None], r[:, None]), axis=1)
     inside = (bins >= 0) & (bins < nb)
     total = (4.0 / 3.0) * math.pi * r**3
     outside = total - np.where(inside, vol, 0.0).sum(axis=1)
