@@ -90,14 +90,18 @@ def plan(scene: Scene) -> Plan:
     kn = dem.stiffness
     t_c = contact.collision_time(kn, scene.e)
     dt = t_c / dem.timestep
-    n_walls = max(1, round(T_WALLS / dt))
-    n_dump = max(n_walls, round(T_DUMP / dt / n_walls) * n_walls)
-    n_seg = max(n_walls, round(T_SEGMENT / dt / n_walls) * n_walls)
-    n_seg = math.lcm(n_seg, n_walls)
+    n_walls, n_seg, n_dump = intervals(dt)
     return Plan(scene=scene, dem=dem, Lx=Lx, Lz=Lz, bottom=bottom, top=top, n_flow=n_flow,
                 y_top0=y_top0, y_ins_lo=y_ins_lo, y_ins_hi=y_ins_hi, ylo=-2.0,
                 yhi=y_top0 + HEADROOM + 2.0, kn=kn, kt=contact.KT_OVER_KN * kn, t_c=t_c, dt=dt,
                 n_walls=n_walls, n_seg=n_seg, n_dump=n_dump)
+
+
+def intervals(dt: float) -> tuple[int, int, int]:
+    """Steps per walls.dat row, per segment and between dump frames (the deck computes the
+    same from dt): the row a multiple of CHUNK_EVERY, segment and frame multiples of the row."""
+    n_walls = CHUNK_EVERY * max(1, round(T_WALLS / dt / CHUNK_EVERY))
+    return n_walls, n_walls * round(T_SEGMENT / T_WALLS), n_walls * round(T_DUMP / T_WALLS)
 
 
 def _g(x: float) -> str:
@@ -155,17 +159,15 @@ def render_deck(p: Plan) -> str:
         ("kn", _g(p.kn), "normal stiffness k/(p d)"),
     ]
     if p.frictional:
-        v.append(("kt", _g(p.kt), f"tangential stiffness ({contact.KT_OVER_KN:.6g} kn)"))
+        v.append(("kt_over_kn", _g(contact.KT_OVER_KN), "tangential over normal stiffness"))
     v += [
-        ("dt", _g(p.dt), f"time step: binary collision time {p.t_c!r} / {d.timestep!r}"),
+        ("dt_per_tc", _g(d.timestep), "time steps per binary collision time"),
         ("n_flow", str(p.n_flow), f"flowing spheres: H {s.H!r} x wall area {p.wall_area!r}"),
         ("seed", str(s.seed), "random seed of the insertion"),
         ("t_prep", _g(p.t_prep), "preparation: compaction at rest"),
         ("t_shear", _g(T_SHEAR_HAND), "shear before production (the harness ends it at steady state)"),
         ("t_prod", _g(d.max_time), "production time limit"),
-        ("n_seg", str(p.n_seg), "steps per segment (restart file, control check)"),
-        ("n_walls", str(p.n_walls), "steps averaged into one row of walls.dat"),
-        ("n_dump", str(p.n_dump), "steps between dump frames"),
+        ("t_walls", _g(T_WALLS), "averaging interval of one row of walls.dat"),
         ("control", "0", "1: read control.in after each segment (the harness sets steady, stop there)"),
         ("resume", "0", "1: continue from the restart file resume_file"),
         ("resume_file", "none", "restart file to continue from"),
@@ -177,7 +179,21 @@ def render_deck(p: Plan) -> str:
     for name, val, note in v:
         add(f"variable {name:<{w}} index {val:<{wv}}  # {note}")
     add("")
-    add("# derived values")
+    add("# derived values: binary collision time of two flowing spheres (m_eff = pi/12) for the")
+    add("# linear spring-dashpot with the damping that LAMMPS's coeff_restitution gives,")
+    add(f"# t_c = pi / (sqrt(kn/m_eff) sqrt(1 - zeta^2)), zeta = -ln e / sqrt(ln^2 e + pi^2)  (here {p.t_c!r})")
+    add("variable m_eff       equal PI/12")
+    add("variable zeta        equal -ln(v_e)/sqrt(ln(v_e)^2+PI^2)")
+    add("variable t_c         equal PI/(sqrt(v_kn/v_m_eff)*sqrt(1-v_zeta^2))")
+    add(f"variable dt          equal v_t_c/v_dt_per_tc                 # here {p.dt!r}")
+    if p.frictional:
+        add("variable kt          equal v_kt_over_kn*v_kn")
+    add("# steps per walls.dat row (a multiple of 10), per segment (restart file, control check)")
+    add(f"# and between dump frames; segments of {T_SEGMENT:g} and frames every {T_DUMP:g} time units")
+    add(f"variable n_walls     equal {CHUNK_EVERY}*ternary(v_dt*{CHUNK_EVERY}<v_t_walls,round(v_t_walls/v_dt/{CHUNK_EVERY}),1)"
+        f"  # here {p.n_walls}")
+    add(f"variable n_seg       equal {round(T_SEGMENT / T_WALLS)}*v_n_walls                   # here {p.n_seg}")
+    add(f"variable n_dump      equal {round(T_DUMP / T_WALLS)}*v_n_walls                   # here {p.n_dump}")
     add("variable load        equal -v_p*lx*lz/count(top)      # per top-wall sphere, in y")
     add("variable steady      equal 0")
     add("variable stop        equal 0")

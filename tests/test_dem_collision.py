@@ -26,7 +26,8 @@ pytestmark = pytest.mark.dem
 
 def _deck_parts(text: str) -> tuple[list[str], list[str], list[str]]:
     lines = text.splitlines()
-    params = [ln for ln in lines if re.match(r"variable\s+\w+\s+index", ln)]
+    units = next(i for i, ln in enumerate(lines) if ln.startswith("units"))
+    params = [ln for ln in lines[:units] if ln.startswith("variable")]  # index and derived
     start = next(i for i, ln in enumerate(lines) if ln.startswith("pair_style"))
     stop = next(i for i, ln in enumerate(lines) if ln.startswith("timestep"))
     contact = lines[start:stop + 1]
@@ -56,12 +57,15 @@ def _collide(scene: Scene, tmp_path: Path, v: float) -> dict:
         *contact, *fixes,
         "thermo 1000",
         "run $(round(3.0/v_dt))",
+        'print "DT $(dt:%.17g)"',
         'print "RESULT $(vy[4]:%.15g) $(vy[5]:%.15g) $(vy[6]:%.15g) $(vy[7]:%.15g) $(vy[2]:%.15g) $(vy[3]:%.15g) $(y[4]:%.6g)"',
     ]) + "\n"
     (tmp_path / "collide.in").write_text(deck)
     r = subprocess.run([find_executable("lmp"), "-in", "collide.in", "-log", "none", "-var", "p", "0.0"],
                        cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout[-3000:]
+    # the deck derives the time step itself: it must be the one the harness plans with
+    assert float(re.search(r"^DT (\S+)$", r.stdout, re.M).group(1)) == pytest.approx(plan(scene).dt, rel=1e-12)
     vals = [float(x) for x in re.search(r"^RESULT (.*)$", r.stdout, re.M).group(1).split()]
     v4, v5, v6, v7, vw2, vw3, y4 = vals
     assert y4 > 0.9, "sphere 4 went through the bottom wall sphere"

@@ -58,7 +58,7 @@ def test_no_gravity_and_contract_settings():
     assert "sort id format float %20.15g" in text
     # every override is an index variable
     index_vars = {ln.split()[1] for ln in text.splitlines() if ln.startswith("variable") and ln.split()[2] == "index"}
-    assert {"U", "p", "e", "mu", "kn", "kt", "dt", "n_flow", "seed", "t_prep", "t_shear", "t_prod"} <= index_vars
+    assert {"U", "p", "e", "mu", "kn", "kt_over_kn", "dt_per_tc", "n_flow", "seed", "t_prep", "t_shear", "t_prod"} <= index_vars
 
 
 def test_time_step_from_collision_time():
