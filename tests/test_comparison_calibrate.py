@@ -75,3 +75,13 @@ def test_f0_uses_only_homogeneous_points():
 
     with pytest.raises(ParameterError, match="f0_params"):
         fit_f0(P, Model(E, EPS, 0.587), names=("bogus",))
+
+
+def test_points_of_several_runs_concatenate():
+    a = Points.from_state([0.5], [0.02], [1.0], [0.4], [0.5], e=E, epsilon=EPS, source=["a"])
+    b = Points.from_state([0.55, 0.56], [0.01, 0.01], [1.0, 1.0], [0.4, 0.4], [0.5, 0.6], e=E, epsilon=EPS,
+                          source=["b", "b"])
+    c = a + b
+    np.testing.assert_array_equal(c.nu, [0.5, 0.55, 0.56])
+    np.testing.assert_array_equal(c.g0, np.concatenate([a.g0, b.g0]))
+    assert c.source == ["a", "b", "b"]

@@ -175,3 +175,17 @@ def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
     (run / "summary.json").write_text(json.dumps(s))
     with pytest.raises(RunFolderError, match="scene changed"):
         RunFolder.open(run)
+
+
+def test_cli_extract_bare_dumps_with_scene(tmp_path, capsys):
+    out = tmp_path / "bare.h5"
+    rc = main(["extract", str(RUN / "production.dump.gz"), "--contacts", str(RUN / "contacts.dump.gz"),
+               "--scene", str(RUN / "scene.toml"), "--dt", "3e-4", "--reader", "numpy", "--out", str(out), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    scene = Scene.load(RUN / "scene.toml")
+    assert js["scene_hash"] == scene.hash and js["has_stress"] and js["n_frames"] == 11
+    back = Profiles.from_hdf5(out)
+    ref = extract_run(RUN, bin_width=0.25)
+    np.testing.assert_allclose(back.sigma_yy, ref.sigma_yy, rtol=1e-13)
+    assert back.meta["dt"] == 3e-4
