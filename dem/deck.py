@@ -21,9 +21,9 @@ from theory.scene import DemSettings, Scene
 from . import contact, walls
 
 #: Volume fraction of the dilute random insertion of the flowing spheres.
-INSERT_FRACTION = 0.20
+INSERT_FRACTION = 0.25
 #: Durations, in d (rho/p)^(1/2).
-T_PREP = 20.0          # compaction at rest
+T_PREP = 10.0          # compaction at rest (the wall falls in ~3, collisions damp the rest)
 T_SHEAR_HAND = 50.0    # shear before production when the deck runs by hand
 T_SEGMENT = 1.0        # between restart files and control checks
 T_WALLS = 0.05         # averaging interval of a walls.dat row

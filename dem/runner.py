@@ -585,6 +585,14 @@ def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
     except (OSError, ValueError, IndexError):
         lo = {"q6_mean": math.nan, "solid_fraction": math.nan}
     regime.update(lo)
+    try:
+        last = order.last_frames(folder / "production.dump", 1)[-1]
+        n_dumped = int(np.sum(last["type"] == 1))
+    except (OSError, ValueError, IndexError):
+        n_dumped = -1
+    if n_dumped != p.n_flow:
+        raise RunFolderError(str(folder), f"production.dump holds {n_dumped} flowing spheres, the deck asked for "
+                             f"{p.n_flow} (insertion incomplete?)")
     regime["solid_fraction_limit"] = order.CRYSTAL_FRACTION
     regime["crystallised"] = bool(lo["solid_fraction"] > order.CRYSTAL_FRACTION)
     regime["in_theory_regime"] = bool(regime["overlap_ok"] and regime["escaped_none"] and regime["wall_in_contact"]
