@@ -448,7 +448,7 @@ def _read_profiles(path: Path):
     return Profiles.from_hdf5(path)
 
 
-def validate(scene: Scene, out=None, *, np: int = 2, launcher=None, progress: bool = True,
+def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bool = True,
              reader: str = "numpy", force: bool = False, say=None) -> Validation:
     """Run the chain for ``scene`` into ``out`` (default :func:`default_out`); return what was done.
 

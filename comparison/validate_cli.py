@@ -52,7 +52,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
     p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
-    p.add_argument("--np", type=int, default=2, help="MPI ranks of the DEM run (default 2)")
+    p.add_argument("--np", type=int, default=1,
+                   help="MPI ranks of the DEM run (default 1: on the default scene's 360 spheres one rank finished "
+                        "sooner than two; see docs/validation.md)")
     p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
                    "'mpirun -np 8 -hostfile hosts'")
     p.add_argument("--reader", default="numpy", choices=("numpy", "mdanalysis"),
