@@ -195,6 +195,6 @@ def test_default_scene_finishes_under_ten_minutes(tmp_path):
     """The README's main command on its default scene (2 cores, the machine otherwise idle)."""
     scene = Scene.load(ROOT / "inputs" / "validate-bb-small.toml")
     t0 = time.perf_counter()
-    res = V.validate(scene, tmp_path / "r", np=2, progress=False, say=lambda s: None)
+    res = V.validate(scene, tmp_path / "r", progress=False, say=lambda s: None)
     assert res.ran == list(V.STAGES)
     assert time.perf_counter() - t0 < 600
