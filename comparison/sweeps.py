@@ -64,15 +64,20 @@ def plan_jobs(n_scenes: int, jobs: int | None, np: int, n_cores: int | None = No
     return min(jobs, max(1, n_scenes))
 
 
+#: Seconds between the progress lines of each scene's DEM run in a sweep.
+PROGRESS_EVERY = 30.0
+
+
 def _worker(scene: Scene, out: str, np: int) -> dict:
-    from .validate import validate
+    from . import validate as V
 
     label = scene.name or scene.case
 
     def say(line):
-        print(f"{label}: {line}", file=sys.stderr, flush=True)
+        print(f"{label}: {line.strip()}", file=sys.stderr, flush=True)
 
-    res = validate(scene, out, np=np, progress=False, say=say)
+    V._RunMonitor.EVERY = PROGRESS_EVERY   # this worker process's own copy
+    res = V.validate(scene, out, np=np, progress=True, say=say)
     return res.row()
 
 
