@@ -323,6 +323,7 @@ def plot(rows, curves, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     from .validate import _save_fig
 
@@ -350,5 +351,8 @@ def plot(rows, curves, path: Path) -> None:
         a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
         a.set_ylabel(yl)
         a.set_xscale("log")
+        a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        a.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        a.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
         a.legend(fontsize=6)
     _save_fig(fig, path)
