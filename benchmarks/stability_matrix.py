@@ -98,7 +98,7 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
     for r in json.loads(table.read_text()):
         bad = []
         if not (r.get("overlap") is not None and r["overlap"] <= 0.01):
-            bad.append(f"max overlap {_g(r.get('overlap'), '.2g')} d > 0.01 d")
+            bad.append(f"max overlap {_g(r.get('overlap'), '.3g')} d > 0.01 d")
         if r.get("solid") is not None and r["solid"] > 0.5:
             bad.append(f"solid-like fraction {_g(r.get('solid'), '.2f')} > 0.5 (crystallised)")
         if not r.get("steady"):
