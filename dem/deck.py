@@ -261,7 +261,8 @@ def render_deck(p: Plan) -> str:
     add('if "${resume} == 1" then "variable wmode string append"')
     add("# forces on the walls from the flowing spheres: fix freeze and fix addforce report the")
     add("# total force on their group before they change it")
-    add("fix             walls_out all ave/time 1 ${n_walls} ${n_walls} v_t v_gap &")
+    add(f"# sampled every {CHUNK_EVERY} steps (about t_c/5): each sample costs global sums over the ranks")
+    add(f"fix             walls_out all ave/time {CHUNK_EVERY} $(v_n_walls/{CHUNK_EVERY}:%.0f) ${{n_walls}} v_t v_gap &")
     add("                f_top_load[1] f_top_load[2] f_top_load[3] &")
     add("                f_bottom_wall[1] f_bottom_wall[2] f_bottom_wall[3] &")
     add("                v_y_bottom v_y_top c_vtop[1] c_vtop[2] &")
@@ -278,7 +279,7 @@ def render_deck(p: Plan) -> str:
 
     L += _banner("phase 1, preparation: compaction at rest under the load")
     add("label           prep")
-    add('print           "SHEARBAND phase prep step $(step) time $(time)"')
+    add('print           "SHEARBAND phase prep step $(step) time $(time)" append phases.txt screen yes')
     add("label           prep_loop")
     add("run             ${n_seg}")
     add("write_restart   restart/step.$(step).restart")
@@ -292,7 +293,7 @@ def render_deck(p: Plan) -> str:
     add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
     add("variable        t_shear_end equal $(time)+${t_shear}")
     add("label           shear")
-    add('print           "SHEARBAND phase shear step $(step) time $(time)"')
+    add('print           "SHEARBAND phase shear step $(step) time $(time)" append phases.txt screen yes')
     add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
     add("label           shear_loop")
     add("run             ${n_seg}")
@@ -306,7 +307,7 @@ def render_deck(p: Plan) -> str:
     add('if "${t_prod_start} < 0" then "variable t_prod_begin equal $(time)" &')
     add('                else "variable t_prod_begin equal ${t_prod_start}"')
     add("variable        t_prod_end equal ${t_prod_begin}+${t_prod}")
-    add('print           "SHEARBAND phase prod step $(step) time $(time)"')
+    add('print           "SHEARBAND phase prod step $(step) time $(time)" append phases.txt screen yes')
     add("variable        append string no")
     add('if "${resume} == 1" then "variable append string yes"')
     add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz")
@@ -332,7 +333,7 @@ def render_deck(p: Plan) -> str:
     add('print           "SHEARBAND restart $(step) prod" append restart/index.txt screen yes')
     add('if "${control} == 1" then "include control.in"')
     add('if "${stop} == 0 && $(time) < ${t_prod_end}" then "jump SELF prod_loop"')
-    add('print           "SHEARBAND done step $(step) time $(time)"')
+    add('print           "SHEARBAND done step $(step) time $(time)" append phases.txt screen yes')
     return "\n".join(L) + "\n"
 
 

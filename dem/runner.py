@@ -143,6 +143,29 @@ def _truncate_dump(path: Path, last_step: int) -> None:
     _atomic_write(path, "".join(keep))
 
 
+def read_phases(path: Path) -> list[tuple[str, int, float]]:
+    """The phase marks the deck appends to phases.txt: (phase or "done", step, time)."""
+    out = []
+    try:
+        text = path.read_text()
+    except OSError:
+        return out
+    for line in text.splitlines():
+        m = re.match(r"SHEARBAND (phase (\w+)|done) step (\d+) time (\S+)", line.strip())
+        if m:
+            out.append((m.group(2) or "done", int(m.group(3)), float(m.group(4))))
+    return out
+
+
+def _truncate_phases(path: Path, last_step: int) -> None:
+    """Drop the marks after last_step, and the mark of the phase entered at last_step (the
+    resumed invocation prints it again)."""
+    if path.exists():
+        keep = [f"SHEARBAND {'done' if ev == 'done' else 'phase ' + ev} step {st} time {tt!r}\n"
+                for ev, st, tt in read_phases(path) if st < last_step]
+        _atomic_write(path, "".join(keep))
+
+
 class _Tail:
     """Reads the rows appended to a fix ave/time file since the last call (complete lines only)."""
 
@@ -270,7 +293,7 @@ def _progress_bar(enabled: bool, total: float):
 
 
 def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True, exact: bool = False,
-        echo: bool = False, poll: float = 0.5) -> dict:
+        echo: bool = False, poll: float = 1.0) -> dict:
     """Run (or resume, or just read back) the DEM of a scene; return the summary dict."""
     if not isinstance(np, int) or isinstance(np, bool) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
@@ -289,8 +312,15 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     if restarts and state.get("scene_hash") == scene.hash:
         step, phase, rfile = restarts[-1]
         resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
+        _truncate_phases(folder / "phases.txt", step)
+        marks = {ev: (st, tt) for ev, st, tt in reversed(read_phases(folder / "phases.txt"))}
         if phase == "prod":
+            state["step_prod_begin"], state["t_prod_begin"] = marks["prod"]
             resume["t_prod_start"] = repr(state["t_prod_begin"])
+        else:
+            state.pop("t_prod_begin", None)
+        if "shear" in marks:
+            state["t_shear_begin"] = marks["shear"][1]
         for name in ("walls.dat", "diag.dat", "chunks.dat"):
             _truncate_table(folder / name, step)
         for name in ("production.dump", "contacts.dump"):
@@ -304,7 +334,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     else:
         if folder.exists():
             for name in ("walls.dat", "diag.dat", "chunks.dat", "production.dump", "contacts.dump",
-                         "log.lammps", SUMMARY, STATE, CONTROL):
+                         "log.lammps", "phases.txt", SUMMARY, STATE, CONTROL):
                 (folder / name).unlink(missing_ok=True)
             shutil.rmtree(folder / "restart", ignore_errors=True)
         deckmod.write_deck(scene, folder, exact=True)
@@ -345,11 +375,16 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     t_prod0 = state.get("t_prod_begin")
     last = {"sp": math.nan, "se": math.nan}
     tail = _Tail(folder / "walls.dat", WALLS_COLUMNS)
+    polls = 0
+    seen = len(read_phases(folder / "phases.txt"))  # the marks of earlier invocations
+    cpu0 = time.process_time()
     try:
         while True:
             finished = proc.poll() is not None
-            while reader.events:
-                ev, st, tt = reader.events.popleft()
+            marks = read_phases(folder / "phases.txt")
+            while seen < len(marks):
+                ev, st, tt = marks[seen]
+                seen += 1
                 if ev == "shear":
                     phase = "shear"
                     if t_shear0 is None or not resume:
@@ -366,7 +401,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     phase = "done"
                 _write_state(folder, state)
             _prune_restarts(rf)
-            if not finished:
+            polls += 1
+            if not finished and polls % 10 == 2:  # the ranks, for a clean kill (cheap, but not every poll)
                 pids = [proc.pid] + descendants(proc.pid)
                 if pids != state["lammps_pids"]:
                     state["lammps_pids"] = pids
@@ -412,6 +448,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     rc = proc.returncode
     state.pop("lammps_pids", None)
     state["wall_time_s"] = state.get("wall_time_s", 0.0) + (time.monotonic() - t_start)
+    state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
     _write_state(folder, state)
     tail = _log_tail(folder, reader)
     if rc != 0 or "SHEARBAND done" not in tail and not _log_has_done(folder):
@@ -617,6 +654,7 @@ def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
         "Lz": p.Lz,
         "steps": steps_total,
         "wall_time_s": state.get("wall_time_s", math.nan),
+        "harness_cpu_s": state.get("harness_cpu_s", math.nan),
         "dt": p.dt,
         "collision_time": p.t_c,
         "stop_reason": stop_reason,
