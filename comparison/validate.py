@@ -305,8 +305,10 @@ class _Chain:
             if monitor:
                 monitor.stop()
         sp = self.summary["stress_ratio"]
+        how = self.launcher or f"mpirun -np {self.np}"
         return (f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}, gap = {self.summary['gap']['mean']:.4f} d, "
-                f"t_production = {self.summary['t_production']:.1f}, stop: {self.summary['stop_reason']}")
+                f"t_production = {self.summary['t_production']:.1f}, stop: {self.summary['stop_reason']}; "
+                f"launched with {how}")
 
     def stage_extract(self):
         from .cli import run_checks
