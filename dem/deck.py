@@ -348,9 +348,9 @@ def resolve_folder(scene: Scene, out_dir, exact: bool = False) -> Path:
     return out / run_folder_name(scene)
 
 
-def write_deck(scene: Scene, out_dir, exact: bool = False) -> Path:
+def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = None) -> Path:
     """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path."""
-    p = plan(scene)
+    p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
     folder = resolve_folder(scene, out_dir, exact)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "restart").mkdir(exist_ok=True)

@@ -78,8 +78,20 @@ def solid_fraction(positions: np.ndarray, Lx: float, Lz: float, cutoff: float = 
 def last_frames(path, n_frames: int = 5):
     """(type, x, y, z) arrays of the last n_frames frames of a production.dump."""
     frames = []
-    with open(path) as fh:
-        lines = fh.read().splitlines()
+    with open(path, "rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        fh.seek(0)
+        head = fh.read(65536).decode(errors="replace").splitlines()
+        # frames have a fixed atom count: read only the tail that holds the last n_frames
+        n_atoms = int(head[3])
+        frame_bytes = 600 + n_atoms * 10 * 21
+        start = max(0, size - (n_frames + 1) * frame_bytes)
+        fh.seek(start)
+        text = fh.read().decode(errors="replace")
+    lines = text.splitlines()
+    first = next(k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP"))
+    lines = lines[first:]
     i = 0
     while i < len(lines):
         n = int(lines[i + 3])

@@ -337,7 +337,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                          "log.lammps", "phases.txt", SUMMARY, STATE, CONTROL):
                 (folder / name).unlink(missing_ok=True)
             shutil.rmtree(folder / "restart", ignore_errors=True)
-        deckmod.write_deck(scene, folder, exact=True)
+        deckmod.write_deck(scene, folder, exact=True, plan_=p)
         state = {"scene_hash": scene.hash, "wall_time_s": 0.0}
         resume = {}
         step = 0
