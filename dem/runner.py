@@ -437,7 +437,10 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     _update_bar(bar, phase, t_now, last, t_prod0, dem, time.monotonic() - t_start)
             if finished:
                 break
-            time.sleep(poll)
+            try:  # returns as soon as LAMMPS exits
+                proc.wait(timeout=poll)
+            except subprocess.TimeoutExpired:
+                pass
     except BaseException:
         _kill(proc, state.get("lammps_pids", []))
         raise
