@@ -326,7 +326,7 @@ def render_deck(p: Plan) -> str:
         add("                format float %20.15g append ${append}")
     add(f"compute         bins flow chunk/atom bin/1d y 0.0 {_g(CHUNK_WIDTH)} units box")
     add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
-    add("                density/number vx ${wmode} chunks.dat format %20.15g")
+    add("                density/number vx ${wmode} chunks.dat format \" %20.15g\"")
     add("label           prod_loop")
     add("run             ${n_seg}")
     add("write_restart   restart/step.$(step).restart")
