@@ -469,7 +469,14 @@ def _prune_restarts(rf: RunFolder, keep: int = 2) -> None:
 
 
 def _update_bar(bar, phase, t_now, last, t_prod0, dem, wall):
-    bar.n = round(min(t_now, bar.total), 1)
+    """Refresh the progress bar; a display problem never stops the run."""
+    try:
+        _draw_bar(bar, phase, t_now, last, t_prod0, dem, wall)
+    except Exception:  # noqa: BLE001 - the bar is cosmetic
+        pass
+
+
+def _draw_bar(bar, phase, t_now, last, t_prod0, dem, wall):
     sp = last["sp"]
     post = f"s/p={sp:.4f}±{last['se']:.4f}" if math.isfinite(sp) and math.isfinite(last["se"]) else ""
     if phase == "prod" and t_prod0 is not None and math.isfinite(last["se"]) and last["se"] > 0 and math.isfinite(sp):
@@ -479,6 +486,9 @@ def _update_bar(bar, phase, t_now, last, t_prod0, dem, wall):
         left = max(0.0, need - dur) / max(rate, 1e-9)
         post += f" left≈{left:.0f}s"
         bar.total = round(t_prod0 + need, 1)
+    # tqdm drops a total that n has passed (and '{total:.0f}' then fails): keep total ahead
+    bar.total = max(bar.total, round(t_now, 1) + 0.1)
+    bar.n = round(min(t_now, bar.total), 1)
     bar.set_description_str(phase)
     bar.set_postfix_str(post)
     bar.refresh()
