@@ -226,8 +226,11 @@ def random_array(n_spheres: int, Lx: float, Lz: float, rng: np.random.Generator,
             if _local_ok(xz, i, p, Lx, Lz, None, hole_max):
                 xz[i] = p
     wall = WallArray(np.mod(xz, box), Lx, Lz, "random")
-    if wall.largest_hole() >= hole_max or wall.min_distance() < 1.0 - 1e-9:  # pragma: no cover - safety net
-        raise ParameterError("psi", None, "random wall array failed its hole check")
+    if wall.largest_hole() >= hole_max or wall.min_distance() < 1.0 - 1e-9:  # a cell too small for psi
+        raise ParameterError("wall_area", round(Lx * Lz, 6),
+                             f"too small for a random array at this psi: {n_spheres} spheres on {Lx:.3g} x {Lz:.3g} "
+                             f"d leave a hole of {wall.largest_hole():.3g} d (limit {hole_max:g}); use a larger "
+                             f"wall_area (16 d^2 works at psi = pi/4) or wall_layout = 'regular'")
     return wall
 
 
