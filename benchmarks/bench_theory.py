@@ -95,7 +95,7 @@ def baseline(refs, tol):
     m_cache = {}
     t0 = time.perf_counter()
     worst = [0.0, 0.0]
-    npts = 0
+    npts = failed = 0
     for label, (case, kw) in CURVES.items():
         model = m_cache.setdefault(label, Model(epsilon=kw.get("epsilon", 0.53), nu_s=kw.get("nu_s", 0.587)))
         guess = None
@@ -108,13 +108,13 @@ def baseline(refs, tol):
                                                   guess=guess, tol=tol)
             npts += 1
             if res.status != 0:
-                worst = [math.inf, math.inf]
+                failed += 1
                 guess = None
                 continue
             worst[0] = max(worst[0], abs(s / r.stress_ratio - 1))
             worst[1] = max(worst[1], abs(d / r.thickness - 1))
             guess = (res.x, res.y, res.p)
-    return time.perf_counter() - t0, worst, npts
+    return time.perf_counter() - t0, worst, npts, failed
 
 
 def cli_cold_start():
@@ -189,14 +189,15 @@ def main():
     if not args.quick and best:
         print("\n3. plain solve_bvp transcription along U, warm-started, same set")
         for btol in (1e-8, 1e-9, 1e-10):
-            t, worst, n = baseline(refs, btol)
+            t, worst, n, failed = baseline(refs, btol)
             print(f"   solve_bvp tol {btol:.0e}: {t:.2f} s for {n} points ({1e3 * t / n:.1f} ms/point), "
-                  f"max err s/p {worst[0]:.1e}, delta {worst[1]:.1e}")
+                  f"{failed} did not converge; max err of the others s/p {worst[0]:.1e}, delta {worst[1]:.1e}")
             if worst[0] < 1e-8 and worst[1] < 1e-8:
                 ratio = t / best["time_total_s"]
                 print(f"   at the same accuracy (< 1e-8): collocation is {ratio:.0f} times faster "
-                      f"(target: at least 100)")
-                result["baseline"] = {"tol": btol, "time_s": t, "points": n, "err": worst, "ratio": ratio}
+                      f"(target: at least 100){'' if not failed else f', and solve_bvp failed on {failed} points'}")
+                result["baseline"] = {"tol": btol, "time_s": t, "points": n, "failed": failed, "err": worst,
+                                      "ratio": ratio}
                 break
     plot(wp, sp, out / "theory_work_precision.png")
     (out / "bench_theory.json").write_text(json.dumps(result, indent=1, default=float))
