@@ -85,7 +85,7 @@ def transition(H: float = 10.0, U_values=None, *, psi: float | None = None, e: f
     bed = (H - 2.0 * band) / (6.0 / math.pi * nu_bed)
     notes = []
 
-    def bracket_root(values, target, increasing_U=True):
+    def bracket_root(values, target):
         """First adjacent pair of U where values - target changes sign."""
         f = values - target
         for i in range(len(U) - 1):
