@@ -111,11 +111,19 @@ def interpolate(values: np.ndarray, xi_new) -> np.ndarray:
 
 def coefficients(values: np.ndarray) -> np.ndarray:
     """Chebyshev coefficients of the interpolant through values at the Lobatto nodes."""
-    N = len(values) - 1
-    c = scipy.fft.dct(np.asarray(values, dtype=float), type=1) / N
-    c[0] /= 2.0
-    c[-1] /= 2.0
-    return c
+    values = np.asarray(values, dtype=float)
+    return _coefficient_matrix(len(values) - 1) @ values
+
+
+@lru_cache(maxsize=64)
+def _coefficient_matrix(N: int) -> np.ndarray:
+    """The DCT-I that maps nodal values to Chebyshev coefficients, as a matrix (for small N a
+    matrix product is cheaper than a call into scipy.fft)."""
+    C = scipy.fft.dct(np.eye(N + 1), type=1, axis=0) / N
+    C[0] /= 2.0
+    C[-1] /= 2.0
+    C.setflags(write=False)
+    return C
 
 
 def tail(values: np.ndarray) -> float:
