@@ -443,6 +443,10 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 pass
     except BaseException:
         _kill(proc, state.get("lammps_pids", []))
+        # keep the time spent so far: a resumed run adds to it
+        state["wall_time_s"] = state.get("wall_time_s", 0.0) + (time.monotonic() - t_start)
+        state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
+        _write_state(folder, state)
         raise
     finally:
         if bar is not None:
