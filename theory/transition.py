@@ -85,47 +85,35 @@ def transition(H: float = 10.0, U_values=None, *, psi: float | None = None, e: f
     bed = (H - 2.0 * band) / (6.0 / math.pi * nu_bed)
     notes = []
 
-    def bracket_root(values, target):
-        """First adjacent pair of U where values - target changes sign."""
+    def crossing(values, target, case, speed, guesses, quantity, missing):
+        """U where ``quantity`` of the solution crosses ``target``: bracketed on the grid by the
+        first sign change of ``values - target``, refined by brentq on fresh solves of ``case`` at
+        ``speed * U`` started from the grid solution ``guesses(i)``.  Returns (U, that solution)."""
         f = values - target
-        for i in range(len(U) - 1):
-            if np.isfinite(f[i]) and np.isfinite(f[i + 1]) and f[i] * f[i + 1] <= 0:
-                return i
-        return None
+        i = next((k for k in range(len(U) - 1) if np.isfinite(f[k]) and np.isfinite(f[k + 1])
+                  and f[k] * f[k + 1] <= 0), None)
+        if i is None:
+            notes.append(missing)
+            return math.nan, None
+        kw = {"H": H} if case == "BB" else {}
 
-    def refine(i, fun):
-        return scipy.optimize.brentq(fun, U[i], U[i + 1], xtol=1e-12, rtol=1e-12)
+        def at(u):
+            return solve(case, u * speed, tol=tol, guess=guesses(i), **kw, **mat)
 
-    i = bracket_root(centre, nu_bed)
-    if i is not None:
-        def f_split(u):
-            s = solve("BB", u, H=H, tol=tol, guess=bb[i], **mat)
-            return _centre(s) - nu_bed if s.converged else math.nan
-        U_split = refine(i, f_split)
-    else:
-        U_split = math.nan
-        notes.append("the BB centre does not cross nu_bed on the U grid")
+        def fun(u):
+            s = at(u)
+            return quantity(s) - target if s.converged else math.nan
 
-    i = bracket_root(bed, 0.0)
-    if i is not None:
-        def f_fill(u):
-            s = solve("BE", u / 2, tol=tol, guess=be[i], **mat)
-            return H - 2.0 * _holdup(s) if s.converged else math.nan
-        U_fill = refine(i, f_fill)
-    else:
-        U_fill = math.nan
-        notes.append("the two BE bands do not fill H on the U grid")
+        u = scipy.optimize.brentq(fun, U[i], U[i + 1], xtol=1e-12, rtol=1e-12)
+        return u, at(u)
 
-    i = bracket_root(delta_be, 1.0)
-    if i is not None:
-        def f_ri(u):
-            s = solve("BE", u / 2, tol=tol, guess=be[i + 1], **mat)
-            return s.thickness - 1.0 if s.converged else math.nan
-        U_ri = refine(i, f_ri)
-        plateau = solve("BE", U_ri / 2, tol=tol, guess=be[i + 1], **mat).stress_ratio
-    else:
-        U_ri, plateau = math.nan, math.nan
-        notes.append("no BE band of thickness 1 d on the U grid")
+    U_split, _ = crossing(centre, nu_bed, "BB", 1.0, lambda i: bb[i], _centre,
+                          "the BB centre does not cross nu_bed on the U grid")
+    U_fill, _ = crossing(2.0 * band, H, "BE", 0.5, lambda i: be[i], lambda s: 2.0 * _holdup(s),
+                         "the two BE bands do not fill H on the U grid")
+    U_ri, ri = crossing(delta_be, 1.0, "BE", 0.5, lambda i: be[i + 1], lambda s: s.thickness,
+                        "no BE band of thickness 1 d on the U grid")
+    plateau = ri.stress_ratio if ri is not None else math.nan
 
     bb_ratio = np.array([s.stress_ratio if s.converged else math.nan for s in bb])
     bb_ratio = np.where(centre <= nu_bed, bb_ratio, math.nan)
