@@ -30,7 +30,6 @@ import numpy as np
 
 from theory.errors import ParameterError
 
-from .errors import NotComputedError
 
 HOMOGENEOUS_TOL = 0.2   # |Q'| / (s u') below which a bin counts as locally homogeneous
 WINDOW = 1.0            # half-width (in d) of the straight-line fits for u', T', T''

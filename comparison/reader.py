@@ -89,13 +89,18 @@ def _open_text(path: Path):
     return path.open("r")
 
 
-def read_header(path: Path) -> dict:
-    """The first frame's header: step, number of atoms, box flags, triclinic, column names."""
+def _header_lines(path: Path) -> list[str]:
+    """The first nine lines of a dump (one frame's header), or a DumpError naming the file."""
     try:
         with _open_text(path) as fh:
-            lines = [fh.readline() for _ in range(9)]
+            return [fh.readline() for _ in range(9)]
     except (OSError, EOFError, UnicodeDecodeError) as exc:
         raise DumpError(path, None, f"cannot be read ({exc})") from None
+
+
+def read_header(path: Path) -> dict:
+    """The first frame's header: step, number of atoms, box flags, triclinic, column names."""
+    lines = _header_lines(path)
     if not lines[0].startswith("ITEM: TIMESTEP"):
         raise DumpError(path, 0, f"is not a LAMMPS per-atom dump (first line {lines[0].strip()[:40]!r}, "
                         "expected 'ITEM: TIMESTEP')")
@@ -408,11 +413,7 @@ def contact_columns(path: Path, names: list[str]) -> dict:
 
 def check_contact_header(path: Path) -> dict:
     """Check the first frame's header of a contact dump (before any work); returns the column map."""
-    try:
-        with _open_text(path) as fh:
-            lines = [fh.readline() for _ in range(9)]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DumpError(path, None, f"cannot be read ({exc})") from None
+    lines = _header_lines(path)
     if not lines[0].startswith("ITEM: TIMESTEP") or not lines[2].startswith("ITEM: NUMBER OF ENTRIES") \
             or not lines[8].startswith("ITEM: ENTRIES"):
         raise DumpError(path, 0, "is not a LAMMPS dump local (expected ITEM: TIMESTEP, NUMBER OF ENTRIES, "

@@ -7,8 +7,6 @@ turns into a one-line message and exit code 2.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 

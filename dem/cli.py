@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 from theory.cli import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.errors import ParameterError

@@ -11,7 +11,6 @@ out a run folder with ``scene.toml``, ``walls.data`` (the box and the glued wall
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -2,7 +2,6 @@
 and the compare / calibrate commands on the short real run."""
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np

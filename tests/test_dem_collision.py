@@ -9,10 +9,8 @@ the normal relative velocities after and before (reference: the definition of e)
 
 from __future__ import annotations
 
-import math
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -52,7 +50,7 @@ def _collide(scene: Scene, tmp_path: Path, v: float) -> dict:
         "create_atoms 1 single 5.0 4.5 5.0 units box",   # 7: towards the top wall
         "set type * diameter 1.0", "set type * density 1.0",
         "group flow type 1", "group bottom type 2", "group top type 3",
-        f"velocity flow set 0.0 0.0 0.0 units box",
+        "velocity flow set 0.0 0.0 0.0 units box",
         f"set atom 4 vy {-v}", f"set atom 5 vy {v}", f"set atom 6 vy {-v}", f"set atom 7 vy {v}",
         *contact, *fixes,
         "thermo 1000",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import subprocess
@@ -16,7 +15,7 @@ from dem import plan, render_deck, write_deck
 from dem import walls as W
 from dem.contact import collision_time, damping_ratio
 from theory.errors import ParameterError
-from theory.scene import DemSettings, Scene
+from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data" / "dem"

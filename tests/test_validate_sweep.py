@@ -5,7 +5,6 @@ and cores; bad input."""
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 from datetime import datetime
@@ -14,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparison import sweeps
 from comparison.sweeps import band_thickness, gather, plan_jobs, run_sweep
 from theory import solve
 from theory.errors import ParameterError

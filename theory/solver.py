@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -42,7 +41,6 @@ from .errors import ParameterError
 from .model import Model
 from .scene import CASES, Scene
 
-log = logging.getLogger(__name__)
 
 #: What each status means (the habit of scipy's solve_bvp TERMINATION_MESSAGES).
 TERMINATION_MESSAGES = {
