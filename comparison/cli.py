@@ -91,6 +91,10 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
+    from . import bands
+
+    bands.register(subparsers)
+
 
 # ---------------------------------------------------------------------- extract
 def cmd_extract(args) -> int:

@@ -1,0 +1,611 @@
+"""Band thickness of BB flows with (or without) a central erodible bed: ``shearband bands``.
+
+At large hold-up and small U the theory splits a BB flow into a central erodible bed at
+``nu_bed = 0.99 nu_s`` and two BE bands, each sheared at U/2 (the transition of Fig. 6,
+:mod:`theory.transition`).  This module measures, in the binned DEM profiles of such runs,
+how thick the sheared layer next to each wall is, by four definitions, and sets the result
+beside the theory and the paper's stated BE slopes.
+
+Frame: the theory's, ``y`` from the plane tangent to the bottom wall spheres (0) to the one
+tangent to the top wall spheres (``delta``, the centre-plane gap less one diameter), as in
+:mod:`comparison.compare`.  ``u`` is the mean flow velocity, ``nu`` the volume fraction.
+
+Definitions of the thickness ``b`` of the band at one wall (each is measured from the wall
+towards the centre; a profile sheared uniformly across the gap gives ``b = delta/2`` by every
+definition, so the two bands fill the gap; ``rate`` and ``nu`` are at most ``delta/2``, while
+``integral`` and ``u90`` exceed it when the shear is concentrated towards the centre):
+
+``integral``
+    ``b = 2 int_0^{delta/2} (u_c - u)/(u_c - u_w) dy`` for the bottom band (mirrored for the
+    top), with ``u_w`` the velocity of the flowing material at the wall plane and ``u_c`` the
+    mean velocity over the central window.  A linear band of thickness b below a plateau gives
+    exactly b; a linear profile across the gap gives delta/2.
+``u90``
+    ``y90 / 0.9``, with ``y90`` the distance from the wall at which the velocity has changed by
+    90 % of its jump ``u_c - u_w``; divided by 0.9 so that a linear band gives its thickness.
+``rate``
+    the local shear rate is the velocity difference over ``smooth`` (1 d) centred on y, its
+    wall value that over the first ``smooth`` next to the wall; the bed is the connected
+    central region where the rate is below ``rate_fraction`` (0.5) of the wall value, and the
+    band ends where it begins.  No such central region: ``b = delta/2``.
+``nu``
+    the bed is the connected central region where nu (running mean over ``smooth``) is at
+    least ``nu_bed``; the band ends where it begins.  Centre below ``nu_bed``: ``b = delta/2``.
+
+Also: the centre volume fraction (mean over the central window, ``|y - delta/2| <=
+centre``, 2 d), the centre shear rate (least-squares slope of u there) and its ratio to the
+mean rate ``(u(delta) - u(0))/delta``.  The bed criterion of :mod:`comparison.sweeps`
+(centre rate below 0.1 of the mean rate) is reported as ``bed_by_rate``, ``nu_c >= nu_bed`` as
+``bed_by_nu``.
+
+Uncertainty: production is split into ``groups`` (8) contiguous time groups of the profile
+blocks; every number is computed on each group's profile and its standard error is the
+spread of the group values over sqrt(groups).  The value reported is that of the whole
+production's profile.  ``drift`` is the mean of the last half of the groups less that of the
+first half, a check of steady state.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from theory.errors import ParameterError
+
+DEFINITIONS = ("integral", "u90", "rate", "nu")
+#: Defaults of the measurement (see the module docstring).
+RATE_FRACTION = 0.5
+SMOOTH = 1.0
+CENTRE = 2.0
+U_FRACTION = 0.9
+GROUPS = 8
+BIN_WIDTH = 0.25
+#: A bed at exactly nu_bed (the theory's) counts as dense despite the rounding of its running mean.
+NU_ROUNDING = 1e-9
+#: The sweeps' bed criterion: centre shear rate below this fraction of the mean rate.
+BED_RATE_FRACTION = 0.1
+#: The paper's BE slopes d(delta/d)/d(U/(p/rho)^(1/2)), Sec. III (Fig. 3b).
+PAPER_BE_SLOPES = (30.0, 45.0)
+
+
+def _number(name, value, lo=None, hi=None, allowed=""):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, allowed or "must be a number") from None
+    if not math.isfinite(v) or (lo is not None and v <= lo) or (hi is not None and v >= hi):
+        raise ParameterError(name, value, allowed)
+    return v
+
+
+# ---------------------------------------------------------------------- one profile
+def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=SMOOTH, centre=CENTRE,
+                u_fraction=U_FRACTION) -> dict:
+    """Band thickness at each wall by every definition, and the centre numbers, of one profile.
+
+    ``y``: bin centres in the theory frame (bins outside [0, delta] are ignored), ``u``: flow
+    velocity, ``nu``: volume fraction, ``delta``: the gap.  Returns ``bottom`` and ``top``
+    (definition -> thickness), ``band`` (their mean), ``u_wall_bottom``, ``u_wall_top``,
+    ``u_centre``, ``nu_centre``, ``rate_centre``, ``rate_mean``, ``rate_ratio``,
+    ``bed_by_rate``, ``bed_by_nu``.
+    """
+    delta = _number("delta", delta, 0, None, "must be a finite gap > 0, in d")
+    nu_bed = _number("nu_bed", nu_bed, 0, 1, "must lie in (0, 1)")
+    rate_fraction = _number("rate_fraction", rate_fraction, 0, 1, "must lie in (0, 1)")
+    u_fraction = _number("u_fraction", u_fraction, 0, 1, "must lie in (0, 1)")
+    smooth = _number("smooth", smooth, 0, delta / 4, f"must lie in (0, delta/4) = (0, {delta / 4:.4g}) d")
+    centre = _number("centre", centre, 0, delta / 2, f"must lie in (0, delta/2) = (0, {delta / 2:.4g}) d")
+    y, u, nu = (np.asarray(a, dtype=float).ravel() for a in (y, u, nu))
+    if not (len(y) == len(u) == len(nu)):
+        raise ParameterError("profile", f"{len(y)}, {len(u)}, {len(nu)}", "y, u and nu must have the same length")
+    m = np.isfinite(y) & np.isfinite(u) & np.isfinite(nu) & (y >= 0) & (y <= delta)
+    if m.sum() < 8:
+        raise ParameterError("profile", int(m.sum()), "needs at least 8 finite bins inside the gap [0, delta]")
+    y, u, nu = y[m], u[m], nu[m]
+    o = np.argsort(y)
+    y, u, nu = y[o], u[o], nu[o]
+    if np.max(np.diff(y)) > max(smooth, centre):
+        raise ParameterError("profile", float(np.max(np.diff(y))), f"bins must be finer than smooth and centre "
+                             f"({min(smooth, centre):g} d)")
+    h = min(0.01, delta / 4000)
+    g = np.linspace(0.0, delta, int(round(delta / h)) + 1)
+    uf = _extrapolate(g, y, u)
+    nf = _extrapolate(g, y, nu)
+    win = np.abs(g - delta / 2) <= centre
+    u_c = float(np.trapezoid(uf[win], g[win]) / (g[win][-1] - g[win][0]))
+    nu_c = float(np.trapezoid(nf[win], g[win]) / (g[win][-1] - g[win][0]))
+    wb = np.abs(y - delta / 2) <= centre
+    rate_c = float(np.polyfit(y[wb], u[wb], 1)[0]) if wb.sum() >= 2 else math.nan
+    u_w0, u_w1 = float(uf[0]), float(uf[-1])
+    rate_mean = (u_w1 - u_w0) / delta
+    ratio = rate_c / rate_mean if rate_mean != 0 else math.nan
+    half = g <= delta / 2 + 1e-12
+    out = {}
+    for side, gg, uu, nn, uw in (("bottom", g[half], uf[half], nf[half], u_w0),
+                                 ("top", delta - g[::-1][half], uf[::-1][half], nf[::-1][half], u_w1)):
+        out[side] = _one_side(gg, uu, nn, uw, u_c, delta, g, uf, nf, side, nu_bed=nu_bed,
+                              rate_fraction=rate_fraction, smooth=smooth, u_fraction=u_fraction)
+    out["band"] = {k: 0.5 * (out["bottom"][k] + out["top"][k]) for k in DEFINITIONS}
+    out.update(u_wall_bottom=u_w0, u_wall_top=u_w1, u_centre=u_c, nu_centre=nu_c, rate_centre=rate_c,
+               rate_mean=rate_mean, rate_ratio=ratio, delta=delta, nu_bed=nu_bed,
+               bed_by_rate=bool(abs(ratio) < BED_RATE_FRACTION), bed_by_nu=bool(nu_c >= nu_bed - NU_ROUNDING))
+    return out
+
+
+def _extrapolate(x, xp, fp):
+    """Piecewise-linear through the bins, extended linearly beyond the outer bin centres."""
+    j = np.clip(np.searchsorted(xp, x) - 1, 0, len(xp) - 2)
+    t = (x - xp[j]) / (xp[j + 1] - xp[j])
+    return fp[j] + t * (fp[j + 1] - fp[j])
+
+
+def _one_side(s, u, nu, u_w, u_c, delta, g, uf, nf, side, *, nu_bed, rate_fraction, smooth, u_fraction) -> dict:
+    """``s``: distance from this side's wall (0 .. delta/2) on the fine grid; u, nu there."""
+    half = delta / 2
+    jump = u_c - u_w
+    res = {}
+    if jump == 0 or not math.isfinite(jump):
+        return {k: math.nan for k in DEFINITIONS}
+    f = (u - u_w) / jump                              # 0 at the wall, 1 at the centre plateau
+    res["integral"] = float(2.0 * np.trapezoid(1.0 - f, s))
+    k = np.nonzero(f >= u_fraction)[0]
+    res["u90"] = float(s[k[0]] / u_fraction) if len(k) else math.nan   # 90 % not reached by the centre
+    # shear rate over `smooth` centred on each point (one-sided at the walls); this side's distance
+    r = _windowed(s, u, smooth, delta, g, uf, side, derivative=True)
+    r_wall = r[np.searchsorted(s, smooth / 2)]
+    slow = np.abs(r) < rate_fraction * abs(r_wall) if r_wall != 0 else np.zeros(len(s), bool)
+    res["rate"] = _edge_of_central_run(s, slow, half)
+    dense = _windowed(s, nu, smooth, delta, g, nf, side) >= nu_bed - NU_ROUNDING
+    res["nu"] = _edge_of_central_run(s, dense, half)
+    return res
+
+
+def _windowed(s, f, width, delta, g, ff, side, derivative=False):
+    """Mean (or mean derivative) of the whole-gap profile ``ff`` over [s - w/2, s + w/2] within
+    the gap, at distances ``s`` from this side's wall."""
+    y = s if side == "bottom" else delta - s
+    lo = np.clip(y - width / 2, 0.0, delta)
+    hi = np.clip(y + width / 2, 0.0, delta)
+    if derivative:
+        val = (np.interp(hi, g, ff) - np.interp(lo, g, ff)) / (hi - lo)
+        return val if side == "bottom" else -val
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (ff[1:] + ff[:-1]) * np.diff(g))])
+    return (np.interp(hi, g, cum) - np.interp(lo, g, cum)) / (hi - lo)
+
+
+def _edge_of_central_run(s, flag, half) -> float:
+    """Distance from the wall to the start of the run of True that reaches the centre (s = half)."""
+    if not flag[-1]:
+        return half
+    k = np.nonzero(~flag)[0]
+    if len(k) == 0:
+        return 0.0
+    return float(0.5 * (s[k[-1]] + s[k[-1] + 1]))
+
+
+# ---------------------------------------------------------------------- a run folder
+def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction=RATE_FRACTION,
+                smooth=SMOOTH, centre=CENTRE, reader="numpy", cache_dir=None) -> dict:
+    """Extract a finished run folder's profiles and measure them, whole and by time groups."""
+    from .extract import extract_run
+    from .profiles import Profiles
+    from .runfolder import RunFolder
+
+    if isinstance(groups, bool) or not isinstance(groups, int) or groups < 2:
+        raise ParameterError("groups", groups, "must be an integer >= 2 (time groups for the standard error)")
+    skip = _number("skip", skip, None, None, "must be a finite time >= 0")
+    if skip < 0:
+        raise ParameterError("skip", skip, "must be a finite time >= 0")
+    rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
+    sc = rf.scene
+    if sc.case != "BB":
+        raise ParameterError("case", sc.case, "bands measures BB runs (two bumpy walls)")
+    yb, yt = rf.y_walls
+    if yb is None or yt is None:
+        raise ParameterError("RUN_DIR", str(rf.path), "summary.json lacks the wall heights")
+    start = int(math.ceil(((rf.t_steady or 0.0) + skip) / rf.dt - 1e-9))
+    prof = None
+    cache = None
+    if cache_dir is not None:
+        cache = Path(cache_dir) / f"profiles-{rf.path.name}-bw{bin_width:g}-skip{skip:g}.h5"
+        if cache.is_file() and cache.stat().st_mtime >= (rf.path / "summary.json").stat().st_mtime:
+            prof = Profiles.from_hdf5(cache)
+    if prof is None:
+        prof = extract_run(rf, contacts=None, bin_width=bin_width, block_frames=1, reader=reader,
+                           start_step=start)
+        if cache is not None:
+            prof.to_hdf5(cache, {"bands_skip": skip}, scene=sc)
+    if prof.n_blocks < groups:
+        raise ParameterError("groups", groups, f"exceeds the {prof.n_blocks} profile blocks of {rf.path}")
+    off = 0.5
+    y = prof.y - (yb + off)
+    delta = (yt - yb) - 2 * off
+    nu_bed = 0.99 * sc.nu_s
+    kw = dict(nu_bed=nu_bed, rate_fraction=rate_fraction, smooth=smooth, centre=centre)
+    whole = band_widths(y, prof.u, prof.nu, delta, **kw)
+    parts = []
+    for idx in np.array_split(np.arange(prof.n_blocks), groups):
+        q = prof._q({k: v[idx].sum(axis=0) for k, v in prof.sums.items()})
+        parts.append(band_widths(y, q["u"], q["nu"], delta, **kw))
+    keys = ["nu_centre", "rate_centre", "rate_ratio", "u_centre"]
+    se, drift = {}, {}
+    for k in keys:
+        se[k], drift[k] = _spread([p[k] for p in parts])
+    for side in ("bottom", "top", "band"):
+        for d in DEFINITIONS:
+            se[f"{side}.{d}"], drift[f"{side}.{d}"] = _spread([p[side][d] for p in parts])
+    summ = rf.summary
+    reg = summ.get("regime", {})
+    sr = summ.get("stress_ratio", {})
+    gap = summ.get("gap", {})
+    t0 = (rf.t_steady or 0.0) + skip
+    gap_series = _gap_series(rf, t0)
+    return {
+        "run": str(rf.path), "name": sc.name or rf.path.name, "U": sc.U, "H": sc.H, "psi": sc.psi,
+        "e": sc.e, "epsilon": sc.epsilon, "nu_s": sc.nu_s, "nu_bed": nu_bed,
+        "n_flow": summ.get("n_flow"), "wall_area": summ.get("wall_area"),
+        "stress_ratio": sr.get("mean"), "stress_ratio_se": sr.get("se"),
+        "delta": delta, "delta_se": gap.get("se"), "gap_drift": gap_series,
+        "whole": whole, "se": se, "drift": drift, "groups": groups, "skip": skip,
+        "frames": prof.n_frames, "t_production": summ.get("t_production"), "t_steady": rf.t_steady,
+        "t_shear_begin": summ.get("t_shear_begin"),
+        "regime": {k: reg.get(k) for k in ("max_overlap", "overlap_ok", "solid_fraction", "crystallised",
+                                           "top_wall_lift_rows", "wall_in_contact", "steady_detected",
+                                           "escaped_none", "in_theory_regime")},
+        "wall_time_s": summ.get("wall_time_s"), "stop_reason": summ.get("stop_reason"),
+        "profile": {"y": y.tolist(), "u_over_U": (prof.u / sc.U).tolist(), "nu": prof.nu.tolist()},
+    }
+
+
+def _spread(values):
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) < 2:
+        return math.nan, math.nan
+    n = len(v) // 2
+    return float(np.std(v, ddof=1) / math.sqrt(len(v))), float(v[-n:].mean() - v[:n].mean())
+
+
+def _gap_series(rf, t0) -> dict:
+    """Gap (delta) over the first and last half of the measured production, from walls.dat."""
+    from .runfolder import read_table
+
+    if rf.walls is None:
+        return {}
+    names, data = read_table(rf.walls)
+    if "gap" not in names or "time" not in names:
+        return {}
+    t, gp = data[:, names.index("time")], data[:, names.index("gap")] - 1.0
+    m = t > t0
+    if m.sum() < 4:
+        return {}
+    t, gp = t[m], gp[m]
+    mid = 0.5 * (t[0] + t[-1])
+    return {"first_half": float(gp[t <= mid].mean()), "second_half": float(gp[t > mid].mean())}
+
+
+# ---------------------------------------------------------------------- theory
+def theory_bands(H, Us, *, psi, e, epsilon, nu_s, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
+                 centre=CENTRE) -> dict:
+    """The theory at hold-up H for each U: the BB -> BE transition's numbers, and the four band
+    definitions applied to the theory's own profile (two BE bands at U/2 and the bed of the split
+    branch where it exists, else the BB solution)."""
+    from theory import solve
+    from theory.transition import transition
+
+    Us = [float(u) for u in Us]
+    mat = dict(psi=psi, e=e, epsilon=epsilon, nu_s=nu_s)
+    tr = transition(H, np.asarray(Us), **mat)
+    rows = []
+    for i, U in enumerate(Us):
+        bb = solve("BB", U, H=H, **mat)
+        be = solve("BE", U / 2, **mat)
+        bed = float(tr.bed_thickness[i])
+        row = {"U": U, "bb_stress_ratio": bb.stress_ratio if bb.converged else math.nan,
+               "bb_delta": bb.thickness if bb.converged else math.nan,
+               "bb_centre_nu": float(tr.bb_centre[i]),
+               "be_band": be.thickness if be.converged else math.nan,
+               "be_stress_ratio": be.stress_ratio if be.converged else math.nan,
+               "bed": bed, "split": bool(be.converged and math.isfinite(bed) and bed >= 0
+                                         and math.isfinite(tr.bb_centre[i]) and tr.bb_centre[i] > tr.nu_bed)}
+        prof = composite_profile(be, bed, U) if row["split"] else (bb_profile(bb) if bb.converged else None)
+        if prof is not None:
+            yy, uu, nn, dd = prof
+            row["profile"] = {"y": yy.tolist(), "u_over_U": (uu / U).tolist(), "nu": nn.tolist(), "delta": dd}
+            try:
+                w = band_widths(yy, uu, nn, dd, nu_bed=tr.nu_bed, rate_fraction=rate_fraction, smooth=smooth,
+                                centre=min(centre, 0.49 * dd))
+                row["definitions"] = w["band"]
+                row["nu_centre"], row["rate_ratio"] = w["nu_centre"], w["rate_ratio"]
+            except ParameterError:
+                row["definitions"] = {}
+        rows.append(row)
+    return {"H": H, "U_split": tr.U_split, "U_fill": tr.U_fill, "U_ri": tr.U_ri, "plateau": tr.plateau,
+            "nu_bed": tr.nu_bed, "rows": rows}
+
+
+def composite_profile(be, bed, U, n=400):
+    """The split BB flow: BE band (bumpy wall at 0, sheared at U/2), bed of thickness ``bed`` at
+    U/2 and nu at the band's bed value, the mirrored band.  Returns y, u, nu, delta."""
+    db = be.thickness
+    s = np.linspace(0.0, db, n)
+    p = be.profile(db - s)                 # BE: bed at y = 0, bumpy wall at y = db
+    u_lo = U / 2 - p["u"]                  # bottom wall at rest, bed moving at U/2
+    nu_lo = p["nu"]
+    nu_bed = float(be.profile([0.0])["nu"][0])
+    yb = np.linspace(db, db + bed, max(2, int(bed / 0.05)))[1:-1] if bed > 0 else np.empty(0)
+    y = np.concatenate([s, yb, db + bed + s[1:]])
+    u = np.concatenate([u_lo, np.full(len(yb), U / 2), U / 2 + p["u"][::-1][1:]])
+    nu = np.concatenate([nu_lo, np.full(len(yb), nu_bed), nu_lo[::-1][1:]])
+    return y, u, nu, 2 * db + bed
+
+
+def bb_profile(bb, n=800):
+    y = np.linspace(0.0, bb.thickness, n)
+    p = bb.profile(y)
+    return y, p["u"], p["nu"], bb.thickness
+
+
+def slope(U, b, se=None) -> tuple[float, float]:
+    """Least-squares slope of band thickness against the band velocity U/2, with its s.e."""
+    x = np.asarray(U, dtype=float) / 2
+    b = np.asarray(b, dtype=float)
+    m = np.isfinite(x) & np.isfinite(b)
+    x, b = x[m], b[m]
+    if len(x) < 2:
+        return math.nan, math.nan
+    w = None
+    if se is not None:
+        s = np.asarray(se, dtype=float)[m]
+        if np.all(np.isfinite(s) & (s > 0)):
+            w = 1.0 / s
+    if len(x) == 2:
+        return float((b[1] - b[0]) / (x[1] - x[0])), math.nan
+    coef, cov = np.polyfit(x, b, 1, w=w, cov="unscaled" if w is not None else True)
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
+# ---------------------------------------------------------------------- report
+def _f(x, spec=".3f"):
+    return "-" if x is None or not isinstance(x, (int, float)) or not math.isfinite(float(x)) else format(float(x), spec)
+
+
+def _pm(x, se, spec=".3f"):
+    return f"{_f(x, spec)} ± {_f(se, spec)}" if se is not None and math.isfinite(se) else _f(x, spec)
+
+
+def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
+            centre=CENTRE, cache_dir=None) -> dict:
+    """Measure every run, solve the theory at each (H, material) for the runs' U, fit slopes."""
+    if not runs:
+        raise ParameterError("RUN_DIR", None, "give at least one finished BB run folder")
+    meas = [measure_run(r, groups=groups, bin_width=bin_width, skip=skip, rate_fraction=rate_fraction,
+                        smooth=smooth, centre=centre, cache_dir=cache_dir) for r in runs]
+    meas.sort(key=lambda m: (m["H"], m["U"]))
+    keys = {(m["H"], m["psi"], m["e"], m["epsilon"], m["nu_s"]) for m in meas}
+    if len(keys) > 1:
+        raise ParameterError("RUN_DIR", ", ".join(m["name"] for m in meas),
+                             "must share H, psi and the material (one theory curve per call)")
+    H, psi, e, eps, nus = keys.pop()
+    Us = [m["U"] for m in meas]
+    grid = sorted(set(np.round(np.geomspace(max(0.2, min(Us) / 2), max(4.0, 1.5 * max(Us)), 16), 6)) | set(Us))
+    th = theory_bands(H, grid, psi=psi, e=e, epsilon=eps, nu_s=nus, rate_fraction=rate_fraction, smooth=smooth,
+                      centre=centre)
+    at = {r["U"]: r for r in th["rows"]}
+    for m in meas:
+        m["theory"] = {k: v for k, v in at[m["U"]].items() if k != "profile"}
+    slopes = {}
+    for d in DEFINITIONS:
+        slopes[d] = slope(Us, [m["whole"]["band"][d] for m in meas], [m["se"][f"band.{d}"] for m in meas])
+    slopes["theory_be"] = slope(Us, [at[u]["be_band"] for u in Us])
+    for d in DEFINITIONS:
+        slopes[f"theory_{d}"] = slope(Us, [at[u].get("definitions", {}).get(d, math.nan) for u in Us])
+    return {"runs": meas, "theory": th, "slopes": slopes, "paper_be_slopes": PAPER_BE_SLOPES,
+            "settings": {"groups": groups, "bin_width": bin_width, "skip": skip, "rate_fraction": rate_fraction,
+                         "smooth": smooth, "centre": centre, "u_fraction": U_FRACTION}}
+
+
+def markdown(res) -> str:
+    th = res["theory"]
+    L = [f"# Band thickness of BB runs at H = {th['H']:g}", "",
+         f"Theory (`theory.transition`): U_split = {th['U_split']:.4g} (BB centre reaches nu_bed = "
+         f"{th['nu_bed']:.5g}), U_fill = {th['U_fill']:.4g} (bed vanishes), U_ri = {th['U_ri']:.4g} (bands 1 d; "
+         f"plateau s/p = {th['plateau']:.4g}).", "",
+         "## DEM (each band: mean of the bottom and top band; ± one standard error over time groups)", "",
+         "| U | s/p | delta/d | band integral | band u90 | band rate | band nu | nu centre | "
+         "du/dy centre | centre / mean rate | bed? (rate, nu) | overlap | solid frac | lift rows | steady | "
+         "in regime | t_prod | wall s |",
+         "|" + "---|" * 18]
+    for m in res["runs"]:
+        w, se, rg = m["whole"], m["se"], m["regime"]
+        L.append(f"| {m['U']:g} | {_pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
+                 f"{_pm(m['delta'], m['delta_se'], '.2f')} | "
+                 + " | ".join(_pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
+                 f"{_pm(w['nu_centre'], se['nu_centre'], '.4f')} | {_pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
+                 f"{_pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
+                 f"{'yes' if w['bed_by_rate'] else 'no'}, {'yes' if w['bed_by_nu'] else 'no'} | "
+                 f"{_f(rg.get('max_overlap'), '.4f')} | {_f(rg.get('solid_fraction'), '.3f')} | "
+                 f"{rg.get('top_wall_lift_rows')} | {rg.get('steady_detected')} | {rg.get('in_theory_regime')} | "
+                 f"{_f(m['t_production'], '.0f')} | {_f(m['wall_time_s'], '.0f')} |")
+    L += ["", "Each band by side (bottom / top), and drift (mean of the last half of the time groups less the "
+          "first half) of the integral band, the centre nu and the gap:", "",
+          "| U | integral bottom / top | u90 bottom / top | rate bottom / top | nu bottom / top | "
+          "drift band integral | drift nu centre | gap first / second half |", "|" + "---|" * 8]
+    for m in res["runs"]:
+        w, dr, gs = m["whole"], m["drift"], m["gap_drift"]
+        L.append(f"| {m['U']:g} | " + " | ".join(f"{_f(w['bottom'][d], '.2f')} / {_f(w['top'][d], '.2f')}"
+                                                  for d in DEFINITIONS)
+                 + f" | {_f(dr['band.integral'], '+.2f')} | {_f(dr['nu_centre'], '+.4f')} | "
+                 f"{_f(gs.get('first_half'), '.2f')} / {_f(gs.get('second_half'), '.2f')} |")
+    L += ["", "## Theory at the same U", "",
+          "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | band integral | "
+          "band u90 | band rate | band nu | nu centre | centre / mean rate |", "|" + "---|" * 13]
+    for m in res["runs"]:
+        t = m["theory"]
+        dfs = t.get("definitions", {})
+        L.append(f"| {m['U']:g} | {'bed + 2 BE bands' if t['split'] else 'BB'} | "
+                 f"{_f(t['be_stress_ratio'] if t['split'] else math.nan, '.4f')} | {_f(t['bb_stress_ratio'], '.4f')} | "
+                 f"{_f(t['bb_delta'], '.2f')} | {_f(t['be_band'], '.3f')} | {_f(t['bed'], '.2f')} | "
+                 + " | ".join(_f(dfs.get(d), ".2f") for d in DEFINITIONS)
+                 + f" | {_f(t.get('nu_centre'), '.4f')} | {_f(t.get('rate_ratio'), '.3f')} |")
+    s = res["slopes"]
+    L += ["", "## Slopes d(band/d)/d(U_band), U_band = U/2 (least squares over the runs)", "",
+          "| | integral | u90 | rate | nu |", "|---|---|---|---|---|",
+          "| DEM | " + " | ".join(_pm(*s[d], ".2f") for d in DEFINITIONS) + " |",
+          "| theory, same definition | " + " | ".join(_f(s[f"theory_{d}"][0], ".2f") for d in DEFINITIONS) + " |",
+          "", f"Theory BE band at U/2 (its own delta): slope {_f(s['theory_be'][0], '.2f')}; the paper states "
+          f"{PAPER_BE_SLOPES[0]:g} to {PAPER_BE_SLOPES[1]:g} for BE bands (Sec. III, Fig. 3b).", ""]
+    st = res["settings"]
+    L += [f"Definitions (comparison/bands.py): integral = 2 int_0^(delta/2) (u_c - u)/(u_c - u_w) dy; "
+          f"u90 = height of {100 * st['u_fraction']:g} % of the velocity jump wall -> centre, over "
+          f"{st['u_fraction']:g}; rate = edge of the central region where du/dy (over {st['smooth']:g} d) is "
+          f"below {st['rate_fraction']:g} of its wall value; nu = edge of the central region where nu (mean over "
+          f"{st['smooth']:g} d) >= nu_bed. Centre: |y - delta/2| <= {st['centre']:g} d. A uniformly sheared "
+          f"gap gives delta/2 by each. Standard errors over {st['groups']} time groups of production"
+          + (f" (first {st['skip']:g} time units of production skipped)" if st["skip"] else "") + ".", ""]
+    return "\n".join(L)
+
+
+def plot(res, path_bands: Path, path_profiles: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    th = res["theory"]
+    rows = [r for r in th["rows"]]
+    Ug = np.array([r["U"] for r in rows])
+    runs = res["runs"]
+    U = np.array([m["U"] for m in runs])
+    fig, ax = plt.subplots(2, 2, figsize=(10, 8))
+    a = ax[0, 0]
+    marks = {"integral": "o", "u90": "s", "rate": "^", "nu": "v"}
+    for k, d in enumerate(DEFINITIONS):
+        a.errorbar(U * (1 + 0.02 * (k - 1.5)), [m["whole"]["band"][d] for m in runs],
+                   yerr=[m["se"][f"band.{d}"] for m in runs], fmt=marks[d], color=f"C{k}", capsize=3,
+                   label=f"DEM, {d}")
+        a.plot(Ug, [r.get("definitions", {}).get(d, np.nan) for r in rows], ":", color=f"C{k}", lw=1,
+               label=f"theory profile, {d}")
+    split = np.array([r["split"] for r in rows])
+    a.plot(Ug[split], [r["be_band"] for r in rows if r["split"]], "k-", lw=2, label="theory BE band at U/2")
+    a.plot(Ug, [r["bb_delta"] / 2 for r in rows], "k--", lw=1, label="theory BB half gap")
+    a.plot(U, [m["delta"] / 2 for m in runs], "kx", label="DEM half gap")
+    top = 1.15 * max(max(m["delta"] for m in runs) / 2, 1.0)
+    for sl, ls in zip(PAPER_BE_SLOPES, ("-.", (0, (5, 2, 1, 2, 1, 2)))):
+        a.plot(Ug, np.minimum(sl * Ug / 2, 10 * top), linestyle=ls, color="0.5", lw=1, label=f"paper: slope {sl:g} in U/2")
+    a.axvline(th["U_split"], color="0.7", lw=0.8)
+    a.set_ylim(0, top)
+    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    a.set_ylabel("band thickness / d (each wall)")
+    a.legend(fontsize=6, ncol=2)
+    a = ax[0, 1]
+    a.errorbar(U, [m["stress_ratio"] for m in runs], yerr=[m["stress_ratio_se"] or 0 for m in runs], fmt="o",
+               color="C0", capsize=3, label="DEM")
+    a.plot(Ug, [r["be_stress_ratio"] if r["split"] else np.nan for r in rows], "k-", label="theory, bed + 2 BE bands")
+    a.plot(Ug, [r["bb_stress_ratio"] for r in rows], "k--", label="theory BB (no bed)")
+    a.axhline(th["plateau"], color="0.6", ls=":", label="theory rate-independent plateau")
+    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    a.set_ylabel("s/p")
+    a.legend(fontsize=7)
+    a = ax[1, 0]
+    a.errorbar(U, [m["whole"]["nu_centre"] for m in runs], yerr=[m["se"]["nu_centre"] for m in runs], fmt="o",
+               color="C0", capsize=3, label="DEM centre")
+    a.plot(Ug, [r["bb_centre_nu"] for r in rows], "k--", label="theory BB centre")
+    a.axhline(th["nu_bed"], color="C3", ls=":", label="nu_bed = 0.99 nu_s")
+    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    a.set_ylabel(r"$\nu$ at the centre")
+    a.legend(fontsize=7)
+    a = ax[1, 1]
+    a.errorbar(U, [m["whole"]["rate_ratio"] for m in runs], yerr=[m["se"]["rate_ratio"] for m in runs], fmt="o",
+               color="C0", capsize=3, label="DEM")
+    a.plot(Ug, [r.get("rate_ratio", np.nan) for r in rows], "k-", label="theory (its branch)")
+    a.axhline(BED_RATE_FRACTION, color="C3", ls=":", label="bed criterion of gather")
+    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    a.set_ylabel("centre shear rate / mean rate")
+    a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path_bands, dpi=90)
+    plt.close(fig)
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.5), sharey=True)
+    at = {r["U"]: r for r in rows}
+    for k, m in enumerate(runs):
+        p = m["profile"]
+        y = np.asarray(p["y"]) / m["delta"]
+        a1.plot(p["u_over_U"], y, ".", ms=2, color=f"C{k}", label=f"DEM U = {m['U']:g}")
+        a2.plot(p["nu"], y, "-", lw=0.7, color=f"C{k}", label=f"DEM U = {m['U']:g}")
+        tp = at[m["U"]].get("profile")
+        if tp:
+            yt = np.asarray(tp["y"]) / tp["delta"]
+            a1.plot(tp["u_over_U"], yt, "--", color=f"C{k}", lw=1)
+            a2.plot(tp["nu"], yt, "--", color=f"C{k}", lw=1)
+    a2.axvline(th["nu_bed"], color="0.5", ls=":", lw=1)
+    a1.set_xlabel("u/U")
+    a1.set_ylabel(r"$y/\delta$")
+    a2.set_xlabel(r"$\nu$")
+    a2.set_xlim(0.3, 0.7)
+    a1.set_ylim(-0.05, 1.05)
+    a1.legend(fontsize=7, title="dashed: theory (bed + 2 BE bands)", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path_profiles, dpi=90)
+    plt.close(fig)
+
+
+def to_json(res) -> str:
+    from .compare import to_json as tj
+
+    return tj(res)
+
+
+# ---------------------------------------------------------------------- command line
+def register(subparsers) -> None:
+    from .cli import _pos_int, _positive
+
+    p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
+                              "beside the theory's BE bands and the paper's slopes")
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished dem run folders (same H and material)")
+    p.add_argument("--out", default="out/bands", help="folder for bands.md, bands.json, bands.png, "
+                   "bands-profiles.png (default out/bands)")
+    p.add_argument("--groups", type=_pos_int("--groups"), default=GROUPS,
+                   help=f"time groups of production for the standard errors (default {GROUPS})")
+    p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,
+                   help=f"slab width in d (default {BIN_WIDTH:g})")
+    p.add_argument("--skip", type=float, default=0.0, help="time units of production left out at its start (default 0)")
+    p.add_argument("--rate-fraction", dest="rate_fraction", type=float, default=RATE_FRACTION,
+                   help=f"bed where du/dy is below this fraction of its wall value (default {RATE_FRACTION:g})")
+    p.add_argument("--smooth", type=_positive("--smooth"), default=SMOOTH,
+                   help=f"window of the shear rate and the nu running mean, d (default {SMOOTH:g})")
+    p.add_argument("--centre", type=_positive("--centre"), default=CENTRE,
+                   help=f"half-width of the central window, d (default {CENTRE:g})")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_bands)
+
+
+def cmd_bands(args) -> int:
+    if args.groups < 2:
+        raise ParameterError("--groups", args.groups, "must be an integer >= 2")
+    if not (math.isfinite(args.skip) and args.skip >= 0):
+        raise ParameterError("--skip", args.skip, "must be a finite time >= 0")
+    if not (0 < args.rate_fraction < 1):
+        raise ParameterError("--rate-fraction", args.rate_fraction, "must lie in (0, 1)")
+    from .runfolder import RunFolder
+
+    folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = analyse(folders, groups=args.groups, bin_width=args.bin_width, skip=args.skip,
+                  rate_fraction=args.rate_fraction, smooth=args.smooth, centre=args.centre, cache_dir=out)
+    md = markdown(res)
+    (out / "bands.md").write_text(md)
+    (out / "bands.json").write_text(to_json(res) + "\n")
+    plot(res, out / "bands.png", out / "bands-profiles.png")
+    files = [str(out / n) for n in ("bands.md", "bands.json", "bands.png", "bands-profiles.png")]
+    if args.json:
+        print(json.dumps({"files": files, **json.loads(to_json(res))}))
+    else:
+        print(md)
+        print("wrote " + ", ".join(files))
+    return 0
