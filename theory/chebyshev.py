@@ -60,6 +60,15 @@ def check_grid(N: int):
     return xi_t, E, ED
 
 
+@lru_cache(maxsize=64)
+def check_grid_stacked(N: int):
+    """(xi_t, [E; ED]): :func:`check_grid` with both matrices in one, for one product."""
+    xi_t, E, ED = check_grid(N)
+    E2 = np.vstack([E, ED])
+    E2.setflags(write=False)
+    return xi_t, E2
+
+
 def clenshaw_curtis(N: int) -> np.ndarray:
     """Clenshaw-Curtis weights on [-1, 1] at x_j = cos(pi j/N) (Trefethen's clencurt)."""
     theta = np.pi * np.arange(N + 1) / N

@@ -25,6 +25,7 @@ for plain callables).  Calibration fits the parameters of these forms.
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -69,38 +70,42 @@ class G0Paper:
         if not (0.4 < self.nu_s < 0.64):
             raise ParameterError("nu_s", self.nu_s, "must lie in (0.4, 0.64)")
 
-    def derivatives(self, nu, x=None):
+    def derivatives(self, nu, x=None, order: int = 2):
         """(g0, g0', g0'') at nu; ``x = nu_s - nu`` may be given exactly (near jamming nu_s - nu
-        computed from nu loses digits)."""
+        computed from nu loses digits).  ``order=1`` leaves out g0'' (returned as None).
+
+        With ``f = x q/D`` (``q = nu + nu_s - 0.8``, ``D = (nu_s - 0.4)^2``) the singular part is
+        ``(1 - f) 2/x = 2/x - 2q/D``, so ``g0 = f g_CS + 2/x - 2q/D``,
+        ``g0' = f' g_CS + f g_CS' + 2/x^2 - 2/D`` and ``g0'' = f'' g_CS + 2 f' g_CS' + f g_CS'' + 4/x^3``:
+        no cancellation between the two parts as nu -> nu_s.
+        """
         if isinstance(nu, float) and x is None:
             return self._scalar(nu)
         nu = np.asarray(nu, dtype=float)
         nus = self.nu_s
         if x is None:
             x = nus - nu
-        om = 1.0 - nu
-        om2 = om * om
-        om4 = om2 * om2
-        gcs = (2.0 - nu) / (2.0 * om2 * om)
-        gcs1 = (5.0 - 2.0 * nu) / (2.0 * om4)
-        gcs2 = (9.0 - 3.0 * nu) / (om4 * om)
+        iom = 1.0 / (1.0 - nu)
+        iom3 = iom * iom * iom
+        gcs = (1.0 - 0.5 * nu) * iom3           # (2 - nu)/(2 (1 - nu)^3)
+        gcs1 = (2.5 - nu) * iom3 * iom          # (5 - 2 nu)/(2 (1 - nu)^4)
         rx = 1.0 / x
-        gs = 2.0 * rx
-        gs1 = gs * rx
-        gs2 = 2.0 * gs1 * rx
-        D = (nus - 0.4) ** 2
-        f = x * (nu + nus - 0.8) / D
-        f1 = (0.8 - 2.0 * nu) / D
-        f2 = -2.0 / D
-        if nu.size and nu.min() <= 0.4:  # Carnahan-Starling below 0.4 (errata)
+        Dinv = 1.0 / (nus - 0.4) ** 2
+        q = nu + (nus - 0.8)
+        f = x * q * Dinv
+        f1 = (0.8 - 2.0 * nu) * Dinv
+        g = f * gcs + 2.0 * (rx - q * Dinv)
+        g1 = f1 * gcs + f * gcs1 + 2.0 * (rx * rx - Dinv)
+        g2 = None
+        if order >= 2:
+            gcs2 = (9.0 - 3.0 * nu) * iom3 * iom * iom  # (9 - 3 nu)/(1 - nu)^5
+            g2 = (2.0 * f1) * gcs1 + f * gcs2 - (2.0 * Dinv) * gcs + 4.0 * rx * rx * rx
+        if nu.size and nu.min() <= 0.4:  # Carnahan-Starling below 0.4 (errata): f = 1
             dilute = nu <= 0.4
-            f = np.where(dilute, 1.0, f)
-            f1 = np.where(dilute, 0.0, f1)
-            f2 = np.where(dilute, 0.0, f2)
-        a, b = gcs - gs, 1.0 - f
-        g = f * a + gs
-        g1 = f1 * a + f * gcs1 + b * gs1
-        g2 = f2 * a + 2 * f1 * (gcs1 - gs1) + f * gcs2 + b * gs2
+            g = np.where(dilute, gcs, g)
+            g1 = np.where(dilute, gcs1, g1)
+            if g2 is not None:
+                g2 = np.where(dilute, gcs2, g2)
         return g, g1, g2
 
     def _scalar(self, nu: float):
@@ -149,8 +154,9 @@ class F0Paper:
             nu = np.asarray(nu, dtype=float)
         K, K1 = self.bracket(nu, model.epsilon)
         R = math.sqrt(model.a2 / model.a3)
-        Kp = K ** (self.exponent - 1.0)
-        return R * Kp * K, R * self.exponent * Kp * K1
+        Kp = np.sqrt(K) if self.exponent == 1.5 else K ** (self.exponent - 1.0)
+        RKp = R * Kp
+        return RKp * K, (self.exponent * K1) * RKp
 
     def __call__(self, nu, model: "Model"):
         return self.derivatives(nu, model)[0]
@@ -237,12 +243,20 @@ class Model:
             raise ParameterError("bed_fraction", bed_fraction, "must lie in (0, 1)")
         self.bed_fraction = float(bed_fraction)
         self.nu_bed = self.bed_fraction * self.nu_s
+        self._w_bed = math.log(self.nu_s - self.nu_bed)  # the bed in the solver's unknown w
         self.J = J_of(e)
         self.M = M_of(e)
         self.a1 = 2.0 * (1.0 + e)
         self.a2 = 8.0 * self.J / (5.0 * SQRT_PI)
         self.a3 = 12.0 * (1.0 - epsilon**2) / SQRT_PI
         self.a4 = 4.0 * self.M / SQRT_PI
+        self._cA = self.a1**1.5 / self.a4
+        self._cB = math.sqrt(self.a1) / self.a2
+        self._cC = self.a3 * self.a2 * self.a1**-2.5
+        try:
+            self._g0_takes = frozenset(inspect.signature(self.g0_form.derivatives).parameters)
+        except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+            self._g0_takes = frozenset()
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
@@ -266,11 +280,15 @@ class Model:
     def f0(self, nu):
         return self.f0_form.derivatives(nu, self)[0]
 
-    def phi(self, nu, x=None):
-        """``phi = nu^2 g0`` and its first two derivatives (``x = nu_s - nu`` if known exactly)."""
+    def phi(self, nu, x=None, order: int = 2):
+        """``phi = nu^2 g0`` and its first two derivatives (``x = nu_s - nu`` if known exactly);
+        ``order=1`` leaves out phi'' (None)."""
         nu = np.asarray(nu, dtype=float)
-        g, g1, g2 = self.g0_form.derivatives(nu) if x is None else self._g0_x(nu, x)
-        return nu * nu * g, 2 * nu * g + nu * nu * g1, 2 * g + 4 * nu * g1 + nu * nu * g2
+        g, g1, g2 = self._g0(nu, x, order)
+        nu2 = nu * nu
+        ph1 = (2.0 * nu) * g + nu2 * g1
+        ph2 = None if order < 2 else 2.0 * g + (4.0 * nu) * g1 + nu2 * g2
+        return nu2 * g, ph1, ph2
 
     def f1(self, nu):
         return self.a1 * self.phi(nu)[0]
@@ -289,11 +307,14 @@ class Model:
         return 1.0 / self.f1(nu)
 
     # --- the ODE right-hand sides ------------------------------------------------------
-    def _g0_x(self, nu, x):
-        try:
+    def _g0(self, nu, x, order):
+        """(g0, g0', g0'' or None), passing x and order to forms that take them."""
+        takes = self._g0_takes
+        if "x" in takes and "order" in takes:
+            return self.g0_form.derivatives(nu, x=x, order=order)
+        if "x" in takes and x is not None:
             return self.g0_form.derivatives(nu, x=x)
-        except TypeError:  # a form that does not take x
-            return self.g0_form.derivatives(nu)
+        return self.g0_form.derivatives(nu)
 
     def interior(self, nu, x=None):
         """Functions of nu alone that make up the ODEs, with their nu-derivatives.
@@ -303,14 +324,25 @@ class Model:
         """
         ph, ph1, ph2 = self.phi(nu, x)
         f0, f01 = self.f0_form.derivatives(nu, self)
-        lp = ph1 / ph
-        A = self.a1**1.5 * ph**1.5 / (self.a4 * ph1)
+        A, B, C, lp = self._abc(ph, ph1, f0)
         A1 = A * (1.5 * lp - ph2 / ph1)
-        B = math.sqrt(self.a1) / (self.a2 * np.sqrt(ph))
-        B1 = -0.5 * B * lp
-        C = self.a3 * self.a2 * self.a1**-2.5 / (np.sqrt(ph) * f0)
+        B1 = (-0.5 * lp) * B
         C1 = C * (-0.5 * lp - f01 / f0)
         return A, A1, B, B1, C, C1
+
+    def interior_values(self, nu, x=None):
+        """``(A, B, C)`` of :meth:`interior` without the derivatives (cheaper)."""
+        ph, ph1, _ = self.phi(nu, x, order=1)
+        f0 = self.f0_form.derivatives(nu, self)[0]
+        return self._abc(ph, ph1, f0)[:3]
+
+    def _abc(self, ph, ph1, f0):
+        r = np.sqrt(ph)
+        ir = 1.0 / r
+        A = self._cA * (ph * r) / ph1    # a1^(3/2) phi^(3/2)/(a4 phi')
+        B = self._cB * ir                # a1^(1/2)/(a2 phi^(1/2))
+        C = (self._cC * ir) / f0         # a3 a2 a1^(-5/2)/(phi^(1/2) f0)
+        return A, B, C, ph1 / ph
 
     # --- simple shear ---------------------------------------------------------------
     def simple_shear(self, nu):

@@ -163,44 +163,50 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
-    w, Q, s, delta = _unpack(z, N)
+    w, Q = z[:n1], z[n1:2 * n1]
+    s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
     x = np.exp(w)
     nu = m.nu_s - x
-    A, A1, B, B1, C, C1 = m.interior(nu, x)
+    if jacobian:
+        A, A1, B, B1, C, C1 = m.interior(nu, x)
+    else:
+        A, B, C = m.interior_values(nu, x)
     Ax = A / x
-    F1 = -Q * Ax
-    F2 = s * s * B - C / s
+    F = np.empty((2, n1))
+    F[0] = Q * Ax                      # -dw/dxi / delta
+    F[1] = (s * s) * B - C * (1.0 / s)  # dQ/dxi / delta
+    PF = F @ P.T                       # both right-hand sides resampled at once
     R = np.empty(2 * n1 + 2)
-    R[:N] = PD @ w - delta * (P @ F1)
-    R[N:2 * N] = PD @ Q - delta * (P @ F2)
+    R[:2 * N] = (z[:2 * n1].reshape(2, n1) @ PD.T + np.array([[delta], [-delta]]) * PF).ravel()
     # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
-    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nu[0], s)
-    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, nu[N], s)
+    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, float(nu[0]), s)
+    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, float(nu[N]), s)
     iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
     R[iB] = Q[0] - qb
     R[iT] = Q[N] + qt
-    integral = W @ B
+    integral = float(W @ B)
     R[iU] = delta * s * integral + ub + ut - problem.U
     closure = problem.closure
     if closure == "bed_bottom":
-        R[iC] = w[0] - math.log(m.nu_s - m.nu_bed)
+        R[iC] = w[0] - m._w_bed
     elif closure == "bed_top":
-        R[iC] = w[N] - math.log(m.nu_s - m.nu_bed)
+        R[iC] = w[N] - m._w_bed
     else:
-        R[iC] = (6.0 / math.pi) * delta * (W @ nu) - problem.H
+        holdup = float(W @ nu)
+        R[iC] = (6.0 / math.pi) * delta * holdup - problem.H
     if not jacobian:
         return R, None
     n = 2 * n1 + 2
     Jm = np.zeros((n, n))
     # d/dw, d/dQ, d/ds, d/ddelta of the collocated ODE for w (dnu/dw = -x)
-    Jm[:N, :n1] = PD - delta * (P * (Q * (A1 + Ax)))
-    Jm[:N, n1:2 * n1] = delta * (P * Ax)
-    Jm[:N, 2 * n1 + 1] = -(P @ F1)
+    Jm[:N, :n1] = PD - P * (delta * (Q * (A1 + Ax)))
+    Jm[:N, n1:2 * n1] = P * (delta * Ax)
+    Jm[:N, 2 * n1 + 1] = PF[0]
     # ... and for Q
-    Jm[N:2 * N, :n1] = delta * (P * ((s * s * B1 - C1 / s) * x))
+    Jm[N:2 * N, :n1] = P * (delta * ((s * s) * B1 - C1 * (1.0 / s)) * x)
     Jm[N:2 * N, n1:2 * n1] = PD
-    Jm[N:2 * N, 2 * n1] = -delta * (P @ (2 * s * B + C / (s * s)))
-    Jm[N:2 * N, 2 * n1 + 1] = -(P @ F2)
+    Jm[N:2 * N, 2 * n1] = P @ ((-delta * 2.0 * s) * B - (delta / (s * s)) * C)
+    Jm[N:2 * N, 2 * n1 + 1] = -PF[1]
     # boundary rows
     Jm[iB, n1] = 1.0
     Jm[iB, 0] = qb_n * x[0]
@@ -208,7 +214,7 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     Jm[iT, 2 * n1 - 1] = 1.0
     Jm[iT, N] = -qt_n * x[N]
     Jm[iT, 2 * n1] = qt_s
-    Jm[iU, :n1] = -delta * s * W * B1 * x
+    Jm[iU, :n1] = (-delta * s) * (W * B1 * x)
     Jm[iU, 0] -= ub_n * x[0]
     Jm[iU, N] -= ut_n * x[N]
     Jm[iU, 2 * n1] = delta * integral + ub_s + ut_s
@@ -218,8 +224,8 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     elif closure == "bed_top":
         Jm[iC, N] = 1.0
     else:
-        Jm[iC, :n1] = -(6.0 / math.pi) * delta * W * x
-        Jm[iC, 2 * n1 + 1] = (6.0 / math.pi) * (W @ nu)
+        Jm[iC, :n1] = (-(6.0 / math.pi) * delta) * (W * x)
+        Jm[iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
     return R, Jm
 
 
@@ -227,8 +233,8 @@ FLUX_FLOOR = 1e-3  # fluxes are measured against max(|Q|, FLUX_FLOOR * s U), the
 
 
 def _flux_scale(problem: Problem, z, N) -> float:
-    nu, Q, s, delta = _unpack(z, N)
-    return max(float(np.max(np.abs(Q))), FLUX_FLOOR * abs(s) * problem.U, 1e-300)
+    Q = z[N + 1:2 * N + 2]
+    return max(float(np.abs(Q).max()), FLUX_FLOOR * abs(float(z[2 * N + 2])) * problem.U, 1e-300)
 
 
 def _scales(problem, z, N):
@@ -544,28 +550,33 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     residual is scaled by the size of its terms, each boundary residual by its own terms.
     """
     m = problem.model
-    w, Q, s, delta = _unpack(z, N)
-    nu = to_nu(problem, w)
-    _, E, ED = cheb.check_grid(N)
-    w_t, Q_t, dw_t, dQ_t = E @ w, E @ Q, ED @ w, ED @ Q
-    x_t = np.exp(w_t)
-    nu_t = m.nu_s - x_t
-    if np.any(nu_t <= 0):
+    n1 = N + 1
+    w, Q = z[:n1], z[n1:2 * n1]
+    s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
+    _, E2 = cheb.check_grid_stacked(N)
+    Mt = E2.shape[0] // 2
+    V = z[:2 * n1].reshape(2, n1) @ E2.T  # [w, Q] and their derivatives at the check points
+    w_t, dw_t, Q_t, dQ_t = V[0, :Mt], V[0, Mt:], V[1, :Mt], V[1, Mt:]
+    x_all = np.exp(np.concatenate((w_t, w)))  # check points, then the nodes (for the integral)
+    nu_all = m.nu_s - x_all
+    if (nu_all <= 0).any():
         return math.inf
-    A, _, B, _, C, _ = m.interior(nu_t, x_t)
+    A_all, B_all, C_all = m.interior_values(nu_all, x_all)
+    A, B, C, x_t = A_all[:Mt], B_all[:Mt], C_all[:Mt], x_all[:Mt]
     qs = _flux_scale(problem, z, N)
     Ax = A / x_t
-    r1 = np.max(np.abs(dw_t + delta * Q_t * Ax)) / max(delta * float(np.max(np.abs(Ax))) * qs, 1e-300)
-    prod, diss = delta * s * s * B, delta * C / s
-    r2 = np.max(np.abs(dQ_t - (prod - diss))) / np.max(prod + diss)
-    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[0], s)
-    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[-1], s)
+    r1 = float(np.abs(dw_t + delta * Q_t * Ax).max()) / max(delta * float(Ax.max()) * qs, 1e-300)
+    prod, diss = (delta * s * s) * B, (delta / s) * C
+    r2 = float(np.abs(dQ_t - (prod - diss)).max()) / float((prod + diss).max())
+    nu = nu_all[Mt:]
+    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, float(nu[0]), s)
+    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, float(nu[-1]), s)
     W = cheb.grid(N)[2]
-    u_int = delta * s * (W @ m.interior(nu, np.exp(w))[2])
+    u_int = delta * s * float(W @ B_all[Mt:])
     rb = [abs(Q[0] - qb) / qs, abs(Q[-1] + qt) / qs,
           abs(u_int + ub + ut - problem.U) / max(problem.U, 1e-300)]
     if problem.closure == "holdup":
-        rb.append(abs((6 / math.pi) * delta * (W @ nu) - problem.H) / problem.H)
+        rb.append(abs((6 / math.pi) * delta * float(W @ nu) - problem.H) / problem.H)
     else:
         i = 0 if problem.closure == "bed_bottom" else -1
         rb.append(abs(nu[i] - m.nu_bed) / m.nu_bed)
