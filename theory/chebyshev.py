@@ -137,7 +137,15 @@ def _coefficient_matrix(N: int) -> np.ndarray:
 
 def tail(values: np.ndarray) -> float:
     """Largest magnitude among the last three Chebyshev coefficients: a resolution gauge."""
-    return float(np.abs(coefficients(values)[-3:]).max())
+    return float(np.abs(tail_matrix(len(values) - 1) @ np.asarray(values, dtype=float)).max())
+
+
+@lru_cache(maxsize=64)
+def tail_matrix(N: int) -> np.ndarray:
+    """The last three rows of the coefficient matrix: nodal values -> the last three coefficients."""
+    T = np.ascontiguousarray(_coefficient_matrix(N)[-3:])
+    T.setflags(write=False)
+    return T
 
 
 def cumulative(values: np.ndarray) -> np.ndarray:

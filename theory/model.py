@@ -154,7 +154,10 @@ class F0Paper:
             nu = np.asarray(nu, dtype=float)
         K, K1 = self.bracket(nu, model.epsilon)
         R = math.sqrt(model.a2 / model.a3)
-        Kp = np.sqrt(K) if self.exponent == 1.5 else K ** (self.exponent - 1.0)
+        if isinstance(K, float):
+            Kp = K ** (self.exponent - 1.0)
+        else:
+            Kp = np.sqrt(K) if self.exponent == 1.5 else K ** (self.exponent - 1.0)
         RKp = R * Kp
         return RKp * K, (self.exponent * K1) * RKp
 

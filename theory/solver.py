@@ -64,6 +64,7 @@ MAX_ITER = 40             # Newton iterations per resolution level
 DAMPING_MIN = 1.0 / 1024  # smallest damping factor before declaring failure
 FULL_STEP_BELOW = 1e-3    # scaled Newton steps this small are taken without a damping test
 CHORD_CONTRACTION = 0.2   # chord steps (reused Jacobian) go on while each is 5x smaller than the last
+STOP_FACTOR = 0.1         # ... and stop once the error they leave is estimated below 0.1 tol
 ROUNDOFF_STEP = 1e-6      # profile steps below this that no longer shrink are taken as roundoff
 FRACTION_TO_BOUNDARY = 0.9  # a damped step stops this fraction of the way to nu = 0, s = 0 or delta = 0
 RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ...
@@ -257,7 +258,7 @@ def _max_step(problem, z, dz, N):
     n1 = N + 1
     w, dw = z[:n1], dz[:n1]
     alpha = 1.0
-    big = float(np.max(np.abs(dw)))
+    big = float(np.abs(dw).max())
     if big > MAX_LOG_STEP:
         alpha = MAX_LOG_STEP / big
     up = dw > 0  # nu > 0  <=>  w < ln(nu_s)
@@ -277,7 +278,7 @@ def _factor(Jm):
     """LU factors of the Newton matrix (LAPACK getrf, without scipy's per-call checks), or
     None if it is singular or not finite."""
     lu, piv, info = _GETRF(Jm)
-    if info != 0 or not np.all(np.isfinite(lu)):
+    if info != 0 or not np.isfinite(lu).all():
         return None
     return lu, piv
 
@@ -297,7 +298,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
     """
     z = z0.copy()
     R, Jm = residual(problem, z, N)
-    if not np.all(np.isfinite(R)):
+    if not np.isfinite(R).all():
         return z, "out_of_domain", 0, None
     lu, fresh, prev = None, True, math.inf
     for it in range(1, max_iter + 1):
@@ -307,20 +308,26 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
                 return z, "singular", it, None
         dz = -_lu_solve(lu, R)
         sc = _scales(problem, z, N)
-        norm = float(np.max(np.abs(dz) / sc))
+        norm = float((np.abs(dz) / sc).max())
         if not fresh and not norm <= CHORD_CONTRACTION * prev:
             R, Jm = residual(problem, z, N)
             lu, fresh = _factor(Jm), True
             if lu is None:
                 return z, "singular", it, None
             dz = -_lu_solve(lu, R)
-            norm = float(np.max(np.abs(dz) / sc))
+            norm = float((np.abs(dz) / sc).max())
         if not math.isfinite(norm):
             return z, "singular", it, lu
         alpha = min(1.0, _max_step(problem, z, dz, N))
         if alpha == 1.0 and norm < FULL_STEP_BELOW:
             z = z + dz
             if norm < tol:
+                return z, "converged", it, lu
+            # the error left after this step is about theta/(1 - theta) times it, theta the
+            # contraction of the last two steps (Hairer & Wanner's stopping rule for simplified
+            # Newton): stop when that is well below tol, without computing the next step
+            theta = norm / prev  # prev is inf after a damped step or at the start: no estimate
+            if 0.0 < theta < CHORD_CONTRACTION and theta * norm / (1.0 - theta) < STOP_FACTOR * tol:
                 return z, "converged", it, lu
             # at roundoff: the profile steps have stopped shrinking near jamming, where the
             # conditioning limits w, while s and delta are already converged
@@ -330,7 +337,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             prev = norm
             R, _ = residual(problem, z, N, jacobian=False)
             fresh = False
-            if not np.all(np.isfinite(R)):
+            if not np.isfinite(R).all():
                 return z, "out_of_domain", it, lu
             continue
         if not fresh:  # a large step: take it with the Jacobian of this point
@@ -339,7 +346,7 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             if lu is None:
                 return z, "singular", it, None
             dz = -_lu_solve(lu, R)
-            norm = float(np.max(np.abs(dz) / sc))
+            norm = float((np.abs(dz) / sc).max())
             alpha = min(1.0, _max_step(problem, z, dz, N))
         while True:
             if alpha < DAMPING_MIN:
@@ -348,9 +355,9 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             trial = z + alpha * dz
             with np.errstate(all="ignore"):
                 Rt, _ = residual(problem, trial, N, jacobian=False)
-            if np.all(np.isfinite(Rt)):
+            if np.isfinite(Rt).all():
                 dbar = _lu_solve(lu, Rt)
-                if float(np.max(np.abs(dbar) / sc)) <= (1.0 - alpha / 4.0) * norm:
+                if float((np.abs(dbar) / sc).max()) <= (1.0 - alpha / 4.0) * norm:
                     break
             alpha /= 2.0
         z = trial
@@ -397,7 +404,7 @@ class Solution:
         if self._problem is None or not self.nu.size or self._z is None:
             return False
         x = self._x()  # nu_s - nu, exact even where nu rounds to nu_s
-        return bool(np.all((self.nu > 0) & (x > 0)) and self.stress_ratio > 0 and self.thickness > 0)
+        return bool(((self.nu > 0) & (x > 0)).all() and self.stress_ratio > 0 and self.thickness > 0)
 
     def _x(self):
         """nu_s - nu at the nodes, exactly (from the unknown w = ln(nu_s - nu))."""
@@ -605,9 +612,12 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
 
 def _resolution(problem, z, N) -> float:
     """Last Chebyshev coefficients of nu relative to nu, and of Q relative to the flux scale."""
-    w, Q, _, _ = _unpack(z, N)
-    nu = to_nu(problem, w)
-    return max(cheb.tail(nu) / float(np.mean(nu)), cheb.tail(Q) / _flux_scale(problem, z, N))
+    n1 = N + 1
+    V = np.empty((n1, 2))
+    V[:, 0] = to_nu(problem, z[:n1])
+    V[:, 1] = z[n1:2 * n1]
+    t = np.abs(cheb.tail_matrix(N) @ V).max(axis=0)  # the last three coefficients of each
+    return max(float(t[0]) / float(V[:, 0].mean()), float(t[1]) / _flux_scale(problem, z, N))
 
 
 def _nodes_needed(problem, z, N, tol) -> int:
@@ -808,21 +818,34 @@ def _tangent(problem: Problem, attr: str, value: float, sol: Solution) -> np.nda
         R1, _ = residual(_with(problem, attr, value + h), sol._z, N, jacobian=False)
         dR = (R1 - R0) / h
     t = -_lu_solve(sol._lu, dR)
-    return t if np.all(np.isfinite(t)) else None
+    return t if np.isfinite(t).all() else None
 
 
-def _predict(prev, target, nu_s):
-    """Quadratic extrapolation from the last converged points and their tangents."""
+def _predict(prev, target, nu_s, log=False):
+    """Extrapolation from the last converged points and their tangents: the cubic Hermite
+    polynomial through the last two (value, tangent) pairs, or the tangent line from one; in
+    ln(value) when ``log`` (U and H, along which the solutions vary like powers)."""
     v1, z1, N1, t1 = prev[-1]
-    h = target - v1
     if t1 is None:
         return z1, N1
-    z = z1 + h * t1
-    if len(prev) == 2 and prev[-2][3] is not None and prev[-2][2] == N1 and prev[-2][0] != v1:
-        v0, _, _, t0 = prev[-2]
-        z = z + 0.5 * h * h * (t1 - t0) / (v1 - v0)
+    log = log and v1 > 0 and target > 0
+    if len(prev) == 2 and prev[-2][3] is not None and prev[-2][2] == N1 and prev[-2][0] != v1 \
+            and (not log or prev[-2][0] > 0):
+        v0, z0, _, t0 = prev[-2]
+        if log:
+            v0, v1, target, t0, t1 = math.log(v0), math.log(v1), math.log(target), v0 * t0, v1 * t1
+        D = v1 - v0
+        tau = (target - v0) / D
+        tau2 = tau * tau
+        tau3 = tau2 * tau
+        z = ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * t0
+             + (3 * tau2 - 2 * tau3) * z1 + ((tau3 - tau2) * D) * t1)
+    elif log:
+        z = z1 + (math.log(target / v1) * v1) * t1
+    else:
+        z = z1 + (target - v1) * t1
     w, _, s, delta = _unpack(z, N1)
-    if not (s > 0 and delta > 0 and np.all(w < math.log(nu_s))):
+    if not (s > 0 and delta > 0 and (w < math.log(nu_s)).all()):
         return z1, N1
     return z, N1
 
@@ -845,7 +868,7 @@ def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", 
         elif not prev:
             sol = _solve_with_fallback(p, case, par, tol, None, max_nodes, None, limit, t0)
         else:
-            sol = _step_to(problem, case, par, attr, target, prev, tol, max_nodes, 0)
+            sol = _step_to(problem, case, par, attr, target, prev, tol, max_nodes, 0, p)
         sol.solve_time = time.perf_counter() - t0
         if attr == "U":
             sol.limit = limit
@@ -855,9 +878,10 @@ def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", 
     return sols
 
 
-def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth):
-    p = _with(problem, attr, target)
-    guess, N = _predict(prev, target, p.model.nu_s)
+def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth, p=None):
+    if p is None:
+        p = _with(problem, attr, target)
+    guess, N = _predict(prev, target, p.model.nu_s, log=attr in ("U", "H"))
     sol = _solve_problem(p, case, par, guess, N, tol, max_nodes)
     if sol.converged or depth >= CONTINUATION_HALVINGS:
         return sol
@@ -867,7 +891,7 @@ def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth):
     if not half.converged:
         return sol
     prev2 = (prev + [(mid, half._z, half.nodes - 1, _tangent(_with(problem, attr, mid), attr, mid, half))])[-2:]
-    return _step_to(problem, case, par, attr, target, prev2, tol, max_nodes, depth + 1)
+    return _step_to(problem, case, par, attr, target, prev2, tol, max_nodes, depth + 1, p)
 
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
