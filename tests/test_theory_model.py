@@ -59,6 +59,30 @@ def test_g0_derivatives_match_finite_differences():
         assert [float(a[0]) for a in arr] == pytest.approx([v, d1, d2], rel=1e-14)
 
 
+def test_g0_rearranged_singular_part_matches_the_printed_blend():
+    """g0 = f g_CS + (1 - f) 2/(nu_s - nu) written out as printed (errata), against the code's
+    rearrangement without cancellation, over the dense branch and within 1e-9 of nu_s."""
+    nus = 0.587
+    g = G0Paper(nus)
+    D = (nus - 0.4) ** 2
+    for nu in (0.41, 0.5, 0.58, nus - 1e-6, nus - 1e-9):
+        x = nus - nu
+        f = (nu ** 2 - 0.8 * nu + nus * (0.8 - nus)) / (0.8 * nus - 0.16 - nus ** 2)
+        printed = f * (2 - nu) / (2 * (1 - nu) ** 3) + (1 - f) * 2 / x
+        assert f == pytest.approx(x * (nu + nus - 0.8) / D, rel=1e-6)
+        assert g.derivatives(np.array([nu]), x=np.array([x]))[0][0] == pytest.approx(printed, rel=1e-9)
+
+
+def test_scalar_points_agree_with_the_array_forms():
+    """The boundary conditions' float-only paths against the array paths (whose derivatives are
+    checked against finite differences above)."""
+    m = Model()
+    g, f = m.g0_form, m.f0_form
+    for nu in (0.1, 0.4, 0.45, 0.55, 0.58, 0.587 - 1e-7):
+        assert g.point(nu) == pytest.approx([a[0] for a in g.derivatives(np.array([nu]))[:2]], rel=1e-13)
+        assert f.point(nu, m) == pytest.approx([a[0] for a in f.derivatives(np.array([nu]), m)], rel=1e-13)
+
+
 def test_f0_derivative_and_divergence_at_064():
     m = Model()
     f = m.f0_form

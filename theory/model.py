@@ -80,7 +80,8 @@ class G0Paper:
         no cancellation between the two parts as nu -> nu_s.
         """
         if isinstance(nu, float) and x is None:
-            return self._scalar(nu)
+            vals = self.derivatives(np.array([nu]), order=order)
+            return tuple(None if v is None else float(v[0]) for v in vals)
         nu = np.asarray(nu, dtype=float)
         nus = self.nu_s
         if x is None:
@@ -108,21 +109,20 @@ class G0Paper:
                 g2 = np.where(dilute, gcs2, g2)
         return g, g1, g2
 
-    def _scalar(self, nu: float):
-        """The same as :meth:`derivatives` for one float, without numpy overhead."""
-        nus = self.nu_s
+    def point(self, nu: float):
+        """(g0, g0') at one float, the values the boundary conditions need, without numpy."""
         om = 1.0 - nu
-        gcs, gcs1, gcs2 = (2.0 - nu) / (2.0 * om**3), (5.0 - 2.0 * nu) / (2.0 * om**4), (9.0 - 3.0 * nu) / om**5
+        iom3 = 1.0 / (om * om * om)
+        gcs, gcs1 = (1.0 - 0.5 * nu) * iom3, (2.5 - nu) * iom3 / om
+        if nu <= 0.4:
+            return gcs, gcs1
+        nus = self.nu_s
         x = nus - nu
-        gs, gs1, gs2 = 2.0 / x, 2.0 / x**2, 4.0 / x**3
-        if nu > 0.4:
-            D = (nus - 0.4) ** 2
-            f, f1, f2 = x * (nu + nus - 0.8) / D, (0.8 - 2.0 * nu) / D, -2.0 / D
-        else:
-            f, f1, f2 = 1.0, 0.0, 0.0
-        return (f * gcs + (1 - f) * gs,
-                f1 * (gcs - gs) + f * gcs1 + (1 - f) * gs1,
-                f2 * (gcs - gs) + 2 * f1 * (gcs1 - gs1) + f * gcs2 + (1 - f) * gs2)
+        Dinv = 1.0 / (nus - 0.4) ** 2
+        q = nu + (nus - 0.8)
+        f = x * q * Dinv
+        return (f * gcs + 2.0 * (1.0 / x - q * Dinv),
+                (0.8 - 2.0 * nu) * Dinv * gcs + f * gcs1 + 2.0 * (1.0 / (x * x) - Dinv))
 
     def __call__(self, nu):
         return self.derivatives(nu)[0]
@@ -160,6 +160,14 @@ class F0Paper:
             Kp = np.sqrt(K) if self.exponent == 1.5 else K ** (self.exponent - 1.0)
         RKp = R * Kp
         return RKp * K, (self.exponent * K1) * RKp
+
+    def point(self, nu: float, model: "Model"):
+        """(f0, f0') at one float, without numpy."""
+        c = self.coeff * (1.0 - model.epsilon)
+        gap = self.nu_c - nu
+        K = 1.0 + c * (nu - self.nu_0) / gap
+        RKp = math.sqrt(model.a2 / model.a3) * K ** (self.exponent - 1.0)
+        return RKp * K, self.exponent * c * (self.nu_c - self.nu_0) / (gap * gap) * RKp
 
     def __call__(self, nu, model: "Model"):
         return self.derivatives(nu, model)[0]
@@ -371,9 +379,11 @@ class Model:
     def _point(self, nu: float):
         """Scalars at one boundary value of nu: (g0, g0', phi, phi', f0, f0')."""
         nu = float(nu)
-        g, g1, _ = self.g0_form.derivatives(nu)
-        f0, f01 = self.f0_form.derivatives(nu, self)
-        return float(g), float(g1), nu * nu * g, 2 * nu * g + nu * nu * g1, float(f0), float(f01)
+        gp, fp = getattr(self.g0_form, "point", None), getattr(self.f0_form, "point", None)
+        g, g1 = gp(nu) if gp is not None else self.g0_form.derivatives(nu)[:2]
+        f0, f01 = fp(nu, self) if fp is not None else self.f0_form.derivatives(nu, self)
+        g, g1, f0, f01 = float(g), float(g1), float(f0), float(f01)
+        return g, g1, nu * nu * g, 2 * nu * g + nu * nu * g1, f0, f01
 
     def erodible_flux(self, nu, s):
         """Q_E of Eq. (10) with d/L: ``-2 p T^(1/2) [3 M (1 - epsilon) d/(pi L)]^(1/2)``.

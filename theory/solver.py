@@ -556,6 +556,11 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     grid of cell centres that avoids every node, where the ODEs were never imposed; each ODE
     residual is scaled by the size of its terms, each boundary residual by its own terms.
     """
+    return _residual_check(problem, z, N)[0]
+
+
+def _residual_check(problem: Problem, z: np.ndarray, N: int):
+    """:func:`residual_check` and the two slip velocities it evaluates on the way."""
     m = problem.model
     n1 = N + 1
     w, Q = z[:n1], z[n1:2 * n1]
@@ -567,7 +572,7 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     x_all = np.exp(np.concatenate((w_t, w)))  # check points, then the nodes (for the integral)
     nu_all = m.nu_s - x_all
     if (nu_all <= 0).any():
-        return math.inf
+        return math.inf, math.nan, math.nan
     A_all, B_all, C_all = m.interior_values(nu_all, x_all)
     A, B, C, x_t = A_all[:Mt], B_all[:Mt], C_all[:Mt], x_all[:Mt]
     qs = _flux_scale(problem, z, N)
@@ -587,11 +592,11 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     else:
         i = 0 if problem.closure == "bed_bottom" else -1
         rb.append(abs(nu[i] - m.nu_bed) / m.nu_bed)
-    return float(max(r1, r2, *rb))
+    return float(max(r1, r2, *rb)), float(ub), float(ut)
 
 
 def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
-                    message=None, limit=None, lu=None) -> Solution:
+                    message=None, limit=None, lu=None, slips=None) -> Solution:
     m = problem.model
     sol = Solution(case=case, U=problem.U, params=params, status=status,
                    message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
@@ -602,10 +607,12 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
         sol._z = z
         sol.stress_ratio, sol.thickness = float(s), float(delta)
         sol.y = delta * cheb.grid(N)[0]
-        sol.nu, sol.Q = nu.copy(), Q.copy()
-        if sol.physical:
-            sol.slip_bottom = float(_flux_and_slip(m, problem.bottom, nu[0], s)[1][0])
-            sol.slip_top = float(_flux_and_slip(m, problem.top, nu[-1], s)[1][0])
+        sol.nu, sol.Q = nu, Q.copy()
+        if slips is not None:  # from the residual check, at the same state
+            sol.slip_bottom, sol.slip_top = slips
+        elif sol.physical:
+            sol.slip_bottom = float(_flux_and_slip(m, problem.bottom, float(nu[0]), float(s))[1][0])
+            sol.slip_top = float(_flux_and_slip(m, problem.top, float(nu[-1]), float(s))[1][0])
     sol.solve_time = time.perf_counter() - t0
     return sol
 
@@ -674,11 +681,12 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
                 return _build_solution(problem, case, params, z, N, "resolution", total, t0, res, message=msg)
             N_new = min(cap, max(N + 4, min(_nodes_needed(problem, z, N, tol), 2 * N)))
             z, N = resample(z, N, N_new), N_new
-        check = residual_check(problem, z, N)
+        check, ub, ut = _residual_check(problem, z, N)
     limit = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
     status = "converged" if check <= limit else "residual"
     msg = None if status == "converged" else f"{TERMINATION_MESSAGES['residual']} Residual {check:.1e} > {limit:.0e}."
-    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu, message=msg)
+    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu, message=msg,
+                          slips=(ub, ut) if status == "converged" else None)
     sol.residual = check
     return sol
 
