@@ -11,26 +11,31 @@ tangent to the top wall spheres (``delta``, the centre-plane gap less one diamet
 :mod:`comparison.compare`.  ``u`` is the mean flow velocity, ``nu`` the volume fraction.
 
 Definitions of the thickness ``b`` of the band at one wall (each is measured from the wall
-towards the centre; a profile sheared uniformly across the gap gives ``b = delta/2`` by every
-definition, so the two bands fill the gap; ``rate`` and ``nu`` are at most ``delta/2``, while
-``integral`` and ``u90`` exceed it when the shear is concentrated towards the centre):
+towards the unsheared region; a profile sheared uniformly across the gap gives ``b = delta/2``
+by every definition, so the two bands fill the gap; the unsheared region, the *plug*, need not
+be central: the DEM may put it against one wall):
 
+``rate``
+    the local shear rate is the velocity difference over ``smooth`` (1 d) centred on y; from
+    each wall the band ends where the rate first falls below ``rate_fraction`` (0.5) of its
+    value at that wall (the rate over the first ``smooth``).  A wall whose own rate is below
+    ``rate_fraction`` of the largest rate in the gap moves with the plug: ``b = 0``.  The plug
+    lies between the two band edges; none (both ``b = delta/2``) when they leave less than
+    ``2 smooth`` between them.
 ``integral``
-    ``b = 2 int_0^{delta/2} (u_c - u)/(u_c - u_w) dy`` for the bottom band (mirrored for the
-    top), with ``u_w`` the velocity of the flowing material at the wall plane and ``u_c`` the
-    mean velocity over the central window.  A linear band of thickness b below a plateau gives
-    exactly b; a linear profile across the gap gives delta/2.
+    ``b = 2 int_0^{y_p} (u_p - u)/(u_p - u_w) dy`` for the bottom band (mirrored for the top),
+    with ``u_w`` the velocity of the flowing material at the wall plane, ``u_p`` the mean
+    velocity of the plug and ``y_p`` its middle (without a plug: the mean over the central
+    window and delta/2).  A linear band of thickness b next to a plug gives exactly b.
 ``u90``
     ``y90 / 0.9``, with ``y90`` the distance from the wall at which the velocity has changed by
-    90 % of its jump ``u_c - u_w``; divided by 0.9 so that a linear band gives its thickness.
-``rate``
-    the local shear rate is the velocity difference over ``smooth`` (1 d) centred on y, its
-    wall value that over the first ``smooth`` next to the wall; the bed is the connected
-    central region where the rate is below ``rate_fraction`` (0.5) of the wall value, and the
-    band ends where it begins.  No such central region: ``b = delta/2``.
+    90 % of its jump ``u_p - u_w``; divided by 0.9 so that a linear band gives its thickness.
+    (``integral`` and ``u90`` are not measured at a wall whose jump is below ``MIN_JUMP`` of
+    the whole velocity difference: it moves with the plug.)
 ``nu``
-    the bed is the connected central region where nu (running mean over ``smooth``) is at
-    least ``nu_bed``; the band ends where it begins.  Centre below ``nu_bed``: ``b = delta/2``.
+    the dense region is the widest connected region (at least ``2 smooth``) where nu, as a
+    running mean over ``smooth``, is at least ``nu_bed``; the band ends where it begins.  No
+    such region: ``b = delta/2``.
 
 Also: the centre volume fraction (mean over the central window, ``|y - delta/2| <=
 centre``, 2 d), the centre shear rate (least-squares slope of u there) and its ratio to the
@@ -63,6 +68,9 @@ CENTRE = 2.0
 U_FRACTION = 0.9
 GROUPS = 8
 BIN_WIDTH = 0.25
+#: A band whose velocity jump is below this share of the whole difference is not measured
+#: (integral, u90): its wall moves with the plug.
+MIN_JUMP = 0.1
 #: A bed at exactly nu_bed (the theory's) counts as dense despite the rounding of its running mean.
 NU_ROUNDING = 1e-9
 #: The sweeps' bed criterion: centre shear rate below this fraction of the mean rate.
@@ -84,13 +92,16 @@ def _number(name, value, lo=None, hi=None, allowed=""):
 # ---------------------------------------------------------------------- one profile
 def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=SMOOTH, centre=CENTRE,
                 u_fraction=U_FRACTION) -> dict:
-    """Band thickness at each wall by every definition, and the centre numbers, of one profile.
+    """Band thickness at each wall by every definition, the plug and the centre numbers, of one
+    profile.
 
     ``y``: bin centres in the theory frame (bins outside [0, delta] are ignored), ``u``: flow
     velocity, ``nu``: volume fraction, ``delta``: the gap.  Returns ``bottom`` and ``top``
-    (definition -> thickness), ``band`` (their mean), ``u_wall_bottom``, ``u_wall_top``,
-    ``u_centre``, ``nu_centre``, ``rate_centre``, ``rate_mean``, ``rate_ratio``,
-    ``bed_by_rate``, ``bed_by_nu``.
+    (definition -> thickness), ``band`` (their mean), ``plug`` (the unsheared region: ``lo``,
+    ``hi``, ``width``, ``u``, ``nu``, ``rate_ratio``, or None), ``dense`` (the region of
+    nu >= nu_bed, or None), ``jump_bottom``/``jump_top`` (share of the velocity difference
+    across each band), ``u_wall_bottom``, ``u_wall_top``, ``u_centre``, ``nu_centre``,
+    ``rate_centre``, ``rate_mean``, ``rate_ratio``, ``bed_by_rate``, ``bed_by_nu``.
     """
     delta = _number("delta", delta, 0, None, "must be a finite gap > 0, in d")
     nu_bed = _number("nu_bed", nu_bed, 0, 1, "must lie in (0, 1)")
@@ -107,7 +118,7 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
     y, u, nu = y[m], u[m], nu[m]
     o = np.argsort(y)
     y, u, nu = y[o], u[o], nu[o]
-    if np.max(np.diff(y)) > max(smooth, centre):
+    if np.max(np.diff(y)) > min(smooth, centre):
         raise ParameterError("profile", float(np.max(np.diff(y))), f"bins must be finer than smooth and centre "
                              f"({min(smooth, centre):g} d)")
     h = min(0.01, delta / 4000)
@@ -115,21 +126,56 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
     uf = _extrapolate(g, y, u)
     nf = _extrapolate(g, y, nu)
     win = np.abs(g - delta / 2) <= centre
-    u_c = float(np.trapezoid(uf[win], g[win]) / (g[win][-1] - g[win][0]))
+    u_mid = float(np.trapezoid(uf[win], g[win]) / (g[win][-1] - g[win][0]))
     nu_c = float(np.trapezoid(nf[win], g[win]) / (g[win][-1] - g[win][0]))
     wb = np.abs(y - delta / 2) <= centre
     rate_c = float(np.polyfit(y[wb], u[wb], 1)[0]) if wb.sum() >= 2 else math.nan
     u_w0, u_w1 = float(uf[0]), float(uf[-1])
     rate_mean = (u_w1 - u_w0) / delta
     ratio = rate_c / rate_mean if rate_mean != 0 else math.nan
-    half = g <= delta / 2 + 1e-12
-    out = {}
-    for side, gg, uu, nn, uw in (("bottom", g[half], uf[half], nf[half], u_w0),
-                                 ("top", delta - g[::-1][half], uf[::-1][half], nf[::-1][half], u_w1)):
-        out[side] = _one_side(gg, uu, nn, uw, u_c, delta, g, uf, nf, side, nu_bed=nu_bed,
-                              rate_fraction=rate_fraction, smooth=smooth, u_fraction=u_fraction)
+    # shear rate over `smooth`, centred (the window inside the gap: nearest value within smooth/2 of a wall)
+    yc = np.clip(g, smooth / 2, delta - smooth / 2)
+    rate = (np.interp(yc + smooth / 2, g, uf) - np.interp(yc - smooth / 2, g, uf)) / smooth
+    r_ref = float(np.max(np.abs(rate)))
+    plug = _plug(g, rate, r_ref, rate_fraction, smooth, delta)
+    nus = _running_mean(g, nf, smooth, delta)
+    dense = _longest_run(g, nus >= nu_bed - NU_ROUNDING, 2 * smooth)
+    if plug is not None:
+        sel = (g >= plug[0]) & (g <= plug[1])
+        span = g[sel][-1] - g[sel][0]
+        u_p = float(np.trapezoid(uf[sel], g[sel]) / span)
+        y_p = 0.5 * (plug[0] + plug[1])
+        r_p = (np.interp(plug[1], g, uf) - np.interp(plug[0], g, uf)) / (plug[1] - plug[0])
+        plug_info = {"lo": plug[0], "hi": plug[1], "width": plug[1] - plug[0], "u": u_p,
+                     "nu": float(np.trapezoid(nf[sel], g[sel]) / span),
+                     "rate_ratio": float(r_p / rate_mean) if rate_mean else math.nan}
+    else:
+        u_p, y_p, plug_info = u_mid, delta / 2, None
+    out = {"bottom": {}, "top": {}}
+    total = u_w1 - u_w0
+    jumps = {"bottom": (u_p - u_w0) / total if total else math.nan,
+             "top": (u_w1 - u_p) / total if total else math.nan}
+    for side in ("bottom", "top"):
+        if side == "bottom":
+            s, uu, uw, sel = g, uf, u_w0, g <= y_p
+        else:
+            s, uu, uw, sel = delta - g[::-1], uf[::-1], u_w1, (delta - g[::-1]) <= delta - y_p
+        res = out[side]
+        jump = u_p - uw
+        if not (abs(jumps[side]) >= MIN_JUMP):
+            res["integral"] = res["u90"] = math.nan      # this wall moves with the plug: no band to measure
+        else:
+            f = (uu[sel] - uw) / jump                    # 0 at the wall, 1 in the plug
+            res["integral"] = float(2.0 * np.trapezoid(1.0 - f, s[sel]))
+            k = np.nonzero(f >= u_fraction)[0]
+            res["u90"] = float(s[sel][k[0]] / u_fraction) if len(k) else math.nan
+        res["rate"] = (plug[0] if side == "bottom" else delta - plug[1]) if plug is not None else delta / 2
+        res["nu"] = (dense[0] if side == "bottom" else delta - dense[1]) if dense is not None else delta / 2
     out["band"] = {k: 0.5 * (out["bottom"][k] + out["top"][k]) for k in DEFINITIONS}
-    out.update(u_wall_bottom=u_w0, u_wall_top=u_w1, u_centre=u_c, nu_centre=nu_c, rate_centre=rate_c,
+    out.update(plug=plug_info, dense=None if dense is None else {"lo": dense[0], "hi": dense[1],
+                                                                 "width": dense[1] - dense[0]},
+               jump_bottom=jumps["bottom"], jump_top=jumps["top"], rate_reference=r_ref,
+               u_wall_bottom=u_w0, u_wall_top=u_w1, u_centre=u_mid, nu_centre=nu_c, rate_centre=rate_c,
                rate_mean=rate_mean, rate_ratio=ratio, delta=delta, nu_bed=nu_bed,
                bed_by_rate=bool(abs(ratio) < BED_RATE_FRACTION), bed_by_nu=bool(nu_c >= nu_bed - NU_ROUNDING))
     return out
@@ -142,48 +188,54 @@ def _extrapolate(x, xp, fp):
     return fp[j] + t * (fp[j + 1] - fp[j])
 
 
-def _one_side(s, u, nu, u_w, u_c, delta, g, uf, nf, side, *, nu_bed, rate_fraction, smooth, u_fraction) -> dict:
-    """``s``: distance from this side's wall (0 .. delta/2) on the fine grid; u, nu there."""
-    half = delta / 2
-    jump = u_c - u_w
-    res = {}
-    if jump == 0 or not math.isfinite(jump):
-        return {k: math.nan for k in DEFINITIONS}
-    f = (u - u_w) / jump                              # 0 at the wall, 1 at the centre plateau
-    res["integral"] = float(2.0 * np.trapezoid(1.0 - f, s))
-    k = np.nonzero(f >= u_fraction)[0]
-    res["u90"] = float(s[k[0]] / u_fraction) if len(k) else math.nan   # 90 % not reached by the centre
-    # shear rate over `smooth` centred on each point (one-sided at the walls); this side's distance
-    r = _windowed(s, u, smooth, delta, g, uf, side, derivative=True)
-    r_wall = r[np.searchsorted(s, smooth / 2)]
-    slow = np.abs(r) < rate_fraction * abs(r_wall) if r_wall != 0 else np.zeros(len(s), bool)
-    res["rate"] = _edge_of_central_run(s, slow, half)
-    dense = _windowed(s, nu, smooth, delta, g, nf, side) >= nu_bed - NU_ROUNDING
-    res["nu"] = _edge_of_central_run(s, dense, half)
-    return res
-
-
-def _windowed(s, f, width, delta, g, ff, side, derivative=False):
-    """Mean (or mean derivative) of the whole-gap profile ``ff`` over [s - w/2, s + w/2] within
-    the gap, at distances ``s`` from this side's wall."""
-    y = s if side == "bottom" else delta - s
-    lo = np.clip(y - width / 2, 0.0, delta)
-    hi = np.clip(y + width / 2, 0.0, delta)
-    if derivative:
-        val = (np.interp(hi, g, ff) - np.interp(lo, g, ff)) / (hi - lo)
-        return val if side == "bottom" else -val
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (ff[1:] + ff[:-1]) * np.diff(g))])
+def _running_mean(g, f, width, delta):
+    """Mean of f over [y - w/2, y + w/2] within the gap, at every point of the fine grid g."""
+    lo = np.clip(g - width / 2, 0.0, delta)
+    hi = np.clip(g + width / 2, 0.0, delta)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(g))])
     return (np.interp(hi, g, cum) - np.interp(lo, g, cum)) / (hi - lo)
 
 
-def _edge_of_central_run(s, flag, half) -> float:
-    """Distance from the wall to the start of the run of True that reaches the centre (s = half)."""
-    if not flag[-1]:
-        return half
-    k = np.nonzero(~flag)[0]
-    if len(k) == 0:
-        return 0.0
-    return float(0.5 * (s[k[-1]] + s[k[-1] + 1]))
+def _plug(g, rate, r_ref, fraction, smooth, delta):
+    """The unsheared region between the two bands of the rate definition, or None.
+
+    From each wall the band ends where the shear rate first falls below ``fraction`` of its
+    value at that wall (the rate over the first ``smooth``); a wall whose own rate is below
+    ``fraction`` of the largest rate in the gap moves with the plug (band 0).  No plug when the
+    two bands leave less than ``2 smooth`` between them."""
+    if not r_ref > 0:
+        return None
+    edges = []
+    for side in ("bottom", "top"):
+        r = np.abs(rate if side == "bottom" else rate[::-1])
+        s = g if side == "bottom" else delta - g[::-1]
+        k0 = int(np.searchsorted(s, smooth / 2))
+        r_wall = r[k0]
+        if r_wall < fraction * r_ref:
+            edges.append(0.0)
+            continue
+        k = np.nonzero(r[k0:] < fraction * r_wall)[0]
+        edges.append(float(0.5 * (s[k0 + k[0] - 1] + s[k0 + k[0]])) if len(k) else delta)
+    lo, hi = edges[0], delta - edges[1]
+    return (lo, hi) if hi - lo >= 2 * smooth else None
+
+
+def _longest_run(g, flag, min_width):
+    """(lo, hi) of the widest connected run of True on the grid g (edges halfway between points),
+    or None when it is narrower than ``min_width``."""
+    if not flag.any():
+        return None
+    f = np.concatenate([[False], flag, [False]]).astype(int)
+    d = np.diff(f)
+    starts, ends = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0] - 1
+    edge = lambda i, j: (g[i] + g[j]) / 2                          # noqa: E731
+    best = None
+    for a, b in zip(starts, ends):
+        lo = g[0] if a == 0 else edge(a - 1, a)
+        hi = g[-1] if b == len(g) - 1 else edge(b, b + 1)
+        if best is None or hi - lo > best[1] - best[0]:
+            best = (float(lo), float(hi))
+    return best if best[1] - best[0] >= min_width else None
 
 
 # ---------------------------------------------------------------------- a run folder
@@ -230,10 +282,13 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
     for idx in np.array_split(np.arange(prof.n_blocks), groups):
         q = prof._q({k: v[idx].sum(axis=0) for k, v in prof.sums.items()})
         parts.append(band_widths(y, q["u"], q["nu"], delta, **kw))
-    keys = ["nu_centre", "rate_centre", "rate_ratio", "u_centre"]
+    keys = ["nu_centre", "rate_centre", "rate_ratio", "u_centre", "jump_bottom"]
     se, drift = {}, {}
     for k in keys:
         se[k], drift[k] = _spread([p[k] for p in parts])
+    for k in ("lo", "hi", "width", "nu", "rate_ratio"):
+        se[f"plug.{k}"], drift[f"plug.{k}"] = _spread([(p["plug"] or {}).get(k, math.nan) for p in parts])
+    whole["plug_groups"] = sum(p["plug"] is not None for p in parts)
     for side in ("bottom", "top", "band"):
         for d in DEFINITIONS:
             se[f"{side}.{d}"], drift[f"{side}.{d}"] = _spread([p[side][d] for p in parts])
@@ -430,15 +485,23 @@ def markdown(res) -> str:
                  f"{_f(rg.get('max_overlap'), '.4f')} | {_f(rg.get('solid_fraction'), '.3f')} | "
                  f"{rg.get('top_wall_lift_rows')} | {rg.get('steady_detected')} | {rg.get('in_theory_regime')} | "
                  f"{_f(m['t_production'], '.0f')} | {_f(m['wall_time_s'], '.0f')} |")
-    L += ["", "Each band by side (bottom / top), and drift (mean of the last half of the time groups less the "
-          "first half) of the integral band, the centre nu and the gap:", "",
-          "| U | integral bottom / top | u90 bottom / top | rate bottom / top | nu bottom / top | "
-          "drift band integral | drift nu centre | gap first / second half |", "|" + "---|" * 8]
+    L += ["", "Each band by side (bottom / top); the plug (unsheared region of the rate definition: where it "
+          "lies, its width, nu and shear rate over the mean rate; in how many time groups one was found); the "
+          "share of the velocity difference taken by the bottom band; and drifts (mean of the last half of the "
+          "time groups less the first half) and the gap in the first and second half:", "",
+          "| U | integral bottom / top | u90 bottom / top | rate bottom / top | nu bottom / top | plug from - to | "
+          "plug width | plug nu | plug / mean rate | plug in groups | bottom jump share | drift rate band (bottom) | "
+          "drift nu centre | gap first / second half |", "|" + "---|" * 14]
     for m in res["runs"]:
-        w, dr, gs = m["whole"], m["drift"], m["gap_drift"]
+        w, dr, gs, se = m["whole"], m["drift"], m["gap_drift"], m["se"]
+        pl = w.get("plug") or {}
         L.append(f"| {m['U']:g} | " + " | ".join(f"{_f(w['bottom'][d], '.2f')} / {_f(w['top'][d], '.2f')}"
                                                   for d in DEFINITIONS)
-                 + f" | {_f(dr['band.integral'], '+.2f')} | {_f(dr['nu_centre'], '+.4f')} | "
+                 + f" | {_f(pl.get('lo'), '.1f')} - {_f(pl.get('hi'), '.1f')} | "
+                 f"{_pm(pl.get('width'), se.get('plug.width'), '.2f')} | {_pm(pl.get('nu'), se.get('plug.nu'), '.4f')} | "
+                 f"{_pm(pl.get('rate_ratio'), se.get('plug.rate_ratio'), '.3f')} | {w.get('plug_groups')}/{m['groups']} | "
+                 f"{_pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {_f(dr['bottom.rate'], '+.2f')} | "
+                 f"{_f(dr['nu_centre'], '+.4f')} | "
                  f"{_f(gs.get('first_half'), '.2f')} / {_f(gs.get('second_half'), '.2f')} |")
     L += ["", "## Theory at the same U", "",
           "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | band integral | "
@@ -459,12 +522,14 @@ def markdown(res) -> str:
           "", f"Theory BE band at U/2 (its own delta): slope {_f(s['theory_be'][0], '.2f')}; the paper states "
           f"{PAPER_BE_SLOPES[0]:g} to {PAPER_BE_SLOPES[1]:g} for BE bands (Sec. III, Fig. 3b).", ""]
     st = res["settings"]
-    L += [f"Definitions (comparison/bands.py): integral = 2 int_0^(delta/2) (u_c - u)/(u_c - u_w) dy; "
-          f"u90 = height of {100 * st['u_fraction']:g} % of the velocity jump wall -> centre, over "
-          f"{st['u_fraction']:g}; rate = edge of the central region where du/dy (over {st['smooth']:g} d) is "
-          f"below {st['rate_fraction']:g} of its wall value; nu = edge of the central region where nu (mean over "
-          f"{st['smooth']:g} d) >= nu_bed. Centre: |y - delta/2| <= {st['centre']:g} d. A uniformly sheared "
-          f"gap gives delta/2 by each. Standard errors over {st['groups']} time groups of production"
+    L += [f"Definitions (comparison/bands.py): rate = distance from the wall to where du/dy (over "
+          f"{st['smooth']:g} d) first falls below {st['rate_fraction']:g} of its wall value (0: the wall moves "
+          f"with the plug); integral = 2 int_0^(y_p) (u_p - u)/(u_p - u_w) dy, u_p the plug's mean velocity, "
+          f"y_p its middle; u90 = distance to {100 * st['u_fraction']:g} % of the velocity jump wall -> plug, "
+          f"over {st['u_fraction']:g} ('-': the wall moves with the plug); nu = distance to the widest region "
+          f"where nu (mean over {st['smooth']:g} d) >= nu_bed. Centre: |y - delta/2| <= {st['centre']:g} d. "
+          f"A uniformly sheared gap gives delta/2 by each. Standard errors over {st['groups']} time groups of "
+          f"production"
           + (f" (first {st['skip']:g} time units of production skipped)" if st["skip"] else "") + ".", ""]
     return "\n".join(L)
 
@@ -548,7 +613,7 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     a2.set_xlabel(r"$\nu$")
     a2.set_xlim(0.3, 0.7)
     a1.set_ylim(-0.05, 1.05)
-    a1.legend(fontsize=7, title="dashed: theory (bed + 2 BE bands)", title_fontsize=7)
+    a1.legend(fontsize=7, title="dashed: theory (bed + 2 BE bands where split, else BB)", title_fontsize=7)
     fig.tight_layout()
     fig.savefig(path_profiles, dpi=90)
     plt.close(fig)

@@ -177,3 +177,21 @@ def test_command_line(tmp_path, capsys):
     assert main(["bands", str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nowhere" in err
+
+
+def test_one_band_and_a_plug_against_the_other_wall():
+    # a linear band of 10 d at the bottom wall; above it the layer moves with the top wall (U)
+    delta, b = 36.0, 10.0
+    y = _bins(delta)
+    u = np.where(y < b, y / b, 1.0)
+    nu = np.where(y > b, 0.59, 0.56)
+    r = bands.band_widths(y, u, nu, delta, nu_bed=NU_BED)
+    assert r["plug"]["lo"] == pytest.approx(b, abs=0.02) and r["plug"]["hi"] == pytest.approx(delta)
+    assert r["plug"]["u"] == pytest.approx(1.0, abs=1e-4)      # the kink at b is smeared over one bin
+    for d in ("integral", "u90", "rate"):
+        assert r["bottom"][d] == pytest.approx(b, abs=0.02), d
+    assert r["top"]["rate"] == 0.0
+    assert math.isnan(r["top"]["integral"]) and math.isnan(r["top"]["u90"])   # no jump at the top wall
+    assert r["jump_bottom"] == pytest.approx(1.0, abs=1e-4) and r["jump_top"] == pytest.approx(0.0, abs=1e-4)
+    assert abs(r["bottom"]["nu"] - b) <= 0.5 and r["top"]["nu"] == pytest.approx(0.0)
+    assert not r["bed_by_rate"] or r["rate_centre"] == pytest.approx(0.0)
