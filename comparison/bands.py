@@ -37,6 +37,13 @@ be central: the DEM may put it against one wall):
     running mean over ``smooth``, is at least ``nu_bed``; the band ends where it begins.  No
     such region: ``b = delta/2``.
 
+Sheared width wherever the shear is (the DEM's shear zone can sit inside the gap, away from
+both walls, and wander): ``participation`` = ``(int |du/dy| dy)^2 / int (du/dy)^2 dy`` with the
+rate over ``smooth`` (the gap for uniform shear, ``b1 + b2`` for two linear bands, each edge
+next to a plug adding ``smooth/6``), and ``above_fraction``, the total thickness where the rate
+is at least ``rate_fraction`` of its largest value; ``centroid``, the height of the mean of
+``(du/dy)^2``.  Half of either is set beside the theory's band at U/2 (two bands).
+
 Also: the centre volume fraction (mean over the central window, ``|y - delta/2| <=
 centre``, 2 d), the centre shear rate (least-squares slope of u there) and its ratio to the
 mean rate ``(u(delta) - u(0))/delta``.  The bed criterion of :mod:`comparison.sweeps`
@@ -61,6 +68,7 @@ import numpy as np
 from theory.errors import ParameterError
 
 DEFINITIONS = ("integral", "u90", "rate", "nu")
+SHEARED = ("participation", "above_fraction")
 #: Defaults of the measurement (see the module docstring).
 RATE_FRACTION = 0.5
 SMOOTH = 1.0
@@ -138,6 +146,12 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
     rate = (np.interp(yc + smooth / 2, g, uf) - np.interp(yc - smooth / 2, g, uf)) / smooth
     r_ref = float(np.max(np.abs(rate)))
     plug = _plug(g, rate, r_ref, rate_fraction, smooth, delta)
+    # the sheared width wherever the shear is: participation width and width above the fraction
+    r1, r2 = float(np.trapezoid(np.abs(rate), g)), float(np.trapezoid(rate ** 2, g))
+    sheared = {"participation": r1 ** 2 / r2 if r2 > 0 else math.nan,
+               "above_fraction": float(np.trapezoid((np.abs(rate) >= rate_fraction * r_ref).astype(float), g))
+               if r_ref > 0 else math.nan,
+               "centroid": float(np.trapezoid(g * rate ** 2, g) / r2) if r2 > 0 else math.nan}
     nus = _running_mean(g, nf, smooth, delta)
     dense = _longest_run(g, nus >= nu_bed - NU_ROUNDING, 2 * smooth)
     if plug is not None:
@@ -172,7 +186,7 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
         res["rate"] = (plug[0] if side == "bottom" else delta - plug[1]) if plug is not None else delta / 2
         res["nu"] = (dense[0] if side == "bottom" else delta - dense[1]) if dense is not None else delta / 2
     out["band"] = {k: 0.5 * (out["bottom"][k] + out["top"][k]) for k in DEFINITIONS}
-    out.update(plug=plug_info, dense=None if dense is None else {"lo": dense[0], "hi": dense[1],
+    out.update(sheared=sheared, plug=plug_info, dense=None if dense is None else {"lo": dense[0], "hi": dense[1],
                                                                  "width": dense[1] - dense[0]},
                jump_bottom=jumps["bottom"], jump_top=jumps["top"], rate_reference=r_ref,
                u_wall_bottom=u_w0, u_wall_top=u_w1, u_centre=u_mid, nu_centre=nu_c, rate_centre=rate_c,
@@ -286,6 +300,10 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
     se, drift = {}, {}
     for k in keys:
         se[k], drift[k] = _spread([p[k] for p in parts])
+    for k in ("participation", "above_fraction", "centroid"):
+        vals = [p["sheared"][k] for p in parts]
+        se[f"sheared.{k}"], drift[f"sheared.{k}"] = _spread(vals)
+        whole["sheared"][f"{k}_groups_mean"] = float(np.nanmean(vals))
     for k in ("lo", "hi", "width", "nu", "rate_ratio"):
         se[f"plug.{k}"], drift[f"plug.{k}"] = _spread([(p["plug"] or {}).get(k, math.nan) for p in parts])
     whole["plug_groups"] = sum(p["plug"] is not None for p in parts)
@@ -354,6 +372,7 @@ def theory_bands(H, Us, *, psi, e, epsilon, nu_s, rate_fraction=RATE_FRACTION, s
     Us = [float(u) for u in Us]
     mat = dict(psi=psi, e=e, epsilon=epsilon, nu_s=nu_s)
     tr = transition(H, np.asarray(Us), **mat)
+    full = transition(H, **mat)                  # its own U grid (0.05 to 10): U_split, U_fill, U_ri
     rows = []
     for i, U in enumerate(Us):
         bb = solve("BB", U, H=H, **mat)
@@ -373,12 +392,14 @@ def theory_bands(H, Us, *, psi, e, epsilon, nu_s, rate_fraction=RATE_FRACTION, s
             try:
                 w = band_widths(yy, uu, nn, dd, nu_bed=tr.nu_bed, rate_fraction=rate_fraction, smooth=smooth,
                                 centre=min(centre, 0.49 * dd))
-                row["definitions"] = w["band"]
+                row["definitions"] = dict(w["band"])
+                row["definitions"].update({f"half_{k}": w["sheared"][k] / 2 for k in ("participation",
+                                                                                         "above_fraction")})
                 row["nu_centre"], row["rate_ratio"] = w["nu_centre"], w["rate_ratio"]
             except ParameterError:
                 row["definitions"] = {}
         rows.append(row)
-    return {"H": H, "U_split": tr.U_split, "U_fill": tr.U_fill, "U_ri": tr.U_ri, "plateau": tr.plateau,
+    return {"H": H, "U_split": full.U_split, "U_fill": full.U_fill, "U_ri": full.U_ri, "plateau": full.plateau,
             "nu_bed": tr.nu_bed, "rows": rows}
 
 
@@ -455,6 +476,10 @@ def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction
     slopes = {}
     for d in DEFINITIONS:
         slopes[d] = slope(Us, [m["whole"]["band"][d] for m in meas], [m["se"][f"band.{d}"] for m in meas])
+    for k in SHEARED:
+        slopes[f"half_{k}"] = slope(Us, [m["whole"]["sheared"][k] / 2 for m in meas],
+                                    [m["se"][f"sheared.{k}"] / 2 for m in meas])
+        slopes[f"theory_half_{k}"] = slope(Us, [at[u].get("definitions", {}).get(f"half_{k}", math.nan) for u in Us])
     slopes["theory_be"] = slope(Us, [at[u]["be_band"] for u in Us])
     for d in DEFINITIONS:
         slopes[f"theory_{d}"] = slope(Us, [at[u].get("definitions", {}).get(d, math.nan) for u in Us])
@@ -470,14 +495,18 @@ def markdown(res) -> str:
          f"{th['nu_bed']:.5g}), U_fill = {th['U_fill']:.4g} (bed vanishes), U_ri = {th['U_ri']:.4g} (bands 1 d; "
          f"plateau s/p = {th['plateau']:.4g}).", "",
          "## DEM (each band: mean of the bottom and top band; ± one standard error over time groups)", "",
-         "| U | s/p | delta/d | band integral | band u90 | band rate | band nu | nu centre | "
+         "| U | s/p | delta/d | sheared width, participation (groups mean) | sheared width above half max "
+         "(groups mean) | shear centroid y/d | band integral | band u90 | band rate | band nu | nu centre | "
          "du/dy centre | centre / mean rate | bed? (rate, nu) | overlap | solid frac | lift rows | steady | "
          "in regime | t_prod | wall s |",
-         "|" + "---|" * 18]
+         "|" + "---|" * 21]
     for m in res["runs"]:
         w, se, rg = m["whole"], m["se"], m["regime"]
         L.append(f"| {m['U']:g} | {_pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
                  f"{_pm(m['delta'], m['delta_se'], '.2f')} | "
+                 + " | ".join(f"{_pm(w['sheared'][k], se[f'sheared.{k}'], '.2f')} "
+                              f"({_f(w['sheared'][f'{k}_groups_mean'], '.2f')})" for k in SHEARED)
+                 + f" | {_pm(w['sheared']['centroid'], se['sheared.centroid'], '.1f')} | "
                  + " | ".join(_pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
                  f"{_pm(w['nu_centre'], se['nu_centre'], '.4f')} | {_pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
                  f"{_pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
@@ -504,21 +533,27 @@ def markdown(res) -> str:
                  f"{_f(dr['nu_centre'], '+.4f')} | "
                  f"{_f(gs.get('first_half'), '.2f')} / {_f(gs.get('second_half'), '.2f')} |")
     L += ["", "## Theory at the same U", "",
-          "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | band integral | "
-          "band u90 | band rate | band nu | nu centre | centre / mean rate |", "|" + "---|" * 13]
+          "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | half sheared width, "
+          "participation | half sheared width above half max | band integral | "
+          "band u90 | band rate | band nu | nu centre | centre / mean rate |", "|" + "---|" * 15]
     for m in res["runs"]:
         t = m["theory"]
         dfs = t.get("definitions", {})
         L.append(f"| {m['U']:g} | {'bed + 2 BE bands' if t['split'] else 'BB'} | "
                  f"{_f(t['be_stress_ratio'] if t['split'] else math.nan, '.4f')} | {_f(t['bb_stress_ratio'], '.4f')} | "
                  f"{_f(t['bb_delta'], '.2f')} | {_f(t['be_band'], '.3f')} | {_f(t['bed'], '.2f')} | "
-                 + " | ".join(_f(dfs.get(d), ".2f") for d in DEFINITIONS)
+                 + " | ".join(_f(dfs.get(d), ".2f") for d in ("half_participation", "half_above_fraction")
+                              + DEFINITIONS)
                  + f" | {_f(t.get('nu_centre'), '.4f')} | {_f(t.get('rate_ratio'), '.3f')} |")
     s = res["slopes"]
     L += ["", "## Slopes d(band/d)/d(U_band), U_band = U/2 (least squares over the runs)", "",
-          "| | integral | u90 | rate | nu |", "|---|---|---|---|---|",
-          "| DEM | " + " | ".join(_pm(*s[d], ".2f") for d in DEFINITIONS) + " |",
-          "| theory, same definition | " + " | ".join(_f(s[f"theory_{d}"][0], ".2f") for d in DEFINITIONS) + " |",
+          "| | half sheared width, participation | half sheared width above half max | integral | u90 | rate | "
+          "nu |", "|---|---|---|---|---|---|---|",
+          "| DEM | " + " | ".join(_pm(*s[d], ".2f") for d in ("half_participation", "half_above_fraction")
+                                  + DEFINITIONS) + " |",
+          "| theory, same definition | " + " | ".join(_f(s[f"theory_{d}"][0], ".2f") for d in
+                                                      ("half_participation", "half_above_fraction") + DEFINITIONS)
+          + " |",
           "", f"Theory BE band at U/2 (its own delta): slope {_f(s['theory_be'][0], '.2f')}; the paper states "
           f"{PAPER_BE_SLOPES[0]:g} to {PAPER_BE_SLOPES[1]:g} for BE bands (Sec. III, Fig. 3b).", ""]
     st = res["settings"]
@@ -554,6 +589,12 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
                    label=f"DEM, {d}")
         a.plot(Ug, [r.get("definitions", {}).get(d, np.nan) for r in rows], ":", color=f"C{k}", lw=1,
                label=f"theory profile, {d}")
+    for k, key in enumerate(SHEARED):
+        a.errorbar(U * (1 + 0.02 * (k + 2.5)), [m["whole"]["sheared"][key] / 2 for m in runs],
+                   yerr=[m["se"][f"sheared.{key}"] / 2 for m in runs], fmt="D" if k == 0 else "P", color=f"C{k + 4}",
+                   capsize=3, label=f"DEM, half sheared width ({key.replace('_', ' ')})")
+        a.plot(Ug, [r.get("definitions", {}).get(f"half_{key}", np.nan) for r in rows], ":", color=f"C{k + 4}",
+               lw=1, label=f"theory profile, half sheared width ({key.replace('_', ' ')})")
     split = np.array([r["split"] for r in rows])
     a.plot(Ug[split], [r["be_band"] for r in rows if r["split"]], "k-", lw=2, label="theory BE band at U/2")
     a.plot(Ug, [r["bb_delta"] / 2 for r in rows], "k--", lw=1, label="theory BB half gap")

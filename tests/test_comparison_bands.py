@@ -42,6 +42,9 @@ def test_linear_profile_gives_the_full_gap(delta, offset):
             assert r[side][d] == pytest.approx(delta / 2, abs=0.011), (side, d)
     assert sum(r["band"][d] for d in bands.DEFINITIONS) * 2 / 4 == pytest.approx(delta, abs=0.02)
     assert r["rate_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert r["sheared"]["participation"] == pytest.approx(delta, abs=0.01)
+    assert r["sheared"]["above_fraction"] == pytest.approx(delta, abs=0.01)
+    assert r["sheared"]["centroid"] == pytest.approx(delta / 2, abs=0.01)
     assert r["nu_centre"] == pytest.approx(0.57, abs=1e-12)
     assert not r["bed_by_rate"] and not r["bed_by_nu"]
 
@@ -60,6 +63,18 @@ def test_band_on_a_plateau_has_its_hand_built_thickness():
     assert r["bed_by_rate"] and r["bed_by_nu"]
     assert r["u_wall_bottom"] == pytest.approx(0.05, abs=1e-9)    # slip is not part of the band
     assert r["rate_centre"] == pytest.approx(0.0, abs=1e-12)
+    # sheared width: each band edge next to the plateau is a step of the rate blurred over 1 d
+    # (a linear ramp), which takes 1/6 d off int r^2; the rates are 0.45/b0 and 0.45/b1.  Fine bins,
+    # so that the kinks are not smeared by the binning as well.
+    yf = _bins(delta, width=0.05)
+    r = bands.band_widths(yf, _piecewise(yf, delta, b0, b1, U=1.0, slip=0.05), np.full_like(yf, 0.57), delta,
+                          nu_bed=NU_BED)
+    r0, r1 = 0.45 / b0, 0.45 / b1
+    assert r["sheared"]["participation"] == pytest.approx(0.9 ** 2 / (r0 ** 2 * (b0 - 1 / 6) + r1 ** 2 * (b1 - 1 / 6)),
+                                                          abs=0.01)
+    # above half the largest rate (r0): all of the bottom band; the top band's ramp crosses r0/2 at
+    # 0.5 r0 / r1 of its rise, 0.375 d inside the band
+    assert r["sheared"]["above_fraction"] == pytest.approx(b0 + b1 - (0.5 * r0 / r1 - 0.5), abs=0.02)
     fine = bands.band_widths(y, u, nu, delta, nu_bed=NU_BED, smooth=0.25)
     assert abs(fine["bottom"]["nu"] - b0) <= 0.13 and abs(fine["top"]["nu"] - b1) <= 0.13
 
@@ -182,12 +197,12 @@ def test_command_line(tmp_path, capsys):
 def test_one_band_and_a_plug_against_the_other_wall():
     # a linear band of 10 d at the bottom wall; above it the layer moves with the top wall (U)
     delta, b = 36.0, 10.0
-    y = _bins(delta)
+    y = _bins(delta, width=0.05)               # fine bins: the kink at b is not smeared by the binning
     u = np.where(y < b, y / b, 1.0)
     nu = np.where(y > b, 0.59, 0.56)
     r = bands.band_widths(y, u, nu, delta, nu_bed=NU_BED)
     assert r["plug"]["lo"] == pytest.approx(b, abs=0.02) and r["plug"]["hi"] == pytest.approx(delta)
-    assert r["plug"]["u"] == pytest.approx(1.0, abs=1e-4)      # the kink at b is smeared over one bin
+    assert r["plug"]["u"] == pytest.approx(1.0, abs=1e-4)      # the kink at b is smeared over one bin (0.05 d)
     for d in ("integral", "u90", "rate"):
         assert r["bottom"][d] == pytest.approx(b, abs=0.02), d
     assert r["top"]["rate"] == 0.0
@@ -195,3 +210,8 @@ def test_one_band_and_a_plug_against_the_other_wall():
     assert r["jump_bottom"] == pytest.approx(1.0, abs=1e-4) and r["jump_top"] == pytest.approx(0.0, abs=1e-4)
     assert abs(r["bottom"]["nu"] - b) <= 0.5 and r["top"]["nu"] == pytest.approx(0.0)
     assert not r["bed_by_rate"] or r["rate_centre"] == pytest.approx(0.0)
+    sh = r["sheared"]
+    assert sh["participation"] == pytest.approx(b ** 2 / (b - 1 / 6), abs=0.01)
+    assert sh["above_fraction"] == pytest.approx(b, abs=0.02)
+    c = ((b - 0.5) ** 2 / 2 + (b - 0.5) / 3 + 1 / 12) / (b - 1 / 6)      # centroid of r^2, by hand
+    assert sh["centroid"] == pytest.approx(c, abs=0.01)
