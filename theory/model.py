@@ -255,6 +255,7 @@ class Model:
         self.bed_fraction = float(bed_fraction)
         self.nu_bed = self.bed_fraction * self.nu_s
         self._w_bed = math.log(self.nu_s - self.nu_bed)  # the bed in the solver's unknown w
+        self._w_empty = math.log(self.nu_s)  # ... and nu = 0
         self.J = J_of(e)
         self.M = M_of(e)
         self.a1 = 2.0 * (1.0 + e)

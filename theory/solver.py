@@ -263,7 +263,7 @@ def _max_step(problem, z, dz, N):
         alpha = MAX_LOG_STEP / big
     up = dw > 0  # nu > 0  <=>  w < ln(nu_s)
     if up.any():
-        room = (math.log(problem.model.nu_s) - w[up]) / dw[up]
+        room = (problem.model._w_empty - w[up]) / dw[up]
         alpha = min(alpha, FRACTION_TO_BOUNDARY * float(room.min()))
     for k in (-2, -1):  # s and delta
         if dz[k] < 0:
@@ -318,7 +318,10 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
             norm = float((np.abs(dz) / sc).max())
         if not math.isfinite(norm):
             return z, "singular", it, lu
-        alpha = min(1.0, _max_step(problem, z, dz, N))
+        if norm < FULL_STEP_BELOW and float(z[:N + 1].max()) + 2.0 * norm < problem.model._w_empty:
+            alpha = 1.0  # |dw|, |ds/s|, |ddelta/delta| <= norm: every bound of _max_step is over twice as far
+        else:
+            alpha = min(1.0, _max_step(problem, z, dz, N))
         if alpha == 1.0 and norm < FULL_STEP_BELOW:
             z = z + dz
             if norm < tol:
