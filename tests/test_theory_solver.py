@@ -133,6 +133,43 @@ def test_sweep_matches_independent_solves_in_any_order():
         assert s.stress_ratio == pytest.approx(solve("BB", u).stress_ratio, rel=1e-9)
 
 
+@pytest.mark.parametrize("case", ["EE", "BE", "BB"])
+def test_batched_sweep_matches_independent_solves(case, monkeypatch):
+    """The stacked Newton of a sweep (anchors plus interpolated starts) against a cold solve at
+    each U; the stacked path must actually have solved the points between the anchors."""
+    calls = []
+    real = S._newton_batch
+
+    def counted(*a, **k):
+        out = real(*a, **k)
+        calls.append(int(out[1].sum()))
+        return out
+
+    monkeypatch.setattr(S, "_newton_batch", counted)
+    U = list(np.geomspace(0.15, 4.0, 14))[::-1]  # any order
+    sols = sweep(case, U)
+    assert calls and calls[0] >= len(U) - len(S._anchors(np.sort(U)))
+    for u, s in zip(U, sols):
+        ref = solve(case, u)
+        assert s.U == u and s.converged and ref.converged
+        assert s.stress_ratio == pytest.approx(ref.stress_ratio, rel=1e-8)
+        assert s.thickness == pytest.approx(ref.thickness, rel=1e-8)
+        assert s.residual <= 1e-7
+
+
+def test_batched_sweep_falls_back_point_by_point(monkeypatch):
+    """With every stacked step refused, each point is solved by continuation from its nearest
+    anchor, with the same answers; U = 0 and a BE band below U_min keep their statuses."""
+    monkeypatch.setattr(S, "BATCH_FULL_STEP", 0.0)
+    lim = S.be_collapse_limit(Model(), math.pi / 4)
+    U = [0.0, 0.5 * lim["U_min"], 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0]
+    sols = sweep("BE", U)
+    assert [s.status for s in sols[:2]] == ["no_solution", "no_solution"]
+    for u, s in zip(U[2:], sols[2:]):
+        assert s.converged
+        assert s.stress_ratio == pytest.approx(solve("BE", u).stress_ratio, rel=1e-8)
+
+
 def test_continuation_in_H_psi_and_e():
     for name, values in (("H", [10, 12, 15]), ("psi", [math.pi / 4, 0.7, 0.6]), ("e", [0.7, 0.75, 0.8])):
         sols = S.continuation("BB", name, values, U=1.0)

@@ -227,6 +227,11 @@ def as_f0(obj):
     raise ParameterError("f0", obj, "must be a form with derivatives(nu, model) or a callable f0(nu)")
 
 
+def _value(nu):
+    """One boundary value as a float; an array of them (a batch of problems) as it is."""
+    return nu if isinstance(nu, np.ndarray) and nu.ndim else float(nu)
+
+
 # ---------------------------------------------------------------------- the model
 class Model:
     """Material (e, epsilon) with the g0 and f0 forms; all Table I functions of nu.
@@ -377,13 +382,18 @@ class Model:
         return float(self.a2 / self.a1 * np.cbrt(self.a3 / (self.a2 * self.f0(self.nu_s))))
 
     # --- boundary conditions -----------------------------------------------------------
-    def _point(self, nu: float):
-        """Scalars at one boundary value of nu: (g0, g0', phi, phi', f0, f0')."""
-        nu = float(nu)
-        gp, fp = getattr(self.g0_form, "point", None), getattr(self.f0_form, "point", None)
-        g, g1 = gp(nu) if gp is not None else self.g0_form.derivatives(nu)[:2]
-        f0, f01 = fp(nu, self) if fp is not None else self.f0_form.derivatives(nu, self)
-        g, g1, f0, f01 = float(g), float(g1), float(f0), float(f01)
+    def _point(self, nu):
+        """(g0, g0', phi, phi', f0, f0') at boundary values of nu: floats for one value (without
+        numpy), arrays for an array of them (one boundary of a batch of problems)."""
+        if isinstance(nu, np.ndarray) and nu.ndim:
+            g, g1, _ = self._g0(nu, None, 1)
+            f0, f01 = self.f0_form.derivatives(nu, self)
+        else:
+            nu = float(nu)
+            gp, fp = getattr(self.g0_form, "point", None), getattr(self.f0_form, "point", None)
+            g, g1 = gp(nu) if gp is not None else self.g0_form.derivatives(nu)[:2]
+            f0, f01 = fp(nu, self) if fp is not None else self.f0_form.derivatives(nu, self)
+            g, g1, f0, f01 = float(g), float(g1), float(f0), float(f01)
         return g, g1, nu * nu * g, 2 * nu * g + nu * nu * g1, f0, f01
 
     def erodible_flux(self, nu, s):
@@ -394,7 +404,7 @@ class Model:
         """
         _, _, ph, ph1, f0, f01 = self._point(nu)
         L = f0 * s * self.a1 / self.a2
-        q = -2.0 / math.sqrt(self.a1 * ph) * math.sqrt(3.0 * self.M * (1.0 - self.epsilon) / (math.pi * L))
+        q = -2.0 * (3.0 * self.M * (1.0 - self.epsilon) / (math.pi * L * self.a1 * ph)) ** 0.5
         return q, q * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * q / s
 
     def bumpy_constants(self, psi: float):
@@ -420,22 +430,22 @@ class Model:
         Bc1 = -c * 5.0 / (8.0 * G * G) * G1
         coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
         coef1 = -k1 * sin2 * Bc1 / D
-        base = math.sqrt(math.pi / 2.0) * s / math.sqrt(self.a1 * ph)
+        base = math.sqrt(math.pi / 2.0) * s / (self.a1 * ph) ** 0.5
         uB = coef * base
         return uB, base * (coef1 - 0.5 * coef * ph1 / ph), uB / s
 
     def bumpy_slip(self, nu, s, psi):
         """Slip velocity u_B of Eq. (11) (errata): returns ``(u_B, du_B/dnu, du_B/ds)``."""
-        return self._slip(float(nu), s, psi, self._point(nu))
+        return self._slip(_value(nu), s, psi, self._point(nu))
 
     def bumpy_flux(self, nu, s, psi):
         """Q_B of Eq. (12) with d/L: returns ``(Q_B, dQ_B/dnu, dQ_B/ds)`` and u_B's triple."""
         kq = self.bumpy_constants(psi)[3]
         point = self._point(nu)
-        uB, duB, duBs = self._slip(float(nu), s, psi, point)
+        uB, duB, duBs = self._slip(_value(nu), s, psi, point)
         _, _, ph, ph1, f0, f01 = point
         L = f0 * s * self.a1 / self.a2
-        diss = kq * (1.0 - self.epsilon) / (math.sqrt(self.a1 * ph) * L)
+        diss = kq * (1.0 - self.epsilon) / ((self.a1 * ph) ** 0.5 * L)
         q = s * uB - diss
         dq_nu = s * duB - diss * (-0.5 * ph1 / ph - f01 / f0)
         dq_s = uB + s * duBs + diss / s

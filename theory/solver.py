@@ -153,19 +153,29 @@ def to_w(problem: Problem, nu):
     return np.log(problem.model.nu_s - np.asarray(nu, dtype=float))
 
 
-def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
+def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=None):
     """Residual (and Jacobian) of the collocation system for z = [w, Q, s, delta].
 
     The volume fraction is carried as ``w = ln(nu_s - nu)``: every coefficient behaves like a
     power of ``nu_s - nu`` near jamming, so in w the problem stays smooth and Newton's linear
     model good even when nu is within 1e-9 of nu_s, and nu < nu_s holds by construction.
     ``dw/dxi = -(dnu/dxi)/(nu_s - nu) = -delta Q A/x`` with ``x = nu_s - nu``.
+
+    ``z`` may also be a stack of states, shape (B, n), of B problems that differ only in the
+    velocity ``U`` (an array of B values): the residuals and Jacobians are then stacked too.
     """
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
-    w, Q = z[:n1], z[n1:2 * n1]
-    s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
+    batch = z.ndim == 2
+    w, Q = z[..., :n1], z[..., n1:2 * n1]
+    if batch:
+        s, delta = z[:, 2 * n1], z[:, 2 * n1 + 1]
+        sc, dc = s[:, None], delta[:, None]  # as columns against the node axis
+        U = problem.U if U is None else U
+    else:
+        s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
+        sc, dc, U = s, delta, problem.U
     x = np.exp(w)
     nu = m.nu_s - x
     if jacobian:
@@ -173,61 +183,67 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True):
     else:
         A, B, C = m.interior_values(nu, x)
     Ax = A / x
-    F = np.empty((2, n1))
-    F[0] = Q * Ax                      # -dw/dxi / delta
-    F[1] = (s * s) * B - C * (1.0 / s)  # dQ/dxi / delta
-    PF = F @ P.T                       # both right-hand sides resampled at once
-    R = np.empty(2 * n1 + 2)
-    R[:2 * N] = (z[:2 * n1].reshape(2, n1) @ PD.T + np.array([[delta], [-delta]]) * PF).ravel()
+    F = np.empty(z.shape[:-1] + (2, n1))
+    F[..., 0, :] = Q * Ax                        # -dw/dxi / delta
+    F[..., 1, :] = (sc * sc) * B - C * (1.0 / sc)  # dQ/dxi / delta
+    PF = F @ P.T                                 # both right-hand sides resampled at once
+    R = np.empty(z.shape)
+    sign = _SIGNS * (dc[..., None] if batch else delta)
+    R[..., :2 * N] = (z[..., :2 * n1].reshape(z.shape[:-1] + (2, n1)) @ PD.T + sign * PF).reshape(
+        z.shape[:-1] + (2 * N,))
     # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
-    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, float(nu[0]), s)
-    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, float(nu[N]), s)
+    nub, nut = (nu[:, 0], nu[:, N]) if batch else (float(nu[0]), float(nu[N]))
+    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nub, s)
+    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, nut, s)
     iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
-    R[iB] = Q[0] - qb
-    R[iT] = Q[N] + qt
-    integral = float(W @ B)
-    R[iU] = delta * s * integral + ub + ut - problem.U
+    R[..., iB] = Q[..., 0] - qb
+    R[..., iT] = Q[..., N] + qt
+    integral = B @ W if batch else float(W @ B)
+    R[..., iU] = delta * s * integral + ub + ut - U
     closure = problem.closure
     if closure == "bed_bottom":
-        R[iC] = w[0] - m._w_bed
+        R[..., iC] = w[..., 0] - m._w_bed
     elif closure == "bed_top":
-        R[iC] = w[N] - m._w_bed
+        R[..., iC] = w[..., N] - m._w_bed
     else:
-        holdup = float(W @ nu)
-        R[iC] = (6.0 / math.pi) * delta * holdup - problem.H
+        holdup = nu @ W if batch else float(W @ nu)
+        R[..., iC] = (6.0 / math.pi) * delta * holdup - problem.H
     if not jacobian:
         return R, None
     n = 2 * n1 + 2
-    Jm = np.zeros((n, n))
+    Jm = np.zeros(z.shape[:-1] + (n, n))
     # d/dw, d/dQ, d/ds, d/ddelta of the collocated ODE for w (dnu/dw = -x)
-    Jm[:N, :n1] = PD - P * (delta * (Q * (A1 + Ax)))
-    Jm[:N, n1:2 * n1] = P * (delta * Ax)
-    Jm[:N, 2 * n1 + 1] = PF[0]
+    Jm[..., :N, :n1] = PD - P * (dc * (Q * (A1 + Ax)))[..., None, :]
+    Jm[..., :N, n1:2 * n1] = P * (dc * Ax)[..., None, :]
+    Jm[..., :N, 2 * n1 + 1] = PF[..., 0, :]
     # ... and for Q
-    Jm[N:2 * N, :n1] = P * (delta * ((s * s) * B1 - C1 * (1.0 / s)) * x)
-    Jm[N:2 * N, n1:2 * n1] = PD
-    Jm[N:2 * N, 2 * n1] = P @ ((-delta * 2.0 * s) * B - (delta / (s * s)) * C)
-    Jm[N:2 * N, 2 * n1 + 1] = -PF[1]
+    Jm[..., N:2 * N, :n1] = P * (dc * ((sc * sc) * B1 - C1 * (1.0 / sc)) * x)[..., None, :]
+    Jm[..., N:2 * N, n1:2 * n1] = PD
+    Jm[..., N:2 * N, 2 * n1] = ((-2.0 * dc * sc) * B - (dc / (sc * sc)) * C) @ P.T
+    Jm[..., N:2 * N, 2 * n1 + 1] = -PF[..., 1, :]
     # boundary rows
-    Jm[iB, n1] = 1.0
-    Jm[iB, 0] = qb_n * x[0]
-    Jm[iB, 2 * n1] = -qb_s
-    Jm[iT, 2 * n1 - 1] = 1.0
-    Jm[iT, N] = -qt_n * x[N]
-    Jm[iT, 2 * n1] = qt_s
-    Jm[iU, :n1] = (-delta * s) * (W * B1 * x)
-    Jm[iU, 0] -= ub_n * x[0]
-    Jm[iU, N] -= ut_n * x[N]
-    Jm[iU, 2 * n1] = delta * integral + ub_s + ut_s
-    Jm[iU, 2 * n1 + 1] = s * integral
+    Jm[..., iB, n1] = 1.0
+    Jm[..., iB, 0] = qb_n * x[..., 0]
+    Jm[..., iB, 2 * n1] = -qb_s
+    Jm[..., iT, 2 * n1 - 1] = 1.0
+    Jm[..., iT, N] = -qt_n * x[..., N]
+    Jm[..., iT, 2 * n1] = qt_s
+    Jm[..., iU, :n1] = (-dc * sc) * (W * B1 * x)
+    Jm[..., iU, 0] -= ub_n * x[..., 0]
+    Jm[..., iU, N] -= ut_n * x[..., N]
+    Jm[..., iU, 2 * n1] = delta * integral + ub_s + ut_s
+    Jm[..., iU, 2 * n1 + 1] = s * integral
     if closure == "bed_bottom":
-        Jm[iC, 0] = 1.0
+        Jm[..., iC, 0] = 1.0
     elif closure == "bed_top":
-        Jm[iC, N] = 1.0
+        Jm[..., iC, N] = 1.0
     else:
-        Jm[iC, :n1] = (-(6.0 / math.pi) * delta) * (W * x)
-        Jm[iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
+        Jm[..., iC, :n1] = (-(6.0 / math.pi) * dc) * (W * x)
+        Jm[..., iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
     return R, Jm
+
+
+_SIGNS = np.array([[1.0], [-1.0]])  # +delta on the w rows, -delta on the Q rows
 
 
 FLUX_FLOOR = 1e-3  # fluxes are measured against max(|Q|, FLUX_FLOOR * s U), the work of the stress
@@ -564,38 +580,50 @@ def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
 
 def _residual_check(problem: Problem, z: np.ndarray, N: int):
     """:func:`residual_check` and the two slip velocities it evaluates on the way."""
+    r, ub, ut = _check_batch(problem, z[None, :], N, np.array([problem.U]))
+    return float(r[0]), float(ub[0]), float(ut[0])
+
+
+def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
+    """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
     m = problem.model
     n1 = N + 1
-    w, Q = z[:n1], z[n1:2 * n1]
-    s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
+    Q = Z[:, n1:2 * n1]
+    s, delta = Z[:, 2 * n1], Z[:, 2 * n1 + 1]
     _, E2 = cheb.check_grid_stacked(N)
     Mt = E2.shape[0] // 2
-    V = z[:2 * n1].reshape(2, n1) @ E2.T  # [w, Q] and their derivatives at the check points
-    w_t, dw_t, Q_t, dQ_t = V[0, :Mt], V[0, Mt:], V[1, :Mt], V[1, Mt:]
-    x_all = np.exp(np.concatenate((w_t, w)))  # check points, then the nodes (for the integral)
+    V = Z[:, :2 * n1].reshape(-1, 2, n1) @ E2.T  # [w, Q] and their derivatives at the check points
+    w_t, dw_t, Q_t, dQ_t = V[:, 0, :Mt], V[:, 0, Mt:], V[:, 1, :Mt], V[:, 1, Mt:]
+    x_all = np.exp(np.concatenate((w_t, Z[:, :n1]), axis=1))  # check points, then the nodes
     nu_all = m.nu_s - x_all
-    if (nu_all <= 0).any():
-        return math.inf, math.nan, math.nan
+    bad = (nu_all <= 0).any(axis=1)
+    if bad.any():
+        nu_all = np.where(bad[:, None], 0.5 * m.nu_s, nu_all)  # placeholders; reported as inf
+        x_all = np.where(bad[:, None], 0.5 * m.nu_s, x_all)
     A_all, B_all, C_all = m.interior_values(nu_all, x_all)
-    A, B, C, x_t = A_all[:Mt], B_all[:Mt], C_all[:Mt], x_all[:Mt]
-    qs = _flux_scale(problem, z, N)
+    A, B, C, x_t = A_all[:, :Mt], B_all[:, :Mt], C_all[:, :Mt], x_all[:, :Mt]
+    qs = np.maximum(np.maximum(np.abs(Q).max(axis=1), FLUX_FLOOR * np.abs(s) * U), 1e-300)
     Ax = A / x_t
-    r1 = float(np.abs(dw_t + delta * Q_t * Ax).max()) / max(delta * float(Ax.max()) * qs, 1e-300)
-    prod, diss = (delta * s * s) * B, (delta / s) * C
-    r2 = float(np.abs(dQ_t - (prod - diss)).max()) / float((prod + diss).max())
-    nu = nu_all[Mt:]
-    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, float(nu[0]), s)
-    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, float(nu[-1]), s)
+    dl, sl = delta[:, None], s[:, None]
+    r1 = np.abs(dw_t + dl * Q_t * Ax).max(axis=1) / np.maximum(delta * Ax.max(axis=1) * qs, 1e-300)
+    prod, diss = (dl * sl * sl) * B, (dl / sl) * C
+    r2 = np.abs(dQ_t - (prod - diss)).max(axis=1) / (prod + diss).max(axis=1)
+    nu = nu_all[:, Mt:]
+    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[:, 0], s)
+    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[:, -1], s)
     W = cheb.grid(N)[2]
-    u_int = delta * s * float(W @ B_all[Mt:])
-    rb = [abs(Q[0] - qb) / qs, abs(Q[-1] + qt) / qs,
-          abs(u_int + ub + ut - problem.U) / max(problem.U, 1e-300)]
+    u_int = delta * s * (B_all[:, Mt:] @ W)
+    r = np.maximum(r1, r2)
+    r = np.maximum(r, np.abs(Q[:, 0] - qb) / qs)
+    r = np.maximum(r, np.abs(Q[:, -1] + qt) / qs)
+    r = np.maximum(r, np.abs(u_int + ub + ut - U) / np.maximum(U, 1e-300))
     if problem.closure == "holdup":
-        rb.append(abs((6 / math.pi) * delta * float(W @ nu) - problem.H) / problem.H)
+        r = np.maximum(r, np.abs((6 / math.pi) * delta * (nu @ W) - problem.H) / problem.H)
     else:
         i = 0 if problem.closure == "bed_bottom" else -1
-        rb.append(abs(nu[i] - m.nu_bed) / m.nu_bed)
-    return float(max(r1, r2, *rb)), float(ub), float(ut)
+        r = np.maximum(r, np.abs(nu[:, i] - m.nu_bed) / m.nu_bed)
+    r = np.where(bad | ~np.isfinite(r), np.inf, r)
+    return r, np.broadcast_to(ub, r.shape), np.broadcast_to(ut, r.shape)
 
 
 def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
@@ -907,11 +935,16 @@ def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth, p=No
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
           mu=None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
-          max_nodes: int = NODES_MAX) -> list[Solution]:
-    """Solutions at each U by continuation, returned in the order given.
+          max_nodes: int = NODES_MAX, batch: bool = True) -> list[Solution]:
+    """Solutions at each U, returned in the order given.
 
-    The sweep starts at the value nearest U = 1 (where a cold start is reliable) and continues
+    Continuation starts at the value nearest U = 1 (where a cold start is reliable) and goes
     outwards in both directions, with a tangent predictor and step halving where Newton fails.
+    With ``batch`` (the default) and at least BATCH_MIN_POINTS values, continuation visits
+    only anchors at most a factor ANCHOR_RATIO apart in U; the points between them start
+    from the Hermite interpolant of the anchors and are solved together by one stacked Newton
+    iteration, each point accepted by the same tests as a single solve (any that fails one is
+    solved again by continuation from its nearest anchor).
     """
     U_values = [_check_U(U) for U in U_values]
     tol = _check_tol(tol)
@@ -921,6 +954,17 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
     problem = make_problem(case, U_values[0], model, psi, H)
     order = np.argsort(U_values, kind="stable")
     Us = np.asarray(U_values)[order]
+    out = _sweep_batched(problem, case, params, Us, tol, max_nodes) if batch else None
+    if out is None:
+        out = _sweep_sorted(problem, case, params, Us, tol, max_nodes)
+    result = [None] * len(Us)
+    for rank, idx in enumerate(order):
+        result[idx] = out[rank]
+    return result
+
+
+def _sweep_sorted(problem, case, params, Us, tol, max_nodes) -> list[Solution]:
+    """Continuation through every value of the ascending Us, outwards from the one nearest 1."""
     positive = Us > 0
     k = int(np.argmin(np.where(positive, np.abs(np.log(np.where(positive, Us, 1.0))), np.inf)))
     up = list(range(k, len(Us)))
@@ -932,10 +976,152 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
     start = first[0] if first and first[0].converged else None
     for i, sol in zip(down, _continue(problem, case, params, [Us[i] for i in down], tol, max_nodes, start=start)):
         out[i] = sol
-    result = [None] * len(Us)
-    for rank, idx in enumerate(order):
-        result[idx] = out[rank]
-    return result
+    return out
+
+
+BATCH_MIN_POINTS = 6    # sweeps of fewer (solvable) points go point by point
+ANCHOR_RATIO = 2.0      # anchors of a batched sweep are at most this factor apart in U
+BATCH_MAX_ITER = 8      # full Newton steps for the stacked points before they go point by point
+BATCH_FULL_STEP = 0.05  # the largest (scaled) full step a stacked point may take; each must contract
+
+
+def _anchors(Us: np.ndarray) -> list[int]:
+    """Indices into the ascending, positive Us: the one nearest U = 1, and outwards from it the
+    farthest value within ANCHOR_RATIO of the last anchor, up to both ends."""
+    k = int(np.argmin(np.abs(np.log(Us))))
+    idx = [k]
+    i = k
+    while i < len(Us) - 1:
+        j = max(i + 1, int(np.searchsorted(Us, Us[i] * ANCHOR_RATIO, side="right")) - 1)
+        idx.append(j)
+        i = j
+    i = k
+    while i > 0:
+        j = min(i - 1, int(np.searchsorted(Us, Us[i] / ANCHOR_RATIO, side="left")))
+        idx.append(j)
+        i = j
+    return idx
+
+
+def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] | None:
+    """The batched sweep of :func:`sweep` over the ascending Us, or None where it does not apply
+    (too few points, or an anchor that does not converge: then every point goes by continuation)."""
+    limit = be_collapse_limit(problem.model, problem.top.psi) if case == "BE" else {}
+    U_min = limit.get("U_min", 0.0)
+    ok = np.flatnonzero(Us > U_min)
+    if len(ok) < BATCH_MIN_POINTS:
+        return None
+    out: list = [None] * len(Us)
+    for i in np.flatnonzero(Us <= U_min):  # U = 0, or a BE band below its minimum velocity
+        t0 = time.perf_counter()
+        out[i] = _no_shear(case, 0.0, params, t0) if Us[i] == 0 else _no_band(case, float(Us[i]), params, limit, t0)
+        out[i].limit = limit
+    Uv = Us[ok]
+    anchor_idx = _anchors(Uv)
+    k0 = anchor_idx[0]
+    ups = [i for i in anchor_idx if i >= k0]
+    downs = [i for i in anchor_idx if i < k0]
+    first = _continue(problem, case, params, [Uv[i] for i in ups], tol, max_nodes)
+    start = first[0] if first and first[0].converged else None
+    second = _continue(problem, case, params, [Uv[i] for i in downs], tol, max_nodes, start=start)
+    anchors = dict(zip(ups + downs, first + second))
+    if not all(s.converged and s._lu is not None for s in anchors.values()):
+        return None
+    for i, sol in anchors.items():
+        out[ok[i]] = sol
+    # the anchors' states and tangents d z/d ln U, all on the finest anchor mesh
+    N = max(s.nodes for s in anchors.values()) - 1
+    table = {}
+    for i, sol in anchors.items():
+        t = _tangent(sol._problem, "U", sol.U, sol)
+        if t is None:
+            return None
+        n0 = sol.nodes - 1
+        table[i] = (math.log(sol.U), resample(sol._z, n0, N), resample(t * sol.U, n0, N), sol)
+    marks = sorted(table)
+    rest = [i for i in range(len(Uv)) if i not in table]
+    if not rest:
+        return out
+    t0 = time.perf_counter()
+    Z = np.empty((len(rest), 2 * N + 4))
+    for r, i in enumerate(rest):
+        j = int(np.searchsorted(marks, i))
+        (s0, z0, d0, _), (s1, z1, d1, _) = table[marks[j - 1]], table[marks[j]]
+        D = s1 - s0
+        tau = (math.log(Uv[i]) - s0) / D
+        tau2, tau3 = tau * tau, tau * tau * tau
+        Z[r] = ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * d0
+                + (3 * tau2 - 2 * tau3) * z1 + ((tau3 - tau2) * D) * d1)
+    Ur = Uv[rest]
+    with np.errstate(all="ignore"):
+        Z, done, iters = _newton_batch(problem, Z, Ur, N, tol)
+        res = _resolution_batch(problem, Z, N, Ur)
+        check, ub, ut = _check_batch(problem, Z, N, Ur)
+    passed = done & (res <= tol) & (check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR))
+    share = (time.perf_counter() - t0) / len(rest)
+    for r, i in enumerate(rest):
+        p = dataclasses.replace(problem, U=float(Ur[r]))
+        if passed[r]:
+            sol = _build_solution(p, case, params, Z[r], N, "converged", int(iters[r]), time.perf_counter() - share,
+                                  float(res[r]), slips=(float(ub[r]), float(ut[r])))
+            sol.residual = float(check[r])
+        else:  # point by point, by continuation from the nearest anchor (in ln U)
+            a = min(marks, key=lambda m: abs(table[m][0] - math.log(Ur[r])))
+            asol = table[a][3]
+            t_sol = time.perf_counter()
+            prev = [(asol.U, asol._z, asol.nodes - 1, _tangent(asol._problem, "U", asol.U, asol))]
+            sol = _step_to(problem, case, params, "U", float(Ur[r]), prev, tol, max_nodes, 0, p)
+            sol.solve_time = time.perf_counter() - t_sol
+        sol.limit = limit
+        out[ok[i]] = sol
+    return out
+
+
+def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: float):
+    """Full Newton steps, with a fresh Jacobian each, for a stack of states of problems that
+    differ only in U; stops each by the tests of :func:`newton`.  A point whose step is not
+    small, not finite or not contracting is dropped (done False) for the caller to redo.
+    Returns (Z, done, iterations)."""
+    B, n = Z.shape
+    n1 = N + 1
+    done = np.zeros(B, dtype=bool)
+    iters = np.zeros(B, dtype=int)
+    prev = np.full(B, np.inf)
+    act = np.arange(B)
+    w_empty = problem.model._w_empty
+    for it in range(1, BATCH_MAX_ITER + 1):
+        if not act.size:
+            break
+        Za = Z[act]
+        R, J = residual(problem, Za, N, U=U[act])
+        try:
+            dZ = -np.linalg.solve(J, R[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a singular matrix somewhere: let each point go alone
+            break
+        s, delta = Za[:, 2 * n1], Za[:, 2 * n1 + 1]
+        qs = np.maximum(np.maximum(np.abs(Za[:, n1:2 * n1]).max(axis=1), FLUX_FLOOR * np.abs(s) * U[act]), 1e-300)
+        norm = np.maximum(np.maximum(np.abs(dZ[:, :n1]).max(axis=1), np.abs(dZ[:, n1:2 * n1]).max(axis=1) / qs),
+                          np.maximum(np.abs(dZ[:, 2 * n1]) / np.abs(s), np.abs(dZ[:, 2 * n1 + 1]) / np.abs(delta)))
+        good = (norm < BATCH_FULL_STEP) & (Za[:, :n1].max(axis=1) + 2.0 * norm < w_empty) & (norm < prev[act])
+        theta = norm / prev[act]
+        conv = good & ((norm < tol) | ((theta > 0) & (theta < CHORD_CONTRACTION)
+                                       & (theta * norm / (1.0 - theta) < STOP_FACTOR * tol)))
+        Z[act[good]] = Za[good] + dZ[good]
+        iters[act] = it
+        prev[act] = norm
+        done[act[conv]] = True
+        act = act[good & ~conv]
+    return Z, done, iters
+
+
+def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray) -> np.ndarray:
+    """:func:`_resolution` of each of a stack of states."""
+    n1 = N + 1
+    nu = problem.model.nu_s - np.exp(Z[:, :n1])
+    Q = Z[:, n1:2 * n1]
+    T = cheb.tail_matrix(N)
+    qs = np.maximum(np.maximum(np.abs(Q).max(axis=1), FLUX_FLOOR * np.abs(Z[:, 2 * n1]) * U), 1e-300)
+    return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
 
 
 def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol: float = 1e-10,
