@@ -5,8 +5,9 @@
 1. Work-precision: time per solve and relative error in s/p and delta against a tight
    reference (tol 1e-13, refined mesh), at several tolerances, for representative points.
 2. The full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for H = 5, 10, 50;
-   30 values of U in [0.1, 3] each) by continuation: total time, and the largest error of any
-   point against the reference.
+   30 values of U in [0.1, 3] each) with theory.sweep (batched: continuation through anchors,
+   one stacked Newton iteration for the points between) and point by point (batch=False):
+   total time, and the largest error of any point against the reference.
 3. The same set with a plain scipy.integrate.solve_bvp transcription (theory/reference.py),
    warm-started along U, at the same accuracy: total time and the speed ratio, from this run.
 Single-threaded BLAS is forced so that "one core" holds.
@@ -46,10 +47,10 @@ def timed(fn, repeat=3):
 
 
 def references():
-    """Tight solutions at every point of the paper set (independent solves, refined mesh)."""
+    """Tight solutions at every point of the paper set (point-by-point continuation at tol 1e-13)."""
     refs = {}
     for label, (case, kw) in CURVES.items():
-        refs[label] = sweep(case, U_SET, tol=1e-13, **kw)
+        refs[label] = sweep(case, U_SET, tol=1e-13, batch=False, **kw)
     return refs
 
 
@@ -65,10 +66,11 @@ def rel_err(sols, refs):
     return max(es), max(ed)
 
 
-def work_precision(refs, tols):
+def work_precision(refs, tols, batch=True):
     rows = []
     for tol in tols:
-        t, out = timed(lambda: {lab: sweep(case, U_SET, tol=tol, **kw) for lab, (case, kw) in CURVES.items()})
+        t, out = timed(lambda: {lab: sweep(case, U_SET, tol=tol, batch=batch, **kw) for lab, (case, kw) in CURVES.items()},
+                       repeat=5)
         err = [rel_err(out[lab], refs[lab]) for lab in CURVES]
         n = sum(len(v) for v in out.values())
         nodes = np.mean([s.nodes for v in out.values() for s in v if s.converged])
@@ -138,7 +140,7 @@ def plot(rows_wp, rows_sp, path):
         a.annotate(f"tol {r['tol']:.0e}", (x, max(r["max_err_thickness"], 1e-17)), fontsize=7)
     a.set_xlabel("time per point along a sweep (ms)")
     a.set_ylabel("largest relative error over the paper set")
-    a.set_title("continuation (paper set, 210 points)")
+    a.set_title("theory.sweep (paper set, 210 points)")
     a.legend()
     for case in ("EE", "BE", "BB"):
         sel = [r for r in rows_sp if r["case"] == case and r["U"] == 1.0]
@@ -164,17 +166,23 @@ def main():
     print("reference solutions (tol 1e-13) ...", flush=True)
     refs = references()
     tols = [1e-4, 1e-6, 1e-8, 1e-9, 1e-10, 1e-12]
-    wp = work_precision(refs, tols)
-    print("\n1. paper set by continuation (7 curves x 30 U), one core")
-    print(f"{'tol':>8} {'total s':>9} {'ms/point':>9} {'nodes':>6} {'max err s/p':>12} {'max err delta':>14}")
-    for r in wp:
-        print(f"{r['tol']:8.0e} {r['time_total_s']:9.4f} {r['time_per_point_ms']:9.3f} {r['mean_nodes']:6.1f} "
-              f"{r['max_err_stress_ratio']:12.2e} {r['max_err_thickness']:14.2e}")
+    print(f"load average before timing: {os.getloadavg()[0]:.2f} (2 cores)")
+    tables = {}
+    for batch, title in ((True, "theory.sweep, batched (the default)"), (False, "point-by-point continuation")):
+        wp = tables[batch] = work_precision(refs, tols, batch=batch)
+        print(f"\n1{'a' if batch else 'b'}. paper set (7 curves x 30 U), {title}, one core, best of 5")
+        print(f"{'tol':>8} {'total s':>9} {'ms/point':>9} {'nodes':>6} {'max err s/p':>12} {'max err delta':>14}")
+        for r in wp:
+            print(f"{r['tol']:8.0e} {r['time_total_s']:9.4f} {r['time_per_point_ms']:9.3f} {r['mean_nodes']:6.1f} "
+                  f"{r['max_err_stress_ratio']:12.2e} {r['max_err_thickness']:14.2e}")
+        ok = [r for r in wp if r["max_err_stress_ratio"] < 1e-8 and r["max_err_thickness"] < 1e-8]
+        cheapest = min(ok, key=lambda r: r["time_total_s"]) if ok else None
+        if cheapest:
+            print(f"   cheapest tolerance with every point below 1e-8: tol {cheapest['tol']:.0e}, "
+                  f"{cheapest['time_total_s'] * 1e3:.1f} ms for the whole set (target: under 100 ms)")
+    wp = tables[True]
     ok = [r for r in wp if r["max_err_stress_ratio"] < 1e-8 and r["max_err_thickness"] < 1e-8]
     best = min(ok, key=lambda r: r["time_total_s"]) if ok else None
-    if best:
-        print(f"   cheapest tolerance with every point below 1e-8: tol {best['tol']:.0e}, "
-              f"{best['time_total_s'] * 1e3:.1f} ms for the whole set (target: under 100 ms)")
 
     sp = single_points([1e-6, 1e-8, 1e-10, 1e-12])
     print("\n2. single cold solves")
@@ -185,7 +193,7 @@ def main():
     print(f"\n   command line, cold (python start, imports, one BB solve): {cli_cold_start():.2f} s; "
           f"nothing is compiled, so there is no first-call cost beyond imports")
 
-    result = {"work_precision": wp, "single": sp}
+    result = {"work_precision": wp, "work_precision_point_by_point": tables[False], "single": sp}
     if not args.quick and best:
         print("\n3. plain solve_bvp transcription along U, warm-started, same set")
         for btol in (1e-8, 1e-9, 1e-10):
