@@ -1048,6 +1048,9 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
         j = int(np.searchsorted(marks, i))
         (s0, z0, d0, _), (s1, z1, d1, _) = table[marks[j - 1]], table[marks[j]]
         D = s1 - s0
+        if D == 0.0:  # repeated values of U
+            Z[r] = z0
+            continue
         tau = (math.log(Uv[i]) - s0) / D
         tau2, tau3 = tau * tau, tau * tau * tau
         Z[r] = ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * d0
