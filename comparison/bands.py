@@ -83,6 +83,8 @@ MIN_JUMP = 0.1
 NU_ROUNDING = 1e-9
 #: The sweeps' bed criterion: centre shear rate below this fraction of the mean rate.
 BED_RATE_FRACTION = 0.1
+#: The dem harness's overlap limit (dem.runner.OVERLAP_LIMIT), in d.
+OVERLAP_LIMIT = 0.01
 #: The paper's BE slopes d(delta/d)/d(U/(p/rho)^(1/2)), Sec. III (Fig. 3b).
 PAPER_BE_SLOPES = (30.0, 45.0)
 
@@ -288,7 +290,9 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
         raise ParameterError("groups", groups, f"exceeds the {prof.n_blocks} profile blocks of {rf.path}")
     off = 0.5
     y = prof.y - (yb + off)
-    delta = (yt - yb) - 2 * off
+    t0 = (rf.t_steady or 0.0) + skip
+    window = _window_series(rf, t0)
+    delta = window.get("delta", (yt - yb) - 2 * off)     # mean gap over the measured window, less d
     nu_bed = 0.99 * sc.nu_s
     kw = dict(nu_bed=nu_bed, rate_fraction=rate_fraction, smooth=smooth, centre=centre)
     whole = band_widths(y, prof.u, prof.nu, delta, **kw)
@@ -314,14 +318,15 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
     reg = summ.get("regime", {})
     sr = summ.get("stress_ratio", {})
     gap = summ.get("gap", {})
-    t0 = (rf.t_steady or 0.0) + skip
-    gap_series = _gap_series(rf, t0)
     return {
         "run": str(rf.path), "name": sc.name or rf.path.name, "U": sc.U, "H": sc.H, "psi": sc.psi,
         "e": sc.e, "epsilon": sc.epsilon, "nu_s": sc.nu_s, "nu_bed": nu_bed,
         "n_flow": summ.get("n_flow"), "wall_area": summ.get("wall_area"),
-        "stress_ratio": sr.get("mean"), "stress_ratio_se": sr.get("se"),
-        "delta": delta, "delta_se": gap.get("se"), "gap_drift": gap_series,
+        "stress_ratio": window.get("stress_ratio", sr.get("mean")),
+        "stress_ratio_se": window.get("stress_ratio_se", sr.get("se")),
+        "stress_ratio_production": sr.get("mean"), "stress_ratio_production_se": sr.get("se"),
+        "delta": delta, "delta_se": window.get("delta_se", gap.get("se")), "window": window,
+        "gap_drift": {k: window.get(k) for k in ("first_half", "second_half")},
         "whole": whole, "se": se, "drift": drift, "groups": groups, "skip": skip,
         "frames": prof.n_frames, "t_production": summ.get("t_production"), "t_steady": rf.t_steady,
         "t_shear_begin": summ.get("t_shear_begin"),
@@ -342,22 +347,56 @@ def _spread(values):
     return float(np.std(v, ddof=1) / math.sqrt(len(v))), float(v[-n:].mean() - v[:n].mean())
 
 
-def _gap_series(rf, t0) -> dict:
-    """Gap (delta) over the first and last half of the measured production, from walls.dat."""
+def blocked_se(x, min_blocks=16) -> tuple[float, float]:
+    """Mean and Flyvbjerg-Petersen standard error of a time series (largest estimate over the
+    levels of pairwise blocking with at least ``min_blocks`` blocks)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        return (float(x.mean()) if len(x) else math.nan), math.nan
+    mean, best = float(x.mean()), 0.0
+    while len(x) >= min_blocks:
+        best = max(best, float(np.std(x, ddof=1) / math.sqrt(len(x))))
+        x = 0.5 * (x[: len(x) // 2 * 2:2] + x[1: len(x) // 2 * 2:2])
+    return mean, best
+
+
+def _window_series(rf, t0) -> dict:
+    """s/p, gap (delta = gap - 1), overlaps and lift-off over the measured window t > t0, from
+    walls.dat and diag.dat (the summary's numbers cover all of production, transient included)."""
     from .runfolder import read_table
 
+    out = {}
     if rf.walls is None:
-        return {}
+        return out
     names, data = read_table(rf.walls)
-    if "gap" not in names or "time" not in names:
-        return {}
-    t, gp = data[:, names.index("time")], data[:, names.index("gap")] - 1.0
-    m = t > t0
+    col = {n: data[:, i] for i, n in enumerate(names)}
+    if not {"time", "gap", "ftop_x", "fbot_x", "ftop_y"} <= set(col):
+        return out
+    m = col["time"] > t0
     if m.sum() < 4:
-        return {}
-    t, gp = t[m], gp[m]
+        return out
+    area = float(rf.summary.get("wall_area") or rf.scene.dem.wall_area)
+    t = col["time"][m]
+    sp = (col["fbot_x"][m] - col["ftop_x"][m]) / (2.0 * area)
+    gp = col["gap"][m] - 1.0
     mid = 0.5 * (t[0] + t[-1])
-    return {"first_half": float(gp[t <= mid].mean()), "second_half": float(gp[t > mid].mean())}
+    out["stress_ratio"], out["stress_ratio_se"] = blocked_se(sp)
+    out["delta"], out["delta_se"] = blocked_se(gp)
+    out.update(first_half=float(gp[t <= mid].mean()), second_half=float(gp[t > mid].mean()),
+               sp_first_half=float(sp[t <= mid].mean()), sp_second_half=float(sp[t > mid].mean()),
+               lift_rows=int(np.sum(col["ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
+    diag = rf.path / "diag.dat"
+    if diag.is_file():
+        dn, dd = read_table(diag)
+        dc = {n: dd[:, i] for i, n in enumerate(dn)}
+        if "time" in dc and "max_overlap" in dc:
+            k = dc["time"] > t0
+            if k.any():
+                out["max_overlap"] = float(dc["max_overlap"][k].max())
+                if "clear_bottom" in dc and "clear_top" in dc:
+                    out["min_clearance"] = float(min(dc["clear_bottom"][k].min(), dc["clear_top"][k].min()))
+    return out
 
 
 # ---------------------------------------------------------------------- theory
@@ -488,6 +527,17 @@ def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction
                          "smooth": smooth, "centre": centre, "u_fraction": U_FRACTION}}
 
 
+def _in_regime(m) -> bool | None:
+    """The dem regime rule (overlap below 1 % of d, no lift-off, not crystallised, steady state
+    detected, no escape) with overlap, lift-off and escape taken over the measured window."""
+    w, rg = m["window"], m["regime"]
+    if "max_overlap" not in w:
+        return None
+    return bool(w["max_overlap"] <= OVERLAP_LIMIT and w.get("lift_rows", 1) == 0
+                and w.get("min_clearance", 1.0) > 0 and not rg.get("crystallised")
+                and rg.get("steady_detected") is not False)
+
+
 def markdown(res) -> str:
     th = res["theory"]
     L = [f"# Band thickness of BB runs at H = {th['H']:g}", "",
@@ -497,8 +547,8 @@ def markdown(res) -> str:
          "## DEM (each band: mean of the bottom and top band; ± one standard error over time groups)", "",
          "| U | s/p | delta/d | sheared width, participation (groups mean) | sheared width above half max "
          "(groups mean) | shear centroid y/d | band integral | band u90 | band rate | band nu | nu centre | "
-         "du/dy centre | centre / mean rate | bed? (rate, nu) | overlap | solid frac | lift rows | steady | "
-         "in regime | t_prod | wall s |",
+         "du/dy centre | centre / mean rate | bed? (rate, nu) | max overlap, window (production) | solid frac | "
+         "lift rows, window (production) | steady (dem) | in regime, window (production) | t window | wall s |",
          "|" + "---|" * 21]
     for m in res["runs"]:
         w, se, rg = m["whole"], m["se"], m["regime"]
@@ -511,9 +561,12 @@ def markdown(res) -> str:
                  f"{_pm(w['nu_centre'], se['nu_centre'], '.4f')} | {_pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
                  f"{_pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
                  f"{'yes' if w['bed_by_rate'] else 'no'}, {'yes' if w['bed_by_nu'] else 'no'} | "
-                 f"{_f(rg.get('max_overlap'), '.4f')} | {_f(rg.get('solid_fraction'), '.3f')} | "
-                 f"{rg.get('top_wall_lift_rows')} | {rg.get('steady_detected')} | {rg.get('in_theory_regime')} | "
-                 f"{_f(m['t_production'], '.0f')} | {_f(m['wall_time_s'], '.0f')} |")
+                 f"{_f(m['window'].get('max_overlap'), '.4f')} ({_f(rg.get('max_overlap'), '.4f')}) | "
+                 f"{_f(rg.get('solid_fraction'), '.4f')} | "
+                 f"{m['window'].get('lift_rows')} ({rg.get('top_wall_lift_rows')}) | {rg.get('steady_detected')} | "
+                 f"{_in_regime(m)} ({rg.get('in_theory_regime')}) | "
+                 f"{_f(m['window'].get('t_begin'), '.0f')}-{_f(m['window'].get('t_end'), '.0f')} | "
+                 f"{_f(m['wall_time_s'], '.0f')} |")
     L += ["", "Each band by side (bottom / top); the plug (unsheared region of the rate definition: where it "
           "lies, its width, nu and shear rate over the mean rate; in how many time groups one was found); the "
           "share of the velocity difference taken by the bottom band; and drifts (mean of the last half of the "
