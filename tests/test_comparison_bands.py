@@ -215,3 +215,12 @@ def test_one_band_and_a_plug_against_the_other_wall():
     assert sh["above_fraction"] == pytest.approx(b, abs=0.02)
     c = ((b - 0.5) ** 2 / 2 + (b - 0.5) / 3 + 1 / 12) / (b - 1 / 6)      # centroid of r^2, by hand
     assert sh["centroid"] == pytest.approx(c, abs=0.01)
+
+
+def test_blocked_standard_error_by_hand():
+    x = np.tile([1.0, -1.0], 32)                 # 64 values; pairs average to 0
+    mean, se = bands.blocked_se(x)
+    assert mean == 0.0
+    assert se == pytest.approx(math.sqrt(64 / 63) / 8)        # level 0: std (ddof 1) / sqrt(64)
+    x = np.repeat([1.0, -1.0], 16)               # 32 values in two runs of 16: correlated
+    assert bands.blocked_se(x)[1] == pytest.approx(1.0 / math.sqrt(15), rel=1e-12)
