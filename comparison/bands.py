@@ -255,7 +255,7 @@ def _longest_run(g, flag, min_width):
 
 
 # ---------------------------------------------------------------------- a run folder
-def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction=RATE_FRACTION,
+def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION,
                 smooth=SMOOTH, centre=CENTRE, reader="numpy", cache_dir=None) -> dict:
     """Extract a finished run folder's profiles and measure them, whole and by time groups."""
     from .extract import extract_run
@@ -264,9 +264,9 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
 
     if isinstance(groups, bool) or not isinstance(groups, int) or groups < 2:
         raise ParameterError("groups", groups, "must be an integer >= 2 (time groups for the standard error)")
-    skip = _number("skip", skip, None, None, "must be a finite time >= 0")
-    if skip < 0:
-        raise ParameterError("skip", skip, "must be a finite time >= 0")
+    start = _number("start", start, None, None, "must be a finite time >= 0")
+    if start < 0:
+        raise ParameterError("start", start, "must be a finite time >= 0")
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     sc = rf.scene
     if sc.case != "BB":
@@ -274,23 +274,23 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
     yb, yt = rf.y_walls
     if yb is None or yt is None:
         raise ParameterError("RUN_DIR", str(rf.path), "summary.json lacks the wall heights")
-    start = int(math.ceil(((rf.t_steady or 0.0) + skip) / rf.dt - 1e-9))
+    t0 = max(rf.t_steady or 0.0, start)          # the measured window: from here to the end of production
+    first_step = int(math.ceil(t0 / rf.dt - 1e-9))
     prof = None
     cache = None
     if cache_dir is not None:
-        cache = Path(cache_dir) / f"profiles-{rf.path.name}-bw{bin_width:g}-skip{skip:g}.h5"
+        cache = Path(cache_dir) / f"profiles-{rf.path.name}-bw{bin_width:g}-start{t0:.6g}.h5"
         if cache.is_file() and cache.stat().st_mtime >= (rf.path / "summary.json").stat().st_mtime:
             prof = Profiles.from_hdf5(cache)
     if prof is None:
         prof = extract_run(rf, contacts=None, bin_width=bin_width, block_frames=1, reader=reader,
-                           start_step=start)
+                           start_step=first_step)
         if cache is not None:
-            prof.to_hdf5(cache, {"bands_skip": skip}, scene=sc)
+            prof.to_hdf5(cache, {"bands_start": t0}, scene=sc)
     if prof.n_blocks < groups:
         raise ParameterError("groups", groups, f"exceeds the {prof.n_blocks} profile blocks of {rf.path}")
     off = 0.5
     y = prof.y - (yb + off)
-    t0 = (rf.t_steady or 0.0) + skip
     window = _window_series(rf, t0)
     delta = window.get("delta", (yt - yb) - 2 * off)     # mean gap over the measured window, less d
     nu_bed = 0.99 * sc.nu_s
@@ -327,7 +327,7 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fract
         "stress_ratio_production": sr.get("mean"), "stress_ratio_production_se": sr.get("se"),
         "delta": delta, "delta_se": window.get("delta_se", gap.get("se")), "window": window,
         "gap_drift": {k: window.get(k) for k in ("first_half", "second_half")},
-        "whole": whole, "se": se, "drift": drift, "groups": groups, "skip": skip,
+        "whole": whole, "se": se, "drift": drift, "groups": groups, "start": t0,
         "frames": prof.n_frames, "t_production": summ.get("t_production"), "t_steady": rf.t_steady,
         "t_shear_begin": summ.get("t_shear_begin"),
         "regime": {k: reg.get(k) for k in ("max_overlap", "overlap_ok", "solid_fraction", "crystallised",
@@ -492,12 +492,12 @@ def _pm(x, se, spec=".3f"):
     return f"{_f(x, spec)} ± {_f(se, spec)}" if se is not None and math.isfinite(se) else _f(x, spec)
 
 
-def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
+def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
             centre=CENTRE, cache_dir=None) -> dict:
     """Measure every run, solve the theory at each (H, material) for the runs' U, fit slopes."""
     if not runs:
         raise ParameterError("RUN_DIR", None, "give at least one finished BB run folder")
-    meas = [measure_run(r, groups=groups, bin_width=bin_width, skip=skip, rate_fraction=rate_fraction,
+    meas = [measure_run(r, groups=groups, bin_width=bin_width, start=start, rate_fraction=rate_fraction,
                         smooth=smooth, centre=centre, cache_dir=cache_dir) for r in runs]
     meas.sort(key=lambda m: (m["H"], m["U"]))
     keys = {(m["H"], m["psi"], m["e"], m["epsilon"], m["nu_s"]) for m in meas}
@@ -523,7 +523,7 @@ def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, skip=0.0, rate_fraction
     for d in DEFINITIONS:
         slopes[f"theory_{d}"] = slope(Us, [at[u].get("definitions", {}).get(d, math.nan) for u in Us])
     return {"runs": meas, "theory": th, "slopes": slopes, "paper_be_slopes": PAPER_BE_SLOPES,
-            "settings": {"groups": groups, "bin_width": bin_width, "skip": skip, "rate_fraction": rate_fraction,
+            "settings": {"groups": groups, "bin_width": bin_width, "start": start, "rate_fraction": rate_fraction,
                          "smooth": smooth, "centre": centre, "u_fraction": U_FRACTION}}
 
 
@@ -618,7 +618,8 @@ def markdown(res) -> str:
           f"where nu (mean over {st['smooth']:g} d) >= nu_bed. Centre: |y - delta/2| <= {st['centre']:g} d. "
           f"A uniformly sheared gap gives delta/2 by each. Standard errors over {st['groups']} time groups of "
           f"production"
-          + (f" (first {st['skip']:g} time units of production skipped)" if st["skip"] else "") + ".", ""]
+          + (f" from t = {st['start']:g} on (or the start of production, if later)" if st["start"] else "")
+          + ".", ""]
     return "\n".join(L)
 
 
@@ -732,7 +733,8 @@ def register(subparsers) -> None:
                    help=f"time groups of production for the standard errors (default {GROUPS})")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,
                    help=f"slab width in d (default {BIN_WIDTH:g})")
-    p.add_argument("--skip", type=float, default=0.0, help="time units of production left out at its start (default 0)")
+    p.add_argument("--start", type=float, default=0.0,
+                   help="measure from this time on (or the start of production, if later; default 0)")
     p.add_argument("--rate-fraction", dest="rate_fraction", type=float, default=RATE_FRACTION,
                    help=f"bed where du/dy is below this fraction of its wall value (default {RATE_FRACTION:g})")
     p.add_argument("--smooth", type=_positive("--smooth"), default=SMOOTH,
@@ -746,8 +748,8 @@ def register(subparsers) -> None:
 def cmd_bands(args) -> int:
     if args.groups < 2:
         raise ParameterError("--groups", args.groups, "must be an integer >= 2")
-    if not (math.isfinite(args.skip) and args.skip >= 0):
-        raise ParameterError("--skip", args.skip, "must be a finite time >= 0")
+    if not (math.isfinite(args.start) and args.start >= 0):
+        raise ParameterError("--start", args.start, "must be a finite time >= 0")
     if not (0 < args.rate_fraction < 1):
         raise ParameterError("--rate-fraction", args.rate_fraction, "must lie in (0, 1)")
     from .runfolder import RunFolder
@@ -755,7 +757,7 @@ def cmd_bands(args) -> int:
     folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    res = analyse(folders, groups=args.groups, bin_width=args.bin_width, skip=args.skip,
+    res = analyse(folders, groups=args.groups, bin_width=args.bin_width, start=args.start,
                   rate_fraction=args.rate_fraction, smooth=args.smooth, centre=args.centre, cache_dir=out)
     md = markdown(res)
     (out / "bands.md").write_text(md)

@@ -189,6 +189,9 @@ def test_command_line(tmp_path, capsys):
     assert main(["bands", str(run), "--rate-fraction", "2", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--rate-fraction" in err
+    assert main(["bands", str(run), "--start", "-5", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "--start" in err
     assert main(["bands", str(tmp_path / "nowhere"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nowhere" in err
