@@ -19,7 +19,7 @@ be central: the DEM may put it against one wall):
     the local shear rate is the velocity difference over ``smooth`` (1 d) centred on y; from
     each wall the band ends where the rate first falls below ``rate_fraction`` (0.5) of its
     value at that wall (the rate over the first ``smooth``).  A wall whose own rate is below
-    ``rate_fraction`` of the largest rate in the gap moves with the plug: ``b = 0``.  The plug
+    ``rate_fraction`` of the largest rate in the gap moves with the plug: it has no band.  The plug
     lies between the two band edges; none (both ``b = delta/2``) when they leave less than
     ``2 smooth`` between them.
 ``integral``
@@ -31,7 +31,8 @@ be central: the DEM may put it against one wall):
     ``y90 / 0.9``, with ``y90`` the distance from the wall at which the velocity has changed by
     90 % of its jump ``u_p - u_w``; divided by 0.9 so that a linear band gives its thickness.
     (``integral`` and ``u90`` are not measured at a wall whose jump is below ``MIN_JUMP`` of
-    the whole velocity difference: it moves with the plug.)
+    the whole velocity difference: it moves with the plug.)  The band of a run is the mean of
+    its two walls' bands, or the one band where a wall has none.
 ``nu``
     the dense region is the widest connected region (at least ``2 smooth``) where nu, as a
     running mean over ``smooth``, is at least ``nu_bed``; the band ends where it begins.  No
@@ -186,8 +187,11 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
             k = np.nonzero(f >= u_fraction)[0]
             res["u90"] = float(s[sel][k[0]] / u_fraction) if len(k) else math.nan
         res["rate"] = (plug[0] if side == "bottom" else delta - plug[1]) if plug is not None else delta / 2
+        if res["rate"] == 0.0:
+            res["rate"] = math.nan                       # this wall moves with the plug: no band
         res["nu"] = (dense[0] if side == "bottom" else delta - dense[1]) if dense is not None else delta / 2
-    out["band"] = {k: 0.5 * (out["bottom"][k] + out["top"][k]) for k in DEFINITIONS}
+    # one band per wall; a wall that moves with the plug has none, and the band is the other one
+    out["band"] = {k: _nanmean2(out["bottom"][k], out["top"][k]) for k in DEFINITIONS}
     out.update(sheared=sheared, plug=plug_info, dense=None if dense is None else {"lo": dense[0], "hi": dense[1],
                                                                  "width": dense[1] - dense[0]},
                jump_bottom=jumps["bottom"], jump_top=jumps["top"], rate_reference=r_ref,
@@ -195,6 +199,11 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
                rate_mean=rate_mean, rate_ratio=ratio, delta=delta, nu_bed=nu_bed,
                bed_by_rate=bool(abs(ratio) < BED_RATE_FRACTION), bed_by_nu=bool(nu_c >= nu_bed - NU_ROUNDING))
     return out
+
+
+def _nanmean2(a, b):
+    v = [x for x in (a, b) if math.isfinite(x)]
+    return float(sum(v) / len(v)) if v else math.nan
 
 
 def _extrapolate(x, xp, fp):
@@ -544,7 +553,7 @@ def markdown(res) -> str:
          f"Theory (`theory.transition`): U_split = {th['U_split']:.4g} (BB centre reaches nu_bed = "
          f"{th['nu_bed']:.5g}), U_fill = {th['U_fill']:.4g} (bed vanishes), U_ri = {th['U_ri']:.4g} (bands 1 d; "
          f"plateau s/p = {th['plateau']:.4g}).", "",
-         "## DEM (each band: mean of the bottom and top band; ± one standard error over time groups)", "",
+         "## DEM (band: mean of the bottom and top band, or the one band where a wall moves with the plug; ± one standard error over time groups)", "",
          "| U | s/p | delta/d | sheared width, participation (groups mean) | sheared width above half max "
          "(groups mean) | shear centroid y/d | band integral | band u90 | band rate | band nu | nu centre | "
          "du/dy centre | centre / mean rate | bed? (rate, nu) | max overlap, window (production) | solid frac | "
@@ -611,7 +620,7 @@ def markdown(res) -> str:
           f"{PAPER_BE_SLOPES[0]:g} to {PAPER_BE_SLOPES[1]:g} for BE bands (Sec. III, Fig. 3b).", ""]
     st = res["settings"]
     L += [f"Definitions (comparison/bands.py): rate = distance from the wall to where du/dy (over "
-          f"{st['smooth']:g} d) first falls below {st['rate_fraction']:g} of its wall value (0: the wall moves "
+          f"{st['smooth']:g} d) first falls below {st['rate_fraction']:g} of its wall value ('-': the wall moves "
           f"with the plug); integral = 2 int_0^(y_p) (u_p - u)/(u_p - u_w) dy, u_p the plug's mean velocity, "
           f"y_p its middle; u90 = distance to {100 * st['u_fraction']:g} % of the velocity jump wall -> plug, "
           f"over {st['u_fraction']:g} ('-': the wall moves with the plug); nu = distance to the widest region "

@@ -208,7 +208,9 @@ def test_one_band_and_a_plug_against_the_other_wall():
     assert r["plug"]["u"] == pytest.approx(1.0, abs=1e-4)      # the kink at b is smeared over one bin (0.05 d)
     for d in ("integral", "u90", "rate"):
         assert r["bottom"][d] == pytest.approx(b, abs=0.02), d
-    assert r["top"]["rate"] == 0.0
+    assert math.isnan(r["top"]["rate"])                                   # the top wall moves with the plug
+    for d in ("integral", "u90", "rate"):
+        assert r["band"][d] == r["bottom"][d]                              # the run's band is the one band
     assert math.isnan(r["top"]["integral"]) and math.isnan(r["top"]["u90"])   # no jump at the top wall
     assert r["jump_bottom"] == pytest.approx(1.0, abs=1e-4) and r["jump_top"] == pytest.approx(0.0, abs=1e-4)
     assert abs(r["bottom"]["nu"] - b) <= 0.5 and r["top"]["nu"] == pytest.approx(0.0)
