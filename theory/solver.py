@@ -1065,9 +1065,10 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     for r, i in enumerate(rest):
         p = dataclasses.replace(problem, U=float(Ur[r]))
         if passed[r]:
-            sol = _build_solution(p, case, params, Z[r], N, "converged", int(iters[r]), time.perf_counter() - share,
-                                  float(res[r]), slips=(float(ub[r]), float(ut[r])))
+            sol = _build_solution(p, case, params, Z[r], N, "converged", int(iters[r]), t0, float(res[r]),
+                                  slips=(float(ub[r]), float(ut[r])))
             sol.residual = float(check[r])
+            sol.solve_time = share  # the stacked iteration's time, shared among its points
         else:  # point by point, by continuation from the nearest anchor (in ln U)
             a = min(marks, key=lambda m: abs(table[m][0] - math.log(Ur[r])))
             asol = table[a][3]
