@@ -19,8 +19,9 @@ Newton's method with the exact Jacobian, affine-invariant damping (Deuflhard) an
 near convergence; N raised until the Chebyshev coefficients of nu and Q have decayed to the
 tolerance.  A result labelled ``converged`` has also passed an independent residual check of
 the ODEs and boundary conditions on a uniform grid between the nodes.  Sweeps continue along a
-parameter with a tangent predictor (from the factorised Jacobian) and halve the step where
-Newton fails.
+parameter with a cubic Hermite predictor (tangents from the factorised Jacobian) and halve the
+step where Newton fails; a sweep along U continues only through anchors and solves the points
+between them together, one Newton iteration on the stacked systems (:func:`sweep`).
 """
 
 from __future__ import annotations
