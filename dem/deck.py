@@ -29,6 +29,12 @@ T_WALLS = 0.05         # averaging interval of a walls.dat row
 T_DUMP = 2.0           # between dump frames
 CHUNK_EVERY = 10       # steps between samples of the binned averages
 CHUNK_WIDTH = 0.2      # bin width in y, d
+#: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
+#: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.
+CONTROL_SLEEP_SHORT = 0.001
+CONTROL_SHORT_TRIES = 200
+CONTROL_SLEEP_LONG = 0.2
+CONTROL_TRIES = 3200
 #: Extra room above the top wall at insertion, d (the layer dilates under shear).
 HEADROOM = 4.0
 
@@ -167,7 +173,7 @@ def render_deck(p: Plan) -> str:
         ("t_shear", _g(T_SHEAR_HAND), "shear before production (the harness ends it at steady state)"),
         ("t_prod", _g(d.max_time), "production time limit"),
         ("t_walls", _g(T_WALLS), "averaging interval of one row of walls.dat"),
-        ("control", "0", "1: read control.in after each segment (the harness sets steady, stop there)"),
+        ("control", "0", "1: after each segment wait for the harness's control.in (steady, stop)"),
         ("resume", "0", "1: continue from the restart file resume_file"),
         ("resume_file", "none", "restart file to continue from"),
         ("resume_phase", "prep", "phase to continue: prep, shear or prod"),
@@ -196,6 +202,8 @@ def render_deck(p: Plan) -> str:
     add("variable load        equal -v_p*lx*lz/count(top)      # per top-wall sphere, in y")
     add("variable steady      equal 0")
     add("variable stop        equal 0")
+    add("variable control_step equal -1                    # the step control.in was written for")
+    add("variable control_return string none")
 
     L += _banner("system: box and wall spheres from walls.data, flowing spheres at random")
     add("units           lj")
@@ -298,7 +306,8 @@ def render_deck(p: Plan) -> str:
     add("run             ${n_seg}")
     add("write_restart   restart/step.$(step).restart")
     add('print           "SHEARBAND restart $(step) shear" append restart/index.txt screen yes')
-    add('if "${control} == 1" then "include control.in"')
+    add('if "${control} == 1" then "variable control_return string shear_next" "jump SELF control_wait"')
+    add("label           shear_next")
     add('if "${steady} == 0 && $(time) < ${t_shear_end}" then "jump SELF shear_loop"')
 
     L += _banner("phase 3, production: dumps, binned averages, wall forces")
@@ -330,9 +339,32 @@ def render_deck(p: Plan) -> str:
     add("run             ${n_seg}")
     add("write_restart   restart/step.$(step).restart")
     add('print           "SHEARBAND restart $(step) prod" append restart/index.txt screen yes')
-    add('if "${control} == 1" then "include control.in"')
+    add('if "${control} == 1" then "variable control_return string prod_next" "jump SELF control_wait"')
+    add("label           prod_next")
     add('if "${stop} == 0 && $(time) < ${t_prod_end}" then "jump SELF prod_loop"')
     add('print           "SHEARBAND done step $(step) time $(time)" append phases.txt screen yes')
+    add("jump            SELF end_of_deck")
+
+    L += _banner("handshake with the harness (control = 1 only; reached by jump from the loops)")
+    add("# After each segment of shear and production LAMMPS waits here until the harness has")
+    add("# written control.in for this very step (control_step), so the harness's decisions")
+    add("# (steady, stop) are taken from the data up to this step and the run does not depend")
+    add(f"# on timing.  Checks every {CONTROL_SLEEP_SHORT:g} s at first, then every {CONTROL_SLEEP_LONG:g} s; "
+        f"gives up after {CONTROL_TRIES} checks")
+    add(f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
+        " without the harness).")
+    add("label           control_wait")
+    add("variable        control_tries equal 0")
+    add("label           control_poll")
+    add("include         control.in")
+    add('if "${control_step} >= $(step)" then "jump SELF ${control_return}"')
+    add("variable        control_tries equal ${control_tries}+1")
+    add(f'if "${{control_tries}} > {CONTROL_TRIES}" then &')
+    add('                "print \'ERROR: no control.in from the harness for step $(step)\'" "quit 3"')
+    add(f'if "${{control_tries}} <= {CONTROL_SHORT_TRIES}" then "shell sleep {CONTROL_SLEEP_SHORT:g}" '
+        f'else "shell sleep {CONTROL_SLEEP_LONG:g}"')
+    add("jump            SELF control_poll")
+    add("label           end_of_deck")
     return "\n".join(L) + "\n"
 
 

@@ -1,11 +1,15 @@
 """Run a deck with LAMMPS under MPI, watch it, stop it at steady state and target error.
 
-The harness starts ``mpirun -np N lmp -in deck.in -var control control.in`` in the run folder
-and reads LAMMPS's screen output (phase markers) and ``walls.dat`` while it runs.  After every
-segment the deck reads ``control.in``; the harness writes ``steady = 1`` there when the wall
-tractions and the gap are steady, and ``stop = 1`` when the standard error of s/p has reached
-the target.  A folder with restart files is resumed from its last complete restart, after the
-outputs written past it are cut off, so the result is that of a run never interrupted.
+The harness starts ``mpirun -np N lmp -in deck.in -var control 1`` in the run folder and reads
+LAMMPS's screen output and ``walls.dat`` while it runs.  The handshake is deterministic: at the
+end of every segment of shear and production (after its restart file) the deck waits until
+``control.in`` carries that segment's step (``control_step``); the harness writes it as soon as
+the segment's last walls.dat row is there, deciding from the rows up to that step only:
+``steady = 1`` when the wall tractions and the gap are steady, ``stop = 1`` when the standard
+error of s/p has reached the target.  So two runs of a scene on the same number of ranks are
+identical whatever the timing.  A folder with restart files is resumed from its last complete
+restart, after the outputs written past it are cut off, so the result is that of a run never
+interrupted (statistically: the trajectory after a restart differs in round-off).
 ``summary.json`` is written last, atomically: a folder without it is never finished.
 """
 
@@ -16,6 +20,7 @@ import logging
 import math
 import os
 import re
+import selectors
 import shlex
 import shutil
 import signal
@@ -172,30 +177,34 @@ class _Tail:
     def __init__(self, path: Path, columns: list[str]):
         self.path, self.ncol = path, len(columns)
         self.offset = 0
-        self.rows: list[list[float]] = []
+        self._array = np.empty((0, self.ncol))
 
     def update(self) -> np.ndarray:
+        """All the rows so far (only the new bytes are read and parsed)."""
         try:
             with self.path.open("rb") as fh:
                 fh.seek(self.offset)
                 chunk = fh.read()
         except OSError:
-            return self.array()
+            return self._array
         end = chunk.rfind(b"\n") + 1
         self.offset += end
+        rows = []
         for line in chunk[:end].decode(errors="replace").splitlines():
             if line.startswith("#") or not line.strip():
                 continue
             parts = line.split()
             if len(parts) == self.ncol:
                 try:
-                    self.rows.append([float(x) for x in parts])
+                    rows.append([float(x) for x in parts])
                 except ValueError:
                     pass
-        return self.array()
+        if rows:
+            self._array = np.concatenate([self._array, np.array(rows)])
+        return self._array
 
     def array(self) -> np.ndarray:
-        return np.array(self.rows).reshape(-1, self.ncol)
+        return self._array
 
 
 # ---------------------------------------------------------------------------- run folder
@@ -249,26 +258,46 @@ class RunFolder:
 
 
 # ---------------------------------------------------------------------------- the harness
-class _Reader(threading.Thread):
-    """Reads LAMMPS's screen output: keeps the tail and the phase markers."""
+class _Output:
+    """LAMMPS's screen output, read in the harness's own thread: keeps the tail (for error
+    messages) and returns from wait() as soon as LAMMPS writes.  LAMMPS flushes its screen at
+    each thermo line (thermo_modify flush yes), and the thermo line of a segment's last step
+    comes right after that step's walls.dat row."""
 
-    def __init__(self, stream, sink):
-        super().__init__(daemon=True)
-        self.stream, self.sink = stream, sink
+    def __init__(self, stream, sink=None):
+        self.fd = stream.fileno()
+        os.set_blocking(self.fd, False)
+        self.sel = selectors.DefaultSelector()
+        self.sel.register(self.fd, selectors.EVENT_READ)
+        self.sink = sink
+        self.buf = b""
         self.tail: deque[str] = deque(maxlen=60)
-        self.events: deque[tuple] = deque()
-        self.done = False
+        self.eof = False
 
-    def run(self):
-        for raw in self.stream:
-            line = raw.rstrip("\n")
+    def wait(self, timeout: float) -> None:
+        """Wait up to `timeout` s for output and read all there is (sets eof at the end)."""
+        if self.eof or not self.sel.select(timeout):
+            return
+        while True:
+            try:
+                chunk = os.read(self.fd, 1 << 16)
+            except BlockingIOError:
+                break
+            if not chunk:
+                self.eof = True
+                break
+            self.buf += chunk
+        *lines, self.buf = self.buf.split(b"\n")
+        if self.eof and self.buf:
+            lines, self.buf = lines + [self.buf], b""
+        for raw in lines:
+            line = raw.decode(errors="replace")
             self.tail.append(line)
             if self.sink:
-                self.sink.write(raw)
-            m = re.match(r"SHEARBAND (phase (\w+)|done) step (\d+) time (\S+)", line)
-            if m:
-                self.events.append((m.group(2) or "done", int(m.group(3)), float(m.group(4))))
-        self.done = True
+                self.sink.write(line + "\n")
+
+    def close(self) -> None:
+        self.sel.close()
 
 
 def _series(w: dict, area: float, p: float = 1.0) -> dict:
@@ -348,7 +377,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
 
     steady_flag = 1 if resume.get("resume_phase") == "prod" else 0
     stop_flag = 0
-    _write_control(folder, steady_flag, stop_flag)
+    decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
+    _write_control(folder, steady_flag, stop_flag, -1)
 
     lmp = find_executable("lmp")
     cmd = launch_command(np, launcher) + [lmp, "-in", "deck.in", "-log", "log.lammps", "-var", "control", "1",
@@ -359,88 +389,79 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
 
     dem = p.dem
     window = _window(scene.U)
-    t_prep = p.t_prep
-    bar = _progress_bar(progress, t_prep + 4 * window + dem.max_time)
+    bar = _progress_bar(progress, p.t_prep + 4 * window + dem.max_time)
     t_start = time.monotonic()
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")
-    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            bufsize=1, env=env, start_new_session=True)
+    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env=env, start_new_session=True)
     state["lammps_pids"] = [proc.pid]
     _write_state(folder, state)
-    reader = _Reader(proc.stdout, sys.stdout if echo else None)
-    reader.start()
+    out = _Output(proc.stdout, sys.stdout if echo else None)
     phase = resume.get("resume_phase", "prep")
-    t_shear0 = state.get("t_shear_begin")
-    t_prod0 = state.get("t_prod_begin")
     last = {"sp": math.nan, "se": math.nan}
     tail = _Tail(folder / "walls.dat", WALLS_COLUMNS)
-    polls = 0
-    seen = len(read_phases(folder / "phases.txt"))  # the marks of earlier invocations
+    n_rows = 0
+    scan_from = None  # where the steady-state scan goes on (windows before it are complete and rejected)
+    written = json.loads(json.dumps(state))  # state.json as last written
+    t_pids = time.monotonic()
     cpu0 = time.process_time()
+    old_term = _on_sigterm()
     try:
         while True:
-            finished = proc.poll() is not None
-            marks = read_phases(folder / "phases.txt")
-            while seen < len(marks):
-                ev, st, tt = marks[seen]
-                seen += 1
-                if ev == "shear":
-                    phase = "shear"
-                    if t_shear0 is None or not resume:
-                        t_shear0 = tt if t_shear0 is None else t_shear0
-                    state["t_shear_begin"] = t_shear0
-                elif ev == "prod":
-                    phase = "prod"
-                    if t_prod0 is None:
-                        t_prod0 = tt
-                        state["t_prod_begin"] = tt
-                        state["step_prod_begin"] = st
-                    steady_flag = 1
-                elif ev == "done":
-                    phase = "done"
-                _write_state(folder, state)
-            _prune_restarts(rf)
-            polls += 1
-            if not finished and polls % 10 == 2:  # the ranks, for a clean kill (cheap, but not every poll)
+            wa = tail.update()
+            fresh = wa[n_rows:, 0]
+            n_rows = len(wa)
+            boundaries = [int(s) for s in fresh if int(s) % p.n_seg == 0 and int(s) > decided]
+            if boundaries:
+                w = {c: wa[:, k] for k, c in enumerate(WALLS_COLUMNS)}
+                ser = _series(w, p.wall_area)
+                marks = read_phases(folder / "phases.txt")
+                first = {}
+                for ev, st, tt in marks:
+                    first.setdefault(ev, (st, tt))
+                for S in boundaries:
+                    # LAMMPS waits at S for control.in stamped S: decide from the rows up to S only
+                    phase = _phase_at(marks, S, phase)
+                    d = _decide(ser, S, phase, first, window, dem, steady_flag, stop_flag, scan_from)
+                    scan_from = d["scan_from"]
+                    if d["steady"] and not steady_flag:
+                        state["steady_detected"] = True
+                        state["t_steady_window"] = d["t_steady_window"]
+                        state["steady_decided_step"] = S
+                    if d["stop"] and not stop_flag:
+                        state["stop_requested_at"] = d["t_now"]
+                        state["stop_decided_step"] = S
+                    steady_flag, stop_flag = d["steady"], d["stop"]
+                    if math.isfinite(d["sp"]):
+                        last = {"sp": d["sp"], "se": d["se"]}
+                    _write_control(folder, steady_flag, stop_flag, S)
+                    decided = S
+                # bookkeeping, after LAMMPS has been let go
+                if "shear" in first:
+                    state["t_shear_begin"] = first["shear"][1]
+                if "prod" in first:
+                    state["step_prod_begin"], state["t_prod_begin"] = first["prod"]
+                if state != written:
+                    _write_state(folder, state)
+                    written = json.loads(json.dumps(state))
+                _prune_restarts(rf)
+                if bar is not None:
+                    t_prod0 = first["prod"][1] if "prod" in first else None
+                    _update_bar(bar, phase, float(ser["t"][-1]), last, t_prod0, dem, time.monotonic() - t_start)
+            if out.eof:
+                break
+            if time.monotonic() - t_pids > 5.0:  # the ranks, for a clean kill (a /proc scan: not too often)
+                t_pids = time.monotonic()
                 pids = [proc.pid] + descendants(proc.pid)
                 if pids != state["lammps_pids"]:
                     state["lammps_pids"] = pids
                     _write_state(folder, state)
-            wa = tail.update()
-            w = {c: wa[:, k] for k, c in enumerate(WALLS_COLUMNS)}
-            if len(w["time"]):
-                ser = _series(w, p.wall_area)
-                t_now = float(ser["t"][-1])
-                if phase == "shear" and not steady_flag and t_shear0 is not None:
-                    t0 = state.get("t_steady_candidate")
-                    start = stats.steady_since(ser["t"], [ser["s_over_p"], ser["gap"]], window, t_shear0)
-                    if start is not None:
-                        steady_flag = 1
-                        state["steady_detected"] = True
-                        state["t_steady_window"] = start
-                        _write_control(folder, steady_flag, stop_flag)
-                        _write_state(folder, state)
-                    del t0
-                if phase == "prod" and t_prod0 is not None and not stop_flag:
-                    m = ser["t"] > t_prod0 + 1e-9
-                    est = stats.blocked_se(ser["s_over_p"][m])
-                    last = {"sp": est.mean, "se": est.se}
-                    dur = t_now - t_prod0
-                    if (est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
-                            and est.se <= dem.target_se * abs(est.mean)):
-                        stop_flag = 1
-                        state["stop_requested_at"] = t_now
-                        _write_control(folder, steady_flag, stop_flag)
-                        _write_state(folder, state)
-                if bar is not None:
-                    _update_bar(bar, phase, t_now, last, t_prod0, dem, time.monotonic() - t_start)
-            if finished:
-                break
-            try:  # returns as soon as LAMMPS exits
-                proc.wait(timeout=poll)
-            except subprocess.TimeoutExpired:
-                pass
+                    written = json.loads(json.dumps(state))
+            # returns when LAMMPS writes (the thermo line that ends a segment comes right after the
+            # segment's last walls.dat row), or after `poll` seconds if a launcher holds the output back
+            out.wait(poll)
+        proc.wait()
     except BaseException:
         _kill(proc, state.get("lammps_pids", []))
         # keep the time spent so far: a resumed run adds to it
@@ -449,21 +470,73 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         _write_state(folder, state)
         raise
     finally:
+        out.close()
         if bar is not None:
             bar.close()
-    reader.join(timeout=5)
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     rc = proc.returncode
     state.pop("lammps_pids", None)
     state["wall_time_s"] = state.get("wall_time_s", 0.0) + (time.monotonic() - t_start)
     state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
     _write_state(folder, state)
-    tail = _log_tail(folder, reader)
-    if rc != 0 or "SHEARBAND done" not in tail and not _log_has_done(folder):
-        raise LammpsError(rc, tail, cmd, str(folder))
+    tail_text = _log_tail(folder, out)
+    if rc != 0 or "SHEARBAND done" not in tail_text and not _log_has_done(folder):
+        raise LammpsError(rc, tail_text, cmd, str(folder))
     _prune_restarts(rf)
     summary = summarise(folder, scene, p, state)
     _atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
+
+
+def _on_sigterm():
+    """While LAMMPS runs, SIGTERM ends the harness as Ctrl-C does (LAMMPS is stopped, the state
+    kept for a resume), instead of leaving the ranks waiting at the next segment boundary.
+    Returns the handler to restore (None when not in the main thread, where it cannot be set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _phase_at(marks, step: int, default: str) -> str:
+    """The phase of the segment that ends at `step`: that of the last mark before it (a mark at
+    `step` itself opens the next segment)."""
+    phase = default
+    for ev, st, _ in marks:
+        if st < step:
+            phase = ev
+    return phase
+
+
+def _decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, steady: int, stop: int,
+            scan_from: float | None = None) -> dict:
+    """The harness's decision at the segment boundary `step`, from the walls.dat rows up to it:
+    steady (end the shear phase) and stop (end production).  A pure function of the data, so a
+    run is reproducible whatever the timing.  `scan_from` (the "scan_from" of the previous
+    decision) only saves work: the steady-state windows already complete and rejected."""
+    m = ser["step"] <= step
+    t = ser["t"][m]
+    out = {"steady": steady, "stop": stop, "t_steady_window": None, "t_now": float(t[-1]) if len(t) else math.nan,
+           "sp": math.nan, "se": math.nan, "scan_from": scan_from}
+    if phase == "shear" and not steady and "shear" in first and len(t):
+        start, out["scan_from"] = stats.steady_scan(t, [ser["s_over_p"][m], ser["gap"][m]], window, first["shear"][1],
+                                                    scan_from)
+        if start is not None:
+            out["steady"], out["t_steady_window"] = 1, start
+    if phase == "prod" and "prod" in first and len(t):
+        t_prod0 = first["prod"][1]
+        mp = t > t_prod0 + 1e-9
+        est = stats.blocked_se(ser["s_over_p"][m][mp])
+        out["sp"], out["se"] = est.mean, est.se
+        dur = out["t_now"] - t_prod0
+        if (not stop and est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
+                and est.se <= dem.target_se * abs(est.mean)):
+            out["stop"] = 1
+    return out
 
 
 def _prune_restarts(rf: RunFolder, keep: int = 2) -> None:
@@ -561,7 +634,7 @@ def _kill(proc, known=()):
         kill_processes([proc.pid] + pids, signal.SIGKILL)
 
 
-def _log_tail(folder: Path, reader: _Reader, n: int = 30) -> str:
+def _log_tail(folder: Path, reader: _Output, n: int = 30) -> str:
     f = folder / "log.lammps"
     if f.exists():
         lines = f.read_text(errors="replace").splitlines()
@@ -587,9 +660,11 @@ def _write_state(folder: Path, state: dict) -> None:
     _atomic_write(folder / STATE, json.dumps(state, indent=2) + "\n")
 
 
-def _write_control(folder: Path, steady: int, stop: int) -> None:
-    _atomic_write(folder / CONTROL, f"# written by the shearband harness between segments\n"
-                  f"variable steady equal {steady}\nvariable stop equal {stop}\n")
+def _write_control(folder: Path, steady: int, stop: int, step: int) -> None:
+    """control.in for the segment boundary `step` (the deck waits for control_step >= its step)."""
+    _atomic_write(folder / CONTROL, f"# written by the shearband harness at the segment boundary {step}\n"
+                  f"variable steady equal {steady}\nvariable stop equal {stop}\n"
+                  f"variable control_step equal {step}\n")
 
 
 def lammps_version(folder: Path) -> str:

@@ -59,8 +59,18 @@ def steady_since(t, series: list, window: float, t0: float) -> float | None:
     """The start time of the first of two consecutive windows (of the given length, after t0)
     whose means agree for every series within ``STEADY_SIGMAS`` combined standard errors;
     None if there is none yet.  Production starts at the end of the second window."""
+    return steady_scan(t, series, window, t0)[0]
+
+
+def steady_scan(t, series: list, window: float, t0: float, start: float | None = None) -> tuple[float | None, float]:
+    """steady_since, resumable: (the start found or None, the start to try next).  The windows
+    tried are t0, t0 + window/2, ...; passing the returned next start back (with more data)
+    skips the pairs of windows already complete and rejected, and gives the same answer as a
+    scan from t0 (the same sums, in the same order)."""
     t = np.asarray(t)
-    start = t0
+    start = t0 if start is None else start
+    if len(t) == 0:
+        return None, start
     while start + 2 * window <= t[-1] + 1e-12:
         a = (t > start) & (t <= start + window)
         b = (t > start + window) & (t <= start + 2 * window)
@@ -72,6 +82,6 @@ def steady_since(t, series: list, window: float, t0: float) -> float | None:
                 ok = False
                 break
         if ok:
-            return start
+            return start, start
         start += window / 2
-    return None
+    return None, start

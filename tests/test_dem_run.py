@@ -123,6 +123,37 @@ def test_tangential_column_is_across_the_branch(tiny_run):
         assert np.allclose(np.einsum("ij,ij->i", ft, nhat), 0, atol=1e-9 * max(1, np.abs(ft).max())), step
 
 
+def test_two_runs_of_a_scene_are_identical(tiny_run, tmp_path):
+    """The handshake is deterministic: LAMMPS waits at each segment boundary for the harness's
+    decision, taken from the rows up to that step, so the same scene on the same number of ranks
+    gives the same run, to the last digit, however the two runs were timed."""
+    scene, folder, s = tiny_run
+    s2 = run(scene, tmp_path, np=2, progress=False)
+    folder2 = tmp_path / folder.name
+    for name in ("walls.dat", "diag.dat", "phases.txt", "chunks.dat"):
+        assert (folder2 / name).read_bytes() == (folder / name).read_bytes(), name
+    assert s2["steps"] == s["steps"] and s2["t_steady"] == s["t_steady"]
+    assert s2["stress_ratio"] == s["stress_ratio"] and s2["stop_reason"] == s["stop_reason"]
+    # the decisions were taken at segment boundaries, and LAMMPS acted on them there
+    state = json.loads((folder2 / "state.json").read_text())
+    assert state["steady_decided_step"] == s["step_production_begin"]
+
+
+def test_deck_runs_by_hand_without_the_harness(tmp_path):
+    """`mpirun -np 2 lmp -in deck.in` (control = 0) never waits for a control.in."""
+    scene = tiny("byhand")
+    folder = dem.write_deck(scene, tmp_path).parent
+    cmd = [str(Path(sys.executable).parent / "mpirun"), "-np", "2", str(Path(sys.executable).parent / "lmp"),
+           "-in", "deck.in", "-var", "t_prep", "1", "-var", "t_shear", "1", "-var", "t_prod", "2"]
+    r = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:]
+    assert not (folder / "control.in").exists()
+    events = [ln.split()[1:3] for ln in (folder / "phases.txt").read_text().splitlines()]
+    assert [e[0] if e[0] == "done" else e[1] for e in events] == ["prep", "shear", "prod", "done"]
+    # LAMMPS echoes the commands it runs to the log: the wait loop was never entered
+    assert "include         control.in" not in (folder / "log.lammps").read_text()
+
+
 def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     _, _, ref = tiny_run
     scene = tiny()

@@ -1,0 +1,75 @@
+"""The harness's decisions at segment boundaries, without LAMMPS: a pure function of the
+walls.dat rows up to the boundary (what makes a run reproducible), and the control.in it writes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dem.runner import _decide, _phase_at, _write_control
+from theory.scene import DemSettings
+
+DT_ROW = 0.05          # time between walls.dat rows
+STEPS_PER_ROW = 150
+
+
+def _series(n, sp, gap=None):
+    t = (np.arange(n) + 0.5) * DT_ROW
+    return {"t": t, "step": (np.arange(n) + 1) * STEPS_PER_ROW, "s_over_p": np.asarray(sp, float),
+            "gap": np.full(n, 10.0) if gap is None else np.asarray(gap, float)}
+
+
+def test_steady_decision_ignores_rows_after_the_boundary():
+    rng = np.random.default_rng(1)
+    n = 1200  # 60 time units
+    t = (np.arange(n) + 0.5) * DT_ROW
+    # s/p relaxes for 20 time units, then fluctuates about 0.4
+    sp = 0.4 + 0.3 * np.exp(-t / 4.0) + 0.01 * rng.standard_normal(n)
+    ser = _series(n, sp)
+    first = {"shear": (0, 0.0)}
+    window = 5.0
+    dem = DemSettings().validate()
+    step_at = lambda time: int(round(time / DT_ROW)) * STEPS_PER_ROW  # noqa: E731
+    early = _decide(ser, step_at(12.0), "shear", first, window, dem, 0, 0)
+    assert early["steady"] == 0
+    # the same boundary with the later rows cut off decides the same: only rows up to it count
+    cut = {k: v[: step_at(12.0) // STEPS_PER_ROW] for k, v in ser.items()}
+    assert _decide(cut, step_at(12.0), "shear", first, window, dem, 0, 0) == early
+    late = _decide(ser, step_at(60.0), "shear", first, window, dem, 0, 0)
+    assert late["steady"] == 1 and late["t_steady_window"] >= 10.0  # not in the relaxation
+    # outside the shear phase there is nothing to decide about steadiness
+    assert _decide(ser, step_at(60.0), "prep", first, window, dem, 0, 0)["steady"] == 0
+
+
+def test_stop_decision_at_the_target_standard_error():
+    rng = np.random.default_rng(2)
+    n = 4000
+    sp = 0.4 + 0.04 * rng.standard_normal(n)  # uncorrelated: se = 0.04 / sqrt(n)
+    ser = _series(n, sp)
+    first = {"shear": (0, 0.0), "prod": (0, 0.0)}
+    # se after all rows: 0.04/sqrt(4000) = 6.3e-4 = 0.16 % of 0.4; after 400 rows 0.5 %
+    dem = DemSettings(target_se=0.003).validate()
+    step = lambda rows: rows * STEPS_PER_ROW  # noqa: E731
+    a = _decide(ser, step(400), "prod", first, 5.0, dem, 1, 0)
+    b = _decide(ser, step(4000), "prod", first, 5.0, dem, 1, 0)
+    assert a["stop"] == 0 and b["stop"] == 1
+    assert math.isclose(b["sp"], sp.mean()) and b["se"] <= 0.003 * 0.4
+    # too short a production never stops, whatever its error
+    tiny_noise = _series(100, 0.4 + 1e-6 * rng.standard_normal(100))
+    assert _decide(tiny_noise, step(100), "prod", first, 5.0, dem, 1, 0)["stop"] == 0
+
+
+def test_phase_of_a_segment_is_that_of_the_mark_before_its_end():
+    marks = [("prep", 0, 0.0), ("shear", 3000, 10.0), ("prod", 9000, 30.0), ("prod", 12000, 40.0), ("done", 15000, 50.0)]
+    # a mark at step S opens the segment after S: the segment ending at S is of the phase before
+    assert [_phase_at(marks, s, "prep") for s in (3000, 6000, 9000, 12000, 15000)] == \
+        ["prep", "shear", "shear", "prod", "prod"]
+
+
+def test_control_file_is_stamped_with_the_step(tmp_path):
+    _write_control(tmp_path, 1, 0, 123000)
+    lines = (tmp_path / "control.in").read_text().splitlines()
+    assert "variable steady equal 1" in lines and "variable stop equal 0" in lines
+    assert "variable control_step equal 123000" in lines
+    assert not (tmp_path / "control.in.tmp").exists()
