@@ -19,7 +19,7 @@ be central: the DEM may put it against one wall):
     the local shear rate is the velocity difference over ``smooth`` (1 d) centred on y; from
     each wall the band ends where the rate first falls below ``rate_fraction`` (0.5) of its
     value at that wall (the rate over the first ``smooth``).  A wall whose own rate is below
-    ``rate_fraction`` of the largest rate in the gap moves with the plug: it has no band.  The plug
+    0.1 of the mean rate (gather's bed criterion) moves with the plug: it has no band.  The plug
     lies between the two band edges; none (both ``b = delta/2``) when they leave less than
     ``2 smooth`` between them.
 ``integral``
@@ -148,7 +148,7 @@ def band_widths(y, u, nu, delta, *, nu_bed, rate_fraction=RATE_FRACTION, smooth=
     yc = np.clip(g, smooth / 2, delta - smooth / 2)
     rate = (np.interp(yc + smooth / 2, g, uf) - np.interp(yc - smooth / 2, g, uf)) / smooth
     r_ref = float(np.max(np.abs(rate)))
-    plug = _plug(g, rate, r_ref, rate_fraction, smooth, delta)
+    plug = _plug(g, rate, abs(u_w1 - u_w0) / delta, rate_fraction, smooth, delta)
     # the sheared width wherever the shear is: participation width and width above the fraction
     r1, r2 = float(np.trapezoid(np.abs(rate), g)), float(np.trapezoid(rate ** 2, g))
     sheared = {"participation": r1 ** 2 / r2 if r2 > 0 else math.nan,
@@ -221,14 +221,14 @@ def _running_mean(g, f, width, delta):
     return (np.interp(hi, g, cum) - np.interp(lo, g, cum)) / (hi - lo)
 
 
-def _plug(g, rate, r_ref, fraction, smooth, delta):
+def _plug(g, rate, r_mean, fraction, smooth, delta):
     """The unsheared region between the two bands of the rate definition, or None.
 
     From each wall the band ends where the shear rate first falls below ``fraction`` of its
     value at that wall (the rate over the first ``smooth``); a wall whose own rate is below
-    ``fraction`` of the largest rate in the gap moves with the plug (band 0).  No plug when the
-    two bands leave less than ``2 smooth`` between them."""
-    if not r_ref > 0:
+    ``BED_RATE_FRACTION`` of the mean rate ``r_mean`` (the bed criterion of gather) moves with
+    the plug (band 0).  No plug when the two bands leave less than ``2 smooth`` between them."""
+    if not r_mean > 0:
         return None
     edges = []
     for side in ("bottom", "top"):
@@ -236,7 +236,7 @@ def _plug(g, rate, r_ref, fraction, smooth, delta):
         s = g if side == "bottom" else delta - g[::-1]
         k0 = int(np.searchsorted(s, smooth / 2))
         r_wall = r[k0]
-        if r_wall < fraction * r_ref:
+        if r_wall < BED_RATE_FRACTION * r_mean:
             edges.append(0.0)
             continue
         k = np.nonzero(r[k0:] < fraction * r_wall)[0]
