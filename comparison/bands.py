@@ -643,22 +643,25 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     Ug = np.array([r["U"] for r in rows])
     runs = res["runs"]
     U = np.array([m["U"] for m in runs])
-    fig, ax = plt.subplots(2, 2, figsize=(10, 8))
-    a = ax[0, 0]
+    fig = plt.figure(figsize=(12, 8))
+    gs = fig.add_gridspec(2, 3, height_ratios=(1.2, 1))
+    a = fig.add_subplot(gs[0, :2])
+    ax = {"sp": fig.add_subplot(gs[1, 0]), "nu": fig.add_subplot(gs[1, 1]), "rate": fig.add_subplot(gs[1, 2])}
+    split = np.array([r["split"] for r in rows])
     marks = {"integral": "o", "u90": "s", "rate": "^", "nu": "v"}
     for k, d in enumerate(DEFINITIONS):
         a.errorbar(U * (1 + 0.02 * (k - 1.5)), [m["whole"]["band"][d] for m in runs],
                    yerr=[m["se"][f"band.{d}"] for m in runs], fmt=marks[d], color=f"C{k}", capsize=3,
                    label=f"DEM, {d}")
-        a.plot(Ug, [r.get("definitions", {}).get(d, np.nan) for r in rows], ":", color=f"C{k}", lw=1,
-               label=f"theory profile, {d}")
+        a.plot(Ug, [r.get("definitions", {}).get(d, np.nan) if r["split"] else np.nan for r in rows], ":",
+               color=f"C{k}", lw=1, label=f"theory split profile, {d}")
     for k, key in enumerate(SHEARED):
         a.errorbar(U * (1 + 0.02 * (k + 2.5)), [m["whole"]["sheared"][key] / 2 for m in runs],
                    yerr=[m["se"][f"sheared.{key}"] / 2 for m in runs], fmt="D" if k == 0 else "P", color=f"C{k + 4}",
                    capsize=3, label=f"DEM, half sheared width ({key.replace('_', ' ')})")
-        a.plot(Ug, [r.get("definitions", {}).get(f"half_{key}", np.nan) for r in rows], ":", color=f"C{k + 4}",
-               lw=1, label=f"theory profile, half sheared width ({key.replace('_', ' ')})")
-    split = np.array([r["split"] for r in rows])
+        a.plot(Ug, [r.get("definitions", {}).get(f"half_{key}", np.nan) if r["split"] else np.nan for r in rows],
+               ":", color=f"C{k + 4}", lw=1, label=f"theory split profile, half sheared width "
+               f"({key.replace('_', ' ')})")
     a.plot(Ug[split], [r["be_band"] for r in rows if r["split"]], "k-", lw=2, label="theory BE band at U/2")
     a.plot(Ug, [r["bb_delta"] / 2 for r in rows], "k--", lw=1, label="theory BB half gap")
     a.plot(U, [m["delta"] / 2 for m in runs], "kx", label="DEM half gap")
@@ -666,11 +669,13 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     for sl, ls in zip(PAPER_BE_SLOPES, ("-.", (0, (5, 2, 1, 2, 1, 2)))):
         a.plot(Ug, np.minimum(sl * Ug / 2, 10 * top), linestyle=ls, color="0.5", lw=1, label=f"paper: slope {sl:g} in U/2")
     a.axvline(th["U_split"], color="0.7", lw=0.8)
+    a.text(th["U_split"], 0.02 * top, " U_split", fontsize=7, color="0.5")
     a.set_ylim(0, top)
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
     a.set_ylabel("band thickness / d (each wall)")
-    a.legend(fontsize=6, ncol=2)
-    a = ax[0, 1]
+    a.set_title(f"BB, H = {th['H']:g}: DEM bands beside the theory's BE bands at U/2", fontsize=9)
+    a.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    a = ax["sp"]
     a.errorbar(U, [m["stress_ratio"] for m in runs], yerr=[m["stress_ratio_se"] or 0 for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM")
     a.plot(Ug, [r["be_stress_ratio"] if r["split"] else np.nan for r in rows], "k-", label="theory, bed + 2 BE bands")
@@ -678,16 +683,16 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     a.axhline(th["plateau"], color="0.6", ls=":", label="theory rate-independent plateau")
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
     a.set_ylabel("s/p")
-    a.legend(fontsize=7)
-    a = ax[1, 0]
+    a.legend(fontsize=6)
+    a = ax["nu"]
     a.errorbar(U, [m["whole"]["nu_centre"] for m in runs], yerr=[m["se"]["nu_centre"] for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM centre")
     a.plot(Ug, [r["bb_centre_nu"] for r in rows], "k--", label="theory BB centre")
     a.axhline(th["nu_bed"], color="C3", ls=":", label="nu_bed = 0.99 nu_s")
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
     a.set_ylabel(r"$\nu$ at the centre")
-    a.legend(fontsize=7)
-    a = ax[1, 1]
+    a.legend(fontsize=6)
+    a = ax["rate"]
     a.errorbar(U, [m["whole"]["rate_ratio"] for m in runs], yerr=[m["se"]["rate_ratio"] for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM")
     a.plot(Ug, [r.get("rate_ratio", np.nan) for r in rows], "k-", label="theory (its branch)")
@@ -695,7 +700,7 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
     a.set_ylabel("centre shear rate / mean rate")
     a.legend(fontsize=7)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.95, hspace=0.3, wspace=0.3)
     fig.savefig(path_bands, dpi=90)
     plt.close(fig)
 
