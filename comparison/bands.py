@@ -336,6 +336,7 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_frac
         "stress_ratio_production": sr.get("mean"), "stress_ratio_production_se": sr.get("se"),
         "delta": delta, "delta_se": window.get("delta_se", gap.get("se")), "window": window,
         "gap_drift": {k: window.get(k) for k in ("first_half", "second_half")},
+        "before_window": _before_window(rf, t0),
         "whole": whole, "se": se, "drift": drift, "groups": groups, "start": t0,
         "frames": prof.n_frames, "t_production": summ.get("t_production"), "t_steady": rf.t_steady,
         "t_shear_begin": summ.get("t_shear_begin"),
@@ -368,6 +369,33 @@ def blocked_se(x, min_blocks=16) -> tuple[float, float]:
         best = max(best, float(np.std(x, ddof=1) / math.sqrt(len(x))))
         x = 0.5 * (x[: len(x) // 2 * 2:2] + x[1: len(x) // 2 * 2:2])
     return mean, best
+
+
+def _before_window(rf, t0) -> dict:
+    """What the window leaves out: the part of production before t0 (gap range, largest overlap
+    and when), from walls.dat and diag.dat."""
+    from .runfolder import read_table
+
+    ts = rf.t_steady or 0.0
+    out = {"t_steady": ts}
+    if t0 <= ts or rf.walls is None:
+        return out
+    names, data = read_table(rf.walls)
+    col = {n: data[:, i] for i, n in enumerate(names)}
+    if "time" in col and "gap" in col:
+        m = (col["time"] > ts) & (col["time"] <= t0)
+        if m.any():
+            out.update(gap_min=float(col["gap"][m].min() - 1.0), gap_max=float(col["gap"][m].max() - 1.0))
+    diag = rf.path / "diag.dat"
+    if diag.is_file():
+        dn, dd = read_table(diag)
+        dc = {n: dd[:, i] for i, n in enumerate(dn)}
+        if "time" in dc and "max_overlap" in dc:
+            k = (dc["time"] > ts) & (dc["time"] <= t0)
+            if k.any():
+                i = int(np.argmax(dc["max_overlap"][k]))
+                out.update(max_overlap=float(dc["max_overlap"][k][i]), max_overlap_time=float(dc["time"][k][i]))
+    return out
 
 
 def _window_series(rf, t0) -> dict:
@@ -594,6 +622,15 @@ def markdown(res) -> str:
                  f"{_pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {_f(dr['bottom.rate'], '+.2f')} | "
                  f"{_f(dr['nu_centre'], '+.4f')} | "
                  f"{_f(gs.get('first_half'), '.2f')} / {_f(gs.get('second_half'), '.2f')} |")
+    L += ["", "Production before the measured window (left out): dem's steady-state time, the range of "
+          "delta/d and the largest overlap (and when):", "",
+          "| U | t_steady (dem) | window from | delta/d range before | max overlap before (at t) |",
+          "|---|---|---|---|---|"]
+    for m in res["runs"]:
+        b = m.get("before_window") or {}
+        L.append(f"| {m['U']:g} | {_f(b.get('t_steady'), '.1f')} | {_f(m.get('start'), '.1f')} | "
+                 f"{_f(b.get('gap_min'), '.2f')} - {_f(b.get('gap_max'), '.2f')} | "
+                 f"{_f(b.get('max_overlap'), '.4f')} ({_f(b.get('max_overlap_time'), '.1f')}) |")
     L += ["", "## Theory at the same U", "",
           "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | half sheared width, "
           "participation | half sheared width above half max | band integral | "
