@@ -110,17 +110,61 @@ def test_contact_columns_mean_what_runfolder_says(tiny_run):
     assert abs(loads.mean() + 1.0) < 3 * loads.std(ddof=1) / math.sqrt(len(loads)) + 0.05
 
 
-@pytest.mark.xfail(strict=False, reason="intermittent, under investigation: in 2 of 10 runs one contact's "
-                   "tangential column had a component along the branch vector (ft.n = -0.376 with |ft| up to 6.8); "
-                   "the trajectory differs run to run (wall-clock steady-state detection), so it cannot yet be "
-                   "reproduced on demand")
 def test_tangential_column_is_across_the_branch(tiny_run):
+    """ft (pair granular's svector[0..2]) is perpendicular to the branch in every frame.  It was
+    not, intermittently, in the first production frame (written at the setup of a run, where
+    LAMMPS does not rotate the history) for a contact whose history write_restart had mixed up:
+    see test_contact_history_survives_segment_boundaries."""
     _, folder, s = tiny_run
     for step, cols, rows in _dump_frames(folder / "contacts.dump"):
         a = np.array(rows, dtype=float)
         ft, b = a[:, 5:8], a[:, 8:11]
         nhat = b / np.linalg.norm(b, axis=1)[:, None]
         assert np.allclose(np.einsum("ij,ij->i", ft, nhat), 0, atol=1e-9 * max(1, np.abs(ft).max())), step
+
+
+def history_drops_across_a_boundary(folder: Path, scene: Scene, edit=lambda text: text) -> tuple[int, list[int]]:
+    """Run a scene's deck by hand (2 ranks) with the contacts dumped at every step from 4 steps
+    before to 4 after the end of the second shear segment; return the number of contacts whose
+    tangential force halves across that boundary, and the same count for each step inside the
+    segments around it."""
+    p = dem.plan(scene)
+    seg = p.n_seg * p.dt
+    t_prep, t_shear = 3.0, 3.0
+    boundary = (math.ceil(t_prep / seg - 1e-9) + 2) * p.n_seg
+    deck = dem.write_deck(scene, folder, exact=True)
+    fine = (f"compute         fine_ids all property/local patom1 patom2 cutoff radius\n"
+            f"compute         fine_f all pair/local p1 p2 p3 cutoff radius\n"
+            f"variable        fine equal stride2(0,1000000000,1000000000,{boundary - 4},{boundary + 4},1)\n"
+            f"dump            fine all local 1 fine.dump c_fine_ids[1] c_fine_ids[2] c_fine_f[1] c_fine_f[2] c_fine_f[3]\n"
+            f"dump_modify     fine every v_fine format float %20.15g\n")
+    text = edit(deck.read_text()).replace("timestep        ${dt}\n", "timestep        ${dt}\n" + fine, 1)
+    deck.write_text(text)
+    cmd = [str(Path(sys.executable).parent / "mpirun"), "-np", "2", str(Path(sys.executable).parent / "lmp"),
+           "-in", "deck.in", "-var", "t_prep", str(t_prep), "-var", "t_shear", str(t_shear), "-var", "t_prod", "1"]
+    r = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:]
+    frames = {step: {(min(int(x[0]), int(x[1])), max(int(x[0]), int(x[1]))): math.dist((0, 0, 0), map(float, x[2:5]))
+                     for x in rows} for step, _, rows in _dump_frames(folder / "fine.dump")}
+    assert sorted(frames) == list(range(boundary - 4, boundary + 5))
+
+    def halved(s0):
+        a, b = frames[s0], frames[s0 + 1]
+        return sum(1 for k, f in a.items() if f > 0.1 and k in b and b[k] < 0.5 * f)
+
+    return halved(boundary), [halved(s0) for s0 in range(boundary - 4, boundary + 4) if s0 != boundary]
+
+
+def test_contact_history_survives_segment_boundaries(tmp_path):
+    """Each segment is a LAMMPS run; between runs the tangential (spring) history of every
+    contact must be kept.  write_restart between runs does not keep it: it re-wraps the atoms and
+    moves them between processors without rebuilding the neighbor lists, then stores the history
+    from the stale lists, so at the next run 10-20 % of the contacts (those across a processor or
+    periodic boundary) lose their tangential force or get another contact's.  The deck writes its
+    restart files with the restart command instead (on a step where the lists are rebuilt): a
+    boundary then looks like any other step."""
+    at_boundary, inside = history_drops_across_a_boundary(tmp_path, tiny("history"))
+    assert at_boundary <= max(1, max(inside)), (at_boundary, inside)
 
 
 def test_two_runs_of_a_scene_are_identical(tiny_run, tmp_path):
