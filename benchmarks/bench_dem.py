@@ -1,18 +1,30 @@
-"""DEM benchmarks: LAMMPS throughput, harness overhead, wall time to 1 % on s/p.
+"""DEM benchmarks: LAMMPS throughput, wall time to 1 % on s/p, the harness's overhead.
 
-    python benchmarks/bench_dem.py [--out runs/bench] [--skip-throughput]
+    python benchmarks/bench_dem.py [--out runs/bench] [--skip-throughput] [--repeat 3]
+
+Run it on an otherwise idle machine (MPICH ranks busy-wait: any other job slows an MPI run a
+lot); the load average is printed at the start and the end.
 
 1. LAMMPS throughput (particle-steps per second) on 1 and 2 ranks for the default small case
    (inputs/dem-bb-small.toml: BB, H = 10, U = 1, ~1000 flowing spheres): the deck run by hand
    for 20 time units of preparation and 5 of shear; the rate is taken from LAMMPS's own
    "Loop time" lines of the shear segments.
 2. Wall time to reach a relative standard error of 1 % on s/p with the harness, 2 ranks.
-3. The harness's overhead: the same deck run by hand with the shear and production times the
-   harness ended up with, compared per time step of the whole run (fastest of --repeat pairs),
-   and the harness's own CPU time.
-
-Prints its numbers; the machine's load average is printed too (other jobs on the machine slow
-MPI runs a lot: MPICH ranks busy-wait).
+3. The harness's overhead against the same deck run by hand with the shear and production times
+   the harness ended up with (the same steps: runs are deterministic), interleaved
+   (harness, by hand, harness, by hand, ...; `--repeat` pairs after the run of 2.) so that a
+   drift of the machine's speed hits both alike.  Three measures, per time step:
+   - LAMMPS's own loop time (the "Loop time of ... for N steps" lines, start-up excluded);
+   - the LAMMPS processes' wall time (mpirun start to exit: start-up, restart files and the
+     handshake's waits included);
+   - end to end: `dem.run` against writing the deck and running it by hand (the harness also
+     plans the walls and writes the summary).
+   Each is given as the ratio of the medians, the spread as the range of the ratios of
+   neighbouring runs (each harness run against the by-hand runs just before and after it), and
+   as the ratio of the fastest of each kind (another job on the machine only ever slows a run
+   down, so the fastest runs are the least disturbed).  The handshake's own cost is counted
+   apart: how often LAMMPS had to sleep at a segment boundary for control.in (LAMMPS echoes the
+   commands it runs to its log), each sleep 0.001 s plus a fork.
 """
 
 from __future__ import annotations
@@ -21,6 +33,7 @@ import argparse
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -48,19 +61,20 @@ def by_hand(folder: Path, np_: int, **var) -> tuple[float, str]:
     return wall, (folder / "log.lammps").read_text()
 
 
-def loop_rate(log: str, phase: str) -> tuple[float, int]:
-    """particle-steps per second over the `run` commands of a phase (from 'Loop time' lines)."""
-    cur, t, work, steps = None, 0.0, 0.0, 0
+def loop_time(log: str, phase: str | None = None) -> tuple[float, int, int]:
+    """(seconds, steps, particle-steps) of the `run` commands of a phase (all phases if None),
+    from LAMMPS's "Loop time" lines."""
+    cur, t, work, steps = None, 0.0, 0, 0
     for line in log.splitlines():
         m = re.match(r"SHEARBAND phase (\w+)", line)
         if m:
             cur = m.group(1)
         m = re.match(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms", line)
-        if m and cur == phase:
+        if m and (phase is None or cur == phase):
             t += float(m.group(1))
             work += int(m.group(3)) * int(m.group(4))
             steps += int(m.group(3))
-    return work / t, steps
+    return t, steps, work
 
 
 def fresh(folder: Path, scene: Scene) -> Path:
@@ -68,12 +82,20 @@ def fresh(folder: Path, scene: Scene) -> Path:
     return write_deck(scene, folder, exact=True).parent
 
 
+def _ratios(kinds: list[str], values: list[float]) -> list[float]:
+    """harness / by hand for each pair of neighbouring runs of different kinds."""
+    return [(values[i] / values[i + 1]) if kinds[i] == "harness" else (values[i + 1] / values[i])
+            for i in range(len(kinds) - 1) if kinds[i] != kinds[i + 1]]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "runs" / "bench"))
     ap.add_argument("--skip-throughput", action="store_true")
-    ap.add_argument("--repeat", type=int, default=2, help="harness/by-hand pairs for the overhead (default 2)")
+    ap.add_argument("--repeat", type=int, default=3, help="by-hand/harness pairs after the first harness run (default 3)")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        raise SystemExit("bench_dem.py: --repeat must be at least 1")
     out = Path(args.out)
     scene = Scene.load(SMALL)
     print(f"load average at start: {os.getloadavg()}")
@@ -81,40 +103,64 @@ def main(argv=None):
         for np_ in (1, 2):
             folder = fresh(out / f"throughput-np{np_}", scene)
             wall, log = by_hand(folder, np_, t_prep=20, t_shear=5, t_prod=0)
-            rate, steps = loop_rate(log, "shear")
-            print(f"throughput, {np_} rank(s): {rate:.3e} particle-steps/s  ({steps} shear steps; whole run {wall:.1f} s)")
+            t, steps, work = loop_time(log, "shear")
+            print(f"throughput, {np_} rank(s): {work / t:.3e} particle-steps/s  ({steps} shear steps; whole run {wall:.1f} s)")
 
-    # harness, to 1 % on s/p; then the same deck by hand with the harness's shear and
-    # production times.  Other jobs on the machine make single timings noisy, so the pair is
-    # run `--repeat` times, alternating, and the fastest of each kind is compared per step.
     t0 = time.monotonic()
     plan(scene)
-    t_plan = time.monotonic() - t0
-    print(f"planning the deck (wall arrays by Monte Carlo, part of every fresh run): {t_plan:.2f} s")
-    per_h, per_h_run, per_b, cpu = [], [], [], []
-    for k in range(args.repeat):
-        folder = out / f"harness-{k}"
-        shutil.rmtree(folder, ignore_errors=True)
-        t0 = time.monotonic()
-        s = run(scene, folder, np=2, progress=False, exact=True)
-        wall_h = time.monotonic() - t0
-        sp = s["stress_ratio"]
-        print(f"harness, 2 ranks: s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative {sp['se'] / sp['mean']:.4f}), "
-              f"stop: {s['stop_reason']}, t_steady = {s['t_steady']:.1f}, t_production = {s['t_production']:.1f}, "
-              f"{s['steps']} steps, wall time to the target {wall_h:.1f} s (target < 90 s); "
-              f"harness CPU {s['harness_cpu_s']:.2f} s", flush=True)
-        t_shear = s["t_steady"] - s["t_shear_begin"]
-        folder_h = fresh(out / f"hand-{k}", scene)
-        wall_b, log = by_hand(folder_h, 2, t_shear=f"{t_shear - 0.5:.6f}", t_prod=f"{s['t_production'] - 0.5:.6f}")
-        steps_b = int(re.findall(r"SHEARBAND done step (\d+)", log)[-1])
-        print(f"by hand, 2 ranks: {steps_b} steps, wall time {wall_b:.1f} s", flush=True)
-        per_h.append(wall_h / s["steps"])
-        per_h_run.append((wall_h - t_plan) / s["steps"])
-        per_b.append(wall_b / steps_b)
-        cpu.append(s["harness_cpu_s"] / wall_h)
-    print(f"harness overhead per step (fastest of {args.repeat} each): {100 * (min(per_h) / min(per_b) - 1):+.2f} % "
-          f"including the deck's planning, {100 * (min(per_h_run) / min(per_b) - 1):+.2f} % for running the deck "
-          f"(target < 3 %); the harness's own CPU use: {100 * max(cpu):.2f} % of one core")
+    print(f"planning the deck (wall arrays by Monte Carlo, part of every fresh run): {time.monotonic() - t0:.2f} s")
+    runs = []  # (kind, steps, loop s, lammps wall s, end-to-end s)
+    waits = []  # (sleeps, control.in reads) of each harness run
+    s0 = None
+    for k in range(2 * args.repeat + 1):
+        if k % 2 == 0:
+            folder = out / f"harness-{k // 2}"
+            shutil.rmtree(folder, ignore_errors=True)
+            t0 = time.monotonic()
+            s = run(scene, folder, np=2, progress=False, exact=True)
+            e2e = time.monotonic() - t0
+            t, steps, _ = loop_time((folder / "log.lammps").read_text())
+            runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
+            text = (folder / "log.lammps").read_text()
+            waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
+            sp = s["stress_ratio"]
+            print(f"harness, 2 ranks: s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative {sp['se'] / sp['mean']:.4f}), "
+                  f"stop: {s['stop_reason']}, t_steady = {s['t_steady']:.2f}, t_production = {s['t_production']:.2f}, "
+                  f"{s['steps']} steps; wall time to the target {e2e:.1f} s (target < 90 s), LAMMPS {s['wall_time_s']:.1f} s, "
+                  f"loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s; load {os.getloadavg()[0]:.2f}", flush=True)
+            if s0 is None:
+                s0 = s
+            elif s["steps"] != s0["steps"] or s["stress_ratio"] != s0["stress_ratio"]:
+                print("WARNING: two harness runs of the scene differ (the handshake should make them identical)")
+        else:
+            t0 = time.monotonic()
+            folder = fresh(out / f"hand-{k // 2}", scene)
+            t_shear = s0["t_steady"] - s0["t_shear_begin"]
+            wall, log = by_hand(folder, 2, t_shear=f"{t_shear - 0.5:.6f}", t_prod=f"{s0['t_production'] - 0.5:.6f}")
+            e2e = time.monotonic() - t0
+            steps = int(re.findall(r"SHEARBAND done step (\d+)", log)[-1])
+            t, _, _ = loop_time(log)
+            runs.append(("by hand", steps, t, wall, e2e))
+            print(f"by hand, 2 ranks: {steps} steps{'' if steps == s0['steps'] else ' (NOT the harness steps)'}; "
+                  f"LAMMPS {wall:.1f} s, loop {t:.1f} s, with the deck written {e2e:.1f} s; "
+                  f"load {os.getloadavg()[0]:.2f}", flush=True)
+    kinds = [r[0] for r in runs]
+    print(f"harness overhead per time step ({args.repeat + 1} harness and {args.repeat} by-hand runs, interleaved; "
+          "ratio of the medians, range of neighbouring pairs):")
+    for name, col in (("LAMMPS loop time", 2), ("LAMMPS wall time", 3), ("end to end", 4)):
+        per = [r[col] / r[1] for r in runs]
+        h = statistics.median(v for v, kd in zip(per, kinds) if kd == "harness")
+        b = statistics.median(v for v, kd in zip(per, kinds) if kd == "by hand")
+        rs = _ratios(kinds, per)
+        hf = min(v for v, kd in zip(per, kinds) if kd == "harness")
+        bf = min(v for v, kd in zip(per, kinds) if kd == "by hand")
+        print(f"  {name:17s}: harness {1e6 * h:.1f} us/step, by hand {1e6 * b:.1f} us/step: {100 * (h / b - 1):+.2f} % "
+              f"(pairs {100 * (min(rs) - 1):+.2f} .. {100 * (max(rs) - 1):+.2f} %); fastest of each {1e6 * hf:.1f} and "
+              f"{1e6 * bf:.1f} us/step: {100 * (hf / bf - 1):+.2f} %")
+    print("  target < 3 %")
+    print(f"  handshake: LAMMPS slept {', '.join(str(w) for w, _ in waits)} times at "
+          f"{', '.join(str(n) for _, n in waits)} segment boundaries (0.001 s + a fork each; the harness had "
+          "answered before LAMMPS first looked at all the others)")
     print(f"load average at end: {os.getloadavg()}")
 
 
