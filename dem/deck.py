@@ -22,7 +22,8 @@ from . import contact, walls
 #: Volume fraction of the dilute random insertion of the flowing spheres.
 INSERT_FRACTION = 0.25
 #: Durations, in d (rho/p)^(1/2).
-T_PREP = 10.0          # compaction at rest (the wall falls in ~3, collisions damp the rest)
+T_PREP = 10.0          # compaction at rest, per H_PREP hold-up (the top wall falls through the
+H_PREP = 10.0          # dilute insertion, a height ~ H, at ~1.5 d per time unit: it lands at t = 33 for H = 40)
 T_SHEAR_HAND = 50.0    # shear before production when the deck runs by hand
 T_SEGMENT = 1.0        # between restart files and control checks
 T_WALLS = 0.05         # averaging interval of a walls.dat row
@@ -99,7 +100,13 @@ def plan(scene: Scene) -> Plan:
     return Plan(scene=scene, dem=dem, Lx=Lx, Lz=Lz, bottom=bottom, top=top, n_flow=n_flow,
                 y_top0=y_top0, y_ins_lo=y_ins_lo, y_ins_hi=y_ins_hi, ylo=-2.0,
                 yhi=y_top0 + HEADROOM + 2.0, kn=kn, kt=contact.KT_OVER_KN * kn, t_c=t_c, dt=dt,
-                n_walls=n_walls, n_seg=n_seg, n_dump=n_dump)
+                n_walls=n_walls, n_seg=n_seg, n_dump=n_dump, t_prep=prep_time(scene.H))
+
+
+def prep_time(H: float) -> float:
+    """Preparation at rest: T_PREP per H_PREP of hold-up, at least T_PREP (the top wall falls
+    through a dilute insertion whose height grows as H)."""
+    return T_PREP * max(1.0, H / H_PREP)
 
 
 def intervals(dt: float) -> tuple[int, int, int]:

@@ -47,9 +47,14 @@ STATE = "state.json"
 CONTROL = "control.in"
 #: Longest shear phase the harness allows before production starts anyway.
 T_SHEAR_MAX = 400.0
-#: Steady-state windows: max(T_WINDOW_MIN, T_WINDOW_STRAIN / U) time units.
+#: Steady-state windows: max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN gap/U) time
+#: units, the gap estimated as H pi/(6 NU_GAP): at least 5 d of wall travel and half a strain of
+#: the whole gap per window, so that a thick layer (whose gap and profile relax over about one
+#: gap/U) is not taken as steady while it still settles; H <= 11 keeps max(5, 5/U).
 T_WINDOW_MIN = 5.0
 T_WINDOW_STRAIN = 5.0
+T_WINDOW_GAP_STRAIN = 0.5
+NU_GAP = 0.6
 #: Production lasts at least this many windows and walls.dat rows before the error may stop it.
 MIN_PROD_WINDOWS = 2
 MIN_PROD_ROWS = 128
@@ -306,8 +311,12 @@ def _series(w: dict, area: float, p: float = 1.0) -> dict:
             "gap": w["gap"], "step": w["step"]}
 
 
-def _window(U: float) -> float:
-    return max(T_WINDOW_MIN, T_WINDOW_STRAIN / U) if U > 0 else T_WINDOW_MIN
+def _window(U: float, H: float) -> float:
+    """Length of one steady-state window for a scene of velocity U and hold-up H."""
+    if U <= 0:
+        return T_WINDOW_MIN
+    gap = H * math.pi / (6.0 * NU_GAP)
+    return max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN * gap / U)
 
 
 def _progress_bar(enabled: bool, total: float):
@@ -388,7 +397,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     log.info("running %s in %s", " ".join(cmd), folder)
 
     dem = p.dem
-    window = _window(scene.U)
+    window = _window(scene.U, scene.H)
     bar = _progress_bar(progress, p.t_prep + 4 * window + dem.max_time)
     t_start = time.monotonic()
     env = dict(os.environ)

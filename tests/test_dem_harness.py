@@ -73,3 +73,20 @@ def test_control_file_is_stamped_with_the_step(tmp_path):
     assert "variable steady equal 1" in lines and "variable stop equal 0" in lines
     assert "variable control_step equal 123000" in lines
     assert not (tmp_path / "control.in.tmp").exists()
+
+
+def test_windows_and_preparation_grow_with_the_gap():
+    """H <= 10 keeps the windows of max(5, 5/U) and 10 time units of preparation; a thick layer
+    gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and preparation in
+    proportion to H, through which the top wall falls."""
+    from dem.deck import prep_time
+    from dem.runner import _window
+
+    assert _window(1.0, 10.0) == 5.0 and _window(0.5, 10.0) == 10.0 and _window(5.0, 10.0) == 5.0
+    gap50 = 50 * math.pi / 3.6
+    assert math.isclose(_window(1.0, 50.0), 0.5 * gap50)
+    assert math.isclose(_window(2.0, 40.0), 0.25 * 40 * math.pi / 3.6)
+    assert _window(0.0, 40.0) == 5.0
+    assert prep_time(5.0) == prep_time(10.0) == 10.0
+    assert prep_time(40.0) == 40.0
+
