@@ -22,8 +22,8 @@ from . import contact, walls
 #: Volume fraction of the dilute random insertion of the flowing spheres.
 INSERT_FRACTION = 0.25
 #: Durations, in d (rho/p)^(1/2).
-T_PREP = 10.0          # compaction at rest, per H_PREP hold-up (the top wall falls through the
-H_PREP = 10.0          # dilute insertion, a height ~ H, at ~1.5 d per time unit: it lands at t = 33 for H = 40)
+T_PREP = 10.0          # compaction at rest for H <= H_PREP; beyond, see prep_time()
+H_PREP = 10.0
 T_SHEAR_HAND = 50.0    # shear before production when the deck runs by hand
 T_SEGMENT = 1.0        # between restart files and control checks
 T_WALLS = 0.05         # averaging interval of a walls.dat row
@@ -104,9 +104,12 @@ def plan(scene: Scene) -> Plan:
 
 
 def prep_time(H: float) -> float:
-    """Preparation at rest: T_PREP per H_PREP of hold-up, at least T_PREP (the top wall falls
-    through a dilute insertion whose height grows as H)."""
-    return T_PREP * max(1.0, H / H_PREP)
+    """Preparation at rest, ``T_PREP max(1, 2 H/H_PREP - 1)``: the top wall falls through the
+    dilute insertion, a height that grows as H, at about 1.5 d per time unit, and rebounds from
+    the packing for about as long again.  Measured at H = 40 (two runs, walls.dat): landing at
+    t = 35, rebound to a gap 6.7 d wider at t = 52, settled at t = 70; this gives 70.  H <= 10
+    keeps 10."""
+    return T_PREP * max(1.0, 2.0 * H / H_PREP - 1.0)
 
 
 def intervals(dt: float) -> tuple[int, int, int]:

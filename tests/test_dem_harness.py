@@ -77,8 +77,8 @@ def test_control_file_is_stamped_with_the_step(tmp_path):
 
 def test_windows_and_preparation_grow_with_the_gap():
     """H <= 10 keeps the windows of max(5, 5/U) and 10 time units of preparation; a thick layer
-    gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and preparation in
-    proportion to H, through which the top wall falls."""
+    gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and the preparation its
+    top wall needs to land and settle (at H = 40: landed at t = 35, settled at t = 70)."""
     from dem.deck import prep_time
     from dem.runner import _window
 
@@ -88,5 +88,5 @@ def test_windows_and_preparation_grow_with_the_gap():
     assert math.isclose(_window(2.0, 40.0), 0.25 * 40 * math.pi / 3.6)
     assert _window(0.0, 40.0) == 5.0
     assert prep_time(5.0) == prep_time(10.0) == 10.0
-    assert prep_time(40.0) == 40.0
+    assert prep_time(40.0) == 70.0 and prep_time(20.0) == 30.0
 
