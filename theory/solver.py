@@ -250,9 +250,14 @@ _SIGNS = np.array([[1.0], [-1.0]])  # +delta on the w rows, -delta on the Q rows
 FLUX_FLOOR = 1e-3  # fluxes are measured against max(|Q|, FLUX_FLOOR * s U), the work of the stress
 
 
+def _flux_scales(Z: np.ndarray, N: int, U) -> np.ndarray:
+    """The flux scale of each of a stack of states Z (B, n) at velocities U."""
+    return np.maximum(np.maximum(np.abs(Z[:, N + 1:2 * N + 2]).max(axis=1), FLUX_FLOOR * np.abs(Z[:, 2 * N + 2]) * U),
+                      1e-300)
+
+
 def _flux_scale(problem: Problem, z, N) -> float:
-    Q = z[N + 1:2 * N + 2]
-    return max(float(np.abs(Q).max()), FLUX_FLOOR * abs(float(z[2 * N + 2])) * problem.U, 1e-300)
+    return float(_flux_scales(z[None, :], N, problem.U)[0])
 
 
 def _scales(problem, z, N):
@@ -603,7 +608,7 @@ def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
         x_all = np.where(bad[:, None], 0.5 * m.nu_s, x_all)
     A_all, B_all, C_all = m.interior_values(nu_all, x_all)
     A, B, C, x_t = A_all[:, :Mt], B_all[:, :Mt], C_all[:, :Mt], x_all[:, :Mt]
-    qs = np.maximum(np.maximum(np.abs(Q).max(axis=1), FLUX_FLOOR * np.abs(s) * U), 1e-300)
+    qs = _flux_scales(Z, N, U)
     Ax = A / x_t
     dl, sl = delta[:, None], s[:, None]
     r1 = np.abs(dw_t + dl * Q_t * Ax).max(axis=1) / np.maximum(delta * Ax.max(axis=1) * qs, 1e-300)
@@ -651,12 +656,7 @@ def _build_solution(problem: Problem, case: str, params: dict, z, N, status, ite
 
 def _resolution(problem, z, N) -> float:
     """Last Chebyshev coefficients of nu relative to nu, and of Q relative to the flux scale."""
-    n1 = N + 1
-    V = np.empty((n1, 2))
-    V[:, 0] = to_nu(problem, z[:n1])
-    V[:, 1] = z[n1:2 * n1]
-    t = np.abs(cheb.tail_matrix(N) @ V).max(axis=0)  # the last three coefficients of each
-    return max(float(t[0]) / float(V[:, 0].mean()), float(t[1]) / _flux_scale(problem, z, N))
+    return float(_resolution_batch(problem, z[None, :], N, problem.U)[0])
 
 
 def _nodes_needed(problem, z, N, tol) -> int:
@@ -861,6 +861,16 @@ def _tangent(problem: Problem, attr: str, value: float, sol: Solution) -> np.nda
     return t if np.isfinite(t).all() else None
 
 
+def _hermite(v0, z0, t0, v1, z1, t1, v):
+    """The cubic through (v0, z0) and (v1, z1) with slopes t0 and t1 there, at v (v0 != v1)."""
+    D = v1 - v0
+    tau = (v - v0) / D
+    tau2 = tau * tau
+    tau3 = tau2 * tau
+    return ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * t0
+            + (3 * tau2 - 2 * tau3) * z1 + ((tau3 - tau2) * D) * t1)
+
+
 def _predict(prev, target, nu_s, log=False):
     """Extrapolation from the last converged points and their tangents: the cubic Hermite
     polynomial through the last two (value, tangent) pairs, or the tangent line from one; in
@@ -874,12 +884,7 @@ def _predict(prev, target, nu_s, log=False):
         v0, z0, _, t0 = prev[-2]
         if log:
             v0, v1, target, t0, t1 = math.log(v0), math.log(v1), math.log(target), v0 * t0, v1 * t1
-        D = v1 - v0
-        tau = (target - v0) / D
-        tau2 = tau * tau
-        tau3 = tau2 * tau
-        z = ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * t0
-             + (3 * tau2 - 2 * tau3) * z1 + ((tau3 - tau2) * D) * t1)
+        z = _hermite(v0, z0, t0, v1, z1, t1, target)
     elif log:
         z = z1 + (math.log(target / v1) * v1) * t1
     else:
@@ -1048,14 +1053,8 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     for r, i in enumerate(rest):
         j = int(np.searchsorted(marks, i))
         (s0, z0, d0, _), (s1, z1, d1, _) = table[marks[j - 1]], table[marks[j]]
-        D = s1 - s0
-        if D == 0.0:  # repeated values of U
-            Z[r] = z0
-            continue
-        tau = (math.log(Uv[i]) - s0) / D
-        tau2, tau3 = tau * tau, tau * tau * tau
-        Z[r] = ((2 * tau3 - 3 * tau2 + 1) * z0 + ((tau3 - 2 * tau2 + tau) * D) * d0
-                + (3 * tau2 - 2 * tau3) * z1 + ((tau3 - tau2) * D) * d1)
+        # repeated values of U share an anchor's state
+        Z[r] = z0 if s1 == s0 else _hermite(s0, z0, d0, s1, z1, d1, math.log(Uv[i]))
     Ur = Uv[rest]
     with np.errstate(all="ignore"):
         Z, done, iters = _newton_batch(problem, Z, Ur, N, tol)
@@ -1104,7 +1103,7 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
         except np.linalg.LinAlgError:  # a singular matrix somewhere: let each point go alone
             break
         s, delta = Za[:, 2 * n1], Za[:, 2 * n1 + 1]
-        qs = np.maximum(np.maximum(np.abs(Za[:, n1:2 * n1]).max(axis=1), FLUX_FLOOR * np.abs(s) * U[act]), 1e-300)
+        qs = _flux_scales(Za, N, U[act])
         norm = np.maximum(np.maximum(np.abs(dZ[:, :n1]).max(axis=1), np.abs(dZ[:, n1:2 * n1]).max(axis=1) / qs),
                           np.maximum(np.abs(dZ[:, 2 * n1]) / np.abs(s), np.abs(dZ[:, 2 * n1 + 1]) / np.abs(delta)))
         good = (norm < BATCH_FULL_STEP) & (Za[:, :n1].max(axis=1) + 2.0 * norm < w_empty) & (norm < prev[act])
@@ -1119,13 +1118,14 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
     return Z, done, iters
 
 
-def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray) -> np.ndarray:
-    """:func:`_resolution` of each of a stack of states."""
+def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
+    """:func:`_resolution` of each of a stack of states: the largest of the last three Chebyshev
+    coefficients of nu relative to its mean, and of Q relative to the flux scale."""
     n1 = N + 1
     nu = problem.model.nu_s - np.exp(Z[:, :n1])
     Q = Z[:, n1:2 * n1]
     T = cheb.tail_matrix(N)
-    qs = np.maximum(np.maximum(np.abs(Q).max(axis=1), FLUX_FLOOR * np.abs(Z[:, 2 * n1]) * U), 1e-300)
+    qs = _flux_scales(Z, N, U)
     return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
 
 
