@@ -68,11 +68,11 @@ class RunFolder:
     # ---------------------------------------------------------------- what a bare dump lacks
     @property
     def dt(self) -> float | None:
-        return _float(self.summary.get("dt"))
+        return finite_float(self.summary.get("dt"))
 
     @property
     def t_steady(self) -> float | None:
-        return _float(self.summary.get("t_steady"))
+        return finite_float(self.summary.get("t_steady"))
 
     @property
     def y_walls(self) -> tuple[float | None, float | None]:
@@ -82,21 +82,22 @@ class RunFolder:
         out = []
         for key in ("y_wall_bottom", "y_wall_top"):
             v = self.summary.get(key, gap.get(key))
-            out.append(_float(v.get("mean") if isinstance(v, dict) else v))
+            out.append(finite_float(v.get("mean") if isinstance(v, dict) else v))
         return out[0], out[1]
 
     def stress_ratio(self) -> tuple[float, float]:
         sr = self.summary.get("stress_ratio", {})
-        return _float(sr.get("mean")), _float(sr.get("se"))
+        return finite_float(sr.get("mean")), finite_float(sr.get("se"))
 
     def wall_tractions(self, t_min=None, t_max=None) -> dict:
         if self.walls is None:
             raise RunFolderError(self.path, "has no walls.dat")
-        return read_walls(self.walls, area=_float(self.summary.get("wall_area")) or
+        return read_walls(self.walls, area=finite_float(self.summary.get("wall_area")) or
                           (self.scene.dem.wall_area if self.scene.dem else None), t_min=t_min, t_max=t_max)
 
 
-def _float(x):
+def finite_float(x):
+    """x as a finite float, or None (missing, not a number, inf or nan)."""
     try:
         x = float(x)
     except (TypeError, ValueError):

@@ -38,6 +38,8 @@ import numpy as np
 from theory.errors import ParameterError, SolverError
 from theory.scene import Scene
 
+from .runfolder import finite_float
+
 log = logging.getLogger(__name__)
 
 STAGES = ("theory", "deck", "run", "extract", "compare", "report")
@@ -82,14 +84,6 @@ def cpu_seconds() -> float:
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
-def _num(x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
 def _json(obj) -> str:
     from .compare import to_json
 
@@ -106,10 +100,10 @@ class StoredSolution:
         self.data = data
         s = data["summary"]
         self.case, self.U, self.status = s["case"], float(s["U"]), s["status"]
-        self.stress_ratio = _num(s.get("stress_ratio")) or math.nan
-        self.thickness = _num(s.get("thickness")) or math.nan
-        self.slip_bottom = _num(s.get("slip_bottom")) or math.nan
-        self.slip_top = _num(s.get("slip_top")) or math.nan
+        self.stress_ratio = finite_float(s.get("stress_ratio")) or math.nan
+        self.thickness = finite_float(s.get("thickness")) or math.nan
+        self.slip_bottom = finite_float(s.get("slip_bottom")) or math.nan
+        self.slip_top = finite_float(s.get("slip_top")) or math.nan
         self.solve_time = float(s.get("solve_time_s") or 0.0)
         p = data.get("profiles") or {}
         self.y = np.asarray(p.get("y", []), dtype=float)
@@ -571,7 +565,7 @@ def write_results_h5(chain) -> Path:
 
 
 def _fmt(x, spec=".4g"):
-    x = _num(x)
+    x = finite_float(x)
     return "-" if x is None else format(x, spec)
 
 
