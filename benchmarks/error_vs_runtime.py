@@ -169,6 +169,13 @@ def _within(a, sa, b, sb, k=2.0):
     return abs(a - b) <= k * math.hypot(sa, sb)
 
 
+def _against(s: dict, ref: dict):
+    """(s/p, its s.e., distance to the reference run's s/p, within 2 combined s.e.?) of a summary."""
+    sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
+    r = ref["stress_ratio"]
+    return sp, se, sp - r["mean"], _within(sp, se, r["mean"], r["se"])
+
+
 def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     """s/p, the gap and the profiles from the first T of production of one run."""
     from comparison.extract import extract_run
@@ -269,9 +276,7 @@ def dem_part(out: Path, quick: bool) -> dict:
               f"{'gap/H':>7} {'wall s per t':>12}")
         for a in areas:
             s = summaries[f"area{a:g}"]
-            sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
-            d = sp - big["stress_ratio"]["mean"]
-            ok = _within(sp, se, big["stress_ratio"]["mean"], big["stress_ratio"]["se"])
+            sp, se, d, ok = _against(s, big)
             t_total = s["t_steady"] + s["t_production"]
             rows.append({"area": a, "n_flow": s["n_flow"], "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d,
                          "within_2se": ok, "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
@@ -289,9 +294,7 @@ def dem_part(out: Path, quick: bool) -> dict:
               f"{'max overlap':>11} {'in regime':>9}")
         for k in ks:
             s = summaries[f"k{k:g}"]
-            sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
-            d = sp - stiff["stress_ratio"]["mean"]
-            ok = _within(sp, se, stiff["stress_ratio"]["mean"], stiff["stress_ratio"]["se"])
+            sp, se, d, ok = _against(s, stiff)
             dg = s["gap"]["mean"] - stiff["gap"]["mean"]
             rows.append({"k": k, "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d, "within_2se": ok,
                          "gap": s["gap"]["mean"], "d_gap": dg, "max_overlap": s["regime"]["max_overlap"],
