@@ -357,18 +357,14 @@ def _spread(values):
     return float(np.std(v, ddof=1) / math.sqrt(len(v))), float(v[-n:].mean() - v[:n].mean())
 
 
-def blocked_se(x, min_blocks=16) -> tuple[float, float]:
-    """Mean and Flyvbjerg-Petersen standard error of a time series (largest estimate over the
-    levels of pairwise blocking with at least ``min_blocks`` blocks)."""
+def series_se(x) -> tuple[float, float]:
+    """Mean and standard error of a walls.dat time series, by the estimator of summary.json
+    (dem.stats.estimate: blocking or the autocorrelation sum, whichever is larger)."""
+    from dem.stats import estimate
+
     x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if len(x) < 2:
-        return (float(x.mean()) if len(x) else math.nan), math.nan
-    mean, best = float(x.mean()), 0.0
-    while len(x) >= min_blocks:
-        best = max(best, float(np.std(x, ddof=1) / math.sqrt(len(x))))
-        x = 0.5 * (x[: len(x) // 2 * 2:2] + x[1: len(x) // 2 * 2:2])
-    return mean, best
+    e = estimate(x[np.isfinite(x)])
+    return e.mean, e.se
 
 
 def _before_window(rf, t0) -> dict:
@@ -418,8 +414,8 @@ def _window_series(rf, t0) -> dict:
     sp = (col["fbot_x"][m] - col["ftop_x"][m]) / (2.0 * area)
     gp = col["gap"][m] - 1.0
     mid = 0.5 * (t[0] + t[-1])
-    out["stress_ratio"], out["stress_ratio_se"] = blocked_se(sp)
-    out["delta"], out["delta_se"] = blocked_se(gp)
+    out["stress_ratio"], out["stress_ratio_se"] = series_se(sp)
+    out["delta"], out["delta_se"] = series_se(gp)
     out.update(first_half=float(gp[t <= mid].mean()), second_half=float(gp[t > mid].mean()),
                sp_first_half=float(sp[t <= mid].mean()), sp_second_half=float(sp[t > mid].mean()),
                lift_rows=int(np.sum(col["ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))

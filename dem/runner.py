@@ -539,7 +539,7 @@ def _decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, s
     if phase == "prod" and "prod" in first and len(t):
         t_prod0 = first["prod"][1]
         mp = t > t_prod0 + 1e-9
-        est = stats.blocked_se(ser["s_over_p"][m][mp])
+        est = stats.estimate(ser["s_over_p"][m][mp])
         out["sp"], out["se"] = est.mean, est.se
         dur = out["t_now"] - t_prod0
         if (not stop and est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
@@ -695,10 +695,10 @@ def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
     ser = _series(w, p.wall_area)
     t0 = state["t_prod_begin"]
     m = ser["t"] > t0 + 1e-9
-    sp = stats.blocked_se(ser["s_over_p"][m])
-    pt, pb = stats.blocked_se(ser["p_top"][m]), stats.blocked_se(ser["p_bottom"][m])
-    gap = stats.blocked_se(ser["gap"][m])
-    yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])
+    sp = stats.estimate(ser["s_over_p"][m])
+    pt, pb = stats.estimate(ser["p_top"][m]), stats.estimate(ser["p_bottom"][m])
+    gap = stats.estimate(ser["gap"][m])
+    yb, yt = stats.estimate(w["y_wall_bottom"][m]), stats.estimate(w["y_wall_top"][m])
     diag = read_table(folder / "diag.dat", DIAG_COLUMNS)
     dm = diag[:, 1] > t0 + 1e-9 if len(diag) else np.zeros(0, bool)
     max_overlap = float(diag[dm, 3].max()) if dm.any() else math.nan

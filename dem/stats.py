@@ -6,6 +6,18 @@ error of the block means grows with the block length until blocks are longer tha
 correlation time, then levels off.  We take the largest estimate among the levels that still
 have at least ``MIN_BLOCKS`` blocks (conservative: an estimate on the plateau, never one from
 blocks shorter than the correlation time).
+
+Blocking alone fails when the series is not much longer than its correlation time: the
+longest blocks allowed (n / MIN_BLOCKS samples) are then shorter than the correlation time, the
+plateau is never reached, and the estimate is too small.  The gap under a wall free to move at
+fixed pressure is such a series (at H = 5, U = 1 its integrated correlation time is about 3.7
+time units, so a production of 30 has only 8 independent samples, and blocking gave 0.6 of the
+true standard error; docs/validation.md, "Standard errors of short series").  :func:`estimate`,
+which the summary and the stopping rule use, therefore takes the larger of the blocking
+estimate and Geyer's initial monotone sequence estimate (Geyer 1992, Statist. Sci. 7, 473),
+which sums the autocorrelation function up to where its pair sums stop being positive and
+decreasing, and records the integrated correlation time and the effective number of samples
+that go with it, so that a reader can see how far to trust the standard error.
 """
 
 from __future__ import annotations
@@ -21,15 +33,36 @@ MIN_BLOCKS = 16
 STEADY_SIGMAS = 2.0
 
 
+#: Fewest effective samples (n / tau) for a standard error to count as reliable.
+N_EFF_RELIABLE = 50
+
+
 @dataclass(frozen=True)
 class Estimate:
     mean: float
     se: float
     n: int
     block: int  # samples per block at the chosen level
+    tau: float = math.nan  # integrated correlation time in samples: se^2 = var tau / n
+    plateau: bool = False  # the blocking estimates levelled off within the series
+
+    @property
+    def n_eff(self) -> float:
+        """Effective number of independent samples, n / tau."""
+        return self.n / self.tau if self.tau > 0 else math.nan
+
+    @property
+    def reliable(self) -> bool:
+        """Whether the standard error can be trusted: the blocking estimates levelled off, and
+        the series holds at least N_EFF_RELIABLE independent samples.  If not, it is a lower
+        bound: the series has correlations longer than blocking could see, or too few samples
+        for the error estimate itself to be good to better than tens of percent."""
+        return bool(self.plateau and self.n_eff >= N_EFF_RELIABLE)
 
     def as_dict(self) -> dict:
-        return {"mean": self.mean, "se": self.se, "n_samples": self.n, "block_samples": self.block}
+        return {"mean": self.mean, "se": self.se, "n_samples": self.n, "block_samples": self.block,
+                "tau_samples": self.tau, "n_eff": self.n_eff, "se_plateau": self.plateau,
+                "se_reliable": self.reliable}
 
 
 def blocked_se(x) -> Estimate:
@@ -42,17 +75,66 @@ def blocked_se(x) -> Estimate:
     if n < 2:
         return Estimate(mean, math.inf, n, 1)
     best_se, best_block = float(x.std(ddof=1) / math.sqrt(n)), 1
+    levels = [(best_se, n)]
     y, block = x.copy(), 1
     while len(y) >= 2 * MIN_BLOCKS:
         m = len(y) // 2
         y = 0.5 * (y[: 2 * m : 2] + y[1 : 2 * m : 2])
         block *= 2
         se = float(y.std(ddof=1) / math.sqrt(len(y)))
+        levels.append((se, len(y)))
         if se > best_se:
             best_se, best_block = se, block
     if n < MIN_BLOCKS:
         best_se = math.inf  # too short to say
-    return Estimate(mean, best_se, n, best_block)
+    return Estimate(mean, best_se, n, best_block, plateau=_levelled_off(levels))
+
+
+def _levelled_off(levels: list) -> bool:
+    """Whether the blocking curve has levelled off: the estimate of the last level (the longest
+    blocks) exceeds the one three levels before (blocks 8 times shorter) by no more than twice
+    its own statistical error, se / (2 (m - 1))^(1/2) for m blocks.  For a series with
+    correlations longer than the blocks it still rises by 10 to 30 % per doubling."""
+    if len(levels) < 4:
+        return False
+    (se, m), (se_before, _) = levels[-1], levels[-4]
+    return bool(se - se_before <= 2.0 * se / math.sqrt(2.0 * (m - 1)))
+
+
+def autocorrelation(x) -> np.ndarray:
+    """Normalised autocorrelation function rho(k), k = 0 .. n-1, of a series (the biased
+    estimator, sums over n - k pairs divided by n; by FFT)."""
+    from scipy import signal  # here, not at the top: the command line starts without scipy
+
+    x = np.asarray(x, dtype=float) - np.mean(x)
+    c = signal.correlate(x, x, mode="full", method="fft")[len(x) - 1:]
+    return c / c[0] if c[0] > 0 else np.zeros_like(c)
+
+
+def geyer_tau(x) -> float:
+    """Integrated correlation time tau = 1 + 2 sum rho(k), in samples, by Geyer's initial
+    monotone sequence: the pair sums rho(2m) + rho(2m+1) are summed while they are positive,
+    each capped by the one before.  tau < 1 for an anticorrelated series."""
+    rho = autocorrelation(x)
+    n = len(rho) // 2
+    pairs = rho[: 2 * n : 2] + rho[1 : 2 * n : 2]
+    stop = np.flatnonzero(pairs <= 0)
+    pairs = np.minimum.accumulate(pairs[: stop[0] if len(stop) else n])
+    return float(-1.0 + 2.0 * pairs.sum()) if len(pairs) else 1.0
+
+
+def estimate(x) -> Estimate:
+    """Mean and standard error of a correlated series: the larger of the blocking and the
+    initial monotone sequence estimates (see the module docstring), with tau and n_eff."""
+    x = np.asarray(x, dtype=float)
+    b = blocked_se(x)
+    if b.n < MIN_BLOCKS or not math.isfinite(b.se):
+        return b
+    var = float(x.var())
+    if var == 0.0:
+        return Estimate(b.mean, 0.0, b.n, b.block, 1.0, True)
+    se = max(b.se, math.sqrt(var * max(geyer_tau(x), 0.0) / b.n))
+    return Estimate(b.mean, se, b.n, b.block, b.n * se * se / var, b.plateau)
 
 
 def steady_since(t, series: list, window: float, t0: float) -> float | None:

@@ -222,10 +222,15 @@ def test_one_band_and_a_plug_against_the_other_wall():
     assert sh["centroid"] == pytest.approx(c, abs=0.01)
 
 
-def test_blocked_standard_error_by_hand():
-    x = np.tile([1.0, -1.0], 32)                 # 64 values; pairs average to 0
-    mean, se = bands.blocked_se(x)
-    assert mean == 0.0
-    assert se == pytest.approx(math.sqrt(64 / 63) / 8)        # level 0: std (ddof 1) / sqrt(64)
-    x = np.repeat([1.0, -1.0], 16)               # 32 values in two runs of 16: correlated
-    assert bands.blocked_se(x)[1] == pytest.approx(1.0 / math.sqrt(15), rel=1e-12)
+def test_series_error_is_the_summary_one():
+    """The bands' s/p and gap errors are those of summary.json (dem.stats.estimate)."""
+    from dem import stats
+
+    rng = np.random.default_rng(8)
+    x = np.cumsum(rng.normal(size=600)) * 0.01 + 5.0
+    x[10] = np.nan                                 # a missing row is left out
+    mean, se = bands.series_se(x)
+    e = stats.estimate(x[np.isfinite(x)])
+    assert (mean, se) == (e.mean, e.se) and se > 0
+
+

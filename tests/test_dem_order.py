@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import signal
 import pytest
 
 from dem import order, stats
@@ -47,6 +48,77 @@ def test_blocked_se_of_white_noise_and_of_a_correlated_series():
     est = stats.blocked_se(y)
     assert est.se == pytest.approx(math.sqrt((1 + a) / (1 - a)) / math.sqrt(len(y)), rel=0.3)
     assert est.block > 1
+
+
+def test_blocked_standard_error_by_hand():
+    x = np.tile([1.0, -1.0], 32)                 # 64 values; pairs average to 0
+    e = stats.blocked_se(x)
+    assert e.mean == 0.0
+    assert e.se == pytest.approx(math.sqrt(64 / 63) / 8)      # level 0: std (ddof 1) / sqrt(64)
+    x = np.repeat([1.0, -1.0], 16)               # 32 values in two runs of 16: correlated
+    e = stats.blocked_se(x)                      # level 1: 16 pair means, 8 of 1 and 8 of -1
+    assert e.se == pytest.approx(1.0 / math.sqrt(15), rel=1e-12) and e.block == 2
+
+
+def _ar1(a: float, n: int, realisations: int, seed: int) -> np.ndarray:
+    """Stationary AR(1) series of unit variance: x[i] = a x[i-1] + (1 - a^2)^(1/2) noise."""
+    rng = np.random.default_rng(seed)
+    burn = int(20 / (1 - a))
+    noise = rng.normal(size=(realisations, n + burn))
+    return signal.lfilter([math.sqrt(1 - a * a)], [1.0, -a], noise, axis=1)[:, burn:]
+
+
+def _ar1_se(a: float, n: int) -> float:
+    """Exact standard error of the mean of n samples of that series."""
+    return math.sqrt(((1 + a) / (1 - a) - 2 * a * (1 - a ** n) / (n * (1 - a) ** 2)) / n)
+
+
+@pytest.mark.parametrize("n, blocking_at_most, estimate_within", [(620, 0.7, 0.2), (2000, 0.85, 0.1)])
+def test_estimate_is_honest_where_blocking_is_too_short(n, blocking_at_most, estimate_within):
+    """A series only 9 or 30 correlation times long (tau = (1 + a)/(1 - a) = 66 samples, like the
+    gap of a short production): blocking with 16 blocks or more never reaches its plateau and
+    reports 0.6 or 0.75 of the true standard error; the estimate the harness uses comes within
+    20 or 10 % of it on average (rms over 300 series, against the exact AR(1) value)."""
+    a = 0.97
+    x = _ar1(a, n, 300, seed=n)
+    exact = _ar1_se(a, n)
+    rms = lambda v: math.sqrt(float(np.mean(np.square(v))))  # noqa: E731
+    est = [stats.estimate(r) for r in x]
+    assert rms([stats.blocked_se(r).se for r in x]) < blocking_at_most * exact
+    assert rms([e.se for e in est]) == pytest.approx(exact, rel=estimate_within)
+    # tau and the effective number of samples follow the reported error
+    tau = (1 + a) / (1 - a)
+    assert np.median([e.n_eff for e in est]) == pytest.approx(n / tau, rel=0.5)
+    assert all(e.n_eff == pytest.approx(e.n / e.tau) for e in est)
+    assert not any(e.reliable for e in est if e.n_eff < stats.N_EFF_RELIABLE)
+    # blocks of at most n/16 samples are too short to show the plateau: the error is flagged as
+    # one that cannot be confirmed (a series 300 times tau long shows it: next test)
+    assert np.mean([e.plateau for e in est]) < 0.05
+
+
+def test_plateau_is_seen_when_the_series_is_long_enough():
+    """White noise levels off at once; AR(1) with tau = 66 samples levels off within a series
+    of 20000 (blocks up to 1250 samples, 19 tau), and its error is then confirmed."""
+    rng = np.random.default_rng(6)
+    assert all(stats.estimate(rng.normal(size=620)).reliable for _ in range(50))
+    est = [stats.estimate(r) for r in _ar1(0.97, 20000, 50, seed=7)]
+    assert np.mean([e.reliable for e in est]) > 0.9
+    assert math.sqrt(np.mean([e.se ** 2 for e in est])) == pytest.approx(_ar1_se(0.97, 20000), rel=0.1)
+
+
+def test_estimate_of_white_and_anticorrelated_noise():
+    rng = np.random.default_rng(4)
+    x = rng.normal(size=4096)
+    e = stats.estimate(x)
+    assert e.se == pytest.approx(1 / 64, rel=0.1) and e.tau == pytest.approx(1.0, rel=0.2) and e.reliable
+    # an anticorrelated series (a wall that oscillates about its mean): the error never falls
+    # below the naive one, whatever the sum of the autocorrelation gives
+    y = x[1:] - x[:-1]
+    e = stats.estimate(y)
+    assert e.se >= y.std(ddof=1) / math.sqrt(len(y)) and e.mean == pytest.approx(y.mean())
+    assert stats.geyer_tau(y) < 0.2  # its true tau is 0
+    # too short to say
+    assert math.isinf(stats.estimate(x[:10]).se) and stats.estimate([]).n == 0
 
 
 def test_steady_state_after_a_transient():

@@ -1,0 +1,109 @@
+"""Are the standard errors in summary.json honest?  A calibration against one long run.
+
+    python benchmarks/se_calibration.py [--out runs/se-calibration] [--max-time 3000] [--np 2]
+
+One long production of a small scene (BB, H = 5, U = 1, psi = pi/4, a wall of 25 d^2, 125
+flowing spheres; the scene of the tiny DEM tests) is cut into consecutive pieces of length L,
+each as long as a production a user might run.  For s/p, the gap and the pressure on the top
+wall the script prints, for each L:
+
+- the true standard error of a piece's mean: the scatter (standard deviation) of the pieces'
+  means about each other, which needs no model of the correlations;
+- the root mean square of the standard errors that each piece reports for itself, by blocking
+  alone (``dem.stats.blocked_se``) and by the estimator the harness uses
+  (``dem.stats.estimate``: the larger of blocking and Geyer's initial monotone sequence);
+- how often two pieces' means differ by more than 3 and 2 of their combined reported standard
+  errors (for honest errors and Gaussian means: 0.27 % and 4.6 %);
+- the median effective number of samples n / tau of a piece, and how many pieces the summary
+  would flag ``se_reliable`` (blocking levelled off and n_eff >= 50).
+
+The run folder is reused when it is already complete.  A long run crosses the periodic
+boundary more than 512 times (it is also the check that the deck's image-flag reset works).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dem import RunFolder, run, stats  # noqa: E402
+from dem.runner import _series  # noqa: E402
+from theory.scene import Scene  # noqa: E402
+
+PIECES = (30.0, 60.0, 100.0, 200.0)
+SERIES = {"s_over_p": "s/p", "gap": "gap", "p_top": "p top"}
+
+
+def scene(max_time: float) -> Scene:
+    return Scene.from_mapping({"name": "se-calibration", "case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+                               "dem": {"wall_area": 25.0, "max_time": max_time, "target_se": 1e-6}})
+
+
+def calibrate(x: np.ndarray, n_piece: int) -> dict:
+    pieces = [x[i:i + n_piece] for i in range(0, len(x) - n_piece + 1, n_piece)]
+    means = np.array([p.mean() for p in pieces])
+    out = {"pieces": len(pieces), "true_se": float(means.std(ddof=1))}
+    for name, fn in (("blocking", stats.blocked_se), ("estimate", stats.estimate)):
+        est = [fn(p) for p in pieces]
+        se = np.array([e.se for e in est])
+        i, j = np.triu_indices(len(pieces), 1)
+        z = np.abs(means[i] - means[j]) / np.hypot(se[i], se[j])
+        out[name] = {"rms_se": float(np.sqrt(np.mean(se ** 2))), "pairs_over_3": float(np.mean(z > 3)),
+                     "pairs_over_2": float(np.mean(z > 2))}
+        if name == "estimate":
+            out["median_n_eff"] = float(np.median([e.n_eff for e in est]))
+            out["flagged_reliable"] = float(np.mean([e.reliable for e in est]))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "runs" / "se-calibration"))
+    ap.add_argument("--max-time", type=float, default=3000.0)
+    ap.add_argument("--np", type=int, default=2)
+    args = ap.parse_args(argv)
+    sc = scene(args.max_time)
+    t0 = time.monotonic()
+    s = run(sc, args.out, np=args.np, progress=True)
+    folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
+    print(f"run: {folder}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
+          f"(this call {time.monotonic() - t0:.0f} s); stop reason {s['stop_reason']}")
+    w = RunFolder(folder).walls()
+    ser = _series(w, s["wall_area"])
+    m = ser["t"] > s["t_steady"] + 1e-9
+    dt_row = float(np.median(np.diff(ser["t"][m])))
+    result = {"run": str(folder), "t_production": s["t_production"], "row_interval": dt_row, "series": {}}
+    print(f"\n| series | L | pieces | true s.e. | blocking: rms s.e. | >3 | >2 | estimate: rms s.e. | >3 | >2 "
+          f"| median n_eff | se_reliable |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for key, label in SERIES.items():
+        x = np.asarray(ser[key])[m]
+        result["series"][key] = {}
+        for L in PIECES:
+            n = int(round(L / dt_row))
+            if len(x) < 4 * n:
+                continue
+            c = calibrate(x, n)
+            result["series"][key][f"{L:g}"] = c
+            b, e = c["blocking"], c["estimate"]
+            print(f"| {label} | {L:g} | {c['pieces']} | {c['true_se']:.4f} | {b['rms_se']:.4f} | "
+                  f"{100 * b['pairs_over_3']:.1f} % | {100 * b['pairs_over_2']:.1f} % | {e['rms_se']:.4f} | "
+                  f"{100 * e['pairs_over_3']:.1f} % | {100 * e['pairs_over_2']:.1f} % | {c['median_n_eff']:.0f} | "
+                  f"{100 * c['flagged_reliable']:.0f} % |")
+    out = Path(args.out) / "se_calibration.json"
+    out.write_text(json.dumps(result, indent=1))
+    print(f"\nwrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
