@@ -229,13 +229,35 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced
     w = read_table(folder / "walls.dat", WALLS_COLUMNS)
     assert np.all(np.diff(w[:, 0]) > 0) and len(set(np.diff(w[:, 0]))) == 1
+    # the resumed run continues the uninterrupted one: up to the restart it resumed from, the rows
+    # are the same to the last digit (the handshake is deterministic), and for 1500 steps after
+    # it they differ by round-off only (the restart holds positions, velocities and contact
+    # history exactly; LAMMPS may sum the forces in another order, and that difference grows by
+    # about 10 per 1000 steps, from 1e-14).  A lost or stale piece of state (a contact's
+    # tangential spring, the wall's velocity) would change the wall forces by order 1 at once.
+    prod = [int(ln.split()[4]) for ln in (folder / "phases.txt").read_text().splitlines() if " phase prod " in ln]
+    assert len(prod) == 2, prod  # production began, and was resumed
+    resumed_at = prod[1]
+    wr = read_table(tiny_run[1] / "walls.dat", WALLS_COLUMNS)
+    before = w[:, 0] <= resumed_at
+    assert np.array_equal(w[before], wr[: before.sum()])
+    after = (w[:, 0] > resumed_at) & (w[:, 0] <= resumed_at + 1500)
+    ref_rows = {int(r[0]): r for r in wr}
+    diff = np.array([np.abs(r[1:] - ref_rows[int(r[0])][1:]).max() for r in w[after]])
+    assert len(diff) == 10 and diff.max() < 1e-8, diff
     steps = [f[0] for f in _dump_frames(folder / "production.dump")]
     assert len(set(np.diff(steps))) == 1
     assert [f[0] for f in _dump_frames(folder / "contacts.dump")] == steps
-    # statistically the same results as the uninterrupted run
-    for key in ("stress_ratio", "gap"):
-        d = abs(s[key]["mean"] - ref[key]["mean"])
-        assert d < 3 * math.hypot(s[key]["se"], ref[key]["se"]), key
+    # statistically the same results as the uninterrupted run, for the quantities whose standard
+    # errors are honest: s/p and the wall pressures (benchmarks/se_calibration.py: on this scene
+    # two productions of 30 never differed by 3 combined errors in 4950 pairs).  Not the gap: in
+    # a layer this thin it has correlations longer than any production (its blocking curve still
+    # rises at 400 time units), its error from a production of 30 is 3/4 of the true one, and
+    # two productions differed by more than 3 combined errors in 4.6 % of the pairs.  Its
+    # continuity is checked row by row above.
+    assert s["stress_ratio"]["se_reliable"] and ref["stress_ratio"]["se_reliable"]
+    d = abs(s["stress_ratio"]["mean"] - ref["stress_ratio"]["mean"])
+    assert d < 3 * math.hypot(s["stress_ratio"]["se"], ref["stress_ratio"]["se"])
     for wall in ("top", "bottom"):
         a, b = s["pressure_measured"][wall], ref["pressure_measured"][wall]
         assert abs(a["mean"] - b["mean"]) < 3 * math.hypot(a["se"], b["se"])
