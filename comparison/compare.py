@@ -100,12 +100,15 @@ def _verdict(value, tol):
 
 def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: float | None = None,
             stress_ratio=None, wall_offset: float = WALL_OFFSET, core_margin: float = CORE_MARGIN,
-            scene=None, tolerances: dict | None = None, gap_se: float | None = None, name: str = "") -> Comparison:
+            scene=None, tolerances: dict | None = None, gap_se: float | None = None, name: str = "",
+            lower_bounds=()) -> Comparison:
     """Compare DEM ``profiles`` with a theory ``solution`` (duck-typed: ``y, nu, u, T,
     stress_ratio, thickness, converged, profile(y)``).
 
     ``stress_ratio`` is the DEM's ``(mean, se)`` from the wall forces; without it the profiles'
-    core ``-sigma_xy/sigma_yy`` is used.
+    core ``-sigma_xy/sigma_yy`` is used.  ``lower_bounds`` names the quantities ("s/p",
+    "delta/d") whose standard errors the run could not confirm (summary.json's
+    ``se_reliable`` false): their rows say so, and the table prints the error as a bound.
     """
     tol = {k: v[0] for k, v in TOLERANCES.items()}
     tol.update(tolerances or {})
@@ -163,6 +166,7 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
     ]
     for r in rows:
         r["verdict"] = _verdict(r["distance"], r["tolerance"])
+        r["dem_se_lower_bound"] = r["quantity"] in lower_bounds and r["dem_se"] is not None
     # profiles for the figure
     keep = (profiles.nu > 1e-3) & np.isfinite(profiles.T)
     yy = np.linspace(0.0, delta_th, 101)
@@ -199,7 +203,8 @@ def markdown_table(comparisons) -> str:
     for c in comparisons:
         name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
-            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {_f(r['dem'])} | {_f(r['dem_se'], '.2g')} | "
+            se = ("≥ " if r.get("dem_se_lower_bound") else "") + _f(r["dem_se"], ".2g")
+            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {_f(r['dem'])} | {se} | "
                          f"{_f(r['theory'])} | {_f(r['distance'], '+.3f')} | {r['measure']} | "
                          f"{r['tolerance']:g} | {r['verdict']} |")
     return "\n".join(lines) + "\n"
@@ -260,9 +265,13 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     sr = rf.stress_ratio()
     gap = rf.summary.get("gap")
     gap_se = gap.get("se") if isinstance(gap, dict) else None
+    sp = rf.summary.get("stress_ratio")
+    lower = [q for q, est in (("s/p", sp), ("delta/d", gap))
+             if isinstance(est, dict) and est.get("se_reliable") is False]
     return compare(profiles, solution, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U,
                    stress_ratio=sr if sr[0] is not None else None, wall_offset=wall_offset,
-                   core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name)
+                   core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
+                   lower_bounds=lower)
 
 
 def to_json(obj) -> str:

@@ -595,7 +595,12 @@ def render_report(chain) -> str:
               "", "Versions:", ""]
     for k, v in _versions(chain).items():
         lines.append(f"- {k}: {v}")
-    lines += ["", "## Verdicts", "", table, "Tolerances:", ""]
+    lines += ["", "## Verdicts", "", table]
+    if "| ≥ " in table:
+        lines += ["≥: a standard error the run could not confirm (summary.json `se_reliable` false: the "
+                  "series has correlations as long as blocking could see, or fewer than 50 independent "
+                  "samples), so a lower bound.", ""]
+    lines += ["Tolerances:", ""]
     for k, (v, what) in TOLERANCES.items():
         lines.append(f"- {what}: {v:g}")
     lines += ["", f"The theory's boundaries sit at the planes tangent to the wall spheres; delta_DEM is the "

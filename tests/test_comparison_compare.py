@@ -88,6 +88,37 @@ def test_distances_by_hand(prof, rf):
     assert "| s/p |" in md and "fail" in md and md.count("\n") == 2 + 5
 
 
+def test_an_unconfirmed_error_is_printed_as_a_bound(prof, rf):
+    yb, yt = rf.y_walls
+    nu, u, T = _dem_as_functions(prof, yb + 0.5, 2.0)
+    sol = StandIn((yt - yb) - 1.0, 0.5, 2.0, nu, u, T)
+    kw = dict(y_wall_bottom=yb, y_wall_top=yt, U=2.0, stress_ratio=(0.40, 0.01), gap_se=0.0123)
+    rows = {r["quantity"]: r for r in compare(prof, sol, **kw, lower_bounds=["delta/d"]).rows}
+    assert rows["delta/d"]["dem_se_lower_bound"] and not rows["s/p"]["dem_se_lower_bound"]
+    md = markdown_table([compare(prof, sol, **kw, lower_bounds=["delta/d"])])
+    assert "| ≥ 0.012 |" in md and "| 0.01 |" in md
+    assert "≥" not in markdown_table([compare(prof, sol, **kw)])
+
+
+def test_compare_run_takes_the_bounds_from_the_summary(prof, tmp_path):
+    """summary.json's se_reliable false (here set by hand on a copy of the real run) makes the
+    row's error a bound; a summary from before the flag existed leaves the rows as they were."""
+    import shutil
+
+    from comparison.compare import compare_run
+
+    run = tmp_path / "run"
+    shutil.copytree(RUN, run)
+    summary = json.loads((run / "summary.json").read_text())
+    assert "se_reliable" not in summary["gap"]
+    plain = {r["quantity"]: r for r in compare_run(run, prof).rows}
+    assert not plain["delta/d"]["dem_se_lower_bound"]
+    summary["gap"]["se_reliable"] = False
+    (run / "summary.json").write_text(json.dumps(summary))
+    rows = {r["quantity"]: r for r in compare_run(run, prof).rows}
+    assert rows["delta/d"]["dem_se_lower_bound"] and not rows["s/p"]["dem_se_lower_bound"]
+
+
 def test_wall_offset_moves_the_boundary(prof, rf):
     yb, yt = rf.y_walls
     nu, u, T = _dem_as_functions(prof, yb + 0.5, 2.0)
