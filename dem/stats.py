@@ -10,14 +10,16 @@ blocks shorter than the correlation time).
 Blocking alone fails when the series is not much longer than its correlation time: the
 longest blocks allowed (n / MIN_BLOCKS samples) are then shorter than the correlation time, the
 plateau is never reached, and the estimate is too small.  The gap under a wall free to move at
-fixed pressure is such a series (at H = 5, U = 1 its integrated correlation time is about 3.7
-time units, so a production of 30 has only 8 independent samples, and blocking gave 0.6 of the
-true standard error; docs/validation.md, "Standard errors of short series").  :func:`estimate`,
-which the summary and the stopping rule use, therefore takes the larger of the blocking
-estimate and Geyer's initial monotone sequence estimate (Geyer 1992, Statist. Sci. 7, 473),
-which sums the autocorrelation function up to where its pair sums stop being positive and
-decreasing, and records the integrated correlation time and the effective number of samples
-that go with it, so that a reader can see how far to trust the standard error.
+fixed pressure is such a series (at H = 5, U = 1 its fast correlation time alone is 3-4 time
+units, and on productions of 30 blocking gave half the true standard error;
+benchmarks/se_calibration.py, docs/validation.md "Standard errors of short series").
+:func:`estimate`, which the summary and the stopping rule use, therefore takes the larger of
+the blocking estimate and Geyer's initial monotone sequence estimate (Geyer 1992, Statist.
+Sci. 7, 473), which sums the autocorrelation function up to where its pair sums stop being
+positive and decreasing.  It records the integrated correlation time and the effective number
+of samples that go with the error, and whether the blocking curve levelled off; an error
+without both (``reliable``) is a lower bound.  No estimate from one series sees correlations
+longer than the series: that gap also has some, and its errors stay below the true ones.
 """
 
 from __future__ import annotations
