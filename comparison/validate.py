@@ -278,8 +278,10 @@ class _Chain:
         return f"s/p = {sol.stress_ratio:.5f}, delta/d = {sol.thickness:.4f} ({sol.nodes} nodes)"
 
     def stage_deck(self):
-        from dem import write_deck
+        from dem import RunFolder, write_deck
 
+        if RunFolder(self.run_dir).complete:  # never rewrite the deck of a finished run
+            return f"{self.run_dir / 'deck.in'} kept (the run in {self.run_dir} is complete)"
         deck = write_deck(self.scene, self.run_dir, exact=True)
         return str(deck)
 
@@ -492,6 +494,11 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
             if not chain._marked(stage):  # complete output made outside validate (e.g. shearband dem run)
                 chain._mark(stage, first, "found complete")
             say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
+            if stage == "run":
+                from dem import deck as deckmod
+
+                if not deckmod.is_current(chain.run_dir, deckmod.plan(scene)):
+                    say(f"      note: {chain.run_dir} was {deckmod.STALE_NOTE}")
             result.stages.append(StageRecord(stage, "skipped", 0.0, first))
             continue
         dirty = True

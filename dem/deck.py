@@ -405,6 +405,22 @@ def resolve_folder(scene: Scene, out_dir, exact: bool = False) -> Path:
     return out / run_folder_name(scene)
 
 
+def is_current(folder, p: Plan) -> bool:
+    """Whether a run folder's deck.in and walls.data are what this version writes for the plan
+    (a finished folder is reused by its scene's hash; after a change to the deck, its results
+    come from the older deck)."""
+    folder = Path(folder)
+    try:
+        return ((folder / "deck.in").read_text() == render_deck(p)
+                and (folder / "walls.data").read_text() == render_walls_data(p))
+    except OSError:
+        return False
+
+
+STALE_NOTE = ("made by an earlier version of the deck (deck.in or walls.data differ from what this version "
+              "writes); its results are reused as they are; delete the folder to run it again")
+
+
 def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = None) -> Path:
     """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path."""
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)

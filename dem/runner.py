@@ -341,6 +341,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     if rf.complete:
         if rf.scene.hash != scene.hash:  # pragma: no cover - the hash is in the name
             raise RunFolderError(str(folder), "belongs to another scene")
+        if not deckmod.is_current(folder, p):
+            log.warning("%s: %s", folder, deckmod.STALE_NOTE)
         return rf.summary
 
     restarts = rf.restarts() if (folder / "deck.in").exists() else []

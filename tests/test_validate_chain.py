@@ -147,6 +147,41 @@ def test_a_lost_output_redoes_that_stage_and_those_after_it_only(done, monkeypat
     assert again.comparison["rows"] == res.comparison["rows"]   # same frames, same numbers
 
 
+def test_a_finished_run_keeps_its_deck_when_the_stages_before_it_run_again(done):
+    scene, base, res, _, _ = done
+    deck = res.out / "run" / "deck.in"
+    before = deck.stat().st_mtime_ns
+    (res.out / "theory.json").unlink()
+    lines = []
+    again = V.validate(scene, res.out, np=1, progress=False, say=lines.append)
+    assert again.ran == list(V.STAGES)
+    assert deck.stat().st_mtime_ns == before
+    assert any("] deck     done" in ln and "kept (the run in" in ln for ln in lines), lines
+    assert again.comparison["rows"] == res.comparison["rows"]
+
+
+def test_a_run_made_by_an_earlier_deck_is_reused_and_said_so(done, caplog):
+    import dem
+
+    scene, base, res, _, _ = done
+    deck = res.out / "run" / "deck.in"
+    text = deck.read_text()
+    try:
+        deck.write_text(text.replace("run             ${n_seg}", "run             ${n_seg}  # older", 1))
+        lines = []
+        again = V.validate(scene, res.out, np=1, progress=False, say=lines.append)
+        assert again.ran == []
+        assert any("note:" in ln and "earlier version of the deck" in ln for ln in lines), lines
+        with caplog.at_level("WARNING", logger="dem.runner"):
+            assert dem.run(scene, res.out / "run", np=1, progress=False, exact=True) == again.summary
+        assert "earlier version of the deck" in caplog.text
+    finally:
+        deck.write_text(text)
+    lines = []
+    V.validate(scene, res.out, np=1, progress=False, say=lines.append)
+    assert not any("note:" in ln for ln in lines)
+
+
 def test_a_marker_of_another_scene_is_not_trusted(done, monkeypatch):
     scene, base, res, _, _ = done
     markers = json.loads((res.out / "stages.json").read_text())
