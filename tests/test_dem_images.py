@@ -86,3 +86,18 @@ def test_with_the_reset_the_wall_crosses_700_times_intact(tmp_path):
     assert y2 == pytest.approx(5.0, abs=1e-12) and y3 == pytest.approx(5.0, abs=1e-12)
     # the spheres keep their spacing in x (modulo the periodic cell)
     assert ((x3 - x2) % LX) == pytest.approx(0.6, abs=1e-9)
+
+
+@pytest.mark.slow
+def test_a_harness_run_past_the_512th_crossing(tmp_path):
+    """The real thing, through the harness: the tiny scene (Lx = 4.65) at U = 1 for 2450 time
+    units of production, which died at t = 2388 before the reset.  230 s on 2 cores."""
+    from dem import run
+
+    scene = Scene.from_mapping({"name": "crossings", "case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+                                "dem": {"wall_area": 25.0, "max_time": 2450.0, "target_se": 1e-6}})
+    s = run(scene, tmp_path, np=2, progress=False)
+    t_end = s["t_steady"] + s["t_production"]
+    assert s["complete"] and s["stop_reason"] == "max_time"
+    assert (t_end - s["t_shear_begin"]) * scene.U / s["Lx"] > 520
+    assert s["regime"]["escaped_none"] and s["regime"]["wall_in_contact"]
