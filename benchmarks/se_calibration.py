@@ -1,6 +1,7 @@
 """Are the standard errors in summary.json honest?  A calibration against one long run.
 
     python benchmarks/se_calibration.py [--out runs/se-calibration] [--max-time 3000] [--np 2]
+                                        [--scene inputs/validate-bb-small.toml]
 
 One long production of a small scene (BB, H = 5, U = 1, psi = pi/4, a wall of 25 d^2, 125
 flowing spheres; the scene of the tiny DEM tests) is cut into consecutive pieces of length L,
@@ -17,7 +18,8 @@ wall the script prints, for each L:
 - the median effective number of samples n / tau of a piece, and how many pieces the summary
   would flag ``se_reliable`` (blocking levelled off and n_eff >= 50).
 
-The run folder is reused when it is already complete.  A long run crosses the periodic
+``--scene`` takes another scene instead (its production then runs for ``--max-time`` whatever
+its own ``target_se``).  The run folder is reused when it is already complete.  A long run crosses the periodic
 boundary more than 512 times (it is also the check that the deck's image-flag reset works).
 """
 
@@ -43,9 +45,13 @@ PIECES = (30.0, 60.0, 100.0, 200.0)
 SERIES = {"s_over_p": "s/p", "gap": "gap", "p_top": "p top"}
 
 
-def scene(max_time: float) -> Scene:
-    return Scene.from_mapping({"name": "se-calibration", "case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
-                               "dem": {"wall_area": 25.0, "max_time": max_time, "target_se": 1e-6}})
+def scene(max_time: float, path=None) -> Scene:
+    if path is None:
+        return Scene.from_mapping({"name": "se-calibration", "case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+                                   "dem": {"wall_area": 25.0, "max_time": max_time, "target_se": 1e-6}})
+    base = Scene.load(path).to_dict()
+    base["dem"] = {**base.get("dem", {}), "max_time": max_time, "target_se": 1e-6}
+    return Scene.from_mapping({**base, "name": f"se-calibration-{base.get('name') or base['case']}"})
 
 
 def calibrate(x: np.ndarray, n_piece: int) -> dict:
@@ -70,8 +76,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "runs" / "se-calibration"))
     ap.add_argument("--max-time", type=float, default=3000.0)
     ap.add_argument("--np", type=int, default=2)
+    ap.add_argument("--scene", default=None, help="a scene TOML instead of the tiny test scene")
     args = ap.parse_args(argv)
-    sc = scene(args.max_time)
+    sc = scene(args.max_time, args.scene)
     t0 = time.monotonic()
     s = run(sc, args.out, np=args.np, progress=True)
     folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
@@ -99,7 +106,7 @@ def main(argv=None) -> int:
                   f"{100 * b['pairs_over_3']:.1f} % | {100 * b['pairs_over_2']:.1f} % | {e['rms_se']:.4f} | "
                   f"{100 * e['pairs_over_3']:.1f} % | {100 * e['pairs_over_2']:.1f} % | {c['median_n_eff']:.0f} | "
                   f"{100 * c['flagged_reliable']:.0f} % |")
-    out = Path(args.out) / "se_calibration.json"
+    out = Path(args.out) / f"{sc.name}.json"
     out.write_text(json.dumps(result, indent=1))
     print(f"\nwrote {out}")
     return 0
