@@ -604,9 +604,9 @@ def render_report(chain) -> str:
         lines.append(f"- {k}: {v}")
     lines += ["", "## Verdicts", "", table]
     if "| ≥ " in table:
-        lines += ["≥: a standard error the run could not confirm (summary.json `se_reliable` false: the "
-                  "series has correlations as long as blocking could see, or fewer than 50 independent "
-                  "samples), so a lower bound.", ""]
+        lines += ["≥: a standard error the run could not confirm (summary.json `se_reliable` false: its "
+                  "blocking estimates had not levelled off within the production, or the series holds "
+                  "fewer than 50 independent samples), so a lower bound.", ""]
     lines += ["Tolerances:", ""]
     for k, (v, what) in TOLERANCES.items():
         lines.append(f"- {what}: {v:g}")
