@@ -12,9 +12,9 @@ Chebyshev coefficients decay) and across fixed mesh sizes N (no refinement).
 DEM.  BB, H = 10, U = 1, paper material, np = 1 per run and two runs at once:
 
 * simulated time: one run of production time T_LONG; its first T of production (T from 10
-  to T_LONG) gives s/p and the gap with their blocked standard errors, and the profiles nu and
-  u/U (frames up to T), each with its distance to the whole run; wall time of the first T is
-  the run's wall time scaled by its share of the steps;
+  to T_LONG) gives s/p and the gap with their standard errors (dem.stats.estimate, as in
+  summary.json), and the profiles nu and u/U (frames up to T), each with its distance to the
+  whole run; wall time of the first T is the run's wall time scaled by its share of the steps;
 * system size: wall areas 9 to 64 d^2 (90 to 640 flowing spheres), production T_SIZE each:
   s/p and the gap, their errors, the distance to the largest system, and the wall time;
 * stiffness: k = 1e3, 1e4, 1e5 p d at 16 d^2: s/p and the gap, the largest overlap, and
@@ -195,8 +195,8 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     out = []
     for T in times:
         m = (ser["t"] > t0 + 1e-9) & (ser["t"] <= t0 + T + 1e-9)
-        sp = stats.blocked_se(ser["s_over_p"][m])
-        gap = stats.blocked_se(ser["gap"][m])
+        sp = stats.estimate(ser["s_over_p"][m])
+        gap = stats.estimate(ser["gap"][m])
         stop = int(round((t0 + T) / summary["dt"]))
         try:
             part = extract_run(crf, reader="numpy", stop_step=stop)

@@ -250,7 +250,8 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     assert [f[0] for f in _dump_frames(folder / "contacts.dump")] == steps
     # statistically the same results as the uninterrupted run, for the quantities whose standard
     # errors are honest: s/p and the wall pressures (benchmarks/se_calibration.py: on this scene
-    # two productions of 30 never differed by 3 combined errors in 4950 pairs).  Not the gap: in
+    # two productions of 30 never differed by 3 combined errors in 4950 pairs, for s/p and for the
+    # top wall's pressure; the bottom wall's is measured the same way).  Not the gap: in
     # a layer this thin it has correlations longer than any production (its blocking curve still
     # rises at 400 time units), its error from a production of 30 is 3/4 of the true one, and
     # two productions differed by more than 3 combined errors in 4.6 % of the pairs.  Its
