@@ -17,8 +17,8 @@ DEM.  BB, H = 10, U = 1, paper material, np = 1 per run and two runs at once:
   whole run; wall time of the first T is the run's wall time scaled by its share of the steps;
 * system size: wall areas 9 to 64 d^2 (90 to 640 flowing spheres), production T_SIZE each:
   s/p and the gap, their errors, the distance to the largest system, and the wall time;
-* stiffness: k = 1e3, 1e4, 1e5 p d at 16 d^2: s/p and the gap, the largest overlap, and
-  the distance to the stiffest (the rigid limit the theory assumes).
+* stiffness: k = 1e3, 1e4, 1e5 p d at 36 d^2 (16 d^2 crystallises): s/p and the gap, the
+  largest overlap, and the distance to the stiffest (the rigid limit the theory assumes).
 
 Distances are judged against the combined standard error: "within 2 s.e." means
 |x - x_ref| <= 2 (se^2 + se_ref^2)^(1/2).
@@ -49,7 +49,10 @@ T_LONG, T_SIZE = 300.0, 100.0
 A_LONG = 36.0
 AREAS = (9.0, 16.0, 36.0, 64.0)
 STIFFNESS = (1.0e3, 1.0e4, 1.0e5)
-QUICK = {"A_LONG": 16.0, "T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "STIFFNESS": (1.0e3, 1.0e4)}
+#: Wall area of the stiffness series (16 d^2 crystallises, solid-like fraction up to 0.61).
+A_STIFF = 36.0
+QUICK = {"A_LONG": 16.0, "T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "STIFFNESS": (1.0e3, 1.0e4),
+         "A_STIFF": 16.0}
 
 
 # ---------------------------------------------------------------------- theory
@@ -219,7 +222,7 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
 
 
 def dem_part(out: Path, quick: bool) -> dict:
-    g = dict(A_LONG=A_LONG, T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS)
+    g = dict(A_LONG=A_LONG, T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS, A_STIFF=A_STIFF)
     if quick:
         g.update(QUICK)
     runs = out / "runs"
@@ -227,8 +230,8 @@ def dem_part(out: Path, quick: bool) -> dict:
     for a in g["AREAS"]:
         jobs[f"area{a:g}"] = _scene(f"evr-area{a:g}", wall_area=a, max_time=g["T_SIZE"])
     for k in g["STIFFNESS"]:
-        jobs[f"k{k:g}"] = _scene(f"evr-k{k:g}", stiffness=k, max_time=g["T_SIZE"])
-    same = {}   # one run per distinct scene (k = 1e4 at 16 d^2 is also a system-size point)
+        jobs[f"k{k:g}"] = _scene(f"evr-k{k:g}", stiffness=k, max_time=g["T_SIZE"], wall_area=g["A_STIFF"])
+    same = {}   # one run per distinct scene (k = 1e4 at A_STIFF is also a system-size point)
     for key, s in list(jobs.items()):
         twin = next((k2 for k2, s2 in jobs.items() if k2 != key and k2 not in same and s2.physics() == s.physics()), None)
         if twin is not None and key not in same.values():
