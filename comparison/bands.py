@@ -300,7 +300,8 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_frac
         raise ParameterError("groups", groups, f"exceeds the {prof.n_blocks} profile blocks of {rf.path}")
     off = 0.5
     y = prof.y - (yb + off)
-    window = _window_series(rf, t0)
+    col, dc = _columns(rf.walls), _columns(rf.path / "diag.dat")
+    window = _window_series(col, dc, float(rf.summary.get("wall_area") or sc.dem.wall_area), t0)
     delta = window.get("delta", (yt - yb) - 2 * off)     # mean gap over the measured window, less d
     nu_bed = 0.99 * sc.nu_s
     kw = dict(nu_bed=nu_bed, rate_fraction=rate_fraction, smooth=smooth, centre=centre)
@@ -336,7 +337,7 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_frac
         "stress_ratio_production": sr.get("mean"), "stress_ratio_production_se": sr.get("se"),
         "delta": delta, "delta_se": window.get("delta_se", gap.get("se")), "window": window,
         "gap_drift": {k: window.get(k) for k in ("first_half", "second_half")},
-        "before_window": _before_window(rf, t0),
+        "before_window": _before_window(col, dc, rf.t_steady or 0.0, t0),
         "whole": whole, "se": se, "drift": drift, "groups": groups, "start": t0,
         "frames": prof.n_frames, "t_production": summ.get("t_production"), "t_steady": rf.t_steady,
         "t_shear_begin": summ.get("t_shear_begin"),
@@ -367,49 +368,44 @@ def series_se(x) -> tuple[float, float]:
     return e.mean, e.se
 
 
-def _before_window(rf, t0) -> dict:
-    """What the window leaves out: the part of production before t0 (gap range, largest overlap
-    and when), from walls.dat and diag.dat."""
+def _columns(path) -> dict | None:
+    """A walls.dat or diag.dat table as {column name: values}; None if there is no such file."""
     from .runfolder import read_table
 
-    ts = rf.t_steady or 0.0
+    if path is None or not Path(path).is_file():
+        return None
+    names, data = read_table(Path(path))
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def _before_window(col, dc, ts, t0) -> dict:
+    """What the window leaves out: the part of production (from ts) before t0 (gap range,
+    largest overlap and when), from the walls.dat and diag.dat columns."""
     out = {"t_steady": ts}
-    if t0 <= ts or rf.walls is None:
+    if t0 <= ts or col is None:
         return out
-    names, data = read_table(rf.walls)
-    col = {n: data[:, i] for i, n in enumerate(names)}
     if "time" in col and "gap" in col:
         m = (col["time"] > ts) & (col["time"] <= t0)
         if m.any():
             out.update(gap_min=float(col["gap"][m].min() - 1.0), gap_max=float(col["gap"][m].max() - 1.0))
-    diag = rf.path / "diag.dat"
-    if diag.is_file():
-        dn, dd = read_table(diag)
-        dc = {n: dd[:, i] for i, n in enumerate(dn)}
-        if "time" in dc and "max_overlap" in dc:
-            k = (dc["time"] > ts) & (dc["time"] <= t0)
-            if k.any():
-                i = int(np.argmax(dc["max_overlap"][k]))
-                out.update(max_overlap=float(dc["max_overlap"][k][i]), max_overlap_time=float(dc["time"][k][i]))
+    if dc is not None and "time" in dc and "max_overlap" in dc:
+        k = (dc["time"] > ts) & (dc["time"] <= t0)
+        if k.any():
+            i = int(np.argmax(dc["max_overlap"][k]))
+            out.update(max_overlap=float(dc["max_overlap"][k][i]), max_overlap_time=float(dc["time"][k][i]))
     return out
 
 
-def _window_series(rf, t0) -> dict:
+def _window_series(col, dc, area, t0) -> dict:
     """s/p, gap (delta = gap - 1), overlaps and lift-off over the measured window t > t0, from
-    walls.dat and diag.dat (the summary's numbers cover all of production, transient included)."""
-    from .runfolder import read_table
-
+    the walls.dat and diag.dat columns (the summary's numbers cover all of production, transient
+    included)."""
     out = {}
-    if rf.walls is None:
-        return out
-    names, data = read_table(rf.walls)
-    col = {n: data[:, i] for i, n in enumerate(names)}
-    if not {"time", "gap", "ftop_x", "fbot_x", "ftop_y"} <= set(col):
+    if col is None or not {"time", "gap", "ftop_x", "fbot_x", "ftop_y"} <= set(col):
         return out
     m = col["time"] > t0
     if m.sum() < 4:
         return out
-    area = float(rf.summary.get("wall_area") or rf.scene.dem.wall_area)
     t = col["time"][m]
     sp = (col["fbot_x"][m] - col["ftop_x"][m]) / (2.0 * area)
     gp = col["gap"][m] - 1.0
@@ -419,16 +415,12 @@ def _window_series(rf, t0) -> dict:
     out.update(first_half=float(gp[t <= mid].mean()), second_half=float(gp[t > mid].mean()),
                sp_first_half=float(sp[t <= mid].mean()), sp_second_half=float(sp[t > mid].mean()),
                lift_rows=int(np.sum(col["ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
-    diag = rf.path / "diag.dat"
-    if diag.is_file():
-        dn, dd = read_table(diag)
-        dc = {n: dd[:, i] for i, n in enumerate(dn)}
-        if "time" in dc and "max_overlap" in dc:
-            k = dc["time"] > t0
-            if k.any():
-                out["max_overlap"] = float(dc["max_overlap"][k].max())
-                if "clear_bottom" in dc and "clear_top" in dc:
-                    out["min_clearance"] = float(min(dc["clear_bottom"][k].min(), dc["clear_top"][k].min()))
+    if dc is not None and "time" in dc and "max_overlap" in dc:
+        k = dc["time"] > t0
+        if k.any():
+            out["max_overlap"] = float(dc["max_overlap"][k].max())
+            if "clear_bottom" in dc and "clear_top" in dc:
+                out["min_clearance"] = float(min(dc["clear_bottom"][k].min(), dc["clear_top"][k].min()))
     return out
 
 
