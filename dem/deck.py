@@ -36,6 +36,13 @@ CONTROL_SLEEP_SHORT = 0.001
 CONTROL_SHORT_TRIES = 200
 CONTROL_SLEEP_LONG = 0.2
 CONTROL_TRIES = 3200
+#: The top wall: one rigid body, x velocity held (U in shear), free in y, no rotation.
+TOP_WALL_FIX = "fix             top_wall top rigid/nve single force * off on off torque * off off off"
+#: Before each segment of shear and production: the wall's x image flags back to 0 (see the
+#: deck's walls section), the body made again.
+REMAKE_TOP_WALL = ["unfix           top_wall                     # x image flags back to 0 (walls section)",
+                   "set             group top image 0 NULL 0",
+                   TOP_WALL_FIX]
 #: Extra room above the top wall at insertion, d (the layer dilates under shear).
 HEADROOM = 4.0
 
@@ -257,7 +264,7 @@ def render_deck(p: Plan) -> str:
     add("fix             bottom_wall bottom freeze")
     add("fix             top_load top addforce 0.0 v_load 0.0")
     add('if "${resume} == 0" then "velocity top set 0.0 0.0 0.0 units box"')
-    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+    add(TOP_WALL_FIX)
     add("# The moving top wall crosses the periodic x boundary U/Lx times per unit time.  LAMMPS")
     add("# keeps image flags in 10 bits (-512 .. 511) and fix rigid unwraps its body with them, so")
     add("# at the 512th crossing the body falls apart (\"Lost atoms\"; at U = 1 on a wall of")
@@ -319,15 +326,13 @@ def render_deck(p: Plan) -> str:
     add("label           shear_start")
     add("unfix           top_wall")
     add("velocity        top set ${U} 0.0 0.0 units box")
-    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+    add(TOP_WALL_FIX)
     add("variable        t_shear_end equal $(time)+${t_shear}")
     add("label           shear")
     add('print           "SHEARBAND phase shear step $(step) time $(time)" append phases.txt screen yes')
     add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
     add("label           shear_loop")
-    add("unfix           top_wall                     # x image flags back to 0 (walls section)")
-    add("set             group top image 0 NULL 0")
-    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+    L += REMAKE_TOP_WALL
     add("run             ${n_seg}")
     add('print           "SHEARBAND restart $(step) shear" append restart/index.txt screen yes')
     add('if "${control} == 1" then "variable control_return string shear_next" "jump SELF control_wait"')
@@ -360,9 +365,7 @@ def render_deck(p: Plan) -> str:
     add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
     add("                density/number vx ${wmode} chunks.dat format \" %20.15g\"")
     add("label           prod_loop")
-    add("unfix           top_wall                     # x image flags back to 0 (walls section)")
-    add("set             group top image 0 NULL 0")
-    add("fix             top_wall top rigid/nve single force * off on off torque * off off off")
+    L += REMAKE_TOP_WALL
     add("run             ${n_seg}")
     add('print           "SHEARBAND restart $(step) prod" append restart/index.txt screen yes')
     add('if "${control} == 1" then "variable control_return string prod_next" "jump SELF control_wait"')

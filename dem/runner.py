@@ -15,6 +15,7 @@ interrupted (statistically: the trajectory after a restart differs in round-off)
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
@@ -206,9 +207,6 @@ class _Tail:
                     pass
         if rows:
             self._array = np.concatenate([self._array, np.array(rows)])
-        return self._array
-
-    def array(self) -> np.ndarray:
         return self._array
 
 
@@ -414,7 +412,14 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     tail = _Tail(folder / "walls.dat", WALLS_COLUMNS)
     n_rows = 0
     scan_from = None  # where the steady-state scan goes on (windows before it are complete and rejected)
-    written = json.loads(json.dumps(state))  # state.json as last written
+    written = copy.deepcopy(state)  # state.json as last written
+
+    def save_state():
+        nonlocal written
+        if state != written:
+            _write_state(folder, state)
+            written = copy.deepcopy(state)
+
     t_pids = time.monotonic()
     cpu0 = time.process_time()
     old_term = _on_sigterm()
@@ -453,9 +458,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     state["t_shear_begin"] = first["shear"][1]
                 if "prod" in first:
                     state["step_prod_begin"], state["t_prod_begin"] = first["prod"]
-                if state != written:
-                    _write_state(folder, state)
-                    written = json.loads(json.dumps(state))
+                save_state()
                 _prune_restarts(rf)
                 if bar is not None:
                     t_prod0 = first["prod"][1] if "prod" in first else None
@@ -467,8 +470,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 pids = [proc.pid] + descendants(proc.pid)
                 if pids != state["lammps_pids"]:
                     state["lammps_pids"] = pids
-                    _write_state(folder, state)
-                    written = json.loads(json.dumps(state))
+                    save_state()
             # returns when LAMMPS writes (the thermo line that ends a segment comes right after the
             # segment's last walls.dat row), or after `poll` seconds if a launcher holds the output back
             out.wait(poll)
@@ -700,7 +702,7 @@ def summarise(folder: Path, scene: Scene, p: deckmod.Plan, state: dict) -> dict:
     sp = stats.estimate(ser["s_over_p"][m])
     pt, pb = stats.estimate(ser["p_top"][m]), stats.estimate(ser["p_bottom"][m])
     gap = stats.estimate(ser["gap"][m])
-    yb, yt = stats.estimate(w["y_wall_bottom"][m]), stats.estimate(w["y_wall_top"][m])
+    yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])  # means only
     diag = read_table(folder / "diag.dat", DIAG_COLUMNS)
     dm = diag[:, 1] > t0 + 1e-9 if len(diag) else np.zeros(0, bool)
     max_overlap = float(diag[dm, 3].max()) if dm.any() else math.nan
