@@ -88,7 +88,8 @@ def transition(H: float = 10.0, U_values=None, *, psi: float | None = None, e: f
     def crossing(values, target, case, speed, guesses, quantity, missing):
         """U where ``quantity`` of the solution crosses ``target``: bracketed on the grid by the
         first sign change of ``values - target``, refined by brentq on fresh solves of ``case`` at
-        ``speed * U`` started from the grid solution ``guesses(i)``.  Returns (U, that solution)."""
+        ``speed * U`` started from the grid solution ``guesses(i)``.  Returns (U, a function
+        that solves there), or (nan, None) without a crossing on the grid."""
         f = values - target
         i = next((k for k in range(len(U) - 1) if np.isfinite(f[k]) and np.isfinite(f[k + 1])
                   and f[k] * f[k + 1] <= 0), None)
@@ -104,16 +105,15 @@ def transition(H: float = 10.0, U_values=None, *, psi: float | None = None, e: f
             s = at(u)
             return quantity(s) - target if s.converged else math.nan
 
-        u = scipy.optimize.brentq(fun, U[i], U[i + 1], xtol=1e-12, rtol=1e-12)
-        return u, at(u)
+        return scipy.optimize.brentq(fun, U[i], U[i + 1], xtol=1e-12, rtol=1e-12), at
 
     U_split, _ = crossing(centre, nu_bed, "BB", 1.0, lambda i: bb[i], _centre,
                           "the BB centre does not cross nu_bed on the U grid")
     U_fill, _ = crossing(2.0 * band, H, "BE", 0.5, lambda i: be[i], lambda s: 2.0 * _holdup(s),
                          "the two BE bands do not fill H on the U grid")
-    U_ri, ri = crossing(delta_be, 1.0, "BE", 0.5, lambda i: be[i + 1], lambda s: s.thickness,
-                        "no BE band of thickness 1 d on the U grid")
-    plateau = ri.stress_ratio if ri is not None else math.nan
+    U_ri, ri_at = crossing(delta_be, 1.0, "BE", 0.5, lambda i: be[i + 1], lambda s: s.thickness,
+                           "no BE band of thickness 1 d on the U grid")
+    plateau = ri_at(U_ri).stress_ratio if ri_at is not None else math.nan
 
     bb_ratio = np.array([s.stress_ratio if s.converged else math.nan for s in bb])
     bb_ratio = np.where(centre <= nu_bed, bb_ratio, math.nan)
