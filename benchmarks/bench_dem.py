@@ -119,9 +119,9 @@ def main(argv=None):
             t0 = time.monotonic()
             s = run(scene, folder, np=2, progress=False, exact=True)
             e2e = time.monotonic() - t0
-            t, steps, _ = loop_time((folder / "log.lammps").read_text())
-            runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
             text = (folder / "log.lammps").read_text()
+            t, steps, _ = loop_time(text)
+            runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
             waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
             sp = s["stress_ratio"]
             print(f"harness, 2 ranks: s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative {sp['se'] / sp['mean']:.4f}), "
