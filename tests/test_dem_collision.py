@@ -29,7 +29,9 @@ def _deck_parts(text: str) -> tuple[list[str], list[str], list[str]]:
     start = next(i for i, ln in enumerate(lines) if ln.startswith("pair_style"))
     stop = next(i for i, ln in enumerate(lines) if ln.startswith("timestep"))
     contact = lines[start:stop + 1]
-    fixes = [ln for ln in lines if re.match(r"fix\s+(integrate|bottom_wall|top_load|top_wall)\s", ln)]
+    # each wall fix once, as the walls section defines it (the deck makes the top wall again
+    # before each segment of shear and production)
+    fixes = list(dict.fromkeys(ln for ln in lines if re.match(r"fix\s+(integrate|bottom_wall|top_load|top_wall)\s", ln)))
     load = [ln for ln in lines if ln.startswith("variable load")]
     return params, contact, load + fixes
 

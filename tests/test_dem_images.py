@@ -18,6 +18,7 @@ import pytest
 
 from dem import plan, render_deck
 from dem.runner import find_executable
+from test_dem_collision import _deck_parts  # tests/ is on the path (pytest prepends it)
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem
@@ -28,12 +29,9 @@ LX, U, CROSSINGS, SEGMENTS = 1.2, 50.0, 700, 35
 def _deck(reset: bool) -> str:
     text = render_deck(plan(Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0})))
     lines = text.splitlines()
-    units = next(i for i, ln in enumerate(lines) if ln.startswith("units"))
-    params = [ln for ln in lines[:units] if ln.startswith("variable")]
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("pair_style"))
-    stop = next(i for i, ln in enumerate(lines) if ln.startswith("timestep"))
-    fixes = [ln for ln in lines if re.match(r"fix\s+(bottom_wall|top_wall)\s", ln)]
-    assert len(set(fixes)) == 2, fixes
+    params, contact, fixes = _deck_parts(text)
+    fixes = [ln for ln in fixes if re.match(r"fix\s+(bottom_wall|top_wall)\s", ln)]
+    assert len(fixes) == 2, fixes
     # what the deck does before each segment of shear and of production
     before = []
     for label in ("label           shear_loop", "label           prod_loop"):
@@ -52,8 +50,8 @@ def _deck(reset: bool) -> str:
         "create_atoms 3 single 0.9 5.0 1.5 units box",
         "set type * diameter 1.0", "set type * density 1.0",
         "group bottom type 2", "group top type 3",
-        *lines[start:stop + 1],
-        *dict.fromkeys(fixes),
+        *contact,
+        *fixes,
         "unfix top_wall",
         f"velocity top set {U} 0.0 0.0 units box",
         next(ln for ln in fixes if ln.startswith("fix             top_wall")),
