@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -89,8 +88,8 @@ def main(argv=None) -> int:
     m = ser["t"] > s["t_steady"] + 1e-9
     dt_row = float(np.median(np.diff(ser["t"][m])))
     result = {"run": str(folder), "t_production": s["t_production"], "row_interval": dt_row, "series": {}}
-    print(f"\n| series | L | pieces | true s.e. | blocking: rms s.e. | >3 | >2 | estimate: rms s.e. | >3 | >2 "
-          f"| median n_eff | se_reliable |")
+    print("\n| series | L | pieces | true s.e. | blocking: rms s.e. | >3 | >2 | estimate: rms s.e. | >3 | >2 "
+          "| median n_eff | se_reliable |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for key, label in SERIES.items():
         x = np.asarray(ser[key])[m]
