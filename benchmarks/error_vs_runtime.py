@@ -143,10 +143,10 @@ def _plot_theory(res, path):
 
 
 def _save(fig, path):
-    from comparison.validate import _save_fig
+    from theory.fileio import save_figure
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    _save_fig(fig, path)
+    save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------- DEM
@@ -411,9 +411,9 @@ def main(argv=None):
     for line in rec:
         print("- " + line)
     from comparison.compare import to_json
-    from comparison.validate import atomic_write_text
+    from theory.fileio import atomic_write
 
-    atomic_write_text(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
+    atomic_write(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
     print(f"\nwrote {out}/error_vs_runtime.json, theory_work_precision.png, dem_error_vs_runtime.png "
           f"({time.perf_counter() - t0:.0f} s)")
 

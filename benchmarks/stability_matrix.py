@@ -198,10 +198,10 @@ def main(argv=None):
         rows += dem_rows(out)
     md = "# Stability matrix\n\n" + markdown(rows)
     print(md)
-    from comparison.validate import atomic_write_text
+    from theory.fileio import atomic_write
 
-    atomic_write_text(out / "stability.md", md)
-    atomic_write_text(out / "stability.json", json.dumps(rows, indent=1, default=str) + "\n")
+    atomic_write(out / "stability.md", md)
+    atomic_write(out / "stability.json", json.dumps(rows, indent=1, default=str) + "\n")
     print(f"wrote {out / 'stability.md'}, {out / 'stability.json'}", file=sys.stderr)
 
 

@@ -130,7 +130,7 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     """Write scenes/, array.sh, gather.sh and submit.sh into ``out``; return their paths."""
     from theory.scene import Scene
 
-    from .validate import atomic_write_text
+    from theory.fileio import atomic_write
 
     scenes = [Scene.load(p) for p in scene_paths]     # every scene checked before anything is written
     if not scenes:
@@ -154,7 +154,7 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     for k, s in enumerate(scenes):
         label = _NAME.sub("_", s.name or s.case)
         sf = Path("scenes") / f"{k:02d}-{label}.toml"
-        atomic_write_text(out / sf, s.to_toml())
+        atomic_write(out / sf, s.to_toml())
         files.append(out / sf)
         entries.append((str(sf), str(Path("results") / f"{label}-{s.short_hash}")))
     root = str(out)
@@ -164,7 +164,7 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
                                           setup=setup),
                "submit.sh": render_submit(root)}
     for name, text in scripts.items():
-        atomic_write_text(out / name, text)
+        atomic_write(out / name, text)
         os.chmod(out / name, 0o755)
         files.append(out / name)
     return files

@@ -8,10 +8,11 @@ looks complete.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
+
+from theory.fileio import atomic_path, make_folder
 
 from .errors import ShearbandError
 from .profiles import SCALARS, Profiles
@@ -28,10 +29,6 @@ class StoreError(ShearbandError, ValueError):
         return f"{self.path}: {self.problem}"
 
 
-def atomic_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
 def write_profiles(prof: Profiles, path, attrs: dict, scene=None) -> Path:
     """Profiles to HDF5, with the project's provenance attributes (theory.provenance: versions,
     time, ``scene`` as JSON and ``scene_hash``) and ``attrs``."""
@@ -40,9 +37,8 @@ def write_profiles(prof: Profiles, path, attrs: dict, scene=None) -> Path:
     from theory.provenance import write_h5_attrs
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = atomic_path(path)
-    try:
+    make_folder(path.parent)
+    with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h5:
             write_h5_attrs(h5, scene=scene)
             h5.attrs["format"] = FORMAT
@@ -67,10 +63,6 @@ def write_profiles(prof: Profiles, path, attrs: dict, scene=None) -> Path:
             for k in ("sigma", "sigma_kin", "sigma_contact"):
                 g[k] = getattr(prof, k)
                 g[k + "_se"] = prof.se(k)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -213,7 +213,7 @@ def _group_key(row) -> tuple:
 
 def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     """Rows of every folder, a Markdown table, sweep.json and the figure sweep.png in ``out``."""
-    from .validate import atomic_write_text
+    from theory.fileio import atomic_write
 
     dirs = [Path(d) for d in dirs]
     if not dirs:
@@ -235,8 +235,8 @@ def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     rows.sort(key=lambda r: (str(_group_key(r)), r["U"]))
     curves = theory_curves(rows)
     md = markdown(rows, curves, missing)
-    atomic_write_text(out / "sweep.md", md)
-    atomic_write_text(out / "sweep.json", _to_json({"rows": rows, "missing": missing,
+    atomic_write(out / "sweep.md", md)
+    atomic_write(out / "sweep.json", _to_json({"rows": rows, "missing": missing,
                                                     "theory": {k: v for k, v in curves.items()}}) + "\n")
     files = [str(out / "sweep.md"), str(out / "sweep.json")]
     if rows:
@@ -325,7 +325,7 @@ def plot(rows, curves, path: Path) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from .validate import _save_fig
+    from theory.fileio import save_figure
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     labels = list(curves)
@@ -355,4 +355,4 @@ def plot(rows, curves, path: Path) -> None:
         a.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
         a.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
         a.legend(fontsize=6)
-    _save_fig(fig, path)
+    save_figure(fig, path)

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError, SolverError
+from theory.fileio import atomic_path, atomic_write, save_figure
 from theory.scene import Scene
 
 from .runfolder import finite_float
@@ -56,28 +57,6 @@ def default_out(scene: Scene, root=DEFAULT_ROOT) -> Path:
 
 
 # ---------------------------------------------------------------------- small helpers
-def atomic_write_text(path: Path, text: str) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _save_fig(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-        plt.close(fig)
-
-
 def cpu_seconds() -> float:
     """CPU time of this process and of its finished children (LAMMPS under mpirun included)."""
     a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -224,12 +203,12 @@ class _Chain:
     def _mark(self, stage: str, seconds: float, note: str = "", cpu: float | None = None) -> None:
         self.markers[stage] = {"scene_hash": self.scene.hash, "seconds": seconds, "cpu_seconds": cpu, "note": note,
                                "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-        atomic_write_text(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
+        atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
     def _unmark_from(self, stage: str) -> None:
         for s in STAGES[STAGES.index(stage):]:
             self.markers.pop(s, None)
-        atomic_write_text(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
+        atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
     # completeness of each stage's output ----------------------------------------------
     def complete(self, stage: str) -> bool:
@@ -271,7 +250,7 @@ class _Chain:
         self.solution = sol
         rec = solution_record(sol)
         rec["scene_hash"] = self.scene.hash
-        atomic_write_text(self.out / "theory.json", _json(rec) + "\n")
+        atomic_write(self.out / "theory.json", _json(rec) + "\n")
         if not sol.converged:
             raise SolverError(sol.status, f"the theory did not converge for scene {self.scene.name or self.scene.case} "
                               f"({sol.message}); no DEM run started")
@@ -329,11 +308,11 @@ class _Chain:
         sol = self.solution or self._load_theory()
         c = compare_run(rf, prof, solution=sol)
         ax = c.plot()
-        _save_fig(ax.figure, self.out / "profiles.png")
+        save_figure(ax.figure, self.out / "profiles.png")
         self._sweep_figure(c)
         d = c.to_dict()
         d["figure_profiles"] = {k: np.asarray(v).tolist() for k, v in c.profiles.items()}
-        atomic_write_text(self.out / "comparison.json", _json(d) + "\n")
+        atomic_write(self.out / "comparison.json", _json(d) + "\n")
         self.comparison = json.loads((self.out / "comparison.json").read_text())
         fails = [r["quantity"] for r in c.rows if r["verdict"] == "fail"]
         return "all verdicts pass" if c.ok else f"fail: {', '.join(fails) or 'n/a'}"
@@ -356,7 +335,7 @@ class _Chain:
                 np.array([x.U for x in sols]), np.array([x.stress_ratio for x in sols]),
                 np.array([x.thickness for x in sols]))
         axes = plot_runs([c], curves)
-        _save_fig(axes[0].figure, self.out / "sweep.png")
+        save_figure(axes[0].figure, self.out / "sweep.png")
 
     def stage_report(self):
         if self.comparison is None:
@@ -366,7 +345,7 @@ class _Chain:
 
             self.summary = RunFolder(self.run_dir).summary
         write_results_h5(self)
-        atomic_write_text(self.out / "report.md", render_report(self))
+        atomic_write(self.out / "report.md", render_report(self))
         return str(self.out / "report.md")
 
 
@@ -476,7 +455,7 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
             raise ParameterError("--out", str(out), f"holds the report of another scene ({other.name}, hash "
                                  f"{other.short_hash}); choose another folder")
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "scene.toml", scene.to_toml())
+    atomic_write(out / "scene.toml", scene.to_toml())
     if say is None:
         def say(line):
             print(line, file=sys.stderr, flush=True)
@@ -537,10 +516,9 @@ def write_results_h5(chain) -> Path:
     from theory.provenance import write_h5_attrs
 
     path = chain.out / "results.h5"
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     theory = json.loads((chain.out / "theory.json").read_text())
     comp = chain.comparison
-    try:
+    with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as h5:
             write_h5_attrs(h5, {"format": "shearband-validation/1", "versions": json.dumps(_versions(chain))},
                            scene=chain.scene)
@@ -565,9 +543,6 @@ def write_results_h5(chain) -> Path:
             g.attrs["ok"] = bool(comp.get("ok"))
             for k, v in (comp.get("figure_profiles") or {}).items():
                 g[k] = np.asarray([np.nan if x is None else x for x in v], dtype=float)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

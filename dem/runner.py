@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.fileio import atomic_write
 from theory.scene import Scene
 
 from . import deck as deckmod
@@ -86,12 +87,6 @@ def launch_command(np_: int, launcher: str | list[str] | None) -> list[str]:
 
 
 # ---------------------------------------------------------------------------- file helpers
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def read_table(path: Path, columns: list[str]) -> np.ndarray:
     """Numeric rows of a fix ave/time file (comment lines skipped), shape (n, len(columns))."""
     if not path.exists():
@@ -129,7 +124,7 @@ def _truncate_table(path: Path, last_step: int) -> None:
             skip = int(float(parts[0])) > last_step
         if not skip:
             out.append(line)
-    _atomic_write(path, "".join(out))
+    atomic_write(path, "".join(out))
 
 
 def _truncate_dump(path: Path, last_step: int) -> None:
@@ -151,7 +146,7 @@ def _truncate_dump(path: Path, last_step: int) -> None:
             frame.append(line)
         if frame and step is not None and step < last_step:
             keep.append("".join(frame))
-    _atomic_write(path, "".join(keep))
+    atomic_write(path, "".join(keep))
 
 
 def read_phases(path: Path) -> list[tuple[str, int, float]]:
@@ -174,7 +169,7 @@ def _truncate_phases(path: Path, last_step: int) -> None:
     if path.exists():
         keep = [f"SHEARBAND {'done' if ev == 'done' else 'phase ' + ev} step {st} time {tt!r}\n"
                 for ev, st, tt in read_phases(path) if st < last_step]
-        _atomic_write(path, "".join(keep))
+        atomic_write(path, "".join(keep))
 
 
 class _Tail:
@@ -498,7 +493,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         raise LammpsError(rc, tail_text, cmd, str(folder))
     _prune_restarts(rf)
     summary = summarise(folder, scene, p, state)
-    _atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
 
@@ -670,12 +665,12 @@ def _read_state(folder: Path) -> dict:
 
 
 def _write_state(folder: Path, state: dict) -> None:
-    _atomic_write(folder / STATE, json.dumps(state, indent=2) + "\n")
+    atomic_write(folder / STATE, json.dumps(state, indent=2) + "\n")
 
 
 def _write_control(folder: Path, steady: int, stop: int, step: int) -> None:
     """control.in for the segment boundary `step` (the deck waits for control_step >= its step)."""
-    _atomic_write(folder / CONTROL, f"# written by the shearband harness at the segment boundary {step}\n"
+    atomic_write(folder / CONTROL, f"# written by the shearband harness at the segment boundary {step}\n"
                   f"variable steady equal {steady}\nvariable stop equal {stop}\n"
                   f"variable control_step equal {step}\n")
 

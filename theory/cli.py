@@ -3,7 +3,8 @@
 Subcommands of the theory live here; ``dem`` and ``comparison`` add theirs through a
 ``register(subparsers)`` function in their own ``cli`` module, imported only when present, so
 that ``shearband solve`` stays quick.  Every :class:`~theory.errors.ShearbandError` becomes a
-one-line message on stderr and exit code 2; a solver that does not converge exits with 1.
+one-line message on stderr and its exit code: 2 for bad input, 1 for a failure of the work
+(:class:`~theory.errors.WorkError`: no convergence, LAMMPS, the file system).
 """
 
 from __future__ import annotations
@@ -267,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ShearbandError as exc:
         print(f"shearband {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return exc.exit_code
     except KeyboardInterrupt:
         print(f"shearband {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .fileio import atomic_path, atomic_write, save_figure
 from .model import Model
 from .paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
 from .provenance import write_h5_attrs
@@ -30,9 +30,7 @@ def _plt():
 
 
 def _save(fig, path: Path):
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=130, bbox_inches="tight")
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=130, close=False)
 
 
 STYLES = {"EE": "-", "BE psi=pi/4 mu=0.5": "-", "BE psi=pi/6 mu=0.5": "--", "BE psi=pi/6 mu=0.1": "-.",
@@ -122,17 +120,10 @@ def fig_rheology(path: Path):
     plt.close(fig)
 
 
-def _write_text(path: Path, text: str):
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _write_h5(data: PaperData, path: Path):
     import h5py
 
-    tmp = path.with_name(f".{path.name}.tmp")
-    with h5py.File(tmp, "w") as f:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         write_h5_attrs(f, {"content": "curves of Berzi & Jenkins 2015, Figs. 2-6", "doi": "10.1063/1.4914920"})
         for label, c in data.curves.items():
             g = f.create_group(label)
@@ -152,7 +143,6 @@ def _write_h5(data: PaperData, path: Path):
             g[name] = getattr(t, name)
         for name in ("U_split", "U_fill", "U_ri", "plateau", "nu_bed"):
             g.attrs[name] = getattr(t, name)
-    os.replace(tmp, path)
 
 
 def write_paper(out: Path, n_points: int = 60, explore: bool = True, progress=sys.stderr) -> dict:
@@ -178,10 +168,10 @@ def write_paper(out: Path, n_points: int = 60, explore: bool = True, progress=sy
     fig5(data, out / "fig5.png")
     fig6(data, out / "fig6.png")
     fig_rheology(out / "rheology.png")
-    _write_text(out / "claims.md", "# Claims of Berzi & Jenkins (2015) against this implementation\n\n"
+    atomic_write(out / "claims.md", "# Claims of Berzi & Jenkins (2015) against this implementation\n\n"
                 "Made by `shearband paper`. Verdicts: holds, partly (the overall direction matches but the "
                 "curve is not monotone, or only part of a compound claim holds), fails.\n\n" + claims_markdown(rows))
-    _write_text(out / "claims.json", json.dumps({"claims": rows, "extra": data.extra}, indent=1, default=float))
+    atomic_write(out / "claims.json", json.dumps({"claims": rows, "extra": data.extra}, indent=1, default=float))
     _write_h5(data, out / "paper.h5")
     held = sum(r["verdict"] == "holds" for r in rows)
     say(f"wrote {out}/fig2-6.png, rheology.png, claims.md, claims.json, paper.h5 "
