@@ -90,7 +90,15 @@ def _cmd_solve(args) -> int:
     from .solver import solve_scene
 
     scene = scene_from_args(args)
-    sol = solve_scene(scene, tol=args.tol)
+    walls = {}
+    for key in ("wall_slip", "wall_flux"):
+        value = getattr(args, key, None)
+        if value is not None:
+            if len(value) > 2:
+                raise ParameterError("--" + key.replace("_", "-"), value, "takes one number (both walls) or two "
+                                     "(bottom, top)")
+            walls[key] = value[0] if len(value) == 1 else value
+    sol = solve_scene(scene, tol=args.tol, **walls)
     if args.json:
         print(json.dumps(sol.summary(), allow_nan=False, default=_json_default))
     else:
@@ -217,6 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_arguments(p)
     p.add_argument("--tol", type=float, default=1e-10, help="relative tolerance (default 1e-10)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--wall-slip", dest="wall_slip", type=float, nargs="+", metavar="X",
+                   help="hybrid solve (BE, BB): impose the slip at the bumpy wall(s) in place of Eq. 11: the "
+                        "speed of the flow relative to the wall, >= 0, in (p/rho)^1/2; one value (both walls) "
+                        "or two (bottom top, BB)")
+    p.add_argument("--wall-flux", dest="wall_flux", type=float, nargs="+", metavar="Y",
+                   help="hybrid solve (BE, BB): impose the fluctuation-energy flux INTO the flow through the "
+                        "bumpy wall(s) in place of Eq. 12 (positive: the wall is a source, as Q_B), in "
+                        "p (p/rho)^1/2; one value (both walls) or two (bottom top, BB)")
     p.set_defaults(func=_cmd_solve)
 
     p = sub.add_parser("sweep", help="continuation along U (or H, psi, e, epsilon, nu_s)")

@@ -79,16 +79,42 @@ class Boundary:
 
     ``adiabatic`` (no slip, no energy flux) is not in the paper; it makes homogeneous simple
     shear a boundary-value problem, which the tests use.
+
+    A bumpy boundary may carry imposed values in place of the paper's conditions (the hybrid
+    solve): ``slip``, the speed of the flow relative to the wall at the wall (>= 0, in
+    (p/rho)^(1/2)), in place of Eq. 11; ``flux``, the flux of fluctuation energy *into* the flow
+    through the wall (positive: the wall is a source, as Q_B of Eq. 12; in p (p/rho)^(1/2)), in
+    place of Eq. 12.
     """
 
     kind: str
     psi: float | None = None
+    slip: float | None = None
+    flux: float | None = None
 
     def __post_init__(self):
         if self.kind not in ("erodible", "bumpy", "adiabatic"):
             raise ParameterError("boundary", self.kind, "must be erodible, bumpy or adiabatic")
         if (self.kind == "bumpy") != (self.psi is not None):
             raise ParameterError("psi", self.psi, "a bumpy boundary needs psi, the others none")
+        if self.kind != "bumpy" and (self.slip is not None or self.flux is not None):
+            raise ParameterError("wall_slip" if self.slip is not None else "wall_flux", None,
+                                 "only a bumpy wall takes an imposed slip or energy flux")
+        if self.slip is not None and not (math.isfinite(self.slip) and self.slip >= 0):
+            raise ParameterError("wall_slip", self.slip, "must be a finite number >= 0 (speed relative to the wall)")
+        if self.flux is not None and not math.isfinite(self.flux):
+            raise ParameterError("wall_flux", self.flux, "must be a finite number (energy flux into the flow)")
+
+    @property
+    def conditions(self) -> dict:
+        """Which condition fixes the slip and the energy flux at this boundary."""
+        if self.kind == "erodible":
+            return {"kind": "erodible", "slip": "none (u = 0 at the bed)", "energy_flux": "Eq. 10"}
+        if self.kind == "adiabatic":
+            return {"kind": "adiabatic", "slip": "none", "energy_flux": "none"}
+        return {"kind": "bumpy",
+                "slip": "Eq. 11" if self.slip is None else f"imposed {self.slip:.10g}",
+                "energy_flux": "Eq. 12" if self.flux is None else f"imposed {self.flux:.10g}"}
 
 
 @dataclass(frozen=True)
@@ -117,15 +143,39 @@ class Problem:
             raise ParameterError("H", self.H, "not used when a boundary is erodible")
 
 
-def make_problem(case: str, U: float, model: Model, psi=None, H=None) -> Problem:
+def _wall_values(case: str, name: str, value) -> tuple:
+    """(bottom, top) of an imposed wall value given as one number or a (bottom, top) pair."""
+    if value is None:
+        return None, None
+    vals = [value] if np.ndim(value) == 0 else list(value)
+    try:
+        vals = [float(v) for v in vals]
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number or a (bottom, top) pair of numbers") from None
+    if case == "EE":
+        raise ParameterError(name, value, "EE has no bumpy wall (give it for BE or BB)")
+    if case == "BE":
+        if len(vals) != 1:
+            raise ParameterError(name, value, "BE has one bumpy wall (the top): give one number")
+        return None, vals[0]
+    if len(vals) not in (1, 2):
+        raise ParameterError(name, value, "give one number (both walls) or two (bottom, top)")
+    return (vals[0], vals[-1])
+
+
+def make_problem(case: str, U: float, model: Model, psi=None, H=None, wall_slip=None, wall_flux=None) -> Problem:
+    """The problem of a case; ``wall_slip`` and ``wall_flux`` (one number or a (bottom, top)
+    pair) impose the slip and the energy flux into the flow at the bumpy wall(s) in place of
+    Eqs. 11 and 12 (see :class:`Boundary` for the convention)."""
     case = case.upper()
+    if case not in CASES:
+        raise ParameterError("case", case, f"must be one of {', '.join(CASES)}")
+    (sb, st), (qb, qt) = _wall_values(case, "wall_slip", wall_slip), _wall_values(case, "wall_flux", wall_flux)
     if case == "EE":
         return Problem(model, Boundary("erodible"), Boundary("erodible"), U)
     if case == "BE":
-        return Problem(model, Boundary("erodible"), Boundary("bumpy", psi), U)
-    if case == "BB":
-        return Problem(model, Boundary("bumpy", psi), Boundary("bumpy", psi), U, H)
-    raise ParameterError("case", case, f"must be one of {', '.join(CASES)}")
+        return Problem(model, Boundary("erodible"), Boundary("bumpy", psi, st, qt), U)
+    return Problem(model, Boundary("bumpy", psi, sb, qb), Boundary("bumpy", psi, st, qt), U, H)
 
 
 # ---------------------------------------------------------------------- boundary terms
@@ -134,8 +184,21 @@ def _flux_and_slip(model: Model, b: Boundary, nu: float, s: float):
     if b.kind == "erodible":
         return model.erodible_flux(nu, s), (0.0, 0.0, 0.0)
     if b.kind == "bumpy":
-        return model.bumpy_flux(nu, s, b.psi)
+        if b.slip is not None and b.flux is not None:
+            return (b.flux, 0.0, 0.0), (b.slip, 0.0, 0.0)
+        q, u = model.bumpy_flux(nu, s, b.psi)
+        return (q if b.flux is None else (b.flux, 0.0, 0.0)), (u if b.slip is None else (b.slip, 0.0, 0.0))
     return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+
+def imposed(problem: Problem) -> bool:
+    """Whether a wall value of the problem is imposed in place of Eq. 11 or 12."""
+    return any(b.slip is not None or b.flux is not None for b in (problem.bottom, problem.top))
+
+
+def _collapse_limit(problem: Problem, case: str) -> dict:
+    """The BE band's minimum velocity (of Eqs. 11-12; none when a wall value is imposed)."""
+    return be_collapse_limit(problem.model, problem.top.psi) if case == "BE" and not imposed(problem) else {}
 
 
 # ---------------------------------------------------------------------- residual and Jacobian
@@ -419,6 +482,7 @@ class Solution:
     resolution: float = math.nan
     solve_time: float = 0.0
     limit: dict = field(default_factory=dict)
+    boundary_conditions: dict = field(default_factory=dict)
     _z: np.ndarray | None = field(default=None, repr=False)
     _lu: tuple | None = field(default=None, repr=False)
     _problem: Problem | None = field(default=None, repr=False)
@@ -489,6 +553,8 @@ class Solution:
              "nu_min": num(self.nu.min()) if self.nu.size else None,
              "iterations": self.iterations, "nodes": self.nodes, "residual": num(self.residual),
              "solve_time_s": self.solve_time, **{k: v for k, v in self.params.items() if not callable(v)}}
+        if self.boundary_conditions:
+            d["boundary_conditions"] = self.boundary_conditions
         if self.limit:
             d["limit"] = {k: num(v) if isinstance(v, float) else v for k, v in self.limit.items()}
         return d
@@ -535,11 +601,7 @@ def cold_guess(problem: Problem, N: int) -> np.ndarray:
     xi = cheb.grid(N)[0]
 
     def slips(nu, s):
-        tot = 0.0
-        for b in (problem.bottom, problem.top):
-            if b.kind == "bumpy":
-                tot += float(m.bumpy_slip(nu, s, b.psi)[0])
-        return tot
+        return sum(float(_flux_and_slip(m, b, nu, s)[1][0]) for b in (problem.bottom, problem.top))
 
     if problem.closure == "holdup":
         def mismatch(nu):
@@ -775,21 +837,52 @@ def _no_band(case, U, params, limit, t0):
 def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None = None,
           nu_s: float | None = None, psi: float | None = None, H: float | None = None,
           mu: float | None = None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
-          nodes: int | None = None, max_nodes: int = NODES_MAX, guess: Solution | None = None) -> Solution:
+          nodes: int | None = None, max_nodes: int = NODES_MAX, guess: Solution | None = None,
+          wall_slip=None, wall_flux=None) -> Solution:
     """Solve one steady problem at fixed pressure; unknowns delta and s.
 
     Parameters default to the paper's (e = 0.7, epsilon = 0.53, nu_s = 0.587, psi = pi/4,
     H = 10).  ``g0`` and ``f0`` replace the paper's forms (see :mod:`theory.model`).
     ``model`` (a :class:`~theory.model.Model`) replaces e, epsilon, nu_s, g0 and f0 at once.
     ``guess`` is a previous solution to start from.  Always returns a :class:`Solution`.
+
+    The hybrid solve (BE, BB): ``wall_slip`` imposes the slip at the bumpy wall(s) in place of
+    Eq. 11, ``wall_flux`` the energy flux in place of Eq. 12; each is one number (every bumpy
+    wall) or a (bottom, top) pair (BB), and either may be given alone.  ``wall_slip`` is the
+    speed of the flow relative to the wall at that wall (>= 0, in (p/rho)^(1/2)); ``wall_flux``
+    the flux of fluctuation energy *into* the flow through that wall (positive: the wall is a
+    source, as Q_B of Eq. 12; in p (p/rho)^(1/2)); so Q(0) = q_bottom and Q(delta) = -q_top.
+    ``Solution.boundary_conditions`` records which conditions were imposed.
     """
     t0 = time.perf_counter()
     U = _check_U(U)
     tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
-    problem = make_problem(case, U, model, psi, H)
-    limit = be_collapse_limit(model, psi) if case == "BE" else {}
-    return _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0)
+    problem = make_problem(case, U, model, psi, H, wall_slip, wall_flux)
+    _record_walls(problem, params)
+    limit = _collapse_limit(problem, case)
+    if limit == {} and imposed(problem):
+        slips = [b.slip for b in (problem.bottom, problem.top) if b.kind == "bumpy"]
+        if all(v is not None for v in slips) and sum(slips) >= U > 0:
+            return _solution_of(Solution(case=case, U=U, params=params, status="no_solution",
+                                         message=f"The imposed wall slip ({sum(slips):.6g} in all) is not below "
+                                                 f"U = {U:g}: no shear is left for the layer.",
+                                         solve_time=time.perf_counter() - t0), problem)
+    sol = _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0)
+    return _solution_of(sol, problem)
+
+
+def _record_walls(problem: Problem, params: dict) -> None:
+    """The imposed wall values into the parameters a solution reports, as (bottom, top) pairs."""
+    for key, attr in (("wall_slip", "slip"), ("wall_flux", "flux")):
+        pair = [getattr(b, attr) for b in (problem.bottom, problem.top)]
+        if any(v is not None for v in pair):
+            params[key] = pair
+
+
+def _solution_of(sol: Solution, problem: Problem) -> Solution:
+    sol.boundary_conditions = {"bottom": problem.bottom.conditions, "top": problem.top.conditions}
+    return sol
 
 
 def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0):
@@ -839,7 +932,7 @@ def _with(problem: Problem, attr: str, value: float) -> Problem:
         return dataclasses.replace(problem, **{attr: float(value)})
     if attr == "psi":
         def b(bd):
-            return Boundary("bumpy", float(value)) if bd.kind == "bumpy" else bd
+            return dataclasses.replace(bd, psi=float(value)) if bd.kind == "bumpy" else bd
         return dataclasses.replace(problem, bottom=b(problem.bottom), top=b(problem.top))
     return dataclasses.replace(problem, model=problem.model.replace(**{attr: float(value)}))
 
@@ -903,7 +996,7 @@ def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", 
     if start is not None and start.converged:
         v = start.U if attr == "U" else float(start.params.get(attr, math.nan))
         prev = [(v, start._z, start.nodes - 1, _tangent(_with(problem, attr, v), attr, v, start))]
-    limit = be_collapse_limit(problem.model, problem.top.psi) if case == "BE" and attr == "U" else {}
+    limit = _collapse_limit(problem, case) if attr == "U" else {}
     for target in values:
         t0 = time.perf_counter()
         par = {**params, attr: float(target)} if attr != "U" else params
@@ -941,7 +1034,7 @@ def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth, p=No
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
           mu=None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
-          max_nodes: int = NODES_MAX, batch: bool = True) -> list[Solution]:
+          max_nodes: int = NODES_MAX, batch: bool = True, wall_slip=None, wall_flux=None) -> list[Solution]:
     """Solutions at each U, returned in the order given.
 
     Continuation starts at the value nearest U = 1 (where a cold start is reliable) and goes
@@ -950,14 +1043,16 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
     only anchors at most a factor ANCHOR_RATIO apart in U; the points between them start
     from the Hermite interpolant of the anchors and are solved together by one stacked Newton
     iteration, each point accepted by the same tests as a single solve (any that fails one is
-    solved again by continuation from its nearest anchor).
+    solved again by continuation from its nearest anchor).  ``wall_slip`` and ``wall_flux``
+    impose wall values as in :func:`solve`.
     """
     U_values = [_check_U(U) for U in U_values]
     tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
     if not U_values:
         return []
-    problem = make_problem(case, U_values[0], model, psi, H)
+    problem = make_problem(case, U_values[0], model, psi, H, wall_slip, wall_flux)
+    _record_walls(problem, params)
     order = np.argsort(U_values, kind="stable")
     Us = np.asarray(U_values)[order]
     out = _sweep_batched(problem, case, params, Us, tol, max_nodes) if batch else None
@@ -965,7 +1060,7 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
         out = _sweep_sorted(problem, case, params, Us, tol, max_nodes)
     result = [None] * len(Us)
     for rank, idx in enumerate(order):
-        result[idx] = out[rank]
+        result[idx] = _solution_of(out[rank], problem)
     return result
 
 
@@ -1012,7 +1107,7 @@ def _anchors(Us: np.ndarray) -> list[int]:
 def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] | None:
     """The batched sweep of :func:`sweep` over the ascending Us, or None where it does not apply
     (too few points, or an anchor that does not converge: then every point goes by continuation)."""
-    limit = be_collapse_limit(problem.model, problem.top.psi) if case == "BE" else {}
+    limit = _collapse_limit(problem, case)
     U_min = limit.get("U_min", 0.0)
     ok = np.flatnonzero(Us > U_min)
     if len(ok) < BATCH_MIN_POINTS:
