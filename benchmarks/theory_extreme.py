@@ -7,7 +7,9 @@ where a cold start is reliable, or ``sweep`` / continuation where stated).  Ever
 is labelled converged is then checked against an independent computation: the plain
 ``solve_bvp`` transcription of the paper (theory/reference.py) started 3 % off the answer, and
 a re-solve on a mesh 1.5 times finer at a tighter tolerance.  A converged result that
-disagrees with either by more than 1e-6 is a wrong answer and is flagged.
+disagrees with either by more than 1e-6 is a wrong answer and is flagged.  The regime column
+says where a band is thinner than ``theory.solver.THIN_BAND_THICKNESS`` (1 d), where the
+continuum assumption fails whatever the numerics say.
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ def main():
     ap.add_argument("--json", help="also write the table as JSON here")
     args = ap.parse_args()
     rows = []
-    print(f"{'case':52} {'status':14} {'it':>3} {'nodes':>5} {'ms':>8} {'residual':>9} {'s/p':>9} "
+    print(f"{'case':52} {'status':14} {'regime':9} {'it':>3} {'nodes':>5} {'ms':>8} {'residual':>9} {'s/p':>9} "
           f"{'delta/d':>10} {'nu_s-nu_max':>11}  independent check")
     for name, fn, spec in cases():
         t = time.perf_counter()
@@ -93,16 +95,20 @@ def main():
         row = {"case": name, "status": sol.status, "iterations": sol.iterations, "nodes": sol.nodes,
                "time_ms": ms, "residual": sol.residual, "stress_ratio": sol.stress_ratio,
                "thickness": sol.thickness, "nu_s_minus_nu_max": gap, "check": check, "wrong": wrong,
-               "message": sol.message}
+               "message": sol.message, "regime": sol.regime, "regime_message": sol.regime_message}
         rows.append(row)
         txt = ", ".join(f"{k} {v:.1e}" if isinstance(v, float) else f"{k} {v}" for k, v in check.items())
         if not sol.converged:
             txt = sol.message
-        print(f"{name:52} {sol.status:14} {sol.iterations:3d} {sol.nodes:5d} {ms:8.1f} {sol.residual:9.1e} "
+        print(f"{name:52} {sol.status:14} {sol.regime:9} {sol.iterations:3d} {sol.nodes:5d} {ms:8.1f} {sol.residual:9.1e} "
               f"{sol.stress_ratio:9.5f} {sol.thickness:10.4g} {gap:11.2e}  {'WRONG ' if wrong else ''}{txt}")
     n_conv = sum(r["status"] == "converged" for r in rows)
     n_wrong = sum(r["wrong"] for r in rows)
-    print(f"\n{n_conv} of {len(rows)} converged; {n_wrong} converged results disagree with an independent check")
+    n_thin = sum(r["regime"] == "thin_band" for r in rows)
+    n_none = sum(r["status"] == "no_solution" for r in rows)
+    print(f"\n{n_conv} of {len(rows)} converged ({n_thin} of all flagged thin_band: delta < "
+          f"{S.THIN_BAND_THICKNESS:g} d, continuum assumption fails); {n_none} no_solution; "
+          f"{len(rows) - n_conv - n_none} other; {n_wrong} converged results disagree with an independent check")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1, default=str)

@@ -154,7 +154,8 @@ def _cmd_sweep(args) -> int:
         print(f"{args.along:>10} {'s/p':>12} {'delta/d':>12} {'U/delta':>10}  status")
         for r in rows:
             print(f"{r[args.along]:10.4g} {_fmt(r['stress_ratio'])} {_fmt(r['thickness'])} "
-                  f"{_fmt(r['inertial_parameter'], 10)}  {r['status']}")
+                  f"{_fmt(r['inertial_parameter'], 10)}  {r['status']}"
+                  f"{'' if r['regime'] == 'continuum' else ', ' + r['regime']}")
     return EXIT_OK if all(s.converged or s.status == "no_solution" for s in sols) else EXIT_FAILED
 
 

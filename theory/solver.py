@@ -56,6 +56,16 @@ TERMINATION_MESSAGES = {
     "no_solution": "No steady solution exists for these parameters.",
 }
 
+#: Bands thinner than this (in d) are flagged: the continuum theory assumes many particles across.
+THIN_BAND_THICKNESS = 1.0
+
+REGIME_MESSAGES = {
+    "continuum": "",
+    "thin_band": "The band is thinner than THIN_BAND_THICKNESS = {limit:g} d (delta = {delta:.3g} d): the continuum "
+                 "assumption of the theory (fields that vary slowly on the scale of a particle) fails here, so "
+                 "these numbers solve the equations but do not describe a flow.",
+}
+
 # Tuning constants of the solver, in one place.
 NODES_INITIAL = 16        # Lobatto intervals for a cold start
 NODES_MAX = 384           # give up refining beyond this (status "resolution")
@@ -520,6 +530,17 @@ class Solution:
         return self.status == "converged"
 
     @property
+    def regime(self) -> str:
+        """``thin_band`` where delta < THIN_BAND_THICKNESS (continuum assumption fails), else
+        ``continuum``; independent of ``status``, which describes the numerics."""
+        d = self.thickness
+        return "thin_band" if math.isfinite(d) and 0 < d < THIN_BAND_THICKNESS else "continuum"
+
+    @property
+    def regime_message(self) -> str:
+        return REGIME_MESSAGES[self.regime].format(limit=THIN_BAND_THICKNESS, delta=self.thickness)
+
+    @property
     def success(self) -> bool:
         return self.converged
 
@@ -545,7 +566,8 @@ class Solution:
 
         d = {"case": self.case, "U": self.U, "stress_ratio": num(self.stress_ratio),
              "thickness": num(self.thickness), "status": self.status, "message": self.message,
-             "converged": self.converged, "inertial_parameter": num(self.inertial_parameter),
+             "converged": self.converged, "regime": self.regime, "regime_message": self.regime_message,
+             "thin_band_threshold": THIN_BAND_THICKNESS, "inertial_parameter": num(self.inertial_parameter),
              "slip_bottom": num(self.slip_bottom), "slip_top": num(self.slip_top),
              "nu_bottom": num(self.nu[0]) if self.nu.size else None,
              "nu_top": num(self.nu[-1]) if self.nu.size else None,
@@ -561,6 +583,8 @@ class Solution:
 
     def report(self) -> str:
         lines = [f"case {self.case}, U = {self.U:g} (p/rho)^1/2: {self.status}", f"  {self.message}"]
+        if self.regime != "continuum":
+            lines.append(f"  regime {self.regime}: {self.regime_message}")
         if self.converged:
             lines += [f"  s/p            = {self.stress_ratio:.10g}",
                       f"  delta/d        = {self.thickness:.10g}",
