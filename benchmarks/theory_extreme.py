@@ -4,8 +4,10 @@
 
 Each case is solved as a user would (``solve``, which falls back on continuation from a velocity
 where a cold start is reliable, or ``sweep`` / continuation where stated).  Every result that
-is labelled converged is then checked against an independent computation: the plain
-``solve_bvp`` transcription of the paper (theory/reference.py) started 3 % off the answer, and
+is labelled converged is then checked against an independent computation: a plain
+``solve_bvp`` solve of the paper's equations in the variable ln(1 - nu/nu_s)
+(``theory.reference.solve_log``, tol 1e-8, or 1e-10 where its own error at 1e-8 is larger
+than the test) started 3 % off the answer, and
 a re-solve on a mesh 1.5 times finer at a tighter tolerance.  A converged result that
 disagrees with either by more than 1e-6 is a wrong answer and is flagged.  The regime column
 says where a band is thinner than ``theory.solver.THIN_BAND_THICKNESS`` (1 d), where the
@@ -63,13 +65,17 @@ def independent_check(sol, spec):
                  **{k: v for k, v in kw.items() if k in ("psi", "H")})
     if fine.converged:
         diffs["finer mesh"] = max(abs(fine.stress_ratio / sol.stress_ratio - 1), abs(fine.thickness / sol.thickness - 1))
-    xi, y, p = reference.guess_from(sol, n_mesh=81)
+    xi, y, p = reference.to_log_guess(reference.guess_from(sol, n_mesh=81), model)
     try:
-        s, d, res = reference.solve_reference(spec["case"], spec["U"], model, psi=kw.get("psi", math.pi / 4),
-                                              H=kw.get("H", 10.0), guess=(xi, y, (p[0] * 1.03, p[1] * 0.97)),
-                                              tol=1e-9, max_nodes=200000)
+        for tol in (1e-8, 1e-10):  # solve_bvp's own error at tol 1e-8 can exceed 1e-6 (thin bands): then tighter
+            s, d, res = reference.solve_log(spec["case"], spec["U"], model, psi=kw.get("psi", math.pi / 4),
+                                            H=kw.get("H", 10.0), guess=(xi, y, (p[0] * 1.03, p[1] * 0.97)),
+                                            tol=tol, max_nodes=200000)
+            diff = max(abs(s / sol.stress_ratio - 1), abs(d / sol.thickness - 1))
+            if res.status != 0 or diff <= 1e-6:
+                break
         if res.status == 0:
-            diffs["solve_bvp"] = max(abs(s / sol.stress_ratio - 1), abs(d / sol.thickness - 1))
+            diffs["solve_bvp" if tol == 1e-8 else "solve_bvp (tol 1e-10)"] = diff
         else:
             diffs["solve_bvp"] = f"did not converge ({res.message[:40]})"
     except Exception as exc:  # the baseline may fail where ours succeeds; that is information

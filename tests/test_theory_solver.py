@@ -8,6 +8,8 @@ import pytest
 
 from theory import chebyshev as cheb
 from theory import reference, solve, sweep
+from theory import continuation as continuation_module
+from theory import newton as newton_module
 from theory import solver as S
 from theory.errors import ParameterError
 from theory.model import Model
@@ -145,7 +147,7 @@ def test_batched_sweep_matches_independent_solves(case, monkeypatch):
         calls.append(int(out[1].sum()))
         return out
 
-    monkeypatch.setattr(S, "_newton_batch", counted)
+    monkeypatch.setattr(continuation_module, "_newton_batch", counted)
     U = list(np.geomspace(0.15, 4.0, 14))[::-1]  # any order
     sols = sweep(case, U)
     assert calls and calls[0] >= len(U) - len(S._anchors(np.sort(U)))
@@ -160,7 +162,7 @@ def test_batched_sweep_matches_independent_solves(case, monkeypatch):
 def test_batched_sweep_falls_back_point_by_point(monkeypatch):
     """With every stacked step refused, each point is solved by continuation from its nearest
     anchor, with the same answers; U = 0 and a BE band below U_min keep their statuses."""
-    monkeypatch.setattr(S, "BATCH_FULL_STEP", 0.0)
+    monkeypatch.setattr(newton_module, "BATCH_FULL_STEP", 0.0)
     lim = S.be_collapse_limit(Model(), math.pi / 4)
     U = [0.0, 0.5 * lim["U_min"], 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0, 3.0]
     sols = sweep("BE", U)
@@ -224,14 +226,14 @@ def test_status_singular(monkeypatch):
         R, Jm = real(problem, z, N, jacobian)
         return R, (None if Jm is None else np.zeros_like(Jm))
 
-    monkeypatch.setattr(S, "residual", singular)
+    monkeypatch.setattr(newton_module, "residual", singular)
     sol = S.solve_problem(S.make_problem("EE", 1.0, Model()))
     assert sol.status == "singular"
 
 
 def test_status_residual(monkeypatch):
-    monkeypatch.setattr(S, "RESIDUAL_FACTOR", 0.0)
-    monkeypatch.setattr(S, "RESIDUAL_FLOOR", 1e-30)
+    monkeypatch.setattr(newton_module, "RESIDUAL_FACTOR", 0.0)
+    monkeypatch.setattr(newton_module, "RESIDUAL_FLOOR", 1e-30)
     sol = S.solve_problem(S.make_problem("EE", 1.0, Model()))
     assert sol.status == "residual" and sol.residual > 1e-30 and not sol.converged
 

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from . import chebyshev as cheb
 from .model import Model
 from .solver import Solution, _continue, make_problem, sweep
 from .transition import Transition, transition
@@ -101,7 +100,7 @@ def _asymptote(case, params, U=(30.0, 60.0, 100.0)):
 
 
 def _core_nu(sol: Solution) -> float:
-    return float(cheb.interpolate(sol.nu, [0.5])[0])
+    return float(sol.interpolate(sol.nu, 0.5 * sol.thickness)[0])
 
 
 def _slope_for_bed(case, bed_fraction, U, params):
@@ -244,9 +243,8 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
     # Fig. 5
     a, b = data.fig5[FIG5_U[0]], data.fig5[FIG5_U[1]]
     def shape(sol):
-        D = cheb.grid(sol.nodes - 1)[1] / sol.thickness
-        du = D @ sol.u
-        return np.ptp(sol.nu), np.ptp(np.sqrt(sol.T)) / np.sqrt(sol.T).max(), du[0] / _interp(du, 0.5)
+        du = sol.derivative(sol.u)
+        return np.ptp(sol.nu), np.ptp(np.sqrt(sol.T)) / np.sqrt(sol.T).max(), du[0] / float(sol.interpolate(du, 0.5 * sol.thickness)[0])
     sa, sb = shape(a), shape(b)
     add("Fig5-curvature", "Sec. III, Fig. 5",
         "BB H = 10: at U = 9.5 the T and nu profiles are much more curved than at U = 0.5, and u is S-shaped",
@@ -293,10 +291,6 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
         f"bed vanishes at U_fill = {t.U_fill:.3g}; BB centre reaches nu_bed at U_split = {t.U_split:.3g}",
         0 < imin < ok.sum() - 1, "; ".join(t.notes))
     return rows
-
-
-def _interp(values, xi):
-    return float(cheb.interpolate(values, [xi])[0])
 
 
 def claims_markdown(rows: list[dict]) -> str:

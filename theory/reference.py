@@ -107,3 +107,53 @@ def guess_from(solution, n_mesh: int = 41):
         from scipy.integrate import cumulative_trapezoid
         rows.append(cumulative_trapezoid(6 / math.pi * solution.thickness * prof["nu"], xi, initial=0.0))
     return xi, np.vstack(rows), (solution.stress_ratio, solution.thickness)
+
+
+def solve_log(case: str, U: float, model: Model, psi: float | None = None, H: float | None = None,
+              guess=None, tol: float = 1e-6, max_nodes: int = 100000):
+    """The strong plain formulation: :func:`solve_reference` with the volume fraction carried
+    as ``l = ln(1 - nu/nu_s)`` (smooth up to jamming, nu < nu_s by construction), the same
+    equations and boundary conditions, and solve_bvp's own finite-difference Jacobian.
+    ``guess`` = (xi, y, (s, delta)) with y in the variables of :func:`solve_reference`
+    (nu, u, Q[, hold-up]); returns (s, delta, result) with ``result.y[0]`` = l."""
+    m = model
+    bb = case == "BB"
+    nu_s = m.nu_s
+
+    def nu_of(l):
+        return nu_s * -np.expm1(l)
+
+    def fun(xi, y, p):
+        s, delta = p
+        nu = nu_of(y[0])
+        dnu, du, dQ = rhs(m, nu, y[2], s)
+        out = [-delta * dnu / (nu_s - nu), delta * du, delta * dQ]
+        if bb:
+            out.append(delta * 6 / math.pi * nu)
+        return np.vstack(out)
+
+    def bc(ya, yb, p):
+        s, _ = p
+        na, nb = nu_of(ya[0]), nu_of(yb[0])
+        l_bed = math.log1p(-m.nu_bed / nu_s)
+        if case == "EE":
+            return np.array([ya[1], yb[1] - U, ya[2] - Q_E(m, na, s), yb[2] + Q_E(m, nb, s), ya[0] - l_bed])
+        if case == "BE":
+            return np.array([ya[1], yb[1] - (U - u_B(m, nb, s, psi)), ya[2] - Q_E(m, na, s),
+                             yb[2] + Q_B(m, nb, s, psi), ya[0] - l_bed])
+        return np.array([ya[1] - u_B(m, na, s, psi), yb[1] - (U - u_B(m, nb, s, psi)),
+                         ya[2] - Q_B(m, na, s, psi), yb[2] + Q_B(m, nb, s, psi), ya[3], yb[3] - H])
+
+    xi, y0, p0 = guess
+    with np.errstate(all="ignore"):
+        res = scipy.integrate.solve_bvp(fun, bc, xi, y0, p=np.asarray(p0, float), tol=tol, max_nodes=max_nodes,
+                                        bc_tol=tol)
+    return res.p[0], res.p[1], res
+
+
+def to_log_guess(guess, model: Model):
+    """A :func:`solve_reference` guess (xi, y, p) in the variables of :func:`solve_log`."""
+    xi, y, p = guess
+    y = np.array(y, dtype=float)
+    y[0] = np.log1p(-np.minimum(y[0], model.nu_s * (1 - 1e-15)) / model.nu_s)
+    return xi, y, p

@@ -23,19 +23,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from . import chebyshev as cheb
 from .errors import SolverError
 from .solver import Solution, solve, sweep
 
 
 def _centre(sol: Solution) -> float:
-    return float(cheb.interpolate(sol.nu, [0.5])[0])
+    return float(sol.profile([0.5 * sol.thickness])["nu"][0])
 
 
 def _holdup(sol: Solution) -> float:
     """(6/pi) int_0^delta nu dy of one band."""
-    W = cheb.grid(sol.nodes - 1)[2]
-    return 6.0 / math.pi * sol.thickness * float(W @ sol.nu)
+    return 6.0 / math.pi * sol.integral(sol.nu)
 
 
 @dataclass

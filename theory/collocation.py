@@ -1,0 +1,272 @@
+"""Chebyshev collocation of the problem on one interval: the residual and its exact Jacobian
+(for one state or a stack of states differing only in U), the cold start, resampling, the
+coefficient-tail gauge of resolution and the independent residual check between the nodes.
+
+The state is z = [w, Q, s, delta] on N + 1 Lobatto nodes, w = ln(nu_s - nu)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.optimize
+
+from . import chebyshev as cheb
+from .problem import Problem, _flux_and_slip, _homogeneous
+
+REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
+
+
+def _unpack(z, N):
+    """(w, Q, s, delta) of a state vector; the first block is w = ln(nu_s - nu)."""
+    n1 = N + 1
+    return z[:n1], z[n1:2 * n1], z[2 * n1], z[2 * n1 + 1]
+
+
+def to_nu(problem: Problem, w):
+    """Volume fraction from the unknown w = ln(nu_s - nu)."""
+    return problem.model.nu_s - np.exp(w)
+
+
+def to_w(problem: Problem, nu):
+    return np.log(problem.model.nu_s - np.asarray(nu, dtype=float))
+
+
+def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=None):
+    """Residual (and Jacobian) of the collocation system for z = [w, Q, s, delta].
+
+    The volume fraction is carried as ``w = ln(nu_s - nu)``: every coefficient behaves like a
+    power of ``nu_s - nu`` near jamming, so in w the problem stays smooth and Newton's linear
+    model good even when nu is within 1e-9 of nu_s, and nu < nu_s holds by construction.
+    ``dw/dxi = -(dnu/dxi)/(nu_s - nu) = -delta Q A/x`` with ``x = nu_s - nu``.
+
+    ``z`` may also be a stack of states, shape (B, n), of B problems that differ only in the
+    velocity ``U`` (an array of B values): the residuals and Jacobians are then stacked too.
+    """
+    xi, D, W, P, PD = cheb.grid(N)
+    m = problem.model
+    n1 = N + 1
+    batch = z.ndim == 2
+    w, Q = z[..., :n1], z[..., n1:2 * n1]
+    if batch:
+        s, delta = z[:, 2 * n1], z[:, 2 * n1 + 1]
+        sc, dc = s[:, None], delta[:, None]  # as columns against the node axis
+        U = problem.U if U is None else U
+    else:
+        s, delta = float(z[2 * n1]), float(z[2 * n1 + 1])
+        sc, dc, U = s, delta, problem.U
+    x = np.exp(w)
+    nu = m.nu_s - x
+    if jacobian:
+        A, A1, B, B1, C, C1 = m.interior(nu, x)
+    else:
+        A, B, C = m.interior_values(nu, x)
+    Ax = A / x
+    F = np.empty(z.shape[:-1] + (2, n1))
+    F[..., 0, :] = Q * Ax                        # -dw/dxi / delta
+    F[..., 1, :] = (sc * sc) * B - C * (1.0 / sc)  # dQ/dxi / delta
+    PF = F @ P.T                                 # both right-hand sides resampled at once
+    R = np.empty(z.shape)
+    sign = _SIGNS * (dc[..., None] if batch else delta)
+    R[..., :2 * N] = (z[..., :2 * n1].reshape(z.shape[:-1] + (2, n1)) @ PD.T + sign * PF).reshape(
+        z.shape[:-1] + (2 * N,))
+    # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
+    nub, nut = (nu[:, 0], nu[:, N]) if batch else (float(nu[0]), float(nu[N]))
+    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nub, s)
+    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, nut, s)
+    iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
+    R[..., iB] = Q[..., 0] - qb
+    R[..., iT] = Q[..., N] + qt
+    integral = B @ W if batch else float(W @ B)
+    R[..., iU] = delta * s * integral + ub + ut - U
+    closure = problem.closure
+    if closure == "bed_bottom":
+        R[..., iC] = w[..., 0] - m._w_bed
+    elif closure == "bed_top":
+        R[..., iC] = w[..., N] - m._w_bed
+    else:
+        holdup = nu @ W if batch else float(W @ nu)
+        R[..., iC] = (6.0 / math.pi) * delta * holdup - problem.H
+    if not jacobian:
+        return R, None
+    n = 2 * n1 + 2
+    Jm = np.zeros(z.shape[:-1] + (n, n))
+    # d/dw, d/dQ, d/ds, d/ddelta of the collocated ODE for w (dnu/dw = -x)
+    Jm[..., :N, :n1] = PD - P * (dc * (Q * (A1 + Ax)))[..., None, :]
+    Jm[..., :N, n1:2 * n1] = P * (dc * Ax)[..., None, :]
+    Jm[..., :N, 2 * n1 + 1] = PF[..., 0, :]
+    # ... and for Q
+    Jm[..., N:2 * N, :n1] = P * (dc * ((sc * sc) * B1 - C1 * (1.0 / sc)) * x)[..., None, :]
+    Jm[..., N:2 * N, n1:2 * n1] = PD
+    Jm[..., N:2 * N, 2 * n1] = ((-2.0 * dc * sc) * B - (dc / (sc * sc)) * C) @ P.T
+    Jm[..., N:2 * N, 2 * n1 + 1] = -PF[..., 1, :]
+    # boundary rows
+    Jm[..., iB, n1] = 1.0
+    Jm[..., iB, 0] = qb_n * x[..., 0]
+    Jm[..., iB, 2 * n1] = -qb_s
+    Jm[..., iT, 2 * n1 - 1] = 1.0
+    Jm[..., iT, N] = -qt_n * x[..., N]
+    Jm[..., iT, 2 * n1] = qt_s
+    Jm[..., iU, :n1] = (-dc * sc) * (W * B1 * x)
+    Jm[..., iU, 0] -= ub_n * x[..., 0]
+    Jm[..., iU, N] -= ut_n * x[..., N]
+    Jm[..., iU, 2 * n1] = delta * integral + ub_s + ut_s
+    Jm[..., iU, 2 * n1 + 1] = s * integral
+    if closure == "bed_bottom":
+        Jm[..., iC, 0] = 1.0
+    elif closure == "bed_top":
+        Jm[..., iC, N] = 1.0
+    else:
+        Jm[..., iC, :n1] = (-(6.0 / math.pi) * dc) * (W * x)
+        Jm[..., iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
+    return R, Jm
+
+
+_SIGNS = np.array([[1.0], [-1.0]])  # +delta on the w rows, -delta on the Q rows
+
+
+FLUX_FLOOR = 1e-3  # fluxes are measured against max(|Q|, FLUX_FLOOR * s U), the work of the stress
+
+
+def _flux_scales(Z: np.ndarray, N: int, U) -> np.ndarray:
+    """The flux scale of each of a stack of states Z (B, n) at velocities U."""
+    return np.maximum(np.maximum(np.abs(Z[:, N + 1:2 * N + 2]).max(axis=1), FLUX_FLOOR * np.abs(Z[:, 2 * N + 2]) * U),
+                      1e-300)
+
+
+def _flux_scale(problem: Problem, z, N) -> float:
+    return float(_flux_scales(z[None, :], N, problem.U)[0])
+
+
+def cold_guess(problem: Problem, N: int) -> np.ndarray:
+    """A uniform-shear starting point: nu uniform, s and shear rate of simple shear at that nu."""
+    m = problem.model
+    xi = cheb.grid(N)[0]
+
+    def slips(nu, s):
+        return sum(float(_flux_and_slip(m, b, nu, s)[1][0]) for b in (problem.bottom, problem.top))
+
+    if problem.closure == "holdup":
+        def mismatch(nu):
+            s, rate = _homogeneous(m, nu)
+            return problem.U - slips(nu, s) - rate * math.pi * problem.H / (6.0 * nu)
+
+        lo, hi = 0.3, m.nu_s * (1 - 1e-9)
+        try:
+            nu0 = scipy.optimize.brentq(mismatch, lo, hi, xtol=1e-12) if mismatch(lo) * mismatch(hi) < 0 else hi
+        except ValueError:
+            nu0 = 0.5 * (lo + hi)
+        nu0 = min(nu0, m.nu_s * (1 - 1e-6))
+        s0, rate = _homogeneous(m, nu0)
+        delta0 = math.pi * problem.H / (6.0 * nu0)
+    else:
+        nu0 = m.nu_bed
+        s0, rate = _homogeneous(m, nu0)
+        delta0 = max((problem.U - slips(nu0, s0)) / rate, 0.5)
+    qb = _flux_and_slip(m, problem.bottom, nu0, s0)[0][0]
+    qt = -_flux_and_slip(m, problem.top, nu0, s0)[0][0]
+    Q0 = qb + (qt - qb) * xi
+    return np.concatenate([np.full(N + 1, math.log(m.nu_s - nu0)), Q0, [s0, delta0]])
+
+
+def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
+    """Move a state vector to another number of nodes by Chebyshev interpolation."""
+    if N_old == N_new:
+        return z.copy()
+    w, Q, s, delta = _unpack(z, N_old)
+    xi = cheb.grid(N_new)[0]
+    vals = cheb.interpolate(np.vstack([w, Q]), xi)
+    return np.concatenate([vals[0], vals[1], [s, delta]])
+
+
+def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
+    """Independent check of a solution between the collocation nodes.
+
+    The interpolants of w = ln(nu_s - nu) and Q and their derivatives are evaluated on a uniform
+    grid of cell centres that avoids every node, where the ODEs were never imposed; each ODE
+    residual is scaled by the size of its terms, each boundary residual by its own terms.
+    """
+    return _residual_check(problem, z, N)[0]
+
+
+def _residual_check(problem: Problem, z: np.ndarray, N: int):
+    """:func:`residual_check` and the two slip velocities it evaluates on the way."""
+    r, ub, ut = _check_batch(problem, z[None, :], N, np.array([problem.U]))
+    return float(r[0]), float(ub[0]), float(ut[0])
+
+
+def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
+    """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
+    m = problem.model
+    n1 = N + 1
+    Q = Z[:, n1:2 * n1]
+    s, delta = Z[:, 2 * n1], Z[:, 2 * n1 + 1]
+    _, E2 = cheb.check_grid_stacked(N)
+    Mt = E2.shape[0] // 2
+    V = Z[:, :2 * n1].reshape(-1, 2, n1) @ E2.T  # [w, Q] and their derivatives at the check points
+    w_t, dw_t, Q_t, dQ_t = V[:, 0, :Mt], V[:, 0, Mt:], V[:, 1, :Mt], V[:, 1, Mt:]
+    x_all = np.exp(np.concatenate((w_t, Z[:, :n1]), axis=1))  # check points, then the nodes
+    nu_all = m.nu_s - x_all
+    bad = (nu_all <= 0).any(axis=1)
+    if bad.any():
+        nu_all = np.where(bad[:, None], 0.5 * m.nu_s, nu_all)  # placeholders; reported as inf
+        x_all = np.where(bad[:, None], 0.5 * m.nu_s, x_all)
+    A_all, B_all, C_all = m.interior_values(nu_all, x_all)
+    A, B, C, x_t = A_all[:, :Mt], B_all[:, :Mt], C_all[:, :Mt], x_all[:, :Mt]
+    qs = _flux_scales(Z, N, U)
+    Ax = A / x_t
+    dl, sl = delta[:, None], s[:, None]
+    r1 = np.abs(dw_t + dl * Q_t * Ax).max(axis=1) / np.maximum(delta * Ax.max(axis=1) * qs, 1e-300)
+    prod, diss = (dl * sl * sl) * B, (dl / sl) * C
+    r2 = np.abs(dQ_t - (prod - diss)).max(axis=1) / (prod + diss).max(axis=1)
+    nu = nu_all[:, Mt:]
+    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[:, 0], s)
+    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[:, -1], s)
+    W = cheb.grid(N)[2]
+    u_int = delta * s * (B_all[:, Mt:] @ W)
+    r = np.maximum(r1, r2)
+    r = np.maximum(r, np.abs(Q[:, 0] - qb) / qs)
+    r = np.maximum(r, np.abs(Q[:, -1] + qt) / qs)
+    r = np.maximum(r, np.abs(u_int + ub + ut - U) / np.maximum(U, 1e-300))
+    if problem.closure == "holdup":
+        r = np.maximum(r, np.abs((6 / math.pi) * delta * (nu @ W) - problem.H) / problem.H)
+    else:
+        i = 0 if problem.closure == "bed_bottom" else -1
+        r = np.maximum(r, np.abs(nu[:, i] - m.nu_bed) / m.nu_bed)
+    r = np.where(bad | ~np.isfinite(r), np.inf, r)
+    return r, np.broadcast_to(ub, r.shape), np.broadcast_to(ut, r.shape)
+
+
+def _resolution(problem, z, N) -> float:
+    """Last Chebyshev coefficients of nu relative to nu, and of Q relative to the flux scale."""
+    return float(_resolution_batch(problem, z[None, :], N, problem.U)[0])
+
+
+def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
+    """:func:`_resolution` of each of a stack of states: the largest of the last three Chebyshev
+    coefficients of nu relative to its mean, and of Q relative to the flux scale."""
+    n1 = N + 1
+    nu = problem.model.nu_s - np.exp(Z[:, :n1])
+    Q = Z[:, n1:2 * n1]
+    T = cheb.tail_matrix(N)
+    qs = _flux_scales(Z, N, U)
+    return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
+
+
+def _nodes_needed(problem, z, N, tol) -> int:
+    """N at which the coefficients should reach tol, from their geometric decay rate."""
+    w, Q, _, _ = _unpack(z, N)
+    nu = to_nu(problem, w)
+    need = N
+    for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
+        c = np.abs(cheb.coefficients(v))
+        k = np.arange(N // 2, N + 1)
+        logc = np.log(np.maximum(c[k] / scale, 1e-300))
+        if logc.max() <= math.log(tol):
+            continue
+        slope, intercept = np.polyfit(k, logc, 1)
+        if slope < -0.05:  # geometric decay: extrapolate the fitted line down to tol
+            need = max(need, int(math.ceil((intercept - math.log(tol)) / -slope)) + 2)
+        else:
+            need = max(need, int(math.ceil(N * REFINE_FACTOR)))
+    return need
