@@ -13,7 +13,8 @@ def _dem_flags(args) -> dict:
     dem = {}
     for flag, key in (("wall_area", "wall_area"), ("stiffness", "stiffness"), ("target_se", "target_se"),
                       ("max_time", "max_time"), ("seed", "seed"), ("timestep", "timestep"),
-                      ("wall_layout", "wall_layout")):
+                      ("wall_layout", "wall_layout"), ("mu_wall", "mu_wall"),
+                      ("psi_convention", "psi_convention"), ("wall_length", "wall_length")):
         value = getattr(args, flag, None)
         if value is not None:
             dem[key] = value
@@ -45,7 +46,12 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-time", dest="max_time", type=float,
                    help="limit on production time, d (rho/p)^(1/2) (default 2000)")
     g.add_argument("--seed", type=int, help="random seed (default: from the scene hash)")
-    g.add_argument("--wall-layout", dest="wall_layout", choices=("random", "regular"), help="wall array")
+    g.add_argument("--wall-layout", dest="wall_layout", choices=("random", "regular", "square"), help="wall array")
+    g.add_argument("--mu-wall", dest="mu_wall", type=float, help="friction of flow-wall contacts (default: mu)")
+    g.add_argument("--psi-convention", dest="psi_convention",
+                   help="how the array realises psi: density (default), spacing or resting")
+    g.add_argument("--wall-length", dest="wall_length", type=float,
+                   help="wall length in the flow direction, d (default: a nearly square wall)")
     g.add_argument("--no-stresses", dest="no_stresses", action="store_true", help="do not dump contacts")
     p.add_argument("--out", default="runs", help="parent folder of the run folder (default runs/)")
     p.add_argument("--exact-out", dest="exact_out", action="store_true", help="use --out itself as the run folder")

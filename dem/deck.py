@@ -80,7 +80,22 @@ class Plan:
 
     @property
     def frictional(self) -> bool:
+        """Whether the flow-flow contacts have friction."""
         return bool(self.scene.mu)
+
+    @property
+    def mu_wall(self) -> float | None:
+        """Friction of flow-wall contacts when the scene sets it apart from mu, else None."""
+        return self.dem.mu_wall
+
+    @property
+    def wall_frictional(self) -> bool:
+        return bool(self.scene.mu if self.mu_wall is None else self.mu_wall)
+
+    @property
+    def rotation(self) -> bool:
+        """Whether any contact has friction, so that the spheres' spins matter (and are dumped)."""
+        return self.frictional or self.wall_frictional
 
 
 def _dem(scene: Scene) -> DemSettings:
@@ -92,7 +107,8 @@ def plan(scene: Scene) -> Plan:
     if scene.case != "BB":
         raise ParameterError("case", scene.case, "the DEM runs case BB only (two bumpy walls; H sets the hold-up)")
     dem = _dem(scene).validate()
-    bottom, top = walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed)
+    bottom, top = walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed,
+                                    dem.psi_convention, dem.wall_length)
     Lx, Lz = bottom.Lx, bottom.Lz
     area = Lx * Lz
     n_flow = max(1, round(scene.H * area))
@@ -177,10 +193,12 @@ def render_deck(p: Plan) -> str:
     ]
     if p.frictional:
         v.append(("mu", _g(s.mu), "contact (sliding) friction"))
+    if p.mu_wall is not None:
+        v.append(("mu_wall", _g(p.mu_wall), "friction of flow-wall contacts"))
     v += [
         ("kn", _g(p.kn), "normal stiffness k/(p d)"),
     ]
-    if p.frictional:
+    if p.rotation:
         v.append(("kt_over_kn", _g(contact.KT_OVER_KN), "tangential over normal stiffness"))
     v += [
         ("dt_per_tc", _g(d.timestep), "time steps per binary collision time"),
@@ -208,7 +226,7 @@ def render_deck(p: Plan) -> str:
     add("variable zeta        equal -ln(v_e)/sqrt(ln(v_e)^2+PI^2)")
     add("variable t_c         equal PI/(sqrt(v_kn/v_m_eff)*sqrt(1-v_zeta^2))")
     add(f"variable dt          equal v_t_c/v_dt_per_tc                 # here {p.dt!r}")
-    if p.frictional:
+    if p.rotation:
         add("variable kt          equal v_kt_over_kn*v_kn")
     add("# steps per walls.dat row (a multiple of 10), per segment (restart file, control check)")
     add(f"# and between dump frames; segments of {T_SEGMENT:g} and frames every {T_DUMP:g} time units")
@@ -255,6 +273,14 @@ def render_deck(p: Plan) -> str:
         add("# frictionless: LAMMPS needs a tangential keyword; this one gives zero force")
         add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
         add("                tangential linear_nohistory 0.0 0.0")
+    if p.mu_wall is not None:
+        add("# flow-wall contacts (types 1 with 2 and 3): their own friction mu_wall")
+        if p.mu_wall:
+            add("pair_coeff      1 2*3 hooke ${kn} ${e} damping coeff_restitution &")
+            add(f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{mu_wall}}")
+        else:
+            add("pair_coeff      1 2*3 hooke ${kn} ${e} damping coeff_restitution &")
+            add("                tangential linear_nohistory 0.0 0.0")
     add("neighbor        0.2 bin")
     add("neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3")
     add("timestep        ${dt}")
@@ -347,7 +373,13 @@ def render_deck(p: Plan) -> str:
     add('print           "SHEARBAND phase prod step $(step) time $(time)" append phases.txt screen yes')
     add("variable        append string no")
     add('if "${resume} == 1" then "variable append string yes"')
-    add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz")
+    if p.rotation:
+        add("# angular velocities: the dissipation of frictional contacts needs the relative")
+        add("# velocity at the contact point, spin included")
+        add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz &")
+        add("                omegax omegay omegaz")
+    else:
+        add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz")
     add('dump_modify     production sort id format float %20.15g append ${append}')
     if d.stresses:
         add("# contacts: force on atom id1 from atom id2 = (fn_x, fn_y, fn_z) + (ft_x, ft_y, ft_z);")

@@ -24,8 +24,22 @@ Layouts:
   at random), then only the holes wider than ``HOLE_MAX d`` are closed, by moving the three
   spheres around each such hole a little towards its centre (hard core kept).  Everything
   else keeps the randomness of the adsorption.
-* ``regular``: the hexagonal array at density n (holes of radius 0.62 (d + l)).  The square
-  array is not offered: at psi = pi/4 its holes have radius exactly d, so spheres fall through.
+* ``regular``: the hexagonal array at density n (holes of radius 0.62 (d + l)).
+* ``square``: the square array.  By density (or spacing) at psi = pi/4 its holes have radius
+  exactly d, so spheres fall through; by the resting angle it is the touching array (holes of
+  radius 0.71 d), which a sphere cannot pass.
+
+*Conventions* (``psi_convention``; ``sin psi = (d + l)/(2 d)`` is a construction of disks in a
+row, and a plane of spheres needs a rule for what ``d + l`` is):
+
+* ``density`` (default): the areal density ``n = 1/(d + l)^2`` as above;
+* ``spacing``: the nearest-neighbour distance of the array is ``d + l = 2 d sin psi``;
+* ``resting``: a sphere resting in a hole of the array touches its wall spheres at angle psi
+  from the wall normal: the hole's circumradius is ``d sin psi`` (hexagonal spacing
+  ``sqrt(3) d sin psi``, square ``sqrt(2) d sin psi``).
+
+:func:`realised_psis` measures a built array by all three (the random layout: mean
+nearest-neighbour distance and mean hole circumradius).
 """
 
 from __future__ import annotations
@@ -281,8 +295,34 @@ def regular_array(n_target: float, area: float) -> WallArray:
     return WallArray(_hex(nx * nz, Lx, Lz), Lx, Lz, "regular")
 
 
-def check_bumpiness(psi: float, layout: str, where: str = "") -> None:
+def lattice_spacing(psi: float, layout: str, convention: str) -> float:
+    """Nearest-neighbour distance a/d of a hexagonal ("regular") or square array realising
+    psi by the convention (module docstring)."""
+    sin = math.sin(psi)
+    if convention == "spacing":
+        return 2.0 * sin
+    if convention == "resting":
+        return (math.sqrt(3.0) if layout == "regular" else math.sqrt(2.0)) * sin
+    n = density_from_psi(psi)
+    return math.sqrt(2.0 / (math.sqrt(3.0) * n)) if layout == "regular" else 1.0 / math.sqrt(n)
+
+
+def _check_lattice(psi: float, layout: str, convention: str, where: str = "") -> None:
+    a = lattice_spacing(psi, layout, convention)
+    hole = a / (math.sqrt(3.0) if layout == "regular" else math.sqrt(2.0))
+    what = f"wall_layout = '{layout}', psi_convention = '{convention}'"
+    if a < 1.0 - 1e-9:
+        raise ParameterError("psi", psi, f"too small for {what}: neighbouring wall spheres {a:.3f} d apart "
+                             "would overlap", where)
+    if hole >= HOLE_MAX:
+        raise ParameterError("psi", psi, f"too large for {what}: holes of radius {hole:.3f} d let flowing "
+                             f"spheres through (limit {HOLE_MAX} d)", where)
+
+
+def check_bumpiness(psi: float, layout: str, where: str = "", convention: str | None = None) -> None:
     """Refuse bumpiness values for which the layout cannot be built without wide holes."""
+    if layout == "square" or (convention or "density") != "density":
+        return _check_lattice(psi, layout, convention or "density", where)
     n = density_from_psi(psi)
     if layout == "random":
         phi = n * math.pi / 4
@@ -301,16 +341,77 @@ def check_bumpiness(psi: float, layout: str, where: str = "") -> None:
                              f"(psi <= {psi_max:.3f} for wall_layout = '{layout}')", where)
 
 
-def build_walls(psi: float, wall_area: float, layout: str, seed: int):
+def _hex_cell_of_length(n_target: float, area: float, length: float):
+    """(nx, nz, Lx, Lz) of the hexagonal cell of exactly the given area with about n_target
+    sites (within 5 %) and a length Lx in x as near the given length as whole rows allow."""
+    best = None
+    for nz in range(2, 400, 2):  # even rows: periodic in z
+        for nx in {max(1, math.floor(n_target / nz)), max(1, math.ceil(n_target / nz))}:
+            a = math.sqrt(2.0 * area / (math.sqrt(3.0) * nx * nz))
+            score = abs(nx * a - length) / length + (0 if abs(nx * nz - n_target) <= 0.05 * n_target else 10)
+            if best is None or score < best[0]:
+                best = (score, nx, nz, nx * a, nz * a * math.sqrt(3.0) / 2.0)
+    _, nx, nz, Lx, Lz = best
+    _HEX_SHAPES[(nx * nz, Lx, Lz)] = (nx, nz)
+    return nx, nz, Lx, Lz
+
+
+def lattice_array(psi: float, layout: str, convention: str, area: float, length: float | None) -> WallArray:
+    """A hexagonal or square array of the spacing the convention gives for psi, on the cell of
+    whole lattice steps nearest the area (and the length in x, when given; else nearly square)."""
+    a = lattice_spacing(psi, layout, convention)
+    step_z = a * math.sqrt(3.0) / 2.0 if layout == "regular" else a
+    Lx_t = length if length is not None else math.sqrt(area)
+    nx = max(1, round(Lx_t / a))
+    nz = max(2, round(area / Lx_t / step_z))
+    if layout == "regular":
+        nz += nz % 2  # even rows: periodic in z
+    ii, kk = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+    shift = 0.5 * (kk % 2) if layout == "regular" else 0.0
+    x = (ii + shift + 0.25) * a
+    z = (kk + 0.5) * step_z
+    return WallArray(np.stack([x.ravel(), z.ravel()], axis=1), nx * a, nz * step_z, layout)
+
+
+def realised_psis(wall: WallArray) -> dict:
+    """The bumpiness of a built array by each convention, radians: "density" from N/A,
+    "spacing" from the mean nearest-neighbour distance, "resting" from the mean circumradius
+    of the holes (Delaunay triangles; 1 d or more: spheres pass, reported as pi/2)."""
+    from scipy.spatial import cKDTree
+
+    box = np.array([wall.Lx, wall.Lz])
+    dist, _ = cKDTree(np.mod(wall.xz, box), boxsize=box).query(np.mod(wall.xz, box), k=2)
+    nn = float(dist[:, 1].mean())
+    hole = float(np.mean(circumradii(wall.xz, wall.Lx, wall.Lz)))
+    return {"density": wall.psi, "spacing": math.asin(min(1.0, nn / 2.0)),
+            "resting": math.asin(min(1.0, hole)), "nearest_neighbour": nn, "mean_hole_radius": hole,
+            "largest_hole_radius": wall.largest_hole()}
+
+
+def build_walls(psi: float, wall_area: float, layout: str, seed: int, convention: str | None = None,
+                length: float | None = None):
     """The two wall arrays (bottom, top) on the periodic cell (Lx, Lz) that they share.
 
-    Both layouts use the nearly square cell of the hexagonal array with about n A sites
-    (n from psi), so the realised density is that of a whole number of spheres on exactly the
-    given area.
+    By density (the default convention) every layout but the square one uses the hexagonal
+    cell with about n A sites (n from psi) on exactly the given area, nearly square or of the
+    given length, so the realised density is that of a whole number of spheres on that area.
+    The square layout and the other conventions fix the lattice spacing and take the cell of
+    whole lattice steps nearest the area.
     """
-    check_bumpiness(psi, layout)
+    convention = convention or "density"
+    check_bumpiness(psi, layout, convention=convention)
+    if layout == "square" or convention != "density":
+        bottom = lattice_array(psi, layout, convention, wall_area, length)
+        a = lattice_spacing(psi, layout, convention)
+        shift = [0.37 * a, 0.5 * a] if layout == "square" else [0.37 * a, a / math.sqrt(3.0)]
+        top = WallArray(np.mod(bottom.xz + shift, [bottom.Lx, bottom.Lz]), bottom.Lx, bottom.Lz, layout)
+        return bottom, top
     n_target = density_from_psi(psi) * wall_area
-    bottom = regular_array(n_target, wall_area)
+    if length is None:
+        bottom = regular_array(n_target, wall_area)
+    else:
+        nx, nz, Lx, Lz = _hex_cell_of_length(n_target, wall_area, length)
+        bottom = WallArray(_hex(nx * nz, Lx, Lz), Lx, Lz, "regular")
     if layout == "regular":
         # the top array is shifted by a part of a lattice step, so the walls are not in registry
         top = WallArray(np.mod(bottom.xz + [0.37 * bottom.Lx / 3, 0.5 * bottom.Lz / 3], [bottom.Lx, bottom.Lz]),

@@ -50,7 +50,15 @@ DEFAULTS = {"e": 0.7, "mu": 0.5, "psi": math.pi / 4, "H": 10.0}
 #: (doi:10.1103/PhysRevE.85.021305) for nu_s.  Both entries are for e = 0.7.
 FRICTION_TABLE = {0.5: (0.53, 0.587), 0.1: (0.59, 0.613)}
 
-WALL_LAYOUTS = ("random", "regular")
+WALL_LAYOUTS = ("random", "regular", "square")
+#: How a plane array realises psi (``sin psi = (d + l)/(2 d)`` is a construction of disks in a
+#: row): "density", the areal density n = 1/(d + l)^2 (the default); "spacing", the
+#: nearest-neighbour distance d + l; "resting", the angle from the wall normal at which a sphere
+#: resting in a hole touches the wall spheres.
+PSI_CONVENTIONS = ("density", "spacing", "resting")
+#: [dem] keys added after the first scenes were hashed: left out of the hash when not given,
+#: so older scenes keep their identity and their run folders.
+OPTIONAL_DEM_KEYS = ("mu_wall", "psi_convention", "wall_length")
 
 
 def _check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where=""):
@@ -103,8 +111,15 @@ class DemSettings:
     seed:        random seed; derived from the scene hash when not given.
     target_se:   relative standard error of s/p at which production stops.
     max_time:    limit on simulated production time, in d (rho/p)^(1/2).
-    wall_layout: "random" (glued spheres at random, mean spacing from psi) or "regular".
+    wall_layout: "random" (glued spheres at random, mean spacing from psi), "regular"
+                 (hexagonal) or "square".
     stresses:    whether the dumps carry what stress profiles need.
+    mu_wall:     friction of the contacts between flowing and wall spheres (default: mu, as
+                 every contact); Eq. 11 treats wall collisions as smooth.
+    psi_convention: how the array realises psi (PSI_CONVENTIONS; default "density"; the
+                 random layout has only "density").
+    wall_length: length of the walls in the flow direction x, d (default: the nearly square
+                 cell of the wall area); the cell is then wall_area / wall_length wide in z.
     """
 
     wall_area: float = 100.0
@@ -115,6 +130,9 @@ class DemSettings:
     max_time: float = 2000.0
     wall_layout: str = "random"
     stresses: bool = True
+    mu_wall: float | None = None
+    psi_convention: str | None = None
+    wall_length: float | None = None
 
     def validate(self, where: str = "") -> "DemSettings":
         w = f"{where}[dem]" if where else "[dem]"
@@ -129,6 +147,20 @@ class DemSettings:
             raise ParameterError("wall_layout", self.wall_layout, f"must be one of {', '.join(WALL_LAYOUTS)}", w)
         if not isinstance(self.stresses, bool):
             raise ParameterError("stresses", self.stresses, "must be true or false", w)
+        if self.mu_wall is not None:
+            _check_range("mu_wall", self.mu_wall, 0, None, lo_open=False, where=w)
+        if self.psi_convention is not None:
+            if self.psi_convention not in PSI_CONVENTIONS:
+                raise ParameterError("psi_convention", self.psi_convention,
+                                     f"must be one of {', '.join(PSI_CONVENTIONS)}", w)
+            if self.wall_layout == "random" and self.psi_convention != "density":
+                raise ParameterError("psi_convention", self.psi_convention, "a random wall array realises psi "
+                                     "by its density only (use wall_layout = 'regular' or 'square')", w)
+        if self.wall_length is not None:
+            _check_range("wall_length", self.wall_length, 0, None, where=w)
+            if self.wall_length * self.wall_length > 25 * self.wall_area:
+                raise ParameterError("wall_length", self.wall_length, "must be at most 5 (wall_area)^(1/2) "
+                                     "(the wall would be narrower than a fifth of its length)", w)
         return self
 
 
@@ -258,7 +290,8 @@ class Scene:
         d = {"case": self.case, "U": self.U, "e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s,
              "mu": self.mu, "psi": self.psi, "H": self.H}
         if self.dem is not None:
-            d["dem"] = dataclasses.asdict(self.dem)
+            d["dem"] = {k: v for k, v in dataclasses.asdict(self.dem).items()
+                        if not (k in OPTIONAL_DEM_KEYS and v is None)}
         return {k: v for k, v in d.items() if v is not None}
 
     def to_dict(self) -> dict:
@@ -328,7 +361,7 @@ def _dem_from_mapping(data: Mapping, where: str) -> DemSettings:
         if key not in names:
             raise ParameterError(key, data[key], f"unknown DEM setting; allowed: {', '.join(sorted(names))}", w)
     values = dict(data)
-    for key in ("wall_area", "stiffness", "timestep", "target_se", "max_time"):
+    for key in ("wall_area", "stiffness", "timestep", "target_se", "max_time", "mu_wall", "wall_length"):
         if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
             values[key] = float(values[key])
     return DemSettings(**values).validate(where)
