@@ -217,7 +217,10 @@ def cmd_compare(args) -> int:
     (out / "comparison.json").write_text(to_json([c.to_dict() for c in comps]) + "\n")
     written += [str(out / "comparison.md"), str(out / "comparison.json")]
     if args.json:
-        print(to_json({"runs": [c.to_dict() for c in comps], "files": written, "ok": all(c.ok for c in comps)}))
+        obj = {"runs": [c.to_dict() for c in comps], "files": written, "ok": all(c.ok for c in comps)}
+        if len(comps) == 1:   # one run: its walls and energy blocks at the top (the contract of issue 11)
+            obj.update(walls=comps[0].walls, energy=comps[0].energy)
+        print(to_json(obj))
     else:
         print(md)
         print("wrote " + ", ".join(written))

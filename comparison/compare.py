@@ -52,6 +52,10 @@ class Comparison:
     profiles: dict = field(repr=False)
     mapping: dict = field(default_factory=dict)
     name: str = ""
+    #: the boundary measured at each wall and the energy balance (comparison.walls), when the
+    #: run has what they need; else {"unavailable": why}
+    walls: dict = field(default_factory=dict)
+    energy: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -60,7 +64,7 @@ class Comparison:
     def to_dict(self) -> dict:
         return {"name": self.name, "scene": self.scene.to_dict() if hasattr(self.scene, "to_dict") else str(self.scene),
                 "U": self.U, "dem": self.dem, "theory": self.theory, "rows": self.rows,
-                "mapping": self.mapping, "ok": self.ok}
+                "mapping": self.mapping, "ok": self.ok, "walls": self.walls, "energy": self.energy}
 
     def markdown(self) -> str:
         return markdown_table([self])
@@ -242,8 +246,9 @@ def plot_runs(comparisons, curves=None, axes=None):
 
 
 def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, core_margin=CORE_MARGIN,
-                solve_kwargs=None, **extract_kwargs) -> Comparison:
-    """Extract (unless ``profiles`` given), solve the run's scene, and compare."""
+                solve_kwargs=None, walls: bool = True, **extract_kwargs) -> Comparison:
+    """Extract (unless ``profiles`` given), solve the run's scene, and compare; with ``walls``
+    also measure the boundary and the energy balance (:mod:`comparison.walls`)."""
     from .extract import extract_run
     from .runfolder import RunFolder
 
@@ -268,10 +273,18 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     sp = rf.summary.get("stress_ratio")
     lower = [q for q, est in (("s/p", sp), ("delta/d", gap))
              if isinstance(est, dict) and est.get("se_reliable") is False]
-    return compare(profiles, solution, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U,
-                   stress_ratio=sr if sr[0] is not None else None, wall_offset=wall_offset,
-                   core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
-                   lower_bounds=lower)
+    c = compare(profiles, solution, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U,
+                stress_ratio=sr if sr[0] is not None else None, wall_offset=wall_offset,
+                core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
+                lower_bounds=lower)
+    if walls:
+        from . import walls as walls_mod
+
+        try:
+            c.walls, c.energy = walls_mod.measure(rf, profiles, c, solution)
+        except ParameterError as exc:   # a run without contacts or spins: say so, compare the rest
+            c.walls = c.energy = {"unavailable": str(exc)}
+    return c
 
 
 def to_json(obj) -> str:

@@ -50,6 +50,7 @@ CONVENTIONS = {
     "scaled_unwrapped": ("xsu", "ysu", "zsu"),
 }
 VELOCITY = ("vx", "vy", "vz")
+SPIN = ("omegax", "omegay", "omegaz")
 
 
 @dataclass
@@ -58,7 +59,8 @@ class Frame:
 
     index: 0-based frame index in its file; step: LAMMPS timestep; time: step*dt or None;
     lo, hi: box bounds (3,); periodic: (3,) bools from the boundary flags; ids, types (int);
-    radius, mass, pos (N,3), vel (N,3).
+    radius, mass, pos (N,3), vel (N,3); omega (N,3) angular velocities when the dump has
+    ``omegax omegay omegaz``, else None.
     """
 
     index: int
@@ -73,6 +75,7 @@ class Frame:
     mass: np.ndarray
     pos: np.ndarray
     vel: np.ndarray
+    omega: np.ndarray | None = None
 
     @property
     def length(self) -> np.ndarray:
@@ -230,6 +233,9 @@ class LammpsDump:
                                  "density (a run folder's scene gives rho = 1)")
         wanted = ["id", *CONVENTIONS[self.convention], *VELOCITY]
         wanted += [c for c in ("type", "radius", "diameter", "mass") if c in cols]
+        self.has_spin = all(c in cols for c in SPIN)
+        if self.has_spin:
+            wanted += list(SPIN)
         self._wanted = wanted
         self._n_frames = None
 
@@ -331,7 +337,8 @@ class LammpsDump:
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and np.all(radius > 0) and np.all(mass > 0)):
             raise DumpError(self.path, index, "non-finite positions or velocities, or a radius or mass <= 0", step)
         time = None if self.dt is None else step * self.dt
-        return Frame(index, step, time, lo, hi, periodic, ids, types, radius, mass, pos, vel)
+        omega = np.column_stack([d[c] for c in SPIN]).astype(float) if self.has_spin else None
+        return Frame(index, step, time, lo, hi, periodic, ids, types, radius, mass, pos, vel, omega)
 
 
 def count_frames(path) -> int:
@@ -361,7 +368,8 @@ def _int_or_none(text):
 @dataclass
 class ContactFrame:
     """One frame of a contact dump: ids of the pair, force on the first from the second,
-    and the branch vector (first centre minus second) when the dump carries it."""
+    and the branch vector (first centre minus second) when the dump carries it; ``parts``
+    holds the normal and tangential forces apart when the dump gives them apart."""
 
     index: int
     step: int
@@ -369,6 +377,7 @@ class ContactFrame:
     id2: np.ndarray
     force: np.ndarray
     branch: np.ndarray | None
+    parts: tuple | None = None
 
 
 _ID1 = ("id1", "patom1", "atom1", "i")
@@ -467,8 +476,9 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
             branch = data[:, spec["branch"]] if spec["branch"] is not None else None
             if not np.all(np.isfinite(data)):
                 raise DumpError(path, index, "non-finite numbers", step)
+            parts = tuple(data[:, cols] for cols in spec["force"]) if len(spec["force"]) == 2 else None
             yield ContactFrame(index, step, data[:, spec["id1"]].astype(np.int64),
-                               data[:, spec["id2"]].astype(np.int64), force, branch)
+                               data[:, spec["id2"]].astype(np.int64), force, branch, parts)
             index += 1
 
 

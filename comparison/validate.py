@@ -553,6 +553,7 @@ def _fmt(x, spec=".4g"):
 
 def render_report(chain) -> str:
     from .compare import TOLERANCES, markdown_table
+    from .walls import markdown as walls_markdown
 
     s, summ, comp = chain.scene, chain.summary, chain.comparison
     theory = json.loads((chain.out / "theory.json").read_text())["summary"]
@@ -590,7 +591,8 @@ def render_report(chain) -> str:
               f"{_fmt(comp['dem'].get('holdup_outside'), '.3f')}.", "", "Regime of the DEM run:", ""]
     for k, v in summ["regime"].items():
         lines.append(f"- {k}: {v}")
-    lines += ["", "## Figures", "", "![profiles](profiles.png)", "", "![s/p and delta against U](sweep.png)", "",
+    lines += [""] + walls_markdown(comp.get("walls"), comp.get("energy"))
+    lines += ["## Figures", "", "![profiles](profiles.png)", "", "![s/p and delta against U](sweep.png)", "",
               "## Time in each stage", "",
               "Wall time, and CPU time of the harness and of LAMMPS (all MPI ranks): on an otherwise idle machine "
               "the wall time of the run stage is about its CPU time divided by the ranks.", "",
