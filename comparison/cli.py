@@ -91,9 +91,10 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
-    from . import bands
+    from . import bands, decompose
 
     bands.register(subparsers)
+    decompose.register(subparsers)
 
 
 # ---------------------------------------------------------------------- extract

@@ -1,0 +1,65 @@
+"""`shearband decompose`: the four solutions against the DEM and the split of the gap."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from comparison import decompose as D
+from comparison.extract import extract_run
+from comparison.runfolder import RunFolder
+from theory import solve_scene
+from theory.cli import main
+
+RUN = Path(__file__).parent / "data" / "comparison" / "run"
+
+
+def _theory_walls(sol):
+    """The slip and the flux into the flow of a solution at its own walls."""
+    return (sol.slip_bottom, sol.slip_top), (float(sol.Q[0]), -float(sol.Q[-1]))
+
+
+def test_imposing_the_theorys_own_walls_changes_nothing(monkeypatch):
+    # with the paper's own slip and flux imposed, (c) must be (a): the walls' share of every
+    # gap is zero and the bulk's is all of it
+    rf = RunFolder.open(RUN)
+    own = _theory_walls(solve_scene(rf.scene))
+    monkeypatch.setattr(D, "measured_walls", lambda comparison, slip="contact": own)
+    d = D.decompose_run(rf, profiles=extract_run(rf, bin_width=0.25))
+    a, c = d["variants"]["paper"], d["variants"]["paper + DEM walls"]
+    assert c["s/p"] == pytest.approx(a["s/p"], rel=1e-8)
+    assert c["delta/d"] == pytest.approx(a["delta/d"], rel=1e-8)
+    for q, x in d["split"]["paper"].items():
+        assert x["walls_share"] == pytest.approx(0.0, abs=1e-6), q
+        assert x["bulk_share"] == pytest.approx(1.0, abs=1e-6), q
+    # without a model file the calibrated bulk is not available, not invented
+    for name in ("calibrated", "calibrated + DEM walls"):
+        assert d["variants"][name]["available"] is False and "model file" in d["variants"][name]["why"]
+    assert "calibrated" not in d["split"]
+    md = D.markdown([d])
+    assert "not available" in md and "| paper | s/p |" in md
+
+
+def test_split_by_hand():
+    d = {"dem": {"s/p": 0.40, "delta/d": 9.0},
+         "variants": {"paper": {"available": True, "s/p": 0.30, "delta/d": 10.0,
+                                "distance": {q: 0.2 for q in D.QUANTITIES}},
+                      "paper + DEM walls": {"available": True, "s/p": 0.35, "delta/d": 9.5,
+                                            "distance": {q: 0.05 for q in D.QUANTITIES}},
+                      "calibrated": {"available": False}, "calibrated + DEM walls": {"available": False}}}
+    s = D._split(d)["paper"]
+    # s/p gap -0.10 of which the DEM walls remove 0.05: half the walls', half the bulk's
+    assert s["s/p"]["walls_share"] == pytest.approx(0.5) and s["s/p"]["bulk_share"] == pytest.approx(0.5)
+    assert s["delta/d"]["gap"] == pytest.approx(1.0) and s["delta/d"]["walls_share"] == pytest.approx(0.5)
+    assert s["u/U (core)"]["walls_share"] == pytest.approx(0.75)
+
+
+def test_a_run_without_measured_walls_is_one_line_exit_2(tmp_path, capsys):
+    # the fixture's dump has no spins, so its frictional walls cannot be measured
+    rc = main(["decompose", str(RUN), "--out", str(tmp_path)])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "walls" in err[0]
