@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -668,38 +669,53 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     Ug = np.array([r["U"] for r in rows])
     runs = res["runs"]
     U = np.array([m["U"] for m in runs])
-    fig = plt.figure(figsize=(12, 8))
-    gs = fig.add_gridspec(2, 3, height_ratios=(1.2, 1))
-    a = fig.add_subplot(gs[0, :2])
+    # one message per panel; every legend below its panel, clear of the data
+    fig = plt.figure(figsize=(13, 9.5))
+    gs = fig.add_gridspec(2, 3, height_ratios=(1.15, 1))
+    top_gs = gs[0, :].subgridspec(1, 2, wspace=0.18)
+    a, b = fig.add_subplot(top_gs[0, 0]), fig.add_subplot(top_gs[0, 1])
     ax = {"sp": fig.add_subplot(gs[1, 0]), "nu": fig.add_subplot(gs[1, 1]), "rate": fig.add_subplot(gs[1, 2])}
     split = np.array([r["split"] for r in rows])
     marks = {"integral": "o", "u90": "s", "rate": "^", "nu": "v"}
+    top = 1.15 * max(max(m["delta"] for m in runs) / 2, 1.0)
     for k, d in enumerate(DEFINITIONS):
         a.errorbar(U * (1 + 0.02 * (k - 1.5)), [m["whole"]["band"][d] for m in runs],
                    yerr=[m["se"][f"band.{d}"] for m in runs], fmt=marks[d], color=f"C{k}", capsize=3,
-                   label=f"DEM, {d}")
-        a.plot(Ug, [r.get("definitions", {}).get(d, np.nan) if r["split"] else np.nan for r in rows], ":",
-               color=f"C{k}", lw=1, label=f"theory split profile, {d}")
+                   label=f"band: {d}")
     for k, key in enumerate(SHEARED):
         a.errorbar(U * (1 + 0.02 * (k + 2.5)), [m["whole"]["sheared"][key] / 2 for m in runs],
                    yerr=[m["se"][f"sheared.{key}"] / 2 for m in runs], fmt="D" if k == 0 else "P", color=f"C{k + 4}",
-                   capsize=3, label=f"DEM, half sheared width ({key.replace('_', ' ')})")
-        a.plot(Ug, [r.get("definitions", {}).get(f"half_{key}", np.nan) if r["split"] else np.nan for r in rows],
-               ":", color=f"C{k + 4}", lw=1, label=f"theory split profile, half sheared width "
-               f"({key.replace('_', ' ')})")
-    a.plot(Ug[split], [r["be_band"] for r in rows if r["split"]], "k-", lw=2, label="theory BE band at U/2")
+                   capsize=3, label=f"half sheared width ({key.replace('_', ' ')})")
+    a.plot(U, [m["delta"] / 2 for m in runs], "kx", ms=8, label="DEM half gap")
     a.plot(Ug, [r["bb_delta"] / 2 for r in rows], "k--", lw=1, label="theory BB half gap")
-    a.plot(U, [m["delta"] / 2 for m in runs], "kx", label="DEM half gap")
-    top = 1.15 * max(max(m["delta"] for m in runs) / 2, 1.0)
-    for sl, ls in zip(PAPER_BE_SLOPES, ("-.", (0, (5, 2, 1, 2, 1, 2)))):
-        a.plot(Ug, np.minimum(sl * Ug / 2, 10 * top), linestyle=ls, color="0.5", lw=1, label=f"paper: slope {sl:g} in U/2")
-    a.axvline(th["U_split"], color="0.7", lw=0.8)
-    a.text(th["U_split"], 0.02 * top, " U_split", fontsize=7, color="0.5")
     a.set_ylim(0, top)
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
     a.set_ylabel("band thickness / d (each wall)")
-    a.set_title(f"BB, H = {th['H']:g}: DEM bands beside the theory's BE bands at U/2", fontsize=9)
-    a.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    a.set_title(f"DEM, BB H = {th['H']:g}: each wall's band by definition, against half the gap", fontsize=9)
+    a.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
+    # the theory: a bed and two BE bands (the six definitions of its split profile as one range)
+    defs = [[r.get("definitions", {}).get(d, np.nan) if r["split"] else np.nan for r in rows] for d in DEFINITIONS]
+    defs += [[r.get("definitions", {}).get(f"half_{key}", np.nan) if r["split"] else np.nan for r in rows]
+             for key in SHEARED]
+    defs = np.array(defs, dtype=float)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        lo, hi = np.nanmin(defs, axis=0), np.nanmax(defs, axis=0)
+    b.fill_between(Ug, lo, hi, color="0.8", label="theory split profile: range of the six definitions")
+    b.plot(Ug[split], [r["be_band"] for r in rows if r["split"]], "k-", lw=2, label="theory BE band at U/2")
+    b.plot(Ug, [r["bb_delta"] / 2 for r in rows], "k--", lw=1, label="theory BB half gap")
+    for sl, ls in zip(PAPER_BE_SLOPES, ("-.", (0, (5, 2, 1, 2, 1, 2)))):
+        b.plot(Ug, np.minimum(sl * Ug / 2, 10 * top), linestyle=ls, color="0.5", lw=1, label=f"paper: slope {sl:g} in U/2")
+    b.axvline(th["U_split"], color="0.7", lw=0.8)
+    b.text(th["U_split"], 0.02 * top, " U_split", fontsize=7, color="0.5")
+    b.set_ylim(0, top)
+    b.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    b.set_title("theory: a central bed and two BE bands (where U < U_split)", fontsize=9)
+    b.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
+
+    def below(axis):
+        axis.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
+
     a = ax["sp"]
     a.errorbar(U, [m["stress_ratio"] for m in runs], yerr=[m["stress_ratio_se"] or 0 for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM")
@@ -707,25 +723,25 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     a.plot(Ug, [r["bb_stress_ratio"] for r in rows], "k--", label="theory BB (no bed)")
     a.axhline(th["plateau"], color="0.6", ls=":", label="theory rate-independent plateau")
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_ylabel("s/p")
-    a.legend(fontsize=6)
+    a.set_title("s/p: the DEM against the theory's two branches", fontsize=9)
+    below(a)
     a = ax["nu"]
     a.errorbar(U, [m["whole"]["nu_centre"] for m in runs], yerr=[m["se"]["nu_centre"] for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM centre")
     a.plot(Ug, [r["bb_centre_nu"] for r in rows], "k--", label="theory BB centre")
     a.axhline(th["nu_bed"], color="C3", ls=":", label="nu_bed = 0.99 nu_s")
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_ylabel(r"$\nu$ at the centre")
-    a.legend(fontsize=6)
+    a.set_title(r"$\nu$ at the centre, against the bed's", fontsize=9)
+    below(a)
     a = ax["rate"]
     a.errorbar(U, [m["whole"]["rate_ratio"] for m in runs], yerr=[m["se"]["rate_ratio"] for m in runs], fmt="o",
                color="C0", capsize=3, label="DEM")
     a.plot(Ug, [r.get("rate_ratio", np.nan) for r in rows], "k-", label="theory (its branch)")
     a.axhline(BED_RATE_FRACTION, color="C3", ls=":", label="bed criterion of gather")
     a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_ylabel("centre shear rate / mean rate")
-    a.legend(fontsize=7)
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.95, hspace=0.3, wspace=0.3)
+    a.set_title("centre shear rate / mean rate (a bed: about 0)", fontsize=9)
+    below(a)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.14, top=0.96, hspace=0.62, wspace=0.25)
     fig.savefig(path_bands, dpi=90)
     plt.close(fig)
 
