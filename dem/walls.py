@@ -343,12 +343,15 @@ def check_bumpiness(psi: float, layout: str, where: str = "", convention: str | 
 
 def _hex_cell_of_length(n_target: float, area: float, length: float):
     """(nx, nz, Lx, Lz) of the hexagonal cell of exactly the given area with about n_target
-    sites (within 5 %) and a length Lx in x as near the given length as whole rows allow."""
+    sites (within 5 %) and a length Lx in x of at least the given length, as near it as whole
+    rows allow."""
     best = None
     for nz in range(2, 400, 2):  # even rows: periodic in z
         for nx in {max(1, math.floor(n_target / nz)), max(1, math.ceil(n_target / nz))}:
             a = math.sqrt(2.0 * area / (math.sqrt(3.0) * nx * nz))
-            score = abs(nx * a - length) / length + (0 if abs(nx * nz - n_target) <= 0.05 * n_target else 10)
+            short = nx * a < length * (1 - 1e-12)
+            score = abs(nx * a - length) / length + (5 if short else 0) + \
+                (0 if abs(nx * nz - n_target) <= 0.05 * n_target else 10)
             if best is None or score < best[0]:
                 best = (score, nx, nz, nx * a, nz * a * math.sqrt(3.0) / 2.0)
     _, nx, nz, Lx, Lz = best
@@ -362,7 +365,7 @@ def lattice_array(psi: float, layout: str, convention: str, area: float, length:
     a = lattice_spacing(psi, layout, convention)
     step_z = a * math.sqrt(3.0) / 2.0 if layout == "regular" else a
     Lx_t = length if length is not None else math.sqrt(area)
-    nx = max(1, round(Lx_t / a))
+    nx = max(1, math.ceil(Lx_t / a - 1e-9) if length is not None else round(Lx_t / a))
     nz = max(2, round(area / Lx_t / step_z))
     if layout == "regular":
         nz += nz % 2  # even rows: periodic in z

@@ -111,12 +111,13 @@ def test_impossible_conventions_are_refused():
 
 
 def test_wall_length_sets_the_flow_direction():
-    # whole rows of a hexagonal array: the nearest length is within one lattice step
+    # whole rows of a hexagonal array: at least the length asked for, within two lattice steps
     # (1.52 d at psi = pi/4 by density), on exactly the wall area, with the density within 5 %
     step = math.sqrt(2.0 / (math.sqrt(3.0) * W.density_from_psi(math.pi / 4)))
     for layout, area, length in (("random", 100.0, 12.0), ("regular", 64.0, 12.0), ("regular", 100.0, 10.0)):
         bottom, _ = W.build_walls(math.pi / 4, area, layout, seed=5, length=length)
-        assert abs(bottom.Lx - length) < step and bottom.Lx * bottom.Lz == pytest.approx(area, rel=1e-12)
+        # (100 d^2: 48-52 spheres in whole even rows give 9.3 or 12.4 d, nothing between)
+        assert length <= bottom.Lx < length + 2 * step and bottom.Lx * bottom.Lz == pytest.approx(area, rel=1e-12)
         assert abs(bottom.density - 0.5) <= 0.05 * 0.5 and bottom.largest_hole() < W.HOLE_MAX
     square, _ = W.build_walls(math.pi / 4, 100.0, "square", seed=5, convention="resting", length=12.0)
     assert square.Lx == pytest.approx(12.0)

@@ -118,8 +118,10 @@ class DemSettings:
                  every contact); Eq. 11 treats wall collisions as smooth.
     psi_convention: how the array realises psi (PSI_CONVENTIONS; default "density"; the
                  random layout has only "density").
-    wall_length: length of the walls in the flow direction x, d (default: the nearly square
-                 cell of the wall area); the cell is then wall_area / wall_length wide in z.
+    wall_length: least length of the walls in the flow direction x, d (default: the nearly
+                 square cell of the wall area); the cell is then about wall_area / wall_length
+                 wide in z (whole even rows with the density within 5 %: Lx can exceed it by
+                 up to two lattice steps).
     """
 
     wall_area: float = 100.0
