@@ -293,6 +293,13 @@ def measure(rf, profiles, comparison, solution=None, model=None, progress=None) 
     sol_flux = {}
     if solution is not None and getattr(solution, "Q", None) is not None and len(solution.Q):
         sol_flux = {"bottom": float(solution.Q[0]), "top": -float(solution.Q[-1])}
+    sol_layer = {}
+    if solution is not None and getattr(solution, "converged", False):
+        dth = float(solution.thickness)
+        for w, (lo, hi) in (("bottom", (0.0, FIRST_LAYER)), ("top", (dth - FIRST_LAYER, dth))):
+            pr = solution.profile(np.linspace(lo, hi, 21))
+            sol_layer[w] = {"nu": float(np.mean(pr["nu"])), "T": float(np.mean(pr["T"])),
+                            "shear_stress": float(solution.stress_ratio), "normal_stress": 1.0}
     walls = {}
     for w in WALLS:
         s_mean, s_se = forces[f"shear_{w}"]
@@ -316,6 +323,8 @@ def measure(rf, profiles, comparison, solution=None, model=None, progress=None) 
             "theory_slip_at_nu": th.get("slip_at_nu"), "theory_energy_flux_at_nu": th.get("energy_flux_at_nu"),
             "solution_slip": float(getattr(solution, f"slip_{w}", math.nan)) if solution is not None else None,
             "solution_energy_flux": sol_flux.get(w),
+            "solution_first_layer": sol_layer.get(w),
+            "solution_shear_stress": float(solution.stress_ratio) if solution is not None else None,
         }
     P, P_se = forces["power_in"]
     Dt, Dt_se = mean["D_total"], se["D_total"]
@@ -374,6 +383,11 @@ def markdown(walls: dict | None, energy: dict | None) -> list[str]:
             b, t = (b or {}).get(sub), (t or {}).get(sub)
         eq = f"{_m(walls['bottom'].get(th))} / {_m(walls['top'].get(th))}" if th else ""
         so = f"{_m(walls['bottom'].get(sol))} / {_m(walls['top'].get(sol))}" if sol else ""
+        if key == "first_layer":
+            sb, st = (walls[w].get("solution_first_layer") or {} for w in WALLS)
+            so = f"{_m(sb.get(sub))} / {_m(st.get(sub))}"
+        elif key == "shear_stress":
+            so = _m(walls["bottom"].get("solution_shear_stress"))
         lines.append(f"| {label} | {_m(b)} | {_m(t)} | {eq} | {so} |")
     lines += ["", "Units d, rho, p: velocities in (p/rho)^1/2, stresses in p, energy rates in p (p/rho)^1/2 "
               "per unit wall area. First layer: the profile bins within 1 d of the theory's boundary plane.", ""]
