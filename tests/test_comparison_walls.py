@@ -110,6 +110,8 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path):
     scene = Scene.load(tmp_path / "s.toml")
     summary = run(scene, tmp_path / "runs", np=1, progress=False)
     folder = tmp_path / "runs" / next(p.name for p in (tmp_path / "runs").iterdir())
+    psis = summary["walls"]["psi_by_convention"]["bottom"]
+    assert set(psis) >= {"density", "spacing", "resting"} and psis["density"] == pytest.approx(math.pi / 4, abs=0.02)
     c = compare_run(folder, reader="numpy")
     e = c.energy
     assert e["frames"] >= 50
