@@ -11,8 +11,8 @@ For each run folder four solutions of the theory are set against the DEM:
 Without a model file (b) and (d) are reported as not available.  Each row gives s/p, delta/d
 and the RMS differences of the core profiles (nu, u/U, T^1/2) against the DEM, as
 :func:`comparison.compare.compare` measures them.  The split of the s/p gap of the paper's
-theory, ``gap(a) = s/p(a) - s/p(DEM)``: the walls' part is what imposing the DEM's walls
-removes, ``(s/p(a) - s/p(c)) / gap(a)``; the bulk's part is what remains, ``gap(c)/gap(a)``
+theory, ``gap(a) = s/p(DEM) - s/p(a)``: the walls' part is what imposing the DEM's walls
+removes, ``(gap(a) - gap(c)) / gap(a)``; the bulk's part is what remains, ``gap(c)/gap(a)``
 (and likewise for the profiles' RMS differences).  With a calibrated bulk, (b) and (d) split
 its gap the same way.
 
@@ -119,10 +119,8 @@ def _split(d: dict) -> dict:
             continue
         r = {}
         for q in QUANTITIES:
-            if q == "s/p":
-                ga, gc = a["s/p"] - d["dem"]["s/p"], c["s/p"] - d["dem"]["s/p"]
-            elif q == "delta/d":
-                ga, gc = a["delta/d"] - d["dem"]["delta/d"], c["delta/d"] - d["dem"]["delta/d"]
+            if q in ("s/p", "delta/d"):   # DEM - theory, the sign of compare's errors
+                ga, gc = d["dem"][q] - a[q], d["dem"][q] - c[q]
             else:
                 ga, gc = a["distance"][q], c["distance"][q]
             ok = ga is not None and gc is not None and math.isfinite(ga) and math.isfinite(gc) and ga != 0
@@ -229,6 +227,42 @@ def plot(d: dict, path) -> None:
     plt.close(fig)
 
 
+def plot_gaps(results: list, path) -> None:
+    """The s/p error of each variant against 1/H, runs grouped by mu and psi: a wall error falls
+    with H, a bulk error does not."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    groups = sorted({(d["mu"], round(d["psi"], 6)) for d in results})
+    for ax, variants, title in ((axes[0], ("paper", "paper + DEM walls"), "paper bulk"),
+                                (axes[1], ("calibrated", "calibrated + DEM walls"), "calibrated bulk")):
+        for k, (mu, psi) in enumerate(groups):
+            runs = sorted((d for d in results if (d["mu"], round(d["psi"], 6)) == (mu, psi)), key=lambda d: d["H"])
+            for name in variants:
+                pts = [(1.0 / d["H"], 100 * d["variants"][name]["distance"]["s/p"]) for d in runs
+                       if d["variants"][name].get("available")]
+                if not pts:
+                    continue
+                x, y = zip(*pts)
+                ax.plot(x, y, ("o-" if name in ("paper", "calibrated") else "s--"), color=f"C{k}",
+                        label=f"mu = {mu:g}, psi = {math.degrees(psi):.0f} deg: "
+                              f"{'Eqs. 11-12' if name in ('paper', 'calibrated') else 'DEM walls'}")
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.set_xlabel("1/H")
+        ax.set_title(f"{title}: s/p error against 1/H", fontsize=9)
+        if ax.lines[1:]:
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
+        else:
+            ax.text(0.5, 0.5, "not available (no model file)", ha="center", transform=ax.transAxes, color="0.5")
+    axes[0].set_ylabel("(DEM - theory)/theory of s/p, %")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
                               "(four solutions against the DEM)")
@@ -266,6 +300,9 @@ def cmd_decompose(args) -> int:
         f = out / f"decomposition-{d['run']}.png"
         plot(d, f)
         files.append(str(f))
+    if len(results) > 1:
+        plot_gaps(results, out / "decomposition-gaps.png")
+        files.append(str(out / "decomposition-gaps.png"))
     md = "# Bulk or walls: the theory-DEM gap split\n\n" + markdown(results)
     (out / "decomposition.md").write_text(md)
     (out / "decomposition.json").write_text(to_json(results) + "\n")

@@ -51,9 +51,9 @@ def test_split_by_hand():
                                             "distance": {q: 0.05 for q in D.QUANTITIES}},
                       "calibrated": {"available": False}, "calibrated + DEM walls": {"available": False}}}
     s = D._split(d)["paper"]
-    # s/p gap -0.10 of which the DEM walls remove 0.05: half the walls', half the bulk's
+    # s/p gap (DEM - theory) 0.10 of which the DEM walls remove 0.05: half the walls', half the bulk's
     assert s["s/p"]["walls_share"] == pytest.approx(0.5) and s["s/p"]["bulk_share"] == pytest.approx(0.5)
-    assert s["delta/d"]["gap"] == pytest.approx(1.0) and s["delta/d"]["walls_share"] == pytest.approx(0.5)
+    assert s["delta/d"]["gap"] == pytest.approx(-1.0) and s["delta/d"]["walls_share"] == pytest.approx(0.5)
     assert s["u/U (core)"]["walls_share"] == pytest.approx(0.75)
 
 
