@@ -3,6 +3,7 @@ Eqs. 11-12 at the DEM's own state, and the energy balance of a real short run.""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -98,7 +99,7 @@ target_se = 0.001
 
 @pytest.mark.dem
 @pytest.mark.slow
-def test_energy_balance_closes_on_a_real_short_run(tmp_path):
+def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
     """A run of 125 spheres, 60 frames of production.  The contact estimate scatters a lot from
     frame to frame (a rate summed over a few hundred contacts, and the tangential springs'
     stored energy): 20 frames of 80 spheres leave the closure +-13 %, hence the length."""
@@ -126,3 +127,15 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path):
         assert b["dissipation"]["mean"] > 0 and b["slip"]["se"] > 0
         assert b["energy_flux"]["mean"] == pytest.approx(
             b["shear_stress"]["mean"] * b["slip"]["mean"] - b["dissipation"]["mean"], rel=1e-12)
+    # the contract other tools read: compare --json carries walls and energy at the top
+    from theory.cli import main
+
+    capsys.readouterr()
+    assert main(["compare", str(folder), "--out", str(tmp_path / "cmp"), "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    for w in ("bottom", "top"):
+        for k in ("slip", "energy_flux", "dissipation"):
+            assert set(js["walls"][w][k]) == {"mean", "se"}
+        assert isinstance(js["walls"][w]["theory_slip"], float) and isinstance(js["walls"][w]["theory_energy_flux"], float)
+    assert set(js["energy"]["power_in"]) == {"mean", "se"} and set(js["energy"]["dissipation_total"]) == {"mean", "se"}
+    assert js["energy"]["closure"] == pytest.approx(e["closure"], rel=1e-9)
