@@ -79,7 +79,8 @@ def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_n
            "dem": {"s/p": base.dem["stress_ratio"], "s/p_se": base.dem["stress_ratio_se"],
                    "delta/d": base.dem["thickness"]},
            "walls_imposed": {"slip": list(slips), "energy_flux": list(flux)},
-           "energy_closure": base.energy.get("closure"), "variants": {}, "profiles": {}}
+           "energy_closure": base.energy.get("closure"), "energy_closure_se": base.energy.get("closure_se"),
+           "variants": {}, "profiles": {}}
     out["profiles"]["DEM"] = {k: np.asarray(v).tolist() for k, v in base.profiles.items()
                               if not k.startswith("theory_")}
     for name in VARIANTS:
