@@ -24,11 +24,10 @@ and Q_B = s u_slip - D_wall.
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.fileio import atomic_write, make_folder, save_figure
 
 VARIANTS = ("paper", "calibrated", "paper + DEM walls", "calibrated + DEM walls")
 QUANTITIES = ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)")
@@ -224,8 +223,7 @@ def plot(d: dict, path) -> None:
                ncol=len(handles), fontsize=8, frameon=False, bbox_to_anchor=(0.5, -0.02))
     fig.suptitle(f"{d['run']}: is the gap the bulk's or the walls'?", fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_gaps(results: list, path) -> None:
@@ -260,8 +258,7 @@ def plot_gaps(results: list, path) -> None:
             ax.text(0.5, 0.5, "not available (no model file)", ha="center", transform=ax.transAxes, color="0.5")
     axes[0].set_ylabel("(DEM - theory)/theory of s/p, %")
     fig.tight_layout()
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def register(subparsers) -> None:
@@ -290,8 +287,7 @@ def cmd_decompose(args) -> int:
         for rf in folders:
             spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
         model, model_name = spec.model(), str(args.model)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(args.out)
     results = []
     for k, rf in enumerate(folders, 1):
         print(f"[{k}/{len(folders)}] {rf.path.name} ...", flush=True)
@@ -305,8 +301,8 @@ def cmd_decompose(args) -> int:
         plot_gaps(results, out / "decomposition-gaps.png")
         files.append(str(out / "decomposition-gaps.png"))
     md = "# Bulk or walls: the theory-DEM gap split\n\n" + markdown(results)
-    (out / "decomposition.md").write_text(md)
-    (out / "decomposition.json").write_text(to_json(results) + "\n")
+    atomic_write(out / "decomposition.md", md)
+    atomic_write(out / "decomposition.json", to_json(results) + "\n")
     files += [str(out / "decomposition.md"), str(out / "decomposition.json")]
     if args.json:
         print(to_json({"runs": results, "files": files}))
