@@ -77,8 +77,10 @@ def test_run_folder_contract(tiny_run):
     steps = [f[0] for f in frames]
     assert len(frames) >= 5
     assert set(np.diff(steps)) == {s["timestep_between_frames"]}
+    # (RUNFOLDER.md: the spins too where a contact has friction, as here, mu = 0.5)
+    spins = ["omegax", "omegay", "omegaz"] if scene.mu else []
     for step, cols, rows in frames:
-        assert cols == ["id", "type", "radius", "mass", "x", "y", "z", "vx", "vy", "vz"]
+        assert cols == ["id", "type", "radius", "mass", "x", "y", "z", "vx", "vy", "vz"] + spins
         assert len(rows) == n_atoms
         ids = [int(r[0]) for r in rows]
         assert ids == sorted(ids)
