@@ -2,14 +2,20 @@
 
     python benchmarks/bench_theory.py [--out out/bench] [--quick]
 
-1. Work-precision: time per solve and relative error in s/p and delta against a tight
-   reference (tol 1e-13, refined mesh), at several tolerances, for representative points.
-2. The full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for H = 5, 10, 50;
-   30 values of U in [0.1, 3] each) with theory.sweep (batched: continuation through anchors,
-   one stacked Newton iteration for the points between) and point by point (batch=False):
-   total time, and the largest error of any point against the reference.
-3. The same set with a plain scipy.integrate.solve_bvp transcription (theory/reference.py),
-   warm-started along U, at the same accuracy: total time and the speed ratio, from this run.
+1. Work-precision: the full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for
+   H = 5, 10, 50; 30 values of U in [0.1, 3] each) with theory.sweep (batched: continuation
+   through anchors, one stacked Newton iteration for the points between) and point by point
+   (batch=False): total time and the largest error of any point against a tight reference
+   (tol 1e-13, point-by-point continuation), at several tolerances.
+2. Single cold solves, the cost a command-line user sees.
+3. Against two plain scipy.integrate.solve_bvp baselines, each warm-started along U (each
+   point from the previous one's mesh and solution), on the paper set (210 points) and on the
+   90-point set of EE, BE psi = pi/4 and BB H = 10: the transcription in the printed variables
+   (theory.reference.solve_reference) and the strong formulation in ln(1 - nu/nu_s)
+   (theory.reference.solve_log); each at the loosest of its tolerances that reaches 1e-8 in
+   s/p and delta on every point.  The collocation sweep and each baseline are timed
+   interleaved (sweep, baseline, sweep, ...), in CPU time of this process (time.process_time)
+   and in wall time, because the machine may be loaded; the ratio uses the CPU times.
 Single-threaded BLAS is forced so that "one core" holds.
 """
 
@@ -92,22 +98,30 @@ def single_points(tols):
     return rows
 
 
-def baseline(refs, tol):
-    """Plain solve_bvp along U, each point started from the previous one."""
-    m_cache = {}
-    t0 = time.perf_counter()
+SET_90 = ("EE", "BE psi=pi/4 mu=0.5", "BB H=10")
+BASELINES = {"printed": (reference.solve_reference, (1e-8, 1e-9)),
+             "log": (reference.solve_log, (2e-8, 1e-8, 5e-9))}
+
+
+def baseline(refs, tol, kind="printed", labels=None):
+    """Plain solve_bvp along U, each point started from the previous one; returns (cpu s, wall s,
+    worst errors (s/p, delta), points, failures)."""
+    fn = BASELINES[kind][0]
+    c0, t0 = time.process_time(), time.perf_counter()
     worst = [0.0, 0.0]
     npts = failed = 0
-    for label, (case, kw) in CURVES.items():
-        model = m_cache.setdefault(label, Model(epsilon=kw.get("epsilon", 0.53), nu_s=kw.get("nu_s", 0.587)))
+    for label in labels or CURVES:
+        case, kw = CURVES[label]
+        model = Model(epsilon=kw.get("epsilon", 0.53), nu_s=kw.get("nu_s", 0.587))
         guess = None
         for U, r in zip(U_SET, refs[label]):
             if not r.converged:
                 continue
             if guess is None:  # the first point from a coarse version of the answer, as a user with bvp4c would
                 guess = reference.guess_from(solve(case, U, tol=1e-4, **kw), n_mesh=21)
-            s, d, res = reference.solve_reference(case, U, model, psi=kw.get("psi", math.pi / 4), H=kw.get("H"),
-                                                  guess=guess, tol=tol)
+                if kind == "log":
+                    guess = reference.to_log_guess(guess, model)
+            s, d, res = fn(case, U, model, psi=kw.get("psi", math.pi / 4), H=kw.get("H"), guess=guess, tol=tol)
             npts += 1
             if res.status != 0:
                 failed += 1
@@ -116,7 +130,49 @@ def baseline(refs, tol):
             worst[0] = max(worst[0], abs(s / r.stress_ratio - 1))
             worst[1] = max(worst[1], abs(d / r.thickness - 1))
             guess = (res.x, res.y, res.p)
-    return time.perf_counter() - t0, worst, npts, failed
+    return time.process_time() - c0, time.perf_counter() - t0, worst, npts, failed
+
+
+def sweep_cost(tol, labels, repeat=3):
+    """Best CPU and wall time of theory.sweep over the curves ``labels``, and its worst errors."""
+    best_c = best_w = math.inf
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = {lab: sweep(CURVES[lab][0], U_SET, tol=tol, **CURVES[lab][1]) for lab in labels}
+        best_c, best_w = min(best_c, time.process_time() - c0), min(best_w, time.perf_counter() - t0)
+    return best_c, best_w, out
+
+
+def against_baselines(refs, tol, quick=False):
+    """Section 3: each baseline at the loosest tolerance reaching 1e-8, interleaved with the sweep."""
+    result = {}
+    for set_name, labels in (("90-point set", list(SET_90)), ("paper set", list(CURVES))):
+        n = len(labels) * len(U_SET)
+        print(f"\n   {set_name} ({len(labels)} curves x {len(U_SET)} U = {n} points), collocation at tol {tol:.0e}")
+        for kind, label in (("printed", "transcription in the printed variables"),
+                            ("log", "strong: ln(1 - nu/nu_s) variable")):
+            if quick and kind == "printed":
+                continue
+            for btol in BASELINES[kind][1]:
+                c_ours, w_ours, _ = sweep_cost(tol, labels)
+                c, w, worst, npts, failed = baseline(refs, btol, kind, labels)
+                c_ours2, w_ours2, _ = sweep_cost(tol, labels)
+                c_ours, w_ours = min(c_ours, c_ours2), min(w_ours, w_ours2)
+                reached = worst[0] < 1e-8 and worst[1] < 1e-8
+                print(f"   solve_bvp {label}, tol {btol:.0e}: CPU {c:.2f} s (wall {w:.2f} s) for {npts} points, "
+                      f"{failed} did not converge; max err of the others s/p {worst[0]:.1e}, delta {worst[1]:.1e}"
+                      f"{'' if reached else ' (not below 1e-8: tighter)'}")
+                if reached:
+                    ratio, ratio_wall = c / c_ours, w / w_ours
+                    print(f"     collocation sweep, interleaved: CPU {1e3 * c_ours:.1f} ms (wall {1e3 * w_ours:.1f} ms); "
+                          f"at equal accuracy (< 1e-8) the collocation is {ratio:.0f} times faster in CPU time "
+                          f"({ratio_wall:.0f} in wall time; target: at least 100)"
+                          + (f", and solve_bvp failed on {failed} points" if failed else ""))
+                    result[f"{set_name}, {kind}"] = {"tol": btol, "cpu_s": c, "wall_s": w, "points": npts,
+                                                     "err": worst, "ours_cpu_s": c_ours, "ours_wall_s": w_ours,
+                                                     "ratio_cpu": ratio, "ratio_wall": ratio_wall}
+                    break
+    return result
 
 
 def cli_cold_start():
@@ -158,14 +214,14 @@ def plot(rows_wp, rows_sp, path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="out/bench")
-    ap.add_argument("--quick", action="store_true", help="skip the solve_bvp baseline")
+    ap.add_argument("--quick", action="store_true", help="only the strong solve_bvp baseline")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     print("reference solutions (tol 1e-13) ...", flush=True)
     refs = references()
-    tols = [1e-4, 1e-6, 1e-8, 1e-9, 1e-10, 1e-12]
+    tols = [1e-4, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12]
     print(f"load average before timing: {os.getloadavg()[0]:.2f} (2 cores)")
     tables = {}
     for batch, title in ((True, "theory.sweep, batched (the default)"), (False, "point-by-point continuation")):
@@ -194,19 +250,10 @@ def main():
           f"nothing is compiled, so there is no first-call cost beyond imports")
 
     result = {"work_precision": wp, "work_precision_point_by_point": tables[False], "single": sp}
-    if not args.quick and best:
-        print("\n3. plain solve_bvp transcription along U, warm-started, same set")
-        for btol in (1e-8, 1e-9, 1e-10):
-            t, worst, n, failed = baseline(refs, btol)
-            print(f"   solve_bvp tol {btol:.0e}: {t:.2f} s for {n} points ({1e3 * t / n:.1f} ms/point), "
-                  f"{failed} did not converge; max err of the others s/p {worst[0]:.1e}, delta {worst[1]:.1e}")
-            if worst[0] < 1e-8 and worst[1] < 1e-8:
-                ratio = t / best["time_total_s"]
-                print(f"   at the same accuracy (< 1e-8): collocation is {ratio:.0f} times faster "
-                      f"(target: at least 100){'' if not failed else f', and solve_bvp failed on {failed} points'}")
-                result["baseline"] = {"tol": btol, "time_s": t, "points": n, "failed": failed, "err": worst,
-                                      "ratio": ratio}
-                break
+    if best:
+        print(f"\n3. plain solve_bvp, warm-started along U, against theory.sweep at tol {best['tol']:.0e}; "
+              f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+        result["baselines"] = against_baselines(refs, best["tol"], quick=args.quick)
     plot(wp, sp, out / "theory_work_precision.png")
     (out / "bench_theory.json").write_text(json.dumps(result, indent=1, default=float))
     print(f"\nwrote {out}/theory_work_precision.png and bench_theory.json")

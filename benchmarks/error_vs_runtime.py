@@ -4,10 +4,14 @@ states the recommended defaults that follow from them.
     python benchmarks/error_vs_runtime.py [--out out/error_vs_runtime] [--no-dem] [--no-theory]
                                           [--quick]
 
-Theory (work-precision).  For EE, BE and BB (H = 10) at U = 1: the error of s/p, of delta and
-of the profile nu(y/delta) (largest difference on 201 points) against a reference solved at
-tol = 1e-13, and the solve time (best of 3), across tolerances (the mesh refined until the
-Chebyshev coefficients decay) and across fixed mesh sizes N (no refinement).
+Theory (work-precision).  For EE, BE and BB (H = 10) at U = 1 and BB at U = 30 (where nu
+crosses the g0 blend at 0.4 and the gap is split into Chebyshev pieces): the error of s/p, of
+delta and of the profile nu(y/delta) (largest difference on 201 points) against a reference
+solved at tol = 1e-13, and the CPU time per solve (best of 5), across tolerances (the mesh refined
+until the Chebyshev coefficients decay), across fixed mesh sizes N (no refinement), and for
+the strong plain solve_bvp formulation (theory.reference.solve_log) across its tolerances.
+For the blend case, a table of the convergence on each piece at fixed N per piece against
+one interval over the whole gap, with the fitted orders.
 
 DEM.  BB, H = 10, U = 1, paper material, np = 1 per run and two runs at once:
 
@@ -42,7 +46,9 @@ import numpy as np  # noqa: E402
 
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
-POINTS = (("EE", {}), ("BE", {}), ("BB", {"H": 10.0}))
+POINTS = (("EE", 1.0, {}), ("BE", 1.0, {}), ("BB", 1.0, {"H": 10.0}), ("BB", 30.0, {"H": 10.0}))
+BVP_TOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+PIECE_MESHES = (6, 8, 10, 12, 16, 20, 24)
 BASE = {"case": "BB", "U": 1.0, "H": 10.0, "psi": "pi/4", "e": 0.7, "mu": 0.5}
 T_LONG, T_SIZE = 300.0, 100.0
 #: Wall area of the long run (16 d^2 drifts for hundreds of time units: see docs/validation.md).
@@ -56,69 +62,161 @@ QUICK = {"A_LONG": 16.0, "T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "
 
 
 # ---------------------------------------------------------------------- theory
-def _timed(fn, repeat=3):
+def _timed(fn, repeat=5):
+    """Best CPU time of this process (time.process_time: robust on a loaded machine) of repeat calls."""
     best, out = math.inf, None
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best, out
 
 
 def _nu_on(sol, xi):
-    from theory import chebyshev as cheb
+    return sol.interpolate(sol.nu, np.asarray(xi) * sol.thickness)
 
-    return cheb.interpolate(sol.nu, xi)
+
+def _log_baseline(case, U, kw, ref, tol):
+    """The strong solve_bvp formulation (ln(1 - nu/nu_s)) started from a coarse answer, as in
+    bench_theory.py; returns (Solution-like dict, seconds) or None where it fails."""
+    from theory import reference, solve
+    from theory.model import Model
+
+    model = Model()
+    guess = reference.to_log_guess(reference.guess_from(solve(case, U, tol=1e-4, **kw), n_mesh=21), model)
+    t0 = time.process_time()
+    s, d, res = reference.solve_log(case, U, model, psi=math.pi / 4, H=kw.get("H"), guess=guess, tol=tol)
+    t = time.process_time() - t0
+    if res.status != 0:
+        return None
+    nu = model.nu_s * -np.expm1(res.sol(np.linspace(0.0, 1.0, 201))[0])
+    return {"stress_ratio": s, "thickness": d, "nu": nu, "nodes": len(res.x)}, t
 
 
 def theory_part(out: Path) -> dict:
-    from theory import solve
+    from theory import solve, solver
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     xi = np.linspace(0.0, 1.0, 201)
     res = {}
     print("\n== theory: work-precision (error against a reference at tol 1e-13) ==")
-    print(f"{'case':5} {'series':6} {'value':>8} {'status':11} {'nodes':>5} {'ms':>8} {'err s/p':>9} {'err delta':>9} "
+    print(f"{'case':9} {'series':8} {'value':>8} {'status':11} {'nodes':>5} {'ms':>8} {'err s/p':>9} {'err delta':>9} "
           f"{'err nu(y)':>9}")
-    for case, kw in POINTS:
-        ref = solve(case, 1.0, tol=1e-13, **kw)
+    for case, U, kw in POINTS:
+        name = f"{case} U={U:g}"
+        ref = solve(case, U, tol=1e-13, **kw)
         nu_ref = _nu_on(ref, xi)
         rows = []
-        for series, values in (("tol", TOLS), ("mesh", MESHES)):
+        for series, values in (("tol", TOLS), ("mesh", MESHES), ("solve_bvp", BVP_TOLS)):
+            if series == "mesh" and ref.pieces > 1:
+                continue  # on pieces: the fixed-N table of piece_orders below
             for v in values:
-                if series == "tol":
-                    fn = (lambda v=v: solve(case, 1.0, tol=v, **kw))
+                if series == "solve_bvp":
+                    got = _log_baseline(case, U, kw, ref, v)
+                    if got is None:
+                        rows.append({"series": series, "value": v, "status": "failed"})
+                        continue
+                    sol, t = got
+                    e_sp = abs(sol["stress_ratio"] / ref.stress_ratio - 1)
+                    e_d = abs(sol["thickness"] / ref.thickness - 1)
+                    e_nu = float(np.max(np.abs(sol["nu"] - nu_ref)))
+                    status, nodes = "converged", sol["nodes"]
                 else:
-                    fn = (lambda v=v: solve(case, 1.0, tol=1e-13, nodes=v, max_nodes=v, **kw))
-                t, sol = _timed(fn)
-                if not np.isfinite(sol.stress_ratio) or not sol.nu.size:
-                    rows.append({"series": series, "value": v, "status": sol.status, "seconds": t})
-                    continue
-                e_sp = abs(sol.stress_ratio / ref.stress_ratio - 1)
-                e_d = abs(sol.thickness / ref.thickness - 1)
-                e_nu = float(np.max(np.abs(_nu_on(sol, xi) - nu_ref)))
-                rows.append({"series": series, "value": v, "status": sol.status, "nodes": sol.nodes, "seconds": t,
+                    if series == "tol":
+                        fn = (lambda v=v: solve(case, U, tol=v, **kw))
+                    else:  # Newton on N + 1 nodes from the cold start, no refinement and no fallback
+                        fn = (lambda v=v: solver.solve_problem(ref._problem, tol=1e-13, nodes=v, max_nodes=v))
+                    t, sol = _timed(fn)
+                    if not np.isfinite(sol.stress_ratio) or not sol.nu.size:
+                        rows.append({"series": series, "value": v, "status": sol.status, "seconds": t})
+                        continue
+                    e_sp = abs(sol.stress_ratio / ref.stress_ratio - 1)
+                    e_d = abs(sol.thickness / ref.thickness - 1)
+                    e_nu = float(np.max(np.abs(_nu_on(sol, xi) - nu_ref)))
+                    status, nodes = sol.status, sol.nodes
+                rows.append({"series": series, "value": v, "status": status, "nodes": nodes, "seconds": t,
                              "err_stress_ratio": e_sp, "err_thickness": e_d, "err_nu": e_nu})
-                print(f"{case:5} {series:6} {v:8.0e} {sol.status:11} {sol.nodes:5d} {1e3 * t:8.2f} {e_sp:9.1e} "
-                      f"{e_d:9.1e} {e_nu:9.1e}" if series == "tol" else
-                      f"{case:5} {series:6} {v:8d} {sol.status:11} {sol.nodes:5d} {1e3 * t:8.2f} {e_sp:9.1e} "
+                shown = f"{v:8.0e}" if series != "mesh" else f"{v:8d}"
+                print(f"{name:9} {series:8} {shown} {status:11} {nodes:5d} {1e3 * t:8.2f} {e_sp:9.1e} "
                       f"{e_d:9.1e} {e_nu:9.1e}")
-        res[case] = {"reference": {"stress_ratio": ref.stress_ratio, "thickness": ref.thickness, "nodes": ref.nodes},
-                     "rows": rows}
-    print("(a fixed mesh N below what the tolerance needs ends with status 'resolution'; its time includes the "
-          "solver's fallback continuation, so the cheapest accurate solve is the adaptive one)")
+        res[name] = {"reference": {"stress_ratio": ref.stress_ratio, "thickness": ref.thickness, "nodes": ref.nodes,
+                                   "pieces": ref.pieces}, "rows": rows}
+    print("(series: tol = adaptive collocation at that tolerance; mesh = Newton on N + 1 nodes from the cold start, "
+          "one interval, no refinement (status 'resolution' where N is below what tol 1e-13 needs); solve_bvp = "
+          "theory.reference.solve_log at that tol, from a coarse answer.  Times are CPU times of this process, best of "
+          "5 (one for solve_bvp))")
+    res["pieces"] = piece_orders()
     _plot_theory(res, out / "theory_work_precision.png")
     # recommendation: the loosest tolerance whose errors are all below 1e-8 in every case
     ok_tols = []
     for tol in TOLS:
-        errs = [max(r["err_stress_ratio"], r["err_thickness"], r["err_nu"]) for c in res.values()
+        errs = [max(r["err_stress_ratio"], r["err_thickness"], r["err_nu"]) for c in _cases(res).values()
                 for r in c["rows"] if r["series"] == "tol" and r["value"] == tol and "err_nu" in r]
         if len(errs) == len(POINTS) and max(errs) < 1e-8:
             ok_tols.append(tol)
     res["recommended_tol"] = max(ok_tols) if ok_tols else None
-    t_def = [r["seconds"] for c in POINTS for r in res[c[0]]["rows"] if r["series"] == "tol" and r["value"] == 1e-10]
+    t_def = [r["seconds"] for c in _cases(res).values() for r in c["rows"]
+             if r["series"] == "tol" and r["value"] == 1e-10]
     res["default_tol_ms"] = [1e3 * t for t in t_def]
     return res
+
+
+def _cases(res) -> dict:
+    """The work-precision entries of the theory results (one per case and U)."""
+    return {k: v for k, v in res.items() if isinstance(v, dict) and "rows" in v}
+
+
+def piece_orders(case="BB", U=30.0, H=10.0) -> dict:
+    """Convergence on each piece at the g0 blend: the piecewise system on N intervals per piece,
+    and one interval over the whole gap on N intervals, each solved by Newton at that fixed N;
+    the error of s/p and delta against the adaptive solve at tol 1e-13 and each piece's
+    coefficient tail; then the fitted orders (geometric rate per piece, algebraic for one
+    interval)."""
+    from theory import collocation, newton, pieces, solve
+
+    ref = solve(case, U, H=H, tol=1e-13)
+    p = ref._problem
+    kink = 0.4
+    w_kink = math.log(p.model.nu_s - kink)
+    K = ref.pieces
+    n = ref.nodes // K - 1
+    z_ref = np.concatenate([np.concatenate([np.log(p.model.nu_s - v[0]), v[1]]) for v in
+                            zip(ref.nu.reshape(K, -1), ref.Q.reshape(K, -1))]
+                           + [np.array(ref.breaks) / ref.thickness, [ref.stress_ratio, ref.thickness]])
+    print(f"\n== theory: convergence on each piece, {case} U = {U:g} H = {H:g} (nu crosses 0.4 at y = "
+          + ", ".join(f"{b:.3f}" for b in ref.breaks) + f" d; {K} pieces) ==")
+    print(f"{'N/piece':>7} {'err s/p':>9} {'err delta':>9}  " + "  ".join(f"{'tail ' + str(k + 1):>8}" for k in range(K))
+          + f"   |  {'N (one)':>7} {'err s/p':>9} {'tail':>8}")
+    rows = []
+    for N in PIECE_MESHES:
+        z = pieces.resample(z_ref, n, K, N)
+        z, status, _ = pieces.newton(p, z, N, K, w_kink, 1e-14)
+        tails = pieces.tails(p, z, N, K)
+        e_sp, e_d = abs(z[-2] / ref.stress_ratio - 1), abs(z[-1] / ref.thickness - 1)
+        N1 = K * N + K - 1  # one interval with as many nodes as all the pieces
+        z1 = collocation.resample(ref._z, ref._N, N1)
+        z1, st1, _, _ = newton.newton(p, z1, N1, 1e-14)
+        e1 = abs(z1[-2] / ref.stress_ratio - 1)
+        t1 = collocation._resolution(p, z1, N1)
+        rows.append({"N": N, "status": status, "err_stress_ratio": e_sp, "err_thickness": e_d,
+                     "tails": [float(t) for t in tails], "N_single": N1, "single_status": st1,
+                     "single_err_stress_ratio": e1, "single_tail": t1})
+        print(f"{N:7d} {e_sp:9.1e} {e_d:9.1e}  " + "  ".join(f"{t:8.1e}" for t in tails)
+              + f"   |  {N1:7d} {e1:9.1e} {t1:8.1e}")
+    Ns = np.array([r["N"] for r in rows], dtype=float)
+    orders = {}
+    for k in range(K):
+        tk = np.array([r["tails"][k] for r in rows])
+        sel = tk > 1e-15
+        if sel.sum() >= 2:  # |c_N| ~ exp(-a N): a per node
+            orders[f"piece {k + 1}"] = float(-np.polyfit(Ns[sel], np.log(tk[sel]), 1)[0])
+    N1s = np.array([r["N_single"] for r in rows], dtype=float)
+    t1s = np.array([r["single_tail"] for r in rows])
+    algebraic = float(-np.polyfit(np.log(N1s), np.log(t1s), 1)[0])
+    print("   geometric rate of each piece's tail (|c_N| ~ exp(-a N)): "
+          + ", ".join(f"{k}: a = {a:.2f}" for k, a in orders.items())
+          + f"; one interval: |c_N| ~ N^-{algebraic:.1f} (algebraic)")
+    return {"table": rows, "geometric_rates": orders, "single_algebraic_order": algebraic}
 
 
 def _plot_theory(res, path):
@@ -126,19 +224,35 @@ def _plot_theory(res, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import LogLocator, NullFormatter
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    names = list(_cases(res))
+    methods = {"tol": ("o-", "collocation, adaptive (by tol)"), "mesh": ("s--", "collocation, fixed N"),
+               "solve_bvp": ("^:", "solve_bvp, ln(1 - nu/nu_s) (by tol)")}
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2), constrained_layout=True)
     for ax, key, title in zip(axes, ("err_stress_ratio", "err_thickness", "err_nu"),
-                              ("s/p", r"$\delta$", r"$\nu(y/\delta)$ (max)")):
-        for k, (case, _) in enumerate(POINTS):
-            for series, mk in (("tol", "o-"), ("mesh", "s--")):
-                rows = [r for r in res[case]["rows"] if r["series"] == series and key in r]
-                ax.loglog([1e3 * r["seconds"] for r in rows], [max(r[key], 1e-17) for r in rows], mk, color=f"C{k}",
-                          label=f"{case} by {'tolerance' if series == 'tol' else 'fixed mesh N'}")
-        ax.set_xlabel("solve time (ms)")
-        ax.set_ylabel(f"relative error of {title}" if key != "err_nu" else "error of nu")
+                              ("relative error of s/p", r"relative error of $\delta$",
+                               r"largest error of $\nu(y/\delta)$")):
+        for k, name in enumerate(names):
+            for series, (mk, _) in methods.items():
+                rows = sorted((r for r in res[name]["rows"] if r["series"] == series and key in r),
+                              key=lambda r: r["seconds"])  # each curve in order of cost
+                if rows:
+                    ax.loglog([1e3 * r["seconds"] for r in rows], [max(r[key], 1e-16) for r in rows], mk,
+                              color=f"C{k}", ms=4)
+        ax.set_xlabel("CPU time per solve (ms)")
         ax.set_title(title)
-    axes[0].legend(fontsize=7)
+        ax.xaxis.set_major_locator(LogLocator(base=10, numticks=8))
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_major_locator(LogLocator(base=10, numticks=9))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.axhline(1e-8, color="0.6", lw=0.8)
+        ax.grid(True, which="major", alpha=0.3)
+    axes[0].set_ylabel("error against the reference (tol 1e-13)")
+    handles = [Line2D([], [], color=f"C{k}", lw=2, label=name) for k, name in enumerate(names)]
+    handles += [Line2D([], [], color="k", ls=mk[1:] or "-", marker=mk[0], label=lab) for mk, lab in methods.values()]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     _save(fig, path)
 
 
@@ -364,8 +478,9 @@ def recommend(th: dict | None, dm: dict | None) -> list[str]:
     lines = []
     if th:
         tol = th.get("recommended_tol")
+        names = ", ".join(_cases(th))
         lines.append(f"theory: tol = 1e-10 (the default) costs {', '.join(f'{t:.1f}' for t in th['default_tol_ms'])} ms "
-                     f"for EE, BE, BB; the loosest tolerance with every error below 1e-8 is "
+                     f"of CPU for {names}; the loosest tolerance with every error below 1e-8 is "
                      f"{tol:.0e}" if tol else "theory: no tolerance tried reaches 1e-8 in every case")
     if dm and "time" in dm:
         tr = dm["time"]
