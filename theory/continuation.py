@@ -21,7 +21,7 @@ CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 tim
 ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)
 FALLBACK_RATIO = 1.2  # continuation from an anchor changes U by at most this factor per step
 BATCH_MIN_POINTS = 6    # sweeps of fewer (solvable) points go point by point
-ANCHOR_RATIO = 2.0      # anchors of a batched sweep are at most this factor apart in U
+ANCHOR_RATIO = 4.0      # anchors of a batched sweep are at most this factor apart in U
 
 
 def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0):

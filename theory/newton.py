@@ -31,7 +31,7 @@ RESIDUAL_FACTOR = 1e3     # residual check passes below RESIDUAL_FACTOR * tol ..
 RESIDUAL_FLOOR = 1e-9     # ... or below this floor, whichever is larger
 MAX_LOG_STEP = 2.0  # a damped step changes nu_s - nu by at most a factor e^2
 BATCH_MAX_ITER = 8      # full Newton steps for the stacked points before they go point by point
-BATCH_FULL_STEP = 0.05  # the largest (scaled) full step a stacked point may take; each must contract
+BATCH_FULL_STEP = 0.2   # the largest (scaled) full step a stacked point may take; each must contract
 
 
 def _scales(problem, z, N):
