@@ -5,7 +5,7 @@
 1. Work-precision: the full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for
    H = 5, 10, 50; 30 values of U in [0.1, 3] each) with theory.sweep (batched: continuation
    through anchors, one stacked Newton iteration for the points between) and point by point
-   (batch=False): total time and the largest error of any point against a tight reference
+   (batch=False): total CPU time and the largest error of any point against a tight reference
    (tol 1e-13, point-by-point continuation), at several tolerances.
 2. Single cold solves, the cost a command-line user sees.
 3. Against two plain scipy.integrate.solve_bvp baselines, each warm-started along U (each
@@ -44,11 +44,12 @@ U_SET = np.linspace(0.1, 3.0, 30)
 
 
 def timed(fn, repeat=3):
+    """Best CPU time of this process (time.process_time, robust on a loaded machine) of repeat calls."""
     best = math.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best, out
 
 
@@ -226,8 +227,8 @@ def main():
     tables = {}
     for batch, title in ((True, "theory.sweep, batched (the default)"), (False, "point-by-point continuation")):
         wp = tables[batch] = work_precision(refs, tols, batch=batch)
-        print(f"\n1{'a' if batch else 'b'}. paper set (7 curves x 30 U), {title}, one core, best of 5")
-        print(f"{'tol':>8} {'total s':>9} {'ms/point':>9} {'nodes':>6} {'max err s/p':>12} {'max err delta':>14}")
+        print(f"\n1{'a' if batch else 'b'}. paper set (7 curves x 30 U), {title}, one core, CPU time, best of 5")
+        print(f"{'tol':>8} {'CPU s':>9} {'ms/point':>9} {'nodes':>6} {'max err s/p':>12} {'max err delta':>14}")
         for r in wp:
             print(f"{r['tol']:8.0e} {r['time_total_s']:9.4f} {r['time_per_point_ms']:9.3f} {r['mean_nodes']:6.1f} "
                   f"{r['max_err_stress_ratio']:12.2e} {r['max_err_thickness']:14.2e}")
@@ -241,8 +242,8 @@ def main():
     best = min(ok, key=lambda r: r["time_total_s"]) if ok else None
 
     sp = single_points([1e-6, 1e-8, 1e-10, 1e-12])
-    print("\n2. single cold solves")
-    print(f"{'case':>4} {'U':>5} {'tol':>8} {'ms':>8} {'nodes':>6} {'err s/p':>10} {'err delta':>10}")
+    print("\n2. single cold solves (CPU time, best of 3)")
+    print(f"{'case':>4} {'U':>5} {'tol':>8} {'CPU ms':>8} {'nodes':>6} {'err s/p':>10} {'err delta':>10}")
     for r in sp:
         print(f"{r['case']:>4} {r['U']:5g} {r['tol']:8.0e} {r['time_ms']:8.2f} {r['nodes']:6d} "
               f"{r['err_stress_ratio']:10.1e} {r['err_thickness']:10.1e}")
