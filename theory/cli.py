@@ -85,10 +85,44 @@ def scene_from_args(args: argparse.Namespace, dem: dict | None = None) -> Scene:
     return Scene.from_params(args.case, args.U, dem=dem, **flags)
 
 
+MATERIAL_FLAGS = ("e", "epsilon", "nu_s", "mu")
+
+
+def add_model_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", metavar="FILE",
+                        help="model file of fitted g0/f0 forms (model.toml written by shearband calibrate)")
+
+
+def model_spec(args, scene_file: str | None = None):
+    """The model file named by ``--model`` (None without one).  Without a scene file and without
+    material flags its material becomes the scene's; otherwise the two must agree."""
+    if not getattr(args, "model", None):
+        return None
+    from .modelfile import load
+
+    spec = load(args.model)
+    flags = {k: getattr(args, k, None) for k in MATERIAL_FLAGS}
+    if not scene_file and all(v is None for v in flags.values()):
+        args.e, args.epsilon, args.nu_s = spec.e, spec.epsilon, spec.nu_s
+    elif flags.get("nu_s") is not None:
+        raise ParameterError("--nu-s", flags["nu_s"], "cannot be given with --model (the model file's g0 sets nu_s)")
+    return spec
+
+
+def solve_kwargs(spec, scene: Scene) -> dict:
+    """Keywords of theory.solve/sweep for a scene, with the model file's forms when given."""
+    params = scene.theory_params()
+    if spec is None:
+        return params
+    spec.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
+    return {k: v for k, v in params.items() if k in ("psi", "H")} | {"model": spec.model()}
+
+
 # ---------------------------------------------------------------------- theory subcommands
 def _cmd_solve(args) -> int:
-    from .solver import solve_scene
+    from .solver import solve
 
+    spec = model_spec(args, args.scene)
     scene = scene_from_args(args)
     walls = {}
     for key in ("wall_slip", "wall_flux"):
@@ -98,7 +132,7 @@ def _cmd_solve(args) -> int:
                 raise ParameterError("--" + key.replace("_", "-"), value, "takes one number (both walls) or two "
                                      "(bottom, top)")
             walls[key] = value[0] if len(value) == 1 else value
-    sol = solve_scene(scene, tol=args.tol, **walls)
+    sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
     if args.json:
         print(json.dumps(sol.summary(), allow_nan=False, default=_json_default))
     else:
@@ -133,13 +167,16 @@ def _cmd_sweep(args) -> int:
         raise ParameterError("--along", args.along, f"must be one of {', '.join(SWEEP_PARAMS)}")
     if args.U is None and not args.scene and args.along == "U":
         args.U = args.min  # the sweep sets U; the scene needs a value to validate
+    spec = model_spec(args, args.scene)
+    if spec is not None and args.along in MATERIAL_FLAGS:
+        raise ParameterError("--along", args.along, "cannot vary a material parameter with --model (the file fixes it)")
     scene = scene_from_args(args)
     if args.n < 2:
         raise ParameterError("--n", args.n, "must be >= 2")
     if not (args.min < args.max) or (args.log and args.min <= 0):
         raise ParameterError("--min/--max", (args.min, args.max), "need min < max (and min > 0 with --log)")
     values = np.geomspace(args.min, args.max, args.n) if args.log else np.linspace(args.min, args.max, args.n)
-    params = scene.theory_params()
+    params = solve_kwargs(spec, scene)
     if args.along == "U":
         sols = sweep(scene.case, values, **params)
     else:
@@ -163,23 +200,42 @@ def _cmd_simple_shear(args) -> int:
     import numpy as np
 
     from .model import Model
+    from .simple_shear import at_inertial
 
+    if args.nu and args.I:
+        raise ParameterError("--I", args.I, "give either --nu or --I, not both")
+    spec = model_spec(args)
     scene = Scene.from_params("EE", 1.0, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s, mu=args.mu)
-    m = Model(scene.e, scene.epsilon, scene.nu_s)
-    nu = np.asarray(args.nu if args.nu else np.linspace(0.45, m.nu_s, 12), dtype=float)
-    if np.any((nu <= 0) | (nu > m.nu_s)):
-        raise ParameterError("--nu", args.nu, f"must lie in (0, nu_s = {m.nu_s:g}]")
-    ratio, inertial = m.simple_shear(nu)
-    rows = [{"nu": float(a), "stress_ratio": float(b), "inertial_parameter": float(c)}
-            for a, b, c in zip(nu, ratio, inertial)]
-    out = {"yield_stress_ratio": m.yield_stress_ratio(), "nu_s": m.nu_s, "rows": rows}
+    if spec is not None:
+        spec.check_material(scene.e, scene.epsilon, where="simple-shear")
+        m = spec.model()
+    else:
+        m = Model(scene.e, scene.epsilon, scene.nu_s)
+    if args.I:
+        st = at_inertial(args.I, m)
+        rows = [{"I": float(i), "nu": float(n), "stress_ratio": float(r), "temperature": float(t),
+                 "inertial_parameter": float(i)}
+                for i, n, r, t in zip(st["I"], st["nu"], st["stress_ratio"], st["temperature"])]
+    else:
+        nu = np.asarray(args.nu if args.nu else np.linspace(0.45, m.nu_s, 12), dtype=float)
+        if np.any((nu <= 0) | (nu > m.nu_s)):
+            raise ParameterError("--nu", args.nu, f"must lie in (0, nu_s = {m.nu_s:g}]")
+        ratio, inertial = m.simple_shear(nu)
+        with np.errstate(divide="ignore"):
+            T = np.where(nu < m.nu_s, 1.0 / m.f1(np.minimum(nu, m.nu_s * (1 - 1e-15))), 0.0)
+        rows = [{"nu": float(a), "stress_ratio": float(b), "inertial_parameter": float(c), "I": float(c),
+                 "temperature": float(t)} for a, b, c, t in zip(nu, ratio, inertial, T)]
+    out = {"yield_stress_ratio": m.yield_stress_ratio(), "nu_s": m.nu_s, "e": m.e, "epsilon": m.epsilon,
+           "model": spec.summary() if spec else None, "rows": rows}
     if args.json:
         print(json.dumps(out))
     else:
+        if spec is not None:
+            print(f"model file {spec.path}")
         print(f"yield stress ratio (simple shear at nu_s = {m.nu_s:g}): {out['yield_stress_ratio']:.6f}")
-        print(f"{'nu':>8} {'s/p':>10} {'I':>10}")
+        print(f"{'I':>10} {'nu':>8} {'s/p':>10} {'T/(p/rho)':>12}")
         for r in rows:
-            print(f"{r['nu']:8.4f} {r['stress_ratio']:10.6f} {r['inertial_parameter']:10.6f}")
+            print(f"{r['I']:10.6g} {r['nu']:8.5f} {r['stress_ratio']:10.6f} {r['temperature']:12.6g}")
     return EXIT_OK
 
 
@@ -225,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", help="solve one steady boundary-value problem (EE, BE or BB)")
     add_scene_arguments(p)
     p.add_argument("--tol", type=float, default=1e-10, help="relative tolerance (default 1e-10)")
+    add_model_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--wall-slip", dest="wall_slip", type=float, nargs="+", metavar="X",
                    help="hybrid solve (BE, BB): impose the slip at the bumpy wall(s) in place of Eq. 11: the "
@@ -243,13 +300,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max", type=float, default=3.0, help="last value (default 3)")
     p.add_argument("--n", type=int, default=30, help="number of values (default 30)")
     p.add_argument("--log", action="store_true", help="geometric spacing")
+    add_model_argument(p)
     p.add_argument("--json", action="store_true", help="print a JSON list")
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("simple-shear", help="homogeneous simple shear: s/p and I against nu, and the yield ratio")
+    p = sub.add_parser("simple-shear", help="homogeneous simple shear: nu, s/p and T against I (or against nu), "
+                       "and the yield ratio")
     p.add_argument("--nu", type=float, nargs="+", help="volume fractions (default 12 values from 0.45 to nu_s)")
+    p.add_argument("--I", type=float, nargs="+", help="inertial numbers u' d/(p/rho)^(1/2) > 0 (instead of --nu)")
     for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
         p.add_argument(flag, dest=dest, type=float)
+    add_model_argument(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_simple_shear)
 

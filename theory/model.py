@@ -21,6 +21,9 @@ pluggable *forms*: any object with
 
 can replace the paper's :class:`G0Paper` and :class:`F0Paper` (see :func:`as_g0`, :func:`as_f0`
 for plain callables).  Calibration fits the parameters of these forms.
+
+``f2_scale`` (default 1) multiplies f2 in the bulk balances, for a measured f2 that differs from
+Table I's; J in the wall conditions (11)-(12) and the prefactor of :class:`F0Paper` keep Table I's.
 """
 
 from __future__ import annotations
@@ -134,7 +137,8 @@ class F0Paper:
     """``f0 = (f2/f3)^(1/2) [coeff (1 - epsilon) (nu - nu_0)/(nu_c - nu) + 1]^exponent``.
 
     The paper's values are coeff = 26/15, nu_0 = 0.49, nu_c = 0.64, exponent = 3/2; f0 diverges
-    at nu_c, the random close packing of frictional spheres.
+    at nu_c, the random close packing of frictional spheres.  The prefactor takes Table I's f2
+    (``model.a2_table``): a model's ``f2_scale`` leaves f0 as it is.
     """
 
     coeff: float = 26.0 / 15.0
@@ -153,7 +157,7 @@ class F0Paper:
         if not isinstance(nu, float):
             nu = np.asarray(nu, dtype=float)
         K, K1 = self.bracket(nu, model.epsilon)
-        R = math.sqrt(model.a2 / model.a3)
+        R = math.sqrt(model.a2_table / model.a3)
         if isinstance(K, float):
             Kp = K ** (self.exponent - 1.0)
         else:
@@ -166,7 +170,7 @@ class F0Paper:
         c = self.coeff * (1.0 - model.epsilon)
         gap = self.nu_c - nu
         K = 1.0 + c * (nu - self.nu_0) / gap
-        RKp = math.sqrt(model.a2 / model.a3) * K ** (self.exponent - 1.0)
+        RKp = math.sqrt(model.a2_table / model.a3) * K ** (self.exponent - 1.0)
         return RKp * K, self.exponent * c * (self.nu_c - self.nu_0) / (gap * gap) * RKp
 
     def __call__(self, nu, model: "Model"):
@@ -241,7 +245,7 @@ class Model:
     """
 
     def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float | None = None, g0=None, f0=None,
-                 bed_fraction: float = BED_FRACTION):
+                 bed_fraction: float = BED_FRACTION, f2_scale: float = 1.0):
         if not (0 < e <= 1):
             raise ParameterError("e", e, "must lie in (0, 1]")
         if not (0 < epsilon <= 1):
@@ -258,13 +262,17 @@ class Model:
         if not (0 < bed_fraction < 1):
             raise ParameterError("bed_fraction", bed_fraction, "must lie in (0, 1)")
         self.bed_fraction = float(bed_fraction)
+        if isinstance(f2_scale, bool) or not isinstance(f2_scale, (int, float)) or not (0 < f2_scale < math.inf):
+            raise ParameterError("f2_scale", f2_scale, "must be a finite number > 0")
+        self.f2_scale = float(f2_scale)
         self.nu_bed = self.bed_fraction * self.nu_s
         self._w_bed = math.log(self.nu_s - self.nu_bed)  # the bed in the solver's unknown w
         self._w_empty = math.log(self.nu_s)  # ... and nu = 0
         self.J = J_of(e)
         self.M = M_of(e)
         self.a1 = 2.0 * (1.0 + e)
-        self.a2 = 8.0 * self.J / (5.0 * SQRT_PI)
+        self.a2_table = 8.0 * self.J / (5.0 * SQRT_PI)
+        self.a2 = self.f2_scale * self.a2_table  # f2_scale: a measured f2 over Table I's
         self.a3 = 12.0 * (1.0 - epsilon**2) / SQRT_PI
         self.a4 = 4.0 * self.M / SQRT_PI
         self._cA = self.a1**1.5 / self.a4
@@ -277,14 +285,15 @@ class Model:
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
+        scale = "" if self.f2_scale == 1.0 else f", f2_scale={self.f2_scale!r}"
         return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
-                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r})")
+                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r}{scale})")
 
     def replace(self, **changes) -> "Model":
-        """A copy with some of e, epsilon, nu_s, g0, f0, bed_fraction changed (a new nu_s
-        rebuilds the paper's g0 form)."""
+        """A copy with some of e, epsilon, nu_s, g0, f0, bed_fraction, f2_scale changed (a new
+        nu_s rebuilds the paper's g0 form)."""
         kw = {"e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s, "g0": self.g0_form,
-              "f0": self.f0_form, "bed_fraction": self.bed_fraction}
+              "f0": self.f0_form, "bed_fraction": self.bed_fraction, "f2_scale": self.f2_scale}
         if "nu_s" in changes and "g0" not in changes:
             kw["g0"] = None
         kw.update(changes)

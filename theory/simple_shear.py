@@ -7,13 +7,24 @@ at volume fraction nu::
 
 g0 cancels from s/p, so its value at nu = nu_s (where T -> 0 and I -> 0) is finite: the yield
 stress ratio, the dotted lines of Figs. 2-4.
+
+:func:`at_inertial` inverts ``I(nu)``: the homogeneous state at a given inertial number, which
+is what a DEM run at fixed pressure and shear rate measures (``nu(I)``, ``s/p(I)``, ``T(I)``).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .errors import ParameterError, SolverError
 from .model import Model
+
+#: The inversion of I(nu) searches nu_s - nu between these (a grid in its logarithm, then brentq).
+GAP_MAX_NU = 0.05        # lowest volume fraction searched
+GAP_MIN_REL = 1e-14      # closest approach to nu_s, relative to nu_s
+GRID = 400
 
 
 def simple_shear(nu, model: Model | None = None, **material) -> dict:
@@ -24,6 +35,53 @@ def simple_shear(nu, model: Model | None = None, **material) -> dict:
     with np.errstate(divide="ignore"):
         T = np.where(nu < m.nu_s, 1.0 / m.f1(np.minimum(nu, m.nu_s * (1 - 1e-15))), 0.0)
     return {"nu": nu, "stress_ratio": ratio, "inertial_parameter": inertial, "T": T}
+
+
+def _log_inertial(m: Model, x):
+    """ln I at nu = nu_s - x (x > 0), NaN where the forms are not positive."""
+    nu = m.nu_s - x
+    with np.errstate(all="ignore"):
+        f0 = m.f0(nu)
+        f1 = m.a1 * m.phi(nu, x, order=1)[0]
+        val = np.cbrt(m.a3 / (m.a2 * f0)) / np.sqrt(f1)
+        return np.where((f0 > 0) & (f1 > 0), np.log(val), np.nan)
+
+
+def at_inertial(I, model: Model | None = None, **material) -> dict:
+    """The homogeneous state at each inertial number I = u' d/(p/rho)^(1/2) > 0.
+
+    Returns arrays ``I``, ``nu``, ``stress_ratio`` (s/p), ``temperature`` (T in p/rho) and
+    ``shear_rate`` (u' in (p/rho)^(1/2)/d, equal to I at this pressure).  Where I(nu) takes the
+    value more than once in (GAP_MAX_NU, nu_s) the densest root is taken (I falls to 0 at nu_s).
+    """
+    from scipy.optimize import brentq
+
+    m = model or Model(**material)
+    I = np.atleast_1d(np.asarray(I, dtype=float))
+    if I.size == 0 or not np.all(np.isfinite(I) & (I > 0)):
+        raise ParameterError("I", I.tolist(), "must be finite numbers > 0")
+    lx = np.linspace(math.log(m.nu_s * GAP_MIN_REL), math.log(m.nu_s - GAP_MAX_NU), GRID)
+    lI = _log_inertial(m, np.exp(lx))
+    x = np.empty_like(I)
+    for k, target in enumerate(np.log(I)):
+        g = lI - target
+        ok = np.isfinite(g)
+        idx = np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(g[:-1]) != np.sign(g[1:])))
+        if idx.size == 0:
+            lo, hi = np.nanmin(lI), np.nanmax(lI)
+            raise SolverError("no_solution", f"I = {I[k]:g} outside the range of homogeneous shear of this model "
+                              f"({math.exp(lo):.3g} .. {math.exp(hi):.3g} for nu in ({GAP_MAX_NU:g}, nu_s))")
+        i = int(idx[0])  # densest bracket (x grows along lx)
+
+        def h(t, target=target):
+            return float(_log_inertial(m, np.array([math.exp(t)]))[0]) - target
+
+        t = brentq(h, lx[i], lx[i + 1], xtol=1e-14, rtol=1e-14)
+        x[k] = math.exp(t)
+    nu = m.nu_s - x
+    ratio = m.simple_shear(nu)[0]
+    T = 1.0 / (m.a1 * m.phi(nu, x, order=1)[0])  # x exact: no digits lost next to nu_s
+    return {"I": I, "nu": nu, "stress_ratio": np.asarray(ratio, dtype=float), "temperature": T, "shear_rate": I.copy()}
 
 
 def rheology(n: int = 200, nu_min: float = 0.45, model: Model | None = None, **material) -> dict:

@@ -41,7 +41,7 @@ from .collocation import FLUX_FLOOR, cold_guess, resample, residual, residual_ch
 from .continuation import (_anchors, _continue, _solve_with_fallback, _sweep_batched, _sweep_sorted,  # noqa: F401
                            _tangent)
 from .errors import ParameterError
-from .model import Model
+from .model import F0Paper, Model
 from .newton import NODES_MAX, _newton_batch, newton, solve_problem  # noqa: F401
 from .problem import (Boundary, Problem, _check_tol, _check_U, _collapse_limit, be_collapse_limit,  # noqa: F401
                       imposed, make_problem)
@@ -68,8 +68,10 @@ def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=Non
     if g0 is not None:
         params["g0"] = repr(model.g0_form)
         params["nu_s"] = model.nu_s
-    if f0 is not None:
+    if f0 is not None or model.f0_form != F0Paper():   # a model given whole: record what it changes
         params["f0"] = repr(model.f0_form)
+    if model.f2_scale != 1.0:
+        params["f2_scale"] = model.f2_scale
     return scene.case, model, params, scene.psi, scene.H
 
 
@@ -156,21 +158,24 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
 
 
 def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol: float = 1e-10,
-                 g0=None, f0=None, **params) -> list[Solution]:
+                 g0=None, f0=None, model: Model | None = None, **params) -> list[Solution]:
     """Solutions along any one of H, psi, e, epsilon or nu_s (or U) with the others fixed,
-    visited in the order given."""
+    visited in the order given (``model`` fixes the material: then only U, H or psi)."""
     allowed = ("U", "H", "psi", "e", "epsilon", "nu_s")
     if name not in allowed:
         raise ParameterError("name", name, f"must be one of {', '.join(allowed)}")
     if name == "U":
-        return sweep(case, values, tol=tol, g0=g0, f0=f0, **params)
+        return sweep(case, values, tol=tol, g0=g0, f0=f0, model=model, **params)
+    if model is not None and name not in ("H", "psi"):
+        raise ParameterError("name", name, "with a model only U, H or psi can vary (the model fixes the material)")
     tol = _check_tol(tol)
     values = [float(v) for v in values]
     for v in values:  # validate every value before any work
         _model_and_params(case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: v},
-                          g0=g0, f0=f0)
+                          g0=g0, f0=f0, model=model)
     case, model, base, psi, H = _model_and_params(
-        case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: values[0]}, g0=g0, f0=f0)
+        case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: values[0]}, g0=g0, f0=f0,
+        model=model)
     problem = make_problem(case, _check_U(U), model, psi, H)
     return _continue(problem, case, base, values, tol, NODES_MAX, attr=name)
 

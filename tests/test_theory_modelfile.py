@@ -1,0 +1,112 @@
+"""Model files: round trip, one-line errors, and ``--model`` doing what the fitted forms say."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from theory import solve
+from theory.errors import ParameterError
+from theory.model import F0Paper, G0Paper, Model
+from theory import modelfile
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def _write(tmp_path, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0), f2_scale=1.0, **extra):
+    text = modelfile.dumps(modelfile.mapping(0.7, 0.53, g0, f0, f2_scale, **extra), header="test model")
+    path = tmp_path / "model.toml"
+    path.write_text(text)
+    return path
+
+
+def test_round_trip(tmp_path):
+    extra = {"fit": {"parameters": ["g0.nu_s", "f0.coeff"], "se": [1e-3, 0.1], "correlation": [[1.0, -0.3],
+                                                                                                  [-0.3, 1.0]],
+                     "chi2_reduced": 1.2},
+             "runs": [{"name": "a", "scene_hash": "ab" * 32, "role": "fit"}, {"name": "b", "role": "holdout"}],
+             "software": {"shearband": "0.1.0"}}
+    path = _write(tmp_path, G0Paper(0.6012345678901234), F0Paper(coeff=2.123456789, exponent=1.7), 1.25, **extra)
+    spec = modelfile.load(path)
+    assert spec.g0 == G0Paper(0.6012345678901234)          # floats written with repr: exact
+    assert spec.f0 == F0Paper(coeff=2.123456789, exponent=1.7)
+    assert (spec.e, spec.epsilon, spec.f2_scale) == (0.7, 0.53, 1.25)
+    assert spec.fit["correlation"] == [[1.0, -0.3], [-0.3, 1.0]]
+    assert [r["role"] for r in spec.runs] == ["fit", "holdout"]
+    again = tmp_path / "again.toml"
+    again.write_text(modelfile.dumps(modelfile.mapping(spec.e, spec.epsilon, spec.g0, spec.f0, spec.f2_scale,
+                                                       fit=spec.fit, runs=spec.runs, software={"shearband": "0.1.0"})))
+    assert modelfile.load(again) == spec
+    m = spec.model()
+    assert m.nu_s == 0.6012345678901234 and m.f2_scale == 1.25
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace('form = "G0Paper"', 'form = "G0Other"'), "g0.form"),
+    (lambda t: t.replace("nu_s = 0.6", "nu_s = 0.7"), "g0.nu_s"),
+    (lambda t: t.replace("coeff = 2.0\n", ""), "f0.coeff"),
+    (lambda t: t.replace("coeff = 2.0", "coeff = 2.0\nbogus = 1"), "f0.bogus"),
+    (lambda t: t.replace("format = 1", "format = 7"), "format"),
+    (lambda t: t.replace("epsilon = 0.53", 'epsilon = "x"'), "material.epsilon"),
+    (lambda t: t + "\n[extra]\na = 1\n", "extra"),
+    (lambda t: t.replace("[g0]", "[g0"), "not valid TOML"),
+])
+def test_bad_files_are_one_line_errors(tmp_path, edit, key):
+    path = _write(tmp_path)
+    path.write_text(edit(path.read_text()))
+    with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
+        modelfile.load(path)
+    if key == "g0.nu_s":   # and on the command line: one line, exit code 2
+        r = run_cli("solve", "--case", "BB", "--U", "1", "--model", str(path))
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert "g0.nu_s" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_model_changes_solve_as_the_forms_say(tmp_path):
+    path = _write(tmp_path)
+    r = run_cli("solve", "--case", "BB", "--U", "1", "--H", "10", "--model", str(path), "--json")
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    want = solve("BB", 1.0, H=10, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0))
+    paper = solve("BB", 1.0, H=10)
+    assert got["stress_ratio"] == pytest.approx(want.stress_ratio, rel=1e-10)
+    assert got["thickness"] == pytest.approx(want.thickness, rel=1e-10)
+    assert abs(got["stress_ratio"] / paper.stress_ratio - 1) > 0.05
+    assert got["nu_s"] == 0.6
+    # a scene of another material is refused, naming the mismatch
+    r = run_cli("solve", "--case", "BB", "--U", "1", "--mu", "0.1", "--model", str(path))
+    assert r.returncode == 2 and "epsilon" in r.stderr
+    # sweep takes it too, along U and along H
+    r = run_cli("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "10", "--max", "12", "--n", "2",
+                "--model", str(path), "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)[0]["stress_ratio"] == pytest.approx(want.stress_ratio, rel=1e-8)
+    assert run_cli("sweep", "--case", "BB", "--U", "1", "--along", "e", "--model", str(path)).returncode == 2
+
+
+def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
+    r = run_cli("simple-shear", "--I", "0.01", "0.1", "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["rows"]
+    assert [set(("I", "nu", "stress_ratio", "temperature")) <= set(x) for x in rows] == [True, True]
+    m = Model()
+    for x in rows:   # the state printed lies on the theory's I(nu) and s/p(nu)
+        ratio, inertial = m.simple_shear(np.array([x["nu"]]))
+        assert inertial[0] == pytest.approx(x["I"], rel=1e-8)
+        assert ratio[0] == pytest.approx(x["stress_ratio"], rel=1e-12)
+        assert x["temperature"] == pytest.approx(1 / m.f1(x["nu"]), rel=1e-8)
+    # an f2 scale k multiplies s/p of simple shear by k^(2/3) at fixed nu: (f2/f1)(f3/(f0 f2))^(1/3)
+    path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=1.2)
+    r = run_cli("simple-shear", "--nu", "0.55", "--model", str(path), "--json")
+    scaled = json.loads(r.stdout)["rows"][0]["stress_ratio"]
+    assert scaled == pytest.approx(m.simple_shear(np.array([0.55]))[0][0] * 1.2 ** (2 / 3), rel=1e-12)
+    assert run_cli("simple-shear", "--I", "0", "--json").returncode == 2
+    assert run_cli("simple-shear", "--I", "0.1", "--nu", "0.5").returncode == 2

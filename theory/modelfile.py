@@ -1,0 +1,254 @@
+"""Model files: the fitted g0 and f0 forms that ``shearband calibrate`` writes and ``--model`` reads.
+
+A model file (``model.toml``) names the material it was calibrated for, the forms with their
+parameters, and (informational, for provenance) the fit: which parameters were free, their
+standard errors and correlation, chi-square, the runs used with their scene hashes, and the
+software versions::
+
+    format = 1
+
+    [material]
+    e = 0.7
+    epsilon = 0.53
+
+    [g0]
+    form = "G0Paper"
+    nu_s = 0.5912
+
+    [f0]
+    form = "F0Paper"
+    coeff = 2.07
+    nu_0 = 0.49
+    nu_c = 0.64
+    exponent = 1.5
+
+    [f2]
+    scale = 1.0          # optional: a measured f2 over Table I's (default 1)
+
+    [fit]                # optional from here on
+    ...
+    [[runs]]
+    ...
+    [software]
+    ...
+
+:func:`load` returns a :class:`ModelSpec`; ``spec.model()`` is the :class:`~theory.model.Model`
+the solver accepts (``solve(..., model=spec.model())``), ``spec.g0`` and ``spec.f0`` the forms.
+Anything wrong with the file is a :class:`~theory.errors.ParameterError` naming the file and
+the key (one line, exit code 2 on the command line).  :func:`dumps` writes the same layout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import ParameterError
+from .model import F0Paper, G0Paper, Model
+
+FORMAT = 1
+G0_FORMS = {"G0Paper": G0Paper}
+F0_FORMS = {"F0Paper": F0Paper}
+SECTIONS = ("format", "description", "created", "material", "g0", "f0", "f2", "fit", "runs", "software")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """What a model file defines: the material, the g0 and f0 forms and an f2 scale."""
+
+    e: float
+    epsilon: float
+    g0: object
+    f0: object
+    f2_scale: float = 1.0
+    path: str = field(default="", compare=False)
+    fit: dict = field(default_factory=dict, compare=False)
+    runs: list = field(default_factory=list, compare=False)
+
+    @property
+    def nu_s(self) -> float:
+        return float(self.g0.nu_s)
+
+    def model(self) -> Model:
+        return Model(self.e, self.epsilon, self.nu_s, g0=self.g0, f0=self.f0, f2_scale=self.f2_scale)
+
+    def check_material(self, e: float, epsilon: float, where: str = "") -> None:
+        """Refuse a scene of another material than the one this model was calibrated for."""
+        for name, mine, theirs in (("e", self.e, e), ("epsilon", self.epsilon, epsilon)):
+            if not math.isclose(mine, theirs, rel_tol=1e-9, abs_tol=1e-12):
+                raise ParameterError("--model", self.path or None,
+                                     f"was calibrated for {name} = {mine:g}, the scene has {name} = {theirs:g}; "
+                                     "calibrate runs of this material", where)
+
+    def summary(self) -> dict:
+        """The parameters as a flat dict (for JSON output)."""
+        out = {"model_file": self.path, "e": self.e, "epsilon": self.epsilon, "f2_scale": self.f2_scale,
+               "g0": {"form": type(self.g0).__name__, **_params(self.g0)},
+               "f0": {"form": type(self.f0).__name__, **_params(self.f0)}}
+        return out
+
+
+def _params(form) -> dict:
+    return {n: float(getattr(form, n)) for n in getattr(form, "params", ())}
+
+
+def _err(path, key, allowed, value=None):
+    return ParameterError(key, value, allowed, where=str(path))
+
+
+def _number(path, table, key, lo=-math.inf, hi=math.inf, where=""):
+    v = table.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise _err(path, f"{where}{key}", "must be a finite number", v)
+    if not (lo < v < hi):
+        raise _err(path, f"{where}{key}", f"must lie in ({lo:g}, {hi:g})", v)
+    return float(v)
+
+
+def _form(path, table, forms, name):
+    if not isinstance(table, dict):
+        raise _err(path, f"[{name}]", "must be a table with form = ... and the form's parameters")
+    kind = table.get("form")
+    if kind not in forms:
+        raise _err(path, f"{name}.form", f"must be one of {', '.join(forms)}", kind)
+    cls = forms[kind]
+    known = set(cls.params)
+    extra = sorted(set(table) - known - {"form"})
+    if extra:
+        raise _err(path, f"{name}.{extra[0]}", f"is not a parameter of {kind} ({', '.join(cls.params)})")
+    missing = [k for k in cls.params if k not in table]
+    if missing:
+        raise _err(path, f"{name}.{missing[0]}", f"must be given ({kind} needs {', '.join(cls.params)})")
+    kw = {k: _number(path, table, k, where=f"{name}.") for k in cls.params}
+    try:
+        return cls(**kw)
+    except ParameterError as exc:
+        raise _err(path, f"{name}.{exc.name}", exc.allowed, exc.value) from None
+
+
+def from_mapping(data: dict, path: str = "") -> ModelSpec:
+    """A ModelSpec from the parsed TOML of a model file (validated)."""
+    extra = sorted(set(data) - set(SECTIONS))
+    if extra:
+        raise _err(path, extra[0], f"is not a key of a model file ({', '.join(SECTIONS)})")
+    if data.get("format") != FORMAT:
+        raise _err(path, "format", f"must be {FORMAT} (a model file written by shearband calibrate)",
+                   data.get("format"))
+    mat = data.get("material")
+    if not isinstance(mat, dict):
+        raise _err(path, "[material]", "must be a table with e and epsilon")
+    bad = sorted(set(mat) - {"e", "epsilon", "mu"})
+    if bad:
+        raise _err(path, f"material.{bad[0]}", "is not a material key (e, epsilon, mu)")
+    e = _number(path, mat, "e", 0.0, 1.0 + 1e-15, "material.")
+    epsilon = _number(path, mat, "epsilon", 0.0, 1.0 + 1e-15, "material.")
+    g0 = _form(path, data.get("g0"), G0_FORMS, "g0")
+    f0 = _form(path, data.get("f0"), F0_FORMS, "f0")
+    f2 = data.get("f2", {})
+    if not isinstance(f2, dict) or sorted(set(f2) - {"scale", "scale_se"}):
+        raise _err(path, "[f2]", "may hold only scale (and scale_se)")
+    scale = _number(path, f2, "scale", 0.0, math.inf, "f2.") if "scale" in f2 else 1.0
+    fit = data.get("fit", {})
+    runs = data.get("runs", [])
+    if not isinstance(fit, dict) or not isinstance(runs, list):
+        raise _err(path, "[fit]/[[runs]]", "must be a table and an array of tables")
+    return ModelSpec(e, epsilon, g0, f0, scale, str(path), fit, runs)
+
+
+def load(path) -> ModelSpec:
+    """Read and validate a model file."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError("--model", str(p), "file not found") from None
+    except IsADirectoryError:
+        raise ParameterError("--model", str(p), "is a folder; give its model.toml") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError("--model", str(p), f"is not valid TOML ({exc})") from None
+    return from_mapping(data, str(p))
+
+
+# ---------------------------------------------------------------------- writing
+def _scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_scalar(x) for x in v) + "]"
+    if hasattr(v, "item"):  # numpy scalars
+        return _scalar(v.item())
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _table(lines, name, table):
+    lines.append(f"[{name}]")
+    subs = []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            subs.append((k, v))
+        else:
+            lines.append(f"{k} = {_scalar(v)}")
+    lines.append("")
+    for k, v in subs:
+        _table(lines, f"{name}.{k}", v)
+
+
+def dumps(data: dict, header: str = "") -> str:
+    """TOML text of a model-file mapping (scalars, lists, tables and an array of ``runs`` tables)."""
+    lines = [f"# {h}" for h in header.splitlines()]
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, dict) or (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_scalar(v)}")
+    lines.append("")
+    for k, v in tables:
+        if isinstance(v, dict):
+            _table(lines, k, v)
+        else:
+            for item in v:
+                lines.append(f"[[{k}]]")
+                for kk, vv in item.items():
+                    lines.append(f"{kk} = {_scalar(vv)}")
+                lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def mapping(e: float, epsilon: float, g0, f0, f2_scale: float = 1.0, **extra) -> dict:
+    """The mapping of a model file for these forms (``extra``: fit, runs, software, ...)."""
+    out = {"format": FORMAT}
+    for k in ("description", "created"):
+        if k in extra:
+            out[k] = extra.pop(k)
+    out["material"] = {"e": float(e), "epsilon": float(epsilon)}
+    out["g0"] = {"form": type(g0).__name__, **_params(g0)}
+    out["f0"] = {"form": type(f0).__name__, **_params(f0)}
+    out["f2"] = {"scale": float(f2_scale)}
+    if "f2_scale_se" in extra:
+        out["f2"]["scale_se"] = float(extra.pop("f2_scale_se"))
+    out.update(extra)
+    return out
+
+
+def spec_of(model: Model, path: str = "") -> ModelSpec:
+    """The ModelSpec of a Model (its forms must be ones a model file can name)."""
+    for form, forms in ((model.g0_form, G0_FORMS), (model.f0_form, F0_FORMS)):
+        if type(form).__name__ not in forms:
+            raise ParameterError("model", repr(form), f"a model file holds only {', '.join({**G0_FORMS, **F0_FORMS})}")
+    return ModelSpec(model.e, model.epsilon, dataclasses.replace(model.g0_form), dataclasses.replace(model.f0_form),
+                     model.f2_scale, path)
