@@ -81,13 +81,18 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_compare)
 
-    p = subparsers.add_parser("calibrate", help="measure g0, f2, f0 in DEM bins; fit the g0 and f0 forms")
+    p = subparsers.add_parser("calibrate", help="measure g0, f2, f0 in homogeneous-shear (SS) runs (or, weaker, "
+                              "in the core bins of BB runs); fit the g0 and f0 forms; write model.toml")
     p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--holdout", nargs="+", default=[], metavar="RUN_DIR",
+                   help="SS runs left out of the fit; the report gives the fitted theory's prediction error on them")
+    p.add_argument("--free", nargs="+", default=[], metavar="PARAM",
+                   help="SS: parameters fitted besides g0.nu_s and f0.coeff: f2_scale, f0.exponent, f0.nu_c, f0.nu_0")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=0.5,
-                   help="slab width in d (default 0.5)")
+                   help="BB: slab width in d (default 0.5)")
     p.add_argument("--f0-params", dest="f0_params", default="coeff",
-                   help="parameters of F0Paper to fit, comma-separated (default coeff; also exponent, nu_0, nu_c)")
-    p.add_argument("--out", help="output folder for the figure and report (default calibration/)")
+                   help="BB: parameters of F0Paper to fit, comma-separated (default coeff; also exponent, nu_0, nu_c)")
+    p.add_argument("--out", help="output folder for model.toml, the figure and the report (default calibration/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_calibrate)
 
@@ -267,15 +272,96 @@ def _theory_curves(folders):
 # ---------------------------------------------------------------------- calibrate
 def cmd_calibrate(args) -> int:
     from .calibrate import calibrate_runs
+    from .calibrate_ss import calibrate_homogeneous
     from .compare import to_json
+    from .homogeneous import run_case
 
+    cases = {r: run_case(r) for r in dict.fromkeys(args.runs + args.holdout)}   # refuse unfinished runs first
+    ss = [r for r in args.runs if cases[r] == "SS"]
+    bb = [r for r in args.runs if cases[r] != "SS"]
+    if any(cases[r] != "SS" for r in args.holdout):
+        raise ParameterError("--holdout", [r for r in args.holdout if cases[r] != "SS"], "must be SS runs")
+    out = Path(args.out) if args.out else Path("calibration")
+    if ss:
+        result = calibrate_homogeneous(ss, holdout=args.holdout, free=args.free)
+        if bb:
+            result.bb_rows = _bb_before_after(bb, result.fit.model, args.bin_width)
+        files = result.write(out)
+        v = result.verdicts()
+        if args.json:
+            print(to_json({**result.to_dict(), "files": files}))
+        else:
+            f = result.fit
+            print("SS calibration: " + ", ".join(f"{n} = {x:.5g} ± {e:.2g}" for n, x, e in zip(f.names, f.values, f.se))
+                  + f"; chi2/dof {f.chi2_reduced:.3g}; issue 9's bar {'met' if v['met'] else 'not met'}")
+            print("wrote " + ", ".join(files))
+        return EXIT_OK
+    if args.holdout or args.free:
+        raise ParameterError("--holdout/--free", None, "apply to SS runs; these runs are all wall-bounded (BB)")
     names = [n.strip() for n in args.f0_params.split(",") if n.strip()]
     result = calibrate_runs(args.runs, bin_width=args.bin_width, f0_params=names)
-    out = Path(args.out) if args.out else Path("calibration")
     files = result.write(out)
+    _write_model_file(out, result, bb)
+    files.append(str(out / "model.toml"))
     if args.json:
-        print(to_json({**result.to_dict(), "files": files}))
+        print(to_json({**result.to_dict(), "data": "BB (core bins: weaker data)", "files": files}))
     else:
+        print("BB calibration (core bins of wall-bounded runs: weaker data; SS runs measure the bulk)")
         print(result.report())
         print("wrote " + ", ".join(files))
     return EXIT_OK
+
+
+def _write_model_file(out: Path, result, runs) -> None:
+    """model.toml of a BB (core-bin) calibration, marked as the weaker data."""
+    import datetime
+    import json as _json
+
+    from theory import modelfile
+    from theory.provenance import versions
+
+    m = result.model
+    rows = []
+    for r in runs:
+        s = _json.loads((Path(r) / "summary.json").read_text())
+        rows.append({"name": Path(r).name, "path": str(r), "case": "BB", "scene_hash": s.get("scene_hash", ""),
+                     "role": "fit"})
+    fit = {"data": "BB core bins (weaker: not homogeneous, state set by the walls)",
+           "g0": _json.dumps(result.g0_fit.to_dict()), "f0": _json.dumps(result.f0_fit.to_dict() if result.f0_fit
+                                                                        else None)}
+    text = modelfile.dumps(modelfile.mapping(m.e, m.epsilon, m.g0_form, m.f0_form, 1.0,
+                                             description="calibrated from the core bins of BB runs (weaker data)",
+                                             created=datetime.datetime.now(datetime.timezone.utc).isoformat(
+                                                 timespec="seconds"), fit=fit, runs=rows, software=versions()),
+                           header="shearband model file (BB core bins: weaker data); read it with --model")
+    (out / "model.toml").write_text(text)
+
+
+def _bb_before_after(runs, model, bin_width) -> list:
+    """s/p and delta of BB runs with the paper's forms and with the SS-calibrated ones."""
+    from theory import solve
+
+    from .compare import compare_run
+    from .extract import extract_run
+    from .runfolder import RunFolder
+
+    from theory.modelfile import spec_of
+
+    spec = spec_of(model)
+    rows = []
+    for r in runs:
+        rf = RunFolder.open(r)
+        spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
+        prof = extract_run(rf, bin_width=bin_width)
+        c0 = compare_run(rf, prof)
+        params = {k: v for k, v in rf.scene.theory_params().items() if k in ("psi", "H")}
+        sol = solve(rf.scene.case, rf.scene.U, model=model, **params)
+        c1 = compare_run(rf, prof, solution=sol) if sol.converged else None
+        for i, row in enumerate(c0.rows):
+            if row["quantity"] not in ("s/p", "delta/d"):
+                continue
+            after = c1.rows[i] if c1 else {"theory": math.nan, "distance": math.nan}
+            rows.append({"run": rf.path.name, "quantity": row["quantity"], "dem": row["dem"],
+                         "theory_before": row["theory"], "theory_after": after["theory"],
+                         "before": row["distance"], "after": after["distance"]})
+    return rows

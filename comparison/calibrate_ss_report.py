@@ -1,0 +1,203 @@
+"""calibration.md and calibration.png of a homogeneous (SS) calibration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _pm(v, s, digits=4):
+    if s is None or not math.isfinite(s):
+        return f"{v:.{digits}g}"
+    return f"{v:.{digits}g} ± {s:.2g}"
+
+
+def _pct(x):
+    return "-" if x is None or not math.isfinite(x) else f"{100 * x:+.1f} %"
+
+
+def _z(x):
+    return "-" if x is None or not math.isfinite(x) else f"{x:+.1f}"
+
+
+def markdown(cal) -> str:
+    from .calibrate_ss import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
+
+    f, v = cal.fit, cal.verdicts()
+    m = f.model
+    L = ["# Calibration of g0 and f0 from homogeneous simple shear (SS)", ""]
+    L.append(f"Material: e = {m.e:g}, epsilon = {m.epsilon:g}. {len(cal.runs)} runs fitted, "
+             f"{len(cal.holdout)} held out, {len(cal.excluded)} excluded (regime flags).")
+    L.append("")
+    L.append("## Measured rheology")
+    L.append("")
+    L.append("| run | role | I | s/p | nu | T/(p/rho) | p/p_imposed | scene hash |")
+    L.append("|---|---|---|---|---|---|---|---|")
+    for role, group in (("fit", cal.runs), ("holdout", cal.holdout)):
+        for r in group:
+            val, se = r.values, r.se
+            L.append(f"| {r.name} | {role} | {_pm(r.I, se['inertial_number'])} | "
+                     f"{_pm(val['stress_ratio'], se['stress_ratio'])} | "
+                     f"{_pm(val['volume_fraction'], se['volume_fraction'])} | {_pm(val['temperature'], se['temperature'])}"
+                     f" | {_pm(val['pressure_measured'], se['pressure_measured'])} | {r.scene_hash[:12]} |")
+    for x in cal.excluded:
+        L.append(f"| {x['run']} | excluded | | | | | | regime: "
+                 + ", ".join(f"{k}={x['regime'][k]}" for k in ("in_theory_regime", "banded", "crystallised")
+                             if k in x["regime"]) + " |")
+    L += ["", "## Fitted parameters", ""]
+    L.append("| parameter | paper | fitted | s.e. |")
+    L.append("|---|---|---|---|")
+    paper_vals = {"g0.nu_s": cal.paper.nu_s, "f2_scale": 1.0}
+    for n, x, s in zip(f.names, f.values, f.se):
+        pv = paper_vals.get(n, getattr(cal.paper.f0_form, n[3:], math.nan) if n.startswith("f0.") else math.nan)
+        L.append(f"| {n} | {pv:.5g} | {x:.5g} | {s:.2g} |")
+    L.append("")
+    L.append("Correlation of the parameters: " + "; ".join(
+        f"{f.names[i]}–{f.names[j]} {f.correlation[i, j]:+.3f}" for i in range(len(f.names))
+        for j in range(i + 1, len(f.names))) + ".")
+    L.append("")
+    L.append(f"chi2 = {f.chi2:.4g} for {f.dof} degrees of freedom: chi2/dof = {f.chi2_reduced:.3g} "
+             f"({f.status}; residuals of ln g0, ln f0{', ln f2-ratio' if 'f2_scale' in f.names else ''} per run, "
+             "whitened with each run's propagated covariance). Standard errors are those of the runs' errors, "
+             "not scaled by chi2/dof.")
+    if f.dof > 0 and f.chi2_reduced > 1 + 3 * math.sqrt(2 / f.dof):
+        L.append(f"**The forms do not fit the points within their errors** (chi2/dof {f.chi2_reduced:.3g} is more "
+                 f"than 3 sigma above 1); scaled by sqrt(chi2/dof) the errors would be "
+                 + ", ".join(f"{n} ± {s * math.sqrt(f.chi2_reduced):.2g}" for n, s in zip(f.names, f.se)) + ".")
+    L += ["", "### What more the data demand", ""]
+    if cal.extras:
+        L.append(f"Each further parameter freed on its own (demanded when chi2 falls by more than {CHI2_DROP:g}):")
+        L.append("")
+        L.append("| parameter | value if freed | chi2 | drop | demanded |")
+        L.append("|---|---|---|---|---|")
+        for x in cal.extras:
+            if math.isfinite(x.get("chi2", math.nan)):
+                L.append(f"| {x['parameter']} | {_pm(x['value'], x['se'])} | {x['chi2']:.4g} | {x['drop']:.3g} | "
+                         f"{'yes' if x['demanded'] else 'no'} |")
+            else:
+                L.append(f"| {x['parameter']} | - | - | - | ({x.get('note', '')}) |")
+        demanded = [x["parameter"] for x in cal.extras if x.get("demanded")]
+        L.append("")
+        L.append("Freed in this fit: " + (", ".join(f.names[2:]) or "none beyond nu_s and coeff") + ". "
+                 + (f"The data demand {', '.join(demanded)} (`--free {' '.join(demanded)}`)." if demanded
+                    else "No further parameter is demanded."))
+    L += ["", "### f2 measured against Table I's", ""]
+    L.append("(f2/f1)/(a2/a1) = (a1/a2) (s/p) T^(1/2)/gamma_dot, independent of g0: 1 means Table I's f2.")
+    L.append("")
+    L.append("| run | nu | f2 ratio |")
+    L.append("|---|---|---|")
+    for r, nu, x, s in zip(cal.all_runs, cal.points.nu, cal.points.f2_ratio, cal.points.f2_ratio_se):
+        L.append(f"| {r.name} | {nu:.4f} | {_pm(x, s)} |")
+    L += ["", "## The theory against the runs, before (paper's forms) and after (fitted)", ""]
+    L.append("Relative distance theory/DEM - 1 at each run's I, and in DEM standard errors (z).")
+    L.append("")
+    L.append("| run | role | I | s/p before | s/p after | z after | nu before | nu after | z after | "
+             "theory s.e. (s/p, nu) | bar |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    n = len(cal.runs)
+    for i, (b, a) in enumerate(zip(cal.before, cal.after)):
+        role = "fit" if i < n else "holdout"
+        ok = v["fitted_within_bar"][i] if i < n else v["holdout_within_3pct"][i - n]
+        se_s, se_n = cal.after_se["stress_ratio"][i], cal.after_se["nu"][i]
+        L.append(f"| {a['run']} | {role} | {a['I']:.4g} | {_pct(b['stress_ratio']['relative'])} | "
+                 f"{_pct(a['stress_ratio']['relative'])} | {_z(a['stress_ratio']['z'])} | "
+                 f"{_pct(b['nu']['relative'])} | {_pct(a['nu']['relative'])} | {_z(a['nu']['z'])} | "
+                 f"{se_s:.2g}, {se_n:.2g} | {'pass' if ok else 'miss'} |")
+    L += ["", "## Verdict", ""]
+    L.append(f"Bar (issue 9): s/p and nu within {100 * BAR_RELATIVE:g} % or {BAR_Z:g} DEM standard errors at every "
+             f"fitted I; held-out I within {100 * HOLDOUT_RELATIVE:g} %.")
+    L.append("")
+    L.append(f"- **{'Met' if v['met'] else 'Not met'}.** Fitted runs within the bar: "
+             f"{sum(v['fitted_within_bar'])} of {n}; held out within 3 %: {sum(v['holdout_within_3pct'])} of "
+             f"{len(cal.holdout)}.")
+    if v["I_ranges_within_bar"]:
+        L.append("- The forms hold (fitted runs) for I in " + ", ".join(
+            f"[{a:.3g}, {b:.3g}]" for a, b in v["I_ranges_within_bar"]) + ".")
+    for x in v["misses"]:
+        z = x["z"]
+        L.append(f"- Miss at I = {x['I']:.3g} ({x['run']}): the measured closures against the fitted forms, in "
+                 f"their errors: g0 {z['g0']:+.1f}, f0 {z['f0']:+.1f}, f2 {z['f2']:+.1f}; the largest, "
+                 f"**{x['cause']}**, is the cause.")
+    if cal.bb_rows:
+        L += ["", "## Wall-bounded runs (BB: weaker data, not fitted)", ""]
+        L.append("| run | quantity | DEM | theory before | theory after | distance before | distance after |")
+        L.append("|---|---|---|---|---|---|---|")
+        for row in cal.bb_rows:
+            L.append(f"| {row['run']} | {row['quantity']} | {row['dem']:.4g} | {row['theory_before']:.4g} | "
+                     f"{row['theory_after']:.4g} | {_pct(row['before'])} | {_pct(row['after'])} |")
+    L.append("")
+    return "\n".join(L)
+
+
+def figure(cal, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from theory.simple_shear import at_inertial
+
+    fig, ax = plt.subplots(2, 3, figsize=(13, 7.5))
+    runs = cal.all_runs
+    n = len(cal.runs)
+    I = np.array([r.I for r in runs])
+    Ise = np.array([r.se["inertial_number"] for r in runs])
+    grid = np.geomspace(max(I.min() / 2, 1e-4), I.max() * 2, 80)
+    curves = {}
+    for label, model, style in (("paper's forms", cal.paper, "--"), ("fitted forms", cal.fit.model, "-")):
+        try:
+            curves[label] = (at_inertial(grid, model), style)
+        except Exception:  # noqa: BLE001 - a model that does not reach every I of the grid
+            curves[label] = None
+    for k, (q, key, lab) in enumerate((("stress_ratio", "stress_ratio", r"$\mu = s/p$"),
+                                        ("volume_fraction", "nu", r"$\nu$"))):
+        a = ax[0, k]
+        y = np.array([r.values[q] for r in runs])
+        ye = np.array([r.se[q] for r in runs])
+        a.errorbar(I[:n], y[:n], xerr=Ise[:n], yerr=ye[:n], fmt="o", ms=4, capsize=2, label="DEM SS (fitted)")
+        if len(runs) > n:
+            a.errorbar(I[n:], y[n:], xerr=Ise[n:], yerr=ye[n:], fmt="s", mfc="none", ms=5, capsize=2,
+                       label="DEM SS (held out)")
+        for label, c in curves.items():
+            if c is not None:
+                a.plot(grid, c[0][key], c[1], label=label)
+        a.set_xscale("log")
+        a.set_xlabel("I")
+        a.set_ylabel(lab)
+        a.legend(fontsize=7)
+    P = cal.points
+    lo = max(0.4, float(np.nanmin(P.nu)) - 0.02)
+
+    def grid_of(m):  # each form up to just below its own nu_s
+        x = lo + (m.nu_s - lo) * (1 - np.geomspace(1, 1e-4, 200))
+        return x[x < m.nu_s]
+
+    panels = (("g0", P.g0, P.g0_se, lambda m: m.g0(grid_of(m))), ("f2", P.f2, P.f2_se, lambda m: m.f2(grid_of(m))),
+              ("f0", P.f0, P.f0_se, lambda m: m.f0(grid_of(m))))
+    for k, (name, y, ye, form) in enumerate(panels):
+        a = ax[1, k]
+        a.errorbar(P.nu[:n], y[:n], xerr=P.nu_se[:n], yerr=ye[:n], fmt="o", ms=4, capsize=2, label="DEM SS")
+        if len(runs) > n:
+            a.errorbar(P.nu[n:], y[n:], xerr=P.nu_se[n:], yerr=ye[n:], fmt="s", mfc="none", ms=5, capsize=2,
+                       label="held out")
+        a.plot(grid_of(cal.paper), form(cal.paper), "--", label="paper's form")
+        a.plot(grid_of(cal.fit.model), form(cal.fit.model), "-", label="fitted form")
+        a.set_yscale("log")
+        a.set_xlabel(r"$\nu$")
+        a.set_ylabel(name)
+        a.legend(fontsize=7)
+    a = ax[0, 2]
+    a.errorbar(P.nu, P.f2_ratio, xerr=P.nu_se, yerr=P.f2_ratio_se, fmt="o", ms=4, capsize=2, label="DEM SS")
+    a.axhline(1.0, ls="--", color="C1", label="Table I")
+    if cal.fit.model.f2_scale != 1.0:
+        a.axhline(cal.fit.model.f2_scale, ls="-", color="C2", label="fitted f2 scale")
+    a.set_xlabel(r"$\nu$")
+    a.set_ylabel(r"$(f_2/f_1)\,/\,(a_2/a_1)$")
+    a.legend(fontsize=7)
+    f = cal.fit
+    fig.suptitle("SS calibration: " + ", ".join(f"{nm} = {x:.4g} ± {s:.2g}" for nm, x, s in zip(f.names, f.values, f.se))
+                 + f"; chi2/dof = {f.chi2_reduced:.3g}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,149 @@
+"""Calibration from homogeneous-shear (SS) runs: known forms recovered from synthetic runs made with
+them, honest errors, the f2 scale, hold-out, and model.toml read back by --model."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comparison import homogeneous as hom
+from comparison.calibrate_ss import calibrate_homogeneous
+from ss_synthetic import make_runs
+from theory import modelfile
+from theory.errors import ParameterError
+from theory.model import F0Paper, G0Paper, Model
+from theory.simple_shear import at_inertial
+
+ROOT = Path(__file__).resolve().parents[1]
+I_SET = np.geomspace(0.01, 0.5, 10)
+TRUE_G0, TRUE_F0 = G0Paper(0.600), F0Paper(coeff=2.4)
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def _fit(folders, **kw):
+    runs = [hom.read_ss_run(f) for f in folders]
+    return hom.fit(hom.SSPoints.from_runs(runs, 0.7, 0.53), 0.7, 0.53, **kw)
+
+
+def test_inversions_by_hand(tmp_path):
+    # one exact run: p = 1, nu = 0.55, T = 0.02, s/p = 0.45, gamma_dot = 0.3
+    folder = make_runs(tmp_path, [0.1], g0=TRUE_G0, f0=TRUE_F0, noise=False)[0]
+    s = json.loads((folder / "summary.json").read_text())
+    for q, v in (("volume_fraction", 0.55), ("temperature", 0.02), ("stress_ratio", 0.45), ("shear_rate", 0.3),
+                 ("pressure_measured", 1.0)):
+        s[q]["mean"] = v
+    (folder / "summary.json").write_text(json.dumps(s))
+    P = hom.SSPoints.from_runs([hom.read_ss_run(folder)], 0.7, 0.53)
+    a1 = 3.4
+    J = 0.85 + (np.pi / 4) * 1.1 * 1.7**2 / (24 - 0.3 * 10.3)
+    a2, a3 = 8 * J / (5 * np.sqrt(np.pi)), 12 * (1 - 0.53**2) / np.sqrt(np.pi)
+    assert P.g0[0] == pytest.approx(1 / (a1 * 0.55**2 * 0.02), rel=1e-13)         # p = f1 T
+    assert P.f2[0] == pytest.approx(0.45 / (np.sqrt(0.02) * 0.3), rel=1e-13)        # s = f2 T^1/2 gamma_dot
+    assert P.f0[0] == pytest.approx(a3 / a1 * 0.02 / (0.45 * 0.09), rel=1e-13)      # s gamma_dot = f3 T^3/2 / L
+    assert P.f2_ratio[0] == pytest.approx(a1 / a2 * 0.45 * np.sqrt(0.02) / 0.3, rel=1e-13)
+
+
+def test_exact_runs_give_the_exact_parameters(tmp_path):
+    folders = make_runs(tmp_path, I_SET, g0=TRUE_G0, f0=TRUE_F0, noise=False)
+    f = _fit(folders)
+    assert f.values == pytest.approx([0.600, 2.4], rel=1e-7)
+    assert f.chi2 < 1e-10
+    # the points lie on the forms
+    P = hom.SSPoints.from_runs([hom.read_ss_run(x) for x in folders], 0.7, 0.53)
+    m = Model(0.7, 0.53, 0.6, g0=TRUE_G0, f0=TRUE_F0)
+    np.testing.assert_allclose(P.g0, m.g0(P.nu), rtol=1e-6)
+    np.testing.assert_allclose(P.f0, m.f0(P.nu), rtol=1e-9)
+    np.testing.assert_allclose(P.f2_ratio, 1.0, rtol=1e-9)
+
+
+def test_noisy_runs_recover_the_parameters_with_honest_errors(tmp_path):
+    vals, ses, chi = [], [], []
+    for seed in range(24):
+        f = _fit(make_runs(tmp_path / str(seed), I_SET, g0=TRUE_G0, f0=TRUE_F0, seed=seed))
+        assert f.status == "converged"
+        vals.append(f.values)
+        ses.append(f.se)
+        chi.append(f.chi2_reduced)
+    vals, ses = np.array(vals), np.array(ses)
+    # each fit within 3.5 of its errors; the mean within 3 errors of the mean
+    assert np.all(np.abs(vals - [0.6, 2.4]) < 3.5 * ses)
+    assert np.all(np.abs(vals.mean(0) - [0.6, 2.4]) < 3 * ses.mean(0) / np.sqrt(len(vals)))
+    # the reported errors are the scatter: 24 samples give the scatter to about 15 %
+    ratio = vals.std(0, ddof=1) / ses.mean(0)
+    assert np.all((ratio > 0.65) & (ratio < 1.45)), ratio
+    assert 0.7 < np.mean(chi) < 1.3
+
+
+def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
+    folders = make_runs(tmp_path, I_SET, g0=TRUE_G0, f0=TRUE_F0, f2_scale=1.2, seed=3)
+    f = _fit(folders, free=("f2_scale",))
+    k = f.names.index("f2_scale")
+    assert abs(f.values[k] - 1.2) < 3 * f.se[k] and f.se[k] < 0.01
+    assert abs(f.values[0] - 0.6) < 3 * f.se[0]
+    cal = calibrate_homogeneous(folders)                  # not freed: the forms cannot fit s/p
+    assert cal.fit.chi2_reduced < 3                       # g0 and f0 points alone are fine ...
+    ratio = np.average(cal.points.f2_ratio, weights=cal.points.f2_ratio_se**-2)
+    assert ratio == pytest.approx(1.2, abs=0.01)          # ... the f2 ratio says what is off
+    v = cal.verdicts()
+    assert not v["met"] and v["misses"] and all(m["cause"] == "f2" for m in v["misses"])
+    freeing = {x["parameter"]: x for x in cal.extras}
+    assert freeing["f2_scale"]["demanded"]
+
+
+def test_holdout_prediction_and_outputs(tmp_path):
+    folders = make_runs(tmp_path / "runs", I_SET, g0=TRUE_G0, f0=TRUE_F0, seed=11)
+    out = tmp_path / "cal"
+    r = run_cli("calibrate", *map(str, folders[:8]), "--holdout", *map(str, folders[8:]), "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["holdout"] == [folders[8].name, folders[9].name]
+    assert {Path(x).name for x in d["files"]} == {"model.toml", "calibration.md", "calibration.png",
+                                                   "calibration.json"}
+    after = {row["run"]: row for row in d["distance_after"]}
+    for f in folders[8:]:                                 # held out: predicted within 3 %
+        assert abs(after[f.name]["stress_ratio"]["relative"]) < 0.03
+        assert abs(after[f.name]["nu"]["relative"]) < 0.03
+    assert d["verdicts"]["met"]
+    spec = modelfile.load(out / "model.toml")
+    assert [x["role"] for x in spec.runs] == ["fit"] * 8 + ["holdout"] * 2
+    assert all(len(x["scene_hash"]) == 64 for x in spec.runs)
+    assert spec.fit["parameters"] == ["g0.nu_s", "f0.coeff"]
+    assert "scipy" in (tomllib_load(out / "model.toml")["software"])
+    # --model gives back the fitted theory at each I
+    r = run_cli("simple-shear", "--I", *[str(x) for x in I_SET[8:]], "--model", str(out / "model.toml"), "--json")
+    rows = json.loads(r.stdout)["rows"]
+    want = at_inertial(I_SET[8:], spec.model())
+    np.testing.assert_allclose([x["stress_ratio"] for x in rows], want["stress_ratio"], rtol=1e-12)
+    np.testing.assert_allclose([x["stress_ratio"] for x in rows],
+                               [after[f.name]["stress_ratio"]["theory"] for f in folders[8:]], rtol=1e-12)
+    md = (out / "calibration.md").read_text()
+    assert "holdout" in md and "chi2/dof" in md and "Met" in md
+
+
+def tomllib_load(path):
+    import tomllib
+
+    return tomllib.loads(Path(path).read_text())
+
+
+def test_flagged_runs_are_excluded_and_bad_input_refused(tmp_path):
+    folders = make_runs(tmp_path, I_SET[:6], g0=TRUE_G0, f0=TRUE_F0, seed=2)
+    s = json.loads((folders[0] / "summary.json").read_text())
+    s["regime"] = {"in_theory_regime": False, "banded": True}
+    (folders[0] / "summary.json").write_text(json.dumps(s))
+    cal = calibrate_homogeneous(folders)
+    assert [x["run"] for x in cal.excluded] == [folders[0].name] and len(cal.runs) == 5
+    with pytest.raises(ParameterError, match="free"):
+        calibrate_homogeneous(folders, free=("g0.bogus",))
+    other = make_runs(tmp_path / "mu0", [0.1], g0=TRUE_G0, f0=TRUE_F0, epsilon=0.7, mu=0.0)
+    with pytest.raises(ParameterError, match="one material"):
+        calibrate_homogeneous(folders + other)
+    (tmp_path / "empty").mkdir()
+    r = run_cli("calibrate", str(tmp_path / "empty"))
+    assert r.returncode == 2 and "summary.json" in r.stderr and len(r.stderr.strip().splitlines()) == 1
