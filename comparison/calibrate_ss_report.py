@@ -43,7 +43,8 @@ def markdown(cal) -> str:
                      f" | {_pm(val['pressure_measured'], se['pressure_measured'])} | {r.scene_hash[:12]} |")
     for x in cal.excluded:
         L.append(f"| {x['run']} | excluded | | | | | | regime: "
-                 + ", ".join(f"{k}={x['regime'][k]}" for k in ("in_theory_regime", "banded", "crystallised")
+                 + ", ".join(f"{k}={x['regime'][k]}" for k in ("homogeneous_simple_shear", "in_theory_regime", "banded",
+                                                                 "crystallised", "overlap_ok", "steady_detected")
                              if k in x["regime"]) + " |")
     L += ["", "## Fitted parameters", ""]
     L.append("| parameter | paper | fitted | s.e. |")
@@ -198,6 +199,6 @@ def figure(cal, path) -> None:
     f = cal.fit
     fig.suptitle("SS calibration: " + ", ".join(f"{nm} = {x:.4g} ± {s:.2g}" for nm, x, s in zip(f.names, f.values, f.se))
                  + f"; chi2/dof = {f.chi2_reduced:.3g}", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(left=0.06, right=0.985, bottom=0.07, top=0.93, wspace=0.28, hspace=0.28)  # tight_layout: 3x slower
+    fig.savefig(path, dpi=100)
     plt.close(fig)

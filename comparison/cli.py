@@ -78,6 +78,7 @@ def register(subparsers) -> None:
     p.add_argument("--wall-offset", dest="wall_offset", type=float, default=0.5,
                    help="theory boundary above the wall-sphere centre plane, in d (default 0.5)")
     p.add_argument("--out", help="output folder (default RUN/comparison, or comparison/ for several runs)")
+    p.add_argument("--model", metavar="FILE", help="model file of fitted g0/f0 forms (model.toml of shearband calibrate)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_compare)
 
@@ -199,11 +200,18 @@ def cmd_compare(args) -> int:
     from .compare import compare_run, markdown_table, plot_runs, to_json
     from .runfolder import RunFolder
 
+    from theory import solve
+    from theory.modelfile import load, solve_kwargs
+
+    spec = load(args.model) if args.model else None
     folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
+    for rf in folders:
+        solve_kwargs(spec, rf.scene)                        # ... and a model of another material
     comps = []
     for rf in folders:
         kw = {"bin_width": args.bin_width} if args.bin_width else {}
-        comps.append(compare_run(rf, wall_offset=args.wall_offset, **kw))
+        sol = solve(rf.scene.case, rf.scene.U, **solve_kwargs(spec, rf.scene)) if spec else None
+        comps.append(compare_run(rf, solution=sol, wall_offset=args.wall_offset, **kw))
     out = Path(args.out) if args.out else (folders[0].path / "comparison" if len(folders) == 1 else Path("comparison"))
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -213,12 +221,13 @@ def cmd_compare(args) -> int:
         ax.figure.savefig(out / name, dpi=120, bbox_inches="tight")
         plt.close(ax.figure)
         written.append(str(out / name))
-    curves = _theory_curves(folders)
+    curves = _theory_curves(folders, spec)
     axes = plot_runs(comps, curves)
     axes[0].figure.savefig(out / "runs.png", dpi=120, bbox_inches="tight")
     plt.close(axes[0].figure)
     written.append(str(out / "runs.png"))
-    md = "# DEM against theory\n\n" + markdown_table(comps) + "\n" + _tolerance_note()
+    md = "# DEM against theory\n\n" + (f"Theory with the model file {spec.path}.\n\n" if spec else "") \
+        + markdown_table(comps) + "\n" + _tolerance_note()
     (out / "comparison.md").write_text(md)
     (out / "comparison.json").write_text(to_json([c.to_dict() for c in comps]) + "\n")
     written += [str(out / "comparison.md"), str(out / "comparison.json")]
@@ -245,22 +254,23 @@ def _tolerance_note() -> str:
     return "\n".join(lines) + "\n"
 
 
-def _theory_curves(folders):
+def _theory_curves(folders, spec=None):
     """Theory s/p and delta against U for each distinct material/geometry among the runs."""
     import numpy as np
 
     from theory import sweep
+    from theory.modelfile import solve_kwargs
 
     groups = {}
     for rf in folders:
         s = rf.scene
         key = (s.case, tuple(sorted(s.theory_params().items())))
-        groups.setdefault(key, []).append(s.U)
+        groups.setdefault(key, (rf.scene, []))[1].append(s.U)
     curves = {}
-    for (case, params), Us in groups.items():
+    for (case, params), (scene, Us) in groups.items():
         lo, hi = max(min(Us) * 0.5, 0.05), max(Us) * 1.5
         grid = np.geomspace(lo, hi, 25)
-        sols = sweep(case, list(grid), **dict(params))
+        sols = sweep(case, list(grid), **solve_kwargs(spec, scene))
         ok = [s for s in sols if s.converged]
         if ok:
             label = case + "".join(f" {k}={v:.3g}" for k, v in params if k in ("H", "psi"))
@@ -300,9 +310,7 @@ def cmd_calibrate(args) -> int:
         raise ParameterError("--holdout/--free", None, "apply to SS runs; these runs are all wall-bounded (BB)")
     names = [n.strip() for n in args.f0_params.split(",") if n.strip()]
     result = calibrate_runs(args.runs, bin_width=args.bin_width, f0_params=names)
-    files = result.write(out)
-    _write_model_file(out, result, bb)
-    files.append(str(out / "model.toml"))
+    files = result.write(out)    # as before: no model.toml from these weaker data
     if args.json:
         print(to_json({**result.to_dict(), "data": "BB (core bins: weaker data)", "files": files}))
     else:
@@ -310,31 +318,6 @@ def cmd_calibrate(args) -> int:
         print(result.report())
         print("wrote " + ", ".join(files))
     return EXIT_OK
-
-
-def _write_model_file(out: Path, result, runs) -> None:
-    """model.toml of a BB (core-bin) calibration, marked as the weaker data."""
-    import datetime
-    import json as _json
-
-    from theory import modelfile
-    from theory.provenance import versions
-
-    m = result.model
-    rows = []
-    for r in runs:
-        s = _json.loads((Path(r) / "summary.json").read_text())
-        rows.append({"name": Path(r).name, "path": str(r), "case": "BB", "scene_hash": s.get("scene_hash", ""),
-                     "role": "fit"})
-    fit = {"data": "BB core bins (weaker: not homogeneous, state set by the walls)",
-           "g0": _json.dumps(result.g0_fit.to_dict()), "f0": _json.dumps(result.f0_fit.to_dict() if result.f0_fit
-                                                                        else None)}
-    text = modelfile.dumps(modelfile.mapping(m.e, m.epsilon, m.g0_form, m.f0_form, 1.0,
-                                             description="calibrated from the core bins of BB runs (weaker data)",
-                                             created=datetime.datetime.now(datetime.timezone.utc).isoformat(
-                                                 timespec="seconds"), fit=fit, runs=rows, software=versions()),
-                           header="shearband model file (BB core bins: weaker data); read it with --model")
-    (out / "model.toml").write_text(text)
 
 
 def _bb_before_after(runs, model, bin_width) -> list:

@@ -127,7 +127,8 @@ def read_ss_run(path) -> SSRun:
             raise RunFolderError(path, f"the run's scene lacks {k} (summary.json scene, or scene.toml)")
         mat[k] = float(v)
     regime = s.get("regime") or {}
-    ok = regime.get("in_theory_regime", True) is not False and not regime.get("banded", False)
+    ok = (regime.get("homogeneous_simple_shear", True) is not False and regime.get("in_theory_regime", True) is not False
+          and not regime.get("banded", False) and not regime.get("crystallised", False))
     return SSRun(str(path), path.name, mat["e"], mat["epsilon"], mat["nu_s"], scene.get("mu"), values, se,
                  str(s.get("scene_hash", "")), bool(ok), regime, dict(s.get("versions") or {}))
 

@@ -1,7 +1,6 @@
 """Model files: round trip, one-line errors, and ``--model`` doing what the fitted forms say."""
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -110,3 +109,20 @@ def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
     assert scaled == pytest.approx(m.simple_shear(np.array([0.55]))[0][0] * 1.2 ** (2 / 3), rel=1e-12)
     assert run_cli("simple-shear", "--I", "0", "--json").returncode == 2
     assert run_cli("simple-shear", "--I", "0.1", "--nu", "0.5").returncode == 2
+
+
+def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
+    from comparison.compare import compare_run
+    from comparison.runfolder import RunFolder
+    from theory.cli import main
+
+    run = ROOT / "tests" / "data" / "comparison" / "run"
+    path = _write(tmp_path)
+    assert main(["compare", str(run), "--out", str(tmp_path / "cmp"), "--model", str(path), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["runs"][0]
+    rf = RunFolder.open(run)
+    want = solve(rf.scene.case, rf.scene.U, H=rf.scene.H, psi=rf.scene.psi, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0))
+    assert got["theory"]["stress_ratio"] == pytest.approx(want.stress_ratio, rel=1e-9)
+    plain = compare_run(rf)
+    assert abs(got["theory"]["stress_ratio"] / plain.to_dict()["theory"]["stress_ratio"] - 1) > 0.01
+    assert "model file" in (tmp_path / "cmp" / "comparison.md").read_text()

@@ -109,17 +109,9 @@ def model_spec(args, scene_file: str | None = None):
     return spec
 
 
-def solve_kwargs(spec, scene: Scene) -> dict:
-    """Keywords of theory.solve/sweep for a scene, with the model file's forms when given."""
-    params = scene.theory_params()
-    if spec is None:
-        return params
-    spec.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
-    return {k: v for k, v in params.items() if k in ("psi", "H")} | {"model": spec.model()}
-
-
 # ---------------------------------------------------------------------- theory subcommands
 def _cmd_solve(args) -> int:
+    from .modelfile import solve_kwargs
     from .solver import solve
 
     spec = model_spec(args, args.scene)
@@ -161,6 +153,7 @@ SWEEP_PARAMS = ("U", "H", "psi", "e", "epsilon", "nu_s")
 def _cmd_sweep(args) -> int:
     import numpy as np
 
+    from .modelfile import solve_kwargs
     from .solver import continuation, sweep
 
     if args.along not in SWEEP_PARAMS:

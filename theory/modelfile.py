@@ -83,12 +83,31 @@ class ModelSpec:
                                      f"was calibrated for {name} = {mine:g}, the scene has {name} = {theirs:g}; "
                                      "calibrate runs of this material", where)
 
+    def solve_kwargs(self, scene) -> dict:
+        """Keywords of theory.solve/sweep for a scene with this model's forms (material checked)."""
+        self.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
+        return {k: v for k, v in scene.theory_params().items() if k in ("psi", "H")} | {"model": self.model()}
+
+    @property
+    def hash(self) -> str:
+        """SHA-256 of what defines the theory (material, forms, f2 scale): names report folders."""
+        import hashlib
+        import json
+
+        blob = json.dumps({k: v for k, v in self.summary().items() if k != "model_file"}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
     def summary(self) -> dict:
         """The parameters as a flat dict (for JSON output)."""
         out = {"model_file": self.path, "e": self.e, "epsilon": self.epsilon, "f2_scale": self.f2_scale,
                "g0": {"form": type(self.g0).__name__, **_params(self.g0)},
                "f0": {"form": type(self.f0).__name__, **_params(self.f0)}}
         return out
+
+
+def solve_kwargs(spec, scene) -> dict:
+    """theory.solve keywords for a scene: its own parameters, or those of a model file (``spec``)."""
+    return scene.theory_params() if spec is None else spec.solve_kwargs(scene)
 
 
 def _params(form) -> dict:
