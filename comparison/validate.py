@@ -178,10 +178,12 @@ def summary_row(scene: Scene, comparison: dict, summary: dict, where) -> dict:
 
 # ---------------------------------------------------------------------- the chain
 class _Chain:
-    def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say):
+    def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say,
+                 model=None, run_dir: Path | None = None):
         self.scene, self.out, self.np, self.launcher = scene, out, np_, launcher
         self.progress, self.reader, self.say = progress, reader, say
-        self.run_dir = out / "run"
+        self.model = model          # a theory.modelfile.ModelSpec, or None for the paper's forms
+        self.run_dir = run_dir or out / "run"
         self.markers = self._read_markers()
         self.solution = None
         self.profiles = None
@@ -196,12 +198,18 @@ class _Chain:
             return {}
         return data if isinstance(data, dict) else {}
 
+    @property
+    def model_hash(self) -> str:
+        return self.model.hash if self.model is not None else ""
+
     def _marked(self, stage: str) -> bool:
         m = self.markers.get(stage)
-        return isinstance(m, dict) and m.get("scene_hash") == self.scene.hash
+        return (isinstance(m, dict) and m.get("scene_hash") == self.scene.hash
+                and m.get("model_hash", "") == self.model_hash)
 
     def _mark(self, stage: str, seconds: float, note: str = "", cpu: float | None = None) -> None:
-        self.markers[stage] = {"scene_hash": self.scene.hash, "seconds": seconds, "cpu_seconds": cpu, "note": note,
+        self.markers[stage] = {"scene_hash": self.scene.hash, "model_hash": self.model_hash, "seconds": seconds,
+                               "cpu_seconds": cpu, "note": note,
                                "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
         atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
@@ -238,18 +246,23 @@ class _Chain:
 
     def _load_theory(self):
         data = json.loads((self.out / "theory.json").read_text())
-        if data["summary"].get("U") != self.scene.U or data.get("scene_hash") != self.scene.hash:
+        if (data["summary"].get("U") != self.scene.U or data.get("scene_hash") != self.scene.hash
+                or data.get("model_hash", "") != self.model_hash):
             return None
         return StoredSolution(data)
 
     # stages -----------------------------------------------------------------------------
     def stage_theory(self):
-        from theory import solve_scene
+        from theory import solve
+        from theory.modelfile import solve_kwargs
 
-        sol = solve_scene(self.scene)
+        sol = solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
         self.solution = sol
         rec = solution_record(sol)
         rec["scene_hash"] = self.scene.hash
+        rec["model_hash"] = self.model_hash
+        if self.model is not None:
+            rec["model"] = self.model.summary()
         atomic_write(self.out / "theory.json", _json(rec) + "\n")
         if not sol.converged:
             raise SolverError(sol.status, f"the theory did not converge for scene {self.scene.name or self.scene.case} "
@@ -270,6 +283,12 @@ class _Chain:
         # dem's own tqdm bar can raise once the time passes its estimated total (tqdm then sets
         # total to None and the bar format needs a number), which stops the run; so the harness
         # shows its own progress, read from walls.dat and state.json while LAMMPS runs.
+        from dem import RunFolder
+
+        if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
+            self.summary = RunFolder(self.run_dir).summary
+            sp = self.summary["stress_ratio"]
+            return f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}: the complete run in {self.run_dir}, read back"
         monitor = _RunMonitor(self.run_dir, self.scene, self.say) if self.progress else None
         if monitor:
             monitor.start()
@@ -328,7 +347,9 @@ class _Chain:
         s = self.scene
         lo, hi = max(s.U * CURVE_SPAN[0], 0.05), max(s.U * CURVE_SPAN[1], 0.1)
         grid = np.geomspace(lo, hi, CURVE_POINTS)
-        sols = [x for x in sweep(s.case, list(grid), **s.theory_params()) if x.converged]
+        from theory.modelfile import solve_kwargs
+
+        sols = [x for x in sweep(s.case, list(grid), **solve_kwargs(self.model, s)) if x.converged]
         curves = {}
         if sols:
             curves[f"{s.case} H={s.H:g}" if s.H else s.case] = (
@@ -426,8 +447,12 @@ def _read_profiles(path: Path):
 
 
 def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bool = True,
-             reader: str = "numpy", force: bool = False, say=None) -> Validation:
+             reader: str = "numpy", force: bool = False, say=None, model=None) -> Validation:
     """Run the chain for ``scene`` into ``out`` (default :func:`default_out`); return what was done.
+
+    ``model`` (a :class:`theory.modelfile.ModelSpec`, or a model file's path) solves the theory
+    with its forms; the report then goes to ``out/model-<model hash>/`` and the DEM run is the
+    one in ``out/run`` (shared with the paper-model validation of the same scene: never run twice).
 
     ``np`` MPI ranks (``mpirun -np N``) or ``launcher`` (e.g. ``"srun -n 4"``) for the DEM;
     ``reader`` the dump parser of the extraction (``numpy`` or ``mdanalysis``, same frames);
@@ -446,6 +471,14 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     if reader not in ("numpy", "mdanalysis"):
         raise ParameterError("reader", reader, "must be numpy or mdanalysis")
     out = Path(out) if out is not None else default_out(scene)
+    run_dir = None
+    if model is not None:
+        from theory.modelfile import ModelSpec, load
+
+        model = model if isinstance(model, ModelSpec) else load(model)
+        model.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
+        run_dir = out / "run"
+        out = out / f"model-{model.hash[:12]}"
     if (out / "scene.toml").is_file():
         try:
             other = Scene.load(out / "scene.toml")
@@ -460,11 +493,12 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
         def say(line):
             print(line, file=sys.stderr, flush=True)
 
-    chain = _Chain(scene, out, np, launcher, progress, reader, say)
+    chain = _Chain(scene, out, np, launcher, progress, reader, say, model=model, run_dir=run_dir)
     result = Validation(scene, out)
     dirty = False
     label = scene.name or scene.case
-    say(f"validate {label} ({scene.short_hash}) -> {out}")
+    say(f"validate {label} ({scene.short_hash}) -> {out}"
+        + (f" (theory: model file {model.path}; DEM run in {run_dir})" if model is not None else ""))
     for k, stage in enumerate(STAGES, 1):
         head = f"[{k}/{len(STAGES)}] {stage:8}"
         skip = not dirty and chain.complete(stage) and not (force and stage != "run")
@@ -551,6 +585,16 @@ def _fmt(x, spec=".4g"):
     return "-" if x is None else format(x, spec)
 
 
+def _model_lines(chain) -> list:
+    m = chain.model
+    if m is None:
+        return ["- theory's forms: the paper's (g0 of Vescovi et al., f0 with coeff 26/15)"]
+    g, f = m.summary()["g0"], m.summary()["f0"]
+    return [f"- theory's forms: model file `{m.path}` (hash {m.hash[:12]}): g0 {g['form']} nu_s = {g['nu_s']:.5g}; "
+            f"f0 {f['form']} " + ", ".join(f"{k} = {v:.5g}" for k, v in f.items() if k != "form")
+            + f"; f2 scale {m.f2_scale:.4g}; DEM run `{chain.run_dir}`"]
+
+
 def render_report(chain) -> str:
     from .compare import TOLERANCES, markdown_table
     from .walls import markdown as walls_markdown
@@ -575,6 +619,7 @@ def render_report(chain) -> str:
               f"{summ['t_steady']:.1f}; stop: {summ['stop_reason']}; {summ['steps']} steps; "
               f"LAMMPS wall time {summ['wall_time_s']:.1f} s",
               f"- theory: status {theory['status']}, {theory['nodes']} nodes, residual {_fmt(theory.get('residual'), '.1e')}",
+              *_model_lines(chain),
               "", "Versions:", ""]
     for k, v in _versions(chain).items():
         lines.append(f"- {k}: {v}")

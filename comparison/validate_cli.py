@@ -60,6 +60,9 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true", help="redo every stage except a complete DEM run")
     p.add_argument("--strict", action="store_true", help="exit with 1 when a verdict fails")
     p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar for the DEM run")
+    p.add_argument("--model", metavar="FILE", help="model file of fitted g0/f0 forms (model.toml of shearband "
+                   "calibrate): the theory uses its forms; the report goes to OUT/model-<hash>/ and the DEM run of "
+                   "OUT/run is reused")
     p.add_argument("--json", action="store_true", help="print one JSON object (stage records, verdicts)")
     _add_dem_overrides(p)
     p.set_defaults(func=cmd_validate)
@@ -102,8 +105,14 @@ def cmd_validate(args) -> int:
 
     _check_np(args.np)
     scene = load_scene(args.scene, _overrides(args))
+    model = None
+    if args.model:
+        from theory.modelfile import load
+
+        model = load(args.model)
+        model.check_material(scene.e, scene.epsilon, where=scene.name or args.scene)
     res = validate(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
-                   reader=args.reader, force=args.force)
+                   reader=args.reader, force=args.force, model=model)
     if args.json:
         print(to_json({"out": str(res.out), "report": str(res.report), "results": str(res.results),
                        "stages": [vars(s) for s in res.stages], "ran": res.ran, "skipped": res.skipped,

@@ -191,6 +191,37 @@ def test_a_marker_of_another_scene_is_not_trusted(done, monkeypatch):
     assert again.ran == ["compare", "report"]
 
 
+def test_a_model_file_solves_with_its_forms_and_reuses_the_run(done, monkeypatch, tmp_path):
+    from theory import modelfile
+    from theory.model import F0Paper, G0Paper
+
+    scene, base, res, _, _ = done
+    import dem
+
+    monkeypatch.setattr(dem, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
+    path = tmp_path / "model.toml"
+    path.write_text(modelfile.dumps(modelfile.mapping(0.7, 0.53, G0Paper(0.6), F0Paper(coeff=2.0))))
+    run_summary = (res.out / "run" / "summary.json").stat().st_mtime_ns
+    lines = []
+    m = V.validate(scene, res.out, np=1, progress=False, say=lines.append, model=path)
+    spec = modelfile.load(path)
+    assert m.out == res.out / f"model-{spec.hash[:12]}"
+    assert (res.out / "run" / "summary.json").stat().st_mtime_ns == run_summary      # the same DEM run
+    assert m.summary["stress_ratio"] == res.summary["stress_ratio"]
+    theory = json.loads((m.out / "theory.json").read_text())["summary"]
+    want = solve(scene.case, scene.U, H=scene.H, psi=scene.psi, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0))
+    assert theory["stress_ratio"] == pytest.approx(want.stress_ratio, rel=1e-9)
+    assert abs(theory["stress_ratio"] / solve(scene.case, scene.U, H=scene.H, psi=scene.psi).stress_ratio - 1) > 0.02
+    assert "model file" in (m.out / "report.md").read_text()
+    # the paper-model report is untouched, and a second call with the model skips every stage
+    again = V.validate(scene, res.out, np=1, progress=False, say=lambda s: None, model=path)
+    assert again.ran == []
+    # a model of another material is refused before any work
+    path.write_text(modelfile.dumps(modelfile.mapping(0.7, 0.7, G0Paper(0.6), F0Paper())))
+    with pytest.raises(ParameterError, match="epsilon"):
+        V.validate(scene, res.out, np=1, progress=False, say=lambda s: None, model=path)
+
+
 def test_cli_second_run_json(done):
     scene, base, res, _, _ = done
     p = subprocess.run(SHEARBAND + ["validate", str(base / "vtiny.toml"), "--out", str(res.out), "--np", "1",
