@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import datetime
 import math
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -101,26 +102,20 @@ class SSCalibration:
 
     def write(self, out) -> list:
         from theory import modelfile
+        from theory.fileio import atomic_write, make_folder
 
         from .calibrate_ss_report import figure
         from .compare import to_json
 
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        files = []
-        tmp = out / "model.toml.part"
-        tmp.write_text(modelfile.dumps(self.model_mapping(), header="shearband model file, written by "
-                                       "shearband calibrate; read it with --model"))
-        modelfile.load(tmp)  # what we wrote reads back
-        tmp.replace(out / "model.toml")
-        files.append(str(out / "model.toml"))
-        figure(self, out / "calibration.png")
-        files.append(str(out / "calibration.png"))
-        (out / "calibration.md").write_text(self.report())
-        files.append(str(out / "calibration.md"))
-        (out / "calibration.json").write_text(to_json(self.to_dict()) + "\n")
-        files.append(str(out / "calibration.json"))
-        return files
+        out = make_folder(out)
+        text = modelfile.dumps(self.model_mapping(), header="shearband model file, written by shearband calibrate; "
+                               "read it with --model")
+        modelfile.from_mapping(tomllib.loads(text), str(out / "model.toml"))   # what is written reads back
+        files = [atomic_write(out / "model.toml", text)]
+        files.append(figure(self, out / "calibration.png"))
+        files.append(atomic_write(out / "calibration.md", self.report()))
+        files.append(atomic_write(out / "calibration.json", to_json(self.to_dict()) + "\n"))
+        return [str(f) for f in files]
 
 
 def _ranges(I, ok):

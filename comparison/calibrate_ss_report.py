@@ -137,6 +137,7 @@ def figure(cal, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from theory.fileio import save_figure
     from theory.simple_shear import at_inertial
 
     fig, ax = plt.subplots(2, 3, figsize=(13, 7.5))
@@ -200,5 +201,4 @@ def figure(cal, path) -> None:
     fig.suptitle("SS calibration: " + ", ".join(f"{nm} = {x:.4g} ± {s:.2g}" for nm, x, s in zip(f.names, f.values, f.se))
                  + f"; chi2/dof = {f.chi2_reduced:.3g}", fontsize=10)
     fig.subplots_adjust(left=0.06, right=0.985, bottom=0.07, top=0.93, wspace=0.28, hspace=0.28)  # tight_layout: 3x slower
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return save_figure(fig, path, dpi=100)
