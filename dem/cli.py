@@ -23,7 +23,54 @@ def _dem_flags(args) -> dict:
     return dem
 
 
+_SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
+_BB_ONLY_FLAGS = ("wall_area", "wall_layout")
+
+
+def _ss_scene(args):
+    """An SS scene from a scene file and/or the flags (flags override the file)."""
+    from theory.scene import Scene
+
+    base: dict = {}
+    if getattr(args, "scene", None):
+        base = Scene.load(args.scene).to_dict()
+    base["case"] = "SS"
+    for key in ("e", "epsilon", "nu_s", "mu", "psi", "H", "U"):
+        value = getattr(args, key, None)
+        if value is not None:
+            base[key] = value
+    if args.I is not None:
+        base["I"] = args.I
+    dem = dict(base.get("dem", {}))
+    for key in _BB_ONLY_FLAGS:
+        if getattr(args, key, None) is not None:
+            raise ParameterError("--" + key.replace("_", "-"), getattr(args, key), "not used by case SS (no walls)")
+    if getattr(args, "no_stresses", False):
+        raise ParameterError("--no-stresses", True, "not used by case SS (its dumps always carry the contacts)")
+    for key in _SS_DEM_FLAGS:
+        value = getattr(args, key, None)
+        if value is not None:
+            dem[key] = value
+    base["dem"] = dem
+    return Scene.from_mapping(base, where=getattr(args, "scene", None) or "")
+
+
+def _is_ss(args) -> bool:
+    if args.case is not None:
+        return args.case == "SS"
+    if getattr(args, "scene", None):
+        from theory.scene import Scene
+
+        return Scene.load(args.scene).case == "SS"
+    return False
+
+
 def _scene(args):
+    if _is_ss(args):
+        return _ss_scene(args)
+    for flag in ("I", "n_spheres", "max_strain"):
+        if getattr(args, flag, None) is not None:
+            raise ParameterError("--" + flag.replace("_", "-"), getattr(args, flag), "used by case SS only")
     dem = _dem_flags(args)
     scene = scene_from_args(args, dem=dem or None)
     if scene.dem is None:
@@ -53,27 +100,40 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--wall-length", dest="wall_length", type=float,
                    help="wall length in the flow direction, d (default: a nearly square wall)")
     g.add_argument("--no-stresses", dest="no_stresses", action="store_true", help="do not dump contacts")
+    s = p.add_argument_group("case SS (homogeneous simple shear in a periodic box)")
+    s.add_argument("--I", type=float, help="inertial number gamma_dot d (rho/p)^(1/2), in (0, 1]")
+    s.add_argument("--n-spheres", dest="n_spheres", type=int, help="spheres in the box (default 1000)")
+    s.add_argument("--max-strain", dest="max_strain", type=float, help="limit on production strain (default 20)")
     p.add_argument("--out", default="runs", help="parent folder of the run folder (default runs/)")
     p.add_argument("--exact-out", dest="exact_out", action="store_true", help="use --out itself as the run folder")
 
 
 def _cmd_deck(args) -> int:
-    from .deck import write_deck
+    scene = _scene(args)
+    if scene.case == "SS":
+        from .ss_deck import write_deck
+    else:
+        from .deck import write_deck
 
-    path = write_deck(_scene(args), args.out, exact=args.exact_out)
+    path = write_deck(scene, args.out, exact=args.exact_out)
     print(path)
     return EXIT_OK
 
 
 def _cmd_run(args) -> int:
-    from .runner import run
-
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
-    summary = run(_scene(args), args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
+    scene = _scene(args)
+    if scene.case == "SS":
+        from .ss_run import run
+    else:
+        from .runner import run
+    summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
                   exact=args.exact_out, echo=args.echo)
     if args.json:
         print(json.dumps(summary, default=str))
+    elif scene.case == "SS":
+        _print_ss(summary)
     else:
         sp = summary["stress_ratio"]
         pr = summary["pressure_measured"]
@@ -84,6 +144,21 @@ def _cmd_run(args) -> int:
         if not summary["regime"]["in_theory_regime"]:
             print("warning: outside the regime of the theory: " + json.dumps(summary["regime"]))
     return EXIT_OK
+
+
+def _print_ss(summary: dict) -> None:
+    def f(key, digits=4):
+        e = summary[key]
+        return f"{e['mean']:.{digits}f} ± {e['se']:.{digits}f}"
+
+    print(f"s/p = {f('stress_ratio')}   nu = {f('volume_fraction')}   I = {f('inertial_number')}   "
+          f"T = {f('temperature', 5)}   P_yy = {f('pressure_measured')}   "
+          f"strain_production = {summary['strain_production']:.2f}   stop: {summary['stop_reason']}   "
+          f"wall time {summary['wall_time_s']:.1f} s")
+    if not summary["regime"]["homogeneous_simple_shear"]:
+        r = summary["regime"]
+        print("warning: not homogeneous simple shear: " + json.dumps(
+            {k: r[k] for k in ("overlap_ok", "crystallised", "banded", "steady_detected")}))
 
 
 def register(subparsers) -> None:

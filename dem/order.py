@@ -21,7 +21,6 @@ CRYSTAL_FRACTION = 0.5
 
 def _qlm(positions, Lx, Lz, cutoff):
     from scipy.spatial import cKDTree
-    from scipy.special import sph_harm_y
 
     pos = np.asarray(positions, float)
     y = pos[:, 1]
@@ -30,14 +29,22 @@ def _qlm(positions, Lx, Lz, cutoff):
     wrapped = np.column_stack([np.mod(pos[:, 0], Lx), y - shift, np.mod(pos[:, 2], Lz)])
     tree = cKDTree(wrapped, boxsize=[Lx, height * 4, Lz])
     pairs = tree.query_pairs(cutoff, output_type="ndarray")
-    n = len(pos)
+    if len(pairs) == 0:
+        return np.zeros((len(pos), 13), complex), np.zeros(len(pos)), pairs
+    dv = wrapped[pairs[:, 1]] - wrapped[pairs[:, 0]]
+    dv[:, 0] -= np.round(dv[:, 0] / Lx) * Lx
+    dv[:, 2] -= np.round(dv[:, 2] / Lz) * Lz
+    return _qlm_from_pairs(len(pos), pairs, dv)
+
+
+def _qlm_from_pairs(n: int, pairs: np.ndarray, dv: np.ndarray):
+    """q6m of each of n spheres from its bonds: index pairs (i, j) and bond vectors x_j - x_i."""
+    from scipy.special import sph_harm_y
+
     qlm = np.zeros((n, 13), complex)
     count = np.zeros(n)
     if len(pairs) == 0:
         return qlm, count, pairs
-    dv = wrapped[pairs[:, 1]] - wrapped[pairs[:, 0]]
-    dv[:, 0] -= np.round(dv[:, 0] / Lx) * Lx
-    dv[:, 2] -= np.round(dv[:, 2] / Lz) * Lz
     r = np.linalg.norm(dv, axis=1)
     theta = np.arccos(np.clip(dv[:, 1] / r, -1, 1))  # polar angle about y (any axis will do)
     phi = np.arctan2(dv[:, 2], dv[:, 0])
@@ -62,7 +69,42 @@ def q6(positions: np.ndarray, Lx: float, Lz: float, cutoff: float = CUTOFF) -> n
 
 def solid_fraction(positions: np.ndarray, Lx: float, Lz: float, cutoff: float = CUTOFF) -> float:
     """Fraction of solid-like spheres (ten Wolde et al. 1996; see the module docstring)."""
-    qlm, count, pairs = _qlm(positions, Lx, Lz, cutoff)
+    return _solid_fraction(*_qlm(positions, Lx, Lz, cutoff))
+
+
+def triclinic_bonds(positions: np.ndarray, box: dict, cutoff: float = CUTOFF):
+    """Bonds shorter than cutoff in a fully periodic triclinic box (edges a = (lx, 0, 0),
+    b = (xy, ly, 0), c = (0, 0, lz)): index pairs (i, j), i < j, and vectors x_j - x_i (nearest
+    image, found among the 27 neighbouring cells; the box sides must exceed 2 cutoff)."""
+    from scipy.spatial import cKDTree
+
+    pos = np.asarray(positions, float)
+    a = np.array([box["lx"], 0.0, 0.0])
+    b = np.array([box["xy"], box["ly"], 0.0])
+    c = np.array([0.0, 0.0, box["lz"]])
+    shifts = np.array([i * a + j * b + k * c for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+    images = (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
+    owner = np.tile(np.arange(len(pos)), len(shifts))
+    found = cKDTree(images).query_ball_point(pos, cutoff)
+    ii = np.repeat(np.arange(len(pos)), [len(f) for f in found])
+    jj_img = np.concatenate([np.asarray(f, int) for f in found]) if len(ii) else np.zeros(0, int)
+    jj = owner[jj_img]
+    keep = ii < jj
+    pairs = np.column_stack([ii[keep], jj[keep]])
+    dv = images[jj_img[keep]] - pos[ii[keep]]
+    return pairs, dv
+
+
+def solid_fraction_triclinic(positions: np.ndarray, box: dict, cutoff: float = CUTOFF) -> tuple[float, float]:
+    """(mean Q6, solid-like fraction) of spheres in a periodic triclinic box (see triclinic_bonds)."""
+    pairs, dv = triclinic_bonds(positions, box, cutoff)
+    qlm, count, pairs = _qlm_from_pairs(len(positions), pairs, dv)
+    q = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(qlm) ** 2, axis=1))
+    q[count == 0] = np.nan
+    return float(np.nanmean(q)) if np.any(count > 0) else float("nan"), _solid_fraction(qlm, count, pairs)
+
+
+def _solid_fraction(qlm, count, pairs) -> float:
     if len(pairs) == 0:
         return 0.0
     norm = np.linalg.norm(qlm, axis=1)

@@ -7,6 +7,9 @@ command line does) and carries only what its case needs: an EE scene has no ``ps
 All quantities are dimensionless in units of the sphere diameter ``d``, the particle density
 ``rho`` and the pressure ``p``: velocities in ``(p/rho)^(1/2)``, times in ``d (rho/p)^(1/2)``.
 
+An SS scene (homogeneous simple shear, DEM only) has the inertial number ``I`` in place of
+``U``, ``H`` and ``psi``, and its own ``[dem]`` table (:class:`SSDemSettings`).
+
 Example (``inputs/bb-h10-u1.toml``)::
 
     case = "BB"
@@ -38,7 +41,11 @@ from typing import Any, Mapping
 
 from .errors import ParameterError
 
+#: The cases of the theory's plane-shear solver.
 CASES = ("EE", "BE", "BB")
+#: Every case a scene may hold: the solver's, and "SS", homogeneous simple shear (DEM only: a
+#: fully periodic box under Lees-Edwards boundaries at fixed pressure and inertial number I).
+SCENE_CASES = CASES + ("SS",)
 
 #: Paper defaults (Berzi & Jenkins 2015, Sec. III).
 PAPER_DOI = "10.1063/1.4914920"
@@ -166,24 +173,102 @@ class DemSettings:
         return self
 
 
+#: Fewest spheres an SS box may hold: its side, at the densest packing of equal spheres
+#: (nu = 0.64), must be at least MIN_SS_SIDE diameters, so that a sphere does not meet its own
+#: periodic image within the contact cutoff and the velocity profile spans several layers.
+MIN_SS_SIDE = 5.0
+MIN_SS_SPHERES = math.ceil(0.64 * MIN_SS_SIDE**3 / (math.pi / 6.0))
+#: Largest inertial number of an SS scene (beyond it the flow is a dilute gas, not dense flow).
+MAX_SS_I = 1.0
+
+
+@dataclass(frozen=True)
+class SSDemSettings:
+    """The ``[dem]`` table of an SS scene (homogeneous simple shear in a periodic box).
+
+    n_spheres:  spheres in the box (at least MIN_SS_SPHERES).
+    stiffness:  normal contact stiffness k/(p d), as in BB.
+    timestep:   dt = t_c/timestep, as in BB.
+    seed:       random seed; derived from the scene hash when not given.
+    target_se:  relative standard error of s/p at which production stops.
+    max_strain: limit on the shear strain of production.
+    max_time:   limit on production time, d (rho/p)^(1/2) (none by default).
+    """
+
+    n_spheres: int = 1000
+    stiffness: float = 1.0e4
+    timestep: float = 50.0
+    seed: int | None = None
+    target_se: float = 0.01
+    max_strain: float = 20.0
+    max_time: float | None = None
+
+    def validate(self, where: str = "") -> "SSDemSettings":
+        w = f"{where}[dem]" if where else "[dem]"
+        n = self.n_spheres
+        if isinstance(n, bool) or not isinstance(n, int) or n < MIN_SS_SPHERES:
+            raise ParameterError("n_spheres", n, f"must be an integer >= {MIN_SS_SPHERES} (a periodic box of side "
+                                 f">= {MIN_SS_SIDE:g} d at nu = 0.64)", w)
+        _check_range("stiffness", self.stiffness, 0, None, where=w)
+        _check_range("timestep", self.timestep, 1, None, where=w)
+        _check_range("target_se", self.target_se, 0, 1, where=w)
+        _check_range("max_strain", self.max_strain, 0, None, where=w)
+        if self.max_time is not None:
+            _check_range("max_time", self.max_time, 0, None, where=w)
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 1):
+            raise ParameterError("seed", self.seed, "must be a positive integer", w)
+        return self
+
+
+def _material(params: dict, where: str) -> tuple:
+    """(e, mu, epsilon, nu_s) of a scene: given values, else the literature table."""
+    e = _check_range("e", params.get("e", DEFAULTS["e"]), 0, 1, hi_open=False, where=where)
+    mu = params.get("mu")
+    if mu is not None:
+        mu = _check_range("mu", mu, 0, None, lo_open=False, where=where)
+    eps, nu_s = params.get("epsilon"), params.get("nu_s")
+    if mu is None:
+        # paper defaults: mu = 0.5 with epsilon = 0.53 and nu_s = 0.587
+        mu = DEFAULTS["mu"]
+        eps = FRICTION_TABLE[mu][0] if eps is None else eps
+        nu_s = FRICTION_TABLE[mu][1] if nu_s is None else nu_s
+    elif eps is None or nu_s is None:
+        if mu == 0.0 and eps is None:
+            eps = e  # frictionless spheres: no rotational dissipation, epsilon = e
+        if (eps is None or nu_s is None) and mu in FRICTION_TABLE and e == DEFAULTS["e"]:
+            t_eps, t_nus = FRICTION_TABLE[mu]
+            eps = t_eps if eps is None else eps
+            nu_s = t_nus if nu_s is None else nu_s
+        if eps is None or nu_s is None:
+            missing = "epsilon" if eps is None else "nu_s"
+            raise ParameterError(missing, None, f"must be given with mu = {mu:g}: the literature table has "
+                                 f"entries only for e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
+    eps = _check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
+    nu_s = _check_range("nu_s", nu_s, 0.4, 0.64, where=where)
+    return e, mu, eps, nu_s
+
+
 @dataclass(frozen=True)
 class Scene:
     """One steady plane-shear case (dimensionless in d, rho, p).
 
     case:    "EE" (two erodible boundaries), "BE" (erodible bottom at y = 0, bumpy top wall at
-             y = delta, as in Fig. 1 of the paper) or "BB" (two bumpy walls).
-    U:       velocity of the upper boundary relative to the lower one, in (p/rho)^(1/2).
+             y = delta, as in Fig. 1 of the paper), "BB" (two bumpy walls) or "SS"
+             (homogeneous simple shear in a periodic box, DEM only).
+    U:       velocity of the upper boundary relative to the lower one, in (p/rho)^(1/2)
+             (None for SS).
     e:       normal coefficient of restitution.
     epsilon: effective coefficient of restitution (includes the effect of friction).
     nu_s:    volume fraction at which g0 diverges; the erodible bed sits at 0.99 nu_s.
     mu:      contact friction (the DEM needs it; the theory uses epsilon and nu_s).
     psi:     bumpiness of the rigid wall(s), radians (BE and BB only).
     H:       hold-up, flowing spheres per unit wall area d^2 (BB only).
-    dem:     DEM settings, or None for a theory-only scene.
+    I:       inertial number gamma_dot d (rho/p)^(1/2) of the shear (SS only).
+    dem:     DEM settings (SSDemSettings for SS), or None for a theory-only scene.
     """
 
     case: str
-    U: float
+    U: float | None = None
     e: float = DEFAULTS["e"]
     epsilon: float = 0.53
     nu_s: float = 0.587
@@ -192,7 +277,8 @@ class Scene:
     H: float | None = None
     name: str = ""
     description: str = ""
-    dem: DemSettings | None = None
+    dem: DemSettings | SSDemSettings | None = None
+    I: float | None = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -203,11 +289,13 @@ class Scene:
         ``params`` may hold ``e``, ``mu``, ``epsilon``, ``nu_s``, ``psi`` and ``H``; a value of
         None means "not given".  Keys that the case does not use are errors.
         """
-        if not isinstance(case, str) or case.upper() not in CASES:
-            raise ParameterError("case", case, f"must be one of {', '.join(CASES)}", where)
+        if not isinstance(case, str) or case.upper() not in SCENE_CASES:
+            raise ParameterError("case", case, f"must be one of {', '.join(SCENE_CASES)}", where)
         case = case.upper()
         params = {k: v for k, v in params.items() if v is not None}
         allowed = {"e", "mu", "epsilon", "nu_s", "psi", "H"}
+        if case == "SS":
+            return cls._simple_shear(U, params, where, dem, name, description)
         unknown = sorted(set(params) - allowed)
         if unknown:
             raise ParameterError(unknown[0], params[unknown[0]], f"unknown parameter; allowed: {', '.join(sorted(allowed))}", where)
@@ -219,29 +307,7 @@ class Scene:
             raise ParameterError("H", params["H"], "not used by case BE (the erodible bed sets the gap)", where)
 
         U = _check_range("U", U, 0, None, lo_open=False, where=where)
-        e = _check_range("e", params.get("e", DEFAULTS["e"]), 0, 1, hi_open=False, where=where)
-        mu = params.get("mu")
-        if mu is not None:
-            mu = _check_range("mu", mu, 0, None, lo_open=False, where=where)
-        eps, nu_s = params.get("epsilon"), params.get("nu_s")
-        if mu is None:
-            # paper defaults: mu = 0.5 with epsilon = 0.53 and nu_s = 0.587
-            mu = DEFAULTS["mu"]
-            eps = FRICTION_TABLE[mu][0] if eps is None else eps
-            nu_s = FRICTION_TABLE[mu][1] if nu_s is None else nu_s
-        elif eps is None or nu_s is None:
-            if mu == 0.0 and eps is None:
-                eps = e  # frictionless spheres: no rotational dissipation, epsilon = e
-            if (eps is None or nu_s is None) and mu in FRICTION_TABLE and e == DEFAULTS["e"]:
-                t_eps, t_nus = FRICTION_TABLE[mu]
-                eps = t_eps if eps is None else eps
-                nu_s = t_nus if nu_s is None else nu_s
-            if eps is None or nu_s is None:
-                missing = "epsilon" if eps is None else "nu_s"
-                raise ParameterError(missing, None, f"must be given with mu = {mu:g}: the literature table has "
-                                     f"entries only for e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
-        eps = _check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
-        nu_s = _check_range("nu_s", nu_s, 0.4, 0.64, where=where)
+        e, mu, eps, nu_s = _material(params, where)
         psi = H = None
         if case in ("BE", "BB"):
             psi = parse_angle(params.get("psi", DEFAULTS["psi"]), where=where)
@@ -256,13 +322,41 @@ class Scene:
                    name=str(name), description=str(description), dem=dem)
 
     @classmethod
+    def _simple_shear(cls, U, params: dict, where: str, dem, name: str, description: str) -> "Scene":
+        """An SS scene: I, the material, and an SSDemSettings table (always present: SS is DEM only)."""
+        if U is not None:
+            raise ParameterError("U", U, "not used by case SS (the inertial number I sets the shear rate)", where)
+        for key in ("psi", "H", "nu"):
+            if key in params:
+                why = ("fixed volume fraction is not offered: SS runs at fixed pressure, give I" if key == "nu"
+                       else "not used by case SS (a periodic box: no walls, no hold-up)")
+                raise ParameterError(key, params[key], why, where)
+        allowed = {"I", "e", "mu", "epsilon", "nu_s"}
+        unknown = sorted(set(params) - allowed)
+        if unknown:
+            raise ParameterError(unknown[0], params[unknown[0]], f"unknown parameter for case SS; allowed: "
+                                 f"{', '.join(sorted(allowed))}", where)
+        if "I" not in params:
+            raise ParameterError("I", None, "must be given for case SS (inertial number gamma_dot d (rho/p)^(1/2), "
+                                 f"in (0, {MAX_SS_I:g}])", where)
+        I = _check_range("I", params["I"], 0, MAX_SS_I, hi_open=False, where=where)
+        e, mu, eps, nu_s = _material(params, where)
+        if isinstance(dem, SSDemSettings):
+            dem = dem.validate(where)
+        else:
+            dem = _ss_dem_from_mapping(dem or {}, where)
+        return cls(case="SS", U=None, e=e, epsilon=eps, nu_s=nu_s, mu=mu, I=I,
+                   name=str(name), description=str(description), dem=dem)
+
+    @classmethod
     def from_mapping(cls, data: Mapping, where: str = "") -> "Scene":
         data = dict(data)
         if "case" not in data:
-            raise ParameterError("case", None, f"must be given (one of {', '.join(CASES)})", where)
-        if "U" not in data:
+            raise ParameterError("case", None, f"must be given (one of {', '.join(SCENE_CASES)})", where)
+        is_ss = isinstance(data["case"], str) and data["case"].upper() == "SS"
+        if "U" not in data and not is_ss:
             raise ParameterError("U", None, "must be given (top-wall velocity in (p/rho)^(1/2), >= 0)", where)
-        case, U = data.pop("case"), data.pop("U")
+        case, U = data.pop("case"), data.pop("U", None)
         dem = data.pop("dem", None)
         if dem is not None and not isinstance(dem, Mapping):
             raise ParameterError("dem", dem, "must be a table", where)
@@ -290,7 +384,7 @@ class Scene:
     def physics(self) -> dict:
         """The values that define the physics (what the hash covers), without None entries."""
         d = {"case": self.case, "U": self.U, "e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s,
-             "mu": self.mu, "psi": self.psi, "H": self.H}
+             "mu": self.mu, "psi": self.psi, "H": self.H, "I": self.I}
         if self.dem is not None:
             d["dem"] = {k: v for k, v in dataclasses.asdict(self.dem).items()
                         if not (k in OPTIONAL_DEM_KEYS and v is None)}
@@ -367,3 +461,16 @@ def _dem_from_mapping(data: Mapping, where: str) -> DemSettings:
         if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
             values[key] = float(values[key])
     return DemSettings(**values).validate(where)
+
+
+def _ss_dem_from_mapping(data: Mapping, where: str) -> SSDemSettings:
+    names = {f.name for f in dataclasses.fields(SSDemSettings)}
+    w = f"{where}[dem]" if where else "[dem]"
+    for key in data:
+        if key not in names:
+            raise ParameterError(key, data[key], f"unknown DEM setting of case SS; allowed: {', '.join(sorted(names))}", w)
+    values = dict(data)
+    for key in ("stiffness", "timestep", "target_se", "max_strain", "max_time"):
+        if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
+            values[key] = float(values[key])
+    return SSDemSettings(**values).validate(where)
