@@ -88,6 +88,10 @@ def run_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: in
     scenes = list(scenes)
     if not scenes:
         raise ParameterError("scenes", None, "give at least one scene")
+    if any(s.case == "SS" for s in scenes):
+        from .ss_sweep import run_ss_sweep
+
+        return run_ss_sweep(scenes, root=root, out=out, jobs=jobs, np=np, say=say)
     seen = {}
     for s in scenes:
         if s.hash in seen:

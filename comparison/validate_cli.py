@@ -36,6 +36,8 @@ def load_scene(path, overrides: dict | None = None):
     if overrides:
         if scene.dem is None:
             raise ParameterError("scene", str(path), "has no [dem] table to override")
+        if scene.case == "SS" and "wall_area" in overrides:
+            raise ParameterError("--wall-area", overrides["wall_area"], "not used by case SS (no walls)")
         dem = dataclasses.replace(scene.dem, **{k: float(v) for k, v in overrides.items()})
         scene = dataclasses.replace(scene, dem=dem.validate(Path(path).name))
     return scene

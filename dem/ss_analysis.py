@@ -7,9 +7,11 @@ volume and u_s = gamma_dot (y - ylo) e_x the streaming profile of fix deform,
     P_ab = [ sum_i m (v - u_s)_a (v - u_s)_b  +  sum_contacts b_a f_b ] / V,
 
 LAMMPS's ``compute pressure`` with ``temp/deform`` (which also removes the box's slow dilation
-in y from v_y, a correction of order (d ln L_y/dt L_y)^2 / T, below 10^-4 of P here).  The
-temperature is one third of the mean square of v - u_s - <v - u_s> (about the local mean:
-the streaming profile plus the frame's mean drift).  The velocity profile is binned in y.
+in y from v_y, a correction of order (d ln L_y/dt L_y)^2 / T, below 10^-4 of P here; the sums
+take it too when its rate is known).  The temperature is one third of the mean square of
+v - u_s - <v - u_s>, about the local mean: the streaming profile plus the uniform drift that
+Lees-Edwards crossings give the box (its x momentum random-walks; the kinetic P_xx of
+compute pressure includes nu <v - u_s>_x^2, which the summary takes off).  The velocity profile is binned in y.
 """
 
 from __future__ import annotations
@@ -192,8 +194,9 @@ def stress_frames(folder, gamma_dot: float, ly_rates: dict | None = None) -> lis
         kin = kinetic_stress(f, gamma_dot, rate)
         con = contact_stress(c, f["box"]["volume"])
         w = peculiar(f, gamma_dot, rate)
+        w -= w.mean(axis=0)
         out.append({"step": c["step"], "kinetic": kin, "contact": con, "total": kin + con,
-                    "temperature_streaming": float(np.mean(np.sum(w * w, axis=1)) / 3.0)})
+                    "temperature": float(np.mean(np.sum(w * w, axis=1)) / 3.0)})
     return out
 
 

@@ -54,9 +54,9 @@ S_DUMP = 0.1
 CONTACT_EVERY = 5
 #: The shear phase before production when the deck runs by hand, in strain.
 S_SHEAR_HAND = 3.0
-SS_COLUMNS = ["step", "time", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T"]
+SS_COLUMNS = ["step", "time", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "drift_x"]
 DIAG_COLUMNS = ["step", "time", "ly", "nu", "ke", "max_overlap", "xy"]
-PRESS_COLUMNS = ["step", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "ly_rate"]
+PRESS_COLUMNS = ["step", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "ly_rate", "drift_x"]
 
 
 @dataclass(frozen=True)
@@ -277,14 +277,19 @@ def render_deck(p: SSPlan) -> str:
     add("variable        xy_change equal xy-v_xy_run0+dt*v_xy_rate")
     add("fix             shear all deform 1 xy variable v_xy_change v_xy_rate y variable v_ly_change v_ly_rate &")
     add("                remap v flip yes")
-    add("# T: one third of the mean square velocity about the streaming profile (temp/deform gives")
-    add("# m <v'^2> 3N/(3N - 3); m = pi/6)")
-    add("variable        T equal c_tdef*(3*count(all)-3)/(3*count(all))/(PI/6)")
+    add("# T: one third of the mean square velocity about the local mean, the streaming profile plus")
+    add("# the uniform drift that Lees-Edwards crossings give the whole box (its x momentum is not")
+    add("# conserved); temp/deform removes the profile only and gives m <v'^2> 3N/(3N - 3), m = pi/6.")
+    add("# The drift <v'> = <v> - gamma_dot (<y> - ylo) e_x (wrapped positions) is taken off here.")
+    add("compute         vmean all reduce ave vx vy vz")
+    add("compute         ymean all reduce ave y")
+    add("variable        drift_x equal c_vmean[1]-v_gd*(c_ymean-ylo)")
+    add("variable        T equal c_tdef*(3*count(all)-3)/(3*count(all))/(PI/6)-(v_drift_x^2+c_vmean[2]^2+c_vmean[3]^2)/3")
     add(f"# sampled every {CHUNK_EVERY} steps, averaged over a row")
     add(f"fix             ss_out all ave/time {CHUNK_EVERY} $(v_n_row/{CHUNK_EVERY}:%.0f) ${{n_row}} v_t "
         "c_press[1] c_press[2] c_press[3] &")
-    add("                c_press[4] c_press[5] c_press[6] v_T ${wmode} ss.dat format \" %20.15g\" &")
-    add('                title2 "# step time Pxx Pyy Pzz Pxy Pxz Pyz T"')
+    add("                c_press[4] c_press[5] c_press[6] v_T v_drift_x ${wmode} ss.dat format \" %20.15g\" &")
+    add('                title2 "# step time Pxx Pyy Pzz Pxy Pxz Pyz T drift_x"')
     add("variable        box_ly equal ly")
     add("variable        box_xy equal xy")
     add("fix             geom_out all ave/time ${n_row} 1 ${n_row} v_t v_box_ly v_nu c_ke v_overlap v_box_xy &")
@@ -327,8 +332,8 @@ def render_deck(p: SSPlan) -> str:
     add("                format float %20.15g append ${append}")
     add("# LAMMPS's pressure tensor and T on the steps of the contact dump (the harness's check)")
     add("fix             press_out all ave/time ${n_contacts} 1 ${n_contacts} c_press[1] c_press[2] c_press[3] &")
-    add("                c_press[4] c_press[5] c_press[6] v_T v_ly_rate ${wmode} press.dat format \" %20.15g\" &")
-    add('                title2 "# step Pxx Pyy Pzz Pxy Pxz Pyz T ly_rate"')
+    add("                c_press[4] c_press[5] c_press[6] v_T v_ly_rate v_drift_x ${wmode} press.dat format \" %20.15g\" &")
+    add('                title2 "# step Pxx Pyy Pzz Pxy Pxz Pyz T ly_rate drift_x"')
     add("label           prod_loop")
     add("variable        ly_run0 equal $(ly:%.17g)")
     add("variable        xy_run0 equal $(xy:%.17g)")

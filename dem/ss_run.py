@@ -278,7 +278,9 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
     dm = diag[:, 1] > t0 + 1e-9 if len(diag) else np.zeros(0, bool)
     pxy, pyy = ss["Pxy"][m], ss["Pyy"][m]
     sp = ratio_estimate(-pxy, pyy)
-    p_mean = stats.estimate((ss["Pxx"][m] + pyy + ss["Pzz"][m]) / 3.0)
+    # compute pressure's kinetic P_xx includes the box's uniform drift in x: nu drift^2 off
+    pxx = ss["Pxx"][m] - _nu_at(folder, ss["step"][m]) * ss["drift_x"][m] ** 2
+    p_mean = stats.estimate((pxx + pyy + ss["Pzz"][m]) / 3.0)
     pyy_est = stats.estimate(pyy)
     # I = gamma_dot d (rho/P_yy)^(1/2), by the delta method about the mean P_yy
     i_meas = p.gamma_dot / math.sqrt(pyy_est.mean)
@@ -313,13 +315,14 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
         "inertial_number": {**i_est.as_dict(), "imposed": scene.I,
                             "definition": "gamma_dot d (rho/<P_yy>)^(1/2), with the measured P_yy"},
         "temperature": {**temp.as_dict(), "definition": "T/(p/rho): one third of the mean square velocity about "
-                        "gamma_dot (y - ylo) (compute temp/deform, 3N-3 degrees of freedom counted back to 3N)",
+                        "the local mean gamma_dot (y - ylo) + the box's uniform drift (compute temp/deform, 3N-3 "
+                        "degrees of freedom counted back to 3N, the drift taken off)",
                         "from_dumps": float(np.mean(a["temperature_frames"]))},
         "pressure_measured": {**pyy_est.as_dict(), "imposed": 1.0, "component": "P_yy (gradient direction)",
                               "mean_normal_stress": p_mean.as_dict()},
         "shear_rate": {**slope.as_dict(), "imposed": p.gamma_dot,
                        "definition": "slope of the binned u_x(y) of the dump frames, in (p/rho)^(1/2)/d"},
-        "normal_stresses": {k: stats.estimate(ss[k][m]).as_dict() for k in ("Pxx", "Pzz")},
+        "normal_stresses": {"Pxx": stats.estimate(pxx).as_dict(), "Pzz": stats.estimate(ss["Pzz"][m]).as_dict()},
         "velocity_profile": band["profile"],
         "strain_production": (t_end - t0) * p.gamma_dot,
         "strain_total": (t_end - p.t_prep) * p.gamma_dot,

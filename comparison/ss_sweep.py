@@ -1,0 +1,96 @@
+"""``shearband sweep-dem`` on SS scenes: run each homogeneous-shear scene, gather mu(I) and nu(I).
+
+An SS scene has no theory profile to compare with here (the bulk calibration,
+``shearband calibrate``, reads the run folders); the sweep runs the DEM of every scene, ``jobs``
+at a time, each into ``ROOT/<name>-<hash>/`` (a finished folder is reused), and gathers one row
+per run: I, s/p, nu, T, P_yy with their standard errors and the regime flags, into
+``sweep.md`` and ``sweep.json`` in ``--out``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import sys
+import time
+from pathlib import Path
+
+from theory.errors import ParameterError
+
+COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
+
+
+def _worker(scene, folder: str, np_: int) -> dict:
+    from dem import ss_run
+
+    return ss_run.run(scene, folder, np=np_, progress=False, exact=True)
+
+
+def row(name: str, folder, summary: dict) -> dict:
+    r = {"name": name, "folder": str(folder), "I_imposed": summary["scene"]["I"], "mu": summary["scene"]["mu"],
+         "homogeneous": summary["regime"]["homogeneous_simple_shear"], "banded": summary["regime"]["banded"],
+         "strain_production": summary["strain_production"], "stop_reason": summary["stop_reason"],
+         "wall_time_s": summary["wall_time_s"]}
+    for key in COLUMNS:
+        r[key] = summary[key]["mean"]
+        r[key + "_se"] = summary[key]["se"]
+    return r
+
+
+def _f(x, spec=".4f"):
+    return "-" if x is None or not math.isfinite(float(x)) else format(float(x), spec)
+
+
+def render(rows: list[dict]) -> str:
+    head = ("| scene | mu | I | s/p | nu | T/(p/rho) | P_yy/p | strain | stop | homogeneous |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in sorted(rows, key=lambda r: (r["mu"], r["I_imposed"])):
+        lines.append(f"| {r['name']} | {r['mu']:g} | {r['I_imposed']:g} | {_f(r['stress_ratio'])} ± "
+                     f"{_f(r['stress_ratio_se'])} | {_f(r['volume_fraction'])} ± {_f(r['volume_fraction_se'])} | "
+                     f"{_f(r['temperature'], '.5f')} ± {_f(r['temperature_se'], '.5f')} | "
+                     f"{_f(r['pressure_measured'], '.3f')} ± {_f(r['pressure_measured_se'], '.3f')} | "
+                     f"{r['strain_production']:.1f} | {r['stop_reason']} | {'yes' if r['homogeneous'] else 'NO'} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
+    """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
+    from .sweeps import plan_jobs
+
+    scenes = list(scenes)
+    if any(s.case != "SS" for s in scenes):
+        raise ParameterError("scenes", [s.name for s in scenes if s.case != "SS"][0],
+                             "a sweep is all SS scenes or all BB scenes")
+    n = plan_jobs(len(scenes), jobs, np)
+    if say is None:
+        def say(line):
+            print(line, file=sys.stderr, flush=True)
+    dirs = [Path(root) / f"{s.name or 'SS'}-{s.short_hash}" for s in scenes]
+    say(f"SS sweep of {len(scenes)} scenes, {n} at a time, {np} MPI rank(s) each")
+    rows, failed = [], []
+    t0 = time.perf_counter()
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+        futures = {pool.submit(_worker, s, str(d), np): (s, d) for s, d in zip(scenes, dirs)}
+        for done, fut in enumerate(cf.as_completed(futures), 1):
+            s, d = futures[fut]
+            try:
+                summary = fut.result()
+                rows.append(row(s.name, d, summary))
+                say(f"[{done}/{len(scenes)}] {s.name}: s/p {_f(rows[-1]['stress_ratio'])} ± "
+                    f"{_f(rows[-1]['stress_ratio_se'])}, nu {_f(rows[-1]['volume_fraction'])} "
+                    f"({time.perf_counter() - t0:.0f} s)")
+            except Exception as exc:  # noqa: BLE001 - one failed scene does not stop the others
+                failed.append({"name": s.name, "folder": str(d),
+                               "error": f"{type(exc).__name__}: {exc}".splitlines()[0]})
+                say(f"[{done}/{len(scenes)}] {s.name}: FAILED: {failed[-1]['error']}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = render(rows)
+    (out / "sweep.md").write_text(md)
+    (out / "sweep.json").write_text(json.dumps({"rows": rows, "failed": failed}, indent=2) + "\n")
+    return {"rows": rows, "markdown": md, "files": [str(out / "sweep.md"), str(out / "sweep.json")],
+            "failed": failed, "jobs": n, "wall_time_s": time.perf_counter() - t0}
