@@ -10,7 +10,8 @@
    Target: under 60 s on 2 idle cores.
 2. ``set``: ``shearband sweep-dem inputs/ss-mu05-i*.toml --jobs 2 --np 1`` from scratch: the
    wall time of the whole set (target: under 30 minutes), then the report of 3.
-3. ``report``: per finished run folder, I, the strains of shear and production, the steps, the
+3. ``report``: the rheology table (I, s/p, nu, T, P_yy with standard errors, regime), then per
+   finished run folder, I, the strains of shear and production, the steps, the
    wall time, the steps per second and the stop reason, and which I dominates the sum.  The cost
    of a run is its steps, about (t_prep + strain/I) / dt with dt = t_c/50 fixed by the contact
    model: a unit of strain costs 1/I time units, so the lowest I dominates whenever it needs as
@@ -59,6 +60,10 @@ def one(args) -> None:
 
 
 def report(dirs) -> None:
+    from comparison.ss_sweep import render, row
+
+    done = [Path(d) for d in dirs if (Path(d) / "summary.json").exists()]
+    print(render([row(d.name, d, json.loads((d / "summary.json").read_text())) for d in done]))
     rows = []
     for d in dirs:
         f = Path(d) / "summary.json"

@@ -45,7 +45,8 @@ def _check_word(name: str, value):
 
 
 def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00", partition: str | None = None,
-                 account: str | None = None, launcher: str = "srun", setup=(), job_name: str = "shearband") -> str:
+                 account: str | None = None, launcher: str = "srun", setup=(), job_name: str = "shearband",
+                 simple_shear: bool = False) -> str:
     """The job-array script.  ``entries``: (scene file, report folder) pairs relative to ``root``."""
     if launcher not in LAUNCHERS:
         raise ParameterError("--launcher", launcher, f"must be one of {', '.join(LAUNCHERS)}")
@@ -86,9 +87,13 @@ def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00",
         L += ['HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"',
               'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation',
               'LAUNCHER="mpirun -np $n -hostfile $HOSTS"']
-    L += ['echo "task $i: ${SCENES[$i]} -> ${REPORTS[$i]} with $LAUNCHER"',
-          'exec shearband validate "${SCENES[$i]}" --out "${REPORTS[$i]}" --np "$n" --launcher "$LAUNCHER" '
-          '--no-progress']
+    L += ['echo "task $i: ${SCENES[$i]} -> ${REPORTS[$i]} with $LAUNCHER"']
+    if simple_shear:  # SS scenes: the DEM run is the result (the calibration reads the run folders)
+        L += ['exec shearband dem run "${SCENES[$i]}" --out "${REPORTS[$i]}" --exact-out --np "$n" '
+              '--launcher "$LAUNCHER" --no-progress']
+    else:
+        L += ['exec shearband validate "${SCENES[$i]}" --out "${REPORTS[$i]}" --np "$n" --launcher "$LAUNCHER" '
+              '--no-progress']
     return "\n".join(L) + "\n"
 
 
@@ -135,9 +140,12 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     scenes = [Scene.load(p) for p in scene_paths]     # every scene checked before anything is written
     if not scenes:
         raise ParameterError("scenes", None, "give at least one scene")
+    simple_shear = scenes[0].case == "SS"
     for s, p in zip(scenes, scene_paths):
-        if s.dem is None or s.case != "BB":
-            raise ParameterError("scene", str(p), "needs a [dem] table and case BB (the DEM runs BB only)")
+        if (s.case == "SS") != simple_shear:
+            raise ParameterError("scene", str(p), "a job array is all SS scenes or all BB scenes")
+        if s.dem is None or s.case not in ("BB", "SS"):
+            raise ParameterError("scene", str(p), "needs a [dem] table and case BB or SS (the DEM runs those)")
     hashes = {}
     for s, p in zip(scenes, scene_paths):
         if s.hash in hashes:
@@ -159,7 +167,8 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
         entries.append((str(sf), str(Path("results") / f"{label}-{s.short_hash}")))
     root = str(out)
     scripts = {"array.sh": render_array(entries, root, ntasks=ntasks, time=time, partition=partition,
-                                        account=account, launcher=launcher, setup=setup),
+                                        account=account, launcher=launcher, setup=setup,
+                                        simple_shear=simple_shear),
                "gather.sh": render_gather([r for _, r in entries], root, partition=partition, account=account,
                                           setup=setup),
                "submit.sh": render_submit(root)}

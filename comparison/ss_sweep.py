@@ -56,6 +56,43 @@ def render(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def is_ss_folder(folder) -> bool:
+    """Whether a folder is an SS run folder (its scene.toml says case SS)."""
+    from theory.scene import Scene
+
+    try:
+        return Scene.load(Path(folder) / "scene.toml").case == "SS"
+    except ParameterError:
+        return False
+
+
+def gather_ss(dirs, out, *, allow_missing: bool = False) -> dict:
+    """The rows of finished SS run folders into sweep.md and sweep.json in ``out``."""
+    from dem.runner import RunFolder
+
+    rows, missing = [], []
+    for d in map(Path, dirs):
+        rf = RunFolder(d)
+        if not rf.complete:
+            if not allow_missing:
+                raise ParameterError("RUN_DIR", str(d), "is not a finished SS run folder (no valid summary.json)")
+            missing.append({"folder": str(d), "error": "unfinished"})
+            continue
+        rows.append(row(d.name, d, rf.summary))
+    return _write(rows, out, missing=missing)
+
+
+def _write(rows, out, failed=(), missing=()) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = render(rows)
+    (out / "sweep.md").write_text(md)
+    (out / "sweep.json").write_text(json.dumps({"rows": rows, "failed": list(failed), "missing": list(missing)},
+                                               indent=2) + "\n")
+    return {"rows": rows, "markdown": md, "files": [str(out / "sweep.md"), str(out / "sweep.json")],
+            "failed": list(failed), "missing": list(missing)}
+
+
 def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
     from .sweeps import plan_jobs
@@ -87,10 +124,4 @@ def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np:
                 failed.append({"name": s.name, "folder": str(d),
                                "error": f"{type(exc).__name__}: {exc}".splitlines()[0]})
                 say(f"[{done}/{len(scenes)}] {s.name}: FAILED: {failed[-1]['error']}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    md = render(rows)
-    (out / "sweep.md").write_text(md)
-    (out / "sweep.json").write_text(json.dumps({"rows": rows, "failed": failed}, indent=2) + "\n")
-    return {"rows": rows, "markdown": md, "files": [str(out / "sweep.md"), str(out / "sweep.json")],
-            "failed": failed, "jobs": n, "wall_time_s": time.perf_counter() - t0}
+    return {**_write(rows, out, failed=failed), "jobs": n, "wall_time_s": time.perf_counter() - t0}

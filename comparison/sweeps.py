@@ -222,6 +222,10 @@ def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     dirs = [Path(d) for d in dirs]
     if not dirs:
         raise ParameterError("RUN_DIR", None, "give at least one folder")
+    from .ss_sweep import gather_ss, is_ss_folder
+
+    if all(is_ss_folder(d) for d in dirs):
+        return gather_ss(dirs, out, allow_missing=allow_missing)
     rows, missing = [], []
     for d in dirs:
         try:

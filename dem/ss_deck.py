@@ -26,7 +26,6 @@ then the commands), :func:`write_deck` the run folder (``scene.toml``, ``deck.in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -391,7 +390,3 @@ def is_current(folder, p: SSPlan) -> bool:
     except OSError:
         return False
 
-
-def strain_of(p: SSPlan, t) -> float:
-    """Shear strain accumulated since the end of the preparation at time(s) t."""
-    return (t - p.t_prep) * p.gamma_dot if not math.isnan(p.gamma_dot) else math.nan

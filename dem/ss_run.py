@@ -27,12 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.fileio import atomic_write
 from theory.scene import Scene
 
 from . import order, ss_analysis, stats
 from . import ss_deck as deckmod
 from .errors import LammpsError, RunFolderError
-from .runner import (CONTROL, STATE, SUMMARY, RunFolder, _alive, _atomic_write, _kill, _phase_at, _log_has_done, _log_tail, _Output,
+from .runner import (CONTROL, STATE, SUMMARY, RunFolder, _alive, _kill, _log_has_done, _log_tail, _Output, _phase_at,
                      _prune_restarts, _read_state, _Tail, _truncate_dump, _truncate_phases, _truncate_table,
                      _write_control, _write_state, descendants, find_executable, lammps_version,
                      launch_command, read_phases, read_table)
@@ -236,7 +237,7 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
         raise LammpsError(proc.returncode, text, cmd, str(folder))
     _prune_restarts(rf)
     summary = summarise(folder, scene, p, state)
-    _atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
+    atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
 
 

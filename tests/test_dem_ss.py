@@ -255,3 +255,15 @@ def test_ss_resumes_from_its_last_restart(tiny_ss, tmp_path):
     assert s2["resumed"] == 1 and s2["complete"]
     rows = read_table(copy / "ss.dat", ss_deck.SS_COLUMNS)
     assert np.all(np.diff(rows[:, 0]) > 0) and len(set(np.diff(rows[:, 0]))) == 1
+
+
+def test_slurm_array_of_ss_scenes_runs_the_dem(tmp_path):
+    from comparison.cluster import write_slurm
+
+    files = write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "ss-mu0-i0.1.toml"], tmp_path)
+    array = (tmp_path / "array.sh").read_text()
+    assert 'shearband dem run "${SCENES[$i]}" --out "${REPORTS[$i]}" --exact-out' in array
+    assert "shearband validate" not in array.split("SCENES=(")[1]
+    assert len(files) == 5
+    with pytest.raises(ParameterError):
+        write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "sweep-bb-h10-u1.toml"], tmp_path / "x")
