@@ -321,8 +321,11 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
                         "from_dumps": float(np.mean(a["temperature_frames"]))},
         "pressure_measured": {**pyy_est.as_dict(), "imposed": 1.0, "component": "P_yy (gradient direction)",
                               "mean_normal_stress": p_mean.as_dict()},
-        "shear_rate": {**slope.as_dict(), "imposed": p.gamma_dot,
-                       "definition": "slope of the binned u_x(y) of the dump frames, in (p/rho)^(1/2)/d"},
+        "shear_rate": {"mean": p.gamma_dot, "se": 0.0, "n_samples": a["n_frames"], "se_reliable": True,
+                       "imposed": p.gamma_dot, "profile_slope": slope.as_dict(),
+                       "definition": "gamma_dot d (rho/p)^(1/2), p the imposed pressure: exact by the Lees-Edwards "
+                                     "kinematics (the box's tilt rate over its height); profile_slope, the slope of "
+                                     "the binned u_x(y) of the dump frames, checks it"},
         "normal_stresses": {"Pxx": stats.estimate(pxx).as_dict(), "Pzz": stats.estimate(ss["Pzz"][m]).as_dict()},
         "velocity_profile": band["profile"],
         "strain_production": (t_end - t0) * p.gamma_dot,

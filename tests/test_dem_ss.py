@@ -204,7 +204,8 @@ def test_tiny_ss_runs_homogeneous_at_the_imposed_pressure(tiny_ss):
     # the velocity profile is linear with the imposed slope, block by block
     r = s["regime"]
     assert not r["banded"] and r["overlap_ok"] and not r["crystallised"] and r["steady_detected"]
-    assert abs(s["shear_rate"]["mean"] - 0.3) < max(3 * s["shear_rate"]["se"], 0.03)
+    slope = s["shear_rate"]["profile_slope"]
+    assert s["shear_rate"]["mean"] == 0.3 and abs(slope["mean"] - 0.3) < max(3 * slope["se"], 0.03)
     assert s["inertial_number"]["mean"] == pytest.approx(0.3 / math.sqrt(p["mean"]), rel=1e-9)
     assert 0.05 < s["stress_ratio"]["mean"] < 0.8 and 0.4 < s["volume_fraction"]["mean"] < 0.64
     # the temperature from LAMMPS (temp/deform) and from the dumps' velocities agree
