@@ -234,28 +234,31 @@ def plot_gaps(results: list, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    calibrated = any(d["variants"]["calibrated"].get("available") for d in results)
+    fig, axes = plt.subplots(1, 2 if calibrated else 1, figsize=(10 if calibrated else 5.5, 4), sharey=True,
+                             squeeze=False)
+    axes = axes[0]
+    panels = [(axes[0], ("paper", "paper + DEM walls"), "paper bulk")]
+    if calibrated:
+        panels.append((axes[1], ("calibrated", "calibrated + DEM walls"), "calibrated bulk"))
     groups = sorted({(d["mu"], round(d["psi"], 6)) for d in results})
-    for ax, variants, title in ((axes[0], ("paper", "paper + DEM walls"), "paper bulk"),
-                                (axes[1], ("calibrated", "calibrated + DEM walls"), "calibrated bulk")):
+    for ax, variants, title in panels:
         for k, (mu, psi) in enumerate(groups):
             runs = sorted((d for d in results if (d["mu"], round(d["psi"], 6)) == (mu, psi)), key=lambda d: d["H"])
             for name in variants:
-                pts = [(1.0 / d["H"], 100 * d["variants"][name]["distance"]["s/p"]) for d in runs
+                pts = [(1.0 / d["H"], 100 * d["variants"][name]["distance"]["s/p"],
+                        100 * d["dem"]["s/p_se"] / d["variants"][name]["s/p"]) for d in runs
                        if d["variants"][name].get("available")]
                 if not pts:
                     continue
-                x, y = zip(*pts)
-                ax.plot(x, y, ("o-" if name in ("paper", "calibrated") else "s--"), color=f"C{k}",
-                        label=f"mu = {mu:g}, psi = {math.degrees(psi):.0f} deg: "
+                x, y, e = zip(*pts)
+                ax.errorbar(x, y, yerr=e, fmt=("o-" if name in ("paper", "calibrated") else "s--"), color=f"C{k}",
+                            capsize=3, label=f"mu = {mu:g}, psi = {math.degrees(psi):.0f} deg: "
                               f"{'Eqs. 11-12' if name in ('paper', 'calibrated') else 'DEM walls'}")
         ax.axhline(0, color="0.6", lw=0.8)
         ax.set_xlabel("1/H")
-        ax.set_title(f"{title}: s/p error against 1/H", fontsize=9)
-        if ax.lines[1:]:
-            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
-        else:
-            ax.text(0.5, 0.5, "not available (no model file)", ha="center", transform=ax.transAxes, color="0.5")
+        ax.set_title(f"{title}: s/p error against 1/H (a wall error falls with H)", fontsize=9)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     axes[0].set_ylabel("(DEM - theory)/theory of s/p, %")
     fig.tight_layout()
     save_figure(fig, path)
