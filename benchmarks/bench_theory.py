@@ -188,27 +188,34 @@ def plot(rows_wp, rows_sp, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    t = [r["time_per_point_ms"] for r in rows_wp]
-    a.loglog(t, [max(r["max_err_stress_ratio"], 1e-17) for r in rows_wp], "o-", label="s/p")
-    a.loglog(t, [max(r["max_err_thickness"], 1e-17) for r in rows_wp], "s-", label="delta")
-    for r, x in zip(rows_wp, t):
-        a.annotate(f"tol {r['tol']:.0e}", (x, max(r["max_err_thickness"], 1e-17)), fontsize=7)
-    a.set_xlabel("time per point along a sweep (ms)")
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    rows = sorted(rows_wp, key=lambda r: r["time_per_point_ms"])  # in order of cost
+    t = [r["time_per_point_ms"] for r in rows]
+    a.loglog(t, [max(r["max_err_stress_ratio"], 1e-17) for r in rows], "o-", label="s/p")
+    a.loglog(t, [max(r["max_err_thickness"], 1e-17) for r in rows], "s-", label="delta")
+    for r, x in zip(rows, t):
+        a.annotate(f"tol {r['tol']:.0e}", (x, max(r["max_err_thickness"], 1e-17)), fontsize=7,
+                   xytext=(4, 4), textcoords="offset points")
+    a.set_xlabel("CPU time per point along a sweep (ms)")
     a.set_ylabel("largest relative error over the paper set")
     a.set_title("theory.sweep (paper set, 210 points)")
-    a.legend()
-    for case in ("EE", "BE", "BB"):
-        sel = [r for r in rows_sp if r["case"] == case and r["U"] == 1.0]
-        b.loglog([r["time_ms"] for r in sel], [max(r["err_thickness"], 1e-17) for r in sel], "o-", label=f"{case}, U = 1")
-    sel = [r for r in rows_sp if r["U"] == 9.5]
-    b.loglog([r["time_ms"] for r in sel], [max(r["err_thickness"], 1e-17) for r in sel], "o-", label="BB, U = 9.5")
-    b.set_xlabel("time per cold solve (ms)")
+    a.legend(loc="upper right")
+    for case, U in (("EE", 1.0), ("BE", 1.0), ("BB", 1.0), ("BB", 9.5)):
+        sel = sorted((r for r in rows_sp if r["case"] == case and r["U"] == U), key=lambda r: r["time_ms"])
+        b.loglog([r["time_ms"] for r in sel], [max(r["err_thickness"], 1e-17) for r in sel], "o-",
+                 label=f"{case}, U = {U:g}")
+    b.set_xlabel("CPU time per cold solve (ms)")
     b.set_ylabel("relative error in delta")
     b.set_title("single cold solves")
-    b.legend()
-    fig.tight_layout()
+    b.legend(loc="upper right")
+    for ax in (a, b):  # plain numbers on the time axis, no crowded minor labels
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.grid(True, which="major", alpha=0.3)
     fig.savefig(path, dpi=120)
 
 
