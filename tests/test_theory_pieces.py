@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from theory import chebyshev as cheb
-from theory import reference, solve
+from theory import reference, solve, sweep
 from theory import solver as S
 from theory.model import Model
 
@@ -78,3 +78,28 @@ def test_velocity_is_continuous_and_balances_U(dilute):
     # s = f2 T^1/2 u' holds on every piece
     m = Model()
     np.testing.assert_allclose(m.f2(sol.nu) * np.sqrt(sol.T) * sol.derivative(sol.u), sol.stress_ratio, rtol=1e-8)
+
+
+def test_one_crossing_gives_two_pieces():
+    """Asymmetric walls (a hybrid solve with no energy flux through the top wall): nu crosses
+    0.4 only near the bottom wall, so the gap is split once."""
+    ref = solve("BB", 30.0)
+    sol = solve("BB", 30.0, wall_flux=(float(ref.Q[0]), 0.0))
+    assert sol.converged, sol.message
+    assert sol.pieces == 2 and sol.nu[0] < 0.4 < sol.nu[-1]
+    assert max(sol.piece_tails) <= 1e-10
+    assert sol.Q[-1] == pytest.approx(0.0, abs=1e-12) and sol.Q[0] == pytest.approx(ref.Q[0], rel=1e-12)
+    fine = solve("BB", 30.0, wall_flux=(float(ref.Q[0]), 0.0), tol=1e-12, nodes=int(1.5 * sol.nodes), guess=sol)
+    assert fine.converged and fine.stress_ratio == pytest.approx(sol.stress_ratio, rel=1e-10)
+
+
+def test_a_sweep_across_the_onset_of_the_split_matches_single_solves():
+    """Along U the profile starts to cross nu = 0.4 (one interval below, three pieces above)."""
+    U = list(np.geomspace(12.0, 30.0, 7))
+    sols = sweep("BB", U)
+    assert sols[0].pieces == 1 and sols[-1].pieces == 3
+    for u, s in zip(U, sols):
+        ref = solve("BB", u)
+        assert s.converged and ref.converged and s.pieces == ref.pieces
+        assert s.stress_ratio == pytest.approx(ref.stress_ratio, rel=1e-8)
+        assert s.thickness == pytest.approx(ref.thickness, rel=1e-8)
