@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dem import plan, run, write_deck  # noqa: E402
-from dem.runner import find_executable  # noqa: E402
+from dem.process import find_executable  # noqa: E402
 from theory.scene import Scene  # noqa: E402
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"

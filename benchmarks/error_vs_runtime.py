@@ -296,17 +296,15 @@ def _against(s: dict, ref: dict):
 def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     """s/p, the gap and the profiles from the first T of production of one run."""
     from comparison.extract import extract_run
-    from comparison.runfolder import RunFolder
     from dem import stats
-    from dem.runner import RunFolder as DemRun, _series
+    from dem.runfolder import RunFolder
+    from dem.control import wall_series as _series
 
-    rf = DemRun(folder)
-    w = rf.walls()
-    ser = _series(w, summary["wall_area"])
+    rf = RunFolder.open(folder)
+    ser = _series(rf.table("walls.dat"), summary["wall_area"])
     t0 = summary["t_steady"]
-    crf = RunFolder.open(folder)
-    full = extract_run(crf, reader="numpy")
-    yb, yt = crf.y_walls
+    full = extract_run(rf, reader="numpy")
+    yb, yt = rf.y_walls
     core = (full.y > yb + 1.5) & (full.y < yt - 1.5)
     steps_total = summary["steps"]
     out = []
@@ -316,7 +314,7 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
         gap = stats.estimate(ser["gap"][m])
         stop = int(round((t0 + T) / summary["dt"]))
         try:
-            part = extract_run(crf, reader="numpy", stop_step=stop)
+            part = extract_run(rf, reader="numpy", stop_step=stop)
             d_nu = float(np.sqrt(np.nanmean((part.nu[core] - full.nu[core]) ** 2)))
             d_u = float(np.sqrt(np.nanmean(((part.u[core] - full.u[core]) / BASE["U"]) ** 2)))
             se_nu = float(np.nanmean(part.se("nu")[core]))

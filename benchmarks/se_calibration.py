@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dem import RunFolder, run, stats  # noqa: E402
-from dem.runner import _series  # noqa: E402
+from dem.control import wall_series as _series  # noqa: E402
 from theory.scene import Scene  # noqa: E402
 
 PIECES = (30.0, 60.0, 100.0, 200.0)
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
     print(f"run: {folder}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
           f"(this call {time.monotonic() - t0:.0f} s); stop reason {s['stop_reason']}")
-    w = RunFolder(folder).walls()
+    w = RunFolder(folder).table("walls.dat")
     ser = _series(w, s["wall_area"])
     m = ser["t"] > s["t_steady"] + 1e-9
     dt_row = float(np.median(np.diff(ser["t"][m])))

@@ -18,7 +18,8 @@ fractions), :mod:`~comparison.profiles` (block sums, temperature about the local
 kinetic + contact stress), :mod:`~comparison.blocking` (correlated standard errors),
 :mod:`~comparison.extract`, :mod:`~comparison.checks` (volume, fix ave/chunk, momentum
 balance), :mod:`~comparison.store` (HDF5), :mod:`~comparison.compare` (boundary mapping,
-distances, verdicts, figures), :mod:`~comparison.calibrate`, :mod:`~comparison.runfolder`.
+distances, verdicts, figures), :mod:`~comparison.calibrate`; run folders are read through
+:class:`dem.RunFolder` (dem/runfolder.py).
 """
 
 __all__ = ["extract", "extract_run", "Extraction", "Profiles", "compare", "compare_run", "calibrate_runs",
@@ -26,10 +27,14 @@ __all__ = ["extract", "extract_run", "Extraction", "Profiles", "compare", "compa
 
 _WHERE = {"extract": "extract", "extract_run": "extract", "Extraction": "extract", "Profiles": "profiles",
           "compare": "compare", "compare_run": "compare", "calibrate_runs": "calibrate",
-          "RunFolder": "runfolder", "DumpError": "errors", "RunFolderError": "errors"}
+          "DumpError": "errors", "RunFolderError": "errors"}
 
 
 def __getattr__(name):
+    if name == "RunFolder":
+        from dem.runfolder import RunFolder
+
+        return RunFolder
     if name in _WHERE:
         import importlib
 

@@ -85,7 +85,7 @@ MIN_JUMP = 0.1
 NU_ROUNDING = 1e-9
 #: The sweeps' bed criterion: centre shear rate below this fraction of the mean rate.
 BED_RATE_FRACTION = 0.1
-#: The dem harness's overlap limit (dem.runner.OVERLAP_LIMIT), in d.
+#: The dem harness's overlap limit (dem.summary.OVERLAP_LIMIT), in d.
 OVERLAP_LIMIT = 0.01
 #: The paper's BE slopes d(delta/d)/d(U/(p/rho)^(1/2)), Sec. III (Fig. 3b).
 PAPER_BE_SLOPES = (30.0, 45.0)
@@ -270,7 +270,7 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_frac
     """Extract a finished run folder's profiles and measure them, whole and by time groups."""
     from .extract import extract_run
     from .profiles import Profiles
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     if isinstance(groups, bool) or not isinstance(groups, int) or groups < 2:
         raise ParameterError("groups", groups, "must be an integer >= 2 (time groups for the standard error)")
@@ -371,12 +371,11 @@ def series_se(x) -> tuple[float, float]:
 
 def _columns(path) -> dict | None:
     """A walls.dat or diag.dat table as {column name: values}; None if there is no such file."""
-    from .runfolder import read_table
+    from dem.runfolder import read_columns
 
     if path is None or not Path(path).is_file():
         return None
-    names, data = read_table(Path(path))
-    return {n: data[:, i] for i, n in enumerate(names)}
+    return read_columns(path)
 
 
 def _before_window(col, dc, ts, t0) -> dict:
@@ -807,7 +806,7 @@ def cmd_bands(args) -> int:
         raise ParameterError("--start", args.start, "must be a finite time >= 0")
     if not (0 < args.rate_fraction < 1):
         raise ParameterError("--rate-fraction", args.rate_fraction, "must lie in (0, 1)")
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
     out = Path(args.out)

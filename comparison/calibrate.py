@@ -306,7 +306,7 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
 
     from .compare import compare_run
     from .extract import extract_run
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     folders = [RunFolder.open(r) for r in runs]
     scenes = [rf.scene for rf in folders]

@@ -107,7 +107,7 @@ def register(subparsers) -> None:
 def cmd_extract(args) -> int:
     from .compare import to_json
     from .extract import Extraction, extract_run
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     if args.flow == args.axis:
         raise ParameterError("--flow", args.flow, f"must differ from --axis {args.axis}")
@@ -171,7 +171,7 @@ def _g(x, w=9, fmt=".4g"):
 def run_checks(prof, rf) -> dict:
     """The checks of :mod:`comparison.checks` that a run folder's files allow."""
     from . import checks
-    from .runfolder import read_chunks
+    from dem.runfolder import read_chunks
 
     out = {}
     out["volume"] = checks.volume_check(prof)
@@ -198,7 +198,7 @@ def cmd_compare(args) -> int:
     import matplotlib.pyplot as plt
 
     from .compare import compare_run, markdown_table, plot_runs, to_json
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     from theory import solve
     from theory.modelfile import load, solve_kwargs

@@ -250,7 +250,7 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     """Extract (unless ``profiles`` given), solve the run's scene, and compare; with ``walls``
     also measure the boundary and the energy balance (:mod:`comparison.walls`)."""
     from .extract import extract_run
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     if rf.scene.case != "BB":

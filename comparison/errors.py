@@ -1,7 +1,9 @@
-"""Errors of the comparison package (members of the one family of :mod:`theory.errors`)."""
+"""Errors of the comparison package (members of the one family of :mod:`theory.errors`);
+:class:`RunFolderError` is dem's (dem owns the run folder)."""
 
 from __future__ import annotations
 
+from dem.errors import RunFolderError
 from theory.errors import ParameterError, ShearbandError
 
 __all__ = ["DumpError", "RunFolderError", "NotComputedError", "ParameterError", "ShearbandError"]
@@ -28,18 +30,6 @@ class DumpError(ShearbandError, ValueError):
             if self.step is not None:
                 where += f" (step {self.step})"
         return f"{where}: {self.problem}"
-
-
-class RunFolderError(ShearbandError, ValueError):
-    """A run folder that is not a finished DEM run (no complete summary.json, missing files)."""
-
-    def __init__(self, path, problem: str):
-        self.path = str(path)
-        self.problem = problem
-        super().__init__(self.path, problem)
-
-    def __str__(self) -> str:
-        return f"{self.path}: {self.problem}"
 
 
 class NotComputedError(ShearbandError, RuntimeError):

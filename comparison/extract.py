@@ -194,7 +194,7 @@ def extract(dumps, **kwargs) -> Profiles:
 
 def extract_run(run, **kwargs) -> Profiles:
     """Profiles of a finished run folder; its scene and summary supply what the dump lacks."""
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     kwargs.setdefault("dt", rf.dt)
@@ -203,7 +203,7 @@ def extract_run(run, **kwargs) -> Profiles:
     if rf.contacts is not None:
         kwargs.setdefault("contacts", rf.contacts)
     if rf.chunks is not None and "chunk_edges" not in kwargs:
-        from .runfolder import read_chunks
+        from dem.runfolder import read_chunks
 
         coord = read_chunks(rf.chunks)["coord"]
         if len(coord) > 1:

@@ -183,10 +183,11 @@ def _row_of(folder: Path) -> dict:
         row = summary_row(scene, comp, summary, folder)
         fp = comp.get("figure_profiles") or {}
     elif (folder / "summary.json").is_file():
-        from .compare import compare_run
-        from .runfolder import RunFolder as CRun
+        from dem import RunFolder
 
-        rf = CRun.open(folder)
+        from .compare import compare_run
+
+        rf = RunFolder.open(folder)
         c = compare_run(rf)
         comp = json.loads(_to_json(c.to_dict()))
         row = summary_row(rf.scene, comp, rf.summary, folder)

@@ -5,7 +5,7 @@
 
     scene.toml        the scene, as validated
     theory.json       the theory's solution: summary and profiles at its Chebyshev nodes
-    run/              the DEM run folder (dem/runner.py; summary.json is written last)
+    run/              the DEM run folder (dem/runfolder.py; summary.json is written last)
     profiles.h5       the DEM profiles (comparison/store.py)
     comparison.json   distances and verdicts (comparison/compare.py)
     profiles.png      DEM profiles beside the theory's
@@ -39,7 +39,7 @@ from theory.errors import ParameterError, SolverError
 from theory.fileio import atomic_path, atomic_write, save_figure
 from theory.scene import Scene
 
-from .runfolder import finite_float
+from dem.runfolder import finite_float
 
 log = logging.getLogger(__name__)
 
@@ -307,7 +307,7 @@ class _Chain:
     def stage_extract(self):
         from .cli import run_checks
         from .extract import extract_run
-        from .runfolder import RunFolder
+        from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
         prof = extract_run(rf, reader=self.reader)
@@ -320,7 +320,7 @@ class _Chain:
 
     def stage_compare(self):
         from .compare import compare_run
-        from .runfolder import RunFolder
+        from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
         prof = self.profiles if self.profiles is not None else _read_profiles(self.out / "profiles.h5")
@@ -470,6 +470,9 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
     if reader not in ("numpy", "mdanalysis"):
         raise ParameterError("reader", reader, "must be numpy or mdanalysis")
+    from dem import plan
+
+    plan(scene)  # a scene whose walls cannot be built is refused here, before any stage
     out = Path(out) if out is not None else default_out(scene)
     run_dir = None
     if model is not None:

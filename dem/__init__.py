@@ -13,6 +13,7 @@ Units: d = rho = p = 1 (LAMMPS units lj).  The run-folder layout is documented i
 
 from .deck import plan, render_deck, write_deck
 from .errors import LammpsError, RunFolderError
-from .runner import RunFolder, run
+from .runfolder import RunFolder
+from .runner import run
 
 __all__ = ["write_deck", "run", "RunFolder", "plan", "render_deck", "LammpsError", "RunFolderError"]

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from theory.errors import ShearbandError
+from theory.errors import ShearbandError, WorkError
 
 
-class LammpsError(ShearbandError, RuntimeError):
+class LammpsError(WorkError, RuntimeError):
     """LAMMPS stopped with an error or without finishing its deck.
 
     Carries the command, its return code and the last lines of the LAMMPS log (or screen
-    output), and builds its one-line-first message in ``__str__``.
+    output, ``log_tail``); its message is one line: the first ERROR line and where the log is.
     """
 
     def __init__(self, returncode: int | None, log_tail: str, command: list[str] | None = None, folder: str = ""):
@@ -20,19 +20,33 @@ class LammpsError(ShearbandError, RuntimeError):
         super().__init__(returncode, log_tail)
 
     def __str__(self) -> str:
-        where = f" in {self.folder}" if self.folder else ""
         errors = [ln for ln in self.log_tail.splitlines() if "ERROR" in ln]
         first = errors[0].strip() if errors else "no ERROR line in the log"
-        return f"LAMMPS failed{where} (return code {self.returncode}): {first}\n--- log tail ---\n{self.log_tail}"
+        where = f" (see {self.folder}/log.lammps)" if self.folder else ""
+        return f"LAMMPS failed (return code {self.returncode}): {first}{where}"
 
 
-class RunFolderError(ShearbandError, RuntimeError):
-    """A run folder is incomplete, damaged, or belongs to another scene."""
+class LaunchError(WorkError, OSError):
+    """The MPI launcher (or LAMMPS) could not be started at all."""
 
-    def __init__(self, folder: str, reason: str):
-        self.folder = folder
-        self.reason = reason
-        super().__init__(folder, reason)
+    def __init__(self, command: list[str], cause: str):
+        self.command = list(command)
+        self.cause = cause
+        super().__init__(None, cause)
 
     def __str__(self) -> str:
-        return f"run folder {self.folder}: {self.reason}"
+        return f"cannot start {self.command[0] if self.command else 'LAMMPS'}: {self.cause}"
+
+
+class RunFolderError(ShearbandError, ValueError):
+    """A folder that is not what was asked for: not a finished run (no complete summary.json, a
+    missing file), a run of another scene, or one that LAMMPS still writes.  The one such error
+    of the project (the comparison refuses unfinished runs with it too); exit code 2."""
+
+    def __init__(self, path, problem: str):
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(self.path, problem)
+
+    def __str__(self) -> str:
+        return f"run folder {self.path}: {self.problem}"

@@ -11,7 +11,7 @@ pytest.importorskip("MDAnalysis")
 
 from comparison.compare import compare, markdown_table
 from comparison.extract import extract_run
-from comparison.runfolder import RunFolder
+from dem.runfolder import RunFolder
 from theory.cli import main
 from theory.errors import ParameterError
 

@@ -15,7 +15,7 @@ from comparison.errors import RunFolderError
 from comparison.extract import extract_run
 from comparison.profiles import Profiles
 from comparison.reader import iter_contacts
-from comparison.runfolder import RunFolder, read_chunks, read_walls
+from dem.runfolder import RunFolder, read_chunks, read_walls
 from theory.cli import main
 from theory.scene import Scene
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from dem import plan, render_deck
-from dem.runner import find_executable
+from dem.process import find_executable
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem

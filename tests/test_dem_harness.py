@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from dem.runner import _decide, _phase_at, _write_control
+from dem.control import decide as _decide, phase_at as _phase_at, write_control as _write_control
 from theory.scene import DemSettings
 
 DT_ROW = 0.05          # time between walls.dat rows
@@ -80,7 +80,7 @@ def test_windows_and_preparation_grow_with_the_gap():
     gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and the preparation its
     top wall needs to land and settle (at H = 40: landed at t = 35, settled at t = 70)."""
     from dem.deck import prep_time
-    from dem.runner import _window
+    from dem.control import steady_window as _window
 
     assert _window(1.0, 10.0) == 5.0 and _window(0.5, 10.0) == 10.0 and _window(5.0, 10.0) == 5.0
     gap50 = 50 * math.pi / 3.6

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from dem import plan, render_deck
-from dem.runner import find_executable
+from dem.process import find_executable
 from test_dem_collision import _deck_parts  # tests/ is on the path (pytest prepends it)
 from theory.scene import Scene
 

@@ -17,7 +17,8 @@ import pytest
 import dem
 from dem import RunFolder, run
 from dem.errors import LammpsError
-from dem.runner import WALLS_COLUMNS, _alive, descendants, kill_processes, read_table
+from dem.process import alive as _alive, descendants, kill_processes
+from dem.runfolder import WALLS_COLUMNS, read_table
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem
@@ -205,6 +206,7 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     scene = tiny()
     code = ("import sys; sys.path.insert(0, %r); from tests.test_dem_run import tiny; from dem import run; "
             "run(tiny(), %r, np=2, progress=False)" % (str(ROOT), str(tmp_path)))
+    t_launch = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, start_new_session=True)
     folder = tmp_path / f"tiny-{scene.short_hash}"
     index = folder / "restart" / "index.txt"
@@ -217,6 +219,7 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
         else:
             pytest.fail("the run never reached production")
         state = json.loads((folder / "state.json").read_text())
+        t_kill = time.monotonic()
     finally:
         # kill the harness and every LAMMPS process it started (the MPI launcher puts the ranks
         # in sessions of their own, so they are named one by one)
@@ -226,8 +229,15 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     time.sleep(0.5)
     assert not _alive(pids) and not _alive(state["lammps_pids"])
     assert not RunFolder(folder).complete
+    t_resume = time.monotonic()
     s = run(scene, tmp_path, np=2, progress=False)
+    t_resume = time.monotonic() - t_resume
     assert s["resumed"] == 1 and RunFolder(folder).complete
+    # wall_time_s counts the killed part: state.json carries the time spent at every segment
+    # boundary, and the resumed run adds its own
+    killed = state["wall_time_s"]
+    assert 0.0 < killed <= t_kill - t_launch
+    assert killed < s["wall_time_s"] <= killed + t_resume
     # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced
     w = read_table(folder / "walls.dat", WALLS_COLUMNS)
     assert np.all(np.diff(w[:, 0]) > 0) and len(set(np.diff(w[:, 0]))) == 1

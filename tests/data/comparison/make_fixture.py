@@ -64,7 +64,7 @@ def make_run(RUN: Path, bindir: Path | None = None, gz: bool = True, **overrides
 
 
 def write_summary(RUN: Path, run_vars: dict, gz: bool = True) -> None:
-    """scene.toml and summary.json in the layout dem writes (dem/runner.py ``summarise``)."""
+    """scene.toml and summary.json in the layout dem writes (dem/summary.py)."""
     (RUN / "scene.toml").write_text(SCENE.format(U=float(run_vars["U"]), H=N_FLOW / L**2,
                                                  psi=math.asin(SPACING / 2), area=L * L))
     w = np.loadtxt(RUN / "walls.dat")

@@ -1,0 +1,151 @@
+"""What the harness decides at each segment boundary: the control policy of a case.
+
+The deck (run with ``-var control 1``) waits at the end of every segment of shear and
+production until ``control.in`` carries that segment's step; the harness writes it with two
+flags: ``steady`` (end the shear phase, start production) and ``stop`` (end production).  A
+policy decides them from the rows of the table it watches up to that step only, so a run is
+the same whatever the timing.
+
+A policy is a class with the interface of :class:`ControlPolicy`; dem/cases.py names the
+policy (and the summary) of each case.  The plane shear between walls (BB) is
+:class:`PlaneShearPolicy`: it watches walls.dat (s/p from the wall forces, and the gap).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from theory.fileio import atomic_write
+
+from . import stats
+from .runfolder import CONTROL, WALLS_COLUMNS
+
+#: Steady-state windows: max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN gap/U) time
+#: units, the gap estimated as H pi/(6 NU_GAP): at least 5 d of wall travel and half a strain of
+#: the whole gap per window, so that a thick layer (whose gap and profile relax over about one
+#: gap/U) is not taken as steady while it still settles; H <= 11 keeps max(5, 5/U).
+T_WINDOW_MIN = 5.0
+T_WINDOW_STRAIN = 5.0
+T_WINDOW_GAP_STRAIN = 0.5
+NU_GAP = 0.6
+#: Production lasts at least this many windows and table rows before the error may stop it.
+MIN_PROD_WINDOWS = 2
+MIN_PROD_ROWS = 128
+
+
+def write_control(folder: Path, steady: int, stop: int, step: int) -> None:
+    """control.in for the segment boundary `step` (the deck waits for control_step >= its step).
+    Whole or not there (a rename), not flushed to the disk: it matters only while LAMMPS runs."""
+    atomic_write(Path(folder) / CONTROL, f"# written by the shearband harness at the segment boundary {step}\n"
+                 f"variable steady equal {steady}\nvariable stop equal {stop}\n"
+                 f"variable control_step equal {step}\n", fsync=False)
+
+
+def phase_at(marks, step: int, default: str) -> str:
+    """The phase of the segment that ends at `step`: that of the last mark before it (a mark at
+    `step` itself opens the next segment)."""
+    phase = default
+    for ev, st, _ in marks:
+        if st < step:
+            phase = ev
+    return phase
+
+
+class ControlPolicy:
+    """The interface of a case's control policy (subclass it, or write one with the same
+    attributes and methods).
+
+    ``table`` / ``columns``: the file the policy watches while LAMMPS runs, and its columns.
+    ``series(rows)``: the watched quantities from the rows so far, as arrays keyed by name,
+    ``"t"`` and ``"step"`` among them.  ``decide(series, step, phase, first, steady, stop)``: the
+    decision at the boundary ``step`` (``phase`` the phase of the segment that ends there,
+    ``first`` the first phase marks {phase: (step, time)}, ``steady``/``stop`` the flags so
+    far), a dict with ``steady``, ``stop``, ``t_steady_window`` (the start of the window found
+    steady, or None), ``t_now`` and the running estimate ``sp``, ``se`` (nan when none).
+    ``horizon``: the simulated time the progress bar starts from.
+    """
+
+    table = "walls.dat"
+    columns = WALLS_COLUMNS
+
+    def __init__(self, scene, plan):
+        self.scene, self.plan = scene, plan
+
+    def series(self, rows: np.ndarray) -> dict:  # pragma: no cover - the interface
+        raise NotImplementedError
+
+    def decide(self, ser: dict, step: int, phase: str, first: dict, steady: int, stop: int) -> dict:
+        raise NotImplementedError  # pragma: no cover - the interface
+
+    @property
+    def horizon(self) -> float:
+        return self.plan.t_prep + self.plan.dem.max_time
+
+
+def wall_series(w: dict, area: float, p: float = 1.0) -> dict:
+    """s/p, the wall pressures and the gap from walls.dat's columns (w: {column: values})."""
+    s = (w["Fbot_x"] - w["Ftop_x"]) / (2.0 * area)
+    return {"t": w["time"], "s_over_p": s / p, "p_top": w["Ftop_y"] / area, "p_bottom": -w["Fbot_y"] / area,
+            "gap": w["gap"], "step": w["step"]}
+
+
+def steady_window(U: float, H: float) -> float:
+    """Length of one steady-state window for a scene of velocity U and hold-up H."""
+    if U <= 0:
+        return T_WINDOW_MIN
+    gap = H * math.pi / (6.0 * NU_GAP)
+    return max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN * gap / U)
+
+
+def decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, steady: int, stop: int,
+           scan_from: float | None = None) -> dict:
+    """The plane-shear decision at the segment boundary `step`, from the walls.dat rows up to it:
+    steady (end the shear phase) when two consecutive windows of s/p and of the gap agree
+    (:func:`dem.stats.steady_scan`), stop (end production) when the standard error of s/p over
+    production is at most ``dem.target_se |s/p|``, after at least MIN_PROD_WINDOWS windows and
+    MIN_PROD_ROWS rows.  A pure function of the data, so a run is reproducible whatever the
+    timing.  `scan_from` (the "scan_from" of the previous decision) only saves work: the
+    steady-state windows already complete and rejected."""
+    m = ser["step"] <= step
+    t = ser["t"][m]
+    out = {"steady": steady, "stop": stop, "t_steady_window": None, "t_now": float(t[-1]) if len(t) else math.nan,
+           "sp": math.nan, "se": math.nan, "scan_from": scan_from}
+    if phase == "shear" and not steady and "shear" in first and len(t):
+        start, out["scan_from"] = stats.steady_scan(t, [ser["s_over_p"][m], ser["gap"][m]], window, first["shear"][1],
+                                                    scan_from)
+        if start is not None:
+            out["steady"], out["t_steady_window"] = 1, start
+    if phase == "prod" and "prod" in first and len(t):
+        t_prod0 = first["prod"][1]
+        mp = t > t_prod0 + 1e-9
+        est = stats.estimate(ser["s_over_p"][m][mp])
+        out["sp"], out["se"] = est.mean, est.se
+        dur = out["t_now"] - t_prod0
+        if (not stop and est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
+                and est.se <= dem.target_se * abs(est.mean)):
+            out["stop"] = 1
+    return out
+
+
+class PlaneShearPolicy(ControlPolicy):
+    """Plane shear between two walls (BB): watches walls.dat, decides by :func:`decide`."""
+
+    def __init__(self, scene, plan):
+        super().__init__(scene, plan)
+        self.window = steady_window(scene.U, scene.H)
+        self.scan_from = None  # where the steady-state scan goes on (only saves work)
+
+    @property
+    def horizon(self) -> float:
+        return self.plan.t_prep + 4 * self.window + self.plan.dem.max_time
+
+    def series(self, rows: np.ndarray) -> dict:
+        return wall_series({c: rows[:, k] for k, c in enumerate(self.columns)}, self.plan.wall_area)
+
+    def decide(self, ser: dict, step: int, phase: str, first: dict, steady: int, stop: int) -> dict:
+        d = decide(ser, step, phase, first, self.window, self.plan.dem, steady, stop, self.scan_from)
+        self.scan_from = d.pop("scan_from")
+        return d

@@ -1,0 +1,219 @@
+"""LAMMPS as a process: finding the executables, starting it under the MPI launcher, reading its
+screen output, finding and stopping its ranks, reading its log.
+
+MPI launchers put the ranks in sessions of their own, so stopping a run means naming every
+process that the launcher started (:func:`descendants`, from Linux's /proc).
+"""
+
+from __future__ import annotations
+
+import os
+import selectors
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+from theory.errors import ParameterError
+
+from .errors import LaunchError
+
+#: Words of a command line that mark a process as part of a LAMMPS run.
+LAUNCHED = (b"lmp", b"mpirun", b"mpiexec", b"hydra", b"srun")
+
+
+# ---------------------------------------------------------------------------- executables
+def find_executable(name: str) -> str:
+    """``name`` beside sys.executable (the environment's bin/), else on PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists() and os.access(here, os.X_OK):
+        return str(here)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise ParameterError(name, None, f"executable not found beside {sys.executable} or on PATH "
+                         "(install the dem extra: pip install 'shearband[dem]')")
+
+
+def launch_command(np_: int, launcher: str | list[str] | None) -> list[str]:
+    """The MPI launcher's command: ``launcher`` as given (a string is split as a shell would),
+    else ``mpirun -np N``.  A launcher that is neither a path nor on PATH is a ParameterError."""
+    if launcher:
+        cmd = shlex.split(launcher) if isinstance(launcher, str) else list(launcher)
+        if not cmd:
+            raise ParameterError("--launcher", launcher, "must name a command, e.g. 'srun -n 4'")
+        if shutil.which(cmd[0]) is None:
+            raise ParameterError("--launcher", launcher, f"{cmd[0]!r} is not an executable on PATH")
+        return cmd
+    return [find_executable("mpirun"), "-np", str(np_)]
+
+
+def start(cmd: list[str], folder: Path) -> subprocess.Popen:
+    """Start ``cmd`` in ``folder`` in a session of its own, screen output (stdout and stderr) to
+    a pipe; a launcher that cannot be started is a LaunchError."""
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        return subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                env=env, start_new_session=True)
+    except OSError as exc:
+        raise LaunchError(cmd, exc.strerror or str(exc)) from None
+
+
+# ---------------------------------------------------------------------------- screen output
+class ScreenReader:
+    """LAMMPS's screen output, read in the harness's own thread: keeps the tail (for error
+    messages) and returns from wait() as soon as LAMMPS writes.  LAMMPS flushes its screen at
+    each thermo line (thermo_modify flush yes), and the thermo line of a segment's last step
+    comes right after that step's walls.dat row."""
+
+    def __init__(self, stream, sink=None):
+        self.fd = stream.fileno()
+        os.set_blocking(self.fd, False)
+        self.sel = selectors.DefaultSelector()
+        self.sel.register(self.fd, selectors.EVENT_READ)
+        self.sink = sink
+        self.buf = b""
+        self.tail: deque[str] = deque(maxlen=60)
+        self.eof = False
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to `timeout` s for output and read all there is (sets eof at the end)."""
+        if self.eof or not self.sel.select(timeout):
+            return
+        while True:
+            try:
+                chunk = os.read(self.fd, 1 << 16)
+            except BlockingIOError:
+                break
+            if not chunk:
+                self.eof = True
+                break
+            self.buf += chunk
+        *lines, self.buf = self.buf.split(b"\n")
+        if self.eof and self.buf:
+            lines, self.buf = lines + [self.buf], b""
+        for raw in lines:
+            line = raw.decode(errors="replace")
+            self.tail.append(line)
+            if self.sink:
+                self.sink.write(line + "\n")
+
+    def close(self) -> None:
+        self.sel.close()
+
+
+# ---------------------------------------------------------------------------- processes
+def _proc_table() -> dict[int, tuple[int, str]]:
+    """pid -> (parent pid, state) of every process (Linux /proc)."""
+    table = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        table[int(stat.parent.name)] = (int(fields[1]), fields[0])
+    return table
+
+
+def descendants(pid: int) -> list[int]:
+    """The processes started, directly or not, by pid (MPI launchers put ranks in sessions of
+    their own, so a process group does not reach them)."""
+    table = _proc_table()
+    children: dict[int, list[int]] = {}
+    for p, (pp, _) in table.items():
+        children.setdefault(pp, []).append(p)
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def alive(pids) -> bool:
+    """Whether any of the recorded LAMMPS processes still runs (zombies do not count)."""
+    if not pids:
+        return False
+    table = _proc_table()
+    for pid in pids:
+        if pid in table and table[pid][1] != "Z":
+            try:
+                cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if any(k in cmd for k in LAUNCHED):
+                return True
+    return False
+
+
+def kill_processes(pids, sig=signal.SIGKILL) -> None:
+    for pid in pids:
+        try:
+            os.kill(pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def stop(proc: subprocess.Popen, known=()) -> None:
+    """Stop a LAMMPS run and all its ranks: SIGTERM, then SIGKILL what is left."""
+    if proc.poll() is None or alive(list(known)):
+        pids = sorted(set(descendants(proc.pid)) | set(known))
+        kill_processes([proc.pid] + pids, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            pass
+        time.sleep(0.5)
+        kill_processes([proc.pid] + pids, signal.SIGKILL)
+
+
+def on_sigterm():
+    """While LAMMPS runs, SIGTERM ends the harness as Ctrl-C does (LAMMPS is stopped, the state
+    kept for a resume), instead of leaving the ranks waiting at the next segment boundary.
+    Returns the handler to restore (None when not in the main thread, where it cannot be set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    return signal.signal(signal.SIGTERM, handler)
+
+
+# ---------------------------------------------------------------------------- the log
+def _read_log(folder: Path) -> str:
+    f = folder / "log.lammps"
+    return f.read_text(errors="replace") if f.exists() else ""
+
+
+def log_tail(folder: Path, reader: ScreenReader, n: int = 30, text: str | None = None) -> str:
+    """The last lines of log.lammps (with ERROR lines of the screen that it lacks), else of the
+    screen output."""
+    lines = (_read_log(folder) if text is None else text).splitlines()
+    if lines:
+        extra = [ln for ln in reader.tail if ln.startswith("ERROR") and ln not in lines[-n:]]
+        return "\n".join(lines[-n:] + extra)
+    return "\n".join(list(reader.tail)[-n:])
+
+
+def finished(folder: Path, reader: ScreenReader) -> tuple[bool, str]:
+    """Whether the deck ran to its end (its "SHEARBAND done" mark), and the log's tail."""
+    text = _read_log(folder)
+    return "SHEARBAND done" in text, log_tail(folder, reader, text=text)
+
+
+def lammps_version(folder: Path) -> str:
+    for name in ["log.lammps"] + sorted(p.name for p in folder.glob("log.part*.lammps")):
+        f = folder / name
+        if f.exists():
+            with f.open(errors="replace") as fh:
+                first = fh.readline()
+            if first.startswith("LAMMPS"):
+                return first.strip()
+    return "unknown"
