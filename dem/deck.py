@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from theory.errors import ParameterError
+from theory.fileio import atomic_write, make_folder
 from theory.scene import DemSettings, Scene
 
 from . import contact, walls
@@ -102,8 +103,25 @@ def _dem(scene: Scene) -> DemSettings:
     return scene.dem if scene.dem is not None else DemSettings()
 
 
+#: Plans of the scenes planned last, by scene hash (a plan is a function of the scene alone):
+#: a scene checked up front (validate) is not planned again by its deck stage and its run.
+_PLANS: dict[str, Plan] = {}
+PLANS_KEPT = 4
+
+
 def plan(scene: Scene) -> Plan:
-    """The numbers of a run for a scene (BB only: the DEM has two bumpy walls)."""
+    """The numbers of a run for a scene (BB only: the DEM has two bumpy walls).  Refuses, with a
+    ParameterError, a scene whose walls cannot be built (the wall arrays are built here)."""
+    p = _PLANS.get(scene.hash)
+    if p is None:
+        p = _plan(scene)
+        while len(_PLANS) >= PLANS_KEPT:
+            _PLANS.pop(next(iter(_PLANS)))
+        _PLANS[scene.hash] = p
+    return p
+
+
+def _plan(scene: Scene) -> Plan:
     if scene.case != "BB":
         raise ParameterError("case", scene.case, "the DEM runs case BB only (two bumpy walls; H sets the hold-up)")
     dem = _dem(scene).validate()
@@ -457,16 +475,15 @@ STALE_NOTE = ("made by an earlier version of the deck (deck.in or walls.data dif
 
 
 def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = None) -> Path:
-    """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path."""
+    """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path.
+    Each file is written whole or not at all; a folder that cannot be written is a
+    FileWriteError (exit code 1)."""
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
-    folder = resolve_folder(scene, out_dir, exact)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "restart").mkdir(exist_ok=True)
-    (folder / "scene.toml").write_text(scene.to_toml())
-    (folder / "walls.data").write_text(render_walls_data(p))
-    deck = folder / "deck.in"
-    deck.write_text(render_deck(p))
-    return deck
+    folder = make_folder(resolve_folder(scene, out_dir, exact))
+    make_folder(folder / "restart")
+    atomic_write(folder / "scene.toml", scene.to_toml())
+    atomic_write(folder / "walls.data", render_walls_data(p))
+    return atomic_write(folder / "deck.in", render_deck(p))
 
 
 def with_dem(scene: Scene, **changes) -> Scene:

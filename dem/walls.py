@@ -231,20 +231,29 @@ def random_array(n_spheres: int, Lx: float, Lz: float, rng: np.random.Generator,
     the hexagonal array of the same density (``regular_array``), each move accepted only if
     the hard core holds and no hole near the disk reaches ``hole_max``.
     """
+    from scipy.spatial import QhullError
+
     xz = np.array(_hex(n_spheres, Lx, Lz), dtype=float)
     box = np.array([Lx, Lz])
     step = 0.3
-    for _ in range(sweeps):
-        for i in rng.permutation(len(xz)):
-            p = np.mod(xz[i] + step * (rng.random(2) * 2 - 1), box)
-            if _local_ok(xz, i, p, Lx, Lz, None, hole_max):
-                xz[i] = p
+    try:
+        for _ in range(sweeps):
+            for i in rng.permutation(len(xz)):
+                p = np.mod(xz[i] + step * (rng.random(2) * 2 - 1), box)
+                if _local_ok(xz, i, p, Lx, Lz, None, hole_max):
+                    xz[i] = p
+    except QhullError:  # too few spheres around a moved one to triangulate: a cell far too small
+        raise ParameterError("wall_area", round(Lx * Lz, 6),
+                             f"too small for a random array at this psi: {n_spheres} spheres on {Lx:.3g} x {Lz:.3g} "
+                             "d are too few to randomise; use a larger wall_area (16 d^2 works at psi = pi/4) or "
+                             "wall_layout = 'regular'") from None
     wall = WallArray(np.mod(xz, box), Lx, Lz, "random")
     if wall.largest_hole() >= hole_max or wall.min_distance() < 1.0 - 1e-9:  # a cell too small for psi
         raise ParameterError("wall_area", round(Lx * Lz, 6),
                              f"too small for a random array at this psi: {n_spheres} spheres on {Lx:.3g} x {Lz:.3g} "
-                             f"d leave a hole of {wall.largest_hole():.3g} d (limit {hole_max:g}); use a larger "
-                             f"wall_area (16 d^2 works at psi = pi/4) or wall_layout = 'regular'")
+                             f"d, closest centres {wall.min_distance():.3g} d apart (at least 1 needed), widest hole "
+                             f"{wall.largest_hole():.3g} d (below {hole_max:g} needed); use a larger wall_area (16 d^2 "
+                             "works at psi = pi/4) or wall_layout = 'regular'")
     return wall
 
 
@@ -391,6 +400,29 @@ def realised_psis(wall: WallArray) -> dict:
             "largest_hole_radius": wall.largest_hole()}
 
 
+def cell_problem(wall: WallArray) -> str | None:
+    """Why a hexagonal array is not a wall, or None: spheres closer than d (to a neighbour or to
+    their own periodic image), or a hole as wide as HOLE_MAX."""
+    closest = min(wall.Lx, wall.Lz, wall.min_distance() if wall.n > 1 else math.inf)
+    if closest < 1.0 - 1e-9:
+        return (f"{wall.n} wall spheres on its periodic cell of {wall.Lx:.3g} x {wall.Lz:.3g} d would overlap "
+                f"(centres {closest:.3g} d apart, at least 1 d needed)")
+    hole = wall.largest_hole()
+    if hole >= HOLE_MAX:
+        return f"its wall array would have a hole of {hole:.3g} d, as wide as the limit {HOLE_MAX:g} d or wider"
+    return None
+
+
+def check_cell(wall: WallArray, where: str = "") -> None:
+    """Refuse the hexagonal array that both density layouts start from when it is no wall
+    (milliseconds, before any Monte Carlo); the random layout may still be refused after its
+    Monte Carlo (:func:`random_array`)."""
+    problem = cell_problem(wall)
+    if problem is not None:
+        raise ParameterError("wall_area", round(wall.Lx * wall.Lz, 6), f"too small: {problem}; use a larger "
+                             "wall_area (16 d^2 works at psi = pi/4)", where)
+
+
 def build_walls(psi: float, wall_area: float, layout: str, seed: int, convention: str | None = None,
                 length: float | None = None):
     """The two wall arrays (bottom, top) on the periodic cell (Lx, Lz) that they share.
@@ -415,6 +447,7 @@ def build_walls(psi: float, wall_area: float, layout: str, seed: int, convention
     else:
         nx, nz, Lx, Lz = _hex_cell_of_length(n_target, wall_area, length)
         bottom = WallArray(_hex(nx * nz, Lx, Lz), Lx, Lz, "regular")
+    check_cell(bottom)
     if layout == "regular":
         # the top array is shifted by a part of a lattice step, so the walls are not in registry
         top = WallArray(np.mod(bottom.xz + [0.37 * bottom.Lx / 3, 0.5 * bottom.Lz / 3], [bottom.Lx, bottom.Lz]),
