@@ -60,7 +60,7 @@ def _solve(scene, model=None, wall_slip=None, wall_flux=None):
 def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_name: str = "") -> dict:
     """The four solutions of one run folder against its DEM (module docstring)."""
     from .compare import compare, compare_run
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     if slip not in SLIPS:
         raise ParameterError("--slip", slip, f"must be one of {', '.join(SLIPS)}")
@@ -279,7 +279,7 @@ def register(subparsers) -> None:
 
 def cmd_decompose(args) -> int:
     from .compare import to_json
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     folders = [RunFolder.open(r) for r in args.runs]    # refuse unfinished runs before any work
     model, model_name = None, ""

@@ -175,26 +175,25 @@ def _series_estimate(x):
 def wall_forces(rf) -> dict:
     """Production means of the wall forces per unit area and the power put in by the top
     wall, from walls.dat (rows from the production's first step on)."""
-    from .runfolder import read_table
+    from dem.runfolder import read_columns
 
     if rf.walls is None:
         raise ParameterError("walls.dat", None, f"{rf.path} has no walls.dat: no power input to measure")
-    names, data = read_table(rf.walls)
-    col = {n: data[:, k] for k, n in enumerate(names)}
-    need = ("step", "ftop_x", "fbot_x", "vtop_x", "fbot_y", "ftop_y")
+    col = read_columns(rf.walls)
+    need = ("step", "Ftop_x", "Fbot_x", "vtop_x", "Fbot_y", "Ftop_y")
     missing = [c for c in need if c not in col]
     if missing:
-        raise ParameterError("walls.dat", missing[0], f"{rf.walls} lacks the column (columns: {' '.join(names)})")
+        raise ParameterError("walls.dat", missing[0], f"{rf.walls} lacks the column (columns: {' '.join(col)})")
     step0 = rf.summary.get("step_production_begin")
-    keep = col["step"] > step0 if step0 is not None else np.ones(len(data), dtype=bool)
+    keep = col["step"] > step0 if step0 is not None else np.ones(len(col["step"]), dtype=bool)
     A = float(rf.summary.get("wall_area") or rf.scene.dem.wall_area)
     c = {k: v[keep] for k, v in col.items()}
     if not len(c["step"]):
         raise ParameterError("walls.dat", None, f"{rf.walls} has no row of the production")
-    power = -c["ftop_x"] * c["vtop_x"] / A
+    power = -c["Ftop_x"] * c["vtop_x"] / A
     return {"power_in": _series_estimate(power),
-            "shear_bottom": _series_estimate(c["fbot_x"] / A), "shear_top": _series_estimate(-c["ftop_x"] / A),
-            "normal_bottom": _series_estimate(-c["fbot_y"] / A), "normal_top": _series_estimate(c["ftop_y"] / A),
+            "shear_bottom": _series_estimate(c["Fbot_x"] / A), "shear_top": _series_estimate(-c["Ftop_x"] / A),
+            "normal_bottom": _series_estimate(-c["Fbot_y"] / A), "normal_top": _series_estimate(c["Ftop_y"] / A),
             "U_wall": _series_estimate(c["vtop_x"]), "area": A}
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from comparison import decompose as D
 from comparison.extract import extract_run
-from comparison.runfolder import RunFolder
+from dem.runfolder import RunFolder
 from theory import solve_scene
 from theory.cli import main
 
