@@ -13,9 +13,11 @@ comment line before the rows, LAMMPS's ``title2``); there is no other naming.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -95,8 +97,16 @@ def read_table(path, columns: list[str] | None = None) -> np.ndarray:
     missing = [c for c in (columns or ()) if c not in header]
     if missing:
         raise RunFolderError(path, f"has no column {missing[0]} (columns: {' '.join(header)})")
-    with path.open() as fh:
-        data = np.array(parse_rows(fh, len(header))).reshape(-1, len(header))
+    text = path.read_text()
+    try:  # numpy's parser (in C) for a whole table; the careful one for a table being written
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # a table with no rows yet
+            data = np.loadtxt(io.StringIO(text), comments="#", ndmin=2)
+        if data.size and data.shape[1] != len(header):
+            raise ValueError
+    except ValueError:
+        data = np.array(parse_rows(text.splitlines(), len(header)))
+    data = data.reshape(-1, len(header))
     if columns is None or list(columns) == header:
         return data
     return data[:, [header.index(c) for c in columns]]

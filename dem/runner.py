@@ -33,7 +33,7 @@ from theory.fileio import atomic_write
 from theory.scene import Scene
 
 from . import deck as deckmod
-from . import process
+from . import process, stats
 from .cases import case_of
 from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
@@ -164,6 +164,9 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     proc = process.start(cmd, folder)
     state["lammps_pids"] = [proc.pid]
     write_state(folder, state)
+    # what the decisions import (scipy.fft, for the errors of production), loaded while LAMMPS
+    # starts, so that LAMMPS does not wait for it at its first boundary of production
+    stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
     out = process.ScreenReader(proc.stdout, sys.stdout if echo else None)
     phase = resume.get("resume_phase", "prep")
     last = {"sp": math.nan, "se": math.nan}

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from dem.control import decide as _decide, phase_at as _phase_at, write_control as _write_control
-from theory.scene import DemSettings
+from theory.scene import DemSettings, Scene
 
 DT_ROW = 0.05          # time between walls.dat rows
 STEPS_PER_ROW = 150
@@ -90,3 +90,38 @@ def test_windows_and_preparation_grow_with_the_gap():
     assert prep_time(5.0) == prep_time(10.0) == 10.0
     assert prep_time(40.0) == 70.0 and prep_time(20.0) == 30.0
 
+
+
+def test_the_plane_shear_policy_decides_as_the_pure_function():
+    """dem/cases.py gives case BB the plane-shear policy; its decisions from walls.dat rows are
+    those of dem.control.decide on the series it derives (s/p = (Fbot_x - Ftop_x) / 2A)."""
+    from dem.cases import case_of
+    from dem.control import steady_window, wall_series
+    from dem.deck import plan
+    from dem.runfolder import WALLS_COLUMNS
+    from dem.summary import plane_shear_summary
+
+    scene = Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+                                "dem": {"wall_area": 25.0, "wall_layout": "regular"}})
+    p = plan(scene)
+    case = case_of(scene)
+    assert case.summarise is plane_shear_summary
+    policy = case.policy(scene, p)
+    rng = np.random.default_rng(3)
+    n = 1200
+    rows = np.zeros((n, len(WALLS_COLUMNS)))
+    rows[:, 0] = (np.arange(n) + 1) * STEPS_PER_ROW
+    rows[:, 1] = (np.arange(n) + 0.5) * DT_ROW
+    rows[:, 2] = 6.0 + 0.01 * rng.standard_normal(n)
+    rows[:, 3] = -0.4 * p.wall_area + rng.standard_normal(n)        # Ftop_x
+    rows[:, 6] = 0.4 * p.wall_area + rng.standard_normal(n)         # Fbot_x
+    ser = policy.series(rows)
+    np.testing.assert_allclose(ser["s_over_p"], (rows[:, 6] - rows[:, 3]) / (2 * p.wall_area), rtol=1e-15)
+    first = {"shear": (0, 0.0)}
+    window = steady_window(scene.U, scene.H)
+    ref = wall_series({c: rows[:, k] for k, c in enumerate(WALLS_COLUMNS)}, p.wall_area)
+    for S in (rows[199, 0], rows[599, 0], rows[-1, 0]):
+        got = policy.decide(ser, int(S), "shear", first, 0, 0)
+        want = _decide(ref, int(S), "shear", first, window, p.dem, 0, 0)
+        want.pop("scan_from")
+        assert got == want
