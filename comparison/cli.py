@@ -326,7 +326,7 @@ def _bb_before_after(runs, model, bin_width) -> list:
 
     from .compare import compare_run
     from .extract import extract_run
-    from .runfolder import RunFolder
+    from dem.runfolder import RunFolder
 
     from theory.modelfile import spec_of
 

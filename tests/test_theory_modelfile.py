@@ -113,7 +113,7 @@ def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
 
 def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
     from comparison.compare import compare_run
-    from comparison.runfolder import RunFolder
+    from dem.runfolder import RunFolder
     from theory.cli import main
 
     run = ROOT / "tests" / "data" / "comparison" / "run"
