@@ -115,6 +115,8 @@ def main():
     print(f"\n{n_conv} of {len(rows)} converged ({n_thin} of all flagged thin_band: delta < "
           f"{S.THIN_BAND_THICKNESS:g} d, continuum assumption fails); {n_none} no_solution; "
           f"{len(rows) - n_conv - n_none} other; {n_wrong} converged results disagree with an independent check")
+    print(f"{n_conv - n_wrong + n_none} of {len(rows)} converged and checked, or without a solution and saying where "
+          f"its limit is (no_solution); {len(rows) - n_conv - n_none} stopped for a numerical reason")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1, default=str)
