@@ -84,6 +84,10 @@ class ControlPolicy:
     def horizon(self) -> float:
         return self.plan.t_prep + self.plan.dem.max_time
 
+    def warm_up(self) -> None:
+        """Load what the decisions and the summary will need, while LAMMPS starts (so that it
+        does not wait for an import at a segment boundary)."""
+
 
 def wall_series(w: dict, area: float, p: float = 1.0) -> dict:
     """s/p, the wall pressures and the gap from walls.dat's columns (w: {column: values})."""
@@ -141,6 +145,13 @@ class PlaneShearPolicy(ControlPolicy):
     @property
     def horizon(self) -> float:
         return self.plan.t_prep + 4 * self.window + self.plan.dem.max_time
+
+    def warm_up(self) -> None:
+        # scipy.fft for the errors of production, scipy.spatial and scipy.special for the summary
+        from scipy import special  # noqa: F401
+
+        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
+        self.plan.bottom.largest_hole()
 
     def series(self, rows: np.ndarray) -> dict:
         return wall_series({c: rows[:, k] for k, c in enumerate(self.columns)}, self.plan.wall_area)

@@ -14,6 +14,8 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder
 from theory.scene import DemSettings, Scene
@@ -121,12 +123,44 @@ def plan(scene: Scene) -> Plan:
     return p
 
 
-def _plan(scene: Scene) -> Plan:
+def plan_in(scene: Scene, folder) -> Plan:
+    """The plan of a scene whose deck a folder already holds (``shearband dem deck``): the walls
+    read back from its walls.data instead of built again (no Monte Carlo), when its scene.toml
+    is the scene's and its deck.in and walls.data are exactly what that plan renders; else
+    :func:`plan`."""
+    folder = Path(folder)
+    try:
+        if Scene.load(folder / "scene.toml").hash != scene.hash:
+            return plan(scene)
+        data, deck = (folder / "walls.data").read_text(), (folder / "deck.in").read_text()
+        p = _plan(scene, _walls_from_data(data, _dem(scene).wall_layout))
+    except (OSError, ValueError, IndexError, ParameterError):
+        return plan(scene)
+    if render_walls_data(p) != data or render_deck(p) != deck:
+        return plan(scene)
+    return p
+
+
+def _walls_from_data(text: str, layout: str) -> tuple:
+    """The two wall arrays of a walls.data (render_walls_data's layout: box lines, then the
+    spheres of type 2, bottom, and 3, top)."""
+    lines = text.splitlines()
+    box = {ln.split()[2]: float(ln.split()[1]) for ln in lines if ln.endswith(("xlo xhi", "zlo zhi"))}
+    atoms = lines[lines.index("Atoms # sphere") + 2:]
+    xz = {2: [], 3: []}
+    for ln in atoms:
+        k, typ, _, _, x, _, z = ln.split()
+        xz[int(typ)].append((float(x), float(z)))
+    return tuple(walls.WallArray(np.array(xz[t], dtype=float).reshape(-1, 2), box["xlo"], box["zlo"], layout)
+                 for t in (2, 3))
+
+
+def _plan(scene: Scene, wall_arrays: tuple | None = None) -> Plan:
     if scene.case != "BB":
         raise ParameterError("case", scene.case, "the DEM runs case BB only (two bumpy walls; H sets the hold-up)")
     dem = _dem(scene).validate()
-    bottom, top = walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed,
-                                    dem.psi_convention, dem.wall_length)
+    bottom, top = wall_arrays or walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed,
+                                                   dem.psi_convention, dem.wall_length)
     Lx, Lz = bottom.Lx, bottom.Lz
     area = Lx * Lz
     n_flow = max(1, round(scene.H * area))

@@ -33,7 +33,7 @@ from theory.fileio import atomic_write
 from theory.scene import Scene
 
 from . import deck as deckmod
-from . import process, stats
+from . import process
 from .cases import case_of
 from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
@@ -126,16 +126,16 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     """Run (or resume, or just read back) the DEM of a scene; return the summary dict."""
     if not isinstance(np, int) or isinstance(np, bool) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
-    p = deckmod.plan(scene)
-    case = case_of(scene)
     folder = deckmod.resolve_folder(scene, out_dir, exact)
     rf = RunFolder(folder)
     if rf.complete:
         if rf.scene.hash != scene.hash:  # pragma: no cover - the hash is in the name
             raise RunFolderError(folder, "belongs to another scene")
-        if not deckmod.is_current(folder, p):
+        if not deckmod.is_current(folder, deckmod.plan(scene)):
             log.warning("%s: %s", folder, deckmod.STALE_NOTE)
         return rf.summary
+    p = deckmod.plan_in(scene, folder)  # a deck written for the scene keeps its walls
+    case = case_of(scene)
     cmd = launch_command(np, launcher) + [find_executable("lmp"), "-in", "deck.in", "-log", "log.lammps",
                                           "-var", "control", "1", "-var", "t_shear", repr(T_SHEAR_MAX)]
 
@@ -164,9 +164,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     proc = process.start(cmd, folder)
     state["lammps_pids"] = [proc.pid]
     write_state(folder, state)
-    # what the decisions import (scipy.fft, for the errors of production), loaded while LAMMPS
-    # starts, so that LAMMPS does not wait for it at its first boundary of production
-    stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
+    policy.warm_up()
     out = process.ScreenReader(proc.stdout, sys.stdout if echo else None)
     phase = resume.get("resume_phase", "prep")
     last = {"sp": math.nan, "se": math.nan}

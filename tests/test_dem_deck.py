@@ -153,3 +153,24 @@ def test_cli_deck_and_bad_input(tmp_path):
         assert len(r.stderr.strip().splitlines()) == 1
     r = _cli("dem", "deck", "--case", "EE", "--U", "1", "--out", str(tmp_path))
     assert r.returncode == 2 and "case" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_written_deck_is_run_with_its_own_walls(tmp_path, monkeypatch):
+    """dem.run on a folder where the deck of the scene was written reads the walls back from
+    walls.data (no Monte Carlo: the deck is the one run by hand); a walls.data that is not what
+    its plan renders (here a sphere missing, so the atom count is wrong) is not taken."""
+    import dem.deck as D
+
+    scene = Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0}, name="again")
+    deck = write_deck(scene, tmp_path, exact=True)
+    want = render_deck(plan(scene)), D.render_walls_data(plan(scene))
+    D._PLANS.clear()
+    monkeypatch.setattr(D.walls, "random_array", lambda *a, **k: pytest.fail("the walls were built again"))
+    p = D.plan_in(scene, deck.parent)
+    assert (render_deck(p), D.render_walls_data(p)) == want
+    assert p.bottom.layout == p.top.layout == "random"
+    # a sphere missing: the walls are built again (here: the test fails them)
+    data = (deck.parent / "walls.data").read_text().splitlines()
+    (deck.parent / "walls.data").write_text("\n".join(data[:-1]) + "\n")
+    with pytest.raises(pytest.fail.Exception, match="built again"):
+        D.plan_in(scene, deck.parent)
