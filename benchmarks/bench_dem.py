@@ -1,24 +1,28 @@
 """DEM benchmarks: LAMMPS throughput, wall time to 1 % on s/p, the harness's overhead.
 
-    python benchmarks/bench_dem.py [--out runs/bench] [--skip-throughput] [--repeat 3]
+    python benchmarks/bench_dem.py [--out runs/bench] [--skip-throughput] [--repeat 3] [--np 2]
+                                   [--only small|probe]
 
 Run it on an otherwise idle machine (MPICH ranks busy-wait: any other job slows an MPI run a
-lot); the load average is printed at the start and the end.
+lot); the load average is printed at the start, at each run and at the end.
 
 1. LAMMPS throughput (particle-steps per second) on 1 and 2 ranks for the default small case
    (inputs/dem-bb-small.toml: BB, H = 10, U = 1, ~1000 flowing spheres): the deck run by hand
    for 20 time units of preparation and 5 of shear; the rate is taken from LAMMPS's own
    "Loop time" lines of the shear segments.
-2. Wall time to reach a relative standard error of 1 % on s/p with the harness, 2 ranks.
-3. The harness's overhead against the same deck run by hand with the shear and production times
-   the harness ended up with (the same steps: runs are deterministic), interleaved
-   (harness, by hand, harness, by hand, ...; `--repeat` pairs after the run of 2.) so that a
-   drift of the machine's speed hits both alike.  Three measures, per time step:
+2. On two scenes, the default small one (production to 1 % on s/p) and a probe of about 300
+   spheres and 15 s of LAMMPS on 2 idle ranks (BB, H = 8, U = 1, 36 d^2, 75 time units of
+   production): `shearband dem run` against the same deck run by hand (`mpirun -np N lmp -in
+   deck.in`) with the shear and production times the harness ended up with (the same steps:
+   runs are deterministic), each on a folder where `shearband dem deck` wrote the deck,
+   interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
+   harness run) so that a drift of the machine's speed hits both alike.  Three measures, per
+   time step:
    - LAMMPS's own loop time (the "Loop time of ... for N steps" lines, start-up excluded);
    - the LAMMPS processes' wall time (mpirun start to exit: start-up, restart files and the
      handshake's waits included);
-   - end to end: `dem.run` against writing the deck and running it by hand (the harness also
-     plans the walls and writes the summary).
+   - end to end: the wall time of the `shearband dem run` command (its start-up, reading the
+     walls back, the handshake, the summary) against that of mpirun by hand.
    Each is given as the ratio of the medians, the spread as the range of the ratios of
    neighbouring runs (each harness run against the by-hand runs just before and after it), and
    as the ratio of the fastest of each kind (another job on the machine only ever slows a run
@@ -30,6 +34,7 @@ lot); the load average is printed at the start and the end.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import shutil
@@ -42,11 +47,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dem import plan, run, write_deck  # noqa: E402
+from dem import plan, write_deck  # noqa: E402
 from dem.process import find_executable  # noqa: E402
 from theory.scene import Scene  # noqa: E402
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
+#: The shearband command of this checkout and environment.
+SHEARBAND = [sys.executable, "-m", "theory.cli"]
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
 
 
 def by_hand(folder: Path, np_: int, **var) -> tuple[float, str]:
@@ -88,11 +96,100 @@ def _ratios(kinds: list[str], values: list[float]) -> list[float]:
             for i in range(len(kinds) - 1) if kinds[i] != kinds[i + 1]]
 
 
+def write_scene_deck(scene: Scene, folder: Path) -> Path:
+    """A fresh folder with the scene's deck, written by `shearband dem deck` (not timed)."""
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    (folder / "scene.toml").write_text(scene.to_toml())
+    r = subprocess.run([*SHEARBAND, "dem", "deck", str(folder / "scene.toml"), "--out", str(folder), "--exact-out"],
+                       capture_output=True, text=True, env=ENV)
+    if r.returncode:
+        raise SystemExit(f"shearband dem deck failed: {r.stderr}")
+    return folder
+
+
+def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
+    """`shearband dem run` against the same deck run by hand (`mpirun -np N lmp -in deck.in` with
+    the shear and production times the harness ended up with), both on a folder where
+    `shearband dem deck` wrote the deck, interleaved (harness, by hand, harness, ...).  End to
+    end is the command's wall time: for the harness its start-up, reading the walls back, the
+    handshake and the summary are in it.  Prints each run and the ratios; returns them."""
+    runs = []  # (kind, steps, loop s, lammps wall s, end-to-end s)
+    waits = []  # (sleeps, control.in reads) of each harness run
+    cpu = []
+    s0 = None
+    label = scene.name
+    for k in range(2 * repeat + 1):
+        if k % 2 == 0:
+            folder = write_scene_deck(scene, out / f"{label}-harness-{k // 2}")
+            t0 = time.monotonic()
+            r = subprocess.run([*SHEARBAND, "dem", "run", str(folder / "scene.toml"), "--out", str(folder),
+                                "--exact-out", "--np", str(np_), "--no-progress"], capture_output=True, text=True,
+                               env=ENV)
+            e2e = time.monotonic() - t0
+            if r.returncode:
+                raise SystemExit(f"shearband dem run failed: {r.stderr}")
+            s = json.loads((folder / "summary.json").read_text())
+            text = (folder / "log.lammps").read_text()
+            t, steps, _ = loop_time(text)
+            runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
+            waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
+            cpu.append(s["harness_cpu_s"])
+            sp = s["stress_ratio"]
+            print(f"{label}: harness, {np_} rank(s): s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative "
+                  f"{sp['se'] / sp['mean']:.4f}), stop: {s['stop_reason']}, t_steady = {s['t_steady']:.2f}, "
+                  f"t_production = {s['t_production']:.2f}, {s['steps']} steps; `shearband dem run` {e2e:.1f} s, "
+                  f"LAMMPS {s['wall_time_s']:.1f} s, loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s; "
+                  f"load {os.getloadavg()[0]:.2f}", flush=True)
+            if s0 is None:
+                s0 = s
+            elif s["steps"] != s0["steps"] or s["stress_ratio"] != s0["stress_ratio"]:
+                print("WARNING: two harness runs of the scene differ (the handshake should make them identical)")
+        else:
+            folder = write_scene_deck(scene, out / f"{label}-hand-{k // 2}")
+            t_shear = s0["t_steady"] - s0["t_shear_begin"]
+            wall, log = by_hand(folder, np_, t_shear=f"{t_shear - 0.5:.6f}", t_prod=f"{s0['t_production'] - 0.5:.6f}")
+            steps = int(re.findall(r"SHEARBAND done step (\d+)", log)[-1])
+            t, _, _ = loop_time(log)
+            runs.append(("by hand", steps, t, wall, wall))
+            print(f"{label}: by hand, {np_} rank(s): {steps} steps{'' if steps == s0['steps'] else ' (NOT the harness steps)'}; "
+                  f"LAMMPS {wall:.1f} s, loop {t:.1f} s; load {os.getloadavg()[0]:.2f}", flush=True)
+    kinds = [r[0] for r in runs]
+    print(f"{label}: harness overhead per time step ({repeat + 1} harness and {repeat} by-hand runs, interleaved; "
+          "ratio of the medians, range of neighbouring pairs):")
+    result = {}
+    for name, col in (("LAMMPS loop time", 2), ("LAMMPS wall time", 3), ("end to end", 4)):
+        per = [r[col] / r[1] for r in runs]
+        h = statistics.median(v for v, kd in zip(per, kinds) if kd == "harness")
+        b = statistics.median(v for v, kd in zip(per, kinds) if kd == "by hand")
+        rs = _ratios(kinds, per)
+        hf = min(v for v, kd in zip(per, kinds) if kd == "harness")
+        bf = min(v for v, kd in zip(per, kinds) if kd == "by hand")
+        result[name] = (h / b - 1, hf / bf - 1)
+        print(f"  {name:17s}: harness {1e6 * h:.1f} us/step, by hand {1e6 * b:.1f} us/step: {100 * (h / b - 1):+.2f} % "
+              f"(pairs {100 * (min(rs) - 1):+.2f} .. {100 * (max(rs) - 1):+.2f} %); fastest of each {1e6 * hf:.1f} and "
+              f"{1e6 * bf:.1f} us/step: {100 * (hf / bf - 1):+.2f} %")
+    print(f"  handshake: LAMMPS slept {', '.join(str(w) for w, _ in waits)} times at "
+          f"{', '.join(str(n) for _, n in waits)} segment boundaries (0.001 s + a fork each; the harness had "
+          "answered before LAMMPS first looked at all the others); harness CPU "
+          f"{', '.join(f'{c:.2f}' for c in cpu)} s")
+    return result
+
+
+def probe_scene() -> Scene:
+    """About 300 spheres and 15 s of LAMMPS on 2 idle ranks: BB, H = 8, U = 1, 36 d^2, 75 time units
+    of production (about 310 000 steps)."""
+    return Scene.from_mapping({"name": "probe-bb-h8", "case": "BB", "U": 1.0, "H": 8.0, "psi": "pi/4",
+                               "dem": {"wall_area": 36.0, "max_time": 75.0}})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "runs" / "bench"))
     ap.add_argument("--skip-throughput", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="by-hand/harness pairs after the first harness run (default 3)")
+    ap.add_argument("--np", dest="np_", type=int, default=2, help="MPI ranks of every run (default 2)")
+    ap.add_argument("--only", choices=("small", "probe"), help="measure the overhead on one of the two scenes only")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         raise SystemExit("bench_dem.py: --repeat must be at least 1")
@@ -105,62 +202,18 @@ def main(argv=None):
             wall, log = by_hand(folder, np_, t_prep=20, t_shear=5, t_prod=0)
             t, steps, work = loop_time(log, "shear")
             print(f"throughput, {np_} rank(s): {work / t:.3e} particle-steps/s  ({steps} shear steps; whole run {wall:.1f} s)")
-
-    t0 = time.monotonic()
-    plan(scene)
-    print(f"planning the deck (wall arrays by Monte Carlo, part of every fresh run): {time.monotonic() - t0:.2f} s")
-    runs = []  # (kind, steps, loop s, lammps wall s, end-to-end s)
-    waits = []  # (sleeps, control.in reads) of each harness run
-    s0 = None
-    for k in range(2 * args.repeat + 1):
-        if k % 2 == 0:
-            folder = out / f"harness-{k // 2}"
-            shutil.rmtree(folder, ignore_errors=True)
-            t0 = time.monotonic()
-            s = run(scene, folder, np=2, progress=False, exact=True)
-            e2e = time.monotonic() - t0
-            text = (folder / "log.lammps").read_text()
-            t, steps, _ = loop_time(text)
-            runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
-            waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
-            sp = s["stress_ratio"]
-            print(f"harness, 2 ranks: s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative {sp['se'] / sp['mean']:.4f}), "
-                  f"stop: {s['stop_reason']}, t_steady = {s['t_steady']:.2f}, t_production = {s['t_production']:.2f}, "
-                  f"{s['steps']} steps; wall time to the target {e2e:.1f} s (target < 90 s), LAMMPS {s['wall_time_s']:.1f} s, "
-                  f"loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s; load {os.getloadavg()[0]:.2f}", flush=True)
-            if s0 is None:
-                s0 = s
-            elif s["steps"] != s0["steps"] or s["stress_ratio"] != s0["stress_ratio"]:
-                print("WARNING: two harness runs of the scene differ (the handshake should make them identical)")
-        else:
-            t0 = time.monotonic()
-            folder = fresh(out / f"hand-{k // 2}", scene)
-            t_shear = s0["t_steady"] - s0["t_shear_begin"]
-            wall, log = by_hand(folder, 2, t_shear=f"{t_shear - 0.5:.6f}", t_prod=f"{s0['t_production'] - 0.5:.6f}")
-            e2e = time.monotonic() - t0
-            steps = int(re.findall(r"SHEARBAND done step (\d+)", log)[-1])
-            t, _, _ = loop_time(log)
-            runs.append(("by hand", steps, t, wall, e2e))
-            print(f"by hand, 2 ranks: {steps} steps{'' if steps == s0['steps'] else ' (NOT the harness steps)'}; "
-                  f"LAMMPS {wall:.1f} s, loop {t:.1f} s, with the deck written {e2e:.1f} s; "
-                  f"load {os.getloadavg()[0]:.2f}", flush=True)
-    kinds = [r[0] for r in runs]
-    print(f"harness overhead per time step ({args.repeat + 1} harness and {args.repeat} by-hand runs, interleaved; "
-          "ratio of the medians, range of neighbouring pairs):")
-    for name, col in (("LAMMPS loop time", 2), ("LAMMPS wall time", 3), ("end to end", 4)):
-        per = [r[col] / r[1] for r in runs]
-        h = statistics.median(v for v, kd in zip(per, kinds) if kd == "harness")
-        b = statistics.median(v for v, kd in zip(per, kinds) if kd == "by hand")
-        rs = _ratios(kinds, per)
-        hf = min(v for v, kd in zip(per, kinds) if kd == "harness")
-        bf = min(v for v, kd in zip(per, kinds) if kd == "by hand")
-        print(f"  {name:17s}: harness {1e6 * h:.1f} us/step, by hand {1e6 * b:.1f} us/step: {100 * (h / b - 1):+.2f} % "
-              f"(pairs {100 * (min(rs) - 1):+.2f} .. {100 * (max(rs) - 1):+.2f} %); fastest of each {1e6 * hf:.1f} and "
-              f"{1e6 * bf:.1f} us/step: {100 * (hf / bf - 1):+.2f} %")
-    print("  target < 3 %")
-    print(f"  handshake: LAMMPS slept {', '.join(str(w) for w, _ in waits)} times at "
-          f"{', '.join(str(n) for _, n in waits)} segment boundaries (0.001 s + a fork each; the harness had "
-          "answered before LAMMPS first looked at all the others)")
+    results = {}
+    for name, sc in (("small", scene), ("probe", probe_scene())):
+        if args.only and args.only != name:
+            continue
+        t0 = time.monotonic()
+        plan(sc)
+        print(f"{sc.name}: planning the deck (wall arrays by Monte Carlo; `shearband dem deck` does it, `dem run` "
+              f"on the deck it wrote reads the walls back): {time.monotonic() - t0:.2f} s")
+        results[sc.name] = overhead(sc, out, args.repeat, args.np_)
+    print("harness overhead end to end (target < 3 %; medians, fastest against fastest): "
+          + ", ".join(f"{n} {100 * r['end to end'][0]:+.2f} %, {100 * r['end to end'][1]:+.2f} %"
+                      for n, r in results.items()))
     print(f"load average at end: {os.getloadavg()}")
 
 
