@@ -42,13 +42,14 @@ def find_executable(name: str) -> str:
 
 def launch_command(np_: int, launcher: str | list[str] | None) -> list[str]:
     """The MPI launcher's command: ``launcher`` as given (a string is split as a shell would),
-    else ``mpirun -np N``.  A launcher that is neither a path nor on PATH is a ParameterError."""
+    else ``mpirun -np N``.  A launcher that is neither an executable path nor on PATH is a
+    LaunchError (exit code 1), found before any work."""
     if launcher:
         cmd = shlex.split(launcher) if isinstance(launcher, str) else list(launcher)
         if not cmd:
             raise ParameterError("--launcher", launcher, "must name a command, e.g. 'srun -n 4'")
         if shutil.which(cmd[0]) is None:
-            raise ParameterError("--launcher", launcher, f"{cmd[0]!r} is not an executable on PATH")
+            raise LaunchError(cmd, f"no such executable (the launcher {launcher!r}), neither a path nor on PATH")
         return cmd
     return [find_executable("mpirun"), "-np", str(np_)]
 

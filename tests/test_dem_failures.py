@@ -76,8 +76,9 @@ def test_a_full_disk_while_writing_the_deck_leaves_no_deck(tmp_path, small_fs):
 
 def test_a_launcher_that_does_not_exist_is_refused_before_any_work(tmp_path):
     err = _one_line(_cli("dem", "run", *SCENE, "--out", str(tmp_path / "runs"), "--launcher",
-                         "nonexistent-mpirun -n 2"), 2)
-    assert "--launcher" in err and "'nonexistent-mpirun' is not an executable on PATH" in err
+                         "nonexistent-mpirun -n 2"), 1)
+    assert err.startswith("shearband dem: error: cannot start nonexistent-mpirun: no such executable")
+    assert "'nonexistent-mpirun -n 2'" in err
     assert not (tmp_path / "runs").exists()
 
 
