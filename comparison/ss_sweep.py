@@ -68,7 +68,7 @@ def is_ss_folder(folder) -> bool:
 
 def gather_ss(dirs, out, *, allow_missing: bool = False) -> dict:
     """The rows of finished SS run folders into sweep.md and sweep.json in ``out``."""
-    from dem.runner import RunFolder
+    from dem.runfolder import RunFolder
 
     rows, missing = [], []
     for d in map(Path, dirs):

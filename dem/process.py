@@ -203,6 +203,11 @@ def log_tail(folder: Path, reader: ScreenReader, n: int = 30, text: str | None =
     return "\n".join(list(reader.tail)[-n:])
 
 
+def log_has_done(folder: Path) -> bool:
+    """Whether log.lammps has the deck's "SHEARBAND done" mark."""
+    return "SHEARBAND done" in _read_log(folder)
+
+
 def finished(folder: Path, reader: ScreenReader) -> tuple[bool, str]:
     """Whether the deck ran to its end (its "SHEARBAND done" mark), and the log's tail."""
     text = _read_log(folder)

@@ -33,10 +33,23 @@ from theory.scene import Scene
 from . import order, ss_analysis, stats
 from . import ss_deck as deckmod
 from .errors import LammpsError, RunFolderError
-from .runner import (CONTROL, STATE, SUMMARY, RunFolder, _alive, _kill, _log_has_done, _log_tail, _Output, _phase_at,
-                     _prune_restarts, _read_state, _Tail, _truncate_dump, _truncate_phases, _truncate_table,
-                     _write_control, _write_state, descendants, find_executable, lammps_version,
-                     launch_command, read_phases, read_table)
+from .control import phase_at as _phase_at
+from .control import write_control as _write_control
+from .process import ScreenReader as _Output
+from .process import alive as _alive
+from .process import descendants, find_executable, lammps_version, launch_command
+from .process import log_has_done as _log_has_done
+from .process import log_tail as _log_tail
+from .process import stop as _kill
+from .runfolder import CONTROL, STATE, SUMMARY, RunFolder, read_phases, read_table
+from .runfolder import TableTail as _Tail
+from .runfolder import read_state as _read_state
+from .runfolder import truncate_dump as _truncate_dump
+from .runfolder import truncate_phases as _truncate_phases
+from .runfolder import truncate_table as _truncate_table
+from .runfolder import write_state as _write_state
+
+_prune_restarts = RunFolder.prune_restarts
 
 log = logging.getLogger(__name__)
 

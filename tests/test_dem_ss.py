@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dem import order, ss_analysis, ss_deck, ss_run
-from dem.runner import read_table
+from dem.runfolder import read_table
 from theory.errors import ParameterError
 from theory.scene import MIN_SS_SPHERES, Scene
 
