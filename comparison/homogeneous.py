@@ -43,6 +43,7 @@ from .errors import RunFolderError
 BOUNDS = {"g0.nu_s": (0.45, 0.64), "f0.coeff": (1e-3, 1e3), "f0.nu_0": (0.0, 0.58), "f0.nu_c": (0.58, 0.74),
           "f0.exponent": (0.1, 5.0), "f2_scale": (0.2, 5.0)}
 MINIMAL = ("g0.nu_s", "f0.coeff")
+COVARIANCE_JITTER = 1e-9  # relative diagonal added to each run's covariance (inputs without error)
 QUANTITIES = ("volume_fraction", "stress_ratio", "temperature", "pressure_measured", "shear_rate",
               "inertial_number")
 
@@ -243,6 +244,7 @@ def _whiteners(pts: SSPoints, with_f2: bool):
         C = (A * sig**2) @ A.T
         if not np.all(np.isfinite(C)):
             raise ParameterError("runs", None, "a run has an infinite standard error; it cannot be weighted")
+        C += np.diag(np.maximum(np.diag(C), 1e-300)) * COVARIANCE_JITTER  # an exact input (gamma_dot, p) may leave C singular
         try:
             out[i] = np.linalg.inv(np.linalg.cholesky(C))
         except np.linalg.LinAlgError:
