@@ -147,3 +147,17 @@ def test_flagged_runs_are_excluded_and_bad_input_refused(tmp_path):
     (tmp_path / "empty").mkdir()
     r = run_cli("calibrate", str(tmp_path / "empty"))
     assert r.returncode == 2 and "summary.json" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bb_runs_beside_ss_runs_are_listed_not_fitted(tmp_path):
+    folders = make_runs(tmp_path / "runs", I_SET[:5], g0=TRUE_G0, f0=TRUE_F0, seed=4)
+    bb = ROOT / "tests" / "data" / "comparison" / "run"
+    only_ss = _fit(folders)
+    r = run_cli("calibrate", *map(str, folders), str(bb), "--out", str(tmp_path / "cal"), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["fit"]["values"] == pytest.approx(list(only_ss.values), rel=1e-9)     # BB not in the fit
+    rows = {row["quantity"]: row for row in d["bb_runs"]}
+    assert set(rows) == {"s/p", "delta/d"}
+    assert rows["s/p"]["theory_after"] != pytest.approx(rows["s/p"]["theory_before"], rel=1e-3)
+    assert "weaker data" in (tmp_path / "cal" / "calibration.md").read_text()
