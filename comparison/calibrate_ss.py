@@ -59,8 +59,13 @@ class SSCalibration:
             ok = fitted_ok[i] if i < n else hold_ok[i - n]
             if not ok:
                 z = {k: float(self.deviations[k]["z"][i]) for k in ("g0", "f0", "f2")}
-                worst = max(z, key=lambda k: abs(z[k]))
-                causes.append({"run": r["run"], "I": r["I"], "cause": worst, "z": z})
+                sh = self.deviations["shares"]
+                share = {q: {k: float(sh[q][k][i]) for k in z} for q in ("stress_ratio", "nu")}
+                # the quantity that misses most (against the 3 % bar), and the function with the largest share in it
+                worst_q = max(("stress_ratio", "nu"), key=lambda q: abs(r[q]["relative"]))
+                cause = max(z, key=lambda k: abs(share[worst_q][k]))
+                causes.append({"run": r["run"], "I": r["I"], "cause": cause, "quantity": worst_q,
+                               "miss": float(r[worst_q]["relative"]), "z": z, "shares": share})
         held = _ranges([r["I"] for r in self.after[:n]], fitted_ok)
         return {"fitted_within_bar": fitted_ok, "holdout_within_3pct": hold_ok,
                 "met": bool(all(fitted_ok) and all(hold_ok) and n > 0),

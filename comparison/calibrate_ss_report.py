@@ -116,10 +116,14 @@ def markdown(cal) -> str:
         L.append("- The forms hold (fitted runs) for I in " + ", ".join(
             f"[{a:.3g}, {b:.3g}]" for a, b in v["I_ranges_within_bar"]) + ".")
     for x in v["misses"]:
-        z = x["z"]
-        L.append(f"- Miss at I = {x['I']:.3g} ({x['run']}): the measured closures against the fitted forms, in "
-                 f"their errors: g0 {z['g0']:+.1f}, f0 {z['f0']:+.1f}, f2 {z['f2']:+.1f}; the largest, "
-                 f"**{x['cause']}**, is the cause.")
+        z, sh = x["z"], x["shares"]
+        q = "s/p" if x["quantity"] == "stress_ratio" else "nu"
+        part = ", ".join(f"{k} {100 * sh['stress_ratio'][k]:+.1f} %" for k in ("g0", "f0", "f2"))
+        part_nu = ", ".join(f"{k} {sh['nu'][k]:+.4f}" for k in ("g0", "f0", "f2"))
+        L.append(f"- Miss at I = {x['I']:.3g} ({x['run']}), worst in {q} ({_pct(x['miss'])}): **{x['cause']}**. "
+                 f"First-order shares of the fitted forms' differences from the measured functions, in ln(s/p): {part}; "
+                 f"in nu: {part_nu}. Measured against fitted form, in standard errors: g0 {z['g0']:+.1f}, "
+                 f"f0 {z['f0']:+.1f}, f2 {z['f2']:+.1f}.")
     if cal.bb_rows:
         L += ["", "## Wall-bounded runs (BB: weaker data, not fitted)", ""]
         L.append("| run | quantity | DEM | theory before | theory after | distance before | distance after |")

@@ -374,6 +374,7 @@ def deviations(pts: SSPoints, model) -> dict:
     meas = np.column_stack([pts.nu, np.log(pts.g0), np.log(pts.f0), np.log(pts.f2_ratio)])
     lk = math.log(model.f2_scale)
     out = {k: {"relative": np.full(n, np.nan), "z": np.full(n, np.nan)} for k in ("g0", "f0", "f2", "nu")}
+    out["nu_best"] = np.full(n, np.nan)
     for i in range(n):
         C = np.linalg.inv(W[i].T @ W[i])     # the covariance back from its whitener
 
@@ -396,7 +397,31 @@ def deviations(pts: SSPoints, model) -> dict:
         for j, key in enumerate(("nu", "g0", "f0", "f2")):
             out[key]["z"][i] = d[j] / sig[j]
             out[key]["relative"][i] = d[j] if key == "nu" else math.expm1(d[j])
+        out["nu_best"][i] = model.nu_s - math.exp(best.x[0])
+    out["shares"] = shares(model, out)
     return out
+
+
+def shares(model, dev) -> dict:
+    """First-order shares of g0, f0 and f2 in the theory's miss of s/p and nu at each run's I.
+
+    With s/p = (a2/a1)(a3/(a2 f0))^(1/3) and I = (a3/(a2 f0))^(1/3)/f1^(1/2) (f2 = a2 nu^2 g0 k),
+    a form that differs from the measured function by d = ln(form/measured) moves, at fixed nu,
+    ln(s/p) by (2/3) d_f2 - (1/3) d_f0 and ln I by -(1/3)(d_f2 + d_f0) - (1/2) d_g0; at the run's
+    I the theory's nu then moves by -(that change of ln I)/(d ln I/d nu) and its s/p with it.
+    Returns, for "stress_ratio" (changes of ln s/p) and "nu" (absolute), each function's share.
+    """
+    nu = dev["nu_best"]
+    h = 1e-6
+    with np.errstate(all="ignore"):
+        r0, i0 = model.simple_shear(nu)
+        r1, i1 = model.simple_shear(nu - h)
+    dlr = (np.log(r0) - np.log(r1)) / h           # d ln(s/p)/d nu
+    dli = (np.log(i0) - np.log(i1)) / h           # d ln I/d nu (< 0)
+    d = {k: -np.log1p(dev[k]["relative"]) for k in ("g0", "f0", "f2")}   # ln(form/measured)
+    dnu = {"g0": 0.5 * d["g0"] / dli, "f0": d["f0"] / (3 * dli), "f2": d["f2"] / (3 * dli)}
+    direct = {"g0": 0.0, "f0": -d["f0"] / 3, "f2": 2 * d["f2"] / 3}
+    return {"stress_ratio": {k: direct[k] + dlr * dnu[k] for k in d}, "nu": dnu}
 
 
 def within_bar(row, tol=0.03, z=2.0) -> bool:
