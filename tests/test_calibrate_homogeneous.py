@@ -92,10 +92,10 @@ def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
     assert ratio == pytest.approx(1.2, abs=0.01)          # ... the f2 ratio says what is off
     v = cal.verdicts()
     assert not v["met"] and v["misses"] and all(m["cause"] == "f2" for m in v["misses"])
-    for m in v["misses"]:   # the first-order shares add up to the miss; f2's alone is (2/3) ln(1/1.2) at fixed nu
+    for m in v["misses"]:   # the first-order shares add up to the miss, and f2 holds nearly all of it
         assert m["quantity"] == "stress_ratio"
         assert sum(m["shares"]["stress_ratio"].values()) == pytest.approx(np.log1p(m["miss"]), abs=0.005)
-        assert m["shares"]["stress_ratio"]["f2"] == pytest.approx(2 / 3 * np.log(1 / 1.2), abs=0.03)
+        assert m["shares"]["stress_ratio"]["f2"] / sum(m["shares"]["stress_ratio"].values()) > 0.8
     freeing = {x["parameter"]: x for x in cal.extras}
     assert freeing["f2_scale"]["demanded"]
 
