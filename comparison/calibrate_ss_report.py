@@ -151,7 +151,7 @@ def figure(cal, path) -> None:
     Ise = np.array([r.se["inertial_number"] for r in runs])
     grid = np.geomspace(max(I.min() / 2, 1e-4), I.max() * 2, 80)
     curves = {}
-    for label, model, style in (("paper's forms", cal.paper, "--"), ("fitted forms", cal.fit.model, "-")):
+    for label, model, style in (("paper's forms", cal.paper, "--C2"), ("fitted forms", cal.fit.model, "-C3")):
         try:
             curves[label] = (at_inertial(grid, model), style)
         except Exception:  # noqa: BLE001 - a model that does not reach every I of the grid
@@ -187,17 +187,21 @@ def figure(cal, path) -> None:
         if len(runs) > n:
             a.errorbar(P.nu[n:], y[n:], xerr=P.nu_se[n:], yerr=ye[n:], fmt="s", mfc="none", ms=5, capsize=2,
                        label="held out")
-        a.plot(grid_of(cal.paper), form(cal.paper), "--", label="paper's form")
-        a.plot(grid_of(cal.fit.model), form(cal.fit.model), "-", label="fitted form")
+        a.plot(grid_of(cal.paper), form(cal.paper), "--C2", label="paper's form")
+        a.plot(grid_of(cal.fit.model), form(cal.fit.model), "-C3", label="fitted form")
         a.set_yscale("log")
         a.set_xlabel(r"$\nu$")
         a.set_ylabel(name)
         a.legend(fontsize=7)
     a = ax[0, 2]
-    a.errorbar(P.nu, P.f2_ratio, xerr=P.nu_se, yerr=P.f2_ratio_se, fmt="o", ms=4, capsize=2, label="DEM SS")
-    a.axhline(1.0, ls="--", color="C1", label="Table I")
+    a.errorbar(P.nu[:n], P.f2_ratio[:n], xerr=P.nu_se[:n], yerr=P.f2_ratio_se[:n], fmt="o", ms=4, capsize=2,
+               label="DEM SS")
+    if len(runs) > n:
+        a.errorbar(P.nu[n:], P.f2_ratio[n:], xerr=P.nu_se[n:], yerr=P.f2_ratio_se[n:], fmt="s", mfc="none", ms=5,
+                   capsize=2, label="held out")
+    a.axhline(1.0, ls="--", color="C2", label="Table I")
     if cal.fit.model.f2_scale != 1.0:
-        a.axhline(cal.fit.model.f2_scale, ls="-", color="C2", label="fitted f2 scale")
+        a.axhline(cal.fit.model.f2_scale, ls="-", color="C3", label="fitted f2 scale")
     a.set_xlabel(r"$\nu$")
     a.set_ylabel(r"$(f_2/f_1)\,/\,(a_2/a_1)$")
     a.legend(fontsize=7)
