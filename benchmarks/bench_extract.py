@@ -1,8 +1,8 @@
 """Speed of extraction: particle-frames per second, and analysis time against run time.
 
-    /work/venv/bin/python benchmarks/bench_extract.py                 # synthetic dump, both readers
-    /work/venv/bin/python benchmarks/bench_extract.py --lammps        # also a real run of deck.in
-    /work/venv/bin/python benchmarks/bench_extract.py --run RUN_DIR   # a dem run folder: vs its wall time
+    .venv/bin/python benchmarks/bench_extract.py                 # synthetic dump, both readers
+    .venv/bin/python benchmarks/bench_extract.py --lammps        # also a real run of deck.in
+    .venv/bin/python benchmarks/bench_extract.py --run RUN_DIR   # a dem run folder: vs its wall time
 
 Synthetic: a dump of --atoms spheres and --frames frames in the run-folder format, with a
 contact dump of ~3 contacts per sphere; the whole extraction (reading, binning, contact
@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from comparison.extract import Extraction  # noqa: E402
-from comparison.synthetic import write_contacts, write_dump  # noqa: E402
+from tests.synthetic import write_contacts, write_dump  # noqa: E402  (the tests' dump writer)
 
 
 def synthetic(folder: Path, atoms: int, frames: int, seed: int = 1):

@@ -60,7 +60,7 @@ def one(args) -> None:
 
 
 def report(dirs) -> None:
-    from comparison.ss_sweep import render, row
+    from comparison.pipeline.ss_sweep import render, row
 
     done = [Path(d) for d in dirs if (Path(d) / "summary.json").exists()]
     print(render([row(d.name, d, json.loads((d / "summary.json").read_text())) for d in done]))

@@ -178,7 +178,7 @@ def against_baselines(refs, tol, quick=False):
 
 def cli_cold_start():
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "theory.cli", "solve", "--case", "BB", "--U", "1", "--json"],
+    subprocess.run([sys.executable, "-m", "comparison.cli", "solve", "--case", "BB", "--U", "1", "--json"],
                    check=True, capture_output=True)
     return time.perf_counter() - t
 

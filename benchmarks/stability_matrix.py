@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -30,6 +29,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
+
+from theory.numfmt import num  # noqa: E402
 
 TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
         "dem": {"wall_area": 16.0, "max_time": 10.0, "target_se": 0.05}}
@@ -73,8 +74,8 @@ def theory_rows() -> list[dict]:
             outcome = f"not converged ({r['status']})"
             why = r.get("message", "")
         out_rows.append({"part": "theory", "case": r["case"], "outcome": outcome,
-                         "numbers": f"s/p {_g(r.get('stress_ratio'))}, delta/d {_g(r.get('thickness'))}, "
-                                    f"{r.get('nodes')} nodes, {_g(r.get('time_ms'), '.0f')} ms",
+                         "numbers": f"s/p {num(r.get('stress_ratio'), '.5g')}, delta/d {num(r.get('thickness'), '.5g')}, "
+                                    f"{r.get('nodes')} nodes, {num(r.get('time_ms'), '.0f')} ms",
                          "why": why, "max_check": max(numeric.values()) if numeric else None})
     return out_rows
 
@@ -98,9 +99,9 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
     for r in json.loads(table.read_text()):
         bad = []
         if not (r.get("overlap") is not None and r["overlap"] <= 0.01):
-            bad.append(f"max overlap {_g(r.get('overlap'), '.3g')} d > 0.01 d")
+            bad.append(f"max overlap {num(r.get('overlap'), '.3g')} d > 0.01 d")
         if r.get("solid") is not None and r["solid"] > 0.5:
-            bad.append(f"solid-like fraction {_g(r.get('solid'), '.2f')} > 0.5 (crystallised)")
+            bad.append(f"solid-like fraction {num(r.get('solid'), '.2f')} > 0.5 (crystallised)")
         if not r.get("steady"):
             bad.append("no steady state detected")
         ok = bool(r.get("ok"))
@@ -108,8 +109,8 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
         rows.append({"part": "DEM (dem_extreme.py)", "case": f"k {r['stiffness']:.0e}, dt {r['dt']}, U {r['U']:g}, "
                      f"H {r['H']:g} ({r['case']})",
                      "outcome": "finished, in regime" if ok else "finished, OUT of regime",
-                     "numbers": f"s/p {_g(r['sp'], '.4f')} ± {_g(r['se'], '.4f')}, gap {_g(r['gap'], '.3f')} d, "
-                                f"{r['N']} spheres, {r['steps']} steps, {_g(r['wall'], '.0f')} s, stop {r['stop']}",
+                     "numbers": f"s/p {num(r['sp'], '.4f')} ± {num(r['se'], '.4f')}, gap {num(r['gap'], '.3f')} d, "
+                                f"{r['N']} spheres, {r['steps']} steps, {num(r['wall'], '.0f')} s, stop {r['stop']}",
                      "why": why})
     return rows
 
@@ -152,14 +153,6 @@ def dem_rows(out: Path) -> list[dict]:
             rows.append({"part": "DEM", "case": label, "outcome": "refused before any run", "numbers": "",
                          "why": str(exc)})
     return rows
-
-
-def _g(x, spec=".5g"):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return "-"
-    return format(x, spec) if math.isfinite(x) else "-"
 
 
 def markdown(rows) -> str:

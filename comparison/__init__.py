@@ -10,7 +10,9 @@ Public API (imports are lazy: MDAnalysis, h5py and matplotlib load only when use
     c = compare_run("runs/BB-abc123"); print(c.markdown()); c.plot()
     cal = calibrate_runs(["runs/..."]); cal.g0_fit.values, cal.f0_fit.se
 
-Command line: ``shearband extract``, ``shearband compare``, ``shearband calibrate``.
+Command line: ``shearband extract``, ``compare``, ``calibrate``, ``bands`` (:mod:`~comparison.commands`);
+``validate``, ``sweep-dem``, ``slurm``, ``gather`` (:mod:`~comparison.pipeline`); the ``shearband``
+command itself is :func:`comparison.cli.main`.
 
 Modules: :mod:`~comparison.reader` (dumps through MDAnalysis, box origin and precision
 corrected; contact dumps), :mod:`~comparison.slabs` (exact sphere/slab volumes, branch-vector
@@ -25,18 +27,25 @@ distances, verdicts, figures), :mod:`~comparison.calibrate`; run folders are rea
 __all__ = ["extract", "extract_run", "Extraction", "Profiles", "compare", "compare_run", "calibrate_runs",
            "RunFolder", "DumpError", "RunFolderError"]
 
-_WHERE = {"extract": "extract", "extract_run": "extract", "Extraction": "extract", "Profiles": "profiles",
-          "compare": "compare", "compare_run": "compare", "calibrate_runs": "calibrate",
-          "DumpError": "errors", "RunFolderError": "errors"}
-
 
 def __getattr__(name):
+    # lazy, so that ``import comparison`` loads neither h5py nor MDAnalysis nor matplotlib
+    if name in ("extract", "extract_run", "Extraction"):
+        from .extract import Extraction, extract, extract_run
+        return {"extract": extract, "extract_run": extract_run, "Extraction": Extraction}[name]
+    if name == "Profiles":
+        from .profiles import Profiles
+        return Profiles
+    if name in ("compare", "compare_run"):
+        from .compare import compare, compare_run
+        return compare if name == "compare" else compare_run
+    if name == "calibrate_runs":
+        from .calibrate import calibrate_runs
+        return calibrate_runs
     if name == "RunFolder":
         from dem.runfolder import RunFolder
-
         return RunFolder
-    if name in _WHERE:
-        import importlib
-
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    if name in ("DumpError", "RunFolderError"):
+        from .errors import DumpError, RunFolderError   # RunFolderError is dem's
+        return DumpError if name == "DumpError" else RunFolderError
     raise AttributeError(f"module 'comparison' has no attribute {name!r}")

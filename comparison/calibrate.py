@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.numfmt import num
 
 
 HOMOGENEOUS_TOL = 0.2   # |Q'| / (s u') below which a bin counts as locally homogeneous
@@ -250,7 +251,7 @@ class Calibration:
             lines.append("|---|---|---|---|---|")
             for b, a in zip(self.before, self.after):
                 for rb, ra in zip(b["rows"], a["rows"]):
-                    lines.append(f"| {b['run']} | {rb['quantity']} | {_f(rb['distance'])} | {_f(ra['distance'])} | "
+                    lines.append(f"| {b['run']} | {rb['quantity']} | {num(rb['distance'], '+.3f')} | {num(ra['distance'], '+.3f')} | "
                                  f"{rb['tolerance']:g} |")
         return "\n".join(lines)
 
@@ -294,10 +295,6 @@ class Calibration:
         (out / "calibration.md").write_text("# Calibration of g0 and f0\n\n" + self.report() + "\n")
         (out / "calibration.json").write_text(to_json(self.to_dict()) + "\n")
         return [str(out / n) for n in ("calibration.png", "calibration.md", "calibration.json")]
-
-
-def _f(x):
-    return "-" if x is None or not math.isfinite(x) else f"{x:+.3f}"
 
 
 def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=True, **kw) -> Calibration:

@@ -21,11 +21,9 @@ from theory.errors import ParameterError
 
 from . import homogeneous as hom
 
-#: freeing one more parameter is "demanded by the data" when chi2 falls by more than this
-#: (the 99.7 % point of chi2 with one degree of freedom)
-CHI2_DROP = 9.0
+from .homogeneous import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
+
 CANDIDATES = ("f0.exponent", "f0.nu_c", "f0.nu_0", "f2_scale")
-BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 
 
 @dataclass

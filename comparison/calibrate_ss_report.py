@@ -22,7 +22,7 @@ def _z(x):
 
 
 def markdown(cal) -> str:
-    from .calibrate_ss import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
+    from .homogeneous import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
 
     f, v = cal.fit, cal.verdicts()
     m = f.model

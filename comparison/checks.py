@@ -109,3 +109,24 @@ def momentum_check(prof, walls: dict, y_bottom: float, y_top: float) -> dict:
     if out["ok"] is None:
         out["note"] = f"{prof.n_blocks} blocks: too few for a verdict (need {MIN_BLOCKS_CHECK})"
     return out
+
+
+def run_checks(prof, rf) -> dict:
+    """The checks of :mod:`comparison.checks` that a run folder's files allow."""
+    from dem.runfolder import read_chunks
+
+    out = {}
+    out["volume"] = volume_check(prof)
+    if rf.chunks is not None:
+        lo, hi = int(prof.block_steps[0, 0]), int(prof.block_steps[-1, 1])
+        out["chunks"] = chunks_check(prof, read_chunks(rf.chunks), (lo, hi))
+    yb, yt = rf.y_walls
+    if rf.walls is not None and prof.has_stress and yb is not None and yt is not None:
+        dt = rf.dt
+        t_min = prof.block_steps[0, 0] * dt if dt else None
+        t_max = prof.block_steps[-1, 1] * dt if dt else None
+        walls = rf.wall_tractions(t_min, t_max)
+        if len(walls["fx_top"]) == 0:
+            walls = rf.wall_tractions()
+        out["momentum"] = momentum_check(prof, walls, yb, yt)
+    return out

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.numfmt import num
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {
@@ -42,7 +43,12 @@ CORE_MARGIN = 1.0   # core: at least this far inside both boundaries, in d
 
 @dataclass
 class Comparison:
-    """Numbers of one DEM run against the theory; ``rows`` hold the verdicts."""
+    """Numbers of one DEM run against the theory; ``rows`` hold the verdicts.
+
+    A block of numbers beyond the rows (``walls``, ``energy``) is a field with a dict default:
+    :meth:`to_dict` and :meth:`from_dict` carry it through ``comparison.json``, and a section of
+    :mod:`comparison.report.validation` draws it in report.md.
+    """
 
     scene: object
     U: float
@@ -65,6 +71,15 @@ class Comparison:
         return {"name": self.name, "scene": self.scene.to_dict() if hasattr(self.scene, "to_dict") else str(self.scene),
                 "U": self.U, "dem": self.dem, "theory": self.theory, "rows": self.rows,
                 "mapping": self.mapping, "ok": self.ok, "walls": self.walls, "energy": self.energy}
+
+    @classmethod
+    def from_dict(cls, data: dict, scene) -> "Comparison":
+        """The comparison that :meth:`to_dict` wrote (``comparison.json``) for ``scene``; the
+        figure's profiles come from ``figure_profiles`` when the file has them."""
+        fp = {k: np.asarray([np.nan if x is None else x for x in v], dtype=float)
+              for k, v in (data.get("figure_profiles") or {}).items()}
+        return cls(scene, data.get("U", scene.U), data["dem"], data["theory"], data["rows"], fp,
+                   data.get("mapping", {}), data.get("name", ""), data.get("walls") or {}, data.get("energy") or {})
 
     def markdown(self) -> str:
         return markdown_table([self])
@@ -194,10 +209,14 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
     return Comparison(scene, U, dem, theory, rows, figp, mapping, name)
 
 
-def _f(x, fmt=".4g"):
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    return format(x, fmt)
+#: Where the theory's boundaries sit in the DEM, as the reports say it.
+BOUNDARY_NOTE = ("The theory's boundaries sit at the planes tangent to the wall spheres (centre planes +- d/2); "
+                 "delta_DEM is the centre-plane gap less one diameter.")
+
+
+def tolerance_lines(tolerances=TOLERANCES) -> list[str]:
+    """The tolerances of the verdicts and where the boundaries sit, as Markdown lines."""
+    return ["Tolerances:", ""] + [f"- {what}: {v:g}" for v, what in tolerances.values()] + ["", BOUNDARY_NOTE]
 
 
 def markdown_table(comparisons) -> str:
@@ -207,9 +226,9 @@ def markdown_table(comparisons) -> str:
     for c in comparisons:
         name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
-            se = ("≥ " if r.get("dem_se_lower_bound") else "") + _f(r["dem_se"], ".2g")
-            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {_f(r['dem'])} | {se} | "
-                         f"{_f(r['theory'])} | {_f(r['distance'], '+.3f')} | {r['measure']} | "
+            se = ("≥ " if r.get("dem_se_lower_bound") else "") + num(r["dem_se"], ".2g")
+            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {num(r['dem'])} | {se} | "
+                         f"{num(r['theory'])} | {num(r['distance'], '+.3f')} | {r['measure']} | "
                          f"{r['tolerance']:g} | {r['verdict']} |")
     return "\n".join(lines) + "\n"
 
@@ -217,8 +236,8 @@ def markdown_table(comparisons) -> str:
 def plot_runs(comparisons, curves=None, axes=None):
     """s/p and delta against U: DEM runs (error bars) beside theory curves.
 
-    ``curves`` maps a label to ``(U, stress_ratio, thickness)`` arrays (e.g. from
-    :func:`theory.sweep`); without it only the theory points of the runs are drawn.
+    ``curves`` maps a label to a curve of :func:`theory.curves.against_u` (lists ``U``,
+    ``stress_ratio``, ``thickness``); without it only the theory points of the runs are drawn.
     """
     import matplotlib.pyplot as plt
 
@@ -230,9 +249,9 @@ def plot_runs(comparisons, curves=None, axes=None):
                 yerr=[c.dem["stress_ratio_se"] for c in comparisons], fmt="o", capsize=3, label="DEM")
     a2.errorbar(U, [c.dem["thickness"] for c in comparisons],
                 yerr=[c.dem.get("thickness_se") or 0.0 for c in comparisons], fmt="o", capsize=3, label="DEM")
-    for label, (Uc, sr, th) in (curves or {}).items():
-        a1.plot(Uc, sr, "-", label=f"theory {label}")
-        a2.plot(Uc, th, "-", label=f"theory {label}")
+    for label, c in (curves or {}).items():
+        a1.plot(c["U"], c["stress_ratio"], "-", label=f"theory {label}")
+        a2.plot(c["U"], c["thickness"], "-", label=f"theory {label}")
     if not curves:
         a1.plot(U, [c.theory["stress_ratio"] for c in comparisons], "x", label="theory")
         a2.plot(U, [c.theory["thickness"] for c in comparisons], "x", label="theory")

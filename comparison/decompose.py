@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import numpy as np
 
+from theory.cli import add_output
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
 
@@ -272,9 +273,7 @@ def register(subparsers) -> None:
                    "calibrate); without it (b) and (d) are not available")
     p.add_argument("--slip", default="contact", choices=SLIPS,
                    help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
-    p.add_argument("--out", default="decomposition", help="output folder (default decomposition/)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_decompose)
+    add_output(p, cmd_decompose, out="output folder (default decomposition/)", default="decomposition")
 
 
 def cmd_decompose(args) -> int:

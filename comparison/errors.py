@@ -6,14 +6,15 @@ from __future__ import annotations
 from dem.errors import RunFolderError
 from theory.errors import ParameterError, ShearbandError
 
-__all__ = ["DumpError", "RunFolderError", "NotComputedError", "ParameterError", "ShearbandError"]
+__all__ = ["InputFileError", "DumpError", "RunFolderError", "ProfilesFileError", "NotComputedError", "ParameterError",
+           "ShearbandError"]
 
 
-class DumpError(ShearbandError, ValueError):
-    """A LAMMPS dump that cannot be read: truncated, malformed, or missing a needed column.
+class InputFileError(ShearbandError, ValueError):
+    """A file given as input that cannot be read as what it should be (bad input).
 
-    ``frame`` is the 0-based frame index (None when the problem is with the file as a whole),
-    ``step`` the LAMMPS timestep of that frame when known.
+    ``path`` the file, ``problem`` what is wrong; a dump also names the 0-based ``frame`` (None
+    when the problem is with the file as a whole) and the LAMMPS ``step`` of that frame when known.
     """
 
     def __init__(self, path, frame=None, problem: str = "", step=None):
@@ -30,6 +31,15 @@ class DumpError(ShearbandError, ValueError):
             if self.step is not None:
                 where += f" (step {self.step})"
         return f"{where}: {self.problem}"
+
+
+class DumpError(InputFileError):
+    """A LAMMPS dump that cannot be read: truncated, malformed, cut or damaged, or missing a
+    needed column."""
+
+
+class ProfilesFileError(InputFileError):
+    """A file that is not a readable profiles file of :mod:`comparison.store`."""
 
 
 class NotComputedError(ShearbandError, RuntimeError):

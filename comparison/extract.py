@@ -17,13 +17,15 @@ import numpy as np
 from theory.errors import ParameterError
 
 from .errors import DumpError, NotComputedError
-from .profiles import AXES, ProfileAccumulator, Profiles
+from .profiles import AXES, ProfileAccumulator, Profiles, check_axes
 from .reader import READERS, check_contact_header, count_frames, iter_contacts
 from .slabs import make_edges
 
 log = logging.getLogger(__name__)
 
 DEFAULT_BIN_FRACTION = 0.25   # default bin width, in diameters
+#: The flowing spheres of dem's runs (dem/deck.py: flow type 1, wall spheres types 2 and 3).
+RUN_FLOW_TYPES = (1,)
 MAX_BLOCKS = 256     # automatic block length: frames / MAX_BLOCKS, at least one frame
 
 
@@ -41,19 +43,18 @@ class Extraction:
     dt, diameter, density: what a bare dump lacks (see :class:`~comparison.reader.LammpsDump`)
     reader:       "mdanalysis" (MDAnalysis's DumpReader, the default) or "numpy" (the same
                   frames, several times faster; see :class:`~comparison.reader.FastDump`)
+    flow_types:   atom types of the flowing spheres; None (the default): every type of the first
+                  frame (a bare dump has no walls); ``Profiles.settings["flow_types"]`` says which
     """
 
     def __init__(self, dumps, *, contacts=None, bin_width=None, axis="y", flow="x", edges=None,
-                 block_frames=None, mean_window=None, flow_types=(1,), dt=None, diameter=None, density=None,
+                 block_frames=None, mean_window=None, flow_types=None, dt=None, diameter=None, density=None,
                  start_step=None, stop_step=None, meta=None, reader="mdanalysis", chunk_edges=None):
         if isinstance(dumps, (str, Path)):
             dumps = [dumps]
         if not dumps:
             raise ParameterError("dumps", None, "give at least one dump file")
-        if axis not in AXES:
-            raise ParameterError("axis", axis, "must be one of x, y, z")
-        if flow not in AXES or flow == axis:
-            raise ParameterError("flow", flow, f"must be one of x, y, z other than the axis {axis}")
+        check_axes(axis, flow)
         if bin_width is not None and not (isinstance(bin_width, (int, float)) and math.isfinite(bin_width)
                                           and bin_width > 0):
             raise ParameterError("bin_width", bin_width, "must be a finite number > 0")
@@ -80,7 +81,7 @@ class Extraction:
         self.block_frames = block_frames
         self.mean_window = mean_window
         self.chunk_edges = chunk_edges
-        self.flow_types = tuple(flow_types)
+        self.flow_types = None if flow_types is None else tuple(int(t) for t in flow_types)
         self.start_step, self.stop_step = start_step, stop_step
         self.meta = dict(meta or {})
         self._results = None
@@ -165,6 +166,8 @@ class Extraction:
 
     def _accumulator(self, fr) -> ProfileAccumulator:
         a = AXES[self.axis]
+        if self.flow_types is None:
+            self.flow_types = tuple(sorted(set(fr.types.tolist())))
         flow = np.isin(fr.types, self.flow_types)
         if not flow.any():
             raise ParameterError("flow_types", list(self.flow_types), f"no atom of these types in the first frame "
@@ -198,6 +201,7 @@ def extract_run(run, **kwargs) -> Profiles:
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     kwargs.setdefault("dt", rf.dt)
+    kwargs.setdefault("flow_types", RUN_FLOW_TYPES)
     kwargs.setdefault("diameter", 1.0)
     kwargs.setdefault("density", 1.0)
     if rf.contacts is not None:

@@ -40,6 +40,11 @@ from theory.errors import ParameterError
 from .errors import RunFolderError
 
 #: Parameters that ``--free`` may add to the minimal set (g0.nu_s, f0.coeff), with bounds.
+#: freeing one more parameter is "demanded by the data" when chi2 falls by more than this
+#: (the 99.7 % point of chi2 with one degree of freedom)
+CHI2_DROP = 9.0
+#: the bars of the calibration's verdicts (comparison.calibrate_ss, its report)
+BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 BOUNDS = {"g0.nu_s": (0.45, 0.64), "f0.coeff": (1e-3, 1e3), "f0.nu_0": (0.0, 0.58), "f0.nu_c": (0.58, 0.74),
           "f0.exponent": (0.1, 5.0), "f2_scale": (0.2, 5.0)}
 MINIMAL = ("g0.nu_s", "f0.coeff")

@@ -54,6 +54,7 @@ import math
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.numfmt import finite
 
 from . import blocking
 from .errors import NotComputedError
@@ -86,6 +87,14 @@ SUM_SHAPES = {
 DEFAULT_MEAN_WINDOW = 100
 
 
+def check_axes(axis, flow) -> None:
+    """The binning direction and the flow direction: two different ones of x, y, z."""
+    if axis not in AXES:
+        raise ParameterError("axis", axis, "must be one of x, y, z")
+    if flow not in AXES or flow == axis:
+        raise ParameterError("flow", flow, f"must be one of x, y, z other than the axis {axis}")
+
+
 def _empty_sums(nb, nc=0):
     size = {None: nb, "c": nc}
     return {k: np.zeros(tuple(size.get(s, s) if not isinstance(s, int) else s for s in shape))
@@ -110,10 +119,7 @@ class ProfileAccumulator:
         w = np.diff(edges)
         if not np.all(w > 0) or not np.allclose(w, w[0], rtol=1e-9, atol=0):
             raise ParameterError("edges", None, "must be increasing and uniformly spaced")
-        if axis not in AXES:
-            raise ParameterError("axis", axis, "must be one of x, y, z")
-        if flow not in AXES or flow == axis:
-            raise ParameterError("flow", flow, f"must be one of x, y, z other than the axis {axis}")
+        check_axes(axis, flow)
         if not (isinstance(block_frames, int) and block_frames >= 1):
             raise ParameterError("block_frames", block_frames, "must be an integer >= 1")
         if mean_window is None:
@@ -333,6 +339,9 @@ class Profiles:
     adding sums: ``a.merge(b)`` (or ``a + b``).
     """
 
+    #: The scalar profiles that files store beside the sums (:mod:`comparison.store`).
+    SCALARS = SCALARS
+
     def __init__(self, edges, area, sums: dict, block_steps, settings: dict, meta: dict | None = None):
         self.edges = np.asarray(edges, dtype=float)
         self.area = float(area)
@@ -451,8 +460,8 @@ class Profiles:
         for i, y in enumerate(self.y):
             row = {"y": float(y)}
             for n in names:
-                row[n] = _num(self._values[n][i])
-                row[n + "_se"] = _num(self._se[n][i])
+                row[n] = finite(self._values[n][i])
+                row[n + "_se"] = finite(self._se[n][i])
             rows.append(row)
         return rows
 
@@ -466,7 +475,7 @@ class Profiles:
     def from_hdf5(cls, path) -> "Profiles":
         from .store import read_profiles
 
-        return read_profiles(path)
+        return cls(**read_profiles(path))
 
     def plot(self, names=("nu", "u", "sqrtT"), ax=None):
         """Profiles against y with error bars; returns the matplotlib Axes."""
@@ -480,7 +489,3 @@ class Profiles:
         ax.legend()
         return ax
 
-
-def _num(x):
-    x = float(x)
-    return x if math.isfinite(x) else None

@@ -32,6 +32,7 @@ from __future__ import annotations
 import gzip
 import math
 import re
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -92,13 +93,25 @@ def _open_text(path: Path):
     return path.open("r")
 
 
+#: What reading a damaged or cut file raises (gzip: EOFError for a cut stream, zlib.error or
+#: BadGzipFile, an OSError, for damaged bytes).
+READ_ERRORS = (OSError, EOFError, zlib.error, UnicodeDecodeError)
+
+
+def _unreadable(exc) -> str:
+    if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile)):
+        name = "zlib.error" if isinstance(exc, zlib.error) else type(exc).__name__
+        return f"the compressed file is cut or damaged ({name}: {exc})"
+    return f"cannot be read ({type(exc).__name__}: {exc})"
+
+
 def _header_lines(path: Path) -> list[str]:
     """The first nine lines of a dump (one frame's header), or a DumpError naming the file."""
     try:
         with _open_text(path) as fh:
             return [fh.readline() for _ in range(9)]
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DumpError(path, None, f"cannot be read ({exc})") from None
+    except READ_ERRORS as exc:
+        raise DumpError(path, None, _unreadable(exc)) from None
 
 
 def read_header(path: Path) -> dict:
@@ -258,32 +271,40 @@ class LammpsDump:
             reader = self._reader()
         except DumpError:
             raise
+        except READ_ERRORS as exc:
+            raise DumpError(self.path, None, _unreadable(exc)) from None
         except Exception as exc:  # MDAnalysis raises ValueError, IndexError, ... on bad input
             raise DumpError(self.path, 0, f"malformed frame ({type(exc).__name__}: {exc})") from None
-        frame = 0
         try:
-            n = reader.n_frames
-            self._n_frames = n
-            for frame in range(n):
-                try:
-                    ts = reader[frame] if frame == 0 else reader.next()
-                except StopIteration:
-                    raise DumpError(self.path, frame, "ends early (truncated)") from None
-                except DumpError:
-                    raise
-                except Exception as exc:
-                    step = _int_or_none(reader._file.step_line)
-                    why = "truncated" if isinstance(exc, (ValueError, IndexError, EOFError)) else "malformed"
-                    raise DumpError(self.path, frame, f"{why} frame ({type(exc).__name__}: {exc})", step) from None
-                yield self._frame(reader, ts, frame)
-            # MDAnalysis counts frames as whole blocks of lines and drops a partial last one
-            # without a word: whatever follows the last whole frame is a truncated frame
-            rest = reader._file.readline()
-            if rest.strip():
-                raise DumpError(self.path, n, "truncated (the file ends inside this frame)",
-                                _int_or_none(reader._file.readline()) if rest.startswith("ITEM: TIMESTEP") else None)
+            yield from self._frames(reader)
+        except READ_ERRORS as exc:      # MDAnalysis's scan of the frames, or the read after the last
+            raise DumpError(self.path, None, _unreadable(exc)) from None
         finally:
             reader.close()
+
+    def _frames(self, reader) -> Iterator[Frame]:
+        n = reader.n_frames
+        self._n_frames = n
+        for frame in range(n):
+            try:
+                ts = reader[frame] if frame == 0 else reader.next()
+            except StopIteration:
+                raise DumpError(self.path, frame, "ends early (truncated)") from None
+            except DumpError:
+                raise
+            except Exception as exc:
+                step = _int_or_none(reader._file.step_line)
+                if isinstance(exc, READ_ERRORS):
+                    raise DumpError(self.path, frame, _unreadable(exc), step) from None
+                why = "truncated" if isinstance(exc, (ValueError, IndexError)) else "malformed"
+                raise DumpError(self.path, frame, f"{why} frame ({type(exc).__name__}: {exc})", step) from None
+            yield self._frame(reader, ts, frame)
+        # MDAnalysis counts frames as whole blocks of lines and drops a partial last one
+        # without a word: whatever follows the last whole frame is a truncated frame
+        rest = reader._file.readline()
+        if rest.strip():
+            raise DumpError(self.path, n, "truncated (the file ends inside this frame)",
+                            _int_or_none(reader._file.readline()) if rest.startswith("ITEM: TIMESTEP") else None)
 
     @property
     def n_frames(self) -> int:
@@ -347,14 +368,17 @@ def count_frames(path) -> int:
     opener = gzip.open if path.suffix == ".gz" else open
     n, tail = 0, b""
     key = b"ITEM: TIMESTEP"
-    with opener(path, "rb") as fh:
-        while True:
-            chunk = fh.read(1 << 22)
-            if not chunk:
-                return n
-            buf = tail + chunk
-            n += buf.count(key) - tail.count(key)
-            tail = buf[-(len(key) - 1):]  # a key split across chunks is counted once, in the next buf
+    try:
+        with opener(path, "rb") as fh:
+            while True:
+                chunk = fh.read(1 << 22)
+                if not chunk:
+                    return n
+                buf = tail + chunk
+                n += buf.count(key) - tail.count(key)
+                tail = buf[-(len(key) - 1):]  # a key split across chunks is counted once, in the next buf
+    except READ_ERRORS as exc:
+        raise DumpError(path, None, _unreadable(exc)) from None
 
 
 def _int_or_none(text):
@@ -439,7 +463,10 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
     index = 0
     with _open_text(path) as fh:
         while True:
-            line = fh.readline()
+            try:
+                line = fh.readline()
+            except READ_ERRORS as exc:
+                raise DumpError(path, index, _unreadable(exc)) from None
             if not line:
                 return
             if not line.startswith("ITEM: TIMESTEP"):
@@ -467,7 +494,9 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
                     raise ValueError(f"expected {n} entries of {ncol} columns, found {data.size} numbers")
             except DumpError:
                 raise
-            except (ValueError, EOFError, OSError) as exc:
+            except READ_ERRORS as exc:
+                raise DumpError(path, index, _unreadable(exc), step) from None
+            except ValueError as exc:
                 raise DumpError(path, index, f"truncated or malformed frame ({exc})", step) from None
             data = data.reshape(n, ncol)
             force = sum(data[:, cols] for cols in spec["force"])
@@ -498,11 +527,11 @@ class FastDump(LammpsDump):
         index = 0
         with _open_text(self.path) as fh:
             while True:
-                line = fh.readline()
-                if not line:
-                    return
                 step = None
                 try:
+                    line = fh.readline()
+                    if not line:
+                        return
                     if not line.startswith("ITEM: TIMESTEP"):
                         raise ValueError(f"expected 'ITEM: TIMESTEP', got {line.strip()[:40]!r}")
                     step = int(fh.readline())
@@ -522,7 +551,9 @@ class FastDump(LammpsDump):
                     data = np.array(text.split(), dtype=float)
                     if data.size != n * ncol:
                         raise ValueError(f"expected {n} atom lines of {ncol} columns")
-                except (ValueError, IndexError, EOFError, OSError) as exc:
+                except READ_ERRORS as exc:
+                    raise DumpError(self.path, index, _unreadable(exc), step) from None
+                except (ValueError, IndexError) as exc:
                     raise DumpError(self.path, index, f"truncated or malformed frame ({exc})", step) from None
                 data = data.reshape(n, ncol)
                 data = data[np.argsort(data[:, idx["id"]], kind="stable")]

@@ -108,6 +108,20 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exact-out", dest="exact_out", action="store_true", help="use --out itself as the run folder")
 
 
+#: MPI ranks of a DEM run, the one default of every command that runs LAMMPS (dem run, validate,
+#: sweep-dem): on the small scenes one rank finishes as soon as two (docs/validation.md).
+DEFAULT_NP = 1
+
+
+def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> None:
+    """``--np`` (and ``--launcher``, ``--no-progress``), with the one default of every command."""
+    p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
+    if launcher:
+        p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
+                       "'mpirun -np 8 -hostfile hosts'")
+        p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress lines")
+
+
 def _cmd_deck(args) -> int:
     scene = _scene(args)
     if scene.case == "SS":
@@ -170,9 +184,7 @@ def register(subparsers) -> None:
     d.set_defaults(func=_cmd_deck)
     r = sub.add_parser("run", help="run (or resume) a scene's DEM with a progress bar")
     _add_dem_arguments(r)
-    r.add_argument("--np", type=int, default=2, help="MPI ranks (default 2)")
-    r.add_argument("--launcher", help="MPI launcher command instead of 'mpirun -np N', e.g. 'srun -n 4'")
-    r.add_argument("--no-progress", dest="no_progress", action="store_true")
+    add_launch_arguments(r)
     r.add_argument("--echo", action="store_true", help="echo LAMMPS's screen output")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.set_defaults(func=_cmd_run)

@@ -1,12 +1,43 @@
-"""Fixtures shared by the test modules."""
+"""Fixtures shared by the test modules.
+
+Shared plain helpers (the tiny DEM scene, the parts of a rendered deck) are in ``helpers.py``,
+the dump writer in ``synthetic.py``; no test module imports another.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture
+def shearband():
+    """Run ``shearband ARGS...`` in a fresh process from the project root; returns the
+    CompletedProcess (text stdout and stderr)."""
+    def run(*args, cwd=ROOT, timeout=600):
+        return subprocess.run([sys.executable, "-m", "comparison.cli", *map(str, args)], capture_output=True,
+                              text=True, cwd=cwd, timeout=timeout)
+    return run
+
+
+@pytest.fixture
+def comparison_run(tmp_path) -> Path:
+    """A copy of tests/data/comparison/run (a short real run folder, see its README) to change."""
+    src = DATA / "comparison" / "run"
+    if not (src / "summary.json").is_file():
+        pytest.skip("tests/data/comparison/run missing")
+    dst = tmp_path / "run"
+    shutil.copytree(src, dst)
+    return dst
 
 
 @pytest.fixture

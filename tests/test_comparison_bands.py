@@ -1,4 +1,4 @@
-"""Band thickness of BB profiles (comparison/bands.py), on profiles built by hand with known
+"""Band thickness of BB profiles (comparison/bands/), on profiles built by hand with known
 answers, the theory's split profile against the hold-up, the short real run of
 tests/data/comparison, and bad input."""
 
@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +117,7 @@ def test_theory_split_profile_holds_H_and_fills_the_gap():
 
 
 def test_spread_and_slope_by_hand():
-    se, drift = bands._spread([1.0, 2.0, 3.0, 4.0])
+    se, drift = bands.spread([1.0, 2.0, 3.0, 4.0])
     assert se == pytest.approx(math.sqrt(5 / 3) / 2)
     assert drift == pytest.approx(2.0)
     U = np.array([0.5, 1.0, 2.0, 3.0])
@@ -171,13 +170,10 @@ def test_real_run_measured_and_reported(tmp_path):
     assert 0.3 < w["nu_centre"] < 0.65
 
 
-def test_command_line(tmp_path, capsys):
-    from theory.cli import main
+def test_command_line(comparison_run, tmp_path, capsys):
+    from comparison.cli import main
 
-    if not (RUN / "summary.json").is_file():
-        pytest.skip("tests/data/comparison/run missing")
-    run = tmp_path / "run"
-    shutil.copytree(RUN, run)
+    run = comparison_run
     assert main(["bands", str(run), "--groups", "4", "--out", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
     assert "| U | s/p |" in out and "paper states 30 to 45" in out

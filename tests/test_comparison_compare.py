@@ -11,8 +11,8 @@ pytest.importorskip("MDAnalysis")
 
 from comparison.compare import compare, markdown_table
 from comparison.extract import extract_run
+from comparison.cli import main
 from dem.runfolder import RunFolder
-from theory.cli import main
 from theory.errors import ParameterError
 
 RUN = Path(__file__).parent / "data" / "comparison" / "run"

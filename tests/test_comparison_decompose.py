@@ -12,7 +12,7 @@ from comparison import decompose as D
 from comparison.extract import extract_run
 from dem.runfolder import RunFolder
 from theory import solve_scene
-from theory.cli import main
+from comparison.cli import main
 
 RUN = Path(__file__).parent / "data" / "comparison" / "run"
 

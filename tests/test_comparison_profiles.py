@@ -10,7 +10,7 @@ pytest.importorskip("MDAnalysis")
 from comparison.errors import NotComputedError
 from comparison.extract import Extraction, extract
 from comparison.slabs import make_edges, segment_slab_fractions, sphere_slab_volumes
-from comparison.synthetic import write_contacts, write_dump
+from synthetic import write_contacts, write_dump
 from theory.errors import ParameterError
 
 

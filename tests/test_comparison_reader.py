@@ -10,7 +10,7 @@ pytest.importorskip("MDAnalysis")
 
 from comparison.errors import DumpError
 from comparison.reader import FastDump, LammpsDump, iter_contacts
-from comparison.synthetic import write_contacts, write_dump
+from synthetic import write_contacts, write_dump
 from theory.errors import ParameterError, ShearbandError
 
 LO, HI = (-3.0, -2.5, 1.0), (3.0, 7.5, 7.0)     # a box whose origin is not at 0

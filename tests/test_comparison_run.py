@@ -15,8 +15,8 @@ from comparison.errors import RunFolderError
 from comparison.extract import extract_run
 from comparison.profiles import Profiles
 from comparison.reader import iter_contacts
+from comparison.cli import main
 from dem.runfolder import RunFolder, read_chunks, read_walls
-from theory.cli import main
 from theory.scene import Scene
 
 DATA = Path(__file__).parent / "data" / "comparison"

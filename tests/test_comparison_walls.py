@@ -128,7 +128,7 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
         assert b["energy_flux"]["mean"] == pytest.approx(
             b["shear_stress"]["mean"] * b["slip"]["mean"] - b["dissipation"]["mean"], rel=1e-12)
     # the contract other tools read: compare --json carries walls and energy at the top
-    from theory.cli import main
+    from comparison.cli import main
 
     capsys.readouterr()
     assert main(["compare", str(folder), "--out", str(tmp_path / "cmp"), "--json"]) == 0

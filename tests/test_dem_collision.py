@@ -17,27 +17,14 @@ import pytest
 
 from dem import plan, render_deck
 from dem.process import find_executable
+from helpers import deck_parts
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem
 
 
-def _deck_parts(text: str) -> tuple[list[str], list[str], list[str]]:
-    lines = text.splitlines()
-    units = next(i for i, ln in enumerate(lines) if ln.startswith("units"))
-    params = [ln for ln in lines[:units] if ln.startswith("variable")]  # index and derived
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("pair_style"))
-    stop = next(i for i, ln in enumerate(lines) if ln.startswith("timestep"))
-    contact = lines[start:stop + 1]
-    # each wall fix once, as the walls section defines it (the deck makes the top wall again
-    # before each segment of shear and production)
-    fixes = list(dict.fromkeys(ln for ln in lines if re.match(r"fix\s+(integrate|bottom_wall|top_load|top_wall)\s", ln)))
-    load = [ln for ln in lines if ln.startswith("variable load")]
-    return params, contact, load + fixes
-
-
 def _collide(scene: Scene, tmp_path: Path, v: float) -> dict:
-    params, contact, fixes = _deck_parts(render_deck(plan(scene)))
+    params, contact, fixes = deck_parts(render_deck(plan(scene)))
     deck = "\n".join([
         *params,
         "units lj", "atom_style sphere", "atom_modify map array", "dimension 3", "boundary p f p",

@@ -138,7 +138,7 @@ def test_only_bb_runs():
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 def test_cli_deck_and_bad_input(tmp_path):

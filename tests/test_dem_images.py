@@ -18,7 +18,7 @@ import pytest
 
 from dem import plan, render_deck
 from dem.process import find_executable
-from test_dem_collision import _deck_parts  # tests/ is on the path (pytest prepends it)
+from helpers import deck_parts  # tests/ is on the path (pytest prepends it)
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem
@@ -29,7 +29,7 @@ LX, U, CROSSINGS, SEGMENTS = 1.2, 50.0, 700, 35
 def _deck(reset: bool) -> str:
     text = render_deck(plan(Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0})))
     lines = text.splitlines()
-    params, contact, fixes = _deck_parts(text)
+    params, contact, fixes = deck_parts(text)
     fixes = [ln for ln in fixes if re.match(r"fix\s+(bottom_wall|top_wall)\s", ln)]
     assert len(fixes) == 2, fixes
     # what the deck does before each segment of shear and of production

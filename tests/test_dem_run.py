@@ -19,20 +19,12 @@ from dem import RunFolder, run
 from dem.errors import LammpsError
 from dem.process import alive as _alive, descendants, kill_processes
 from dem.runfolder import WALLS_COLUMNS, read_table
+from helpers import tiny
 from theory.scene import Scene
 
 pytestmark = pytest.mark.dem
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = dict(case="BB", U=1.0, H=5.0, psi="pi/4", dem={"wall_area": 25.0, "max_time": 30.0, "target_se": 0.02})
-
-
-def tiny(name="tiny", **dem_changes) -> Scene:
-    d = dict(TINY)
-    d["dem"] = {**TINY["dem"], **dem_changes}
-    return Scene.from_mapping({**d, "name": name})
-
-
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
@@ -204,7 +196,7 @@ def test_deck_runs_by_hand_without_the_harness(tmp_path):
 def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     _, _, ref = tiny_run
     scene = tiny()
-    code = ("import sys; sys.path.insert(0, %r); from tests.test_dem_run import tiny; from dem import run; "
+    code = ("import sys; sys.path.insert(0, %r); from tests.helpers import tiny; from dem import run; "
             "run(tiny(), %r, np=2, progress=False)" % (str(ROOT), str(tmp_path)))
     t_launch = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, start_new_session=True)

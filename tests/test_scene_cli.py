@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 # ---------------------------------------------------------------------- scenes

@@ -93,7 +93,7 @@ def test_bad_wall_values_name_the_parameter(case, kw, name):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-c", "import sys; from theory.cli import main; sys.exit(main())",
+    return subprocess.run([sys.executable, "-c", "import sys; from comparison.cli import main; sys.exit(main())",
                            "solve", *args], capture_output=True, text=True)
 
 

@@ -14,25 +14,16 @@ import h5py
 import numpy as np
 import pytest
 
-from comparison import validate as V
+from comparison.pipeline import validate as V
+from helpers import tiny_toml
 from theory import solve
 from theory.errors import ParameterError
 from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-SHEARBAND = [sys.executable, "-m", "theory.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli"]
 
-TINY = """name = "vtiny"
-case = "BB"
-U = 1.0
-H = 5.0
-psi = "pi/4"
-
-[dem]
-wall_area = 16.0
-max_time = 10.0
-target_se = 0.05
-"""
+TINY = tiny_toml("vtiny", 1.0)
 
 
 @pytest.fixture(scope="module")

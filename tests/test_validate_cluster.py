@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from comparison.cluster import render_array, render_gather, render_submit, write_slurm
+from comparison.pipeline.cluster import render_array, render_gather, render_submit, write_slurm
 from theory.errors import ParameterError
 from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "validate"
-SHEARBAND = [sys.executable, "-m", "theory.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli"]
 ENTRIES = [("scenes/00-sweep-bb-h10-u0.5.toml", "results/sweep-bb-h10-u0.5-aaaaaaaaaaaa"),
            ("scenes/01-sweep-bb-h10-u1.toml", "results/sweep-bb-h10-u1-bbbbbbbbbbbb")]
 GOLDEN_ROOT = "/scratch/me/sweep"

@@ -13,13 +13,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparison.sweeps import band_thickness, gather, plan_jobs, run_sweep
+from comparison.pipeline.gather import band_thickness, gather
+from comparison.pipeline.sweeps import plan_jobs, run_sweep
+from helpers import tiny_toml
 from theory import solve
 from theory.errors import ParameterError
 from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-SHEARBAND = [sys.executable, "-m", "theory.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli"]
 
 
 # ---------------------------------------------------------------------- no LAMMPS
@@ -87,17 +89,6 @@ def test_sweep_refuses_theory_only_scenes_before_any_run(tmp_path):
 
 
 # ---------------------------------------------------------------------- two tiny runs at once
-TINY = """name = "{name}"
-case = "BB"
-U = {U}
-H = 5.0
-psi = "pi/4"
-
-[dem]
-wall_area = 16.0
-max_time = 10.0
-target_se = 0.05
-"""
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +96,7 @@ def swept(tmp_path_factory):
     base = tmp_path_factory.mktemp("sweep")
     paths = []
     for name, U in (("stiny-a", 0.8), ("stiny-b", 1.6)):
-        (base / f"{name}.toml").write_text(TINY.format(name=name, U=U))
+        (base / f"{name}.toml").write_text(tiny_toml(name, U))
         paths.append(base / f"{name}.toml")
     scenes = [Scene.load(p) for p in paths]
     lines = []

@@ -1,36 +1,64 @@
-"""The ``shearband`` command line.
+"""The theory's subcommands of ``shearband`` (solve, sweep, simple-shear, transition, paper),
+and the pieces every package's command line shares (the parser class, the scene flags, the
+argument types, the exit codes).
 
-Subcommands of the theory live here; ``dem`` and ``comparison`` add theirs through a
-``register(subparsers)`` function in their own ``cli`` module, imported only when present, so
-that ``shearband solve`` stays quick.  Every :class:`~theory.errors.ShearbandError` becomes a
-one-line message on stderr and its exit code: 2 for bad input, 1 for a failure of the work
-(:class:`~theory.errors.WorkError`: no convergence, LAMMPS, the file system).
+The command itself is :func:`comparison.cli.main`, at the top of the dependencies: it imports
+``register(subparsers)`` of ``theory.cli``, ``dem.cli`` and the comparison's command lines.
+Heavy imports happen inside the commands, so that ``shearband solve`` stays quick.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
-import logging
 import math
-import sys
 from pathlib import Path
 
-from .errors import ParameterError, ShearbandError
+from .errors import ParameterError
+from .numfmt import num
 from .scene import CASES, Scene
 
+#: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
-#: Modules that contribute subcommands through ``register(subparsers)``.
-PLUGINS = ("dem.cli", "comparison.cli", "comparison.validate_cli")
 
-
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     """argparse with one-line errors (argparse already exits with code 2)."""
 
     def error(self, message):  # pragma: no cover - exercised through the CLI tests
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _checked(name, cast, ok, what):
+    """An argparse type: ``cast(text)`` that ``ok`` accepts, else an error naming the flag."""
+    def conv(text):
+        try:
+            v = cast(text)
+        except ValueError:
+            v = None
+        if v is None or not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {what} (got {text!r})")
+        return v
+    return conv
+
+
+def positive_float(name):
+    """An argparse type: a finite number > 0."""
+    return _checked(name, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+
+
+def positive_int(name):
+    """An argparse type: an integer >= 1."""
+    return _checked(name, int, lambda v: v >= 1, "an integer >= 1")
+
+
+def add_output(p: argparse.ArgumentParser, func, *, json_help: str = "print one JSON object", out=None,
+               **out_kw) -> None:
+    """A subcommand's ``--out`` (when ``out`` is its help), ``--json`` and function."""
+    if out is not None:
+        p.add_argument("--out", help=out, **out_kw)
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.set_defaults(func=func)
 
 
 def add_scene_arguments(parser: argparse.ArgumentParser, scene_file: bool = True) -> None:
@@ -88,9 +116,11 @@ def scene_from_args(args: argparse.Namespace, dem: dict | None = None) -> Scene:
 MATERIAL_FLAGS = ("e", "epsilon", "nu_s", "mu")
 
 
-def add_model_argument(parser: argparse.ArgumentParser) -> None:
+def add_model_argument(parser: argparse.ArgumentParser, more: str = "") -> None:
+    """``--model FILE``: the theory with a model file's fitted forms (every command that solves)."""
     parser.add_argument("--model", metavar="FILE",
-                        help="model file of fitted g0/f0 forms (model.toml written by shearband calibrate)")
+                        help="model file of fitted g0/f0 forms (model.toml written by shearband calibrate)"
+                        + (f": {more}" if more else ""))
 
 
 def model_spec(args, scene_file: str | None = None):
@@ -183,8 +213,8 @@ def _cmd_sweep(args) -> int:
     else:
         print(f"{args.along:>10} {'s/p':>12} {'delta/d':>12} {'U/delta':>10}  status")
         for r in rows:
-            print(f"{r[args.along]:10.4g} {_fmt(r['stress_ratio'])} {_fmt(r['thickness'])} "
-                  f"{_fmt(r['inertial_parameter'], 10)}  {r['status']}"
+            print(f"{r[args.along]:10.4g} {num(r['stress_ratio'], '.6g', 12)} {num(r['thickness'], '.6g', 12)} "
+                  f"{num(r['inertial_parameter'], '.6g', 10)}  {r['status']}"
                   f"{'' if r['regime'] == 'continuum' else ', ' + r['regime']}")
     return EXIT_OK if all(s.converged or s.status == "no_solution" for s in sols) else EXIT_FAILED
 
@@ -261,16 +291,13 @@ def _cmd_transition(args) -> int:
     return EXIT_OK
 
 
-def _fmt(x, width=12):
-    return f"{x:{width}.6g}" if x is not None and math.isfinite(x) else f"{'-':>{width}}"
+def _material_flags(p: argparse.ArgumentParser) -> None:
+    for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
+        p.add_argument(flag, dest=dest, type=float)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="shearband", description="Kinetic theory of dense granular shear bands beside LAMMPS DEM")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
-
+def register(sub) -> None:
+    """Add the theory's subcommands to ``sub`` (the subparsers of :func:`comparison.cli.main`)."""
     p = sub.add_parser("solve", help="solve one steady boundary-value problem (EE, BE or BB)")
     add_scene_arguments(p)
     p.add_argument("--tol", type=float, default=1e-10, help="relative tolerance (default 1e-10)")
@@ -294,59 +321,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=30, help="number of values (default 30)")
     p.add_argument("--log", action="store_true", help="geometric spacing")
     add_model_argument(p)
-    p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=_cmd_sweep)
+    add_output(p, _cmd_sweep, json_help="print a JSON list")
 
     p = sub.add_parser("simple-shear", help="homogeneous simple shear: nu, s/p and T against I (or against nu), "
                        "and the yield ratio")
     p.add_argument("--nu", type=float, nargs="+", help="volume fractions (default 12 values from 0.45 to nu_s)")
     p.add_argument("--I", type=float, nargs="+", help="inertial numbers u' d/(p/rho)^(1/2) > 0 (instead of --nu)")
-    for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
-        p.add_argument(flag, dest=dest, type=float)
+    _material_flags(p)
     add_model_argument(p)
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_cmd_simple_shear)
+    add_output(p, _cmd_simple_shear)
 
     p = sub.add_parser("transition", help="BB -> BE transition at hold-up H (Fig. 6)")
     p.add_argument("--H", type=float, default=10.0)
     p.add_argument("--psi", type=str)
-    for flag, dest in (("--e", "e"), ("--epsilon", "epsilon"), ("--nu-s", "nu_s"), ("--mu", "mu")):
-        p.add_argument(flag, dest=dest, type=float)
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_cmd_transition)
+    _material_flags(p)
+    add_output(p, _cmd_transition)
 
     p = sub.add_parser("paper", help="write Figs. 2-6 of the paper and the table of its claims")
     p.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     p.add_argument("--points", type=int, default=60, help="points per curve")
     p.set_defaults(func=_cmd_paper)
 
-    for name in PLUGINS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name not in (name, name.split(".")[0]):
-                raise
-            continue
-        module.register(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING - 10 * args.verbose, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return args.func(args)
-    except ShearbandError as exc:
-        print(f"shearband {args.command}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print(f"shearband {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # output piped into head and the like
-        sys.stderr.close()
-        return EXIT_OK
-
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit("theory.cli only registers the theory's subcommands: run `shearband` or "
+                     "`python -m comparison.cli` (comparison/cli.py:main)")

@@ -41,6 +41,8 @@ SQRT_PI = math.sqrt(math.pi)
 
 #: The erodible bed sits at this fraction of nu_s (Sec. II of the paper).
 BED_FRACTION = 0.99
+#: The paper's stated slopes d(delta/d)/d(U/(p/rho)^(1/2)) of BE flows (Sec. III, Fig. 3b).
+PAPER_BE_SLOPES = (30.0, 45.0)
 
 
 # ---------------------------------------------------------------------- Table I coefficients

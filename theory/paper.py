@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from .model import Model
+from .model import PAPER_BE_SLOPES, Model
 from .solver import Solution, _continue, make_problem, sweep
 from .transition import Transition, transition
 
@@ -212,7 +212,7 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
     slopes = {label: _slope(C[label].U, C[label].thickness) for label in C if label.startswith("BE")}
     txt = "; ".join(f"{k[3:]}: {v[0]:.2f} (R^2 {v[1]:.3f})" for k, v in slopes.items())
     add("BE-slope", "Sec. III, Fig. 3b", "BE: delta/d increases linearly with U, slope between 30 and 45", txt,
-        all(30 <= v[0] <= 45 and v[1] > 0.99 for v in slopes.values()),
+        all(PAPER_BE_SLOPES[0] <= v[0] <= PAPER_BE_SLOPES[1] and v[1] > 0.99 for v in slopes.values()),
         "the same bound as EE applies: the band is no denser than its bed")
     far = {}
     for label in ("BE psi=pi/4 mu=0.5", "BE psi=pi/6 mu=0.5", "BE psi=pi/6 mu=0.1"):

@@ -1,6 +1,6 @@
 """Re-make the short real run in tests/data/comparison/run/ from deck.in (provenance).
 
-    cd tests/data/comparison && /work/venv/bin/python make_fixture.py
+    cd tests/data/comparison && .venv/bin/python make_fixture.py
 
 Runs ``mpirun -np 2 lmp -in deck.in`` (200 000 steps of shear to a steady state, then 200
 dumped steps), gzips the dumps, and writes scene.toml and a summary.json in the layout of

@@ -26,7 +26,6 @@ import datetime
 import json
 import logging
 import math
-import os
 import resource
 import sys
 import time
@@ -36,19 +35,17 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError, SolverError
-from theory.fileio import atomic_path, atomic_write, save_figure
+from theory.fileio import atomic_write, make_folder, save_figure
 from theory.scene import Scene
 
-from dem.runfolder import finite_float
+from .progress import RunMonitor
+
 
 log = logging.getLogger(__name__)
 
 STAGES = ("theory", "deck", "run", "extract", "compare", "report")
 DEFAULT_ROOT = Path("out") / "validate"
 MARKERS = "stages.json"
-#: Points of the theory curve in the report's s/p-against-U figure, and its span around U.
-CURVE_POINTS = 25
-CURVE_SPAN = (0.5, 1.5)
 
 
 def default_out(scene: Scene, root=DEFAULT_ROOT) -> Path:
@@ -64,49 +61,9 @@ def cpu_seconds() -> float:
 
 
 def _json(obj) -> str:
-    from .compare import to_json
+    from ..compare import to_json
 
     return to_json(obj)
-
-
-# ---------------------------------------------------------------------- a stored solution
-class StoredSolution:
-    """A theory solution read back from ``theory.json``: what :func:`comparison.compare.compare`
-    needs (``converged``, ``stress_ratio``, ``thickness``, ``U``, ``status``, slips and
-    ``profile(y)``, by the same Chebyshev interpolation as :meth:`theory.solver.Solution.profile`)."""
-
-    def __init__(self, data: dict):
-        self.data = data
-        s = data["summary"]
-        self.case, self.U, self.status = s["case"], float(s["U"]), s["status"]
-        self.stress_ratio = finite_float(s.get("stress_ratio")) or math.nan
-        self.thickness = finite_float(s.get("thickness")) or math.nan
-        self.slip_bottom = finite_float(s.get("slip_bottom")) or math.nan
-        self.slip_top = finite_float(s.get("slip_top")) or math.nan
-        self.solve_time = float(s.get("solve_time_s") or 0.0)
-        p = data.get("profiles") or {}
-        self.y = np.asarray(p.get("y", []), dtype=float)
-        self.nu = np.asarray(p.get("nu", []), dtype=float)
-        self.u = np.asarray(p.get("u", []), dtype=float)
-        self.T = np.asarray(p.get("T", []), dtype=float)
-        self.Q = np.asarray(p.get("Q", []), dtype=float)
-
-    @property
-    def converged(self) -> bool:
-        return self.status == "converged"
-
-    def __repr__(self):
-        return f"StoredSolution(case={self.case!r}, U={self.U:g}, status={self.status!r})"
-
-    def profile(self, y_new) -> dict:
-        from theory import chebyshev as cheb
-
-        if not self.converged:
-            raise ValueError(f"solution has status {self.status!r}: no profile to interpolate")
-        y_new = np.asarray(y_new, dtype=float)
-        xi = np.clip(y_new / self.thickness, 0.0, 1.0)
-        vals = cheb.interpolate(np.vstack([self.nu, self.u, self.T, self.Q]), xi.ravel())
-        return {k: vals[i].reshape(y_new.shape) for i, k in enumerate(("nu", "u", "T", "Q"))}
 
 
 def solution_record(sol) -> dict:
@@ -232,7 +189,7 @@ class _Chain:
 
                 return RunFolder(self.run_dir).complete
             if stage == "extract":
-                from .store import read_attrs
+                from ..store import read_attrs
 
                 f = o / "profiles.h5"
                 return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
@@ -244,19 +201,59 @@ class _Chain:
             return False
         raise AssertionError(stage)
 
-    def _load_theory(self):
+    def _load_theory(self) -> dict | None:
+        """theory.json of an earlier call, if it is this scene's."""
         data = json.loads((self.out / "theory.json").read_text())
         if (data["summary"].get("U") != self.scene.U or data.get("scene_hash") != self.scene.hash
                 or data.get("model_hash", "") != self.model_hash):
             return None
-        return StoredSolution(data)
+        return data
 
-    # stages -----------------------------------------------------------------------------
-    def stage_theory(self):
+    # what each stage hands on: its value of this call, or (stage skipped) what an earlier call stored
+    def theory_solution(self):
+        """The theory's Solution: this call's, or solved again when the theory stage was skipped
+        (the solve is deterministic and takes a fraction of a second)."""
+        if self.solution is None:
+            self.solution = self._solve()
+        return self.solution
+
+    def _solve(self):
         from theory import solve
         from theory.modelfile import solve_kwargs
 
-        sol = solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
+        return solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
+
+    def theory_record(self) -> dict:
+        """Summary and profiles of the theory (:func:`solution_record`)."""
+        if self.solution is not None:
+            return solution_record(self.solution)
+        return self._load_theory()
+
+    def dem_profiles(self):
+        if self.profiles is None:
+            from ..profiles import Profiles
+
+            self.profiles = Profiles.from_hdf5(self.out / "profiles.h5")
+        return self.profiles
+
+    def dem_summary(self) -> dict:
+        if self.summary is None:
+            from dem import RunFolder
+
+            self.summary = RunFolder(self.run_dir).summary
+        return self.summary
+
+    def comparison_value(self):
+        """The :class:`~comparison.compare.Comparison`: this call's, or the one comparison.json holds."""
+        if self.comparison is None:
+            from ..compare import Comparison
+
+            self.comparison = Comparison.from_dict(json.loads((self.out / "comparison.json").read_text()), self.scene)
+        return self.comparison
+
+    # stages -----------------------------------------------------------------------------
+    def stage_theory(self):
+        sol = self._solve()
         self.solution = sol
         rec = solution_record(sol)
         rec["scene_hash"] = self.scene.hash
@@ -278,18 +275,14 @@ class _Chain:
         return str(deck)
 
     def stage_run(self):
-        from dem import run
-
-        # dem's own tqdm bar can raise once the time passes its estimated total (tqdm then sets
-        # total to None and the bar format needs a number), which stops the run; so the harness
-        # shows its own progress, read from walls.dat and state.json while LAMMPS runs.
-        from dem import RunFolder
+        from dem import RunFolder, run
 
         if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
             self.summary = RunFolder(self.run_dir).summary
             sp = self.summary["stress_ratio"]
             return f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}: the complete run in {self.run_dir}, read back"
-        monitor = _RunMonitor(self.run_dir, self.scene, self.say) if self.progress else None
+        # the pipeline's own progress lines (pipeline/progress.py says why not dem's bar)
+        monitor = RunMonitor(self.run_dir, self.scene, self.say) if self.progress else None
         if monitor:
             monitor.start()
         try:
@@ -305,8 +298,8 @@ class _Chain:
                 f"launched with {how}")
 
     def stage_extract(self):
-        from .cli import run_checks
-        from .extract import extract_run
+        from ..checks import run_checks
+        from ..extract import extract_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
@@ -319,20 +312,18 @@ class _Chain:
             f"{k} {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')}" for k, c in checks.items())
 
     def stage_compare(self):
-        from .compare import compare_run
+        from ..compare import compare_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
-        prof = self.profiles if self.profiles is not None else _read_profiles(self.out / "profiles.h5")
-        sol = self.solution or self._load_theory()
-        c = compare_run(rf, prof, solution=sol)
+        c = compare_run(rf, self.dem_profiles(), solution=self.theory_solution())
         ax = c.plot()
         save_figure(ax.figure, self.out / "profiles.png")
         self._sweep_figure(c)
         d = c.to_dict()
         d["figure_profiles"] = {k: np.asarray(v).tolist() for k, v in c.profiles.items()}
         atomic_write(self.out / "comparison.json", _json(d) + "\n")
-        self.comparison = json.loads((self.out / "comparison.json").read_text())
+        self.comparison = c
         fails = [r["quantity"] for r in c.rows if r["verdict"] == "fail"]
         return "all verdicts pass" if c.ok else f"fail: {', '.join(fails) or 'n/a'}"
 
@@ -340,110 +331,25 @@ class _Chain:
         import matplotlib
 
         matplotlib.use("Agg")
-        from theory import sweep
-
-        from .compare import plot_runs
-
-        s = self.scene
-        lo, hi = max(s.U * CURVE_SPAN[0], 0.05), max(s.U * CURVE_SPAN[1], 0.1)
-        grid = np.geomspace(lo, hi, CURVE_POINTS)
+        from theory.curves import against_u, u_grid
         from theory.modelfile import solve_kwargs
 
-        sols = [x for x in sweep(s.case, list(grid), **solve_kwargs(self.model, s)) if x.converged]
-        curves = {}
-        if sols:
-            curves[f"{s.case} H={s.H:g}" if s.H else s.case] = (
-                np.array([x.U for x in sols]), np.array([x.stress_ratio for x in sols]),
-                np.array([x.thickness for x in sols]))
+        from ..compare import plot_runs
+
+        s = self.scene
+        curve = against_u(s.case, u_grid([s.U]), **solve_kwargs(self.model, s))
+        curves = {f"{s.case} H={s.H:g}" if s.H else s.case: curve} if curve["U"] else {}
         axes = plot_runs([c], curves)
         save_figure(axes[0].figure, self.out / "sweep.png")
 
     def stage_report(self):
-        if self.comparison is None:
-            self.comparison = json.loads((self.out / "comparison.json").read_text())
-        if self.summary is None:
-            from dem import RunFolder
+        from ..report.validation import ReportData, render
 
-            self.summary = RunFolder(self.run_dir).summary
+        data = ReportData(self.scene, self.dem_summary(), self.comparison_value(), self.theory_record()["summary"],
+                          self.markers, _versions(self.dem_summary()), STAGES, _model_lines(self))
         write_results_h5(self)
-        atomic_write(self.out / "report.md", render_report(self))
+        atomic_write(self.out / "report.md", render(data))
         return str(self.out / "report.md")
-
-
-def stored_comparison(scene, comp: dict):
-    """A :class:`comparison.compare.Comparison` rebuilt from ``comparison.json`` (no profiles)."""
-    import dataclasses
-
-    from .compare import Comparison
-
-    kw = dict(scene=scene, U=scene.U, dem=comp["dem"], theory=comp["theory"], rows=comp["rows"],
-              profiles={}, mapping=comp.get("mapping", {}))
-    if "name" in {f.name for f in dataclasses.fields(Comparison)}:
-        kw["name"] = scene.name or scene.case
-    return Comparison(**kw)
-
-
-class _RunMonitor:
-    """Prints the DEM run's progress every few seconds: phase, simulated time, s/p so far."""
-
-    EVERY = 10.0
-
-    def __init__(self, folder: Path, scene: Scene, say):
-        import threading
-
-        self.folder, self.scene, self.say = folder, scene, say
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, daemon=True)
-        self.t0 = time.monotonic()
-
-    def start(self):
-        self._thread.start()
-
-    def stop(self):
-        self._stop.set()
-        self._thread.join(timeout=5)
-
-    def _last_time(self):
-        f = self.folder / "walls.dat"
-        try:
-            with f.open("rb") as fh:
-                fh.seek(0, os.SEEK_END)
-                fh.seek(max(0, fh.tell() - 4096))
-                lines = fh.read().decode(errors="replace").splitlines()
-        except OSError:
-            return None
-        for line in reversed(lines[1:]):
-            parts = line.split()
-            if len(parts) >= 2 and not line.startswith("#"):
-                try:
-                    return float(parts[1])
-                except ValueError:
-                    continue
-        return None
-
-    def _loop(self):
-        while not self._stop.wait(self.EVERY):
-            t = self._last_time()
-            if t is None:
-                continue
-            try:
-                state = json.loads((self.folder / "state.json").read_text())
-            except (OSError, ValueError):
-                state = {}
-            t_prod = state.get("t_prod_begin")
-            if t_prod is not None:
-                where = f"production {t - t_prod:.1f} of at most {self.scene.dem.max_time:g}"
-            elif state.get("t_shear_begin") is not None:
-                where = "shearing to steady state"
-            else:
-                where = "compacting"
-            self.say(f"      run: t = {t:.1f} d (rho/p)^1/2, {where} ({time.monotonic() - self.t0:.0f} s)")
-
-
-def _read_profiles(path: Path):
-    from .profiles import Profiles
-
-    return Profiles.from_hdf5(path)
 
 
 def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bool = True,
@@ -490,7 +396,7 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
         if other is not None and other.hash != scene.hash:
             raise ParameterError("--out", str(out), f"holds the report of another scene ({other.name}, hash "
                                  f"{other.short_hash}); choose another folder")
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     atomic_write(out / "scene.toml", scene.to_toml())
     if say is None:
         def say(line):
@@ -527,67 +433,12 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
         say(f"{head} done in {dt:.1f} s (CPU {cpu:.1f} s): {note}")
         result.stages.append(StageRecord(stage, "ran", dt, dt, note))
     chain.markers = chain._read_markers()
-    result.comparison = chain.comparison or json.loads((out / "comparison.json").read_text())
-    if chain.summary is None:
-        from dem import RunFolder
-
-        chain.summary = RunFolder(chain.run_dir).summary
-    result.summary = chain.summary
+    result.comparison = json.loads(_json(chain.comparison_value().to_dict()))   # as comparison.json has it
+    result.summary = chain.dem_summary()
     return result
 
 
 # ---------------------------------------------------------------------- report and results
-def _versions(chain) -> dict:
-    from theory.provenance import versions
-
-    v = versions()
-    lmp = ((chain.summary or {}).get("versions") or {}).get("lammps")
-    if lmp:
-        v["lammps (run)"] = lmp
-    return v
-
-
-def write_results_h5(chain) -> Path:
-    import h5py
-
-    from theory.provenance import write_h5_attrs
-
-    path = chain.out / "results.h5"
-    theory = json.loads((chain.out / "theory.json").read_text())
-    comp = chain.comparison
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as h5:
-            write_h5_attrs(h5, {"format": "shearband-validation/1", "versions": json.dumps(_versions(chain))},
-                           scene=chain.scene)
-            h5.attrs["stages"] = json.dumps(chain.markers)
-            g = h5.create_group("theory")
-            g.attrs["summary"] = _json(theory["summary"])
-            for k, v in (theory.get("profiles") or {}).items():
-                g[k] = np.asarray(v, dtype=float)
-            g = h5.create_group("dem")
-            g.attrs["summary"] = _json(chain.summary)
-            prof = _read_profiles(chain.out / "profiles.h5")
-            g["y"] = prof.y
-            for k in ("nu", "u", "T", "sigma_xy", "sigma_yy"):
-                try:
-                    g[k] = getattr(prof, k)
-                    g[k + "_se"] = prof.se(k)
-                except Exception:  # noqa: BLE001 - a run without contacts has no stresses
-                    continue
-            g = h5.create_group("comparison")
-            g.attrs["rows"] = _json(comp["rows"])
-            g.attrs["mapping"] = _json(comp.get("mapping", {}))
-            g.attrs["ok"] = bool(comp.get("ok"))
-            for k, v in (comp.get("figure_profiles") or {}).items():
-                g[k] = np.asarray([np.nan if x is None else x for x in v], dtype=float)
-    return path
-
-
-def _fmt(x, spec=".4g"):
-    x = finite_float(x)
-    return "-" if x is None else format(x, spec)
-
-
 def _model_lines(chain) -> list:
     m = chain.model
     if m is None:
@@ -598,61 +449,45 @@ def _model_lines(chain) -> list:
             + f"; f2 scale {m.f2_scale:.4g}; DEM run `{chain.run_dir}`"]
 
 
-def render_report(chain) -> str:
-    from .compare import TOLERANCES, markdown_table
-    from .walls import markdown as walls_markdown
+def _versions(summary: dict) -> dict:
+    from theory.provenance import versions
 
-    s, summ, comp = chain.scene, chain.summary, chain.comparison
-    theory = json.loads((chain.out / "theory.json").read_text())["summary"]
+    v = versions()
+    lmp = ((summary or {}).get("versions") or {}).get("lammps")
+    if lmp:
+        v["lammps (run)"] = lmp
+    return v
 
-    table = markdown_table([stored_comparison(s, comp)])
 
-    lines = [f"# Validation: {s.name or s.case} ({s.short_hash})", ""]
-    verdict = "all verdicts pass" if comp.get("ok") else "some verdicts fail or are n/a"
-    lines += [f"**{verdict}**; DEM in the regime of the theory: "
-              f"{'yes' if summ['regime'].get('in_theory_regime') else 'NO'}.", ""]
-    lines += ["## What was run", "",
-              f"- scene: `{s.name}`, hash `{s.hash}`",
-              f"- case {s.case}, U = {s.U:g} (p/rho)^1/2, H = {_fmt(s.H)}, psi = {_fmt(s.psi)}, e = {s.e:g}, "
-              f"mu = {_fmt(s.mu)}, epsilon = {s.epsilon:g}, nu_s = {s.nu_s:g}",
-              f"- DEM: wall_area = {s.dem.wall_area:g} d^2, stiffness = {s.dem.stiffness:g} p d, "
-              f"dt = t_c/{s.dem.timestep:g}, target_se = {s.dem.target_se:g}, max_time = {s.dem.max_time:g}, "
-              f"seed = {s.seed}, {summ['n_flow']} flowing and {summ['n_wall']} wall spheres",
-              f"- DEM production {summ['t_production']:.1f} d (rho/p)^1/2 after steady state at t = "
-              f"{summ['t_steady']:.1f}; stop: {summ['stop_reason']}; {summ['steps']} steps; "
-              f"LAMMPS wall time {summ['wall_time_s']:.1f} s",
-              f"- theory: status {theory['status']}, {theory['nodes']} nodes, residual {_fmt(theory.get('residual'), '.1e')}",
-              *_model_lines(chain),
-              "", "Versions:", ""]
-    for k, v in _versions(chain).items():
-        lines.append(f"- {k}: {v}")
-    lines += ["", "## Verdicts", "", table]
-    if "| ≥ " in table:
-        lines += ["≥: a standard error the run could not confirm (summary.json `se_reliable` false: its "
-                  "blocking estimates had not levelled off within the production, or the series holds "
-                  "fewer than 50 independent samples), so a lower bound.", ""]
-    lines += ["Tolerances:", ""]
-    for k, (v, what) in TOLERANCES.items():
-        lines.append(f"- {what}: {v:g}")
-    lines += ["", f"The theory's boundaries sit at the planes tangent to the wall spheres; delta_DEM is the "
-              f"centre-plane gap less one diameter. Fraction of the hold-up outside the theory's gap: "
-              f"{_fmt(comp['dem'].get('holdup_outside'), '.3f')}.", "", "Regime of the DEM run:", ""]
-    for k, v in summ["regime"].items():
-        lines.append(f"- {k}: {v}")
-    lines += [""] + walls_markdown(comp.get("walls"), comp.get("energy"))
-    lines += ["## Figures", "", "![profiles](profiles.png)", "", "![s/p and delta against U](sweep.png)", "",
-              "## Time in each stage", "",
-              "Wall time, and CPU time of the harness and of LAMMPS (all MPI ranks): on an otherwise idle machine "
-              "the wall time of the run stage is about its CPU time divided by the ranks.", "",
-              "| stage | seconds | CPU seconds | when | note |", "|---|---|---|---|---|"]
-    for st in STAGES:
-        m = chain.markers.get(st) or {}
-        if st == "report":
-            lines.append("| report | (this file) | | | |")
-            continue
-        note = str(m.get("note", "")).replace("|", "/")
-        lines.append(f"| {st} | {_fmt(m.get('seconds'), '.1f')} | {_fmt(m.get('cpu_seconds'), '.1f')} | "
-                     f"{m.get('finished', '')} | {note} |")
-    lines += ["", "Files: `theory.json`, `run/` (DEM run folder), `profiles.h5`, `comparison.json`, "
-              "`results.h5` (all results, with the scene, its hash and the versions as attributes).", ""]
-    return "\n".join(lines)
+def write_results_h5(chain) -> Path:
+    from theory.provenance import write_h5_attrs
+
+    from ..store import hdf5_file
+
+    path = chain.out / "results.h5"
+    theory, comp, prof = chain.theory_record(), chain.comparison_value(), chain.dem_profiles()
+    with hdf5_file(path) as h5:
+        write_h5_attrs(h5, {"format": "shearband-validation/1",
+                            "versions": json.dumps(_versions(chain.dem_summary()))}, scene=chain.scene)
+        h5.attrs["stages"] = json.dumps(chain.markers)
+        g = h5.create_group("theory")
+        g.attrs["summary"] = _json(theory["summary"])
+        for k, v in (theory.get("profiles") or {}).items():
+            g[k] = np.asarray(v, dtype=float)
+        g = h5.create_group("dem")
+        g.attrs["summary"] = _json(chain.dem_summary())
+        g["y"] = prof.y
+        for k in ("nu", "u", "T", "sigma_xy", "sigma_yy"):
+            try:
+                g[k] = getattr(prof, k)
+                g[k + "_se"] = prof.se(k)
+            except Exception:  # noqa: BLE001 - a run without contacts has no stresses
+                continue
+        g = h5.create_group("comparison")
+        d = json.loads(_json(comp.to_dict()))
+        g.attrs["rows"] = _json(d["rows"])
+        g.attrs["mapping"] = _json(d.get("mapping", {}))
+        g.attrs["ok"] = bool(comp.ok)
+        for k, v in comp.profiles.items():
+            g[k] = np.asarray(v, dtype=float)
+    return path

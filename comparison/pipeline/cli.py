@@ -1,7 +1,8 @@
-"""``shearband validate``, ``sweep-dem``, ``slurm`` and ``gather`` (registered by theory.cli).
+"""``shearband validate``, ``sweep-dem``, ``slurm`` and ``gather`` (registered by comparison.cli).
 
-Heavy imports happen inside the commands.  Bad input raises a ParameterError, which theory.cli
-turns into a one-line message and exit code 2.
+Heavy imports happen inside the commands.  Bad input raises a ParameterError (exit code 2); a
+failure of the work another ShearbandError (exit code 1), as ``validate`` when the theory does
+not converge.
 """
 
 from __future__ import annotations
@@ -10,9 +11,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from dem.cli import add_launch_arguments
+from theory.cli import EXIT_FAILED, EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 
-EXIT_OK, EXIT_FAILED = 0, 1
+from ..commands import add_reader_argument, show
 
 
 def _add_dem_overrides(p: argparse.ArgumentParser) -> None:
@@ -52,32 +55,22 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
     p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
-    p.add_argument("--np", type=int, default=1,
-                   help="MPI ranks of the DEM run (default 1: on the default scene's 360 spheres one rank finished "
-                        "sooner than two; see docs/validation.md)")
-    p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
-                   "'mpirun -np 8 -hostfile hosts'")
-    p.add_argument("--reader", default="numpy", choices=("numpy", "mdanalysis"),
-                   help="dump parser of the extraction (same frames; numpy is faster; default numpy)")
+    add_launch_arguments(p)
+    add_reader_argument(p)
+    add_model_argument(p, "the theory uses its forms; the report goes to OUT/model-<hash>/ and the DEM run of "
+                       "OUT/run is reused")
     p.add_argument("--force", action="store_true", help="redo every stage except a complete DEM run")
     p.add_argument("--strict", action="store_true", help="exit with 1 when a verdict fails")
-    p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress bar for the DEM run")
-    p.add_argument("--model", metavar="FILE", help="model file of fitted g0/f0 forms (model.toml of shearband "
-                   "calibrate): the theory uses its forms; the report goes to OUT/model-<hash>/ and the DEM run of "
-                   "OUT/run is reused")
-    p.add_argument("--json", action="store_true", help="print one JSON object (stage records, verdicts)")
     _add_dem_overrides(p)
-    p.set_defaults(func=cmd_validate)
+    add_output(p, cmd_validate, json_help="print one JSON object (stage records, verdicts)")
 
     p = subparsers.add_parser("sweep-dem", help="validate a set of scenes, several at a time, and gather them")
     p.add_argument("scenes", nargs="+", metavar="SCENE")
     p.add_argument("--jobs", type=int, help="scenes run at once (default: cores // np)")
-    p.add_argument("--np", type=int, default=1, help="MPI ranks per scene (default 1)")
+    add_launch_arguments(p, launcher=False)
     p.add_argument("--root", default="out/validate", help="parent of the report folders (default out/validate)")
-    p.add_argument("--out", default="out/sweep", help="folder of the gathered table and figure (default out/sweep)")
-    p.add_argument("--json", action="store_true")
     _add_dem_overrides(p)
-    p.set_defaults(func=cmd_sweep_dem)
+    add_output(p, cmd_sweep_dem, out="folder of the gathered table and figure (default out/sweep)", default="out/sweep")
 
     p = subparsers.add_parser("slurm", help="write a SLURM job-array script (one task per scene) and its gather step")
     p.add_argument("scenes", nargs="+", metavar="SCENE")
@@ -97,12 +90,11 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="folder of sweep.md, sweep.json, sweep.png")
     p.add_argument("--allow-missing", dest="allow_missing", action="store_true",
                    help="list unfinished folders in the table instead of stopping (as after a cluster sweep)")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=cmd_gather)
+    add_output(p, cmd_gather)
 
 
 def cmd_validate(args) -> int:
-    from .compare import to_json
+    from ..compare import to_json
     from .validate import validate
 
     _check_np(args.np)
@@ -130,17 +122,12 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep_dem(args) -> int:
-    from .compare import to_json
     from .sweeps import run_sweep
 
     _check_np(args.np)
     scenes = [load_scene(p, _overrides(args)) for p in args.scenes]   # all checked before any work
     res = run_sweep(scenes, root=args.root, out=args.out, jobs=args.jobs, np=args.np)
-    if args.json:
-        print(to_json(res))
-    else:
-        print(res["markdown"])
-        print("wrote " + ", ".join(res["files"]))
+    show(args, res, res["markdown"], res["files"])
     return EXIT_OK if not res["failed"] else EXIT_FAILED
 
 
@@ -157,13 +144,8 @@ def cmd_slurm(args) -> int:
 
 
 def cmd_gather(args) -> int:
-    from .compare import to_json
-    from .sweeps import gather
+    from .gather import gather
 
     res = gather(args.dirs, args.out, allow_missing=args.allow_missing)
-    if args.json:
-        print(to_json(res))
-    else:
-        print(res["markdown"])
-        print("wrote " + ", ".join(res["files"]))
+    show(args, res, res["markdown"], res["files"])
     return EXIT_OK

@@ -44,6 +44,13 @@ def _check_word(name: str, value):
         raise ParameterError(name, value, "must be one word without quotes, spaces or shell characters")
 
 
+def _head(comments, sbatch, partition, account) -> list[str]:
+    """The first lines of a batch script: its comments, its #SBATCH options, strict mode."""
+    L = ["#!/bin/bash", *comments, *[f"#SBATCH {o}" for o in sbatch]]
+    L += [f"#SBATCH --{k}={v}" for k, v in (("partition", partition), ("account", account)) if v]
+    return L + ["set -euo pipefail"]
+
+
 def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00", partition: str | None = None,
                  account: str | None = None, launcher: str = "srun", setup=(), job_name: str = "shearband",
                  simple_shear: bool = False) -> str:
@@ -59,21 +66,12 @@ def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00",
     if not entries:
         raise ParameterError("scenes", None, "give at least one scene")
     q = shlex.quote
-    L = ["#!/bin/bash",
-         "# Written by `shearband slurm`: one array task per scene, each its own MPI run of",
-         "# `shearband validate` (theory, deck, DEM run, extraction, comparison, report).",
-         "# Submit with submit.sh (it also queues gather.sh to run after every task).",
-         f"#SBATCH --job-name={job_name}",
-         f"#SBATCH --array=0-{len(entries) - 1}",
-         f"#SBATCH --ntasks={ntasks}",
-         "#SBATCH --cpus-per-task=1",
-         f"#SBATCH --time={time}",
-         f"#SBATCH --output={root}/logs/%x-%A_%a.out"]
-    if partition:
-        L.append(f"#SBATCH --partition={partition}")
-    if account:
-        L.append(f"#SBATCH --account={account}")
-    L += ["set -euo pipefail", "", f"ROOT={q(root)}", "SCENES=("]
+    L = _head(["# Written by `shearband slurm`: one array task per scene, each its own MPI run of",
+               "# `shearband validate` (theory, deck, DEM run, extraction, comparison, report).",
+               "# Submit with submit.sh (it also queues gather.sh to run after every task)."],
+              [f"--job-name={job_name}", f"--array=0-{len(entries) - 1}", f"--ntasks={ntasks}", "--cpus-per-task=1",
+               f"--time={time}", f"--output={root}/logs/%x-%A_%a.out"], partition, account)
+    L += ["", f"ROOT={q(root)}", "SCENES=("]
     L += [f"  {q(s)}" for s, _ in entries]
     L += [")", "REPORTS=("]
     L += [f"  {q(r)}" for _, r in entries]
@@ -100,15 +98,10 @@ def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00",
 def render_gather(reports, root: str, *, time: str = "00:30:00", partition: str | None = None,
                   account: str | None = None, setup=(), job_name: str = "shearband-gather") -> str:
     q = shlex.quote
-    L = ["#!/bin/bash",
-         "# Written by `shearband slurm`: gathers the array's report folders into one table and figure.",
-         f"#SBATCH --job-name={job_name}", "#SBATCH --ntasks=1", f"#SBATCH --time={time}",
-         f"#SBATCH --output={root}/logs/%x-%j.out"]
-    if partition:
-        L.append(f"#SBATCH --partition={partition}")
-    if account:
-        L.append(f"#SBATCH --account={account}")
-    L += ["set -euo pipefail", f"cd {q(root)}"] + list(setup)
+    L = _head(["# Written by `shearband slurm`: gathers the array's report folders into one table and figure."],
+              [f"--job-name={job_name}", "--ntasks=1", f"--time={time}", f"--output={root}/logs/%x-%j.out"],
+              partition, account)
+    L += [f"cd {q(root)}"] + list(setup)
     L += ["shearband gather --allow-missing --out gathered \\"]
     L += [f"  {q(r)} \\" for r in reports[:-1]] + [f"  {q(reports[-1])}"]
     return "\n".join(L) + "\n"

@@ -1,4 +1,4 @@
-"""Tiny LAMMPS-format dumps written from arrays: for tests, benchmarks and bug reports.
+"""Tiny LAMMPS-format dumps written from arrays: for the tests and benchmarks/bench_extract.py.
 
 The files look like LAMMPS's own (``ITEM:`` headers, ``%20.15g`` numbers), so they go through
 exactly the reading path of real dumps.

@@ -95,7 +95,7 @@ def _write(rows, out, failed=(), missing=()) -> dict:
 
 def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
-    from .sweeps import plan_jobs
+    from .jobs import plan_jobs
 
     scenes = list(scenes)
     if any(s.case != "SS" for s in scenes):

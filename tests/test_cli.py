@@ -1,0 +1,125 @@
+"""The ``shearband`` command: one parser registered from each package, one default per flag,
+exit codes by kind of failure, and the shape of the code (no import circle, no importlib, no
+module over 600 lines)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import theory
+from comparison.cli import build_parser, error_line, main
+from theory.errors import FileWriteError, ParameterError, SolverError, WorkError
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import architecture  # noqa: E402
+
+
+def _subparser(parser, *names):
+    for name in names:
+        action = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+        parser = action.choices[name]
+    return parser
+
+
+def _default(parser, dest):
+    return next(a.default for a in parser._actions if a.dest == dest)
+
+
+def test_every_package_registers_its_subcommands():
+    parser = build_parser()
+    action = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    assert {"solve", "sweep", "simple-shear", "transition", "paper", "dem", "extract", "compare", "calibrate",
+            "bands", "validate", "sweep-dem", "slurm", "gather"} <= set(action.choices)
+
+
+def test_the_same_flag_has_the_same_default_everywhere():
+    parser = build_parser()
+    nps = {name: _default(_subparser(parser, *name.split()), "np") for name in ("dem run", "validate", "sweep-dem")}
+    assert set(nps.values()) == {1}, nps
+    readers = {name: _default(_subparser(parser, name), "reader") for name in ("extract", "validate")}
+    assert set(readers.values()) == {"numpy"}, readers
+
+
+def test_exit_codes_by_kind_of_failure():
+    assert error_line(ParameterError("--np", 0, "must be >= 1"))[1] == 2
+    assert error_line(SolverError("max_iterations", "Newton did not converge"))[1] == 1
+    assert error_line(FileWriteError("out/x.h5", "No space left on device", 28))[1] == 1
+    msg, code = error_line(PermissionError(13, "Permission denied", "out/x.h5"))
+    assert code == 1 and msg == "out/x.h5: Permission denied"
+
+
+class _NotConverged:
+    converged = False
+    status = "max_iterations"
+    message = "Newton did not converge in 50 iterations"
+
+    def summary(self):
+        return {"case": "BB", "U": 1.0, "status": self.status, "message": self.message}
+
+
+def test_validate_exits_1_when_the_theory_does_not_converge(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(theory, "solve", lambda case, U, **kw: _NotConverged(), raising=False)
+    rc = main(["validate", str(ROOT / "inputs" / "validate-bb-small.toml"), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip().splitlines()      # the progress lines, then the error
+    assert rc == 1
+    errors = [ln for ln in err if "error" in ln]
+    assert len(errors) == 1 and errors[0] == err[-1] and err[-1].startswith("shearband validate: error: ")
+    assert "did not converge" in err[-1] and "no DEM run started" in err[-1]
+    assert not (tmp_path / "r" / "run").exists()
+
+
+class _TwoLines(WorkError):
+    def __str__(self):
+        return "LAMMPS failed: ERROR: Lost atoms: original 360 current 359\n--- log tail ---\nrun 1000"
+
+
+def test_a_multi_line_error_shows_its_first_line(monkeypatch, capsys):
+    def fail(args):
+        raise _TwoLines()
+
+    monkeypatch.setattr("theory.cli._cmd_solve", fail)
+    rc = main(["solve", "--case", "BB", "--U", "1"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and len(err.splitlines()) == 1 and "Lost atoms" in err
+
+
+def test_no_import_circle_no_importlib():
+    assert architecture.circles(architecture.import_graph()) == []
+    assert architecture.importlib_uses() == []
+
+
+def test_the_circle_finder_finds_a_circle(tmp_path):
+    for pkg in architecture.PACKAGES:
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "comparison" / "a.py").write_text("def f():\n    from .b import g\n")
+    (tmp_path / "comparison" / "b.py").write_text("from comparison.a import f\n")
+    (tmp_path / "dem" / "c.py").write_text("import importlib\nfrom theory import x\n")
+    assert architecture.circles(architecture.import_graph(tmp_path)) == [["comparison.a", "comparison.b"]]
+    assert architecture.importlib_uses(tmp_path) == [str(Path("dem") / "c.py") + ":1"]
+
+
+def test_the_readme_module_map_names_every_module():
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    block = text.split("Module map", 1)[1].split("```", 2)[1]
+    sections, current = {}, None
+    for line in block.splitlines():
+        head = re.match(r"^(\w+/| {2}\w+/)", line)
+        if head:
+            name = head.group(1).strip()
+            current = name if not line.startswith("  ") else f"comparison/{name}"
+        if current:
+            sections[current] = sections.get(current, "") + line + "\n"
+    missing = []
+    for name, path in architecture.modules().items():
+        parts = name.split(".")
+        if path.name == "__init__.py":
+            continue
+        folder = "/".join(parts[:-1]) + "/"
+        if not re.search(rf"\b{parts[-1]}\b", sections.get(folder, "")):
+            missing.append(name)
+    assert missing == [], f"README's module map lacks {missing}"
