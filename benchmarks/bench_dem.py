@@ -53,7 +53,7 @@ from theory.scene import Scene  # noqa: E402
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
 #: The shearband command of this checkout and environment.
-SHEARBAND = [sys.executable, "-m", "theory.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli"]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
 
 

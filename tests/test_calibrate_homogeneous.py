@@ -23,7 +23,7 @@ TRUE_G0, TRUE_F0 = G0Paper(0.600), F0Paper(coeff=2.4)
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 def _fit(folders, **kw):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from theory.cli import main
+from comparison.cli import main
 from theory.errors import FileWriteError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,7 +19,7 @@ SCENE = ["--case", "BB", "--U", "1", "--H", "5", "--wall-area", "25"]
 
 
 def _cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "theory.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def _one_line(r, code: int) -> str:

@@ -67,7 +67,7 @@ def test_shipped_ss_scenes_cover_the_sets():
     ["--case", "SS", "--I", "0.1", "--wall-area", "30"],
 ])
 def test_cli_bad_ss_input_exits_2_with_one_line(args, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "theory.cli", "dem", "run", *args, "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "run", *args, "--out", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
