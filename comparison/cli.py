@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * args.verbose, format="%(levelname)s %(name)s: %(message)s")
-    command = args.command + (f" {args.dem_command}" if getattr(args, "dem_command", None) else "")
+    command = args.command
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into head and the like
