@@ -120,7 +120,9 @@ def plan(scene: Scene) -> Plan:
         while len(_PLANS) >= PLANS_KEPT:
             _PLANS.pop(next(iter(_PLANS)))
         _PLANS[scene.hash] = p
-    return p
+    # the hash leaves out what does not change the run (the name, the description), which the
+    # deck's comments show: the plan is of this very scene
+    return p if p.scene == scene else dataclasses.replace(p, scene=scene)
 
 
 def plan_in(scene: Scene, folder) -> Plan:

@@ -174,3 +174,14 @@ def test_a_written_deck_is_run_with_its_own_walls(tmp_path, monkeypatch):
     (deck.parent / "walls.data").write_text("\n".join(data[:-1]) + "\n")
     with pytest.raises(pytest.fail.Exception, match="built again"):
         D.plan_in(scene, deck.parent)
+
+
+def test_a_kept_plan_is_of_the_very_scene():
+    """Plans are kept by scene hash, which leaves out the name: a scene of the same hash and
+    another name gets its own name in the deck's comments, and the same walls."""
+    a = Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0}, name="first-name")
+    b = Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0}, name="second-name")
+    assert a.hash == b.hash
+    pa, pb = plan(a), plan(b)
+    assert pb.scene == b and "second-name" in render_deck(pb) and "first-name" not in render_deck(pb)
+    assert pb.bottom is pa.bottom and pb.top is pa.top

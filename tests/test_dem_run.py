@@ -211,13 +211,14 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
         else:
             pytest.fail("the run never reached production")
         state = json.loads((folder / "state.json").read_text())
-        t_kill = time.monotonic()
     finally:
         # kill the harness and every LAMMPS process it started (the MPI launcher puts the ranks
         # in sessions of their own, so they are named one by one)
         pids = [proc.pid] + descendants(proc.pid)
         kill_processes(pids, signal.SIGKILL)
         proc.wait()
+    t_kill = time.monotonic()
+    killed = json.loads((folder / "state.json").read_text())["wall_time_s"]  # as the resumed run reads it
     time.sleep(0.5)
     assert not _alive(pids) and not _alive(state["lammps_pids"])
     assert not RunFolder(folder).complete
@@ -227,7 +228,6 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     assert s["resumed"] == 1 and RunFolder(folder).complete
     # wall_time_s counts the killed part: state.json carries the time spent at every segment
     # boundary, and the resumed run adds its own
-    killed = state["wall_time_s"]
     assert 0.0 < killed <= t_kill - t_launch
     assert killed < s["wall_time_s"] <= killed + t_resume
     # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced
