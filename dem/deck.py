@@ -468,19 +468,25 @@ def render_deck(p: Plan) -> str:
         f"gives up after {CONTROL_TRIES} checks")
     add(f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
         " without the harness).")
-    add("label           control_wait")
-    add("variable        control_tries equal 0")
-    add("label           control_poll")
-    add("include         control.in")
-    add('if "${control_step} >= $(step)" then "jump SELF ${control_return}"')
-    add("variable        control_tries equal ${control_tries}+1")
-    add(f'if "${{control_tries}} > {CONTROL_TRIES}" then &')
-    add('                "print \'ERROR: no control.in from the harness for step $(step)\'" "quit 3"')
-    add(f'if "${{control_tries}} <= {CONTROL_SHORT_TRIES}" then "shell sleep {CONTROL_SLEEP_SHORT:g}" '
-        f'else "shell sleep {CONTROL_SLEEP_LONG:g}"')
-    add("jump            SELF control_poll")
-    add("label           end_of_deck")
+    L += handshake_lines()
     return "\n".join(L) + "\n"
+
+
+def handshake_lines() -> list[str]:
+    """The wait loop at a segment boundary (the harness's handshake), ending the deck; shared
+    by the BB and SS decks."""
+    return ["label           control_wait",
+            "variable        control_tries equal 0",
+            "label           control_poll",
+            "include         control.in",
+            'if "${control_step} >= $(step)" then "jump SELF ${control_return}"',
+            "variable        control_tries equal ${control_tries}+1",
+            f'if "${{control_tries}} > {CONTROL_TRIES}" then &',
+            '                "print \'ERROR: no control.in from the harness for step $(step)\'" "quit 3"',
+            f'if "${{control_tries}} <= {CONTROL_SHORT_TRIES}" then "shell sleep {CONTROL_SLEEP_SHORT:g}" '
+            f'else "shell sleep {CONTROL_SLEEP_LONG:g}"',
+            "jump            SELF control_poll",
+            "label           end_of_deck"]
 
 
 def run_folder_name(scene: Scene) -> str:

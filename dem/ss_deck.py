@@ -33,7 +33,7 @@ from theory.errors import ParameterError
 from theory.scene import Scene, SSDemSettings
 
 from . import contact
-from .deck import CONTROL_SHORT_TRIES, CONTROL_SLEEP_LONG, CONTROL_SLEEP_SHORT, CONTROL_TRIES, _banner, _g
+from .deck import _banner, _g, handshake_lines
 
 #: Volume fraction of the random insertion, and of the compaction at rest that follows it
 #: (frictional spheres, frictionless ones): below every steady state of the set but close to
@@ -346,18 +346,7 @@ def render_deck(p: SSPlan) -> str:
 
     L += _banner("handshake with the harness (control = 1 only; reached by jump from the loops)")
     add("# as in the BB deck: wait until control.in carries this segment's step")
-    add("label           control_wait")
-    add("variable        control_tries equal 0")
-    add("label           control_poll")
-    add("include         control.in")
-    add('if "${control_step} >= $(step)" then "jump SELF ${control_return}"')
-    add("variable        control_tries equal ${control_tries}+1")
-    add(f'if "${{control_tries}} > {CONTROL_TRIES}" then &')
-    add('                "print \'ERROR: no control.in from the harness for step $(step)\'" "quit 3"')
-    add(f'if "${{control_tries}} <= {CONTROL_SHORT_TRIES}" then "shell sleep {CONTROL_SLEEP_SHORT:g}" '
-        f'else "shell sleep {CONTROL_SLEEP_LONG:g}"')
-    add("jump            SELF control_poll")
-    add("label           end_of_deck")
+    L += handshake_lines()
     return "\n".join(L) + "\n"
 
 

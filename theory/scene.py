@@ -450,27 +450,20 @@ def _toml_value(value) -> str:
     return str(value)
 
 
-def _dem_from_mapping(data: Mapping, where: str) -> DemSettings:
-    names = {f.name for f in dataclasses.fields(DemSettings)}
+def _dem_from_mapping(data: Mapping, where: str, cls=DemSettings, what: str = "DEM setting"):
+    """A validated ``[dem]`` table of class ``cls`` (DemSettings, or SSDemSettings for SS)."""
+    names = {f.name for f in dataclasses.fields(cls)}
     w = f"{where}[dem]" if where else "[dem]"
     for key in data:
         if key not in names:
-            raise ParameterError(key, data[key], f"unknown DEM setting; allowed: {', '.join(sorted(names))}", w)
+            raise ParameterError(key, data[key], f"unknown {what}; allowed: {', '.join(sorted(names))}", w)
     values = dict(data)
-    for key in ("wall_area", "stiffness", "timestep", "target_se", "max_time", "mu_wall", "wall_length"):
+    floats = {f.name for f in dataclasses.fields(cls) if "float" in str(f.type)}
+    for key in floats:
         if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
             values[key] = float(values[key])
-    return DemSettings(**values).validate(where)
+    return cls(**values).validate(where)
 
 
 def _ss_dem_from_mapping(data: Mapping, where: str) -> SSDemSettings:
-    names = {f.name for f in dataclasses.fields(SSDemSettings)}
-    w = f"{where}[dem]" if where else "[dem]"
-    for key in data:
-        if key not in names:
-            raise ParameterError(key, data[key], f"unknown DEM setting of case SS; allowed: {', '.join(sorted(names))}", w)
-    values = dict(data)
-    for key in ("stiffness", "timestep", "target_se", "max_strain", "max_time"):
-        if key in values and isinstance(values[key], int) and not isinstance(values[key], bool):
-            values[key] = float(values[key])
-    return SSDemSettings(**values).validate(where)
+    return _dem_from_mapping(data, where, SSDemSettings, "DEM setting of case SS")
