@@ -3,7 +3,8 @@
 An SS scene has no theory profile to compare with here (the bulk calibration,
 ``shearband calibrate``, reads the run folders); the sweep runs the DEM of every scene, ``jobs``
 at a time, each into ``ROOT/<name>-<hash>/`` (a finished folder is reused), and gathers one row
-per run: I, s/p, nu, T, P_yy with their standard errors and the regime flags, into
+per run: I, s/p, nu, T, P_yy with their standard errors and the regime flags, beside the
+paper model's s/p and nu at the measured I (``shearband simple-shear --I``), into
 ``sweep.md`` and ``sweep.json`` in ``--out``.
 """
 
@@ -36,7 +37,21 @@ def row(name: str, folder, summary: dict) -> dict:
     for key in COLUMNS:
         r[key] = summary[key]["mean"]
         r[key + "_se"] = summary[key]["se"]
+    r.update(theory_at(summary["scene"], r["inertial_number"]))
     return r
+
+
+def theory_at(scene: dict, I: float) -> dict:
+    """The paper model's homogeneous state at the measured I (``shearband simple-shear --I``)."""
+    from theory.errors import ShearbandError
+    from theory.model import Model
+    from theory.simple_shear import at_inertial
+
+    try:
+        st = at_inertial([I], Model(scene["e"], scene["epsilon"], scene["nu_s"]))
+        return {"theory_stress_ratio": float(st["stress_ratio"][0]), "theory_volume_fraction": float(st["nu"][0])}
+    except (ShearbandError, ValueError):
+        return {"theory_stress_ratio": math.nan, "theory_volume_fraction": math.nan}
 
 
 def _f(x, spec=".4f"):
@@ -44,12 +59,13 @@ def _f(x, spec=".4f"):
 
 
 def render(rows: list[dict]) -> str:
-    head = ("| scene | mu | I | s/p | nu | T/(p/rho) | P_yy/p | strain | stop | homogeneous |\n"
-            "|---|---|---|---|---|---|---|---|---|---|")
+    head = ("| scene | mu | I | s/p | theory s/p | nu | theory nu | T/(p/rho) | P_yy/p | strain | stop | homogeneous |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in sorted(rows, key=lambda r: (r["mu"], r["I_imposed"])):
         lines.append(f"| {r['name']} | {r['mu']:g} | {r['I_imposed']:g} | {_f(r['stress_ratio'])} ± "
-                     f"{_f(r['stress_ratio_se'])} | {_f(r['volume_fraction'])} ± {_f(r['volume_fraction_se'])} | "
+                     f"{_f(r['stress_ratio_se'])} | {_f(r['theory_stress_ratio'])} | {_f(r['volume_fraction'])} ± "
+                     f"{_f(r['volume_fraction_se'])} | {_f(r['theory_volume_fraction'])} | "
                      f"{_f(r['temperature'], '.5f')} ± {_f(r['temperature_se'], '.5f')} | "
                      f"{_f(r['pressure_measured'], '.3f')} ± {_f(r['pressure_measured_se'], '.3f')} | "
                      f"{r['strain_production']:.1f} | {r['stop_reason']} | {'yes' if r['homogeneous'] else 'NO'} |")
