@@ -3,7 +3,8 @@
 The same handshake as BB (:mod:`dem.runner`): at the end of every segment the deck waits for
 ``control.in`` stamped with that segment's step, and the harness decides from the ss.dat and
 diag.dat rows up to that step only, so a run is deterministic whatever the timing.  Shear
-ends when two consecutive windows of WINDOW_STRAIN strain agree in s/p and nu (dem.stats);
+ends when two consecutive windows of WINDOW_STRAIN strain agree in s/p and nu (dem.stats) and
+the mean P_yy over them is p within their error (the height controller has settled);
 production stops when the standard error of s/p is at most target_se of it (after at least
 MIN_PROD_WINDOWS windows and MIN_PROD_ROWS rows), or at max_strain / max_time.  A folder with
 restart files is resumed from its last complete one; summary.json is written last.
@@ -102,11 +103,13 @@ def _decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: f
            "sp": math.nan, "se": math.nan, "scan_from": scan_from}
     if phase == "shear" and not steady and "shear" in first and len(t):
         sp = -ss["Pxy"][m] / ss["Pyy"][m]
-        nm = nu[m]
+        nm, pyy = nu[m], ss["Pyy"][m]
         ok = np.isfinite(nm)
         start, out["scan_from"] = stats.steady_scan(t[ok], [sp[ok], nm[ok]], win, first["shear"][1], scan_from)
-        if start is not None:
+        if start is not None and _pressure_settled(t, pyy, start, win):
             out["steady"], out["t_steady_window"] = 1, start
+        elif start is not None:  # the windows agree but the box still moves: look further on
+            out["scan_from"] = start + win / 2
     if phase == "prod" and "prod" in first and len(t):
         t0 = first["prod"][1]
         mp = t > t0 + 1e-9
@@ -117,6 +120,16 @@ def _decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: f
                 and math.isfinite(est["se"]) and est["se"] <= p.dem.target_se * abs(est["mean"])):
             out["stop"] = 1
     return out
+
+
+def _pressure_settled(t, pyy, start: float, win: float) -> bool:
+    """Whether the mean P_yy over the two windows from `start` is p = 1 within STEADY_SIGMAS
+    standard errors: the integral controller has done its work (while the box still compacts
+    or dilates, <P_yy> stays off p by the drift of ln L_y over GAIN strains, and s/p and nu may
+    agree between two windows within their noise all the same)."""
+    m = (t > start) & (t <= start + 2 * win)
+    est = stats.estimate(pyy[m])
+    return bool(math.isfinite(est.se) and abs(est.mean - 1.0) <= stats.STEADY_SIGMAS * est.se)
 
 
 def _reset(folder: Path) -> None:

@@ -268,3 +268,14 @@ def test_slurm_array_of_ss_scenes_runs_the_dem(tmp_path):
     assert len(files) == 5
     with pytest.raises(ParameterError):
         write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "sweep-bb-h10-u1.toml"], tmp_path / "x")
+
+
+def test_shear_ends_only_when_the_controller_has_settled():
+    """Two windows of 0.5 strain agree in s/p and nu, but P_yy is still 5 % below p (the box
+    compacting): not steady; at p it is."""
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 20, 2001)
+    win = 5.0
+    noise = 0.02 * rng.normal(size=len(t))
+    assert not ss_run._pressure_settled(t, 0.95 + noise, 5.0, win)
+    assert ss_run._pressure_settled(t, 1.0 + noise, 5.0, win)
