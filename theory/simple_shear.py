@@ -68,6 +68,9 @@ def at_inertial(I, model: Model | None = None, **material) -> dict:
         ok = np.isfinite(g)
         idx = np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(g[:-1]) != np.sign(g[1:])))
         if idx.size == 0:
+            if not np.any(np.isfinite(lI)):
+                raise SolverError("no_solution", "the forms of this model are not positive anywhere in "
+                                  f"({GAP_MAX_NU:g}, nu_s): no homogeneous shear")
             lo, hi = np.nanmin(lI), np.nanmax(lI)
             raise SolverError("no_solution", f"I = {I[k]:g} outside the range of homogeneous shear of this model "
                               f"({math.exp(lo):.3g} .. {math.exp(hi):.3g} for nu in ({GAP_MAX_NU:g}, nu_s))")
