@@ -283,11 +283,7 @@ def cmd_decompose(args) -> int:
     folders = [RunFolder.open(r) for r in args.runs]    # refuse unfinished runs before any work
     model, model_name = None, ""
     if args.model:
-        try:
-            from theory.modelfile import load
-        except ImportError:   # model files come with the bulk calibration (theory.modelfile)
-            raise ParameterError("--model", args.model, "this version reads no model files (theory.modelfile "
-                                 "is missing); run without --model") from None
+        from theory.modelfile import load
 
         spec = load(args.model)
         for rf in folders:

@@ -63,3 +63,25 @@ def test_a_run_without_measured_walls_is_one_line_exit_2(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "walls" in err[0]
+
+
+def test_a_model_file_of_the_papers_own_forms_gives_the_papers_solutions(monkeypatch, tmp_path):
+    # (b) and (d) come from the model file; with the paper's own forms they are (a) and (c)
+    from theory.model import F0Paper, G0Paper
+    from theory.modelfile import dumps, load, mapping
+
+    rf = RunFolder.open(RUN)
+    s = rf.scene
+    f = tmp_path / "model.toml"
+    f.write_text(dumps(mapping(s.e, s.epsilon, G0Paper(s.nu_s), F0Paper())))
+    spec = load(f)
+    walls = ((0.05, 0.06), (0.01, -0.002))
+    monkeypatch.setattr(D, "measured_walls", lambda comparison, slip="contact": walls)
+    d = D.decompose_run(rf, spec.model(), profiles=extract_run(rf, bin_width=0.25), model_name=str(f))
+    v = d["variants"]
+    assert all(v[n]["available"] for n in D.VARIANTS)
+    assert v["calibrated"]["s/p"] == pytest.approx(v["paper"]["s/p"], rel=1e-8)
+    assert v["calibrated + DEM walls"]["s/p"] == pytest.approx(v["paper + DEM walls"]["s/p"], rel=1e-8)
+    # the imposed slips are the solution's slips
+    assert v["paper + DEM walls"]["slip"] == pytest.approx(list(walls[0]), rel=1e-10)
+    assert set(d["split"]) == {"paper", "calibrated"}
