@@ -112,7 +112,10 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
     summary = run(scene, tmp_path / "runs", np=1, progress=False)
     folder = tmp_path / "runs" / next(p.name for p in (tmp_path / "runs").iterdir())
     psis = summary["walls"]["psi_by_convention"]["bottom"]
-    assert set(psis) >= {"density", "spacing", "resting"} and psis["density"] == pytest.approx(math.pi / 4, abs=0.02)
+    # by density: sin psi = 1/(2 (N/A)^(1/2)) of the spheres built (12 on 25 d^2: 46.2 degrees)
+    n_over_a = summary["n_wall_bottom"] / (summary["Lx"] * summary["Lz"])
+    assert set(psis) >= {"density", "spacing", "resting"}
+    assert psis["density"] == pytest.approx(math.asin(0.5 / math.sqrt(n_over_a)), rel=1e-12)
     c = compare_run(folder, reader="numpy")
     e = c.energy
     assert e["frames"] >= 50
