@@ -244,11 +244,11 @@ def eqs_11_12(model, nu: float, T: float, s: float, psi: float) -> dict:
 
     At fixed nu and s the model's slip scales as T^(1/2) and its wall dissipation as T^(3/2);
     with r = T / T_model(nu) the values are ``u_B r^(1/2)`` and ``s u_B r^(1/2) - D_B r^(3/2)``.
+    NaN where the DEM's nu is at or above the model's nu_s (no state of the model there).
     """
-    if not (nu > 0 and s > 0 and T > 0):
+    if not (0 < nu < model.nu_s and s > 0 and T > 0):   # outside the model (a crystallised layer)
         return {"slip": math.nan, "energy_flux": math.nan, "dissipation": math.nan,
                 "slip_at_nu": math.nan, "energy_flux_at_nu": math.nan}
-    nu = min(nu, model.nu_s * (1 - 1e-6))
     (q, _, _), (uB, _, _) = model.bumpy_flux(nu, s, psi)
     D = s * uB - q
     r = T / float(model.temperature(nu))

@@ -79,6 +79,8 @@ def test_eqs_11_12_at_the_models_own_temperature_are_the_model():
     at = W.eqs_11_12(m, nu, float(m.temperature(nu)), s, psi)
     assert at["slip"] == pytest.approx(u, rel=1e-12) and at["energy_flux"] == pytest.approx(q, rel=1e-12)
     # four times the temperature: slip doubles, wall dissipation grows eightfold
+    # a first layer denser than nu_s (crystallised) has no state of the model
+    assert math.isnan(W.eqs_11_12(m, 0.60, 0.01, s, psi)["energy_flux"])
     hot = W.eqs_11_12(m, nu, 4 * float(m.temperature(nu)), s, psi)
     assert hot["slip"] == pytest.approx(2 * u, rel=1e-12)
     assert hot["dissipation"] == pytest.approx(8 * (s * u - q), rel=1e-12)
