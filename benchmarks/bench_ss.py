@@ -89,7 +89,7 @@ def report(dirs) -> None:
 
 
 def run_set(args) -> None:
-    from comparison.sweeps import run_sweep
+    from comparison.pipeline.sweeps import run_sweep
     from theory.scene import Scene
 
     scenes = [Scene.load(f) for f in sorted((ROOT / "inputs").glob("ss-mu05-i*.toml"))]

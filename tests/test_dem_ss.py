@@ -259,7 +259,7 @@ def test_ss_resumes_from_its_last_restart(tiny_ss, tmp_path):
 
 
 def test_slurm_array_of_ss_scenes_runs_the_dem(tmp_path):
-    from comparison.cluster import write_slurm
+    from comparison.pipeline.cluster import write_slurm
 
     files = write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "ss-mu0-i0.1.toml"], tmp_path)
     array = (tmp_path / "array.sh").read_text()
