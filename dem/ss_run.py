@@ -20,6 +20,7 @@ import logging
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -37,6 +38,7 @@ from .errors import LammpsError, RunFolderError
 from .control import phase_at as _phase_at
 from .control import write_control as _write_control
 from .process import ScreenReader as _Output
+from .process import on_sigterm as _on_sigterm
 from .process import alive as _alive
 from .process import descendants, find_executable, lammps_version, launch_command
 from .process import log_has_done as _log_has_done
@@ -204,6 +206,7 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
     tail = _Tail(folder / "ss.dat", deckmod.SS_COLUMNS)
     n_rows, scan_from, t_pids = 0, None, time.monotonic()
     last = {"sp": math.nan, "se": math.nan}
+    old_term = _on_sigterm()  # SIGTERM ends the harness as Ctrl-C does: LAMMPS stopped, the state kept
     try:
         while True:
             a = tail.update()
@@ -254,6 +257,8 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
         out.close()
         if bar is not None:
             bar.close()
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     state.pop("lammps_pids", None)
     state["wall_time_s"] += time.monotonic() - t_start
     state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
