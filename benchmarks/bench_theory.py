@@ -36,21 +36,14 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.timing import best_cpu_time  # noqa: E402
 from theory import reference, solve, sweep  # noqa: E402
 from theory.model import Model  # noqa: E402
 from theory.paper import CURVES  # noqa: E402
 
 U_SET = np.linspace(0.1, 3.0, 30)
-
-
-def timed(fn, repeat=3):
-    """Best CPU time of this process (time.process_time, robust on a loaded machine) of repeat calls."""
-    best = math.inf
-    for _ in range(repeat):
-        t = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - t)
-    return best, out
 
 
 def references():
@@ -76,8 +69,8 @@ def rel_err(sols, refs):
 def work_precision(refs, tols, batch=True):
     rows = []
     for tol in tols:
-        t, out = timed(lambda: {lab: sweep(case, U_SET, tol=tol, batch=batch, **kw) for lab, (case, kw) in CURVES.items()},
-                       repeat=5)
+        t, out = best_cpu_time(lambda: {lab: sweep(case, U_SET, tol=tol, batch=batch, **kw)
+                                        for lab, (case, kw) in CURVES.items()}, 5)
         err = [rel_err(out[lab], refs[lab]) for lab in CURVES]
         n = sum(len(v) for v in out.values())
         nodes = np.mean([s.nodes for v in out.values() for s in v if s.converged])
@@ -92,7 +85,7 @@ def single_points(tols):
     for case, U, kw in (("EE", 1.0, {}), ("BE", 1.0, {}), ("BB", 1.0, {}), ("BB", 9.5, {})):
         ref = solve(case, U, tol=1e-13, **kw)
         for tol in tols:
-            t, s = timed(lambda: solve(case, U, tol=tol, **kw))
+            t, s = best_cpu_time(lambda: solve(case, U, tol=tol, **kw), 3)
             rows.append({"case": case, "U": U, "tol": tol, "time_ms": 1e3 * t, "nodes": s.nodes,
                          "err_stress_ratio": abs(s.stress_ratio / ref.stress_ratio - 1),
                          "err_thickness": abs(s.thickness / ref.thickness - 1)})

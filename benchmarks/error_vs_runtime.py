@@ -44,6 +44,8 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+from benchmarks.timing import best_cpu_time  # noqa: E402
+
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
 POINTS = (("EE", 1.0, {}), ("BE", 1.0, {}), ("BB", 1.0, {"H": 10.0}), ("BB", 30.0, {"H": 10.0}))
@@ -62,14 +64,6 @@ QUICK = {"A_LONG": 16.0, "T_LONG": 60.0, "T_SIZE": 20.0, "AREAS": (9.0, 16.0), "
 
 
 # ---------------------------------------------------------------------- theory
-def _timed(fn, repeat=5):
-    """Best CPU time of this process (time.process_time: robust on a loaded machine) of repeat calls."""
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - t)
-    return best, out
 
 
 def _nu_on(sol, xi):
@@ -126,7 +120,7 @@ def theory_part(out: Path) -> dict:
                         fn = (lambda v=v: solve(case, U, tol=v, **kw))
                     else:  # Newton on N + 1 nodes from the cold start, no refinement and no fallback
                         fn = (lambda v=v: solver.solve_problem(ref._problem, tol=1e-13, nodes=v, max_nodes=v))
-                    t, sol = _timed(fn)
+                    t, sol = best_cpu_time(fn, 5)
                     if not np.isfinite(sol.stress_ratio) or not sol.nu.size:
                         rows.append({"series": series, "value": v, "status": sol.status, "seconds": t})
                         continue
@@ -293,6 +287,16 @@ def _against(s: dict, ref: dict):
     return sp, se, sp - r["mean"], _within(sp, se, r["mean"], r["se"])
 
 
+def _series(summaries: dict, prefix: str, values):
+    """The runs of one series found in ``summaries`` (keys ``prefix`` + value), each as ``(value,
+    summary, _against(summary, last))``, and ``last``, the series' last run (None if none ran)."""
+    found = [(v, summaries[f"{prefix}{v:g}"]) for v in values if f"{prefix}{v:g}" in summaries]
+    if not found:
+        return [], None
+    last = found[-1][1]
+    return [(v, s, _against(s, last)) for v, s in found], last
+
+
 def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     """s/p, the gap and the profiles from the first T of production of one run."""
     from comparison.extract import extract_run
@@ -382,16 +386,13 @@ def dem_part(out: Path, quick: bool) -> dict:
                   f"{r['d_sp']:+8.4f} {r['gap']:7.3f} {r['gap_se']:6.3f} {r['d_gap']:+7.3f} {r['d_nu']:7.4f} "
                   f"{r['se_nu']:7.4f} {r['d_u']:7.4f} {r['se_u']:7.4f}")
     # system size
-    areas = [a for a in g["AREAS"] if f"area{a:g}" in summaries]
-    if areas:
-        big = summaries[f"area{areas[-1]:g}"]
+    series, _ = _series(summaries, "area", g["AREAS"])
+    if series:
         rows = []
         print("\n-- DEM against system size (distance to the largest) --")
         print(f"{'area':>6} {'n':>5} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} "
               f"{'gap/H':>7} {'wall s per t':>12}")
-        for a in areas:
-            s = summaries[f"area{a:g}"]
-            sp, se, d, ok = _against(s, big)
+        for a, s, (sp, se, d, ok) in series:
             t_total = s["t_steady"] + s["t_production"]
             rows.append({"area": a, "n_flow": s["n_flow"], "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d,
                          "within_2se": ok, "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
@@ -400,16 +401,13 @@ def dem_part(out: Path, quick: bool) -> dict:
                   f"{s['gap']['mean']:7.3f} {s['gap']['mean'] / BASE['H']:7.4f} {rows[-1]['wall_per_time']:12.3f}")
         res["size"] = rows
     # stiffness
-    ks = [k for k in g["STIFFNESS"] if f"k{k:g}" in summaries]
-    if ks:
-        stiff = summaries[f"k{ks[-1]:g}"]
+    series, stiff = _series(summaries, "k", g["STIFFNESS"])
+    if series:
         rows = []
         print("\n-- DEM against contact stiffness (distance to the stiffest) --")
         print(f"{'k':>8} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} {'d gap':>7} "
               f"{'max overlap':>11} {'in regime':>9}")
-        for k in ks:
-            s = summaries[f"k{k:g}"]
-            sp, se, d, ok = _against(s, stiff)
+        for k, s, (sp, se, d, ok) in series:
             dg = s["gap"]["mean"] - stiff["gap"]["mean"]
             rows.append({"k": k, "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d, "within_2se": ok,
                          "gap": s["gap"]["mean"], "d_gap": dg, "max_overlap": s["regime"]["max_overlap"],

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import re
 import warnings
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 
 from theory.errors import ParameterError
 from theory.fileio import atomic_write
+from theory.numfmt import finite as finite_float
 from theory.scene import Scene
 
 from .errors import RunFolderError
@@ -42,15 +42,6 @@ DUMPS = ("production.dump", "contacts.dump")
 #: (forces of the flowing spheres on each wall).
 TRACTIONS = {"step": "step", "time": "time", "gap": "gap", "fx_top": "Ftop_x", "fy_top": "Ftop_y",
              "fx_bottom": "Fbot_x", "fy_bottom": "Fbot_y"}
-
-
-def finite_float(x):
-    """x as a finite float, or None (missing, not a number, inf or nan)."""
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
 
 
 # ---------------------------------------------------------------------------- tables

@@ -18,6 +18,15 @@ def _open(path: Path):
     return gzip.open(path, "wt") if path.suffix == ".gz" else path.open("w")
 
 
+def _header(fh, step, item: str, n: int, flags: str, lo, hi, names):
+    """A frame's ``ITEM:`` lines: timestep, the count of ``item`` (ATOMS or ENTRIES), box, column names."""
+    fh.write(f"ITEM: TIMESTEP\n{int(step)}\nITEM: NUMBER OF {item}\n{n}\n")
+    fh.write(f"ITEM: BOX BOUNDS {flags}\n")
+    for c in range(3):
+        fh.write(f"{lo[c]:.16e} {hi[c]:.16e}\n")
+    fh.write(f"ITEM: {item} " + " ".join(names) + "\n")
+
+
 def write_dump(path, frames, *, lo=(0, 0, 0), hi=(6, 10, 6), flags="pp ff pp", columns=DEFAULT_COLUMNS,
                extra=None):
     """Write a ``dump custom`` file.
@@ -52,11 +61,7 @@ def write_dump(path, frames, *, lo=(0, 0, 0), hi=(6, 10, 6), flags="pp ff pp", c
                 cols[f"{k}su"] = cols[f"{k}s"]
             for name, value in (extra or {}).items():
                 cols[name] = np.broadcast_to(np.asarray(value), (n,))
-            fh.write(f"ITEM: TIMESTEP\n{int(fr['step'])}\nITEM: NUMBER OF ATOMS\n{n}\n")
-            fh.write(f"ITEM: BOX BOUNDS {flags}\n")
-            for c in range(3):
-                fh.write(f"{flo[c]:.16e} {fhi[c]:.16e}\n")
-            fh.write("ITEM: ATOMS " + " ".join(columns) + "\n")
+            _header(fh, fr["step"], "ATOMS", n, flags, flo, fhi, columns)
             order = fr.get("order", np.arange(n))
             for i in order:
                 fh.write(" ".join(_fmt(cols[c][i], c) for c in columns) + "\n")
@@ -75,10 +80,6 @@ def write_contacts(path, frames, *, lo=(0, 0, 0), hi=(6, 10, 6), flags="pp ff pp
     with _open(path) as fh:
         for fr in frames:
             rows = np.asarray(fr["rows"], dtype=float).reshape(-1, len(names))
-            fh.write(f"ITEM: TIMESTEP\n{int(fr['step'])}\nITEM: NUMBER OF ENTRIES\n{len(rows)}\n")
-            fh.write(f"ITEM: BOX BOUNDS {flags}\n")
-            for c in range(3):
-                fh.write(f"{lo[c]:.16e} {hi[c]:.16e}\n")
-            fh.write("ITEM: ENTRIES " + " ".join(names) + "\n")
+            _header(fh, fr["step"], "ENTRIES", len(rows), flags, lo, hi, names)
             for r in rows:
                 fh.write(" ".join(f"{int(v)}" if k < 2 else f"{v:.15g}" for k, v in enumerate(r)) + "\n")

@@ -55,12 +55,16 @@ def test_contact_forces_on_the_walls_equal_lammps_wall_forces():
         np.testing.assert_allclose(F[:2], ref, rtol=rtol, atol=rtol * np.abs(ref).max())
 
 
+def _edit_summary(run: Path, **changes):
+    s = json.loads((run / "summary.json").read_text())
+    s.update(changes)
+    (run / "summary.json").write_text(json.dumps(s))
+
+
 def test_unfinished_run_is_refused(tmp_path):
     run = tmp_path / "run"
     shutil.copytree(RUN, run)
-    s = json.loads((run / "summary.json").read_text())
-    s["complete"] = False
-    (run / "summary.json").write_text(json.dumps(s))
+    _edit_summary(run, complete=False)
     with pytest.raises(RunFolderError, match="did not finish"):
         RunFolder.open(run)
     (run / "summary.json").unlink()
@@ -170,9 +174,7 @@ def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
     a, b = read_chunks(RUN / "chunks.dat"), read_chunks(run / "chunks.dat")
     np.testing.assert_array_equal(a["steps"], b["steps"])
     np.testing.assert_array_equal(a["n"], b["n"])
-    s = json.loads((run / "summary.json").read_text())
-    s["scene_hash"] = "0" * 64
-    (run / "summary.json").write_text(json.dumps(s))
+    _edit_summary(run, scene_hash="0" * 64)
     with pytest.raises(RunFolderError, match="scene changed"):
         RunFolder.open(run)
 

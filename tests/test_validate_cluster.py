@@ -76,6 +76,10 @@ def _calls(log: Path) -> list[list[str]]:
     return calls
 
 
+def _bash(script: Path, env: dict, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(script)], capture_output=True, text=True, env=env, cwd=cwd)
+
+
 def test_write_slurm_lays_out_frozen_scenes_and_scripts(sweep_dir):
     out, files, _, _ = sweep_dir
     names = sorted(p.name for p in files)
@@ -91,7 +95,7 @@ def test_write_slurm_lays_out_frozen_scenes_and_scripts(sweep_dir):
 def test_array_task_runs_validate_on_its_own_scene_with_srun(sweep_dir):
     out, _, env, log = sweep_dir
     env = {**env, "SLURM_ARRAY_TASK_ID": "1", "SLURM_NTASKS": "3", "SLURM_ARRAY_JOB_ID": "77"}
-    p = subprocess.run(["bash", str(out / "array.sh")], capture_output=True, text=True, env=env, cwd="/")
+    p = _bash(out / "array.sh", env, cwd="/")
     assert p.returncode == 0, p.stderr
     (call,) = _calls(log)
     scene = Scene.load(ROOT / "inputs" / "sweep-bb-h10-u0.5.toml")
@@ -104,7 +108,7 @@ def test_array_task_with_mpirun_writes_a_host_file_of_one_line_per_rank(tmp_path
     out, _, env, log = sweep_dir
     write_slurm([ROOT / "inputs" / "validate-bb-small.toml"], out, ntasks=3, launcher="mpirun")
     env = {**env, "SLURM_ARRAY_TASK_ID": "0", "SLURM_NTASKS": "3", "SLURM_ARRAY_JOB_ID": "77"}
-    p = subprocess.run(["bash", str(out / "array.sh")], capture_output=True, text=True, env=env, cwd="/")
+    p = _bash(out / "array.sh", env, cwd="/")
     assert p.returncode == 0, p.stderr
     srun, shearband = _calls(log)
     assert srun[0] == "srun" and srun[2:] == ["-n", "3", "hostname"]
@@ -116,14 +120,14 @@ def test_array_task_with_mpirun_writes_a_host_file_of_one_line_per_rank(tmp_path
 def test_array_script_outside_slurm_says_so(sweep_dir):
     out, _, env, log = sweep_dir
     env = {k: v for k, v in env.items() if not k.startswith("SLURM")}
-    p = subprocess.run(["bash", str(out / "array.sh")], capture_output=True, text=True, env=env)
+    p = _bash(out / "array.sh", env)
     assert p.returncode != 0 and "sbatch" in p.stderr
     assert not log.exists()
 
 
 def test_submit_queues_gather_after_the_whole_array(sweep_dir):
     out, _, env, log = sweep_dir
-    p = subprocess.run(["bash", str(out / "submit.sh")], capture_output=True, text=True, env=env)
+    p = _bash(out / "submit.sh", env)
     assert p.returncode == 0, p.stderr
     first, second = _calls(log)
     assert first[2:] == ["--parsable", "array.sh"]
@@ -133,7 +137,7 @@ def test_submit_queues_gather_after_the_whole_array(sweep_dir):
 
 def test_gather_step_names_every_task_folder(sweep_dir):
     out, _, env, log = sweep_dir
-    p = subprocess.run(["bash", str(out / "gather.sh")], capture_output=True, text=True, env=env)
+    p = _bash(out / "gather.sh", env)
     assert p.returncode == 0, p.stderr
     (call,) = _calls(log)
     scenes = [Scene.load(ROOT / "inputs" / n) for n in ("validate-bb-small.toml", "sweep-bb-h10-u0.5.toml")]

@@ -303,14 +303,13 @@ def register(sub) -> None:
     p.add_argument("--tol", type=float, default=1e-10, help="relative tolerance (default 1e-10)")
     add_model_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--wall-slip", dest="wall_slip", type=float, nargs="+", metavar="X",
-                   help="hybrid solve (BE, BB): impose the slip at the bumpy wall(s) in place of Eq. 11: the "
-                        "speed of the flow relative to the wall, >= 0, in (p/rho)^1/2; one value (both walls) "
-                        "or two (bottom top, BB)")
-    p.add_argument("--wall-flux", dest="wall_flux", type=float, nargs="+", metavar="Y",
-                   help="hybrid solve (BE, BB): impose the fluctuation-energy flux INTO the flow through the "
-                        "bumpy wall(s) in place of Eq. 12 (positive: the wall is a source, as Q_B), in "
-                        "p (p/rho)^1/2; one value (both walls) or two (bottom top, BB)")
+    for flag, metavar, what in (
+            ("--wall-slip", "X", "the slip at the bumpy wall(s) in place of Eq. 11: the speed of the flow "
+                                 "relative to the wall, >= 0, in (p/rho)^1/2"),
+            ("--wall-flux", "Y", "the fluctuation-energy flux INTO the flow through the bumpy wall(s) in place "
+                                 "of Eq. 12 (positive: the wall is a source, as Q_B), in p (p/rho)^1/2")):
+        p.add_argument(flag, dest=flag[2:].replace("-", "_"), type=float, nargs="+", metavar=metavar,
+                       help=f"hybrid solve (BE, BB): impose {what}; one value (both walls) or two (bottom top, BB)")
     p.set_defaults(func=_cmd_solve)
 
     p = sub.add_parser("sweep", help="continuation along U (or H, psi, e, epsilon, nu_s)")

@@ -30,7 +30,7 @@ def _plt():
 
 
 def _save(fig, path: Path):
-    save_figure(fig, path, dpi=130, close=False)
+    save_figure(fig, path, dpi=130)
 
 
 STYLES = {"EE": "-", "BE psi=pi/4 mu=0.5": "-", "BE psi=pi/6 mu=0.5": "--", "BE psi=pi/6 mu=0.1": "-.",
@@ -56,7 +56,6 @@ def _two_panel(data: PaperData, labels, title, path, yield_lines):
     a.legend(fontsize=8)
     fig.suptitle(title)
     _save(fig, path)
-    plt.close(fig)
 
 
 def fig5(data: PaperData, path: Path):
@@ -76,7 +75,6 @@ def fig5(data: PaperData, path: Path):
     axes[0].set_ylabel(r"$y/\delta$")
     axes[0].legend(fontsize=8)
     _save(fig, path)
-    plt.close(fig)
 
 
 def fig6(data: PaperData, path: Path):
@@ -101,7 +99,6 @@ def fig6(data: PaperData, path: Path):
     ax.set_title(f"BB -> BE transition, H = {t.H:g}")
     ax.legend(fontsize=7)
     _save(fig, path)
-    plt.close(fig)
 
 
 def fig_rheology(path: Path):
@@ -117,7 +114,6 @@ def fig_rheology(path: Path):
     ax.set_ylabel("s/p (simple shear)")
     ax.legend()
     _save(fig, path)
-    plt.close(fig)
 
 
 def _write_h5(data: PaperData, path: Path):

@@ -81,6 +81,18 @@ def _lu_solve(lu, b):
     return x
 
 
+def _fresh_step(problem: Problem, z: np.ndarray, N: int, sc: np.ndarray):
+    """The residual and Jacobian at ``z``, the Jacobian's LU factors, the Newton step and its
+    largest component over the scales ``sc``: ``(R, Jm, lu, dz, norm)``, with ``lu``, ``dz``
+    and ``norm`` None if the Jacobian is singular."""
+    R, Jm = residual(problem, z, N)
+    lu = _factor(Jm)
+    if lu is None:
+        return R, Jm, None, None, None
+    dz = -_lu_solve(lu, R)
+    return R, Jm, lu, dz, float((np.abs(dz) / sc).max())
+
+
 def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
     """Damped Newton iteration with chord steps near convergence.
 
@@ -103,12 +115,10 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
         sc = _scales(problem, z, N)
         norm = float((np.abs(dz) / sc).max())
         if not fresh and not norm <= CHORD_CONTRACTION * prev:
-            R, Jm = residual(problem, z, N)
-            lu, fresh = _factor(Jm), True
+            R, Jm, lu, dz, norm = _fresh_step(problem, z, N, sc)
+            fresh = True
             if lu is None:
                 return z, "singular", it, None
-            dz = -_lu_solve(lu, R)
-            norm = float((np.abs(dz) / sc).max())
         if not math.isfinite(norm):
             return z, "singular", it, lu
         if norm < FULL_STEP_BELOW and float(z[:N + 1].max()) + 2.0 * norm < problem.model._w_empty:
@@ -137,12 +147,9 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
                 return z, "out_of_domain", it, lu
             continue
         if not fresh:  # a large step: take it with the Jacobian of this point
-            R, Jm = residual(problem, z, N)
-            lu = _factor(Jm)
+            R, Jm, lu, dz, norm = _fresh_step(problem, z, N, sc)
             if lu is None:
                 return z, "singular", it, None
-            dz = -_lu_solve(lu, R)
-            norm = float((np.abs(dz) / sc).max())
             alpha = min(1.0, _max_step(problem, z, dz, N))
         while True:
             if alpha < DAMPING_MIN:

@@ -65,6 +65,33 @@ def Q_B(m: Model, nu, s, psi):
         * (1 - m.epsilon) * D / L * P * np.sqrt(T)  # (12), d/L
 
 
+def _stacked(out, bb: bool, delta, nu):
+    """The right-hand sides ``out`` as solve_bvp takes them, with the hold-up's (BB) appended."""
+    if bb:
+        out.append(delta * 6 / math.pi * nu)
+    return np.vstack(out)
+
+
+def _boundary(m: Model, case: str, U, psi, H, ya, yb, na, nb, s, bed):
+    """The boundary residuals of ``case``, ``na``, ``nb`` the volume fractions at the two ends
+    and ``bed`` the residual of the bed condition (EE, BE)."""
+    if case == "EE":
+        return np.array([ya[1], yb[1] - U, ya[2] - Q_E(m, na, s), yb[2] + Q_E(m, nb, s), bed])
+    if case == "BE":
+        return np.array([ya[1], yb[1] - (U - u_B(m, nb, s, psi)), ya[2] - Q_E(m, na, s),
+                         yb[2] + Q_B(m, nb, s, psi), bed])
+    return np.array([ya[1] - u_B(m, na, s, psi), yb[1] - (U - u_B(m, nb, s, psi)),
+                     ya[2] - Q_B(m, na, s, psi), yb[2] + Q_B(m, nb, s, psi), ya[3], yb[3] - H])
+
+
+def _solve_bvp(fun, bc, guess, tol: float, max_nodes: int):
+    xi, y0, p0 = guess
+    with np.errstate(all="ignore"):
+        res = scipy.integrate.solve_bvp(fun, bc, xi, y0, p=np.asarray(p0, float), tol=tol, max_nodes=max_nodes,
+                                        bc_tol=tol)
+    return res.p[0], res.p[1], res
+
+
 def solve_reference(case: str, U: float, model: Model, psi: float | None = None, H: float | None = None,
                     guess=None, tol: float = 1e-6, max_nodes: int = 100000, n_mesh: int = 41):
     """solve_bvp on xi in [0, 1]; returns (s, delta, result).  ``guess`` = (xi, y, (s, delta))."""
@@ -75,27 +102,14 @@ def solve_reference(case: str, U: float, model: Model, psi: float | None = None,
         s, delta = p
         nu, Q = y[0], y[2]
         dnu, du, dQ = rhs(m, nu, Q, s)
-        out = [delta * dnu, delta * du, delta * dQ]
-        if bb:
-            out.append(delta * 6 / math.pi * nu)
-        return np.vstack(out)
+        return _stacked([delta * dnu, delta * du, delta * dQ], bb, delta, nu)
 
     def bc(ya, yb, p):
         s, delta = p
         nu_bed = m.nu_bed  # 0.99 nu_s unless the model moves the bed
-        if case == "EE":
-            return np.array([ya[1], yb[1] - U, ya[2] - Q_E(m, ya[0], s), yb[2] + Q_E(m, yb[0], s), ya[0] - nu_bed])
-        if case == "BE":
-            return np.array([ya[1], yb[1] - (U - u_B(m, yb[0], s, psi)), ya[2] - Q_E(m, ya[0], s),
-                             yb[2] + Q_B(m, yb[0], s, psi), ya[0] - nu_bed])
-        return np.array([ya[1] - u_B(m, ya[0], s, psi), yb[1] - (U - u_B(m, yb[0], s, psi)),
-                         ya[2] - Q_B(m, ya[0], s, psi), yb[2] + Q_B(m, yb[0], s, psi), ya[3], yb[3] - H])
+        return _boundary(m, case, U, psi, H, ya, yb, ya[0], yb[0], s, ya[0] - nu_bed)
 
-    xi, y0, p0 = guess
-    with np.errstate(all="ignore"):
-        res = scipy.integrate.solve_bvp(fun, bc, xi, y0, p=np.asarray(p0, float), tol=tol, max_nodes=max_nodes,
-                                        bc_tol=tol)
-    return res.p[0], res.p[1], res
+    return _solve_bvp(fun, bc, guess, tol, max_nodes)
 
 
 def guess_from(solution, n_mesh: int = 41):
@@ -127,28 +141,15 @@ def solve_log(case: str, U: float, model: Model, psi: float | None = None, H: fl
         s, delta = p
         nu = nu_of(y[0])
         dnu, du, dQ = rhs(m, nu, y[2], s)
-        out = [-delta * dnu / (nu_s - nu), delta * du, delta * dQ]
-        if bb:
-            out.append(delta * 6 / math.pi * nu)
-        return np.vstack(out)
+        return _stacked([-delta * dnu / (nu_s - nu), delta * du, delta * dQ], bb, delta, nu)
 
     def bc(ya, yb, p):
         s, _ = p
         na, nb = nu_of(ya[0]), nu_of(yb[0])
         l_bed = math.log1p(-m.nu_bed / nu_s)
-        if case == "EE":
-            return np.array([ya[1], yb[1] - U, ya[2] - Q_E(m, na, s), yb[2] + Q_E(m, nb, s), ya[0] - l_bed])
-        if case == "BE":
-            return np.array([ya[1], yb[1] - (U - u_B(m, nb, s, psi)), ya[2] - Q_E(m, na, s),
-                             yb[2] + Q_B(m, nb, s, psi), ya[0] - l_bed])
-        return np.array([ya[1] - u_B(m, na, s, psi), yb[1] - (U - u_B(m, nb, s, psi)),
-                         ya[2] - Q_B(m, na, s, psi), yb[2] + Q_B(m, nb, s, psi), ya[3], yb[3] - H])
+        return _boundary(m, case, U, psi, H, ya, yb, na, nb, s, ya[0] - l_bed)
 
-    xi, y0, p0 = guess
-    with np.errstate(all="ignore"):
-        res = scipy.integrate.solve_bvp(fun, bc, xi, y0, p=np.asarray(p0, float), tol=tol, max_nodes=max_nodes,
-                                        bc_tol=tol)
-    return res.p[0], res.p[1], res
+    return _solve_bvp(fun, bc, guess, tol, max_nodes)
 
 
 def to_log_guess(guess, model: Model):
