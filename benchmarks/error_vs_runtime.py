@@ -445,28 +445,21 @@ def _plot_dem(res, path):
         b.loglog(W, [r["se_u"] for r in tr], "s:", label="mean s.e. of u/U")
         b.set_xlabel("wall time, s (1 core)")
         b.legend(fontsize=7)
-    if "size" in res:
-        a = axes[2]
-        rows = res["size"]
-        a.errorbar([r["n_flow"] for r in rows], [r["sp"] for r in rows], yerr=[r["sp_se"] for r in rows], fmt="o-",
+    # s/p against the size and the stiffness, each point marked with its wall time
+    for a, series, x, xlabel, note in (
+            (axes[2], "size", "n_flow", "flowing spheres (H = 10; wall area x 10)", lambda r: f"{r['wall_s']:.0f} s"),
+            (axes[3], "stiffness", "k", "stiffness k/(p d)",
+             lambda r: f"{r['wall_s']:.0f} s, overlap {r['max_overlap']:.1g}")):
+        if series not in res:
+            continue
+        rows = res[series]
+        a.errorbar([r[x] for r in rows], [r["sp"] for r in rows], yerr=[r["sp_se"] for r in rows], fmt="o-",
                    capsize=3)
         a.set_xscale("log")
-        a.set_xlabel("flowing spheres (H = 10; wall area x 10)")
+        a.set_xlabel(xlabel)
         a.set_ylabel("s/p")
         for r in rows:
-            a.annotate(f"{r['wall_s']:.0f} s", (r["n_flow"], r["sp"]), fontsize=7, xytext=(3, 3),
-                       textcoords="offset points")
-    if "stiffness" in res:
-        a = axes[3]
-        rows = res["stiffness"]
-        a.errorbar([r["k"] for r in rows], [r["sp"] for r in rows], yerr=[r["sp_se"] for r in rows], fmt="o-",
-                   capsize=3)
-        a.set_xscale("log")
-        a.set_xlabel("stiffness k/(p d)")
-        a.set_ylabel("s/p")
-        for r in rows:
-            a.annotate(f"{r['wall_s']:.0f} s, overlap {r['max_overlap']:.1g}", (r["k"], r["sp"]), fontsize=7,
-                       xytext=(3, 3), textcoords="offset points")
+            a.annotate(note(r), (r[x], r["sp"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
     _save(fig, path)
 
 

@@ -7,6 +7,7 @@ the dump writer in ``synthetic.py``; no test module imports another.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import subprocess
@@ -26,6 +27,17 @@ def shearband():
     def run(*args, cwd=ROOT, timeout=600):
         return subprocess.run([sys.executable, "-m", "comparison.cli", *map(str, args)], capture_output=True,
                               text=True, cwd=cwd, timeout=timeout)
+    return run
+
+
+@pytest.fixture
+def shearband_json(shearband):
+    """Run ``shearband ARGS...`` as :func:`shearband` does, assert that it exits 0 and return
+    what it printed, parsed as JSON."""
+    def run(*args, **kw):
+        r = shearband(*args, **kw)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)
     return run
 
 

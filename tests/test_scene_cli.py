@@ -2,8 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -12,10 +10,6 @@ from theory.errors import ParameterError
 from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 # ---------------------------------------------------------------------- scenes
@@ -71,10 +65,8 @@ def test_hash_names_the_physics_not_the_name():
 
 
 # ---------------------------------------------------------------------- command line
-def test_solve_json_contract():
-    r = run_cli("solve", "--case", "BB", "--U", "1", "--json")
-    assert r.returncode == 0, r.stderr
-    d = json.loads(r.stdout)
+def test_solve_json_contract(shearband_json):
+    d = shearband_json("solve", "--case", "BB", "--U", "1", "--json")
     for key in ("case", "U", "stress_ratio", "thickness", "status", "message"):
         assert key in d
     assert d["status"] == "converged" and d["case"] == "BB" and d["U"] == 1.0
@@ -82,14 +74,14 @@ def test_solve_json_contract():
     assert d["psi"] == pytest.approx(math.pi / 4)
 
 
-def test_solve_from_a_scene_file_with_a_flag_override():
-    r = run_cli("solve", str(ROOT / "inputs" / "paper-bb-h5.toml"), "--U", "2", "--json")
+def test_solve_from_a_scene_file_with_a_flag_override(shearband):
+    r = shearband("solve", str(ROOT / "inputs" / "paper-bb-h5.toml"), "--U", "2", "--json")
     d = json.loads(r.stdout)
     assert r.returncode == 0 and d["H"] == 5.0 and d["U"] == 2.0
 
 
-def test_failed_solve_exits_nonzero_with_its_status():
-    r = run_cli("solve", "--case", "BE", "--U", "0.05", "--json")
+def test_failed_solve_exits_nonzero_with_its_status(shearband):
+    r = shearband("solve", "--case", "BE", "--U", "0.05", "--json")
     d = json.loads(r.stdout)
     assert r.returncode == 1
     assert d["status"] == "no_solution" and d["stress_ratio"] is None
@@ -107,8 +99,8 @@ def test_failed_solve_exits_nonzero_with_its_status():
     (["--case", "BB"], "U"),
     (["does-not-exist.toml"], "scene"),
 ])
-def test_bad_input_is_one_line_exit_2(args, name):
-    r = run_cli("solve", *args, "--json")
+def test_bad_input_is_one_line_exit_2(args, name, shearband):
+    r = shearband("solve", *args, "--json")
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr
@@ -116,31 +108,26 @@ def test_bad_input_is_one_line_exit_2(args, name):
     assert r.stdout == ""
 
 
-def test_sweep_command():
-    r = run_cli("sweep", "--case", "EE", "--min", "0.5", "--max", "2", "--n", "4", "--json")
-    assert r.returncode == 0, r.stderr
-    rows = json.loads(r.stdout)
+def test_sweep_command(shearband_json):
+    rows = shearband_json("sweep", "--case", "EE", "--min", "0.5", "--max", "2", "--n", "4", "--json")
     assert [row["U"] for row in rows] == [0.5, 1.0, 1.5, 2.0]
     ratios = [row["stress_ratio"] for row in rows]
     assert ratios == sorted(ratios, reverse=True)  # EE: velocity weakening
 
 
-def test_sweep_along_H_matches_single_solves():
-    r = run_cli("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "5", "--max", "15", "--n", "3", "--json")
-    assert r.returncode == 0, r.stderr
-    rows = json.loads(r.stdout)
+def test_sweep_along_H_matches_single_solves(shearband_json):
+    rows = shearband_json("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "5", "--max", "15", "--n", "3",
+                          "--json")
     from theory import solve
     for row in rows:
         assert row["stress_ratio"] == pytest.approx(solve("BB", 1.0, H=row["H"]).stress_ratio, rel=1e-9)
 
 
-def test_simple_shear_and_transition_commands():
-    r = run_cli("simple-shear", "--nu", "0.55", "0.587", "--json")
+def test_simple_shear_and_transition_commands(shearband, shearband_json):
+    r = shearband("simple-shear", "--nu", "0.55", "0.587", "--json")
     d = json.loads(r.stdout)
     assert d["rows"][-1]["stress_ratio"] == pytest.approx(d["yield_stress_ratio"], rel=1e-12)
     assert d["rows"][-1]["inertial_parameter"] == 0.0
-    r = run_cli("transition", "--H", "10", "--json")
-    assert r.returncode == 0, r.stderr
-    d = json.loads(r.stdout)
+    d = shearband_json("transition", "--H", "10", "--json")
     assert d["U_ri"] < d["U_split"] < d["U_fill"]
-    assert run_cli("transition", "--H", "-1").returncode == 2
+    assert shearband("transition", "--H", "-1").returncode == 2

@@ -1,9 +1,5 @@
 """The hybrid solve: measured wall slip and energy flux imposed in place of Eqs. 11-12."""
 
-import json
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -92,21 +88,15 @@ def test_bad_wall_values_name_the_parameter(case, kw, name):
     assert info.value.name == name and "\n" not in str(info.value)
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-c", "import sys; from comparison.cli import main; sys.exit(main())",
-                           "solve", *args], capture_output=True, text=True)
-
-
-def test_cli_hybrid_solve_reports_the_imposed_conditions():
-    r = _cli("--case", "BB", "--U", "1", "--wall-slip", "0.1", "0.12", "--wall-flux", "0.03", "--json")
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+def test_cli_hybrid_solve_reports_the_imposed_conditions(shearband_json):
+    out = shearband_json("solve", "--case", "BB", "--U", "1", "--wall-slip", "0.1", "0.12", "--wall-flux", "0.03",
+                         "--json")
     assert out["slip_bottom"] == 0.1 and out["slip_top"] == 0.12
     assert out["wall_flux"] == [0.03, 0.03]
     assert out["boundary_conditions"]["bottom"]["energy_flux"] == "imposed 0.03"
 
 
 @pytest.mark.parametrize("args", [["--wall-slip", "-1"], ["--wall-slip", "1", "2", "3"], ["--wall-flux", "x"]])
-def test_cli_bad_wall_values_are_one_line_errors(args):
-    r = _cli("--case", "BB", "--U", "1", *args)
+def test_cli_bad_wall_values_are_one_line_errors(args, shearband):
+    r = shearband("solve", "--case", "BB", "--U", "1", *args)
     assert r.returncode == 2 and r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
