@@ -42,6 +42,19 @@ def shearband_json(shearband):
 
 
 @pytest.fixture
+def main_json(capsys):
+    """Run ``shearband ARGV`` in this process (:func:`comparison.cli.main`), assert that it
+    returns 0 and return what it printed, parsed as JSON."""
+    from comparison.cli import main
+
+    def run(argv):
+        rc = main(argv)
+        assert rc == 0
+        return json.loads(capsys.readouterr().out)
+    return run
+
+
+@pytest.fixture
 def comparison_run(tmp_path) -> Path:
     """A copy of tests/data/comparison/run (a short real run folder, see its README) to change."""
     src = DATA / "comparison" / "run"

@@ -137,11 +137,9 @@ def test_unconverged_theory_is_refused(prof, rf):
         compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt)
 
 
-def test_compare_command_writes_table_figures_json(tmp_path, capsys):
+def test_compare_command_writes_table_figures_json(tmp_path, main_json):
     pytest.importorskip("theory.solver")
-    rc = main(["compare", str(RUN), "--out", str(tmp_path), "--json"])
-    assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = main_json(["compare", str(RUN), "--out", str(tmp_path), "--json"])
     (run,) = js["runs"]
     assert run["theory"]["status"] == "converged"
     assert {r["quantity"] for r in run["rows"]} >= {"s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)"}
@@ -151,11 +149,9 @@ def test_compare_command_writes_table_figures_json(tmp_path, capsys):
     assert "| run | U | quantity |" in md and "Tolerances" in md
 
 
-def test_calibrate_command(tmp_path, capsys):
+def test_calibrate_command(tmp_path, main_json):
     pytest.importorskip("theory.solver")
-    rc = main(["calibrate", str(RUN), "--out", str(tmp_path), "--json"])
-    assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = main_json(["calibrate", str(RUN), "--out", str(tmp_path), "--json"])
     assert set(js["g0"]["params"]) == {"nu_s"} and js["g0"]["se"]["nu_s"] is not None
     assert js["distance_before"] and js["distance_after"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["calibration.json", "calibration.md", "calibration.png"]
@@ -167,7 +163,7 @@ def test_compare_refuses_unfinished_run(tmp_path, capsys):
     assert "no summary.json" in capsys.readouterr().err
 
 
-def test_compare_several_runs_draws_them_against_U(tmp_path, capsys):
+def test_compare_several_runs_draws_them_against_U(tmp_path, main_json):
     pytest.importorskip("theory.solver")
     import shutil
 
@@ -176,9 +172,7 @@ def test_compare_several_runs_draws_them_against_U(tmp_path, capsys):
     scene = (b / "scene.toml").read_text().replace("U = 2.0", "U = 1.5")
     (b / "scene.toml").write_text(scene)
     out = tmp_path / "cmp"
-    rc = main(["compare", str(RUN), str(b), "--out", str(out), "--json"])
-    assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = main_json(["compare", str(RUN), str(b), "--out", str(out), "--json"])
     assert [r["name"] for r in js["runs"]] == ["run", "runB"]
     assert [r["U"] for r in js["runs"]] == [2.0, 1.5]
     assert (out / "runs.png").stat().st_size > 1000

@@ -55,6 +55,22 @@ def test_segment_fractions_by_hand():
 BOX_LO, BOX_HI = (0.0, 0.0, 0.0), (4.0, 6.0, 2.0)     # area 8 normal to y
 
 
+def _uniform_positions(rng, n, y_lo, y_hi):
+    """``n`` sphere centres drawn uniformly in [0, 4] x [y_lo, y_hi] x [0, 2] (x, then y, then z)."""
+    return np.column_stack([rng.uniform(0, 4, n), rng.uniform(y_lo, y_hi, n), rng.uniform(0, 2, n)])
+
+
+def _noisy_shear_frames(rng, n_frames, n, y_range, gamma, sigma, step=1):
+    """Frames of ``n`` spheres (:func:`_uniform_positions`) moving with v = (gamma y, 0, 0) plus
+    N(0, sigma^2) in each component; frame k at step ``step * k``."""
+    frames = []
+    for k in range(n_frames):
+        pos = _uniform_positions(rng, n, *y_range)
+        vel = np.column_stack([gamma * pos[:, 1], np.zeros(n), np.zeros(n)]) + rng.normal(0, sigma, (n, 3))
+        frames.append({"step": step * k, "pos": pos, "vel": vel})
+    return frames
+
+
 def _write(tmp_path, frames, name="a.dump", **kw):
     path = tmp_path / name
     write_dump(path, frames, lo=BOX_LO, hi=BOX_HI, **kw)
@@ -92,7 +108,7 @@ def test_mean_volume_fraction_is_particle_volume_over_box(tmp_path):
     rng = np.random.default_rng(3)
     frames = []
     for k in range(4):
-        pos = np.column_stack([rng.uniform(0, 4, 30), rng.uniform(0.6, 5.4, 30), rng.uniform(0, 2, 30)])
+        pos = _uniform_positions(rng, 30, 0.6, 5.4)
         frames.append({"step": k, "pos": pos, "vel": rng.normal(size=(30, 3)), "radius": 0.5})
     prof = extract(_write(tmp_path, frames), bin_width=0.3)
     inside = (prof.edges[:-1] >= 0) & (prof.edges[1:] <= 6.0 + 1e-12)
@@ -183,11 +199,7 @@ def test_contact_frames_must_match_steps(tmp_path):
 # ---------------------------------------------------------------------- split and merge
 def test_two_halves_merge_to_the_whole(tmp_path):
     rng = np.random.default_rng(7)
-    frames = []
-    for k in range(8):
-        pos = np.column_stack([rng.uniform(0, 4, 20), rng.uniform(0.5, 5.5, 20), rng.uniform(0, 2, 20)])
-        vel = np.column_stack([pos[:, 1] * 0.5, np.zeros(20), np.zeros(20)]) + rng.normal(0, 0.1, (20, 3))
-        frames.append({"step": 100 * k, "pos": pos, "vel": vel})
+    frames = _noisy_shear_frames(rng, 8, 20, (0.5, 5.5), gamma=0.5, sigma=0.1, step=100)
     whole = _write(tmp_path, frames, name="whole.dump")
     a = _write(tmp_path, frames[:4], name="a.dump")
     b = _write(tmp_path, frames[4:], name="b.dump")
@@ -243,11 +255,7 @@ def test_temperature_of_a_maxwellian_shear_with_one_frame_blocks(tmp_path):
     # reference profile pools the window, so T is not biased by a mean estimated from few samples
     rng = np.random.default_rng(2)
     sigma, gamma, n, nf = 0.1, 0.4, 60, 120
-    frames = []
-    for k in range(nf):
-        pos = np.column_stack([rng.uniform(0, 4, n), rng.uniform(1, 5, n), rng.uniform(0, 2, n)])
-        vel = np.column_stack([gamma * pos[:, 1], np.zeros(n), np.zeros(n)]) + rng.normal(0, sigma, (n, 3))
-        frames.append({"step": k, "pos": pos, "vel": vel})
+    frames = _noisy_shear_frames(rng, nf, n, (1, 5), gamma=gamma, sigma=sigma)
     path = _write(tmp_path, frames)
     prof = extract(path, bin_width=0.5, block_frames=1)
     core = (prof.y > 1.5) & (prof.y < 4.5)

@@ -72,11 +72,9 @@ def test_unfinished_run_is_refused(tmp_path):
         RunFolder.open(run)
 
 
-def test_cli_extract_prints_json_and_writes_hdf5(tmp_path, capsys):
+def test_cli_extract_prints_json_and_writes_hdf5(tmp_path, main_json):
     out = tmp_path / "p.h5"
-    rc = main(["extract", str(RUN), "--bin-width", "0.5", "--out", str(out), "--json"])
-    assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = main_json(["extract", str(RUN), "--bin-width", "0.5", "--out", str(out), "--json"])
     assert js["bin_width"] == 0.5 and js["has_stress"]
     row = next(r for r in js["bins"] if r["nu"] and r["nu"] > 0.3)
     for k in ("y", "nu", "u", "T", "sigma_xy", "sigma_yy", "nu_se", "u_se", "T_se", "sigma_xy_se", "sigma_yy_se"):
@@ -179,12 +177,11 @@ def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
         RunFolder.open(run)
 
 
-def test_cli_extract_bare_dumps_with_scene(tmp_path, capsys):
+def test_cli_extract_bare_dumps_with_scene(tmp_path, main_json):
     out = tmp_path / "bare.h5"
-    rc = main(["extract", str(RUN / "production.dump.gz"), "--contacts", str(RUN / "contacts.dump.gz"),
-               "--scene", str(RUN / "scene.toml"), "--dt", "3e-4", "--reader", "numpy", "--out", str(out), "--json"])
-    assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = main_json(["extract", str(RUN / "production.dump.gz"), "--contacts", str(RUN / "contacts.dump.gz"),
+                    "--scene", str(RUN / "scene.toml"), "--dt", "3e-4", "--reader", "numpy", "--out", str(out),
+                    "--json"])
     scene = Scene.load(RUN / "scene.toml")
     assert js["scene_hash"] == scene.hash and js["has_stress"] and js["n_frames"] == 11
     back = Profiles.from_hdf5(out)

@@ -80,6 +80,13 @@ def _bash(script: Path, env: dict, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run(["bash", str(script)], capture_output=True, text=True, env=env, cwd=cwd)
 
 
+def _bash_ok(script: Path, env: dict, log: Path, cwd=None):
+    """Run ``script`` as :func:`_bash` does, assert that it exits 0; return it and the calls it made."""
+    p = _bash(script, env, cwd)
+    assert p.returncode == 0, p.stderr
+    return p, _calls(log)
+
+
 def test_write_slurm_lays_out_frozen_scenes_and_scripts(sweep_dir):
     out, files, _, _ = sweep_dir
     names = sorted(p.name for p in files)
@@ -95,9 +102,7 @@ def test_write_slurm_lays_out_frozen_scenes_and_scripts(sweep_dir):
 def test_array_task_runs_validate_on_its_own_scene_with_srun(sweep_dir):
     out, _, env, log = sweep_dir
     env = {**env, "SLURM_ARRAY_TASK_ID": "1", "SLURM_NTASKS": "3", "SLURM_ARRAY_JOB_ID": "77"}
-    p = _bash(out / "array.sh", env, cwd="/")
-    assert p.returncode == 0, p.stderr
-    (call,) = _calls(log)
+    _, (call,) = _bash_ok(out / "array.sh", env, log, cwd="/")
     scene = Scene.load(ROOT / "inputs" / "sweep-bb-h10-u0.5.toml")
     assert call == ["shearband", "FROM_SETUP=yes", "validate", "scenes/01-sweep-bb-h10-u0.5.toml", "--out",
                     f"results/sweep-bb-h10-u0.5-{scene.short_hash}", "--np", "3", "--launcher", "srun -n 3",
@@ -108,9 +113,7 @@ def test_array_task_with_mpirun_writes_a_host_file_of_one_line_per_rank(tmp_path
     out, _, env, log = sweep_dir
     write_slurm([ROOT / "inputs" / "validate-bb-small.toml"], out, ntasks=3, launcher="mpirun")
     env = {**env, "SLURM_ARRAY_TASK_ID": "0", "SLURM_NTASKS": "3", "SLURM_ARRAY_JOB_ID": "77"}
-    p = _bash(out / "array.sh", env, cwd="/")
-    assert p.returncode == 0, p.stderr
-    srun, shearband = _calls(log)
+    _, (srun, shearband) = _bash_ok(out / "array.sh", env, log, cwd="/")
     assert srun[0] == "srun" and srun[2:] == ["-n", "3", "hostname"]
     hosts = out / "logs" / "hosts.77_0"
     assert hosts.read_text().split() == ["node1", "node1", "node2"]
@@ -127,9 +130,7 @@ def test_array_script_outside_slurm_says_so(sweep_dir):
 
 def test_submit_queues_gather_after_the_whole_array(sweep_dir):
     out, _, env, log = sweep_dir
-    p = _bash(out / "submit.sh", env)
-    assert p.returncode == 0, p.stderr
-    first, second = _calls(log)
+    p, (first, second) = _bash_ok(out / "submit.sh", env, log)
     assert first[2:] == ["--parsable", "array.sh"]
     assert second[2:] == ["--parsable", "--dependency=afterany:4242", "gather.sh"]
     assert "array job 4242" in p.stdout
@@ -137,9 +138,7 @@ def test_submit_queues_gather_after_the_whole_array(sweep_dir):
 
 def test_gather_step_names_every_task_folder(sweep_dir):
     out, _, env, log = sweep_dir
-    p = _bash(out / "gather.sh", env)
-    assert p.returncode == 0, p.stderr
-    (call,) = _calls(log)
+    _, (call,) = _bash_ok(out / "gather.sh", env, log)
     scenes = [Scene.load(ROOT / "inputs" / n) for n in ("validate-bb-small.toml", "sweep-bb-h10-u0.5.toml")]
     assert call[2:] == ["gather", "--allow-missing", "--out", "gathered"] + \
         [f"results/{s.name}-{s.short_hash}" for s in scenes]
