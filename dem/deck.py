@@ -201,6 +201,16 @@ def _g(x: float) -> str:
     return repr(float(x)) if isinstance(x, float) else str(x)
 
 
+def pair_coeff_lines(types: str, mu_var: str | None) -> list[str]:
+    """The contact model of every deck: `pair_coeff TYPES` for a linear spring-dashpot with the
+    damping that realises e exactly, and linear_history friction with the index variable
+    `mu_var` (None: frictionless, the zero-force tangential keyword LAMMPS needs)."""
+    head = f"pair_coeff      {types} hooke ${{kn}} ${{e}} damping coeff_restitution &"
+    if mu_var is None:
+        return [head, "                tangential linear_nohistory 0.0 0.0"]
+    return [head, f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{{mu_var}}}"]
+
+
 def render_walls_data(p: Plan) -> str:
     """LAMMPS data file (atom_style sphere): the box and the wall spheres of types 2 and 3."""
     lines = [f"shearband walls: {p.bottom.layout} arrays, psi = {p.scene.psi!r}, "
@@ -320,21 +330,12 @@ def render_deck(p: Plan) -> str:
 
     L += _banner("contacts: linear spring-dashpot, damping that realises e exactly")
     add("pair_style      granular")
-    if p.frictional:
-        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
-        add(f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{mu}}")
-    else:
+    if not p.frictional:
         add("# frictionless: LAMMPS needs a tangential keyword; this one gives zero force")
-        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
-        add("                tangential linear_nohistory 0.0 0.0")
+    L += pair_coeff_lines("* *", "mu" if p.frictional else None)
     if p.mu_wall is not None:
         add("# flow-wall contacts (types 1 with 2 and 3): their own friction mu_wall")
-        if p.mu_wall:
-            add("pair_coeff      1 2*3 hooke ${kn} ${e} damping coeff_restitution &")
-            add(f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{mu_wall}}")
-        else:
-            add("pair_coeff      1 2*3 hooke ${kn} ${e} damping coeff_restitution &")
-            add("                tangential linear_nohistory 0.0 0.0")
+        L += pair_coeff_lines("1 2*3", "mu_wall" if p.mu_wall else None)
     add("neighbor        0.2 bin")
     add("neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3")
     add("timestep        ${dt}")

@@ -33,7 +33,7 @@ from theory.errors import ParameterError
 from theory.scene import Scene, SSDemSettings
 
 from . import contact
-from .deck import _banner, _g, handshake_lines
+from .deck import _banner, _g, handshake_lines, pair_coeff_lines
 
 #: Volume fraction of the random insertion, and of the compaction at rest that follows it
 #: (frictional spheres, frictionless ones): below every steady state of the set but close to
@@ -218,13 +218,9 @@ def render_deck(p: SSPlan) -> str:
 
     L += _banner("contacts: linear spring-dashpot, damping that realises e exactly")
     add("pair_style      granular")
-    if p.frictional:
-        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
-        add(f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{mu}}")
-    else:
+    if not p.frictional:
         add("# frictionless: LAMMPS needs a tangential keyword; this one gives zero force")
-        add("pair_coeff      * * hooke ${kn} ${e} damping coeff_restitution &")
-        add("                tangential linear_nohistory 0.0 0.0")
+    L += pair_coeff_lines("* *", "mu" if p.frictional else None)
     add("neighbor        0.2 bin")
     add("neigh_modify    delay 0 every 1 check yes")
     add("timestep        ${dt}")
