@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import re
+import time
 import warnings
 from pathlib import Path
 
@@ -243,6 +245,29 @@ def read_state(folder: Path) -> dict:
 
 def write_state(folder: Path, state: dict) -> None:
     atomic_write(Path(folder) / STATE, json.dumps(state, indent=2) + "\n", fsync=False)
+
+
+def run_clock(state: dict):
+    """A function that sets state's ``wall_time_s`` and ``harness_cpu_s`` to what they were when
+    it was made plus the time spent since.  Called before every write of state.json, so a run
+    killed outright (SIGKILL) still counts its time up to its last boundary when resumed."""
+    wall0, cpu0 = state.get("wall_time_s", 0.0), state.get("harness_cpu_s", 0.0)
+    t_start, c_start = time.monotonic(), time.process_time()
+
+    def clock():
+        state["wall_time_s"] = wall0 + (time.monotonic() - t_start)
+        state["harness_cpu_s"] = cpu0 + (time.process_time() - c_start)
+    return clock
+
+
+def rotate_log(folder: Path) -> None:
+    """Keep the log.lammps of an interrupted run as the next free log.partK.lammps."""
+    folder = Path(folder)
+    if (folder / "log.lammps").exists():
+        k = 1
+        while (folder / f"log.part{k}.lammps").exists():
+            k += 1
+        os.replace(folder / "log.lammps", folder / f"log.part{k}.lammps")
 
 
 # ---------------------------------------------------------------------------- resume truncation

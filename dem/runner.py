@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import shutil
 import signal
 import sys
@@ -39,7 +38,7 @@ from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
 from .process import find_executable, launch_command
 from .runfolder import (CONTROL, DUMPS, PHASES, STATE, SUMMARY, TABLES, RunFolder, TableTail, read_phases,
-                        read_state, write_state)
+                        read_state, rotate_log, run_clock, write_state)
 
 log = logging.getLogger(__name__)
 
@@ -112,11 +111,7 @@ def _prepare(rf: RunFolder, scene: Scene, p) -> tuple[dict, dict, int]:
         state.pop("t_prod_begin", None)
     if "shear" in marks:
         state["t_shear_begin"] = marks["shear"][1]
-    if (folder / "log.lammps").exists():
-        k = 1
-        while (folder / f"log.part{k}.lammps").exists():
-            k += 1
-        os.replace(folder / "log.lammps", folder / f"log.part{k}.lammps")
+    rotate_log(folder)
     log.info("resuming %s from step %d (%s)", folder, step, phase)
     return state, resume, step
 
@@ -152,14 +147,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
 
     policy = case.policy(scene, p)
     bar = _progress_bar(progress, policy.horizon)
-    wall0, cpu0 = state["wall_time_s"], state.get("harness_cpu_s", 0.0)
-    t_start, c_start = time.monotonic(), time.process_time()
-
-    def clock():
-        # the time spent so far, kept in state.json at every boundary: a run killed outright
-        # (SIGKILL) still counts its time up to the last boundary when it is resumed
-        state["wall_time_s"] = wall0 + (time.monotonic() - t_start)
-        state["harness_cpu_s"] = cpu0 + (time.process_time() - c_start)
+    t_start = time.monotonic()
+    clock = run_clock(state)  # the time so far, in state.json at every boundary
 
     proc = process.start(cmd, folder)
     state["lammps_pids"] = [proc.pid]

@@ -18,10 +18,8 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import shutil
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -32,7 +30,7 @@ from theory.errors import ParameterError
 from theory.fileio import atomic_write
 from theory.scene import Scene
 
-from . import order, ss_analysis, stats
+from . import order, process, ss_analysis, stats
 from . import ss_deck as deckmod
 from .errors import LammpsError, RunFolderError
 from .control import phase_at as _phase_at
@@ -41,10 +39,8 @@ from .process import ScreenReader as _Output
 from .process import on_sigterm as _on_sigterm
 from .process import alive as _alive
 from .process import descendants, find_executable, lammps_version, launch_command
-from .process import log_has_done as _log_has_done
-from .process import log_tail as _log_tail
 from .process import stop as _kill
-from .runfolder import CONTROL, STATE, SUMMARY, RunFolder, read_phases, read_table
+from .runfolder import CONTROL, STATE, SUMMARY, RunFolder, read_phases, read_table, rotate_log, run_clock
 from .runfolder import TableTail as _Tail
 from .runfolder import read_state as _read_state
 from .runfolder import truncate_dump as _truncate_dump
@@ -169,11 +165,7 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
             _truncate_table(folder / name, step)
         for name in DUMPS:
             _truncate_dump(folder / name, step)
-        if (folder / "log.lammps").exists():
-            k = 1
-            while (folder / f"log.part{k}.lammps").exists():
-                k += 1
-            os.replace(folder / "log.lammps", folder / f"log.part{k}.lammps")
+        rotate_log(folder)
         log.info("resuming %s from step %d (%s)", folder, step, phase)
     else:
         if folder.exists():
@@ -194,11 +186,8 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
         cmd += ["-var", k, v]
     win = window(p)
     bar = _bar(progress, p)
-    t_start, cpu0 = time.monotonic(), time.process_time()
-    env = dict(os.environ)
-    env.setdefault("OMP_NUM_THREADS", "1")
-    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True)
+    clock = run_clock(state)  # the time so far, in state.json at every boundary
+    proc = process.start(cmd, folder)
     state["lammps_pids"] = [proc.pid]
     _write_state(folder, state)
     out = _Output(proc.stdout, sys.stdout if echo else None)
@@ -237,6 +226,7 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
                     state["step_prod_begin"], state["t_prod_begin"] = first["prod"]
                 if "shear" in first:
                     state["t_shear_begin"] = first["shear"][1]
+                clock()
                 _write_state(folder, state)
                 _prune_restarts(rf)
                 _draw(bar, phase, float(ss["time"][-1]), last, p)
@@ -249,8 +239,7 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
         proc.wait()
     except BaseException:
         _kill(proc, state.get("lammps_pids", []))
-        state["wall_time_s"] += time.monotonic() - t_start
-        state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
+        clock()  # keep the time spent so far: a resumed run adds to it
         _write_state(folder, state)
         raise
     finally:
@@ -260,11 +249,10 @@ def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
     state.pop("lammps_pids", None)
-    state["wall_time_s"] += time.monotonic() - t_start
-    state["harness_cpu_s"] = state.get("harness_cpu_s", 0.0) + (time.process_time() - cpu0)
+    clock()
     _write_state(folder, state)
-    text = _log_tail(folder, out)
-    if proc.returncode != 0 or ("SHEARBAND done" not in text and not _log_has_done(folder)):
+    done, text = process.finished(folder, out)
+    if proc.returncode != 0 or not done:
         raise LammpsError(proc.returncode, text, cmd, str(folder))
     _prune_restarts(rf)
     summary = summarise(folder, scene, p, state)
