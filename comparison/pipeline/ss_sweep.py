@@ -10,15 +10,13 @@ paper model's s/p and nu at the measured I (``shearband simple-shear --I``), int
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import math
-import multiprocessing
-import sys
-import time
 from pathlib import Path
 
 from theory.errors import ParameterError
+from theory.fileio import atomic_write, make_folder
+from theory.numfmt import num
 
 COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
 
@@ -54,20 +52,18 @@ def theory_at(scene: dict, I: float) -> dict:
         return {"theory_stress_ratio": math.nan, "theory_volume_fraction": math.nan}
 
 
-def _f(x, spec=".4f"):
-    return "-" if x is None or not math.isfinite(float(x)) else format(float(x), spec)
-
-
 def render(rows: list[dict]) -> str:
     head = ("| scene | mu | I | s/p | theory s/p | nu | theory nu | T/(p/rho) | P_yy/p | strain | stop | homogeneous |\n"
             "|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in sorted(rows, key=lambda r: (r["mu"], r["I_imposed"])):
-        lines.append(f"| {r['name']} | {r['mu']:g} | {r['I_imposed']:g} | {_f(r['stress_ratio'])} ± "
-                     f"{_f(r['stress_ratio_se'])} | {_f(r['theory_stress_ratio'])} | {_f(r['volume_fraction'])} ± "
-                     f"{_f(r['volume_fraction_se'])} | {_f(r['theory_volume_fraction'])} | "
-                     f"{_f(r['temperature'], '.5f')} ± {_f(r['temperature_se'], '.5f')} | "
-                     f"{_f(r['pressure_measured'], '.3f')} ± {_f(r['pressure_measured_se'], '.3f')} | "
+        lines.append(f"| {r['name']} | {r['mu']:g} | {r['I_imposed']:g} | "
+                     f"{num(r['stress_ratio'], '.4f')} ± {num(r['stress_ratio_se'], '.4f')} | "
+                     f"{num(r['theory_stress_ratio'], '.4f')} | "
+                     f"{num(r['volume_fraction'], '.4f')} ± {num(r['volume_fraction_se'], '.4f')} | "
+                     f"{num(r['theory_volume_fraction'], '.4f')} | "
+                     f"{num(r['temperature'], '.5f')} ± {num(r['temperature_se'], '.5f')} | "
+                     f"{num(r['pressure_measured'], '.3f')} ± {num(r['pressure_measured_se'], '.3f')} | "
                      f"{r['strain_production']:.1f} | {r['stop_reason']} | {'yes' if r['homogeneous'] else 'NO'} |")
     return "\n".join(lines) + "\n"
 
@@ -99,45 +95,31 @@ def gather_ss(dirs, out, *, allow_missing: bool = False) -> dict:
 
 
 def _write(rows, out, failed=(), missing=()) -> dict:
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(out)
     md = render(rows)
-    (out / "sweep.md").write_text(md)
-    (out / "sweep.json").write_text(json.dumps({"rows": rows, "failed": list(failed), "missing": list(missing)},
-                                               indent=2) + "\n")
+    atomic_write(out / "sweep.md", md)
+    atomic_write(out / "sweep.json", json.dumps({"rows": rows, "failed": list(failed), "missing": list(missing)},
+                                                indent=2) + "\n")
     return {"rows": rows, "markdown": md, "files": [str(out / "sweep.md"), str(out / "sweep.json")],
             "failed": list(failed), "missing": list(missing)}
 
 
 def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
-    from .jobs import plan_jobs
+    from .jobs import run_scenes
+    from .validate import default_out
 
     scenes = list(scenes)
     if any(s.case != "SS" for s in scenes):
         raise ParameterError("scenes", [s.name for s in scenes if s.case != "SS"][0],
                              "a sweep is all SS scenes or all BB scenes")
-    n = plan_jobs(len(scenes), jobs, np)
-    if say is None:
-        def say(line):
-            print(line, file=sys.stderr, flush=True)
-    dirs = [Path(root) / f"{s.name or 'SS'}-{s.short_hash}" for s in scenes]
-    say(f"SS sweep of {len(scenes)} scenes, {n} at a time, {np} MPI rank(s) each")
-    rows, failed = [], []
-    t0 = time.perf_counter()
-    ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-        futures = {pool.submit(_worker, s, str(d), np): (s, d) for s, d in zip(scenes, dirs)}
-        for done, fut in enumerate(cf.as_completed(futures), 1):
-            s, d = futures[fut]
-            try:
-                summary = fut.result()
-                rows.append(row(s.name, d, summary))
-                say(f"[{done}/{len(scenes)}] {s.name}: s/p {_f(rows[-1]['stress_ratio'])} ± "
-                    f"{_f(rows[-1]['stress_ratio_se'])}, nu {_f(rows[-1]['volume_fraction'])} "
-                    f"({time.perf_counter() - t0:.0f} s)")
-            except Exception as exc:  # noqa: BLE001 - one failed scene does not stop the others
-                failed.append({"name": s.name, "folder": str(d),
-                               "error": f"{type(exc).__name__}: {exc}".splitlines()[0]})
-                say(f"[{done}/{len(scenes)}] {s.name}: FAILED: {failed[-1]['error']}")
-    return {**_write(rows, out, failed=failed), "jobs": n, "wall_time_s": time.perf_counter() - t0}
+    rows = []
+
+    def said(scene, folder, summary):
+        rows.append(row(scene.name, folder, summary))
+        return (f"s/p {num(rows[-1]['stress_ratio'], '.4f')} ± {num(rows[-1]['stress_ratio_se'], '.4f')}, "
+                f"nu {num(rows[-1]['volume_fraction'], '.4f')}")
+
+    dirs = [default_out(s, root) for s in scenes]
+    run = run_scenes(_worker, scenes, dirs, jobs=jobs, np=np, on_result=said, say=say, title="SS sweep")
+    return {**_write(rows, out, failed=run.failed), "jobs": run.jobs, "wall_time_s": run.seconds}

@@ -9,18 +9,13 @@ theory's curves for each distinct material, bumpiness and hold-up (:mod:`.gather
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import multiprocessing
 import sys
-import time
 
 from theory.errors import ParameterError
 from theory.numfmt import num
-
-from .jobs import cores, plan_jobs  # noqa: F401 - plan_jobs is part of this module's interface
 from theory.scene import Scene
 
-
+from .jobs import cores, plan_jobs, run_scenes  # noqa: F401 - plan_jobs is part of this module's interface
 
 #: Seconds between the progress lines of each scene's DEM run in a sweep.
 PROGRESS_EVERY = 30.0
@@ -59,30 +54,15 @@ def run_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: in
         seen[s.hash] = s.name
         if s.dem is None or s.case != "BB":
             raise ParameterError("scene", s.name, "needs a [dem] table and case BB (the DEM runs BB only)")
-    n = plan_jobs(len(scenes), jobs, np)
-    if say is None:
-        def say(line):
-            print(line, file=sys.stderr, flush=True)
     dirs = [default_out(s, root) for s in scenes]
-    say(f"sweep of {len(scenes)} scenes, {n} at a time, {np} MPI rank(s) each")
-    failed = []
-    t0 = time.perf_counter()
-    ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
-        futures = {pool.submit(_worker, s, str(d), np): (s, d) for s, d in zip(scenes, dirs)}
-        done = 0
-        for fut in cf.as_completed(futures):
-            s, d = futures[fut]
-            done += 1
-            try:
-                row = fut.result()
-                say(f"[{done}/{len(scenes)}] {s.name}: s/p DEM {num(row['dem_stress_ratio'], '.4f')}, theory "
-                    f"{num(row['theory_stress_ratio'], '.4f')} ({time.perf_counter() - t0:.0f} s)")
-            except Exception as exc:  # noqa: BLE001 - one failed scene does not stop the others
-                failed.append({"name": s.name, "folder": str(d), "error": f"{type(exc).__name__}: {exc}".splitlines()[0]})
-                say(f"[{done}/{len(scenes)}] {s.name}: FAILED: {failed[-1]['error']}")
-    ok_dirs = [d for d in dirs if str(d) not in {f["folder"] for f in failed}]
+
+    def said(scene, folder, row):
+        return f"s/p DEM {num(row['dem_stress_ratio'], '.4f')}, theory {num(row['theory_stress_ratio'], '.4f')}"
+
+    run = run_scenes(_worker, scenes, dirs, jobs=jobs, np=np, on_result=said, say=say)
+    failed = {f["folder"] for f in run.failed}
+    ok_dirs = [d for d in dirs if str(d) not in failed]
     res = gather(ok_dirs, out) if ok_dirs else {"rows": [], "markdown": "", "files": []}
-    res["failed"] = failed
-    res["jobs"] = n
+    res["failed"] = run.failed
+    res["jobs"] = run.jobs
     return res
