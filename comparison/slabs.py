@@ -40,11 +40,19 @@ def _cap_volume_below(t, yc, r):
     return math.pi * h * h * (3.0 * r - h) / 3.0
 
 
-def _window(lo_pos, edges, k):
-    """Index of the first bin touched and the k candidate bins of each item (uniform edges)."""
+def _window(lo_pos, extent, edges):
+    """The candidate bins of each item that starts at ``lo_pos`` and spans ``extent`` (uniform
+    edges): ``(n, k)`` indices from the first bin it touches on, ``k`` enough for the longest."""
     w = edges[1] - edges[0]
+    k = int(math.ceil(float(np.max(extent, initial=0.0)) / w)) + 2
     first = np.floor((lo_pos - edges[0]) / w).astype(np.int64)
     return first[:, None] + np.arange(k)[None, :]
+
+
+def _triplets(bins, keep, values):
+    """The sparse ``(rows, bins, values)`` of the ``(n, k)`` candidates where ``keep`` holds."""
+    rows = np.broadcast_to(np.arange(bins.shape[0])[:, None], bins.shape)[keep]
+    return rows, bins[keep], values[keep]
 
 
 def sphere_slab_volumes(yc, r, edges):
@@ -58,11 +66,7 @@ def sphere_slab_volumes(yc, r, edges):
     r = np.broadcast_to(np.asarray(r, dtype=float), yc.shape)
     nb = len(edges) - 1
     w = edges[1] - edges[0]
-    if yc.size == 0:
-        e = np.zeros(0, dtype=np.int64)
-        return e, e, np.zeros(0), np.zeros(0)
-    k = int(math.ceil(2.0 * float(r.max()) / w)) + 2
-    bins = _window(yc - r, edges, k)                      # (n, k)
+    bins = _window(yc - r, 2.0 * r, edges)                 # (n, k)
     # the cap volume at the k + 1 edges of the window, differenced: one evaluation per edge
     planes = edges[0] + w * np.concatenate([bins, bins[:, -1:] + 1], axis=1)
     vol = np.diff(_cap_volume_below(planes, yc[:, None], r[:, None]), axis=1)
@@ -70,9 +74,7 @@ def sphere_slab_volumes(yc, r, edges):
     total = (4.0 / 3.0) * math.pi * r**3
     outside = total - np.where(inside, vol, 0.0).sum(axis=1)
     outside[np.abs(outside) < 1e-12 * total] = 0.0
-    keep = inside & (vol > 0)
-    rows = np.broadcast_to(np.arange(yc.size)[:, None], bins.shape)[keep]
-    return rows, bins[keep], vol[keep], outside
+    return (*_triplets(bins, inside & (vol > 0), vol), outside)
 
 
 def segment_slab_fractions(y1, y2, edges):
@@ -86,14 +88,10 @@ def segment_slab_fractions(y1, y2, edges):
     y2 = np.asarray(y2, dtype=float)
     nb = len(edges) - 1
     w = edges[1] - edges[0]
-    if y1.size == 0:
-        e = np.zeros(0, dtype=np.int64)
-        return e, e, np.zeros(0)
     a = np.minimum(y1, y2)
     b = np.maximum(y1, y2)
     length = b - a
-    k = int(math.ceil(float(length.max()) / w)) + 2
-    bins = _window(a, edges, k)
+    bins = _window(a, length, edges)
     lo = edges[0] + w * bins
     hi = lo + w
     overlap = np.clip(np.minimum(hi, b[:, None]) - np.maximum(lo, a[:, None]), 0.0, None)
@@ -104,9 +102,7 @@ def segment_slab_fractions(y1, y2, edges):
         # a segment in one plane: the slab holding it (the upper slab when it sits on an edge)
         own = np.floor((a[flat] - edges[0]) / w).astype(np.int64)
         frac[flat] = (bins[flat] == own[:, None]).astype(float)
-    inside = (bins >= 0) & (bins < nb) & (frac > 0)
-    rows = np.broadcast_to(np.arange(y1.size)[:, None], bins.shape)[inside]
-    return rows, bins[inside], frac[inside]
+    return _triplets(bins, (bins >= 0) & (bins < nb) & (frac > 0), frac)
 
 
 def scatter(bins, values, nb):
