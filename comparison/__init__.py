@@ -29,23 +29,20 @@ __all__ = ["extract", "extract_run", "Extraction", "Profiles", "compare", "compa
 
 
 def __getattr__(name):
-    # lazy, so that ``import comparison`` loads neither h5py nor MDAnalysis nor matplotlib
+    # lazy, so that ``import comparison`` loads neither h5py nor MDAnalysis nor matplotlib (absolute
+    # imports: ``from . import extract`` would ask this function for the submodule again)
     if name in ("extract", "extract_run", "Extraction"):
-        from .extract import Extraction, extract, extract_run
-        return {"extract": extract, "extract_run": extract_run, "Extraction": Extraction}[name]
-    if name == "Profiles":
-        from .profiles import Profiles
-        return Profiles
-    if name in ("compare", "compare_run"):
-        from .compare import compare, compare_run
-        return compare if name == "compare" else compare_run
-    if name == "calibrate_runs":
-        from .calibrate import calibrate_runs
-        return calibrate_runs
-    if name == "RunFolder":
-        from dem.runfolder import RunFolder
-        return RunFolder
-    if name in ("DumpError", "RunFolderError"):
-        from .errors import DumpError, RunFolderError   # RunFolderError is dem's
-        return DumpError if name == "DumpError" else RunFolderError
-    raise AttributeError(f"module 'comparison' has no attribute {name!r}")
+        import comparison.extract as module
+    elif name == "Profiles":
+        import comparison.profiles as module
+    elif name in ("compare", "compare_run"):
+        import comparison.compare as module
+    elif name == "calibrate_runs":
+        import comparison.calibrate as module
+    elif name == "RunFolder":
+        import dem.runfolder as module
+    elif name in ("DumpError", "RunFolderError"):
+        import comparison.errors as module   # RunFolderError is dem's
+    else:
+        raise AttributeError(f"module 'comparison' has no attribute {name!r}")
+    return getattr(module, name)

@@ -19,6 +19,7 @@ from theory.errors import ParameterError
 from theory.scene import Scene
 
 from ..bands import band_widths
+from ..compare import to_json
 
 #: Points of each theory curve in the figure.
 CURVE_POINTS = 30
@@ -40,11 +41,11 @@ def band_thickness(y, u_over_U, delta) -> dict:
 
 def _row_of(folder: Path) -> dict:
     """One sweep row from a validate report folder, or from a bare DEM run folder."""
+    from dem import RunFolder
+
     from .validate import summary_row
 
     if (folder / "comparison.json").is_file() and (folder / "scene.toml").is_file():
-        from dem import RunFolder
-
         scene = Scene.load(folder / "scene.toml")
         comp = json.loads((folder / "comparison.json").read_text())
         rf = RunFolder(folder / "run")
@@ -52,13 +53,11 @@ def _row_of(folder: Path) -> dict:
         row = summary_row(scene, comp, summary, folder)
         fp = comp.get("figure_profiles") or {}
     elif (folder / "summary.json").is_file():
-        from dem import RunFolder
-
         from ..compare import compare_run
 
         rf = RunFolder.open(folder)
         c = compare_run(rf)
-        comp = json.loads(_to_json(c.to_dict()))
+        comp = json.loads(to_json(c.to_dict()))
         row = summary_row(rf.scene, comp, rf.summary, folder)
         fp = {k: np.asarray(v).tolist() for k, v in c.profiles.items()}
     else:
@@ -73,12 +72,6 @@ def _row_of(folder: Path) -> dict:
         except ParameterError:
             row["band"] = None
     return row
-
-
-def _to_json(obj) -> str:
-    from ..compare import to_json
-
-    return to_json(obj)
 
 
 def _group_key(row) -> tuple:
@@ -115,8 +108,8 @@ def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     curves = theory_curves(rows)
     md = markdown(rows, curves, missing)
     atomic_write(out / "sweep.md", md)
-    atomic_write(out / "sweep.json", _to_json({"rows": rows, "missing": missing,
-                                                    "theory": {k: v for k, v in curves.items()}}) + "\n")
+    atomic_write(out / "sweep.json", to_json({"rows": rows, "missing": missing,
+                                              "theory": {k: v for k, v in curves.items()}}) + "\n")
     files = [str(out / "sweep.md"), str(out / "sweep.json")]
     if rows:
         plot(rows, curves, out / "sweep.png")
