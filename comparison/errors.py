@@ -18,11 +18,7 @@ class InputFileError(ShearbandError, ValueError):
     """
 
     def __init__(self, path, frame=None, problem: str = "", step=None):
-        self.path = str(path)
-        self.frame = frame
-        self.step = step
-        self.problem = problem
-        super().__init__(self.path, frame, problem, step)
+        super().__init__(path=str(path), frame=frame, problem=problem, step=step)
 
     def __str__(self) -> str:
         where = self.path
@@ -45,10 +41,7 @@ class ProfilesFileError(InputFileError):
 class NotComputedError(ShearbandError, RuntimeError):
     """A result was read before it was computed."""
 
-    def __init__(self, what: str, how: str):
-        self.what = what
-        self.how = how
-        super().__init__(what, how)
+    template = "{what} is not computed yet: {how}"
 
-    def __str__(self) -> str:
-        return f"{self.what} is not computed yet: {self.how}"
+    def __init__(self, what: str, how: str):
+        super().__init__(what=what, how=how)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from theory.errors import ShearbandError, WorkError
+from theory.errors import ShearbandError, SystemFailure, WorkError
 
 
 class LammpsError(WorkError, RuntimeError):
@@ -13,11 +13,7 @@ class LammpsError(WorkError, RuntimeError):
     """
 
     def __init__(self, returncode: int | None, log_tail: str, command: list[str] | None = None, folder: str = ""):
-        self.returncode = returncode
-        self.log_tail = log_tail
-        self.command = list(command or [])
-        self.folder = folder
-        super().__init__(returncode, log_tail)
+        super().__init__(returncode=returncode, log_tail=log_tail, command=list(command or []), folder=folder)
 
     def __str__(self) -> str:
         errors = [ln for ln in self.log_tail.splitlines() if "ERROR" in ln]
@@ -26,13 +22,11 @@ class LammpsError(WorkError, RuntimeError):
         return f"LAMMPS failed (return code {self.returncode}): {first}{where}"
 
 
-class LaunchError(WorkError, OSError):
+class LaunchError(SystemFailure):
     """The MPI launcher (or LAMMPS) could not be started at all."""
 
     def __init__(self, command: list[str], cause: str):
-        self.command = list(command)
-        self.cause = cause
-        super().__init__(None, cause)
+        super().__init__(cause, command=list(command))
 
     def __str__(self) -> str:
         return f"cannot start {self.command[0] if self.command else 'LAMMPS'}: {self.cause}"
@@ -43,10 +37,7 @@ class RunFolderError(ShearbandError, ValueError):
     missing file), a run of another scene, or one that LAMMPS still writes.  The one such error
     of the project (the comparison refuses unfinished runs with it too); exit code 2."""
 
-    def __init__(self, path, problem: str):
-        self.path = str(path)
-        self.problem = problem
-        super().__init__(self.path, problem)
+    template = "run folder {path}: {problem}"
 
-    def __str__(self) -> str:
-        return f"run folder {self.path}: {self.problem}"
+    def __init__(self, path, problem: str):
+        super().__init__(path=str(path), problem=problem)

@@ -12,10 +12,25 @@ from __future__ import annotations
 
 
 class ShearbandError(Exception):
-    """Base class of every error raised on purpose by theory, dem and comparison."""
+    """Base class of every error raised on purpose by theory, dem and comparison.
+
+    A subclass passes its structured fields to this constructor by name: each is kept as an
+    attribute and their values, in the order given, are the exception's ``args`` (as the built-in
+    exceptions keep theirs).  Its one-line message is ``template`` filled from those attributes,
+    or built in ``__str__`` where it is more than one sentence around the fields.
+    """
 
     #: The exit code of the command line: 2 is bad input.
     exit_code = 2
+    #: The message, formatted with the error's attributes (``"run folder {path}: {problem}"``).
+    template = ""
+
+    def __init__(self, *args, **fields):
+        vars(self).update(fields)
+        super().__init__(*args, *fields.values())
+
+    def __str__(self) -> str:
+        return self.template.format_map(vars(self)) if self.template else super().__str__()
 
 
 class WorkError(ShearbandError):
@@ -24,32 +39,35 @@ class WorkError(ShearbandError):
     exit_code = 1
 
 
-class FileWriteError(WorkError, OSError):
+class SystemFailure(WorkError, OSError):
+    """The system under the work failed (the file system, the launcher): ``cause`` is its words
+    for the failure (``strerror``), ``errno`` its number when known; the other ``fields`` say what
+    was attempted."""
+
+    def __init__(self, cause: str, errno: int | None = None, **fields):
+        vars(self).update(fields)
+        self.cause = cause
+        OSError.__init__(self, errno, cause)
+
+
+class FileWriteError(SystemFailure):
     """A file or folder could not be written (no space, no permission, a read-only file system).
 
     ``path`` is the file the caller meant to write, ``cause`` the system's words for the
     failure (``strerror``); nothing of the file is left behind.
     """
 
-    def __init__(self, path, cause: str, errno: int | None = None):
-        self.path = str(path)
-        self.cause = cause
-        super().__init__(errno, cause)
-        self.errno = errno
+    template = "cannot write {path}: {cause}"
 
-    def __str__(self) -> str:
-        return f"cannot write {self.path}: {self.cause}"
+    def __init__(self, path, cause: str, errno: int | None = None):
+        super().__init__(cause, errno, path=str(path))
 
 
 class ParameterError(ShearbandError, ValueError):
     """A parameter is missing, unknown, of the wrong type or out of its allowed range."""
 
     def __init__(self, name: str, value=None, allowed: str = "", where: str = ""):
-        self.name = name
-        self.value = value
-        self.allowed = allowed
-        self.where = where
-        super().__init__(name, value, allowed, where)
+        super().__init__(name=name, value=value, allowed=allowed, where=where)
 
     def __str__(self) -> str:
         where = f"{self.where}: " if self.where else ""
@@ -60,10 +78,7 @@ class ParameterError(ShearbandError, ValueError):
 class SolverError(WorkError, RuntimeError):
     """A computation that cannot proceed (used where returning a status is impossible)."""
 
-    def __init__(self, status: str, message: str):
-        self.status = status
-        self.message = message
-        super().__init__(status, message)
+    template = "{status}: {message}"
 
-    def __str__(self) -> str:
-        return f"{self.status}: {self.message}"
+    def __init__(self, status: str, message: str):
+        super().__init__(status=status, message=message)

@@ -239,6 +239,17 @@ def _value(nu):
 
 
 # ---------------------------------------------------------------------- the model
+def _times_phi(coefficient: str):
+    """The method of :class:`Model` for the coefficient of Table I that is ``coefficient`` times
+    ``phi`` (``f1 = _times_phi("a1")``)."""
+    def f(self, nu):
+        return getattr(self, coefficient) * self.phi(nu)[0]
+
+    f.__name__ = f.__qualname__ = "f" + coefficient[1:]
+    f.__doc__ = f"``{f.__name__} = {coefficient} phi`` (Table I)."
+    return f
+
+
 class Model:
     """Material (e, epsilon) with the g0 and f0 forms; all Table I functions of nu.
 
@@ -318,17 +329,10 @@ class Model:
         ph2 = None if order < 2 else 2.0 * g + (4.0 * nu) * g1 + nu2 * g2
         return nu2 * g, ph1, ph2
 
-    def f1(self, nu):
-        return self.a1 * self.phi(nu)[0]
-
-    def f2(self, nu):
-        return self.a2 * self.phi(nu)[0]
-
-    def f3(self, nu):
-        return self.a3 * self.phi(nu)[0]
-
-    def f4(self, nu):
-        return self.a4 * self.phi(nu)[0]
+    f1 = _times_phi("a1")
+    f2 = _times_phi("a2")
+    f3 = _times_phi("a3")
+    f4 = _times_phi("a4")
 
     def temperature(self, nu):
         """T = p/(rho f1), in p/rho."""

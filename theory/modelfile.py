@@ -42,12 +42,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ParameterError
 from .model import F0Paper, G0Paper, Model
+from .tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
 
 FORMAT = 1
 G0_FORMS = {"G0Paper": G0Paper}
@@ -118,15 +118,6 @@ def _err(path, key, allowed, value=None):
     return ParameterError(key, value, allowed, where=str(path))
 
 
-def _number(path, table, key, lo=-math.inf, hi=math.inf, where=""):
-    v = table.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise _err(path, f"{where}{key}", "must be a finite number", v)
-    if not (lo < v < hi):
-        raise _err(path, f"{where}{key}", f"must lie in ({lo:g}, {hi:g})", v)
-    return float(v)
-
-
 def _form(path, table, forms, name):
     if not isinstance(table, dict):
         raise _err(path, f"[{name}]", "must be a table with form = ... and the form's parameters")
@@ -141,7 +132,7 @@ def _form(path, table, forms, name):
     missing = [k for k in cls.params if k not in table]
     if missing:
         raise _err(path, f"{name}.{missing[0]}", f"must be given ({kind} needs {', '.join(cls.params)})")
-    kw = {k: _number(path, table, k, where=f"{name}.") for k in cls.params}
+    kw = {k: check_range(f"{name}.{k}", table[k], where=str(path)) for k in cls.params}
     try:
         return cls(**kw)
     except ParameterError as exc:
@@ -162,14 +153,14 @@ def from_mapping(data: dict, path: str = "") -> ModelSpec:
     bad = sorted(set(mat) - {"e", "epsilon", "mu"})
     if bad:
         raise _err(path, f"material.{bad[0]}", "is not a material key (e, epsilon, mu)")
-    e = _number(path, mat, "e", 0.0, 1.0 + 1e-15, "material.")
-    epsilon = _number(path, mat, "epsilon", 0.0, 1.0 + 1e-15, "material.")
+    e = check_range("material.e", mat.get("e"), 0.0, 1.0 + 1e-15, where=str(path))
+    epsilon = check_range("material.epsilon", mat.get("epsilon"), 0.0, 1.0 + 1e-15, where=str(path))
     g0 = _form(path, data.get("g0"), G0_FORMS, "g0")
     f0 = _form(path, data.get("f0"), F0_FORMS, "f0")
     f2 = data.get("f2", {})
     if not isinstance(f2, dict) or sorted(set(f2) - {"scale", "scale_se"}):
         raise _err(path, "[f2]", "may hold only scale (and scale_se)")
-    scale = _number(path, f2, "scale", 0.0, math.inf, "f2.") if "scale" in f2 else 1.0
+    scale = check_range("f2.scale", f2["scale"], 0.0, math.inf, where=str(path)) if "scale" in f2 else 1.0
     fit = data.get("fit", {})
     runs = data.get("runs", [])
     if not isinstance(fit, dict) or not isinstance(runs, list):
@@ -179,73 +170,7 @@ def from_mapping(data: dict, path: str = "") -> ModelSpec:
 
 def load(path) -> ModelSpec:
     """Read and validate a model file."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError("--model", str(p), "file not found") from None
-    except IsADirectoryError:
-        raise ParameterError("--model", str(p), "is a folder; give its model.toml") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError("--model", str(p), f"is not valid TOML ({exc})") from None
-    return from_mapping(data, str(p))
-
-
-# ---------------------------------------------------------------------- writing
-def _scalar(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_scalar(x) for x in v) + "]"
-    if hasattr(v, "item"):  # numpy scalars
-        return _scalar(v.item())
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _table(lines, name, table):
-    lines.append(f"[{name}]")
-    subs = []
-    for k, v in table.items():
-        if isinstance(v, dict):
-            subs.append((k, v))
-        else:
-            lines.append(f"{k} = {_scalar(v)}")
-    lines.append("")
-    for k, v in subs:
-        _table(lines, f"{name}.{k}", v)
-
-
-def dumps(data: dict, header: str = "") -> str:
-    """TOML text of a model-file mapping (scalars, lists, tables and an array of ``runs`` tables)."""
-    lines = [f"# {h}" for h in header.splitlines()]
-    tables = []
-    for k, v in data.items():
-        if isinstance(v, dict) or (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_scalar(v)}")
-    lines.append("")
-    for k, v in tables:
-        if isinstance(v, dict):
-            _table(lines, k, v)
-        else:
-            for item in v:
-                lines.append(f"[[{k}]]")
-                for kk, vv in item.items():
-                    lines.append(f"{kk} = {_scalar(vv)}")
-                lines.append("")
-    return "\n".join(lines).rstrip() + "\n"
+    return from_mapping(read(path, "--model", folder="give its model.toml"), str(Path(path)))
 
 
 def mapping(e: float, epsilon: float, g0, f0, f2_scale: float = 1.0, **extra) -> dict:

@@ -34,12 +34,12 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import ParameterError
+from .tomlfile import check_range, dumps, read
 
 #: The cases of the theory's plane-shear solver.
 CASES = ("EE", "BE", "BB")
@@ -66,25 +66,6 @@ PSI_CONVENTIONS = ("density", "spacing", "resting")
 #: [dem] keys added after the first scenes were hashed: left out of the hash when not given,
 #: so older scenes keep their identity and their run folders.
 OPTIONAL_DEM_KEYS = ("mu_wall", "psi_convention", "wall_length")
-
-
-def _check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where=""):
-    """Raise ParameterError unless lo < value < hi (bounds open or closed as given)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(name, value, "must be a finite number", where)
-    bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
-    bad_hi = hi is not None and (value >= hi if hi_open else value > hi)
-    if bad_lo or bad_hi:
-        left = "" if lo is None else ("(" if lo_open else "[") + f"{lo:g}"
-        right = "" if hi is None else f"{hi:g}" + (")" if hi_open else "]")
-        if lo is not None and hi is not None:
-            allowed = f"must lie in {left}, {right}"
-        elif lo is not None:
-            allowed = f"must be {'>' if lo_open else '>='} {lo:g}"
-        else:
-            allowed = f"must be {'<' if hi_open else '<='} {hi:g}"
-        raise ParameterError(name, value, allowed, where)
-    return float(value)
 
 
 _PI_EXPR = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
@@ -145,19 +126,16 @@ class DemSettings:
 
     def validate(self, where: str = "") -> "DemSettings":
         w = f"{where}[dem]" if where else "[dem]"
-        _check_range("wall_area", self.wall_area, 0, None, where=w)
-        _check_range("stiffness", self.stiffness, 0, None, where=w)
-        _check_range("timestep", self.timestep, 1, None, where=w)
-        _check_range("target_se", self.target_se, 0, 1, where=w)
-        _check_range("max_time", self.max_time, 0, None, where=w)
-        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 1):
-            raise ParameterError("seed", self.seed, "must be a positive integer", w)
+        check_range("wall_area", self.wall_area, 0, None, where=w)
+        _check_contacts(self, w)
+        check_range("max_time", self.max_time, 0, None, where=w)
+        _check_seed(self.seed, w)
         if self.wall_layout not in WALL_LAYOUTS:
             raise ParameterError("wall_layout", self.wall_layout, f"must be one of {', '.join(WALL_LAYOUTS)}", w)
         if not isinstance(self.stresses, bool):
             raise ParameterError("stresses", self.stresses, "must be true or false", w)
         if self.mu_wall is not None:
-            _check_range("mu_wall", self.mu_wall, 0, None, lo_open=False, where=w)
+            check_range("mu_wall", self.mu_wall, 0, None, lo_open=False, where=w)
         if self.psi_convention is not None:
             if self.psi_convention not in PSI_CONVENTIONS:
                 raise ParameterError("psi_convention", self.psi_convention,
@@ -166,7 +144,7 @@ class DemSettings:
                 raise ParameterError("psi_convention", self.psi_convention, "a random wall array realises psi "
                                      "by its density only (use wall_layout = 'regular' or 'square')", w)
         if self.wall_length is not None:
-            _check_range("wall_length", self.wall_length, 0, None, where=w)
+            check_range("wall_length", self.wall_length, 0, None, where=w)
             if self.wall_length * self.wall_length > 25 * self.wall_area:
                 raise ParameterError("wall_length", self.wall_length, "must be at most 5 (wall_area)^(1/2) "
                                      "(the wall would be narrower than a fifth of its length)", w)
@@ -209,23 +187,32 @@ class SSDemSettings:
         if isinstance(n, bool) or not isinstance(n, int) or n < MIN_SS_SPHERES:
             raise ParameterError("n_spheres", n, f"must be an integer >= {MIN_SS_SPHERES} (a periodic box of side "
                                  f">= {MIN_SS_SIDE:g} d at nu = 0.64)", w)
-        _check_range("stiffness", self.stiffness, 0, None, where=w)
-        _check_range("timestep", self.timestep, 1, None, where=w)
-        _check_range("target_se", self.target_se, 0, 1, where=w)
-        _check_range("max_strain", self.max_strain, 0, None, where=w)
+        _check_contacts(self, w)
+        check_range("max_strain", self.max_strain, 0, None, where=w)
         if self.max_time is not None:
-            _check_range("max_time", self.max_time, 0, None, where=w)
-        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 1):
-            raise ParameterError("seed", self.seed, "must be a positive integer", w)
+            check_range("max_time", self.max_time, 0, None, where=w)
+        _check_seed(self.seed, w)
         return self
+
+
+def _check_contacts(dem, where: str) -> None:
+    """The settings of the contacts and of the stopping rule that every [dem] table has."""
+    check_range("stiffness", dem.stiffness, 0, None, where=where)
+    check_range("timestep", dem.timestep, 1, None, where=where)
+    check_range("target_se", dem.target_se, 0, 1, where=where)
+
+
+def _check_seed(seed, where: str) -> None:
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 1):
+        raise ParameterError("seed", seed, "must be a positive integer", where)
 
 
 def _material(params: dict, where: str) -> tuple:
     """(e, mu, epsilon, nu_s) of a scene: given values, else the literature table."""
-    e = _check_range("e", params.get("e", DEFAULTS["e"]), 0, 1, hi_open=False, where=where)
+    e = check_range("e", params.get("e", DEFAULTS["e"]), 0, 1, hi_open=False, where=where)
     mu = params.get("mu")
     if mu is not None:
-        mu = _check_range("mu", mu, 0, None, lo_open=False, where=where)
+        mu = check_range("mu", mu, 0, None, lo_open=False, where=where)
     eps, nu_s = params.get("epsilon"), params.get("nu_s")
     if mu is None:
         # paper defaults: mu = 0.5 with epsilon = 0.53 and nu_s = 0.587
@@ -243,8 +230,8 @@ def _material(params: dict, where: str) -> tuple:
             missing = "epsilon" if eps is None else "nu_s"
             raise ParameterError(missing, None, f"must be given with mu = {mu:g}: the literature table has "
                                  f"entries only for e = 0.7 and mu in {sorted(FRICTION_TABLE)}", where)
-    eps = _check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
-    nu_s = _check_range("nu_s", nu_s, 0.4, 0.64, where=where)
+    eps = check_range("epsilon", eps, 0, 1, hi_open=False, where=where)
+    nu_s = check_range("nu_s", nu_s, 0.4, 0.64, where=where)
     return e, mu, eps, nu_s
 
 
@@ -306,14 +293,14 @@ class Scene:
         if case == "BE" and "H" in params:
             raise ParameterError("H", params["H"], "not used by case BE (the erodible bed sets the gap)", where)
 
-        U = _check_range("U", U, 0, None, lo_open=False, where=where)
+        U = check_range("U", U, 0, None, lo_open=False, where=where)
         e, mu, eps, nu_s = _material(params, where)
         psi = H = None
         if case in ("BE", "BB"):
             psi = parse_angle(params.get("psi", DEFAULTS["psi"]), where=where)
-            psi = _check_range("psi", psi, 0, math.pi / 2, hi_open=False, where=where)
+            psi = check_range("psi", psi, 0, math.pi / 2, hi_open=False, where=where)
         if case == "BB":
-            H = _check_range("H", params.get("H", DEFAULTS["H"]), 0, None, where=where)
+            H = check_range("H", params.get("H", DEFAULTS["H"]), 0, None, where=where)
         if isinstance(dem, Mapping):
             dem = _dem_from_mapping(dem, where)
         elif dem is not None:
@@ -339,7 +326,7 @@ class Scene:
         if "I" not in params:
             raise ParameterError("I", None, "must be given for case SS (inertial number gamma_dot d (rho/p)^(1/2), "
                                  f"in (0, {MAX_SS_I:g}])", where)
-        I = _check_range("I", params["I"], 0, MAX_SS_I, hi_open=False, where=where)
+        I = check_range("I", params["I"], 0, MAX_SS_I, hi_open=False, where=where)
         e, mu, eps, nu_s = _material(params, where)
         if isinstance(dem, SSDemSettings):
             dem = dem.validate(where)
@@ -368,14 +355,7 @@ class Scene:
     @classmethod
     def load(cls, path: str | Path) -> "Scene":
         path = Path(path)
-        try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ParameterError("scene", str(path), "file not found") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError("scene", str(path), f"is not valid TOML ({exc})") from None
-        scene = cls.from_mapping(data, where=path.name)
+        scene = cls.from_mapping(read(path, "scene"), where=path.name)
         if not scene.name:
             scene = dataclasses.replace(scene, name=path.stem)
         return scene
@@ -426,28 +406,10 @@ class Scene:
 
     def to_toml(self) -> str:
         """The scene as TOML text that :meth:`load` reads back to an equal scene."""
-        lines = []
-        for key, value in self.to_dict().items():
-            if key == "dem":
-                continue
-            lines.append(f"{key} = {_toml_value(value)}")
+        d = self.to_dict()
         if self.dem is not None:
-            lines.append("")
-            lines.append("[dem]")
-            for key, value in dataclasses.asdict(self.dem).items():
-                if value is not None:
-                    lines.append(f"{key} = {_toml_value(value)}")
-        return "\n".join(lines) + "\n"
-
-
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+            d["dem"] = {k: v for k, v in dataclasses.asdict(self.dem).items() if v is not None}
+        return dumps(d)
 
 
 def _dem_from_mapping(data: Mapping, where: str, cls=DemSettings, what: str = "DEM setting"):

@@ -40,6 +40,16 @@ REGIME_MESSAGES = {
 }
 
 
+def _node_profile(compute):
+    """A profile at the nodes computed once, from a physical solution; NaN at every node of one
+    that is not (``compute`` is not called)."""
+    @functools.wraps(compute)
+    def profile(self) -> np.ndarray:
+        return compute(self) if self.physical else np.full(self.nu.shape, math.nan)
+
+    return functools.cached_property(profile)
+
+
 @dataclass
 class Solution:
     """The result of a solve, converged or not (check ``status`` or ``converged``).
@@ -115,19 +125,15 @@ class Solution:
         D = cheb.grid(v.shape[1] - 1)[1]
         return ((v @ D.T) / np.diff(edges)[:, None]).reshape(-1)
 
-    @functools.cached_property
+    @_node_profile
     def T(self) -> np.ndarray:
         """Granular temperature T = p/(rho f1(nu)), in p/rho."""
-        if not self.physical:
-            return np.full(self.nu.shape, math.nan)
         m = self._problem.model
         return 1.0 / (m.a1 * m.phi(self.nu, self._x())[0])
 
-    @functools.cached_property
+    @_node_profile
     def u(self) -> np.ndarray:
         """Mean velocity, from u(0) = slip_bottom and u' = s B(nu) integrated spectrally."""
-        if not self.physical:
-            return np.full(self.nu.shape, math.nan)
         B = self._problem.model.interior(self.nu, self._x())[2]
         parts, edges = self._split(B)
         u, start = [], self.slip_bottom
