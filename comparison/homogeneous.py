@@ -27,14 +27,13 @@ the report gives chi2/dof and says when the forms do not fit).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from dem.runfolder import RunFolder
 from theory.errors import ParameterError
 
 from .errors import RunFolderError
@@ -77,45 +76,17 @@ class SSRun:
 
 
 def run_case(path) -> str:
-    """The case of a finished run folder ("SS", "BB", ...), from its summary.json or scene.toml."""
-    s = _summary(Path(path))
-    case = s.get("case") or (s.get("scene") or {}).get("case")
-    if case is None:
-        scene = _scene_table(Path(path))
-        case = scene.get("case")
-    return str(case or "").upper()
-
-
-def _summary(path: Path) -> dict:
-    if not path.is_dir():
-        raise RunFolderError(path, "is not a folder")
-    f = path / "summary.json"
-    if not f.is_file():
-        raise RunFolderError(path, "has no summary.json: not a finished run (dem writes it last)")
-    try:
-        s = json.loads(f.read_text())
-    except json.JSONDecodeError as exc:
-        raise RunFolderError(path, f"summary.json is not valid JSON ({exc})") from None
-    if s.get("complete", True) is not True:
-        raise RunFolderError(path, "summary.json does not say complete: true; the run did not finish")
-    return s
-
-
-def _scene_table(path: Path) -> dict:
-    f = path / "scene.toml"
-    if not f.is_file():
-        return {}
-    try:
-        return tomllib.loads(f.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise RunFolderError(path, f"scene.toml is not valid TOML ({exc})") from None
+    """The case of a finished run folder ("SS", "BB", ...), from its scene.toml; a folder that is
+    not a finished run (:class:`dem.runfolder.RunFolder`) is a RunFolderError."""
+    rf = RunFolder(path)
+    rf.summary  # noqa: B018 - raises when it is not a finished run
+    return rf.scene.case
 
 
 def read_ss_run(path) -> SSRun:
     """One finished SS run folder (summary.json with the homogeneous quantities)."""
-    path = Path(path)
-    s = _summary(path)
-    scene = {**_scene_table(path), **(s.get("scene") or {})}
+    rf = RunFolder(path)
+    path, s, scene = rf.path, rf.summary, rf.scene
     values, se = {}, {}
     for q in QUANTITIES:
         entry = s.get(q)
@@ -126,16 +97,10 @@ def read_ss_run(path) -> SSRun:
             raise RunFolderError(path, f"summary.json's {q} mean is {m!r}; need a finite number > 0")
         values[q] = float(m)
         se[q] = float(e) if e is not None and math.isfinite(float(e)) else math.inf
-    mat = {}
-    for k in ("e", "epsilon", "nu_s"):
-        v = scene.get(k)
-        if v is None:
-            raise RunFolderError(path, f"the run's scene lacks {k} (summary.json scene, or scene.toml)")
-        mat[k] = float(v)
     regime = s.get("regime") or {}
     ok = (regime.get("homogeneous_simple_shear", True) is not False and regime.get("in_theory_regime", True) is not False
           and not regime.get("banded", False) and not regime.get("crystallised", False))
-    return SSRun(str(path), path.name, mat["e"], mat["epsilon"], mat["nu_s"], scene.get("mu"), values, se,
+    return SSRun(str(path), path.name, scene.e, scene.epsilon, scene.nu_s, scene.mu, values, se,
                  str(s.get("scene_hash", "")), bool(ok), regime, dict(s.get("versions") or {}))
 
 
