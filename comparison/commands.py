@@ -313,8 +313,6 @@ def _register_bands(subparsers) -> None:
     p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
                               "beside the theory's BE bands and the paper's slopes")
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished dem run folders (same H and material)")
-    p.add_argument("--out", default="out/bands", help="folder for bands.md, bands.json, bands.png, "
-                   "bands-profiles.png (default out/bands)")
     p.add_argument("--groups", type=_pos_int("--groups"), default=GROUPS,
                    help=f"time groups of production for the standard errors (default {GROUPS})")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,
@@ -327,7 +325,8 @@ def _register_bands(subparsers) -> None:
                    help=f"window of the shear rate and the nu running mean, d (default {SMOOTH:g})")
     p.add_argument("--centre", type=_positive("--centre"), default=CENTRE,
                    help=f"half-width of the central window, d (default {CENTRE:g})")
-    add_output(p, cmd_bands)
+    add_output(p, cmd_bands, out="folder for bands.md, bands.json, bands.png, bands-profiles.png (default out/bands)",
+               default="out/bands")
 
 
 def cmd_bands(args) -> int:

@@ -26,9 +26,11 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from theory.cli import add_output
+from theory.cli import EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
+
+from .commands import show
 
 VARIANTS = ("paper", "calibrated", "paper + DEM walls", "calibrated + DEM walls")
 QUANTITIES = ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)")
@@ -269,8 +271,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
                               "(four solutions against the DEM)")
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished BB run folders")
-    p.add_argument("--model", metavar="FILE", help="model file of the calibrated bulk (model.toml of shearband "
-                   "calibrate); without it (b) and (d) are not available")
+    add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
     p.add_argument("--slip", default="contact", choices=SLIPS,
                    help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
     add_output(p, cmd_decompose, out="output folder (default decomposition/)", default="decomposition")
@@ -306,9 +307,5 @@ def cmd_decompose(args) -> int:
     atomic_write(out / "decomposition.md", md)
     atomic_write(out / "decomposition.json", to_json(results) + "\n")
     files += [str(out / "decomposition.md"), str(out / "decomposition.json")]
-    if args.json:
-        print(to_json({"runs": results, "files": files}))
-    else:
-        print(md)
-        print("wrote " + ", ".join(files))
-    return 0
+    show(args, {"runs": results, "files": files}, md, files)
+    return EXIT_OK
