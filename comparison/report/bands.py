@@ -12,90 +12,104 @@ import numpy as np
 
 from theory.fileio import atomic_path
 from theory.numfmt import num, pm
-from theory.model import PAPER_BE_SLOPES
+from theory.model import BED_FRACTION, PAPER_BE_SLOPES
 
 from ..bands import BED_RATE_FRACTION, DEFINITIONS, SHEARED, in_regime
 
 
+def _table(head: str, rows) -> list[str]:
+    """A Markdown table: the header row ``head`` (``"| a | b |"``), the separator of as many
+    columns, and the ``rows``."""
+    return [head, "|" + "---|" * (head.count("|") - 1), *rows]
+
+
+def _dem_row(m) -> str:
+    w, se, rg = m["whole"], m["se"], m["regime"]
+    return (f"| {m['U']:g} | {pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
+            f"{pm(m['delta'], m['delta_se'], '.2f')} | "
+            + " | ".join(f"{pm(w['sheared'][k], se[f'sheared.{k}'], '.2f')} "
+                         f"({num(w['sheared'][f'{k}_groups_mean'], '.2f')})" for k in SHEARED)
+            + f" | {pm(w['sheared']['centroid'], se['sheared.centroid'], '.1f')} | "
+            + " | ".join(pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
+            f"{pm(w['nu_centre'], se['nu_centre'], '.4f')} | {pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
+            f"{pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
+            f"{'yes' if w['bed_by_rate'] else 'no'}, {'yes' if w['bed_by_nu'] else 'no'} | "
+            f"{num(m['window'].get('max_overlap'), '.4f')} ({num(rg.get('max_overlap'), '.4f')}) | "
+            f"{num(rg.get('solid_fraction'), '.4f')} | "
+            f"{m['window'].get('lift_rows')} ({rg.get('top_wall_lift_rows')}) | {rg.get('steady_detected')} | "
+            f"{in_regime(m)} ({rg.get('in_theory_regime')}) | "
+            f"{num(m['window'].get('t_begin'), '.0f')}-{num(m['window'].get('t_end'), '.0f')} | "
+            f"{num(m['wall_time_s'], '.0f')} |")
+
+
+def _sides_row(m) -> str:
+    w, dr, gs, se = m["whole"], m["drift"], m["gap_drift"], m["se"]
+    pl = w.get("plug") or {}
+    return (f"| {m['U']:g} | " + " | ".join(f"{num(w['bottom'][d], '.2f')} / {num(w['top'][d], '.2f')}"
+                                            for d in DEFINITIONS)
+            + f" | {num(pl.get('lo'), '.1f')} - {num(pl.get('hi'), '.1f')} | "
+            f"{pm(pl.get('width'), se.get('plug.width'), '.2f')} | {pm(pl.get('nu'), se.get('plug.nu'), '.4f')} | "
+            f"{pm(pl.get('rate_ratio'), se.get('plug.rate_ratio'), '.3f')} | {w.get('plug_groups')}/{m['groups']} | "
+            f"{pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {num(dr['bottom.rate'], '+.2f')} | "
+            f"{num(dr['nu_centre'], '+.4f')} | "
+            f"{num(gs.get('first_half'), '.2f')} / {num(gs.get('second_half'), '.2f')} |")
+
+
+def _before_row(m) -> str:
+    b = m.get("before_window") or {}
+    return (f"| {m['U']:g} | {num(b.get('t_steady'), '.1f')} | {num(m.get('start'), '.1f')} | "
+            f"{num(b.get('gap_min'), '.2f')} - {num(b.get('gap_max'), '.2f')} | "
+            f"{num(b.get('max_overlap'), '.4f')} ({num(b.get('max_overlap_time'), '.1f')}) |")
+
+
+def _theory_row(m) -> str:
+    t = m["theory"]
+    dfs = t.get("definitions", {})
+    return (f"| {m['U']:g} | {'bed + 2 BE bands' if t['split'] else 'BB'} | "
+            f"{num(t['be_stress_ratio'] if t['split'] else math.nan, '.4f')} | {num(t['bb_stress_ratio'], '.4f')} | "
+            f"{num(t['bb_delta'], '.2f')} | {num(t['be_band'], '.3f')} | {num(t['bed'], '.2f')} | "
+            + " | ".join(num(dfs.get(d), ".2f") for d in ("half_participation", "half_above_fraction")
+                         + DEFINITIONS)
+            + f" | {num(t.get('nu_centre'), '.4f')} | {num(t.get('rate_ratio'), '.3f')} |")
+
+
 def markdown(res) -> str:
-    th = res["theory"]
+    th, runs = res["theory"], res["runs"]
     L = [f"# Band thickness of BB runs at H = {th['H']:g}", "",
          f"Theory (`theory.transition`): U_split = {th['U_split']:.4g} (BB centre reaches nu_bed = "
          f"{th['nu_bed']:.5g}), U_fill = {th['U_fill']:.4g} (bed vanishes), U_ri = {th['U_ri']:.4g} (bands 1 d; "
          f"plateau s/p = {th['plateau']:.4g}).", "",
-         "## DEM (band: mean of the bottom and top band, or the one band where a wall moves with the plug; ± one standard error over time groups)", "",
-         "| U | s/p | delta/d | sheared width, participation (groups mean) | sheared width above half max "
-         "(groups mean) | shear centroid y/d | band integral | band u90 | band rate | band nu | nu centre | "
-         "du/dy centre | centre / mean rate | bed? (rate, nu) | max overlap, window (production) | solid frac | "
-         "lift rows, window (production) | steady (dem) | in regime, window (production) | t window | wall s |",
-         "|" + "---|" * 21]
-    for m in res["runs"]:
-        w, se, rg = m["whole"], m["se"], m["regime"]
-        L.append(f"| {m['U']:g} | {pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
-                 f"{pm(m['delta'], m['delta_se'], '.2f')} | "
-                 + " | ".join(f"{pm(w['sheared'][k], se[f'sheared.{k}'], '.2f')} "
-                              f"({num(w['sheared'][f'{k}_groups_mean'], '.2f')})" for k in SHEARED)
-                 + f" | {pm(w['sheared']['centroid'], se['sheared.centroid'], '.1f')} | "
-                 + " | ".join(pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
-                 f"{pm(w['nu_centre'], se['nu_centre'], '.4f')} | {pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
-                 f"{pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
-                 f"{'yes' if w['bed_by_rate'] else 'no'}, {'yes' if w['bed_by_nu'] else 'no'} | "
-                 f"{num(m['window'].get('max_overlap'), '.4f')} ({num(rg.get('max_overlap'), '.4f')}) | "
-                 f"{num(rg.get('solid_fraction'), '.4f')} | "
-                 f"{m['window'].get('lift_rows')} ({rg.get('top_wall_lift_rows')}) | {rg.get('steady_detected')} | "
-                 f"{in_regime(m)} ({rg.get('in_theory_regime')}) | "
-                 f"{num(m['window'].get('t_begin'), '.0f')}-{num(m['window'].get('t_end'), '.0f')} | "
-                 f"{num(m['wall_time_s'], '.0f')} |")
+         "## DEM (band: mean of the bottom and top band, or the one band where a wall moves with the plug; ± one standard error over time groups)", ""]
+    L += _table("| U | s/p | delta/d | sheared width, participation (groups mean) | sheared width above half max "
+                "(groups mean) | shear centroid y/d | band integral | band u90 | band rate | band nu | nu centre | "
+                "du/dy centre | centre / mean rate | bed? (rate, nu) | max overlap, window (production) | solid frac | "
+                "lift rows, window (production) | steady (dem) | in regime, window (production) | t window | wall s |",
+                map(_dem_row, runs))
     L += ["", "Each band by side (bottom / top); the plug (unsheared region of the rate definition: where it "
           "lies, its width, nu and shear rate over the mean rate; in how many time groups one was found); the "
           "share of the velocity difference taken by the bottom band; and drifts (mean of the last half of the "
-          "time groups less the first half) and the gap in the first and second half:", "",
-          "| U | integral bottom / top | u90 bottom / top | rate bottom / top | nu bottom / top | plug from - to | "
-          "plug width | plug nu | plug / mean rate | plug in groups | bottom jump share | drift rate band (bottom) | "
-          "drift nu centre | gap first / second half |", "|" + "---|" * 14]
-    for m in res["runs"]:
-        w, dr, gs, se = m["whole"], m["drift"], m["gap_drift"], m["se"]
-        pl = w.get("plug") or {}
-        L.append(f"| {m['U']:g} | " + " | ".join(f"{num(w['bottom'][d], '.2f')} / {num(w['top'][d], '.2f')}"
-                                                  for d in DEFINITIONS)
-                 + f" | {num(pl.get('lo'), '.1f')} - {num(pl.get('hi'), '.1f')} | "
-                 f"{pm(pl.get('width'), se.get('plug.width'), '.2f')} | {pm(pl.get('nu'), se.get('plug.nu'), '.4f')} | "
-                 f"{pm(pl.get('rate_ratio'), se.get('plug.rate_ratio'), '.3f')} | {w.get('plug_groups')}/{m['groups']} | "
-                 f"{pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {num(dr['bottom.rate'], '+.2f')} | "
-                 f"{num(dr['nu_centre'], '+.4f')} | "
-                 f"{num(gs.get('first_half'), '.2f')} / {num(gs.get('second_half'), '.2f')} |")
+          "time groups less the first half) and the gap in the first and second half:", ""]
+    L += _table("| U | integral bottom / top | u90 bottom / top | rate bottom / top | nu bottom / top | plug from - to | "
+                "plug width | plug nu | plug / mean rate | plug in groups | bottom jump share | drift rate band (bottom) | "
+                "drift nu centre | gap first / second half |", map(_sides_row, runs))
     L += ["", "Production before the measured window (left out): dem's steady-state time, the range of "
-          "delta/d and the largest overlap (and when):", "",
-          "| U | t_steady (dem) | window from | delta/d range before | max overlap before (at t) |",
-          "|---|---|---|---|---|"]
-    for m in res["runs"]:
-        b = m.get("before_window") or {}
-        L.append(f"| {m['U']:g} | {num(b.get('t_steady'), '.1f')} | {num(m.get('start'), '.1f')} | "
-                 f"{num(b.get('gap_min'), '.2f')} - {num(b.get('gap_max'), '.2f')} | "
-                 f"{num(b.get('max_overlap'), '.4f')} ({num(b.get('max_overlap_time'), '.1f')}) |")
-    L += ["", "## Theory at the same U", "",
-          "| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | half sheared width, "
-          "participation | half sheared width above half max | band integral | "
-          "band u90 | band rate | band nu | nu centre | centre / mean rate |", "|" + "---|" * 15]
-    for m in res["runs"]:
-        t = m["theory"]
-        dfs = t.get("definitions", {})
-        L.append(f"| {m['U']:g} | {'bed + 2 BE bands' if t['split'] else 'BB'} | "
-                 f"{num(t['be_stress_ratio'] if t['split'] else math.nan, '.4f')} | {num(t['bb_stress_ratio'], '.4f')} | "
-                 f"{num(t['bb_delta'], '.2f')} | {num(t['be_band'], '.3f')} | {num(t['bed'], '.2f')} | "
-                 + " | ".join(num(dfs.get(d), ".2f") for d in ("half_participation", "half_above_fraction")
-                              + DEFINITIONS)
-                 + f" | {num(t.get('nu_centre'), '.4f')} | {num(t.get('rate_ratio'), '.3f')} |")
+          "delta/d and the largest overlap (and when):", ""]
+    L += _table("| U | t_steady (dem) | window from | delta/d range before | max overlap before (at t) |",
+                map(_before_row, runs))
+    L += ["", "## Theory at the same U", ""]
+    L += _table("| U | branch | s/p (split) | s/p BB | delta/d BB | BE band at U/2 | bed | half sheared width, "
+                "participation | half sheared width above half max | band integral | "
+                "band u90 | band rate | band nu | nu centre | centre / mean rate |", map(_theory_row, runs))
     s = res["slopes"]
-    L += ["", "## Slopes d(band/d)/d(U_band), U_band = U/2 (least squares over the runs)", "",
-          "| | half sheared width, participation | half sheared width above half max | integral | u90 | rate | "
-          "nu |", "|---|---|---|---|---|---|---|",
-          "| DEM | " + " | ".join(pm(*s[d], ".2f") for d in ("half_participation", "half_above_fraction")
-                                  + DEFINITIONS) + " |",
-          "| theory, same definition | " + " | ".join(num(s[f"theory_{d}"][0], ".2f") for d in
-                                                      ("half_participation", "half_above_fraction") + DEFINITIONS)
-          + " |",
-          "", f"Theory BE band at U/2 (its own delta): slope {num(s['theory_be'][0], '.2f')}; the paper states "
+    L += ["", "## Slopes d(band/d)/d(U_band), U_band = U/2 (least squares over the runs)", ""]
+    L += _table("| | half sheared width, participation | half sheared width above half max | integral | u90 | rate | "
+                "nu |",
+                ["| DEM | " + " | ".join(pm(*s[d], ".2f") for d in ("half_participation", "half_above_fraction")
+                                         + DEFINITIONS) + " |",
+                 "| theory, same definition | " + " | ".join(num(s[f"theory_{d}"][0], ".2f") for d in
+                                                             ("half_participation", "half_above_fraction")
+                                                             + DEFINITIONS) + " |"])
+    L += ["", f"Theory BE band at U/2 (its own delta): slope {num(s['theory_be'][0], '.2f')}; the paper states "
           f"{PAPER_BE_SLOPES[0]:g} to {PAPER_BE_SLOPES[1]:g} for BE bands (Sec. III, Fig. 3b).", ""]
     st = res["settings"]
     L += [f"Definitions (comparison/bands): rate = distance from the wall to where du/dy (over "
@@ -166,34 +180,16 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     b.set_title("theory: a central bed and two BE bands (where U < U_split)", fontsize=9)
     b.legend(fontsize=7, ncol=2, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
 
-    def below(axis):
-        axis.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
-
-    a = ax["sp"]
-    a.errorbar(U, [m["stress_ratio"] for m in runs], yerr=[m["stress_ratio_se"] or 0 for m in runs], fmt="o",
-               color="C0", capsize=3, label="DEM")
-    a.plot(Ug, [r["be_stress_ratio"] if r["split"] else np.nan for r in rows], "k-", label="theory, bed + 2 BE bands")
-    a.plot(Ug, [r["bb_stress_ratio"] for r in rows], "k--", label="theory BB (no bed)")
-    a.axhline(th["plateau"], color="0.6", ls=":", label="theory rate-independent plateau")
-    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_title("s/p: the DEM against the theory's two branches", fontsize=9)
-    below(a)
-    a = ax["nu"]
-    a.errorbar(U, [m["whole"]["nu_centre"] for m in runs], yerr=[m["se"]["nu_centre"] for m in runs], fmt="o",
-               color="C0", capsize=3, label="DEM centre")
-    a.plot(Ug, [r["bb_centre_nu"] for r in rows], "k--", label="theory BB centre")
-    a.axhline(th["nu_bed"], color="C3", ls=":", label="nu_bed = 0.99 nu_s")
-    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_title(r"$\nu$ at the centre, against the bed's", fontsize=9)
-    below(a)
-    a = ax["rate"]
-    a.errorbar(U, [m["whole"]["rate_ratio"] for m in runs], yerr=[m["se"]["rate_ratio"] for m in runs], fmt="o",
-               color="C0", capsize=3, label="DEM")
-    a.plot(Ug, [r.get("rate_ratio", np.nan) for r in rows], "k-", label="theory (its branch)")
-    a.axhline(BED_RATE_FRACTION, color="C3", ls=":", label="bed criterion of gather")
-    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
-    a.set_title("centre shear rate / mean rate (a bed: about 0)", fontsize=9)
-    below(a)
+    _panel(ax["sp"], U, [m["stress_ratio"] for m in runs], [m["stress_ratio_se"] or 0 for m in runs], "DEM",
+           [(Ug, [r["be_stress_ratio"] if r["split"] else np.nan for r in rows], "k-", "theory, bed + 2 BE bands"),
+            (Ug, [r["bb_stress_ratio"] for r in rows], "k--", "theory BB (no bed)")],
+           (th["plateau"], "0.6", "theory rate-independent plateau"), "s/p: the DEM against the theory's two branches")
+    _panel(ax["nu"], U, [m["whole"]["nu_centre"] for m in runs], [m["se"]["nu_centre"] for m in runs], "DEM centre",
+           [(Ug, [r["bb_centre_nu"] for r in rows], "k--", "theory BB centre")],
+           (th["nu_bed"], "C3", f"nu_bed = {BED_FRACTION:g} nu_s"), r"$\nu$ at the centre, against the bed's")
+    _panel(ax["rate"], U, [m["whole"]["rate_ratio"] for m in runs], [m["se"]["rate_ratio"] for m in runs], "DEM",
+           [(Ug, [r.get("rate_ratio", np.nan) for r in rows], "k-", "theory (its branch)")],
+           (BED_RATE_FRACTION, "C3", "bed criterion of gather"), "centre shear rate / mean rate (a bed: about 0)")
     fig.subplots_adjust(left=0.05, right=0.99, bottom=0.14, top=0.96, hspace=0.62, wspace=0.25)
     with atomic_path(path_bands) as tmp:     # the layout is set by hand: no tight bounding box
         fig.savefig(tmp, dpi=90)
@@ -222,3 +218,16 @@ def plot(res, path_bands: Path, path_profiles: Path) -> None:
     with atomic_path(path_profiles) as tmp:
         fig.savefig(tmp, dpi=90)
     plt.close(fig)
+
+
+def _panel(a, U, dem, se, dem_label, curves, line, title) -> None:
+    """One of the lower panels of bands.png: the DEM with its errors against U, the theory's
+    ``curves`` ((x, y, format, label) each), a dotted reference ``line`` (y, colour, label),
+    the title, and the legend below the panel."""
+    a.errorbar(U, dem, yerr=se, fmt="o", color="C0", capsize=3, label=dem_label)
+    for x, y, fmt, label in curves:
+        a.plot(x, y, fmt, label=label)
+    a.axhline(line[0], color=line[1], ls=":", label=line[2])
+    a.set_xlabel(r"$U/(p/\rho)^{1/2}$")
+    a.set_title(title, fontsize=9)
+    a.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), frameon=False)
