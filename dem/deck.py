@@ -17,10 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from theory.errors import ParameterError
-from theory.fileio import atomic_write, make_folder
 from theory.scene import DemSettings, Scene
 
 from . import contact, walls
+from . import deckblocks as blocks
+from .deckblocks import CONTROL_SHORT_TRIES, CONTROL_SLEEP_LONG, CONTROL_SLEEP_SHORT, CONTROL_TRIES, banner, number
+from .deckblocks import resolve_folder, run_folder_name  # noqa: F401  (dem.deck's names for the run folder)
 
 #: Volume fraction of the dilute random insertion of the flowing spheres.
 INSERT_FRACTION = 0.25
@@ -33,12 +35,6 @@ T_WALLS = 0.05         # averaging interval of a walls.dat row
 T_DUMP = 2.0           # between dump frames
 CHUNK_EVERY = 10       # steps between samples of the binned averages
 CHUNK_WIDTH = 0.2      # bin width in y, d
-#: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
-#: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.
-CONTROL_SLEEP_SHORT = 0.001
-CONTROL_SHORT_TRIES = 200
-CONTROL_SLEEP_LONG = 0.2
-CONTROL_TRIES = 3200
 #: The top wall: one rigid body, x velocity held (U in shear), free in y, no rotation.
 TOP_WALL_FIX = "fix             top_wall top rigid/nve single force * off on off torque * off off off"
 #: Before each segment of shear and production: the wall's x image flags back to 0 (see the
@@ -51,9 +47,7 @@ HEADROOM = 4.0
 
 
 @dataclass(frozen=True)
-class Plan:
-    scene: Scene
-    dem: DemSettings
+class Plan(blocks.DeckPlan):
     Lx: float
     Lz: float
     bottom: walls.WallArray
@@ -64,10 +58,6 @@ class Plan:
     y_ins_hi: float
     ylo: float
     yhi: float
-    kn: float
-    kt: float
-    t_c: float
-    dt: float
     n_walls: int
     n_seg: int
     n_dump: int
@@ -80,11 +70,6 @@ class Plan:
     @property
     def n_wall(self) -> int:
         return self.bottom.n + self.top.n
-
-    @property
-    def frictional(self) -> bool:
-        """Whether the flow-flow contacts have friction."""
-        return bool(self.scene.mu)
 
     @property
     def mu_wall(self) -> float | None:
@@ -170,13 +155,10 @@ def _plan(scene: Scene, wall_arrays: tuple | None = None) -> Plan:
     y_ins_lo = 1.0
     y_ins_hi = y_ins_lo + h_ins
     y_top0 = y_ins_hi + 1.0
-    kn = dem.stiffness
-    t_c = contact.collision_time(kn, scene.e)
-    dt = t_c / dem.timestep
-    n_walls, n_seg, n_dump = intervals(dt)
-    return Plan(scene=scene, dem=dem, Lx=Lx, Lz=Lz, bottom=bottom, top=top, n_flow=n_flow,
-                y_top0=y_top0, y_ins_lo=y_ins_lo, y_ins_hi=y_ins_hi, ylo=-2.0,
-                yhi=y_top0 + HEADROOM + 2.0, kn=kn, kt=contact.KT_OVER_KN * kn, t_c=t_c, dt=dt,
+    numbers = blocks.contact_numbers(scene, dem)
+    n_walls, n_seg, n_dump = intervals(numbers["dt"])
+    return Plan(scene=scene, dem=dem, **numbers, Lx=Lx, Lz=Lz, bottom=bottom, top=top, n_flow=n_flow,
+                y_top0=y_top0, y_ins_lo=y_ins_lo, y_ins_hi=y_ins_hi, ylo=-2.0, yhi=y_top0 + HEADROOM + 2.0,
                 n_walls=n_walls, n_seg=n_seg, n_dump=n_dump, t_prep=prep_time(scene.H))
 
 
@@ -196,27 +178,12 @@ def intervals(dt: float) -> tuple[int, int, int]:
     return n_walls, n_walls * round(T_SEGMENT / T_WALLS), n_walls * round(T_DUMP / T_WALLS)
 
 
-def _g(x: float) -> str:
-    """A number as LAMMPS reads it back exactly."""
-    return repr(float(x)) if isinstance(x, float) else str(x)
-
-
-def pair_coeff_lines(types: str, mu_var: str | None) -> list[str]:
-    """The contact model of every deck: `pair_coeff TYPES` for a linear spring-dashpot with the
-    damping that realises e exactly, and linear_history friction with the index variable
-    `mu_var` (None: frictionless, the zero-force tangential keyword LAMMPS needs)."""
-    head = f"pair_coeff      {types} hooke ${{kn}} ${{e}} damping coeff_restitution &"
-    if mu_var is None:
-        return [head, "                tangential linear_nohistory 0.0 0.0"]
-    return [head, f"                tangential linear_history ${{kt}} {_g(contact.X_GAMMA_T)} ${{{mu_var}}}"]
-
-
 def render_walls_data(p: Plan) -> str:
     """LAMMPS data file (atom_style sphere): the box and the wall spheres of types 2 and 3."""
     lines = [f"shearband walls: {p.bottom.layout} arrays, psi = {p.scene.psi!r}, "
              f"realised psi = {p.bottom.psi!r} (bottom) {p.top.psi!r} (top)", "",
              f"{p.n_wall} atoms", "3 atom types", "",
-             f"0.0 {_g(p.Lx)} xlo xhi", f"{_g(p.ylo)} {_g(p.yhi)} ylo yhi", f"0.0 {_g(p.Lz)} zlo zhi", "",
+             f"0.0 {number(p.Lx)} xlo xhi", f"{number(p.ylo)} {number(p.yhi)} ylo yhi", f"0.0 {number(p.Lz)} zlo zhi", "",
              "Atoms # sphere", ""]
     k = 0
     for typ, arr, y in ((2, p.bottom, 0.0), (3, p.top, p.y_top0)):
@@ -226,121 +193,56 @@ def render_walls_data(p: Plan) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _banner(title: str) -> list[str]:
-    return ["", "# " + "-" * 76, f"# {title}", "# " + "-" * 76]
-
-
 def render_deck(p: Plan) -> str:
-    """The deck text.  Every value a user may change is an ``index`` variable at the top."""
+    """The deck text: the opening (every value a user may change an ``index`` variable), the
+    walls and the flowing spheres, the measurements, the three phases."""
     s, d = p.scene, p.dem
-    L: list[str] = []
+    L = blocks.opening_lines(
+        p,
+        about=["shearband: steady plane shear of identical spheres between rigid bumpy walls",
+               "at fixed pressure (Berzi & Jenkins 2015, Phys. Fluids 27, 033303)",
+               f"scene {s.name or s.case} ({s.short_hash}): case {s.case}, U = {s.U!r}, H = {s.H!r}, "
+               f"psi = {s.psi!r}, e = {s.e!r}, mu = {s.mu!r}"],
+        units=["Atom types: 1 flowing, 2 bottom wall, 3 top wall."],
+        phases=["Phases: preparation (compaction at rest), shear, production; by hand each",
+                "phase lasts a fixed time, under `shearband dem run` the harness ends shear at",
+                "steady state and production at the target standard error of s/p."],
+        drive=("U", number(s.U), "top-wall velocity in x, (p/rho)^(1/2)"),
+        load="load on the top wall per unit area",
+        spheres=("n_flow", str(p.n_flow), f"flowing spheres: H {s.H!r} x wall area {p.wall_area!r}"),
+        own=[("t_prep", number(p.t_prep), "preparation: compaction at rest"),
+             ("t_shear", number(T_SHEAR_HAND), "shear before production (the harness ends it at steady state)"),
+             ("t_prod", number(d.max_time), "production time limit"),
+             ("t_walls", number(T_WALLS), "averaging interval of one row of walls.dat")],
+        resume_phase="phase to continue: prep, shear or prod",
+        collision_notes=[
+            "# derived values: binary collision time of two flowing spheres (m_eff = pi/12) for the",
+            "# linear spring-dashpot with the damping that LAMMPS's coeff_restitution gives,",
+            f"# t_c = pi / (sqrt(kn/m_eff) sqrt(1 - zeta^2)), zeta = -ln e / sqrt(ln^2 e + pi^2)  (here {p.t_c!r})"],
+        derived=[
+            "# steps per walls.dat row (a multiple of 10), per segment (restart file, control check)",
+            f"# and between dump frames; segments of {T_SEGMENT:g} and frames every {T_DUMP:g} time units",
+            f"variable n_walls     equal {CHUNK_EVERY}*ternary(v_dt*{CHUNK_EVERY}<v_t_walls,"
+            f"round(v_t_walls/v_dt/{CHUNK_EVERY}),1)  # here {p.n_walls}",
+            f"variable n_seg       equal {round(T_SEGMENT / T_WALLS)}*v_n_walls                   # here {p.n_seg}",
+            f"variable n_dump      equal {round(T_DUMP / T_WALLS)}*v_n_walls                   # here {p.n_dump}",
+            "variable load        equal -v_p*lx*lz/count(top)      # per top-wall sphere, in y"])
     add = L.append
-    add("# " + "=" * 76)
-    add("# shearband: steady plane shear of identical spheres between rigid bumpy walls")
-    add("# at fixed pressure (Berzi & Jenkins 2015, Phys. Fluids 27, 033303)")
-    add(f"# scene {s.name or s.case} ({s.short_hash}): case {s.case}, U = {s.U!r}, H = {s.H!r}, "
-        f"psi = {s.psi!r}, e = {s.e!r}, mu = {s.mu!r}")
-    add("#")
-    add("# Units: d = rho = p = 1 (units lj): sphere mass pi/6, velocities in (p/rho)^(1/2),")
-    add("# times in d (rho/p)^(1/2).  Atom types: 1 flowing, 2 bottom wall, 3 top wall.")
-    add("# Run by hand in this folder:   mpirun -np 2 lmp -in deck.in")
-    add("# Phases: preparation (compaction at rest), shear, production; by hand each")
-    add("# phase lasts a fixed time, under `shearband dem run` the harness ends shear at")
-    add("# steady state and production at the target standard error of s/p.")
-    add("# " + "=" * 76)
 
-    L += _banner("parameters (index variables: override with  -var NAME VALUE)")
-    v = [
-        ("U", _g(s.U), "top-wall velocity in x, (p/rho)^(1/2)"),
-        ("p", "1.0", "load on the top wall per unit area"),
-        ("e", _g(s.e), "normal coefficient of restitution"),
-    ]
-    if p.frictional:
-        v.append(("mu", _g(s.mu), "contact (sliding) friction"))
-    if p.mu_wall is not None:
-        v.append(("mu_wall", _g(p.mu_wall), "friction of flow-wall contacts"))
-    v += [
-        ("kn", _g(p.kn), "normal stiffness k/(p d)"),
-    ]
-    if p.rotation:
-        v.append(("kt_over_kn", _g(contact.KT_OVER_KN), "tangential over normal stiffness"))
-    v += [
-        ("dt_per_tc", _g(d.timestep), "time steps per binary collision time"),
-        ("n_flow", str(p.n_flow), f"flowing spheres: H {s.H!r} x wall area {p.wall_area!r}"),
-        ("seed", str(s.seed), "random seed of the insertion"),
-        ("t_prep", _g(p.t_prep), "preparation: compaction at rest"),
-        ("t_shear", _g(T_SHEAR_HAND), "shear before production (the harness ends it at steady state)"),
-        ("t_prod", _g(d.max_time), "production time limit"),
-        ("t_walls", _g(T_WALLS), "averaging interval of one row of walls.dat"),
-        ("control", "0", "1: after each segment wait for the harness's control.in (steady, stop)"),
-        ("resume", "0", "1: continue from the restart file resume_file"),
-        ("resume_file", "none", "restart file to continue from"),
-        ("resume_phase", "prep", "phase to continue: prep, shear or prod"),
-        ("t_prod_start", "-1", "time production started (when resuming production)"),
-    ]
-    w = max(len(n) for n, _, _ in v)
-    wv = max(len(val) for _, val, _ in v)
-    for name, val, note in v:
-        add(f"variable {name:<{w}} index {val:<{wv}}  # {note}")
-    add("")
-    add("# derived values: binary collision time of two flowing spheres (m_eff = pi/12) for the")
-    add("# linear spring-dashpot with the damping that LAMMPS's coeff_restitution gives,")
-    add(f"# t_c = pi / (sqrt(kn/m_eff) sqrt(1 - zeta^2)), zeta = -ln e / sqrt(ln^2 e + pi^2)  (here {p.t_c!r})")
-    add("variable m_eff       equal PI/12")
-    add("variable zeta        equal -ln(v_e)/sqrt(ln(v_e)^2+PI^2)")
-    add("variable t_c         equal PI/(sqrt(v_kn/v_m_eff)*sqrt(1-v_zeta^2))")
-    add(f"variable dt          equal v_t_c/v_dt_per_tc                 # here {p.dt!r}")
-    if p.rotation:
-        add("variable kt          equal v_kt_over_kn*v_kn")
-    add("# steps per walls.dat row (a multiple of 10), per segment (restart file, control check)")
-    add(f"# and between dump frames; segments of {T_SEGMENT:g} and frames every {T_DUMP:g} time units")
-    add(f"variable n_walls     equal {CHUNK_EVERY}*ternary(v_dt*{CHUNK_EVERY}<v_t_walls,round(v_t_walls/v_dt/{CHUNK_EVERY}),1)"
-        f"  # here {p.n_walls}")
-    add(f"variable n_seg       equal {round(T_SEGMENT / T_WALLS)}*v_n_walls                   # here {p.n_seg}")
-    add(f"variable n_dump      equal {round(T_DUMP / T_WALLS)}*v_n_walls                   # here {p.n_dump}")
-    add("variable load        equal -v_p*lx*lz/count(top)      # per top-wall sphere, in y")
-    add("variable steady      equal 0")
-    add("variable stop        equal 0")
-    add("variable control_step equal -1                    # the step control.in was written for")
-    add("variable control_return string none")
-
-    L += _banner("system: box and wall spheres from walls.data, flowing spheres at random")
-    add("units           lj")
-    add("atom_style      sphere")
-    add("atom_modify     map array")
-    add("dimension       3")
-    add("boundary        p f p")
-    add("comm_modify     vel yes")
-    add("newton          off")
-    add("processors      * 1 *                  # split x and z only: the spheres fill a slab in y")
-    add('if "${resume} == 1" then "jump SELF resume_system"')
-    add("read_data       walls.data")
-    add(f"region          insertion block INF INF {_g(p.y_ins_lo)} {_g(p.y_ins_hi)} INF INF units box")
-    add("create_atoms    1 random ${n_flow} ${seed} insertion overlap 1.0 maxtry 1000 units box")
-    add("set             type 1 diameter 1.0")
-    add("set             type 1 density 1.0")
-    add("velocity        all set 0.0 0.0 0.0 units box")
-    add("jump            SELF system_ready")
-    add("label           resume_system")
-    add("read_restart    ${resume_file}")
-    add("label           system_ready")
+    L += banner("system: box and wall spheres from walls.data, flowing spheres at random")
+    L += blocks.system_lines(
+        "p f p", "vel yes", ["processors      * 1 *                  # split x and z only: the spheres fill a slab in y"],
+        ["read_data       walls.data",
+         f"region          insertion block INF INF {number(p.y_ins_lo)} {number(p.y_ins_hi)} INF INF units box",
+         "create_atoms    1 random ${n_flow} ${seed} insertion overlap 1.0 maxtry 1000 units box"],
+        "velocity        all set 0.0 0.0 0.0 units box")
     add("group           flow type 1")
     add("group           bottom type 2")
     add("group           top type 3")
 
-    L += _banner("contacts: linear spring-dashpot, damping that realises e exactly")
-    add("pair_style      granular")
-    if not p.frictional:
-        add("# frictionless: LAMMPS needs a tangential keyword; this one gives zero force")
-    L += pair_coeff_lines("* *", "mu" if p.frictional else None)
-    if p.mu_wall is not None:
-        add("# flow-wall contacts (types 1 with 2 and 3): their own friction mu_wall")
-        L += pair_coeff_lines("1 2*3", "mu_wall" if p.mu_wall else None)
-    add("neighbor        0.2 bin")
-    add("neigh_modify    delay 0 every 1 check yes exclude type 2 2 exclude type 3 3 exclude type 2 3")
-    add("timestep        ${dt}")
+    L += blocks.contact_lines(p, " exclude type 2 2 exclude type 3 3 exclude type 2 3")
 
-    L += _banner("walls: bottom frozen; top rigid, free in y under the load p A, x velocity set")
+    L += banner("walls: bottom frozen; top rigid, free in y under the load p A, x velocity set")
     add("fix             integrate flow nve/sphere")
     add("fix             bottom_wall bottom freeze")
     add("fix             top_load top addforce 0.0 v_load 0.0")
@@ -354,7 +256,7 @@ def render_deck(p: Plan) -> str:
     add("# body is made again from its spheres, velocities included (`set image` with the fix in")
     add("# place crashes LAMMPS).")
 
-    L += _banner("measurements")
+    L += banner("measurements")
     add("variable        y_bottom  equal xcm(bottom,y)")
     add("variable        y_top     equal xcm(top,y)")
     add("variable        gap       equal v_y_top-v_y_bottom")
@@ -365,12 +267,7 @@ def render_deck(p: Plan) -> str:
     add("variable        clear_bottom equal c_ymin-v_y_bottom")
     add("variable        clear_top    equal v_y_top-c_ymax")
     add("compute         ke_flow flow ke")
-    add("compute         dist all pair/local dist cutoff radius")
-    add("compute         max_overlap all reduce max c_dist inputs local")
-    add("compute         min_dist all reduce min c_dist inputs local")
-    add("variable        overlap equal 1.0-c_min_dist")
-    add("variable        wmode string file")
-    add('if "${resume} == 1" then "variable wmode string append"')
+    L += blocks.overlap_lines(max_distance=True)
     add("# forces on the walls from the flowing spheres: fix freeze and fix addforce report the")
     add("# total force on their group before they change it")
     add(f"# sampled every {CHUNK_EVERY} steps (about t_c/5): each sample costs global sums over the ranks")
@@ -385,132 +282,57 @@ def render_deck(p: Plan) -> str:
     add("                v_clear_bottom v_clear_top ${wmode} diag.dat format \" %20.15g\" &")
     add('                title2 "# step time ke_flow max_overlap clear_bottom clear_top"')
     add("thermo          ${n_seg}")
-    add("thermo_style    custom step time v_gap f_top_load[1] f_top_load[2] c_ke_flow v_overlap cpu")
-    add("thermo_modify   norm no flush yes")
+    L += blocks.thermo_style_lines("step time v_gap f_top_load[1] f_top_load[2] c_ke_flow v_overlap cpu")
     add("# restart files at the end of every segment (the last step of each run).  The restart")
     add("# command writes them on a step on which LAMMPS rebuilds the neighbor lists, so the")
     add("# contact history goes into the file intact and stays intact; write_restart between")
     add("# runs would move atoms between processors without rebuilding the lists and reset or")
     add("# mix up the tangential history of contacts across processor and periodic boundaries.")
-    add("restart         ${n_seg} restart/step.*.restart")
+    add(blocks.SEGMENT_RESTART)
     add('if "${resume} == 1" then "jump SELF ${resume_phase}"')
 
-    L += _banner("phase 1, preparation: compaction at rest under the load")
+    L += banner("phase 1, preparation: compaction at rest under the load")
     add("label           prep")
-    add('print           "SHEARBAND phase prep step $(step) time $(time)" append phases.txt screen yes')
-    add("label           prep_loop")
-    add("run             ${n_seg}")
-    add('print           "SHEARBAND restart $(step) prep" append restart/index.txt screen yes')
-    add('if "$(time) < ${t_prep}" then "jump SELF prep_loop"')
+    add(blocks.phase_mark("prep"))
+    L += blocks.segment_loop_lines("prep", "$(time) < ${t_prep}", handshake=False)
 
-    L += _banner("phase 2, shear: the top wall moves at U")
+    L += banner("phase 2, shear: the top wall moves at U")
     add("label           shear_start")
     add("unfix           top_wall")
     add("velocity        top set ${U} 0.0 0.0 units box")
     add(TOP_WALL_FIX)
     add("variable        t_shear_end equal $(time)+${t_shear}")
     add("label           shear")
-    add('print           "SHEARBAND phase shear step $(step) time $(time)" append phases.txt screen yes')
+    add(blocks.phase_mark("shear"))
     add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
-    add("label           shear_loop")
-    L += REMAKE_TOP_WALL
-    add("run             ${n_seg}")
-    add('print           "SHEARBAND restart $(step) shear" append restart/index.txt screen yes')
-    add('if "${control} == 1" then "variable control_return string shear_next" "jump SELF control_wait"')
-    add("label           shear_next")
-    add('if "${steady} == 0 && $(time) < ${t_shear_end}" then "jump SELF shear_loop"')
+    L += blocks.segment_loop_lines("shear", "${steady} == 0 && $(time) < ${t_shear_end}", REMAKE_TOP_WALL)
 
-    L += _banner("phase 3, production: dumps, binned averages, wall forces")
-    add("label           prod")
-    add('if "${t_prod_start} < 0" then "variable t_prod_begin equal $(time)" &')
-    add('                else "variable t_prod_begin equal ${t_prod_start}"')
-    add("variable        t_prod_end equal ${t_prod_begin}+${t_prod}")
-    add('print           "SHEARBAND phase prod step $(step) time $(time)" append phases.txt screen yes')
-    add("variable        append string no")
-    add('if "${resume} == 1" then "variable append string yes"')
-    if p.rotation:
-        add("# angular velocities: the dissipation of frictional contacts needs the relative")
-        add("# velocity at the contact point, spin included")
-        add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz &")
-        add("                omegax omegay omegaz")
-    else:
-        add("dump            production all custom ${n_dump} production.dump id type radius mass x y z vx vy vz")
-    add('dump_modify     production sort id format float %20.15g append ${append}')
+    L += banner("phase 3, production: dumps, binned averages, wall forces")
+    L += blocks.production_start_lines()
+    L += blocks.sphere_dump_lines(p.rotation)
     if d.stresses:
-        add("# contacts: force on atom id1 from atom id2 = (fn_x, fn_y, fn_z) + (ft_x, ft_y, ft_z);")
-        add("# branch (bx, by, bz) = x(id1) - x(id2), minimum image")
-        add("compute         contact_ids all property/local patom1 patom2 cutoff radius")
-        add("compute         contact_f all pair/local fx fy fz p1 p2 p3 p10 p11 p12 cutoff radius")
-        add("dump            contacts all local ${n_dump} contacts.dump c_contact_ids[1] c_contact_ids[2] &")
-        add("                c_contact_f[1] c_contact_f[2] c_contact_f[3] c_contact_f[4] c_contact_f[5] &")
-        add("                c_contact_f[6] c_contact_f[7] c_contact_f[8] c_contact_f[9]")
-        names = ["id1", "id2", "fn_x", "fn_y", "fn_z", "ft_x", "ft_y", "ft_z", "bx", "by", "bz"]
-        cols = " ".join(f"colname {k} {n}" for k, n in enumerate(names, 1))
-        add(f"dump_modify     contacts {cols} &")
-        add("                format float %20.15g append ${append}")
-    add(f"compute         bins flow chunk/atom bin/1d y 0.0 {_g(CHUNK_WIDTH)} units box")
+        L += blocks.contact_dump_lines("n_dump")
+    add(f"compute         bins flow chunk/atom bin/1d y 0.0 {number(CHUNK_WIDTH)} units box")
     add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
     add("                density/number vx ${wmode} chunks.dat format \" %20.15g\"")
-    add("label           prod_loop")
-    L += REMAKE_TOP_WALL
-    add("run             ${n_seg}")
-    add('print           "SHEARBAND restart $(step) prod" append restart/index.txt screen yes')
-    add('if "${control} == 1" then "variable control_return string prod_next" "jump SELF control_wait"')
-    add("label           prod_next")
-    add('if "${stop} == 0 && $(time) < ${t_prod_end}" then "jump SELF prod_loop"')
-    add('print           "SHEARBAND done step $(step) time $(time)" append phases.txt screen yes')
-    add("jump            SELF end_of_deck")
+    L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", REMAKE_TOP_WALL)
 
-    L += _banner("handshake with the harness (control = 1 only; reached by jump from the loops)")
-    add("# After each segment of shear and production LAMMPS waits here until the harness has")
-    add("# written control.in for this very step (control_step), so the harness's decisions")
-    add("# (steady, stop) are taken from the data up to this step and the run does not depend")
-    add(f"# on timing.  Checks every {CONTROL_SLEEP_SHORT:g} s at first, then every {CONTROL_SLEEP_LONG:g} s; "
-        f"gives up after {CONTROL_TRIES} checks")
-    add(f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
-        " without the harness).")
-    L += handshake_lines()
-    return "\n".join(L) + "\n"
-
-
-def handshake_lines() -> list[str]:
-    """The wait loop at a segment boundary (the harness's handshake), ending the deck; shared
-    by the BB and SS decks."""
-    return ["label           control_wait",
-            "variable        control_tries equal 0",
-            "label           control_poll",
-            "include         control.in",
-            'if "${control_step} >= $(step)" then "jump SELF ${control_return}"',
-            "variable        control_tries equal ${control_tries}+1",
-            f'if "${{control_tries}} > {CONTROL_TRIES}" then &',
-            '                "print \'ERROR: no control.in from the harness for step $(step)\'" "quit 3"',
-            f'if "${{control_tries}} <= {CONTROL_SHORT_TRIES}" then "shell sleep {CONTROL_SLEEP_SHORT:g}" '
-            f'else "shell sleep {CONTROL_SLEEP_LONG:g}"',
-            "jump            SELF control_poll",
-            "label           end_of_deck"]
-
-
-def run_folder_name(scene: Scene) -> str:
-    return f"{scene.name or scene.case}-{scene.short_hash}"
-
-
-def resolve_folder(scene: Scene, out_dir, exact: bool = False) -> Path:
-    out = Path(out_dir)
-    if exact or out.name == run_folder_name(scene):
-        return out
-    return out / run_folder_name(scene)
+    L += blocks.end_lines([
+        "# After each segment of shear and production LAMMPS waits here until the harness has",
+        "# written control.in for this very step (control_step), so the harness's decisions",
+        "# (steady, stop) are taken from the data up to this step and the run does not depend",
+        f"# on timing.  Checks every {CONTROL_SLEEP_SHORT:g} s at first, then every {CONTROL_SLEEP_LONG:g} s; "
+        f"gives up after {CONTROL_TRIES} checks",
+        f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
+        " without the harness)."])
+    return blocks.deck_text(L)
 
 
 def is_current(folder, p: Plan) -> bool:
     """Whether a run folder's deck.in and walls.data are what this version writes for the plan
     (a finished folder is reused by its scene's hash; after a change to the deck, its results
     come from the older deck)."""
-    folder = Path(folder)
-    try:
-        return ((folder / "deck.in").read_text() == render_deck(p)
-                and (folder / "walls.data").read_text() == render_walls_data(p))
-    except OSError:
-        return False
+    return blocks.holds(folder, {"deck.in": render_deck(p), "walls.data": render_walls_data(p)})
 
 
 STALE_NOTE = ("made by an earlier version of the deck (deck.in or walls.data differ from what this version "
@@ -522,11 +344,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = 
     Each file is written whole or not at all; a folder that cannot be written is a
     FileWriteError (exit code 1)."""
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
-    folder = make_folder(resolve_folder(scene, out_dir, exact))
-    make_folder(folder / "restart")
-    atomic_write(folder / "scene.toml", scene.to_toml())
-    atomic_write(folder / "walls.data", render_walls_data(p))
-    return atomic_write(folder / "deck.in", render_deck(p))
+    return blocks.write_folder(scene, out_dir, exact, {"walls.data": render_walls_data(p), "deck.in": render_deck(p)})
 
 
 def with_dem(scene: Scene, **changes) -> Scene:
