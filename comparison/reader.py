@@ -20,8 +20,10 @@ wrapped positions in the box; any column order and any extra columns are fine; `
 are read as they are.  The time of a frame is ``step * dt`` with the ``dt`` given (the dump
 stores only the step); without one, ``Frame.time`` is None.
 
-Contact dumps (``dump local``, which MDAnalysis does not read) are parsed by
-:func:`iter_contacts`.
+Contact dumps (``dump local``, which MDAnalysis does not read) are read by
+:func:`iter_contacts`.  It and :class:`FastDump` (per-atom dumps without MDAnalysis) take their
+frames from :mod:`dem.dumps`, the project's one parser of LAMMPS text dumps, and give them
+meaning here.
 
 A truncated or malformed file raises :class:`~comparison.errors.DumpError` naming the file and
 the frame.
@@ -32,7 +34,6 @@ from __future__ import annotations
 import gzip
 import math
 import re
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -40,6 +41,8 @@ from typing import Iterator
 import numpy as np
 
 from theory.errors import ParameterError
+
+from dem.dumps import READ_ERRORS, open_text, read_frames, unreadable
 
 from .errors import DumpError
 
@@ -87,31 +90,13 @@ class Frame:
         return len(self.ids)
 
 
-def _open_text(path: Path):
-    if path.suffix == ".gz":
-        return gzip.open(path, "rt")
-    return path.open("r")
-
-
-#: What reading a damaged or cut file raises (gzip: EOFError for a cut stream, zlib.error or
-#: BadGzipFile, an OSError, for damaged bytes).
-READ_ERRORS = (OSError, EOFError, zlib.error, UnicodeDecodeError)
-
-
-def _unreadable(exc) -> str:
-    if isinstance(exc, (EOFError, zlib.error, gzip.BadGzipFile)):
-        name = "zlib.error" if isinstance(exc, zlib.error) else type(exc).__name__
-        return f"the compressed file is cut or damaged ({name}: {exc})"
-    return f"cannot be read ({type(exc).__name__}: {exc})"
-
-
 def _header_lines(path: Path) -> list[str]:
     """The first nine lines of a dump (one frame's header), or a DumpError naming the file."""
     try:
-        with _open_text(path) as fh:
+        with open_text(path) as fh:
             return [fh.readline() for _ in range(9)]
     except READ_ERRORS as exc:
-        raise DumpError(path, None, _unreadable(exc)) from None
+        raise DumpError(path, None, unreadable(exc)) from None
 
 
 def read_header(path: Path) -> dict:
@@ -272,13 +257,13 @@ class LammpsDump:
         except DumpError:
             raise
         except READ_ERRORS as exc:
-            raise DumpError(self.path, None, _unreadable(exc)) from None
+            raise DumpError(self.path, None, unreadable(exc)) from None
         except Exception as exc:  # MDAnalysis raises ValueError, IndexError, ... on bad input
             raise DumpError(self.path, 0, f"malformed frame ({type(exc).__name__}: {exc})") from None
         try:
             yield from self._frames(reader)
         except READ_ERRORS as exc:      # MDAnalysis's scan of the frames, or the read after the last
-            raise DumpError(self.path, None, _unreadable(exc)) from None
+            raise DumpError(self.path, None, unreadable(exc)) from None
         finally:
             reader.close()
 
@@ -295,7 +280,7 @@ class LammpsDump:
             except Exception as exc:
                 step = _int_or_none(reader._file.step_line)
                 if isinstance(exc, READ_ERRORS):
-                    raise DumpError(self.path, frame, _unreadable(exc), step) from None
+                    raise DumpError(self.path, frame, unreadable(exc), step) from None
                 why = "truncated" if isinstance(exc, (ValueError, IndexError)) else "malformed"
                 raise DumpError(self.path, frame, f"{why} frame ({type(exc).__name__}: {exc})", step) from None
             yield self._frame(reader, ts, frame)
@@ -378,7 +363,7 @@ def count_frames(path) -> int:
                 n += buf.count(key) - tail.count(key)
                 tail = buf[-(len(key) - 1):]  # a key split across chunks is counted once, in the next buf
     except READ_ERRORS as exc:
-        raise DumpError(path, None, _unreadable(exc)) from None
+        raise DumpError(path, None, unreadable(exc)) from None
 
 
 def _int_or_none(text):
@@ -459,46 +444,15 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
     path = Path(path)
     if not path.is_file():
         raise ParameterError("contacts", str(path), "file not found")
-    spec = None
-    index = 0
-    with _open_text(path) as fh:
-        while True:
-            try:
-                line = fh.readline()
-            except READ_ERRORS as exc:
-                raise DumpError(path, index, _unreadable(exc)) from None
-            if not line:
-                return
-            if not line.startswith("ITEM: TIMESTEP"):
-                raise DumpError(path, index, f"expected 'ITEM: TIMESTEP', got {line.strip()[:40]!r}")
-            step = None
-            try:
-                step = int(fh.readline())
-                head = fh.readline()
-                if not head.startswith("ITEM: NUMBER OF ENTRIES"):
-                    raise DumpError(path, index, f"not a dump local (got {head.strip()[:40]!r})", step)
-                n = int(fh.readline())
-                box = [fh.readline() for _ in range(4)]
-                if not box[0].startswith("ITEM: BOX"):
-                    raise ValueError("no BOX BOUNDS")
-                entries = fh.readline()
-                if not entries.startswith("ITEM: ENTRIES"):
-                    raise ValueError("no ENTRIES line")
-                names = entries.split()[2:]
-                if spec is None:
-                    spec = contact_columns(path, names)
-                    ncol = len(names)
-                text = "".join(fh.readline() for _ in range(n))
-                data = np.array(text.split(), dtype=float) if n else np.zeros(0)
-                if data.size != n * ncol:
-                    raise ValueError(f"expected {n} entries of {ncol} columns, found {data.size} numbers")
-            except DumpError:
-                raise
-            except READ_ERRORS as exc:
-                raise DumpError(path, index, _unreadable(exc), step) from None
-            except ValueError as exc:
-                raise DumpError(path, index, f"truncated or malformed frame ({exc})", step) from None
-            data = data.reshape(n, ncol)
+    spec = names = None
+    with open_text(path) as fh:
+        for raw in read_frames(fh, path, kind="local"):
+            index, step, data = raw.index, raw.step, raw.rows
+            if spec is None:
+                names = raw.columns
+                spec = contact_columns(path, names)
+            elif raw.columns != names:
+                raise DumpError(path, index, f"the columns changed from {names} to {raw.columns}", step)
             force = sum(data[:, cols] for cols in spec["force"])
             if not isinstance(force, np.ndarray):
                 force = np.zeros((0, 3))
@@ -508,7 +462,6 @@ def iter_contacts(path) -> Iterator[ContactFrame]:
             parts = tuple(data[:, cols] for cols in spec["force"]) if len(spec["force"]) == 2 else None
             yield ContactFrame(index, step, data[:, spec["id1"]].astype(np.int64),
                                data[:, spec["id2"]].astype(np.int64), force, branch, parts)
-            index += 1
 
 
 class FastDump(LammpsDump):
@@ -522,44 +475,21 @@ class FastDump(LammpsDump):
 
     def __iter__(self) -> Iterator[Frame]:
         cols = self.columns
-        ncol = len(cols)
         idx = {c: cols.index(c) for c in self._wanted}
-        index = 0
-        with _open_text(self.path) as fh:
-            while True:
-                step = None
-                try:
-                    line = fh.readline()
-                    if not line:
-                        return
-                    if not line.startswith("ITEM: TIMESTEP"):
-                        raise ValueError(f"expected 'ITEM: TIMESTEP', got {line.strip()[:40]!r}")
-                    step = int(fh.readline())
-                    if not fh.readline().startswith("ITEM: NUMBER OF ATOMS"):
-                        raise ValueError("expected 'ITEM: NUMBER OF ATOMS'")
-                    n = int(fh.readline())
-                    if n != self.n_atoms:
-                        raise ValueError(f"number of atoms changed from {self.n_atoms} to {n}")
-                    box_header = fh.readline()
-                    if not box_header.startswith("ITEM: BOX BOUNDS") or "xy" in box_header.split():
-                        raise ValueError("expected an orthogonal 'ITEM: BOX BOUNDS'")
-                    bounds = np.array([fh.readline().split()[:2] for _ in range(3)], dtype=float)
-                    atoms = fh.readline()
-                    if atoms.split()[2:] != cols:
-                        raise ValueError("the columns changed")
-                    text = "".join(fh.readline() for _ in range(n))
-                    data = np.array(text.split(), dtype=float)
-                    if data.size != n * ncol:
-                        raise ValueError(f"expected {n} atom lines of {ncol} columns")
-                except READ_ERRORS as exc:
-                    raise DumpError(self.path, index, _unreadable(exc), step) from None
-                except (ValueError, IndexError) as exc:
-                    raise DumpError(self.path, index, f"truncated or malformed frame ({exc})", step) from None
-                data = data.reshape(n, ncol)
-                data = data[np.argsort(data[:, idx["id"]], kind="stable")]
+        with open_text(self.path) as fh:
+            for raw in read_frames(fh, self.path):
+                problem = None
+                if len(raw.rows) != self.n_atoms:
+                    problem = f"number of atoms changed from {self.n_atoms} to {len(raw.rows)}"
+                elif raw.triclinic:
+                    problem = "expected an orthogonal 'ITEM: BOX BOUNDS'"
+                elif raw.columns != cols:
+                    problem = "the columns changed"
+                if problem:
+                    raise DumpError(self.path, raw.index, f"truncated or malformed frame ({problem})", raw.step)
+                data = raw.rows[np.argsort(raw.rows[:, idx["id"]], kind="stable")]
                 d = {c: data[:, j] for c, j in idx.items()}
-                yield self._assemble(index, step, bounds, box_header.split()[3:6], d)
-                index += 1
+                yield self._assemble(raw.index, raw.step, raw.bounds, raw.box_words[:3], d)
 
 
 READERS = {"mdanalysis": LammpsDump, "numpy": FastDump}

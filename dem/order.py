@@ -11,7 +11,11 @@ with at least ``MIN_CONNECTED`` connected bonds; a layer whose solid-like fracti
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
+
+from . import dumps
 
 CUTOFF = 1.2
 BOND_D6 = 0.7
@@ -119,7 +123,6 @@ def _solid_fraction(qlm, count, pairs) -> float:
 
 def last_frames(path, n_frames: int = 5):
     """(type, x, y, z) arrays of the last n_frames frames of a production.dump."""
-    frames = []
     with open(path, "rb") as fh:
         fh.seek(0, 2)
         size = fh.tell()
@@ -131,19 +134,8 @@ def last_frames(path, n_frames: int = 5):
         start = max(0, size - (n_frames + 1) * frame_bytes)
         fh.seek(start)
         text = fh.read().decode(errors="replace")
-    lines = text.splitlines()
-    first = next(k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP"))
-    lines = lines[first:]
-    i = 0
-    while i < len(lines):
-        n = int(lines[i + 3])
-        j = i + 4
-        while not lines[j].startswith("ITEM: ATOMS"):
-            j += 1
-        cols = lines[j].split()[2:]
-        a = np.array([ln.split() for ln in lines[j + 1:j + 1 + n]], float)
-        frames.append({c: a[:, k] for k, c in enumerate(cols)})
-        i = j + 1 + n
+    tail = io.StringIO(text[text.index("ITEM: TIMESTEP"):])
+    frames = [f.by_column() for f in dumps.read_frames(tail, path, first_index=None)]
     return frames[-n_frames:]
 
 

@@ -1,7 +1,7 @@
 """The harness's own sums over the dumps of an SS run: stress, temperature, velocity profile, order.
 
 Frames of ``production.dump`` (triclinic box, spheres) and ``contacts.dump`` (pairs: force on
-id1 from id2 and the branch x(id1) - x(id2)) are read with numpy.  Per frame, with V the box
+id1 from id2 and the branch x(id1) - x(id2)) are read by :mod:`dem.dumps`.  Per frame, with V the box
 volume and u_s = gamma_dot (y - ylo) e_x the streaming profile of fix deform,
 
     P_ab = [ sum_i m (v - u_s)_a (v - u_s)_b  +  sum_contacts b_a f_b ] / V,
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contact, order
+from . import contact, dumps, order
 
 #: Bins of the velocity profile across the box height.
 PROFILE_BINS = 8
@@ -33,46 +33,11 @@ BAND_SLOPE = 0.2
 BLOCK_STRAIN = 1.0
 
 
-def _box(lines: list[str]) -> dict:
-    """The box of a dump frame from its three BOX BOUNDS lines (triclinic or orthogonal)."""
-    rows = [[float(x) for x in ln.split()] for ln in lines]
-    xy = rows[0][2] if len(rows[0]) > 2 else 0.0
-    xz = rows[1][2] if len(rows[1]) > 2 else 0.0
-    yz = rows[2][2] if len(rows[2]) > 2 else 0.0
-    xlo = rows[0][0] - min(0.0, xy, xz, xy + xz)
-    xhi = rows[0][1] - max(0.0, xy, xz, xy + xz)
-    ylo = rows[1][0] - min(0.0, yz)
-    yhi = rows[1][1] - max(0.0, yz)
-    zlo, zhi = rows[2][0], rows[2][1]
-    return {"xlo": xlo, "ylo": ylo, "zlo": zlo, "lx": xhi - xlo, "ly": yhi - ylo, "lz": zhi - zlo, "xy": xy,
-            "volume": (xhi - xlo) * (yhi - ylo) * (zhi - zlo)}
-
-
 def iter_frames(path, kind: str = "atoms"):
-    """Frames of a dump: dicts with step, box and one array per column (``kind`` "atoms" for
-    ``dump custom``, "local" for ``dump local``)."""
-    key = "ITEM: ATOMS" if kind == "atoms" else "ITEM: ENTRIES"
-    with open(path) as fh:
-        while True:
-            line = fh.readline()
-            if not line:
-                return
-            if not line.startswith("ITEM: TIMESTEP"):
-                continue
-            step = int(fh.readline())
-            fh.readline()  # NUMBER OF ATOMS / ENTRIES
-            n = int(fh.readline())
-            fh.readline()  # BOX BOUNDS
-            box = _box([fh.readline() for _ in range(3)])
-            head = fh.readline()
-            if not head.startswith(key):
-                raise ValueError(f"{path}: expected {key!r} at step {step}")
-            cols = head.split()[2:]
-            text = "".join(fh.readline() for _ in range(n))
-            data = np.array(text.split(), float).reshape(n, len(cols)) if n else np.zeros((0, len(cols)))
-            if len(data) != n:
-                return  # a frame being written
-            yield {"step": step, "box": box, **{c: data[:, k] for k, c in enumerate(cols)}}
+    """Frames of a dump: dicts with step, box (:func:`dem.dumps.box`) and one array per column
+    (``kind`` "atoms" for ``dump custom``, "local" for ``dump local``)."""
+    for f in dumps.frames(path, kind):
+        yield {"step": f.step, "box": dumps.box(f), **f.by_column()}
 
 
 def peculiar(frame: dict, gamma_dot: float, ly_rate: float = 0.0) -> np.ndarray:
