@@ -40,7 +40,7 @@ def _load() -> str:
 
 
 def one(args) -> None:
-    from dem import ss_run
+    from dem import runner
     from theory.scene import Scene
 
     scene = Scene.from_mapping({"case": "SS", "name": "bench-ss-i0.1", "I": 0.1, "mu": 0.5,
@@ -49,7 +49,7 @@ def one(args) -> None:
     shutil.rmtree(out, ignore_errors=True)
     print(_load())
     t0 = time.perf_counter()
-    s = ss_run.run(scene, out, np=args.np, progress=False)
+    s = runner.run(scene, out, np=args.np, progress=False)
     wall = time.perf_counter() - t0
     sp = s["stress_ratio"]
     print(f"SS I = 0.1, mu = 0.5, 1000 spheres, np = {args.np}: wall {wall:.1f} s (target 60 s); "

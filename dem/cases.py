@@ -1,28 +1,44 @@
-"""The DEM cases the harness runs: each case's control policy and summary.
+"""The DEM cases the harness runs: each case's deck, control policy, summary and outputs.
 
-A case is added by writing its policy (the interface of :class:`dem.control.ControlPolicy`) and
-its summary function (that of :func:`dem.summary.plane_shear_summary`) in modules of its own and
-naming them here; the others are not touched.
+A case is added by writing its deck module (plan, write_deck, resolve_folder, is_current), its
+policy (the interface of :class:`dem.control.ControlPolicy`) and its summary function (that of
+:func:`dem.summary.plane_shear_summary`) in modules of its own and naming them here;
+:func:`dem.runner.run` and the others are not touched.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 from theory.errors import ParameterError
 
+from . import deck, ss_deck, ss_run
 from .control import PlaneShearPolicy
+from .runfolder import DUMPS, TABLES
 from .summary import plane_shear_summary
 
 
 @dataclass(frozen=True)
 class Case:
+    #: plan(scene), write_deck(scene, out, exact, plan_), resolve_folder(scene, out, exact),
+    #: is_current(folder, plan)
+    deck: ModuleType
     policy: type
     summarise: Callable
+    #: The plan of a scene for a folder that may already hold its deck (BB: its walls read back).
+    plan_in: Callable
+    #: What LAMMPS writes in the run folder: tables (rows appended) and dumps (frames appended).
+    tables: tuple[str, ...]
+    dumps: tuple[str, ...]
 
 
-CASES = {"BB": Case(PlaneShearPolicy, plane_shear_summary)}
+CASES = {
+    "BB": Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS),
+    "SS": Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
+               ss_run.TABLES, ss_run.DUMPS),
+}
 
 
 def case_of(scene) -> Case:

@@ -138,10 +138,8 @@ def _cmd_run(args) -> int:
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
-    if scene.case == "SS":
-        from .ss_run import run
-    else:
-        from .runner import run
+    from .runner import run
+
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
                   exact=args.exact_out, echo=args.echo)
     if args.json:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -31,6 +32,8 @@ T_WINDOW_MIN = 5.0
 T_WINDOW_STRAIN = 5.0
 T_WINDOW_GAP_STRAIN = 0.5
 NU_GAP = 0.6
+#: Longest shear phase the harness allows before production starts anyway (the deck's t_shear).
+T_SHEAR_MAX = 400.0
 #: Production lasts at least this many windows and table rows before the error may stop it.
 MIN_PROD_WINDOWS = 2
 MIN_PROD_ROWS = 128
@@ -65,14 +68,20 @@ class ControlPolicy:
     ``first`` the first phase marks {phase: (step, time)}, ``steady``/``stop`` the flags so
     far), a dict with ``steady``, ``stop``, ``t_steady_window`` (the start of the window found
     steady, or None), ``t_now`` and the running estimate ``sp``, ``se`` (nan when none).
-    ``horizon``: the simulated time the progress bar starts from.
+    ``horizon``: the length the progress bar starts from, in ``unit`` (simulated time, or the
+    case's own measure of progress: :meth:`in_units`).  ``folder``: the run folder, for a policy
+    that reads another table beside its own.
     """
 
     table = "walls.dat"
     columns = WALLS_COLUMNS
+    #: Deck variables the harness sets (-var NAME VALUE): the longest shear phase.
+    lammps_vars: ClassVar[dict] = {"t_shear": repr(T_SHEAR_MAX)}
+    #: The progress bar's unit, and the simulated time in it (:meth:`in_units`).
+    unit = "t"
 
-    def __init__(self, scene, plan):
-        self.scene, self.plan = scene, plan
+    def __init__(self, scene, plan, folder=None):
+        self.scene, self.plan, self.folder = scene, plan, folder
 
     def series(self, rows: np.ndarray) -> dict:  # pragma: no cover - the interface
         raise NotImplementedError
@@ -83,6 +92,10 @@ class ControlPolicy:
     @property
     def horizon(self) -> float:
         return self.plan.t_prep + self.plan.dem.max_time
+
+    def in_units(self, t: float) -> float:
+        """The simulated time `t` in the progress bar's unit."""
+        return t
 
     def warm_up(self) -> None:
         """Load what the decisions and the summary will need, while LAMMPS starts (so that it
@@ -104,41 +117,57 @@ def steady_window(U: float, H: float) -> float:
     return max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN * gap / U)
 
 
-def decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, steady: int, stop: int,
-           scan_from: float | None = None) -> dict:
-    """The plane-shear decision at the segment boundary `step`, from the walls.dat rows up to it:
-    steady (end the shear phase) when two consecutive windows of s/p and of the gap agree
-    (:func:`dem.stats.steady_scan`), stop (end production) when the standard error of s/p over
-    production is at most ``dem.target_se |s/p|``, after at least MIN_PROD_WINDOWS windows and
-    MIN_PROD_ROWS rows.  A pure function of the data, so a run is reproducible whatever the
-    timing.  `scan_from` (the "scan_from" of the previous decision) only saves work: the
-    steady-state windows already complete and rejected."""
+def boundary_decision(ser: dict, step: int, phase: str, first: dict, window: float, dem, steady: int, stop: int,
+                      scan_from, steady_start, production) -> dict:
+    """The decision at the segment boundary `step` from the rows up to it, the same for every
+    case: in shear, steady (end the shear phase) when ``steady_start(m, t, t_shear0,
+    scan_from)`` -> (start of the window found steady or None, where to scan on) finds one; in
+    production, stop when the standard error of s/p, ``production(m, mp)`` -> (mean, se, rows)
+    over the production rows mp of the rows m up to `step`, is at most ``dem.target_se |s/p|``,
+    after at least MIN_PROD_WINDOWS windows and MIN_PROD_ROWS rows.  A pure function of the
+    data, so a run is reproducible whatever the timing."""
     m = ser["step"] <= step
     t = ser["t"][m]
     out = {"steady": steady, "stop": stop, "t_steady_window": None, "t_now": float(t[-1]) if len(t) else math.nan,
            "sp": math.nan, "se": math.nan, "scan_from": scan_from}
     if phase == "shear" and not steady and "shear" in first and len(t):
-        start, out["scan_from"] = stats.steady_scan(t, [ser["s_over_p"][m], ser["gap"][m]], window, first["shear"][1],
-                                                    scan_from)
+        start, out["scan_from"] = steady_start(m, t, first["shear"][1], scan_from)
         if start is not None:
             out["steady"], out["t_steady_window"] = 1, start
     if phase == "prod" and "prod" in first and len(t):
         t_prod0 = first["prod"][1]
-        mp = t > t_prod0 + 1e-9
-        est = stats.estimate(ser["s_over_p"][m][mp])
-        out["sp"], out["se"] = est.mean, est.se
+        mean, se, n = production(m, t > t_prod0 + 1e-9)
+        out["sp"], out["se"] = mean, se
         dur = out["t_now"] - t_prod0
-        if (not stop and est.n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(est.se)
-                and est.se <= dem.target_se * abs(est.mean)):
+        if (not stop and n >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * window and math.isfinite(se)
+                and se <= dem.target_se * abs(mean)):
             out["stop"] = 1
     return out
+
+
+def decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, steady: int, stop: int,
+           scan_from: float | None = None) -> dict:
+    """The plane-shear decision at the segment boundary `step`, from the walls.dat rows up to it
+    (:func:`boundary_decision`): steady when two consecutive windows of s/p and of the gap agree
+    (:func:`dem.stats.steady_scan`); the error of s/p that of the series of s/p from the wall
+    forces.  `scan_from` (the "scan_from" of the previous decision) only saves work: the
+    steady-state windows already complete and rejected."""
+
+    def steady_start(m, t, t0, scan_from):
+        return stats.steady_scan(t, [ser["s_over_p"][m], ser["gap"][m]], window, t0, scan_from)
+
+    def production(m, mp):
+        est = stats.estimate(ser["s_over_p"][m][mp])
+        return est.mean, est.se, est.n
+
+    return boundary_decision(ser, step, phase, first, window, dem, steady, stop, scan_from, steady_start, production)
 
 
 class PlaneShearPolicy(ControlPolicy):
     """Plane shear between two walls (BB): watches walls.dat, decides by :func:`decide`."""
 
-    def __init__(self, scene, plan):
-        super().__init__(scene, plan)
+    def __init__(self, scene, plan, folder=None):
+        super().__init__(scene, plan, folder)
         self.window = steady_window(scene.U, scene.H)
         self.scan_from = None  # where the steady-state scan goes on (only saves work)
 

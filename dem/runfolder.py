@@ -17,6 +17,7 @@ import io
 import json
 import os
 import re
+import shutil
 import time
 import warnings
 from pathlib import Path
@@ -135,6 +136,7 @@ def read_walls(path, area=None, t_min=None, t_max=None) -> dict:
     return out
 
 
+_RESTART_LINE = re.compile(r"^\s*SHEARBAND restart (\d+) (\w+)", re.MULTILINE)
 _NUMBER = re.compile(r"[-+]?(?:nan|inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", re.IGNORECASE)
 
 
@@ -423,31 +425,41 @@ class RunFolder:
         return {c: a[:, k] for k, c in enumerate(columns)}
 
     def restarts(self) -> list[tuple[int, str, Path]]:
-        """Complete restart files, oldest first: (step, phase, path)."""
-        index = self.path / "restart" / "index.txt"
-        out = []
-        if index.exists():
-            for line in index.read_text().splitlines():
-                m = re.match(r"SHEARBAND restart (\d+) (\w+)", line.strip())
-                if m:
-                    f = self.path / "restart" / f"step.{m.group(1)}.restart"
-                    if f.exists():
-                        out.append((int(m.group(1)), m.group(2), f))
-        return out
+        """Complete restart files, oldest first: (step, phase, path).  A file is complete once
+        the deck has listed it in restart/index.txt (after LAMMPS wrote it) and while it is there;
+        one read of the index and one listing of the folder, whatever the length of the run."""
+        folder = self.path / "restart"
+        try:
+            text = (folder / "index.txt").read_text()
+            present = {e.name for e in os.scandir(folder)}
+        except OSError:
+            return []
+        return [(int(step), phase, folder / name) for step, phase in _RESTART_LINE.findall(text)
+                if (name := f"step.{step}.restart") in present]
 
     def prune_restarts(self, keep: int = 2) -> None:
         """Delete all but the newest `keep` complete restart files."""
         for _, _, f in self.restarts()[:-keep]:
             f.unlink(missing_ok=True)
 
-    def truncate(self, step: int) -> None:
+    def truncate(self, step: int, tables=TABLES, dumps=DUMPS) -> None:
         """Cut the outputs back to the restart at `step`: what a run resumed from there writes
-        again (table rows after it, dump frames at or after it, the phase marks from it)."""
+        again (table rows after it, dump frames at or after it, the phase marks from it); the
+        tables and dumps of case BB unless named."""
         truncate_phases(self.path / PHASES, step)
-        for name in TABLES:
+        for name in tables:
             truncate_table(self.path / name, step)
-        for name in DUMPS:
+        for name in dumps:
             truncate_dump(self.path / name, step)
+
+    def clear(self, tables=TABLES, dumps=DUMPS) -> None:
+        """Remove what a run wrote (outputs, logs, marks, state, summary, restart files) before a
+        fresh start; the deck and scene.toml stay."""
+        for name in (*tables, *dumps, "log.lammps", PHASES, SUMMARY, STATE, CONTROL):
+            (self.path / name).unlink(missing_ok=True)
+        for f in self.path.glob("log.part*.lammps"):
+            f.unlink()
+        shutil.rmtree(self.path / "restart", ignore_errors=True)
 
     # ---------------------------------------------------------------- what a bare dump lacks
     @property

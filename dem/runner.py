@@ -2,19 +2,20 @@
 
 The harness starts ``mpirun -np N lmp -in deck.in -var control 1`` in the run folder and reads
 LAMMPS's screen output and the table its case's control policy watches (walls.dat for the
-plane shear) while it runs.  The handshake is deterministic: at the end of every segment of
-shear and production (after its restart file) the deck waits until ``control.in`` carries that
-segment's step (``control_step``); the harness writes it as soon as the segment's last row is
-there, deciding from the rows up to that step only (dem/control.py).  So two runs of a scene on
-the same number of ranks are identical whatever the timing.  A folder with restart files is
-resumed from its last complete restart, after the outputs written past it are cut off
-(dem/runfolder.py), so the result is that of a run never interrupted (statistically: the
-trajectory after a restart differs in round-off).  ``summary.json`` (dem/summary.py) is
-written last, atomically: a folder without it is never finished.
+plane shear, BB; ss.dat for the homogeneous simple shear, SS) while it runs.  The handshake is
+deterministic: at the end of every segment of shear and production (after its restart file)
+the deck waits until ``control.in`` carries that segment's step (``control_step``); the harness
+writes it as soon as the segment's last row is there, deciding from the rows up to that step
+only (dem/control.py, dem/ss_run.py).  So two runs of a scene on the same number of ranks are
+identical whatever the timing.  A folder with restart files is resumed from its last complete
+restart, after the outputs written past it are cut off (dem/runfolder.py), so the result is
+that of a run never interrupted (statistically: the trajectory after a restart differs in
+round-off).  ``summary.json`` (dem/summary.py, dem/ss_run.py) is written last, atomically: a
+folder without it is never finished.
 
 The modules: runfolder (layout, tables, resume), process (the LAMMPS processes), control (the
-decisions at segment boundaries), summary, cases (which policy and summary a case has); this
-one puts them together and shows the progress.
+decisions at segment boundaries), summary, cases (each case's deck, policy and summary); this
+one puts them together for every case and shows the progress.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import shutil
 import signal
 import sys
 import time
@@ -31,44 +31,51 @@ from theory.errors import ParameterError
 from theory.fileio import atomic_write
 from theory.scene import Scene
 
-from . import deck as deckmod
 from . import process
-from .cases import case_of
-from .control import phase_at, write_control
+from .cases import Case, case_of
+from .control import T_SHEAR_MAX, phase_at, write_control  # noqa: F401 - T_SHEAR_MAX: where it was
 from .errors import LammpsError, RunFolderError
 from .process import find_executable, launch_command
-from .runfolder import (CONTROL, DUMPS, PHASES, STATE, SUMMARY, TABLES, RunFolder, TableTail, read_phases,
-                        read_state, rotate_log, run_clock, write_state)
+from .runfolder import (
+    PHASES,
+    SUMMARY,
+    RunFolder,
+    TableTail,
+    read_phases,
+    read_state,
+    rotate_log,
+    run_clock,
+    write_state,
+)
 
 log = logging.getLogger(__name__)
 
-#: Longest shear phase the harness allows before production starts anyway.
-T_SHEAR_MAX = 400.0
 #: Seconds between scans of /proc for the LAMMPS ranks (for a clean kill).
 PID_SCAN_EVERY = 5.0
 
 
-def _progress_bar(enabled: bool, total: float):
+def _progress_bar(enabled: bool, policy):
     if not enabled:
         return None
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover
         return None
-    return tqdm(total=round(total, 1), unit="t", file=sys.stderr, dynamic_ncols=True,
-                bar_format="{desc} {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.0f} [{elapsed}<{remaining}] {postfix}")
+    return tqdm(total=round(policy.horizon, 2), unit=policy.unit, file=sys.stderr, dynamic_ncols=True,
+                bar_format="{desc} {percentage:3.0f}%|{bar}| " + policy.unit
+                + "={n:.2f}/{total:.1f} [{elapsed}<{remaining}] {postfix}")
 
 
-def _update_bar(bar, phase, t_now, last, t_prod0, dem, wall):
+def _update_bar(bar, policy, phase, t_now, last, t_prod0, wall):
     """Refresh the progress bar; a display problem never stops the run."""
     try:
-        _draw_bar(bar, phase, t_now, last, t_prod0, dem, wall)
+        _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall)
     except Exception:  # noqa: BLE001 - the bar is cosmetic
         pass
 
 
-def _draw_bar(bar, phase, t_now, last, t_prod0, dem, wall):
-    sp = last["sp"]
+def _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall):
+    sp, dem = last["sp"], policy.plan.dem
     post = f"s/p={sp:.4f}±{last['se']:.4f}" if math.isfinite(sp) and math.isfinite(last["se"]) else ""
     if phase == "prod" and t_prod0 is not None and math.isfinite(last["se"]) and last["se"] > 0 and math.isfinite(sp):
         dur = max(t_now - t_prod0, 1e-9)
@@ -76,33 +83,32 @@ def _draw_bar(bar, phase, t_now, last, t_prod0, dem, wall):
         rate = t_now / max(wall, 1e-9)
         left = max(0.0, need - dur) / max(rate, 1e-9)
         post += f" left≈{left:.0f}s"
-        bar.total = round(t_prod0 + need, 1)
-    # tqdm drops a total that n has passed (and '{total:.0f}' then fails): keep total ahead
-    bar.total = max(bar.total, round(t_now, 1) + 0.1)
-    bar.n = round(min(t_now, bar.total), 1)
+        bar.total = round(policy.in_units(t_prod0 + need), 2)
+    # tqdm drops a total that n has passed (and '{total:.1f}' then fails): keep total ahead
+    n = policy.in_units(t_now)
+    bar.total = max(bar.total, round(n, 2) + 0.01)
+    bar.n = round(min(n, bar.total), 2)
     bar.set_description_str(phase)
     bar.set_postfix_str(post)
     bar.refresh()
 
 
-def _prepare(rf: RunFolder, scene: Scene, p) -> tuple[dict, dict, int]:
+def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, int]:
     """Resume from the newest restart, or start afresh (deck written, old outputs removed).
     Returns (state, the deck's resume variables, the step it starts from)."""
     folder = rf.path
-    restarts = rf.restarts() if (folder / "deck.in").exists() else []
+    restarts = rf.restarts() if case.deck.is_current(folder, p) else []
     state = read_state(folder)
     if process.alive(state.get("lammps_pids")):
         raise RunFolderError(folder, f"LAMMPS is still running there (processes {state['lammps_pids']})")
     if not (restarts and state.get("scene_hash") == scene.hash):
         if folder.exists():
-            for name in (*TABLES, *DUMPS, "log.lammps", PHASES, SUMMARY, STATE, CONTROL):
-                (folder / name).unlink(missing_ok=True)
-            shutil.rmtree(folder / "restart", ignore_errors=True)
-        deckmod.write_deck(scene, folder, exact=True, plan_=p)
+            rf.clear(case.tables, case.dumps)
+        case.deck.write_deck(scene, folder, exact=True, plan_=p)
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
     step, phase, rfile = restarts[-1]
     resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
-    rf.truncate(step)
+    rf.truncate(step, case.tables, case.dumps)
     marks = {ev: (st, tt) for ev, st, tt in reversed(read_phases(folder / PHASES))}
     if phase == "prod":
         state["step_prod_begin"], state["t_prod_begin"] = marks["prod"]
@@ -118,23 +124,27 @@ def _prepare(rf: RunFolder, scene: Scene, p) -> tuple[dict, dict, int]:
 
 def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True, exact: bool = False,
         echo: bool = False, poll: float = 1.0) -> dict:
-    """Run (or resume, or just read back) the DEM of a scene; return the summary dict."""
+    """Run (or resume, or just read back) the DEM of a scene, of any case of dem/cases.py;
+    return the summary dict."""
     if not isinstance(np, int) or isinstance(np, bool) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
-    folder = deckmod.resolve_folder(scene, out_dir, exact)
+    case = case_of(scene)
+    folder = case.deck.resolve_folder(scene, out_dir, exact)
     rf = RunFolder(folder)
     if rf.complete:
         if rf.scene.hash != scene.hash:  # pragma: no cover - the hash is in the name
             raise RunFolderError(folder, "belongs to another scene")
-        if not deckmod.is_current(folder, deckmod.plan(scene)):
-            log.warning("%s: %s", folder, deckmod.STALE_NOTE)
+        if not case.deck.is_current(folder, case.plan_in(scene, folder)):
+            log.warning("%s: %s", folder, case.deck.STALE_NOTE)
         return rf.summary
-    p = deckmod.plan_in(scene, folder)  # a deck written for the scene keeps its walls
-    case = case_of(scene)
+    p = case.plan_in(scene, folder)  # a deck written for the scene keeps its walls
+    policy = case.policy(scene, p, folder)
     cmd = launch_command(np, launcher) + [find_executable("lmp"), "-in", "deck.in", "-log", "log.lammps",
-                                          "-var", "control", "1", "-var", "t_shear", repr(T_SHEAR_MAX)]
+                                          "-var", "control", "1"]
+    for k, v in policy.lammps_vars.items():
+        cmd += ["-var", k, v]
 
-    state, resume, step = _prepare(rf, scene, p)
+    state, resume, step = _prepare(rf, case, scene, p)
     state.setdefault("scene_hash", scene.hash)
     state.setdefault("wall_time_s", 0.0)
     state["resumed"] = state.get("resumed", 0) + (1 if resume else 0)
@@ -145,8 +155,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         cmd += ["-var", k, v]
     log.info("running %s in %s", " ".join(cmd), folder)
 
-    policy = case.policy(scene, p)
-    bar = _progress_bar(progress, policy.horizon)
+    bar = _progress_bar(progress, policy)
     t_start = time.monotonic()
     clock = run_clock(state)  # the time so far, in state.json at every boundary
 
@@ -200,7 +209,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 rf.prune_restarts()
                 if bar is not None:
                     t_prod0 = first["prod"][1] if "prod" in first else None
-                    _update_bar(bar, phase, float(ser["t"][-1]), last, t_prod0, p.dem, time.monotonic() - t_start)
+                    _update_bar(bar, policy, phase, float(ser["t"][-1]), last, t_prod0, time.monotonic() - t_start)
             if out.eof:
                 break
             if time.monotonic() - t_pids > PID_SCAN_EVERY:  # the ranks, for a clean kill (not too often)

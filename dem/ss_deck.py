@@ -258,3 +258,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: SSPlan | None 
 
 def is_current(folder, p: SSPlan) -> bool:
     return blocks.holds(folder, {"deck.in": render_deck(p)})
+
+
+STALE_NOTE = ("made by an earlier version of the SS deck (deck.in differs from what this version writes); its "
+              "results are reused as they are; delete the folder to run it again")

@@ -1,4 +1,4 @@
-"""Run an SS deck (homogeneous simple shear) under the harness: steady state, stop, summary.
+"""Case SS (homogeneous simple shear): its control policy and its summary; dem.runner runs it.
 
 The same handshake as BB (:mod:`dem.runner`): at the end of every segment the deck waits for
 ``control.in`` stamped with that segment's step, and the harness decides from the ss.dat and
@@ -6,8 +6,7 @@ diag.dat rows up to that step only, so a run is deterministic whatever the timin
 ends when two consecutive windows of WINDOW_STRAIN strain agree in s/p and nu (dem.stats) and
 the mean P_yy over them is p within their error (the height controller has settled);
 production stops when the standard error of s/p is at most target_se of it (after at least
-MIN_PROD_WINDOWS windows and MIN_PROD_ROWS rows), or at max_strain / max_time.  A folder with
-restart files is resumed from its last complete one; summary.json is written last.
+MIN_PROD_WINDOWS windows and MIN_PROD_ROWS rows), or at max_strain / max_time.
 
 s/p is the ratio of the means, -<P_xy>/<P_yy>; its standard error is that of the mean of the
 linearised series (-P_xy - R P_yy)/<P_yy> (delta method), by :func:`dem.stats.estimate`.
@@ -15,52 +14,28 @@ linearised series (-P_xy - R P_yy)/<P_yy> (delta method), by :func:`dem.stats.es
 
 from __future__ import annotations
 
-import json
-import logging
 import math
-import shutil
-import signal
-import sys
-import time
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
-from theory.errors import ParameterError
-from theory.fileio import atomic_write
 from theory.scene import Scene
 
-from . import order, process, ss_analysis, stats
+from . import order, ss_analysis, stats
 from . import ss_deck as deckmod
-from .errors import LammpsError, RunFolderError
-from .control import phase_at as _phase_at
-from .control import write_control as _write_control
-from .process import ScreenReader as _Output
-from .process import on_sigterm as _on_sigterm
-from .process import alive as _alive
-from .process import descendants, find_executable, lammps_version, launch_command
-from .process import stop as _kill
-from .runfolder import CONTROL, STATE, SUMMARY, RunFolder, read_phases, read_table, rotate_log, run_clock
-from .runfolder import TableTail as _Tail
-from .runfolder import read_state as _read_state
-from .runfolder import truncate_dump as _truncate_dump
-from .runfolder import truncate_phases as _truncate_phases
-from .runfolder import truncate_table as _truncate_table
-from .runfolder import write_state as _write_state
-
-_prune_restarts = RunFolder.prune_restarts
-
-log = logging.getLogger(__name__)
+from .control import ControlPolicy, boundary_decision
+from .errors import RunFolderError
+from .runfolder import TableTail, read_table
+from .summary import OVERLAP_LIMIT, provenance
 
 #: Steady-state windows, in strain (and at least T_WINDOW_MIN time units).
 WINDOW_STRAIN = 0.5
 T_WINDOW_MIN = 2.0
 #: Longest shear phase before production starts anyway, in strain.
 S_SHEAR_MAX = 10.0
-MIN_PROD_WINDOWS = 2
-MIN_PROD_ROWS = 128
-OVERLAP_LIMIT = 0.01
-OUTPUTS = ("ss.dat", "diag.dat", "press.dat")
+#: What LAMMPS writes in an SS run folder: tables (rows appended) and dumps.
+TABLES = ("ss.dat", "diag.dat", "press.dat")
 DUMPS = ("production.dump", "contacts.dump")
 
 
@@ -85,39 +60,42 @@ def ratio_estimate(num, den) -> dict:
     return {**est.as_dict(), "mean": r, "definition": "ratio of the means; error by the delta method"}
 
 
-def _nu_at(folder: Path, steps) -> np.ndarray:
-    d = read_table(folder / "diag.dat", deckmod.DIAG_COLUMNS)
-    if not len(d):
-        return np.full(len(steps), math.nan)
-    idx = {int(s): k for k, s in enumerate(d[:, 0])}
-    return np.array([d[idx[int(s)], 3] if int(s) in idx else math.nan for s in steps])
-
-
-def _decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: float, p, steady: int, stop: int,
-            scan_from):
-    m = ss["step"] <= step
-    t = ss["time"][m]
-    out = {"steady": steady, "stop": stop, "t_steady_window": None, "t_now": float(t[-1]) if len(t) else math.nan,
-           "sp": math.nan, "se": math.nan, "scan_from": scan_from}
-    if phase == "shear" and not steady and "shear" in first and len(t):
-        sp = -ss["Pxy"][m] / ss["Pyy"][m]
-        nm, pyy = nu[m], ss["Pyy"][m]
-        ok = np.isfinite(nm)
-        start, out["scan_from"] = stats.steady_scan(t[ok], [sp[ok], nm[ok]], win, first["shear"][1], scan_from)
-        if start is not None and _pressure_settled(t, pyy, start, win):
-            out["steady"], out["t_steady_window"] = 1, start
-        elif start is not None:  # the windows agree but the box still moves: look further on
-            out["scan_from"] = start + win / 2
-    if phase == "prod" and "prod" in first and len(t):
-        t0 = first["prod"][1]
-        mp = t > t0 + 1e-9
-        est = ratio_estimate(-ss["Pxy"][m][mp], ss["Pyy"][m][mp])
-        out["sp"], out["se"] = est["mean"], est["se"]
-        dur = out["t_now"] - t0
-        if (not stop and est["n_samples"] >= MIN_PROD_ROWS and dur >= MIN_PROD_WINDOWS * win
-                and math.isfinite(est["se"]) and est["se"] <= p.dem.target_se * abs(est["mean"])):
-            out["stop"] = 1
+def _nu_at_steps(d: np.ndarray, steps) -> np.ndarray:
+    """diag.dat's volume fraction at the given steps (nan where it has no row), d its rows."""
+    steps = np.asarray(steps, float)
+    out = np.full(len(steps), math.nan)
+    if len(d):  # the last row of a step (a resumed run writes its first step again)
+        k = np.searchsorted(d[:, 0], steps, side="right") - 1
+        ok = k >= 0
+        ok[ok] = d[k[ok], 0] == steps[ok]
+        out[ok] = d[k[ok], 3]
     return out
+
+
+def _nu_at(folder: Path, steps) -> np.ndarray:
+    return _nu_at_steps(read_table(folder / "diag.dat", deckmod.DIAG_COLUMNS), steps)
+
+
+def decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: float, p, steady: int, stop: int,
+           scan_from) -> dict:
+    """The SS decision at the segment boundary `step` (:func:`dem.control.boundary_decision`):
+    steady when two consecutive windows agree in s/p and nu and the mean P_yy over them is p
+    within their error; the error of s/p that of the ratio of the means."""
+    ss = ss if "t" in ss else {**ss, "t": ss["time"]}
+
+    def steady_start(m, t, t0, scan_from):
+        ok = np.isfinite(nu[m])
+        sp = -ss["Pxy"][m] / ss["Pyy"][m]
+        start, scan_from = stats.steady_scan(t[ok], [sp[ok], nu[m][ok]], win, t0, scan_from)
+        if start is not None and not _pressure_settled(t, ss["Pyy"][m], start, win):
+            return None, start + win / 2  # the windows agree but the box still moves: look further on
+        return start, scan_from
+
+    def production(m, mp):
+        est = ratio_estimate(-ss["Pxy"][m][mp], ss["Pyy"][m][mp])
+        return est["mean"], est["se"], est["n_samples"]
+
+    return boundary_decision(ss, step, phase, first, win, p.dem, steady, stop, scan_from, steady_start, production)
 
 
 def _pressure_settled(t, pyy, start: float, win: float) -> bool:
@@ -130,166 +108,45 @@ def _pressure_settled(t, pyy, start: float, win: float) -> bool:
     return bool(math.isfinite(est.se) and abs(est.mean - 1.0) <= stats.STEADY_SIGMAS * est.se)
 
 
-def _reset(folder: Path) -> None:
-    for name in OUTPUTS + DUMPS + ("log.lammps", "phases.txt", SUMMARY, STATE, CONTROL):
-        (folder / name).unlink(missing_ok=True)
-    for f in folder.glob("log.part*.lammps"):
-        f.unlink()
-    shutil.rmtree(folder / "restart", ignore_errors=True)
+class SimpleShearPolicy(ControlPolicy):
+    """Homogeneous simple shear (SS): watches ss.dat (the stress tensor) and, beside it,
+    diag.dat's volume fraction; decides by :func:`decide`.  Progress in strain."""
 
+    table = "ss.dat"
+    columns = deckmod.SS_COLUMNS
+    lammps_vars: ClassVar[dict] = {"s_shear": repr(S_SHEAR_MAX)}
+    unit = "strain"
 
-def run(scene: Scene, out_dir, np: int = 1, launcher=None, progress: bool = True, exact: bool = False,
-        echo: bool = False, poll: float = 1.0) -> dict:
-    """Run (or resume, or read back) the DEM of an SS scene; return the summary dict."""
-    if not isinstance(np, int) or isinstance(np, bool) or np < 1:
-        raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
-    p = deckmod.plan(scene)
-    folder = deckmod.resolve_folder(scene, out_dir, exact)
-    rf = RunFolder(folder)
-    if rf.complete:
-        if not deckmod.is_current(folder, p):
-            log.warning("%s: made by an earlier version of the SS deck; its results are reused as they are", folder)
-        return rf.summary
-    restarts = rf.restarts() if (folder / "deck.in").exists() and deckmod.is_current(folder, p) else []
-    state = _read_state(folder)
-    if _alive(state.get("lammps_pids")):
-        raise RunFolderError(str(folder), f"LAMMPS is still running there (processes {state['lammps_pids']})")
-    if restarts and state.get("scene_hash") == scene.hash:
-        step, phase, rfile = restarts[-1]
-        resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
-        _truncate_phases(folder / "phases.txt", step)
-        marks = {ev: (st, tt) for ev, st, tt in reversed(read_phases(folder / "phases.txt"))}
-        if phase == "prod":
-            resume["t_prod_start"] = repr(marks["prod"][1])
-        for name in OUTPUTS:
-            _truncate_table(folder / name, step)
-        for name in DUMPS:
-            _truncate_dump(folder / name, step)
-        rotate_log(folder)
-        log.info("resuming %s from step %d (%s)", folder, step, phase)
-    else:
-        if folder.exists():
-            _reset(folder)
-        deckmod.write_deck(scene, folder, exact=True, plan_=p)
-        state, resume, step = {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
-    state.setdefault("wall_time_s", 0.0)
-    state["resumed"] = state.get("resumed", 0) + (1 if resume else 0)
-    _write_state(folder, state)
+    def __init__(self, scene, plan, folder):
+        super().__init__(scene, plan, folder)
+        self.window = window(plan)
+        self.scan_from = None  # where the steady-state scan goes on (only saves work)
+        self._diag = TableTail(Path(folder) / "diag.dat", deckmod.DIAG_COLUMNS)
 
-    steady_flag = 1 if resume.get("resume_phase") == "prod" else 0
-    stop_flag = 0
-    decided = step
-    _write_control(folder, steady_flag, stop_flag, -1)
-    cmd = launch_command(np, launcher) + [find_executable("lmp"), "-in", "deck.in", "-log", "log.lammps",
-                                          "-var", "control", "1", "-var", "s_shear", repr(S_SHEAR_MAX)]
-    for k, v in resume.items():
-        cmd += ["-var", k, v]
-    win = window(p)
-    bar = _bar(progress, p)
-    clock = run_clock(state)  # the time so far, in state.json at every boundary
-    proc = process.start(cmd, folder)
-    state["lammps_pids"] = [proc.pid]
-    _write_state(folder, state)
-    out = _Output(proc.stdout, sys.stdout if echo else None)
-    phase = resume.get("resume_phase", "prep")
-    tail = _Tail(folder / "ss.dat", deckmod.SS_COLUMNS)
-    n_rows, scan_from, t_pids = 0, None, time.monotonic()
-    last = {"sp": math.nan, "se": math.nan}
-    old_term = _on_sigterm()  # SIGTERM ends the harness as Ctrl-C does: LAMMPS stopped, the state kept
-    try:
-        while True:
-            a = tail.update()
-            fresh = a[n_rows:, 0]
-            n_rows = len(a)
-            bounds = [int(s) for s in fresh if int(s) % p.n_seg == 0 and int(s) > decided]
-            if bounds:
-                ss = {c: a[:, k] for k, c in enumerate(deckmod.SS_COLUMNS)}
-                nu = _nu_at(folder, ss["step"])
-                marks = read_phases(folder / "phases.txt")
-                first: dict = {}
-                for ev, st, tt in marks:
-                    first.setdefault(ev, (st, tt))
-                for S in bounds:
-                    phase = _phase_at(marks, S, phase)
-                    d = _decide(ss, nu, S, phase, first, win, p, steady_flag, stop_flag, scan_from)
-                    scan_from = d["scan_from"]
-                    if d["steady"] and not steady_flag:
-                        state.update(steady_detected=True, t_steady_window=d["t_steady_window"], steady_decided_step=S)
-                    if d["stop"] and not stop_flag:
-                        state.update(stop_requested_at=d["t_now"], stop_decided_step=S)
-                    steady_flag, stop_flag = d["steady"], d["stop"]
-                    if math.isfinite(d["sp"]):
-                        last = {"sp": d["sp"], "se": d["se"]}
-                    _write_control(folder, steady_flag, stop_flag, S)
-                    decided = S
-                if "prod" in first:
-                    state["step_prod_begin"], state["t_prod_begin"] = first["prod"]
-                if "shear" in first:
-                    state["t_shear_begin"] = first["shear"][1]
-                clock()
-                _write_state(folder, state)
-                _prune_restarts(rf)
-                _draw(bar, phase, float(ss["time"][-1]), last, p)
-            if out.eof:
-                break
-            if time.monotonic() - t_pids > 5.0:
-                t_pids = time.monotonic()
-                state["lammps_pids"] = [proc.pid] + descendants(proc.pid)
-            out.wait(poll)
-        proc.wait()
-    except BaseException:
-        _kill(proc, state.get("lammps_pids", []))
-        clock()  # keep the time spent so far: a resumed run adds to it
-        _write_state(folder, state)
-        raise
-    finally:
-        out.close()
-        if bar is not None:
-            bar.close()
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
-    state.pop("lammps_pids", None)
-    clock()
-    _write_state(folder, state)
-    done, text = process.finished(folder, out)
-    if proc.returncode != 0 or not done:
-        raise LammpsError(proc.returncode, text, cmd, str(folder))
-    _prune_restarts(rf)
-    summary = summarise(folder, scene, p, state)
-    atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
-    return summary
+    @property
+    def horizon(self) -> float:
+        return S_SHEAR_MAX + self.plan.max_time * self.plan.gamma_dot
 
+    def in_units(self, t: float) -> float:
+        return max(0.0, (t - self.plan.t_prep) * self.plan.gamma_dot)
 
-def _bar(enabled: bool, p):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return None
-    total = S_SHEAR_MAX + p.max_time * p.gamma_dot
-    return tqdm(total=round(total, 2), unit="strain", file=sys.stderr, dynamic_ncols=True,
-                bar_format="{desc} |{bar}| strain {n:.2f} [{elapsed}] {postfix}")
+    def warm_up(self) -> None:
+        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
 
+    def series(self, rows: np.ndarray) -> dict:
+        ss = {c: rows[:, k] for k, c in enumerate(self.columns)}
+        ss["t"] = ss["time"]
+        ss["nu"] = _nu_at_steps(self._diag.update(), ss["step"])
+        return ss
 
-def _draw(bar, phase, t_now, last, p):
-    if bar is None:
-        return
-    try:
-        bar.n = round(max(0.0, (t_now - p.t_prep) * p.gamma_dot), 2)
-        bar.total = max(bar.total, bar.n + 0.01)
-        bar.set_description_str(phase)
-        if math.isfinite(last["sp"]):
-            bar.set_postfix_str(f"s/p={last['sp']:.4f}±{last['se']:.4f}")
-        bar.refresh()
-    except Exception:  # noqa: BLE001 - the bar is cosmetic
-        pass
+    def decide(self, ser: dict, step: int, phase: str, first: dict, steady: int, stop: int) -> dict:
+        d = decide(ser, ser["nu"], step, phase, first, self.window, self.plan, steady, stop, self.scan_from)
+        self.scan_from = d.pop("scan_from")
+        return d
 
 
 # ---------------------------------------------------------------------------- summary
 def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dict:
-    from theory import __version__
-
     folder = Path(folder)
     ss = series(folder)
     t0 = state["t_prod_begin"]
@@ -361,8 +218,5 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
         "max_time": p.dem.max_time,
         "control": {"gain_per_strain": deckmod.GAIN, "controlled": "P_yy", "shear_rate_follows_height": True},
         "regime": regime,
-        "resumed": state.get("resumed", 0),
-        "scene": scene.to_dict(),
-        "scene_hash": scene.hash,
-        "versions": {"shearband": __version__, "lammps": lammps_version(folder), "python": sys.version.split()[0]},
+        **provenance(folder, scene, state),
     }

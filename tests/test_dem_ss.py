@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem import order, ss_analysis, ss_deck, ss_run
+from dem import order, run, ss_analysis, ss_deck, ss_run
 from dem.runfolder import read_table
 from theory.errors import ParameterError
 from theory.scene import MIN_SS_SPHERES, Scene
@@ -188,7 +188,7 @@ def tiny_ss(request, tmp_path_factory):
     scene = Scene.from_mapping({"case": "SS", "name": "tiny-ss", "mu": mu, **({"nu_s": 0.636} if mu == 0 else {}),
                                 **TINY})
     out = tmp_path_factory.mktemp("ss")
-    summary = ss_run.run(scene, out, np=1, progress=False)
+    summary = run(scene, out, np=1, progress=False)
     return scene, out / f"tiny-ss-{scene.short_hash}", summary
 
 
@@ -252,7 +252,7 @@ def test_ss_resumes_from_its_last_restart(tiny_ss, tmp_path):
     copy = tmp_path / folder.name
     shutil.copytree(folder, copy)
     (copy / "summary.json").unlink()
-    s2 = ss_run.run(scene, tmp_path, np=1, progress=False)
+    s2 = run(scene, tmp_path, np=1, progress=False)
     assert s2["resumed"] == 1 and s2["complete"]
     rows = read_table(copy / "ss.dat", ss_deck.SS_COLUMNS)
     assert np.all(np.diff(rows[:, 0]) > 0) and len(set(np.diff(rows[:, 0]))) == 1

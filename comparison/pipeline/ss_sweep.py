@@ -22,9 +22,9 @@ COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", 
 
 
 def _worker(scene, folder: str, np_: int) -> dict:
-    from dem import ss_run
+    from dem import runner
 
-    return ss_run.run(scene, folder, np=np_, progress=False, exact=True)
+    return runner.run(scene, folder, np=np_, progress=False, exact=True)
 
 
 def row(name: str, folder, summary: dict) -> dict:
