@@ -69,9 +69,12 @@ def start(cmd: list[str], folder: Path) -> subprocess.Popen:
 # ---------------------------------------------------------------------------- screen output
 class ScreenReader:
     """LAMMPS's screen output, read in the harness's own thread: keeps the tail (for error
-    messages) and returns from wait() as soon as LAMMPS writes.  LAMMPS flushes its screen at
-    each thermo line (thermo_modify flush yes), and the thermo line of a segment's last step
-    comes right after that step's walls.dat row."""
+    messages), counts the ends of ``run`` commands and returns from wait() as soon as LAMMPS
+    writes.  LAMMPS flushes its screen at each thermo line (thermo_modify flush yes); the end of
+    a segment's run is printed after the rows of its last step are written."""
+
+    #: The line LAMMPS prints when a ``run`` has ended (after the rows of its last step).
+    RUN_END = "Loop time of "
 
     def __init__(self, stream, sink=None):
         self.fd = stream.fileno()
@@ -82,11 +85,13 @@ class ScreenReader:
         self.buf = b""
         self.tail: deque[str] = deque(maxlen=60)
         self.eof = False
+        self.runs_ended = 0  # how many RUN_END lines so far
 
-    def wait(self, timeout: float) -> None:
-        """Wait up to `timeout` s for output and read all there is (sets eof at the end)."""
+    def wait(self, timeout: float) -> bool:
+        """Wait up to `timeout` s for output and read all there is (sets eof at the end);
+        whether anything came."""
         if self.eof or not self.sel.select(timeout):
-            return
+            return False
         while True:
             try:
                 chunk = os.read(self.fd, 1 << 16)
@@ -102,8 +107,11 @@ class ScreenReader:
         for raw in lines:
             line = raw.decode(errors="replace")
             self.tail.append(line)
+            if line.startswith(self.RUN_END):
+                self.runs_ended += 1
             if self.sink:
                 self.sink.write(line + "\n")
+        return True
 
     def close(self) -> None:
         self.sel.close()

@@ -50,8 +50,10 @@ from .runfolder import (
 
 log = logging.getLogger(__name__)
 
-#: Seconds between scans of /proc for the LAMMPS ranks (for a clean kill).
-PID_SCAN_EVERY = 5.0
+#: The LAMMPS ranks (recorded in state.json, so that a later call finds them if the harness was
+#: killed outright) are looked up in /proc at the first segment boundary, when the launcher has
+#: started them all, and then every PID_SCAN_EVERY seconds (a scan reads every process's stat).
+PID_SCAN_EVERY = 60.0
 
 
 def _progress_bar(enabled: bool, policy):
@@ -169,10 +171,19 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     tail = TableTail(folder / policy.table, policy.columns)
     n_rows = 0
     decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
-    t_pids = time.monotonic()
+    t_pids = -math.inf  # the first scan at the first boundary
     old_term = process.on_sigterm()
+    ended, fresh_output = -1, True  # look at the table at once, then after each run's end
     try:
         while True:
+            # the table is read again when a run (a segment) has ended, or when nothing came
+            # for `poll` seconds (a launcher that holds the output back)
+            if out.runs_ended == ended and fresh_output:
+                if out.eof:
+                    break
+                fresh_output = out.wait(poll)
+                continue
+            ended = out.runs_ended
             rows = tail.update()
             fresh = rows[n_rows:, 0]
             n_rows = len(rows)
@@ -212,16 +223,16 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     _update_bar(bar, policy, phase, float(ser["t"][-1]), last, t_prod0, time.monotonic() - t_start)
             if out.eof:
                 break
-            if time.monotonic() - t_pids > PID_SCAN_EVERY:  # the ranks, for a clean kill (not too often)
+            if decided > step and time.monotonic() - t_pids > PID_SCAN_EVERY:  # the ranks, for a clean kill
                 t_pids = time.monotonic()
                 pids = [proc.pid] + process.descendants(proc.pid)
                 if pids != state["lammps_pids"]:
                     state["lammps_pids"] = pids
                     clock()
                     write_state(folder, state)
-            # returns when LAMMPS writes (the thermo line that ends a segment comes right after the
-            # segment's last row), or after `poll` seconds if a launcher holds the output back
-            out.wait(poll)
+            # returns when LAMMPS writes (the end of a segment's run comes after the segment's
+            # last row), or after `poll` seconds if a launcher holds the output back
+            fresh_output = out.wait(poll)
         proc.wait()
     except BaseException:
         process.stop(proc, state.get("lammps_pids", []))

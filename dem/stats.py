@@ -106,14 +106,12 @@ def _levelled_off(levels: list) -> bool:
 def autocorrelation(x) -> np.ndarray:
     """Normalised autocorrelation function rho(k), k = 0 .. n-1, of a series (the biased
     estimator, sums over n - k pairs divided by n; by FFT)."""
-    from scipy import fft  # here, not at the top: the command line starts without scipy
-
-    # scipy.signal.correlate(x, x, "full", method="fft") as it computes it (the same padding, the
-    # same transforms, so the same numbers), without importing scipy.signal (seconds under load)
+    # the correlation by numpy's FFT, zero-padded to a power of two >= 2n - 1 (no circular
+    # wrap-around); numpy.fft, not scipy.fft: the harness's run does not import scipy for it
     x = np.asarray(x, dtype=float) - np.mean(x)
     n = len(x)
-    m = fft.next_fast_len(2 * n - 1, real=True)
-    c = fft.irfft(fft.rfft(x, m) * fft.rfft(x[::-1], m), m)[n - 1: 2 * n - 1]
+    m = 1 << max(0, (2 * n - 2).bit_length())
+    c = np.fft.irfft(np.fft.rfft(x, m) * np.fft.rfft(x[::-1], m), m)[n - 1: 2 * n - 1]
     return c / c[0] if c[0] > 0 else np.zeros_like(c)
 
 
