@@ -176,11 +176,7 @@ class PlaneShearPolicy(ControlPolicy):
         return self.plan.t_prep + 4 * self.window + self.plan.dem.max_time
 
     def warm_up(self) -> None:
-        # scipy.fft for the errors of production, scipy.spatial and scipy.special for the summary
-        from scipy import special  # noqa: F401
-
-        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
-        self.plan.bottom.largest_hole()
+        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])  # numpy.fft, for the errors of production
 
     def series(self, rows: np.ndarray) -> dict:
         return wall_series({c: rows[:, k] for k, c in enumerate(self.columns)}, self.plan.wall_area)

@@ -11,6 +11,8 @@ out a run folder with ``scene.toml``, ``walls.data`` (the box and the glued wall
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -344,7 +346,34 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = 
     Each file is written whole or not at all; a folder that cannot be written is a
     FileWriteError (exit code 1)."""
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
-    return blocks.write_folder(scene, out_dir, exact, {"walls.data": render_walls_data(p), "deck.in": render_deck(p)})
+    data = render_walls_data(p)
+    return blocks.write_folder(scene, out_dir, exact, {"walls.data": data, "deck.in": render_deck(p),
+                                                       WALLS_GEOMETRY: render_wall_geometry(p, data)})
+
+
+#: The wall arrays' geometry, measured when they are built (walls.data beside it).
+WALLS_GEOMETRY = "walls.json"
+
+
+def render_wall_geometry(p: Plan, walls_data: str) -> str:
+    """walls.json: each array's bumpiness by every convention, its nearest-neighbour distance and
+    hole radii (:func:`dem.walls.realised_psis`), with the SHA-256 of the walls.data it describes."""
+    return json.dumps({"walls_data_sha256": hashlib.sha256(walls_data.encode()).hexdigest(),
+                       "bottom": walls.realised_psis(p.bottom), "top": walls.realised_psis(p.top)}, indent=2) + "\n"
+
+
+def wall_geometry(folder, p: Plan) -> dict:
+    """{"bottom": ..., "top": ...} as :func:`dem.walls.realised_psis` gives them: from the run
+    folder's walls.json when it describes its walls.data (no triangulation, no scipy), else
+    measured on the plan's arrays."""
+    folder = Path(folder)
+    try:
+        geo = json.loads((folder / WALLS_GEOMETRY).read_text())
+        if geo["walls_data_sha256"] == hashlib.sha256((folder / "walls.data").read_bytes()).hexdigest():
+            return {"bottom": geo["bottom"], "top": geo["top"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return {"bottom": walls.realised_psis(p.bottom), "top": walls.realised_psis(p.top)}
 
 
 def with_dem(scene: Scene, **changes) -> Scene:

@@ -12,6 +12,7 @@ with at least ``MIN_CONNECTED`` connected bonds; a layer whose solid-like fracti
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 
@@ -23,28 +24,56 @@ MIN_CONNECTED = 7
 CRYSTAL_FRACTION = 0.5
 
 
-def _qlm(positions, Lx, Lz, cutoff):
-    from scipy.spatial import cKDTree
+def y6m(theta, phi) -> np.ndarray:
+    """Y6m(theta, phi) for m = -6 .. 6 (the columns): orthonormal, with the Condon-Shortley phase
+    (the convention of scipy.special.sph_harm_y, which a test checks it against), from the
+    associated Legendre functions by their standard recurrences.  numpy only, so that the summary
+    of a run between walls does not import scipy (whose import costs a third of the harness's
+    whole share of a small run)."""
+    x, s = np.cos(theta), np.sin(theta)
+    out = np.empty((len(x), 13), complex)
+    pmm = np.ones(len(x))
+    for m in range(7):
+        if m:
+            pmm = -(2 * m - 1) * s * pmm  # P_m^m
+        p0, p1 = pmm, x * (2 * m + 1) * pmm  # P_m^m, P_{m+1}^m
+        for l in range(m + 2, 7):
+            p0, p1 = p1, ((2 * l - 1) * x * p1 - (l + m - 1) * p0) / (l - m)
+        plm = pmm if m == 6 else p1
+        y = math.sqrt(13 / (4 * math.pi) * math.factorial(6 - m) / math.factorial(6 + m)) * plm * np.exp(1j * m * phi)
+        out[:, 6 + m] = y
+        out[:, 6 - m] = (-1) ** m * np.conj(y)
+    return out
 
+
+def layer_bonds(positions, Lx: float, Lz: float, cutoff: float = CUTOFF):
+    """Bonds shorter than cutoff among spheres periodic in x (Lx) and z (Lz), not in y: index
+    pairs (i, j), i < j, and vectors x_j - x_i (nearest image).  Sorted in y, each sphere is
+    paired with those above it within cutoff in y, then kept by its nearest-image distance."""
     pos = np.asarray(positions, float)
-    y = pos[:, 1]
-    shift = y.min() - 1.0
-    height = y.max() - shift + 2 * cutoff + 1.0
-    wrapped = np.column_stack([np.mod(pos[:, 0], Lx), y - shift, np.mod(pos[:, 2], Lz)])
-    tree = cKDTree(wrapped, boxsize=[Lx, height * 4, Lz])
-    pairs = tree.query_pairs(cutoff, output_type="ndarray")
-    if len(pairs) == 0:
-        return np.zeros((len(pos), 13), complex), np.zeros(len(pos)), pairs
-    dv = wrapped[pairs[:, 1]] - wrapped[pairs[:, 0]]
+    order = np.argsort(pos[:, 1], kind="stable")
+    p = pos[order]
+    count = np.searchsorted(p[:, 1], p[:, 1] + cutoff, side="right") - np.arange(len(p)) - 1
+    a = np.repeat(np.arange(len(p)), count)
+    b = np.arange(len(a)) - np.repeat(np.cumsum(count) - count, count) + a + 1
+    dv = p[b] - p[a]
     dv[:, 0] -= np.round(dv[:, 0] / Lx) * Lx
     dv[:, 2] -= np.round(dv[:, 2] / Lz) * Lz
-    return _qlm_from_pairs(len(pos), pairs, dv)
+    keep = np.einsum("ij,ij->i", dv, dv) < cutoff * cutoff
+    i, j, dv = order[a[keep]], order[b[keep]], dv[keep]
+    swap = i > j
+    i[swap], j[swap] = j[swap], i[swap]
+    dv[swap] *= -1.0
+    return np.column_stack([i, j]), dv
+
+
+def _qlm(positions, Lx, Lz, cutoff):
+    pairs, dv = layer_bonds(positions, Lx, Lz, cutoff)
+    return _qlm_from_pairs(len(positions), pairs, dv)
 
 
 def _qlm_from_pairs(n: int, pairs: np.ndarray, dv: np.ndarray):
     """q6m of each of n spheres from its bonds: index pairs (i, j) and bond vectors x_j - x_i."""
-    from scipy.special import sph_harm_y
-
     qlm = np.zeros((n, 13), complex)
     count = np.zeros(n)
     if len(pairs) == 0:
@@ -52,10 +81,10 @@ def _qlm_from_pairs(n: int, pairs: np.ndarray, dv: np.ndarray):
     r = np.linalg.norm(dv, axis=1)
     theta = np.arccos(np.clip(dv[:, 1] / r, -1, 1))  # polar angle about y (any axis will do)
     phi = np.arctan2(dv[:, 2], dv[:, 0])
-    for k, m in enumerate(range(-6, 7)):
-        ylm = sph_harm_y(6, m, theta, phi)  # Y6m(-r) = Y6m(r): the same from both ends
-        np.add.at(qlm[:, k], pairs[:, 0], ylm)
-        np.add.at(qlm[:, k], pairs[:, 1], ylm)
+    ylm = y6m(theta, phi)  # Y6m(-r) = Y6m(r): the same from both ends
+    for k in range(13):
+        np.add.at(qlm[:, k], pairs[:, 0], ylm[:, k])
+        np.add.at(qlm[:, k], pairs[:, 1], ylm[:, k])
     np.add.at(count, pairs[:, 0], 1)
     np.add.at(count, pairs[:, 1], 1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -66,6 +95,10 @@ def _qlm_from_pairs(n: int, pairs: np.ndarray, dv: np.ndarray):
 def q6(positions: np.ndarray, Lx: float, Lz: float, cutoff: float = CUTOFF) -> np.ndarray:
     """Q6 of each sphere (periodic in x and z, not in y); NaN for a sphere without neighbours."""
     qlm, count, _ = _qlm(positions, Lx, Lz, cutoff)
+    return _q6(qlm, count)
+
+
+def _q6(qlm, count) -> np.ndarray:
     out = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(qlm) ** 2, axis=1))
     out[count == 0] = np.nan
     return out
@@ -103,8 +136,7 @@ def solid_fraction_triclinic(positions: np.ndarray, box: dict, cutoff: float = C
     """(mean Q6, solid-like fraction) of spheres in a periodic triclinic box (see triclinic_bonds)."""
     pairs, dv = triclinic_bonds(positions, box, cutoff)
     qlm, count, pairs = _qlm_from_pairs(len(positions), pairs, dv)
-    q = np.sqrt(4 * np.pi / 13 * np.sum(np.abs(qlm) ** 2, axis=1))
-    q[count == 0] = np.nan
+    q = _q6(qlm, count)
     return float(np.nanmean(q)) if np.any(count > 0) else float("nan"), _solid_fraction(qlm, count, pairs)
 
 
@@ -145,8 +177,9 @@ def layer_order(dump_path, Lx: float, Lz: float, n_frames: int = 5) -> dict:
     for f in last_frames(dump_path, n_frames):
         flow = f["type"] == 1
         pos = np.column_stack([f["x"][flow], f["y"][flow], f["z"][flow]])
-        q.append(np.nanmean(q6(pos, Lx, Lz)))
-        s.append(solid_fraction(pos, Lx, Lz))
+        qlm, count, pairs = _qlm(pos, Lx, Lz, CUTOFF)
+        q.append(np.nanmean(_q6(qlm, count)))
+        s.append(_solid_fraction(qlm, count, pairs))
     if not q:
         return {"q6_mean": float("nan"), "solid_fraction": float("nan")}
     return {"q6_mean": float(np.mean(q)), "solid_fraction": float(np.mean(s))}

@@ -20,6 +20,7 @@ from theory.scene import Scene
 from . import order, stats
 from . import walls as wallmod
 from .control import wall_series
+from .deck import wall_geometry
 from .errors import RunFolderError
 from .process import lammps_version
 from .runfolder import RunFolder
@@ -89,6 +90,7 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
                              f"{p.n_flow} (insertion incomplete?)")
     regime["solid_fraction_limit"] = order.CRYSTAL_FRACTION
     regime["crystallised"] = bool(lo["solid_fraction"] > order.CRYSTAL_FRACTION)
+    geometry = wall_geometry(folder, p)
     regime["in_theory_regime"] = bool(regime["overlap_ok"] and regime["escaped_none"] and regime["wall_in_contact"]
                                       and regime["steady_detected"] and not regime["crystallised"])
     return {
@@ -124,11 +126,11 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
             "psi": scene.psi,
             "psi_realised": {"bottom": p.bottom.psi, "top": p.top.psi},
             "psi_convention": p.dem.psi_convention or "density",
-            "psi_by_convention": {"bottom": wallmod.realised_psis(p.bottom), "top": wallmod.realised_psis(p.top)},
+            "psi_by_convention": geometry,
             "mu_wall": p.scene.mu if p.dem.mu_wall is None else p.dem.mu_wall,
             "density_target": wallmod.density_from_psi(scene.psi),
             "density_realised": {"bottom": p.bottom.density, "top": p.top.density},
-            "largest_hole": {"bottom": p.bottom.largest_hole(), "top": p.top.largest_hole()},
+            "largest_hole": {k: geometry[k]["largest_hole_radius"] for k in ("bottom", "top")},
             "plane_load_share": {"normal": 0.0, "shear": 0.0,
                                  "why": "no hole of the arrays admits a flowing sphere to the plane (largest "
                                         "hole < d); min_clearance > 0 confirms it for this run"},

@@ -185,3 +185,24 @@ def test_a_kept_plan_is_of_the_very_scene():
     pa, pb = plan(a), plan(b)
     assert pb.scene == b and "second-name" in render_deck(pb) and "first-name" not in render_deck(pb)
     assert pb.bottom is pa.bottom and pb.top is pa.top
+
+
+def test_walls_json_holds_the_geometry_of_the_walls_data_beside_it(tmp_path):
+    """write_deck measures the arrays once (walls.json: psi by each convention, hole radii) for
+    the run's summary; a walls.json that does not describe the folder's walls.data is not used."""
+    import json
+
+    from dem.deck import wall_geometry
+
+    scene = Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4", "dem": {"wall_area": 25.0}})
+    p = plan(scene)
+    folder = write_deck(scene, tmp_path, exact=True).parent
+    want = {"bottom": W.realised_psis(p.bottom), "top": W.realised_psis(p.top)}
+    assert json.loads(json.dumps(want)) == wall_geometry(folder, p)
+    assert want["bottom"]["largest_hole_radius"] == p.bottom.largest_hole() < 1.0
+    geo = json.loads((folder / "walls.json").read_text())
+    geo["bottom"]["largest_hole_radius"] = 99.0
+    (folder / "walls.json").write_text(json.dumps(geo))
+    assert wall_geometry(folder, p)["bottom"]["largest_hole_radius"] == 99.0  # read, not measured
+    (folder / "walls.data").write_text((folder / "walls.data").read_text() + "\n")  # other walls
+    assert wall_geometry(folder, p) == json.loads(json.dumps(want))  # measured again

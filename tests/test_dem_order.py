@@ -128,3 +128,34 @@ def test_steady_state_after_a_transient():
     start = stats.steady_since(t, [x], window=5.0, t0=0.0)
     assert start is not None and 10.0 <= start <= 30.0
     assert stats.steady_since(t[t < 12], [x[t < 12]], window=5.0, t0=0.0) is None
+
+
+def test_y6m_is_scipys_spherical_harmonic():
+    """order.y6m (numpy, so that a run's summary needs no scipy) against scipy.special.sph_harm_y,
+    the poles and the equator included."""
+    from scipy.special import sph_harm_y
+
+    rng = np.random.default_rng(5)
+    theta = np.concatenate([[0.0, math.pi, math.pi / 2], np.arccos(rng.uniform(-1, 1, 500))])
+    phi = np.concatenate([[0.3, -2.0, 1.0], rng.uniform(-math.pi, math.pi, 500)])
+    want = np.stack([sph_harm_y(6, m, theta, phi) for m in range(-6, 7)], axis=1)
+    np.testing.assert_allclose(order.y6m(theta, phi), want, rtol=0, atol=1e-13)
+
+
+def test_layer_bonds_are_the_kd_tree_pairs():
+    """The bonds of a layer periodic in x and z (sorted in y, nearest image) are exactly the pairs
+    scipy's periodic k-d tree finds within the cutoff, with vectors x_j - x_i."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(6)
+    Lx, Lz, n = 5.0, 4.0, 300
+    pos = np.column_stack([rng.uniform(-3, 8, n), rng.uniform(0, 12, n), rng.uniform(-1, 6, n)])  # unwrapped x, z
+    pairs, dv = order.layer_bonds(pos, Lx, Lz, order.CUTOFF)
+    wrapped = np.column_stack([np.mod(pos[:, 0], Lx), pos[:, 1], np.mod(pos[:, 2], Lz)])
+    want = cKDTree(wrapped, boxsize=[Lx, 100.0, Lz]).query_pairs(order.CUTOFF)
+    assert len(want) > 100 and {tuple(p) for p in pairs.tolist()} == want
+    assert np.all(pairs[:, 0] < pairs[:, 1])
+    d = wrapped[pairs[:, 1]] - wrapped[pairs[:, 0]]
+    d[:, 0] -= np.round(d[:, 0] / Lx) * Lx
+    d[:, 2] -= np.round(d[:, 2] / Lz) * Lz
+    np.testing.assert_allclose(dv, d, atol=1e-12)
