@@ -28,7 +28,9 @@ lot); the load average is printed at the start, at each run and at the end.
    as the ratio of the fastest of each kind (another job on the machine only ever slows a run
    down, so the fastest runs are the least disturbed).  The handshake's own cost is counted
    apart: how often LAMMPS had to sleep at a segment boundary for control.in (LAMMPS echoes the
-   commands it runs to its log), each sleep 0.001 s plus a fork.
+   commands it runs to its log), each sleep 0.001 s plus a fork; and the CPU time of the harness's
+   own process, while LAMMPS ran and from its start to its exit (LAMMPS excluded): with two
+   ranks on two cores, each second of it is taken from a rank.
 """
 
 from __future__ import annotations
@@ -54,6 +56,12 @@ from theory.scene import Scene  # noqa: E402
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
 #: The shearband command of this checkout and environment.
 SHEARBAND = [sys.executable, "-m", "comparison.cli"]
+#: `shearband` that prints, at its exit, the CPU time of its own process (its children, LAMMPS
+#: and the launcher, not counted): start-up, the watch of the run and the summary.
+SHEARBAND_TIMED = [sys.executable, "-c", "import atexit, resource, sys\n"
+                   "def cpu():\n    r = resource.getrusage(resource.RUSAGE_SELF)\n"
+                   "    print(f'harness process CPU {r.ru_utime + r.ru_stime:.4f}', file=sys.stderr)\n"
+                   "atexit.register(cpu)\nsys.argv[0] = 'shearband'\nfrom comparison.cli import main\nsys.exit(main())"]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
 
 
@@ -123,7 +131,7 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
         if k % 2 == 0:
             folder = write_scene_deck(scene, out / f"{label}-harness-{k // 2}")
             t0 = time.monotonic()
-            r = subprocess.run([*SHEARBAND, "dem", "run", str(folder / "scene.toml"), "--out", str(folder),
+            r = subprocess.run([*SHEARBAND_TIMED, "dem", "run", str(folder / "scene.toml"), "--out", str(folder),
                                 "--exact-out", "--np", str(np_), "--no-progress"], capture_output=True, text=True,
                                env=ENV)
             e2e = time.monotonic() - t0
@@ -134,12 +142,14 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
             t, steps, _ = loop_time(text)
             runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
             waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
-            cpu.append(s["harness_cpu_s"])
+            whole = float(re.findall(r"harness process CPU (\S+)", r.stderr)[-1])
+            cpu.append((s["harness_cpu_s"], whole))
             sp = s["stress_ratio"]
             print(f"{label}: harness, {np_} rank(s): s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative "
                   f"{sp['se'] / sp['mean']:.4f}), stop: {s['stop_reason']}, t_steady = {s['t_steady']:.2f}, "
                   f"t_production = {s['t_production']:.2f}, {s['steps']} steps; `shearband dem run` {e2e:.1f} s, "
-                  f"LAMMPS {s['wall_time_s']:.1f} s, loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s; "
+                  f"LAMMPS {s['wall_time_s']:.1f} s, loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s while LAMMPS ran, "
+                  f"{whole:.2f} s start to exit; "
                   f"load {os.getloadavg()[0]:.2f}", flush=True)
             if s0 is None:
                 s0 = s
@@ -171,8 +181,9 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
               f"{1e6 * bf:.1f} us/step: {100 * (hf / bf - 1):+.2f} %")
     print(f"  handshake: LAMMPS slept {', '.join(str(w) for w, _ in waits)} times at "
           f"{', '.join(str(n) for _, n in waits)} segment boundaries (0.001 s + a fork each; the harness had "
-          "answered before LAMMPS first looked at all the others); harness CPU "
-          f"{', '.join(f'{c:.2f}' for c in cpu)} s")
+          "answered before LAMMPS first looked at all the others); harness CPU while LAMMPS ran "
+          f"{', '.join(f'{c:.2f}' for c, _ in cpu)} s, start to exit {', '.join(f'{w:.2f}' for _, w in cpu)} s "
+          f"(median {statistics.median(w for _, w in cpu):.2f} s; each second of it takes a core from the ranks)")
     return result
 
 
