@@ -334,6 +334,17 @@ def _find(folder: Path, stem: str) -> Path | None:
 
 
 # ---------------------------------------------------------------------------- the folder
+class _OutputFile:
+    """A RunFolder attribute: the path of one of LAMMPS's outputs in the folder, plain or
+    gzipped, or None when it is not there."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __get__(self, rf, owner=None):
+        return self if rf is None else _find(rf.path, self.name)
+
+
 class RunFolder:
     """A DEM run folder.  ``complete`` only when summary.json says so and its scene_hash is
     that of scene.toml (dem always writes it; a summary written by another tool without one is
@@ -401,22 +412,11 @@ class RunFolder:
         except (ParameterError, OSError, ValueError) as exc:
             raise RunFolderError(self.path, f"no readable scene.toml ({exc})") from None
 
-    # ---------------------------------------------------------------- files
-    @property
-    def dump(self) -> Path | None:
-        return _find(self.path, "production.dump")
-
-    @property
-    def contacts(self) -> Path | None:
-        return _find(self.path, "contacts.dump")
-
-    @property
-    def walls(self) -> Path | None:
-        return _find(self.path, "walls.dat")
-
-    @property
-    def chunks(self) -> Path | None:
-        return _find(self.path, "chunks.dat")
+    # ---------------------------------------------------------------- files (plain or .gz; None when absent)
+    dump = _OutputFile("production.dump")
+    contacts = _OutputFile("contacts.dump")
+    walls = _OutputFile("walls.dat")
+    chunks = _OutputFile("chunks.dat")
 
     def table(self, name: str = "walls.dat") -> dict[str, np.ndarray]:
         """walls.dat or diag.dat as {column: values} (empty columns while nothing is written)."""
