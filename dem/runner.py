@@ -33,20 +33,11 @@ from theory.scene import Scene
 
 from . import process
 from .cases import Case, case_of
-from .control import T_SHEAR_MAX, phase_at, write_control  # noqa: F401 - T_SHEAR_MAX: where it was
+from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
 from .process import find_executable, launch_command
-from .runfolder import (
-    PHASES,
-    SUMMARY,
-    RunFolder,
-    TableTail,
-    read_phases,
-    read_state,
-    rotate_log,
-    run_clock,
-    write_state,
-)
+from .runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,
+                        write_state)
 
 log = logging.getLogger(__name__)
 
