@@ -69,15 +69,18 @@ def start(cmd: list[str], folder: Path) -> subprocess.Popen:
 # ---------------------------------------------------------------------------- screen output
 class ScreenReader:
     """LAMMPS's screen output, read in the harness's own thread: keeps the tail (for error
-    messages), counts the ends of ``run`` commands and returns from wait() as soon as LAMMPS
-    writes.  LAMMPS flushes its screen at each thermo line (thermo_modify flush yes); the end of
-    a segment's run is printed after the rows of its last step are written."""
+    messages), notes the last thermo line of a step that is a multiple of ``every`` (a segment
+    boundary) and the ends of ``run`` commands, and returns from wait() as soon as LAMMPS writes.
+    LAMMPS flushes its screen at each thermo line (thermo_modify flush yes); the thermo line of a
+    segment's last step comes right after that step's rows of the tables."""
 
     #: The line LAMMPS prints when a ``run`` has ended (after the rows of its last step).
     RUN_END = "Loop time of "
 
-    def __init__(self, stream, sink=None):
+    def __init__(self, stream, sink=None, every: int = 0):
         self.fd = stream.fileno()
+        self.every = every  # thermo lines of steps that are multiples of it are counted (0: none)
+        self.step = -1  # the last such step seen
         os.set_blocking(self.fd, False)
         self.sel = selectors.DefaultSelector()
         self.sel.register(self.fd, selectors.EVENT_READ)
@@ -109,6 +112,10 @@ class ScreenReader:
             self.tail.append(line)
             if line.startswith(self.RUN_END):
                 self.runs_ended += 1
+            elif self.every:
+                word = line.split(maxsplit=1)[:1]
+                if word and word[0].isdigit() and int(word[0]) % self.every == 0:
+                    self.step = max(self.step, int(word[0]))
             if self.sink:
                 self.sink.write(line + "\n")
         return True

@@ -33,6 +33,7 @@ from theory.scene import Scene
 
 from . import process
 from .cases import Case, case_of
+from .deckblocks import make_folder
 from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
 from .process import find_executable, launch_command
@@ -86,6 +87,14 @@ def _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall):
     bar.refresh()
 
 
+def _holds_deck(case: Case, folder, scene: Scene, p) -> bool:
+    """Whether the folder holds the scene's scene.toml and exactly the deck files of the plan."""
+    try:
+        return case.deck.is_current(folder, p) and Scene.load(folder / "scene.toml").hash == scene.hash
+    except (OSError, ValueError, ParameterError):
+        return False
+
+
 def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, int]:
     """Resume from the newest restart, or start afresh (deck written, old outputs removed).
     Returns (state, the deck's resume variables, the step it starts from)."""
@@ -97,7 +106,10 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
     if not (restarts and state.get("scene_hash") == scene.hash):
         if folder.exists():
             rf.clear(case.tables, case.dumps)
-        case.deck.write_deck(scene, folder, exact=True, plan_=p)
+        if _holds_deck(case, folder, scene, p):  # a deck `dem deck` wrote is kept as it is
+            make_folder(folder / "restart")
+        else:
+            case.deck.write_deck(scene, folder, exact=True, plan_=p)
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
     step, phase, rfile = restarts[-1]
     resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
@@ -156,7 +168,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     state["lammps_pids"] = [proc.pid]
     write_state(folder, state)
     policy.warm_up()
-    out = process.ScreenReader(proc.stdout, sys.stdout if echo else None)
+    out = process.ScreenReader(proc.stdout, sys.stdout if echo else None, every=p.n_seg)
     phase = resume.get("resume_phase", "prep")
     last = {"sp": math.nan, "se": math.nan}
     tail = TableTail(folder / policy.table, policy.columns)
@@ -164,12 +176,13 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
     t_pids = -math.inf  # the first scan at the first boundary
     old_term = process.on_sigterm()
-    ended, fresh_output = -1, True  # look at the table at once, then after each run's end
+    ended, fresh_output = -1, True  # look at the table at once, then at each segment's end
     try:
         while True:
-            # the table is read again when a run (a segment) has ended, or when nothing came
-            # for `poll` seconds (a launcher that holds the output back)
-            if out.runs_ended == ended and fresh_output:
+            # the table is read again when LAMMPS prints the thermo line of a segment boundary not
+            # decided yet or the end of a run, or when nothing came for `poll` seconds (a launcher
+            # that holds the output back)
+            if out.step <= decided and out.runs_ended == ended and fresh_output:
                 if out.eof:
                     break
                 fresh_output = out.wait(poll)
