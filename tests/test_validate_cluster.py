@@ -23,10 +23,35 @@ ENTRIES = [("scenes/00-sweep-bb-h10-u0.5.toml", "results/sweep-bb-h10-u0.5-aaaaa
 GOLDEN_ROOT = "/scratch/me/sweep"
 
 
-def test_array_script_srun_matches_golden_file():
-    text = render_array(ENTRIES, GOLDEN_ROOT, ntasks=4, time="01:30:00", partition="short",
+#: The srun script of test_array_script_srun_matches_golden_file is the mpirun golden file with
+#: these lines (each found once) replaced: its own resources, queue and setup lines, and srun as
+#: the launcher in place of mpirun with a hostfile.
+SRUN_FOR_MPIRUN = [
+    ("#SBATCH --ntasks=8\n", "#SBATCH --ntasks=4\n"),
+    ("#SBATCH --time=1-00:00:00\n", "#SBATCH --time=01:30:00\n"),
+    ("#SBATCH --account=granular\n", "#SBATCH --partition=short\n"),
+    ('cd "$ROOT"\n', 'cd "$ROOT"\nmodule load lammps\nsource ~/venvs/shearband/bin/activate\n'),
+    ('HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"\n'
+     'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation\n'
+     'LAUNCHER="mpirun -np $n -hostfile $HOSTS"\n', 'LAUNCHER="srun -n $n"\n'),
+]
+
+
+def _srun_golden() -> str:
+    text = (DATA / "array-mpirun.sh").read_text()
+    for old, new in SRUN_FOR_MPIRUN:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    return text
+
+
+def _srun_script() -> str:
+    return render_array(ENTRIES, GOLDEN_ROOT, ntasks=4, time="01:30:00", partition="short",
                         setup=["module load lammps", "source ~/venvs/shearband/bin/activate"])
-    assert text == (DATA / "array-srun.sh").read_text()
+
+
+def test_array_script_srun_matches_golden_file():
+    assert _srun_script() == _srun_golden()
 
 
 def test_array_script_mpirun_gather_and_submit_match_golden_files():
@@ -36,10 +61,11 @@ def test_array_script_mpirun_gather_and_submit_match_golden_files():
     assert render_submit(GOLDEN_ROOT) == (DATA / "submit.sh").read_text()
 
 
-def test_generated_scripts_are_valid_bash():
-    for name in ("array-srun.sh", "array-mpirun.sh", "gather.sh", "submit.sh"):
-        p = subprocess.run(["bash", "-n", str(DATA / name)], capture_output=True, text=True)
-        assert p.returncode == 0, (name, p.stderr)
+def test_generated_scripts_are_valid_bash(tmp_path):
+    (tmp_path / "array-srun.sh").write_text(_srun_golden())
+    for path in (tmp_path / "array-srun.sh", DATA / "array-mpirun.sh", DATA / "gather.sh", DATA / "submit.sh"):
+        p = subprocess.run(["bash", "-n", str(path)], capture_output=True, text=True)
+        assert p.returncode == 0, (path.name, p.stderr)
 
 
 def _fake(bindir: Path, name: str, body: str) -> None:
