@@ -100,15 +100,12 @@ def test_an_unconfirmed_error_is_printed_as_a_bound(prof, rf):
     assert "≥" not in markdown_table([compare(prof, sol, **kw)])
 
 
-def test_compare_run_takes_the_bounds_from_the_summary(prof, tmp_path):
+def test_compare_run_takes_the_bounds_from_the_summary(prof, comparison_run):
     """summary.json's se_reliable false (here set by hand on a copy of the real run) makes the
     row's error a bound; a summary from before the flag existed leaves the rows as they were."""
-    import shutil
-
     from comparison.compare import compare_run
 
-    run = tmp_path / "run"
-    shutil.copytree(RUN, run)
+    run = comparison_run
     summary = json.loads((run / "summary.json").read_text())
     assert "se_reliable" not in summary["gap"]
     plain = {r["quantity"]: r for r in compare_run(run, prof).rows}

@@ -77,6 +77,12 @@ def _write(tmp_path, frames, name="a.dump", **kw):
     return path
 
 
+def _two_still_spheres(tmp_path):
+    """Two spheres at rest, one above the other, at steps 0 and 10: the frames and their dump."""
+    frames = [{"step": s, "pos": [[1, 2, 1], [1, 3, 1]], "vel": [[0, 0, 0]] * 2} for s in (0, 10)]
+    return frames, _write(tmp_path, frames)
+
+
 def test_results_before_run(tmp_path):
     p = _write(tmp_path, [{"step": 0, "pos": [[1, 3, 1]], "vel": [[0, 0, 0]]}])
     ex = Extraction(p, bin_width=0.5)
@@ -185,8 +191,7 @@ def test_contact_stress_of_one_pair_by_hand(tmp_path):
 
 
 def test_contact_frames_must_match_steps(tmp_path):
-    frames = [{"step": s, "pos": [[1, 2, 1], [1, 3, 1]], "vel": [[0, 0, 0]] * 2} for s in (0, 10)]
-    dump = _write(tmp_path, frames)
+    _, dump = _two_still_spheres(tmp_path)
     cpath = tmp_path / "c.dump"
     write_contacts(cpath, [{"step": 0, "rows": [[1, 2, 0, 1, 0]]}, {"step": 20, "rows": [[1, 2, 0, 1, 0]]}],
                    lo=BOX_LO, hi=BOX_HI)
@@ -272,8 +277,7 @@ def test_temperature_of_a_maxwellian_shear_with_one_frame_blocks(tmp_path):
 def test_bad_contact_file_and_changing_box_are_named(tmp_path):
     from comparison.errors import DumpError
 
-    frames = [{"step": s, "pos": [[1, 2, 1], [1, 3, 1]], "vel": [[0, 0, 0]] * 2} for s in (0, 10)]
-    dump = _write(tmp_path, frames)
+    frames, dump = _two_still_spheres(tmp_path)
     bad = tmp_path / "notlocal.dump"
     bad.write_text(dump.read_text())                      # a per-atom dump given as contacts
     with pytest.raises(DumpError, match="notlocal.dump, frame 0: is not a LAMMPS dump local"):

@@ -2,7 +2,6 @@
 
 import gzip
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -61,15 +60,18 @@ def _edit_summary(run: Path, **changes):
     (run / "summary.json").write_text(json.dumps(s))
 
 
-def test_unfinished_run_is_refused(tmp_path):
-    run = tmp_path / "run"
-    shutil.copytree(RUN, run)
+def _refused(run: Path, words: str) -> None:
+    """RunFolder.open refuses the folder ``run`` with a RunFolderError that says ``words``."""
+    with pytest.raises(RunFolderError, match=words):
+        RunFolder.open(run)
+
+
+def test_unfinished_run_is_refused(comparison_run):
+    run = comparison_run
     _edit_summary(run, complete=False)
-    with pytest.raises(RunFolderError, match="did not finish"):
-        RunFolder.open(run)
+    _refused(run, "did not finish")
     (run / "summary.json").unlink()
-    with pytest.raises(RunFolderError, match="no summary.json"):
-        RunFolder.open(run)
+    _refused(run, "no summary.json")
 
 
 def test_cli_extract_prints_json_and_writes_hdf5(tmp_path, main_json):
@@ -161,9 +163,8 @@ def test_numpy_reader_gives_the_same_profiles(prof):
         np.testing.assert_array_equal(fast.sums[k], prof.sums[k])
 
 
-def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
-    run = tmp_path / "run"
-    shutil.copytree(RUN, run)
+def test_chunks_of_a_resumed_run_and_a_changed_scene(comparison_run):
+    run = comparison_run
     text = (run / "chunks.dat").read_text().splitlines(keepends=True)
     header = text[:3]
     body = text[3:]
@@ -173,8 +174,7 @@ def test_chunks_of_a_resumed_run_and_a_changed_scene(tmp_path):
     np.testing.assert_array_equal(a["steps"], b["steps"])
     np.testing.assert_array_equal(a["n"], b["n"])
     _edit_summary(run, scene_hash="0" * 64)
-    with pytest.raises(RunFolderError, match="scene changed"):
-        RunFolder.open(run)
+    _refused(run, "scene changed")
 
 
 def test_cli_extract_bare_dumps_with_scene(tmp_path, main_json):
