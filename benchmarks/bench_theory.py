@@ -26,7 +26,6 @@ import os
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = "1"
 
-import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import subprocess  # noqa: E402
@@ -38,8 +37,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.common import parser  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
 from theory import reference, solve, sweep  # noqa: E402
+from theory.fileio import make_folder  # noqa: E402
 from theory.model import Model  # noqa: E402
 from theory.paper import CURVES  # noqa: E402
 
@@ -213,12 +214,10 @@ def plot(rows_wp, rows_sp, path):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="out/bench")
+    ap = parser(__doc__, "out/bench")
     ap.add_argument("--quick", action="store_true", help="only the strong solve_bvp baseline")
     args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(args.out)
 
     print("reference solutions (tol 1e-13) ...", flush=True)
     refs = references()

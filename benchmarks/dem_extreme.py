@@ -12,7 +12,6 @@ the run is in the regime the theory describes: overlaps below 1 % of d, no cryst
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -22,7 +21,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.common import parser  # noqa: E402
 from dem import run  # noqa: E402
+from theory.fileio import make_folder  # noqa: E402
 from theory.scene import Scene  # noqa: E402
 
 VARIANTS = {
@@ -45,13 +46,11 @@ def scene_for(key, value, wall_area, max_time, target):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "runs" / "extreme"))
+    ap = parser(__doc__, str(ROOT / "runs" / "extreme"), brief=True, np=True)
     ap.add_argument("--wall-area", type=float, default=25.0)
     ap.add_argument("--max-time", type=float, default=60.0)
     ap.add_argument("--target-se", type=float, default=0.02)
     ap.add_argument("--only", default="stiffness,dt,U,H")
-    ap.add_argument("--np", type=int, default=2)
     args = ap.parse_args(argv)
     cases = [(None, None)]
     for group in args.only.split(","):
@@ -78,8 +77,7 @@ def main(argv=None):
               f"{row['sp']:.4f} | {row['se']:.4f} | {row['gap']:.3f} | {row['p_top']:.4f} | {row['overlap']:.2e} | "
               f"{row['solid']:.3f} | {'yes' if row['steady'] else 'no'} | {'yes' if row['ok'] else 'NO'} | "
               f"{row['stop']} | {row['t_prod']:.1f} | {row['steps']} | {row['wall']:.0f} |", flush=True)
-    Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "table.json").write_text(json.dumps(rows, indent=1, default=str))
+    (make_folder(args.out) / "table.json").write_text(json.dumps(rows, indent=1, default=str))
     # the rigid limit: does s/p change beyond its error between the two stiffest runs?
     stiff = sorted([r for r in rows if r["U"] == 1.0 and r["H"] == 10.0 and r["dt"] == "t_c/50"], key=lambda r: r["stiffness"])
     if len(stiff) >= 2:

@@ -30,10 +30,10 @@ Distances are judged against the combined standard error: "within 2 s.e." means
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -44,7 +44,9 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+from benchmarks.common import parser  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
+from theory.fileio import atomic_write, make_folder  # noqa: E402
 
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
@@ -337,6 +339,34 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     return out
 
 
+#: The columns of the DEM tables: (header, the row's key or a function of the row, format); the
+#: header is right-aligned to the format's width, a true/false value printed as True/False.
+TIME_COLUMNS = (("T", "T", "6.0f"), ("wall s", "wall_s", "7.1f"), ("s/p", "sp", "8.4f"), ("se", "sp_se", "7.4f"),
+                ("se/sp", lambda r: r["sp_se"] / r["sp"], "6.3f"), ("d s/p", "d_sp", "+8.4f"), ("gap", "gap", "7.3f"),
+                ("se", "gap_se", "6.3f"), ("d gap", "d_gap", "+7.3f"), ("d nu", "d_nu", "7.4f"),
+                ("se nu", "se_nu", "7.4f"), ("d u/U", "d_u", "7.4f"), ("se u/U", "se_u", "7.4f"))
+SIZE_COLUMNS = (("area", "area", "6.0f"), ("n", "n_flow", "5d"), ("wall s", "wall_s", "7.0f"), ("s/p", "sp", "8.4f"),
+                ("se", "sp_se", "7.4f"), ("d s/p", "d_sp", "+8.4f"), ("2se?", "within_2se", ">5"),
+                ("gap", "gap", "7.3f"), ("gap/H", lambda r: r["gap"] / BASE["H"], "7.4f"),
+                ("wall s per t", "wall_per_time", "12.3f"))
+STIFFNESS_COLUMNS = (("k", "k", "8.0e"), ("wall s", "wall_s", "7.0f"), ("s/p", "sp", "8.4f"), ("se", "sp_se", "7.4f"),
+                     ("d s/p", "d_sp", "+8.4f"), ("2se?", "within_2se", ">5"), ("gap", "gap", "7.3f"),
+                     ("d gap", "d_gap", "+7.3f"), ("max overlap", "max_overlap", "11.2e"),
+                     ("in regime", "in_regime", ">9"))
+
+
+def _print_table(title: str, columns, rows: list[dict]) -> None:
+    """Print ``rows`` under ``title``, a line a row, in ``columns`` (see TIME_COLUMNS)."""
+    print(f"\n-- {title} --")
+    print(" ".join(head.rjust(int(re.match(r"\D*(\d+)", fmt).group(1))) for head, _, fmt in columns))
+    for r in rows:
+        cells = []
+        for _, key, fmt in columns:
+            v = r[key] if isinstance(key, str) else key(r)
+            cells.append(format(str(v) if isinstance(v, bool) else v, fmt))
+        print(" ".join(cells))
+
+
 def dem_part(out: Path, quick: bool) -> dict:
     g = dict(A_LONG=A_LONG, T_LONG=T_LONG, T_SIZE=T_SIZE, AREAS=AREAS, STIFFNESS=STIFFNESS, A_STIFF=A_STIFF)
     if quick:
@@ -377,43 +407,25 @@ def dem_part(out: Path, quick: bool) -> dict:
         tr = _truncations(folder, s, times)
         res["time"] = tr
         res["long_n_flow"] = s["n_flow"]
-        print(f"\n-- DEM against simulated time (one run of {s['n_flow']} spheres, {g['A_LONG']:g} d^2: its first T of "
-              "production; distances to the whole run) --")
-        print(f"{'T':>6} {'wall s':>7} {'s/p':>8} {'se':>7} {'se/sp':>6} {'d s/p':>8} {'gap':>7} {'se':>6} {'d gap':>7} "
-              f"{'d nu':>7} {'se nu':>7} {'d u/U':>7} {'se u/U':>7}")
-        for r in tr:
-            print(f"{r['T']:6.0f} {r['wall_s']:7.1f} {r['sp']:8.4f} {r['sp_se']:7.4f} {r['sp_se'] / r['sp']:6.3f} "
-                  f"{r['d_sp']:+8.4f} {r['gap']:7.3f} {r['gap_se']:6.3f} {r['d_gap']:+7.3f} {r['d_nu']:7.4f} "
-                  f"{r['se_nu']:7.4f} {r['d_u']:7.4f} {r['se_u']:7.4f}")
+        _print_table(f"DEM against simulated time (one run of {s['n_flow']} spheres, {g['A_LONG']:g} d^2: its first T "
+                     "of production; distances to the whole run)", TIME_COLUMNS, tr)
     # system size
     series, _ = _series(summaries, "area", g["AREAS"])
     if series:
-        rows = []
-        print("\n-- DEM against system size (distance to the largest) --")
-        print(f"{'area':>6} {'n':>5} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} "
-              f"{'gap/H':>7} {'wall s per t':>12}")
-        for a, s, (sp, se, d, ok) in series:
-            t_total = s["t_steady"] + s["t_production"]
-            rows.append({"area": a, "n_flow": s["n_flow"], "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d,
-                         "within_2se": ok, "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
-                         "wall_per_time": s["wall_time_s"] / t_total})
-            print(f"{a:6.0f} {s['n_flow']:5d} {s['wall_time_s']:7.0f} {sp:8.4f} {se:7.4f} {d:+8.4f} {str(ok):>5} "
-                  f"{s['gap']['mean']:7.3f} {s['gap']['mean'] / BASE['H']:7.4f} {rows[-1]['wall_per_time']:12.3f}")
+        rows = [{"area": a, "n_flow": s["n_flow"], "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d,
+                 "within_2se": ok, "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
+                 "wall_per_time": s["wall_time_s"] / (s["t_steady"] + s["t_production"])}
+                for a, s, (sp, se, d, ok) in series]
+        _print_table("DEM against system size (distance to the largest)", SIZE_COLUMNS, rows)
         res["size"] = rows
     # stiffness
     series, stiff = _series(summaries, "k", g["STIFFNESS"])
     if series:
-        rows = []
-        print("\n-- DEM against contact stiffness (distance to the stiffest) --")
-        print(f"{'k':>8} {'wall s':>7} {'s/p':>8} {'se':>7} {'d s/p':>8} {'2se?':>5} {'gap':>7} {'d gap':>7} "
-              f"{'max overlap':>11} {'in regime':>9}")
-        for k, s, (sp, se, d, ok) in series:
-            dg = s["gap"]["mean"] - stiff["gap"]["mean"]
-            rows.append({"k": k, "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d, "within_2se": ok,
-                         "gap": s["gap"]["mean"], "d_gap": dg, "max_overlap": s["regime"]["max_overlap"],
-                         "in_regime": s["regime"]["in_theory_regime"]})
-            print(f"{k:8.0e} {s['wall_time_s']:7.0f} {sp:8.4f} {se:7.4f} {d:+8.4f} {str(ok):>5} {s['gap']['mean']:7.3f} "
-                  f"{dg:+7.3f} {s['regime']['max_overlap']:11.2e} {str(s['regime']['in_theory_regime']):>9}")
+        rows = [{"k": k, "wall_s": s["wall_time_s"], "sp": sp, "sp_se": se, "d_sp": d, "within_2se": ok,
+                 "gap": s["gap"]["mean"], "d_gap": s["gap"]["mean"] - stiff["gap"]["mean"],
+                 "max_overlap": s["regime"]["max_overlap"], "in_regime": s["regime"]["in_theory_regime"]}
+                for k, s, (sp, se, d, ok) in series]
+        _print_table("DEM against contact stiffness (distance to the stiffest)", STIFFNESS_COLUMNS, rows)
         res["stiffness"] = rows
     _plot_dem(res, out / "dem_error_vs_runtime.png")
     return res
@@ -499,14 +511,10 @@ def recommend(th: dict | None, dm: dict | None) -> list[str]:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="out/error_vs_runtime")
-    ap.add_argument("--no-dem", action="store_true")
-    ap.add_argument("--no-theory", action="store_true")
+    ap = parser(__doc__, "out/error_vs_runtime", parts=True)
     ap.add_argument("--quick", action="store_true", help="shorter DEM runs (a smoke test of the script)")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(args.out)
     t0 = time.perf_counter()
     th = None if args.no_theory else theory_part(out)
     dm = None if args.no_dem else dem_part(out, args.quick)
@@ -515,7 +523,6 @@ def main(argv=None):
     for line in rec:
         print("- " + line)
     from comparison.compare import to_json
-    from theory.fileio import atomic_write
 
     atomic_write(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
     print(f"\nwrote {out}/error_vs_runtime.json, theory_work_precision.png, dem_error_vs_runtime.png "

@@ -25,7 +25,6 @@ boundary more than 512 times (it is also the check that the deck's image-flag re
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -36,6 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.common import parser  # noqa: E402
 from dem import RunFolder, run, stats  # noqa: E402
 from dem.control import wall_series as _series  # noqa: E402
 from theory.scene import Scene  # noqa: E402
@@ -71,10 +71,8 @@ def calibrate(x: np.ndarray, n_piece: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "runs" / "se-calibration"))
+    ap = parser(__doc__, str(ROOT / "runs" / "se-calibration"), brief=True, np=True)
     ap.add_argument("--max-time", type=float, default=3000.0)
-    ap.add_argument("--np", type=int, default=2)
     ap.add_argument("--scene", default=None, help="a scene TOML instead of the tiny test scene")
     args = ap.parse_args(argv)
     sc = scene(args.max_time, args.scene)

@@ -18,7 +18,6 @@ Prints the Markdown table and writes ``stability.md`` and ``stability.json`` int
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -30,6 +29,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.common import parser  # noqa: E402
+from theory.fileio import atomic_write, make_folder  # noqa: E402
 from theory.numfmt import num  # noqa: E402
 
 TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
@@ -173,16 +174,12 @@ def markdown(rows) -> str:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="out/stability")
-    ap.add_argument("--no-dem", action="store_true", help="theory rows only (no LAMMPS)")
-    ap.add_argument("--no-theory", action="store_true", help="DEM rows only")
+    ap = parser(__doc__, "out/stability", parts=True)
     ap.add_argument("--dem-table", default=str(ROOT / "runs" / "extreme" / "table.json"),
                     help="table.json of benchmarks/dem_extreme.py (default runs/extreme/table.json)")
     ap.add_argument("--run-dem-extreme", action="store_true", help="run benchmarks/dem_extreme.py first (long)")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(args.out)
     rows = []
     if not args.no_theory:
         rows += theory_rows()
@@ -191,8 +188,6 @@ def main(argv=None):
         rows += dem_rows(out)
     md = "# Stability matrix\n\n" + markdown(rows)
     print(md)
-    from theory.fileio import atomic_write
-
     atomic_write(out / "stability.md", md)
     atomic_write(out / "stability.json", json.dumps(rows, indent=1, default=str) + "\n")
     print(f"wrote {out / 'stability.md'}, {out / 'stability.json'}", file=sys.stderr)
