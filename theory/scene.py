@@ -165,19 +165,19 @@ class SSDemSettings:
     """The ``[dem]`` table of an SS scene (homogeneous simple shear in a periodic box).
 
     n_spheres:  spheres in the box (at least MIN_SS_SPHERES).
-    stiffness:  normal contact stiffness k/(p d), as in BB.
-    timestep:   dt = t_c/timestep, as in BB.
+    stiffness:  normal contact stiffness k/(p d), as in BB (and BB's default).
+    timestep:   dt = t_c/timestep, as in BB (and BB's default).
     seed:       random seed; derived from the scene hash when not given.
-    target_se:  relative standard error of s/p at which production stops.
+    target_se:  relative standard error of s/p at which production stops (BB's default).
     max_strain: limit on the shear strain of production.
     max_time:   limit on production time, d (rho/p)^(1/2) (none by default).
     """
 
     n_spheres: int = 1000
-    stiffness: float = 1.0e4
-    timestep: float = 50.0
+    stiffness: float = DemSettings.stiffness
+    timestep: float = DemSettings.timestep
     seed: int | None = None
-    target_se: float = 0.01
+    target_se: float = DemSettings.target_se
     max_strain: float = 20.0
     max_time: float | None = None
 
