@@ -97,6 +97,9 @@ class ControlPolicy:
         """The simulated time `t` in the progress bar's unit."""
         return t
 
+    def close(self) -> None:
+        """Let go of what the policy holds open (after the run)."""
+
     def warm_up(self) -> None:
         """Load what the decisions and the summary will need, while LAMMPS starts (so that it
         does not wait for an import at a segment boundary)."""

@@ -70,12 +70,9 @@ def start(cmd: list[str], folder: Path) -> subprocess.Popen:
 class ScreenReader:
     """LAMMPS's screen output, read in the harness's own thread: keeps the tail (for error
     messages), notes the last thermo line of a step that is a multiple of ``every`` (a segment
-    boundary) and the ends of ``run`` commands, and returns from wait() as soon as LAMMPS writes.
+    boundary), and returns from wait() as soon as LAMMPS writes.
     LAMMPS flushes its screen at each thermo line (thermo_modify flush yes); the thermo line of a
     segment's last step comes right after that step's rows of the tables."""
-
-    #: The line LAMMPS prints when a ``run`` has ended (after the rows of its last step).
-    RUN_END = "Loop time of "
 
     def __init__(self, stream, sink=None, every: int = 0):
         self.fd = stream.fileno()
@@ -88,7 +85,6 @@ class ScreenReader:
         self.buf = b""
         self.tail: deque[str] = deque(maxlen=60)
         self.eof = False
-        self.runs_ended = 0  # how many RUN_END lines so far
 
     def wait(self, timeout: float) -> bool:
         """Wait up to `timeout` s for output and read all there is (sets eof at the end);
@@ -110,9 +106,7 @@ class ScreenReader:
         for raw in lines:
             line = raw.decode(errors="replace")
             self.tail.append(line)
-            if line.startswith(self.RUN_END):
-                self.runs_ended += 1
-            elif self.every:
+            if self.every:
                 word = line.split(maxsplit=1)[:1]
                 if word and word[0].isdigit() and int(word[0]) % self.every == 0:
                     self.step = max(self.step, int(word[0]))

@@ -199,27 +199,33 @@ def read_chunks(path) -> dict:
 
 class TableTail:
     """The rows appended to a table since the last call (complete lines only), for a table that
-    LAMMPS is writing."""
+    LAMMPS is writing (the file is kept open while it is read: LAMMPS only appends)."""
 
     def __init__(self, path: Path, columns: list[str]):
         self.path, self.ncol = Path(path), len(columns)
-        self.offset = 0
+        self._fh = None
+        self._rest = b""
         self._array = np.empty((0, self.ncol))
 
     def update(self) -> np.ndarray:
         """All the rows so far (only the new bytes are read and parsed)."""
         try:
-            with self.path.open("rb") as fh:
-                fh.seek(self.offset)
-                chunk = fh.read()
+            if self._fh is None:
+                self._fh = open(self.path, "rb")  # noqa: SIM115 - open while LAMMPS writes
+            chunk = self._rest + self._fh.read()
         except OSError:
             return self._array
         end = chunk.rfind(b"\n") + 1
-        self.offset += end
+        self._rest = chunk[end:]
         rows = parse_rows(chunk[:end].decode(errors="replace").splitlines(), self.ncol)
         if rows:
             self._array = np.concatenate([self._array, np.array(rows)])
         return self._array
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
 
 
 # ---------------------------------------------------------------------------- phases, state
@@ -246,7 +252,7 @@ def read_state(folder: Path) -> dict:
 
 
 def write_state(folder: Path, state: dict) -> None:
-    atomic_write(Path(folder) / STATE, json.dumps(state, indent=2) + "\n", fsync=False)
+    atomic_write(Path(folder) / STATE, json.dumps(state) + "\n", fsync=False)
 
 
 def run_clock(state: dict):

@@ -176,18 +176,17 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
     t_pids = -math.inf  # the first scan at the first boundary
     old_term = process.on_sigterm()
-    ended, fresh_output = -1, True  # look at the table at once, then at each segment's end
+    fresh_output = False  # look at the table at once, then at each segment's end
     try:
         while True:
             # the table is read again when LAMMPS prints the thermo line of a segment boundary not
-            # decided yet or the end of a run, or when nothing came for `poll` seconds (a launcher
-            # that holds the output back)
-            if out.step <= decided and out.runs_ended == ended and fresh_output:
+            # decided yet, or when nothing came for `poll` seconds (a launcher that holds the
+            # output back)
+            if out.step <= decided and fresh_output:
                 if out.eof:
                     break
                 fresh_output = out.wait(poll)
                 continue
-            ended = out.runs_ended
             rows = tail.update()
             fresh = rows[n_rows:, 0]
             n_rows = len(rows)
@@ -245,6 +244,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         raise
     finally:
         out.close()
+        tail.close()
+        policy.close()
         if bar is not None:
             bar.close()
         if old_term is not None:

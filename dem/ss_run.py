@@ -130,6 +130,9 @@ class SimpleShearPolicy(ControlPolicy):
     def in_units(self, t: float) -> float:
         return max(0.0, (t - self.plan.t_prep) * self.plan.gamma_dot)
 
+    def close(self) -> None:
+        self._diag.close()
+
     def warm_up(self) -> None:
         stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
 
