@@ -42,6 +42,11 @@ def add_reader_argument(p: argparse.ArgumentParser) -> None:
                         f"default {DEFAULT_READER})")
 
 
+def add_run_folders(p: argparse.ArgumentParser, help: str | None = None) -> None:
+    """The ``RUN_DIR`` positional (``args.runs``) of every command that reads finished run folders."""
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help=help)
+
+
 def _types(text):
     try:
         return tuple(int(t) for t in text.split(","))
@@ -72,7 +77,7 @@ def register(subparsers) -> None:
     add_output(p, cmd_extract, out="HDF5 file to write (default RUN/profiles.h5, or profiles.h5 here)")
 
     p = subparsers.add_parser("compare", help="solve the theory for run folders' scenes and compare with the DEM")
-    p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    add_run_folders(p)
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), help="slab width in d (default 0.25)")
     p.add_argument("--wall-offset", dest="wall_offset", type=float, default=WALL_OFFSET,
                    help=f"theory boundary above the wall-sphere centre plane, in d (default {WALL_OFFSET:g})")
@@ -81,7 +86,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("calibrate", help="measure g0, f2, f0 in homogeneous-shear (SS) runs (or, weaker, "
                               "in the core bins of BB runs); fit the g0 and f0 forms; write model.toml")
-    p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    add_run_folders(p)
     p.add_argument("--holdout", nargs="+", default=[], metavar="RUN_DIR",
                    help="SS runs left out of the fit; the report gives the fitted theory's prediction error on them")
     p.add_argument("--free", nargs="+", default=[], metavar="PARAM",
@@ -312,7 +317,7 @@ def _register_bands(subparsers) -> None:
 
     p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
                               "beside the theory's BE bands and the paper's slopes")
-    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished dem run folders (same H and material)")
+    add_run_folders(p, "finished dem run folders (same H and material)")
     p.add_argument("--groups", type=_pos_int("--groups"), default=GROUPS,
                    help=f"time groups of production for the standard errors (default {GROUPS})")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,

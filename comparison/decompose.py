@@ -30,7 +30,7 @@ from theory.cli import EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
 
-from .commands import show
+from .commands import add_run_folders, show
 
 VARIANTS = ("paper", "calibrated", "paper + DEM walls", "calibrated + DEM walls")
 QUANTITIES = ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)")
@@ -270,7 +270,7 @@ def plot_gaps(results: list, path) -> None:
 def register(subparsers) -> None:
     p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
                               "(four solutions against the DEM)")
-    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished BB run folders")
+    add_run_folders(p, "finished BB run folders")
     add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
     p.add_argument("--slip", default="contact", choices=SLIPS,
                    help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
