@@ -14,7 +14,7 @@ from types import ModuleType
 
 from theory.errors import ParameterError
 
-from . import deck, ss_deck, ss_run
+from . import deck
 from .control import PlaneShearPolicy
 from .runfolder import DUMPS, TABLES
 from .summary import plane_shear_summary
@@ -34,15 +34,23 @@ class Case:
     dumps: tuple[str, ...]
 
 
-CASES = {
-    "BB": Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS),
-    "SS": Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
-               ss_run.TABLES, ss_run.DUMPS),
-}
+def _bb() -> Case:
+    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS)
+
+
+def _ss() -> Case:
+    from . import ss_deck, ss_run  # only when an SS scene runs
+
+    return Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
+                ss_run.TABLES, ss_run.DUMPS)
+
+
+#: The cases, each named by a function that returns its Case (its modules imported when it runs).
+CASES = {"BB": _bb, "SS": _ss}
 
 
 def case_of(scene) -> Case:
-    try:
-        return CASES[scene.case]
-    except KeyError:
-        raise ParameterError("case", scene.case, f"has no DEM harness (cases: {', '.join(sorted(CASES))})") from None
+    make = CASES.get(scene.case)
+    if make is None:
+        raise ParameterError("case", scene.case, f"has no DEM harness (cases: {', '.join(sorted(CASES))})")
+    return make()

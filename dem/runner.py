@@ -87,6 +87,13 @@ def _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall):
     bar.refresh()
 
 
+def _size(path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return -1
+
+
 def _holds_deck(case: Case, folder, scene: Scene, p) -> bool:
     """Whether the folder holds the scene's scene.toml and exactly the deck files of the plan."""
     try:
@@ -176,6 +183,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
     t_pids = -math.inf  # the first scan at the first boundary
     old_term = process.on_sigterm()
+    marks, marks_size, kept = [], -1, []  # phase marks (and phases.txt's size), boundaries since the start
     fresh_output = False  # look at the table at once, then at each segment's end
     try:
         while True:
@@ -193,7 +201,9 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
             boundaries = [int(s) for s in fresh if int(s) % p.n_seg == 0 and int(s) > decided]
             if boundaries:
                 ser = policy.series(rows)
-                marks = read_phases(folder / PHASES)
+                size = _size(folder / PHASES)
+                if size != marks_size:  # the deck appends a mark when a phase starts
+                    marks, marks_size = read_phases(folder / PHASES), size
                 first = {}
                 for ev, st, tt in marks:
                     first.setdefault(ev, (st, tt))
@@ -220,7 +230,11 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     state["step_prod_begin"], state["t_prod_begin"] = first["prod"]
                 clock()
                 write_state(folder, state)
-                rf.prune_restarts()
+                # the newest two complete restart files are kept (the one at the last boundary
+                # may still be written): the one three boundaries back goes
+                kept.extend(boundaries)
+                while len(kept) > 3:
+                    (folder / "restart" / f"step.{kept.pop(0)}.restart").unlink(missing_ok=True)
                 if bar is not None:
                     t_prod0 = first["prod"][1] if "prod" in first else None
                     _update_bar(bar, policy, phase, float(ser["t"][-1]), last, t_prod0, time.monotonic() - t_start)
