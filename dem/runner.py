@@ -28,12 +28,11 @@ import sys
 import time
 
 from theory.errors import ParameterError
-from theory.fileio import atomic_write
+from theory.fileio import atomic_write, make_folder
 from theory.scene import Scene
 
 from . import process
 from .cases import Case, case_of
-from .deckblocks import make_folder
 from .control import phase_at, write_control
 from .errors import LammpsError, RunFolderError
 from .process import find_executable, launch_command
@@ -94,10 +93,10 @@ def _size(path) -> int:
         return -1
 
 
-def _holds_deck(case: Case, folder, scene: Scene, p) -> bool:
-    """Whether the folder holds the scene's scene.toml and exactly the deck files of the plan."""
+def _holds_scene(folder, scene: Scene) -> bool:
+    """Whether the folder's scene.toml is the scene's."""
     try:
-        return case.deck.is_current(folder, p) and Scene.load(folder / "scene.toml").hash == scene.hash
+        return Scene.load(folder / "scene.toml").hash == scene.hash
     except (OSError, ValueError, ParameterError):
         return False
 
@@ -106,14 +105,15 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
     """Resume from the newest restart, or start afresh (deck written, old outputs removed).
     Returns (state, the deck's resume variables, the step it starts from)."""
     folder = rf.path
-    restarts = rf.restarts() if case.deck.is_current(folder, p) else []
+    current = case.deck.is_current(folder, p)  # deck.in (and walls.data) exactly the plan's
+    restarts = rf.restarts() if current else []
     state = read_state(folder)
     if process.alive(state.get("lammps_pids")):
         raise RunFolderError(folder, f"LAMMPS is still running there (processes {state['lammps_pids']})")
     if not (restarts and state.get("scene_hash") == scene.hash):
         if folder.exists():
             rf.clear(case.tables, case.dumps)
-        if _holds_deck(case, folder, scene, p):  # a deck `dem deck` wrote is kept as it is
+        if current and _holds_scene(folder, scene):  # a deck `dem deck` wrote is kept as it is
             make_folder(folder / "restart")
         else:
             case.deck.write_deck(scene, folder, exact=True, plan_=p)
@@ -247,8 +247,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                     state["lammps_pids"] = pids
                     clock()
                     write_state(folder, state)
-            # returns when LAMMPS writes (the end of a segment's run comes after the segment's
-            # last row), or after `poll` seconds if a launcher holds the output back
+            # returns when LAMMPS writes (the thermo line of a boundary comes right after the
+            # segment's last row), or after `poll` seconds if a launcher holds the output back
             fresh_output = out.wait(poll)
         proc.wait()
     except BaseException:

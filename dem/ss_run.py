@@ -44,10 +44,9 @@ def window(p: deckmod.SSPlan) -> float:
 
 
 def series(folder: Path) -> dict:
-    """The ss.dat rows as arrays, with s/p per row."""
+    """The ss.dat rows as arrays, by column."""
     a = read_table(folder / "ss.dat", deckmod.SS_COLUMNS)
-    d = {c: a[:, k] for k, c in enumerate(deckmod.SS_COLUMNS)}
-    return d
+    return {c: a[:, k] for k, c in enumerate(deckmod.SS_COLUMNS)}
 
 
 def ratio_estimate(num, den) -> dict:
@@ -70,10 +69,6 @@ def _nu_at_steps(d: np.ndarray, steps) -> np.ndarray:
         ok[ok] = d[k[ok], 0] == steps[ok]
         out[ok] = d[k[ok], 3]
     return out
-
-
-def _nu_at(folder: Path, steps) -> np.ndarray:
-    return _nu_at_steps(read_table(folder / "diag.dat", deckmod.DIAG_COLUMNS), steps)
 
 
 def decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: float, p, steady: int, stop: int,
@@ -159,7 +154,7 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
     pxy, pyy = ss["Pxy"][m], ss["Pyy"][m]
     sp = ratio_estimate(-pxy, pyy)
     # compute pressure's kinetic P_xx includes the box's uniform drift in x: nu drift^2 off
-    pxx = ss["Pxx"][m] - _nu_at(folder, ss["step"][m]) * ss["drift_x"][m] ** 2
+    pxx = ss["Pxx"][m] - _nu_at_steps(diag, ss["step"][m]) * ss["drift_x"][m] ** 2
     p_mean = stats.estimate((pxx + pyy + ss["Pzz"][m]) / 3.0)
     pyy_est = stats.estimate(pyy)
     # I = gamma_dot d (rho/P_yy)^(1/2), by the delta method about the mean P_yy
