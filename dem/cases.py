@@ -23,7 +23,7 @@ from .summary import plane_shear_summary
 @dataclass(frozen=True)
 class Case:
     #: plan(scene), write_deck(scene, out, exact, plan_), resolve_folder(scene, out, exact),
-    #: is_current(folder, plan)
+    #: is_current(folder, plan), STALE_NOTE
     deck: ModuleType
     policy: type
     summarise: Callable

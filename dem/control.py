@@ -102,7 +102,8 @@ class ControlPolicy:
 
     def warm_up(self) -> None:
         """Load what the decisions and the summary will need, while LAMMPS starts (so that it
-        does not wait for an import at a segment boundary)."""
+        does not wait for an import at a segment boundary): numpy.fft, for the errors."""
+        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
 
 
 def wall_series(w: dict, area: float, p: float = 1.0) -> dict:
@@ -177,9 +178,6 @@ class PlaneShearPolicy(ControlPolicy):
     @property
     def horizon(self) -> float:
         return self.plan.t_prep + 4 * self.window + self.plan.dem.max_time
-
-    def warm_up(self) -> None:
-        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])  # numpy.fft, for the errors of production
 
     def series(self, rows: np.ndarray) -> dict:
         return wall_series({c: rows[:, k] for k, c in enumerate(self.columns)}, self.plan.wall_area)

@@ -128,9 +128,6 @@ class SimpleShearPolicy(ControlPolicy):
     def close(self) -> None:
         self._diag.close()
 
-    def warm_up(self) -> None:
-        stats.autocorrelation([0.0, 1.0, 2.0, 3.0])
-
     def series(self, rows: np.ndarray) -> dict:
         ss = {c: rows[:, k] for k, c in enumerate(self.columns)}
         ss["t"] = ss["time"]
