@@ -171,10 +171,11 @@ def last_frames(path, n_frames: int = 5):
     return frames[-n_frames:]
 
 
-def layer_order(dump_path, Lx: float, Lz: float, n_frames: int = 5) -> dict:
-    """Mean Q6 and solid-like fraction of the flowing spheres over the last frames."""
+def layer_order(frames, Lx: float, Lz: float) -> dict:
+    """Mean Q6 and solid-like fraction of the flowing spheres (type 1) over dump frames (those of
+    :func:`last_frames`)."""
     q, s = [], []
-    for f in last_frames(dump_path, n_frames):
+    for f in frames:
         flow = f["type"] == 1
         pos = np.column_stack([f["x"][flow], f["y"][flow], f["z"][flow]])
         qlm, count, pairs = _qlm(pos, Lx, Lz, CUTOFF)

@@ -41,14 +41,6 @@ def provenance(folder: Path, scene: Scene, state: dict) -> dict:
     }
 
 
-def _flow_in_last_frame(folder: Path) -> int:
-    try:
-        last = order.last_frames(folder / "production.dump", 1)[-1]
-        return int(np.sum(last["type"] == 1))
-    except (OSError, ValueError, IndexError):
-        return -1
-
-
 def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     """The summary of a plane-shear run between walls (BB)."""
     rf = RunFolder(folder)
@@ -79,12 +71,16 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
         "wall_in_contact": lift_rows == 0,
         "steady_detected": bool(state.get("steady_detected", False)),
     }
-    try:
-        lo = order.layer_order(folder / "production.dump", p.Lx, p.Lz)
+    try:  # the last frames, read once: for the order check and the count of flowing spheres
+        frames = order.last_frames(folder / "production.dump", 5)
     except (OSError, ValueError, IndexError):
+        frames = []
+    try:
+        lo = order.layer_order(frames, p.Lx, p.Lz)
+    except (ValueError, IndexError):
         lo = {"q6_mean": math.nan, "solid_fraction": math.nan}
     regime.update(lo)
-    n_dumped = _flow_in_last_frame(folder)
+    n_dumped = int(np.sum(frames[-1]["type"] == 1)) if frames else -1
     if n_dumped != p.n_flow:
         raise RunFolderError(str(folder), f"production.dump holds {n_dumped} flowing spheres, the deck asked for "
                              f"{p.n_flow} (insertion incomplete?)")
