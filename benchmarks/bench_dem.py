@@ -31,11 +31,17 @@ lot); the load average is printed at the start, at each run and at the end.
    commands it runs to its log), each sleep 0.001 s plus a fork; and the CPU time of the harness's
    own process, while LAMMPS ran and from its start to its exit (LAMMPS excluded): with two
    ranks on two cores, each second of it is taken from a rank.
+
+The project's modules are compiled to bytecode (their __pycache__ folders, which git ignores)
+before anything is timed, as an installed package has them: Python writes the bytecode at the
+first import, except where PYTHONDONTWRITEBYTECODE is set (as on the machine these benchmarks
+ran on), and then every start of `shearband` compiles the modules again, about 0.1 s of CPU.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import re
@@ -184,6 +190,10 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
           "answered before LAMMPS first looked at all the others); harness CPU while LAMMPS ran "
           f"{', '.join(f'{c:.2f}' for c, _ in cpu)} s, start to exit {', '.join(f'{w:.2f}' for _, w in cpu)} s "
           f"(median {statistics.median(w for _, w in cpu):.2f} s; each second of it takes a core from the ranks)")
+    hand_wall = statistics.median(r[3] for r in runs if r[0] == "by hand")
+    result["harness CPU share"] = statistics.median(w for _, w in cpu) / hand_wall
+    print(f"  the harness's CPU from start to exit over the by-hand LAMMPS wall time (medians): "
+          f"{100 * result['harness CPU share']:.2f} %")
     return result
 
 
@@ -192,6 +202,13 @@ def probe_scene() -> Scene:
     of production (about 310 000 steps)."""
     return Scene.from_mapping({"name": "probe-bb-h8", "case": "BB", "U": 1.0, "H": 8.0, "psi": "pi/4",
                                "dem": {"wall_area": 36.0, "max_time": 75.0}})
+
+
+def compile_project() -> None:
+    """The project's modules compiled to bytecode, as an installed package has them (see above)."""
+    for package in ("theory", "dem", "comparison"):
+        if not compileall.compile_dir(ROOT / package, quiet=1):
+            raise SystemExit(f"bench_dem.py: compiling {package} to bytecode failed")
 
 
 def main(argv=None):
@@ -206,7 +223,9 @@ def main(argv=None):
         raise SystemExit("bench_dem.py: --repeat must be at least 1")
     out = Path(args.out)
     scene = Scene.load(SMALL)
-    print(f"load average at start: {os.getloadavg()}")
+    compile_project()
+    print(f"load average at start: {os.getloadavg()}; the project's modules compiled to bytecode "
+          f"(PYTHONDONTWRITEBYTECODE {'set' if os.environ.get('PYTHONDONTWRITEBYTECODE') else 'not set'})")
     if not args.skip_throughput:
         for np_ in (1, 2):
             folder = fresh(out / f"throughput-np{np_}", scene)
@@ -224,7 +243,9 @@ def main(argv=None):
         results[sc.name] = overhead(sc, out, args.repeat, args.np_)
     print("harness overhead end to end (target < 3 %; medians, fastest against fastest): "
           + ", ".join(f"{n} {100 * r['end to end'][0]:+.2f} %, {100 * r['end to end'][1]:+.2f} %"
-                      for n, r in results.items()))
+                      for n, r in results.items())
+          + "; the harness's CPU over the by-hand wall time: "
+          + ", ".join(f"{n} {100 * r['harness CPU share']:.2f} %" for n, r in results.items()))
     print(f"load average at end: {os.getloadavg()}")
 
 

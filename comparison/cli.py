@@ -16,15 +16,22 @@ several lines (LAMMPS's log tail) shows its first line; ``-v`` shows the rest.
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
-from dem import cli as dem_cli
-from theory import cli as theory_cli
-from theory.cli import EXIT_FAILED, EXIT_OK, Parser
-from theory.errors import ShearbandError
+# One BLAS thread, unless the user asks for more, set before numpy loads: the command's arrays
+# are small, a sweep runs one process per core, and `dem run` shares the cores with the MPI
+# ranks.  OpenBLAS's default, a thread per core, costs CPU at every start and gains nothing here
+# (`/usr/bin/time python -c 'import numpy'` on the 2-core machine: 0.27 s of CPU, 0.17 s with one).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from . import commands, decompose
-from .pipeline import cli as pipeline_cli
+from dem import cli as dem_cli  # noqa: E402 - after the BLAS setting
+from theory import cli as theory_cli  # noqa: E402
+from theory.cli import EXIT_FAILED, EXIT_OK, Parser  # noqa: E402
+from theory.errors import ShearbandError  # noqa: E402
+
+from . import commands, decompose  # noqa: E402
+from .pipeline import cli as pipeline_cli  # noqa: E402
 
 #: Each package's ``register(subparsers)``, in the order of ``shearband --help``.
 REGISTER = (theory_cli.register, dem_cli.register, commands.register, decompose.register, pipeline_cli.register)

@@ -4,6 +4,7 @@ module over 600 lines)."""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -123,3 +124,25 @@ def test_the_readme_module_map_names_every_module():
         if not re.search(rf"\b{parts[-1]}\b", sections.get(folder, "")):
             missing.append(name)
     assert missing == [], f"README's module map lacks {missing}"
+
+
+def _threads_after_numpy(env_value):
+    """The threads of a fresh `shearband` process once numpy has loaded (OpenBLAS starts its own)."""
+    import os
+    import subprocess
+
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    if env_value is not None:
+        env["OPENBLAS_NUM_THREADS"] = env_value
+    code = ("import os, comparison.cli, numpy; numpy.ones((64, 64)) @ numpy.ones((64, 64)); "
+            "print(len(os.listdir('/proc/self/task')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
+    return int(r.stdout)
+
+
+def test_the_command_runs_numpy_on_one_blas_thread_unless_asked():
+    # OpenBLAS starts a thread per core at import; the command needs none of them (and `dem run`
+    # shares the cores with the MPI ranks)
+    assert _threads_after_numpy(None) == 1
+    if (os.cpu_count() or 1) > 1:  # the user's setting is kept
+        assert _threads_after_numpy("2") == 2
