@@ -11,8 +11,8 @@ lot); the load average is printed at the start, at each run and at the end.
    for 20 time units of preparation and 5 of shear; the rate is taken from LAMMPS's own
    "Loop time" lines of the shear segments.
 2. On two scenes, the default small one (production to 1 % on s/p) and a probe of about 300
-   spheres and 306 000 steps (12 to 25 s of LAMMPS on 2 idle ranks, by machine) (BB, H = 8, U = 1, 36 d^2, 75 time units of
-   production): `shearband dem run` against the same deck run by hand (`mpirun -np N lmp -in
+   spheres and 306 000 steps, 12 to 25 s of LAMMPS on 2 idle ranks by machine (BB, H = 8,
+   U = 1, 36 d^2, 75 time units of production): `shearband dem run` against the same deck run by hand (`mpirun -np N lmp -in
    deck.in`) with the shear and production times the harness ended up with (the same steps:
    runs are deterministic), each on a folder where `shearband dem deck` wrote the deck,
    interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
@@ -198,8 +198,8 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
 
 
 def probe_scene() -> Scene:
-    """About 300 spheres and 12 to 25 s of LAMMPS on 2 idle ranks (by machine): BB, H = 8, U = 1, 36 d^2, 75 time units
-    of production (about 310 000 steps)."""
+    """About 300 spheres and 306 000 steps (12 to 25 s of LAMMPS on 2 idle ranks, by machine):
+    BB, H = 8, U = 1, 36 d^2, 75 time units of production."""
     return Scene.from_mapping({"name": "probe-bb-h8", "case": "BB", "U": 1.0, "H": 8.0, "psi": "pi/4",
                                "dem": {"wall_area": 36.0, "max_time": 75.0}})
 
