@@ -5,6 +5,7 @@ module over 600 lines)."""
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -128,9 +129,6 @@ def test_the_readme_module_map_names_every_module():
 
 def _threads_after_numpy(env_value):
     """The threads of a fresh `shearband` process once numpy has loaded (OpenBLAS starts its own)."""
-    import os
-    import subprocess
-
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     if env_value is not None:
         env["OPENBLAS_NUM_THREADS"] = env_value
