@@ -160,9 +160,20 @@ def test_real_run_measured_and_reported(tmp_path):
         pytest.skip("tests/data/comparison/run missing")
     summary = json.loads((RUN / "summary.json").read_text())
     m = bands.measure_run(RUN, groups=4)
+    # the window's s/p, gap and lift-off, by hand from walls.dat (its own column names) over
+    # the rows after the steady-state time: (Fbot_x - Ftop_x) / 2A, gap - d
+    names = (RUN / "walls.dat").read_text().splitlines()[1].lstrip("# ").split()
+    rows = np.loadtxt(RUN / "walls.dat", ndmin=2)
+    c = {n: rows[:, i] for i, n in enumerate(names)}
+    k = c["time"] > summary["t_steady"]
+    assert k.sum() >= 4
+    area = summary["wall_area"]
+    assert m["stress_ratio"] == pytest.approx(np.mean((c["Fbot_x"][k] - c["Ftop_x"][k]) / (2 * area)), rel=1e-12)
+    assert m["delta"] == pytest.approx(np.mean(c["gap"][k] - 1.0), rel=1e-12)
+    assert m["window"]["lift_rows"] == int(np.sum(c["Ftop_y"][k] <= 0))
+    assert m["window"]["t_begin"] == c["time"][k][0] and m["window"]["t_end"] == c["time"][k][-1]
     yb, yt = summary["gap"]["y_wall_bottom"], summary["gap"]["y_wall_top"]
-    assert m["delta"] == pytest.approx(yt - yb - 1.0)
-    assert m["stress_ratio"] == summary["stress_ratio"]["mean"]
+    assert m["delta"] == pytest.approx(yt - yb - 1.0, abs=1e-3)      # the top wall barely moves here
     w = m["whole"]
     for d in ("rate", "nu"):
         assert 0 < w["band"][d] <= m["delta"] / 2 + 1e-9

@@ -144,20 +144,20 @@ def _window_series(col, dc, area, t0) -> dict:
     the walls.dat and diag.dat columns (the summary's numbers cover all of production, transient
     included)."""
     out = {}
-    if col is None or not {"time", "gap", "ftop_x", "fbot_x", "ftop_y"} <= set(col):
+    if col is None or not {"time", "gap", "Ftop_x", "Fbot_x", "Ftop_y"} <= set(col):
         return out
     m = col["time"] > t0
     if m.sum() < 4:
         return out
     t = col["time"][m]
-    sp = (col["fbot_x"][m] - col["ftop_x"][m]) / (2.0 * area)
+    sp = (col["Fbot_x"][m] - col["Ftop_x"][m]) / (2.0 * area)
     gp = col["gap"][m] - 1.0
     mid = 0.5 * (t[0] + t[-1])
     out["stress_ratio"], out["stress_ratio_se"] = series_se(sp)
     out["delta"], out["delta_se"] = series_se(gp)
     out.update(first_half=float(gp[t <= mid].mean()), second_half=float(gp[t > mid].mean()),
                sp_first_half=float(sp[t <= mid].mean()), sp_second_half=float(sp[t > mid].mean()),
-               lift_rows=int(np.sum(col["ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
+               lift_rows=int(np.sum(col["Ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
     if dc is not None and "time" in dc and "max_overlap" in dc:
         k = dc["time"] > t0
         if k.any():
