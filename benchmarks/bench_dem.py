@@ -13,8 +13,8 @@ lot); the load average is printed at the start, at each run and at the end.
 2. On two scenes, the default small one (production to 1 % on s/p) and a probe of about 300
    spheres and 306 000 steps, 12 to 25 s of LAMMPS on 2 idle ranks by machine (BB, H = 8,
    U = 1, 36 d^2, 75 time units of production): `shearband dem run` against the same deck run
-   by hand (`mpirun -np N lmp -in deck.in`) with the shear and production times the harness ended up with (the same steps:
-   runs are deterministic), each on a folder where `shearband dem deck` wrote the deck,
+   by hand (`mpirun -np N lmp -in deck.in`) with the shear and production times the harness
+   ended up with (the same steps: runs are deterministic), each on a folder where `shearband dem deck` wrote the deck,
    interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
    harness run) so that a drift of the machine's speed hits both alike.  Three measures, per
    time step:
