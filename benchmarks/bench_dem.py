@@ -14,8 +14,8 @@ lot); the load average is printed at the start, at each run and at the end.
    spheres and 306 000 steps, 12 to 25 s of LAMMPS on 2 idle ranks by machine (BB, H = 8,
    U = 1, 36 d^2, 75 time units of production): `shearband dem run` against the same deck run
    by hand (`mpirun -np N lmp -in deck.in`) with the shear and production times the harness
-   ended up with (the same steps: runs are deterministic), each on a folder where `shearband dem deck` wrote the deck,
-   interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
+   ended up with (the same steps: runs are deterministic), each on a folder where `shearband
+   dem deck` wrote the deck, interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
    harness run) so that a drift of the machine's speed hits both alike.  Three measures, per
    time step:
    - LAMMPS's own loop time (the "Loop time of ... for N steps" lines, start-up excluded);
