@@ -11,13 +11,13 @@ lot); the load average is printed at the start, at each run and at the end.
    for 20 time units of preparation and 5 of shear; the rate is taken from LAMMPS's own
    "Loop time" lines of the shear segments.
 2. On two scenes, the default small one (production to 1 % on s/p) and a probe of about 300
-   spheres and 306 000 steps, 12 to 25 s of LAMMPS on 2 idle ranks by machine (BB, H = 8,
-   U = 1, 36 d^2, 75 time units of production): `shearband dem run` against the same deck run
-   by hand (`mpirun -np N lmp -in deck.in`) with the shear and production times the harness
-   ended up with (the same steps: runs are deterministic), each on a folder where `shearband
-   dem deck` wrote the deck, interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after the first
-   harness run) so that a drift of the machine's speed hits both alike.  Three measures, per
-   time step:
+   spheres and 306 000 steps, 12 to 25 s of LAMMPS on 2 idle ranks by machine (BB, H = 8, U = 1,
+   36 d^2, 75 time units of production): `shearband dem run` against the same deck run by hand
+   (`mpirun -np N lmp -in deck.in`) with the shear and production times the harness ended up
+   with (the same steps: runs are deterministic), each on a folder where `shearband dem deck`
+   wrote the deck, interleaved (harness, by hand, harness, by hand, ...; `--repeat` pairs after
+   the first harness run) so that a drift of the machine's speed hits both alike.  Three
+   measures, per time step:
    - LAMMPS's own loop time (the "Loop time of ... for N steps" lines, start-up excluded);
    - the LAMMPS processes' wall time (mpirun start to exit: start-up, restart files and the
      handshake's waits included);
