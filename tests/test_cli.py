@@ -144,3 +144,12 @@ def test_the_command_runs_numpy_on_one_blas_thread_unless_asked():
     assert _threads_after_numpy(None) == 1
     if (os.cpu_count() or 1) > 1:  # the user's setting is kept
         assert _threads_after_numpy("2") == 2
+
+
+def test_bad_input_is_refused_before_the_solver_loads():
+    # the solver's scipy import is most of a `solve` call's start-up: bad input is checked first
+    code = ("import sys; from comparison.cli import main; "
+            "rc = main(['solve', '--case', 'BB', '--U', '1', '--e', '0']); print(rc, 'scipy' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert r.stdout.split() == ["2", "False"], r.stdout + r.stderr
+    assert "e" in r.stderr and len(r.stderr.strip().splitlines()) == 1

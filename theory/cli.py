@@ -142,7 +142,6 @@ def model_spec(args, scene_file: str | None = None):
 # ---------------------------------------------------------------------- theory subcommands
 def _cmd_solve(args) -> int:
     from .modelfile import solve_kwargs
-    from .solver import solve
 
     spec = model_spec(args, args.scene)
     scene = scene_from_args(args)
@@ -154,6 +153,8 @@ def _cmd_solve(args) -> int:
                 raise ParameterError("--" + key.replace("_", "-"), value, "takes one number (both walls) or two "
                                      "(bottom, top)")
             walls[key] = value[0] if len(value) == 1 else value
+    from .solver import solve  # scipy: after the input is checked, so that bad input fails at once
+
     sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
     if args.json:
         print(json.dumps(sol.summary(), allow_nan=False, default=_json_default))
@@ -184,7 +185,6 @@ def _cmd_sweep(args) -> int:
     import numpy as np
 
     from .modelfile import solve_kwargs
-    from .solver import continuation, sweep
 
     if args.along not in SWEEP_PARAMS:
         raise ParameterError("--along", args.along, f"must be one of {', '.join(SWEEP_PARAMS)}")
@@ -200,6 +200,8 @@ def _cmd_sweep(args) -> int:
         raise ParameterError("--min/--max", (args.min, args.max), "need min < max (and min > 0 with --log)")
     values = np.geomspace(args.min, args.max, args.n) if args.log else np.linspace(args.min, args.max, args.n)
     params = solve_kwargs(spec, scene)
+    from .solver import continuation, sweep  # scipy: after the input is checked
+
     if args.along == "U":
         sols = sweep(scene.case, values, **params)
     else:
