@@ -267,12 +267,12 @@ def _cmd_simple_shear(args) -> int:
 def _cmd_transition(args) -> int:
     import numpy as np
 
-    from .transition import transition
-
     if not (args.H > 0):
         raise ParameterError("--H", args.H, "must be > 0")
     scene = Scene.from_params("BB", 1.0, H=args.H, psi=args.psi, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s,
                               mu=args.mu)
+    from .transition import transition  # the solver (scipy): after the input is checked
+
     t = transition(scene.H, np.geomspace(0.05, 10, 60), psi=scene.psi, e=scene.e, epsilon=scene.epsilon,
                    nu_s=scene.nu_s)
     out = {"H": t.H, "U_ri": t.U_ri, "U_split": t.U_split, "U_fill": t.U_fill, "plateau": t.plateau,
