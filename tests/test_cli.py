@@ -152,4 +152,4 @@ def test_bad_input_is_refused_before_the_solver_loads():
             "rc = main(['solve', '--case', 'BB', '--U', '1', '--e', '0']); print(rc, 'scipy' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert r.stdout.split() == ["2", "False"], r.stdout + r.stderr
-    assert "e" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "e: must lie in (0, 1]" in r.stderr and len(r.stderr.strip().splitlines()) == 1

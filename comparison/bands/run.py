@@ -143,21 +143,25 @@ def _window_series(col, dc, area, t0) -> dict:
     """s/p, gap (delta = gap - 1), overlaps and lift-off over the measured window t > t0, from
     the walls.dat and diag.dat columns (the summary's numbers cover all of production, transient
     included)."""
+    from dem.control import wall_series
+    from dem.runfolder import TRACTIONS
+
     out = {}
-    if col is None or not {"time", "gap", "Ftop_x", "Fbot_x", "Ftop_y"} <= set(col):
+    if col is None or not set(TRACTIONS.values()) <= set(col):
         return out
-    m = col["time"] > t0
+    ser = wall_series(col, area)           # s/p and the wall pressures as the harness has them
+    m = ser["t"] > t0
     if m.sum() < 4:
         return out
-    t = col["time"][m]
-    sp = (col["Fbot_x"][m] - col["Ftop_x"][m]) / (2.0 * area)
-    gp = col["gap"][m] - 1.0
+    t = ser["t"][m]
+    sp = ser["s_over_p"][m]
+    gp = ser["gap"][m] - 1.0
     mid = 0.5 * (t[0] + t[-1])
     out["stress_ratio"], out["stress_ratio_se"] = series_se(sp)
     out["delta"], out["delta_se"] = series_se(gp)
     out.update(first_half=float(gp[t <= mid].mean()), second_half=float(gp[t > mid].mean()),
                sp_first_half=float(sp[t <= mid].mean()), sp_second_half=float(sp[t > mid].mean()),
-               lift_rows=int(np.sum(col["Ftop_y"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
+               lift_rows=int(np.sum(ser["p_top"][m] <= 0.0)), t_begin=float(t[0]), t_end=float(t[-1]))
     if dc is not None and "time" in dc and "max_overlap" in dc:
         k = dc["time"] > t0
         if k.any():
