@@ -25,13 +25,15 @@ class Boundary:
     solve): ``slip``, the speed of the flow relative to the wall at the wall (>= 0, in
     (p/rho)^(1/2)), in place of Eq. 11; ``flux``, the flux of fluctuation energy *into* the flow
     through the wall (positive: the wall is a source, as Q_B of Eq. 12; in p (p/rho)^(1/2)), in
-    place of Eq. 12.
+    place of Eq. 12.  Or a wall ``law`` (:mod:`theory.walllaw`) gives both as functions of the
+    flow's state at the wall, in place of Eqs. 11-12.
     """
 
     kind: str
     psi: float | None = None
     slip: float | None = None
     flux: float | None = None
+    law: object = None
 
     def __post_init__(self):
         if self.kind not in ("erodible", "bumpy", "adiabatic"):
@@ -45,6 +47,13 @@ class Boundary:
             raise ParameterError("wall_slip", self.slip, "must be a finite number >= 0 (speed relative to the wall)")
         if self.flux is not None and not math.isfinite(self.flux):
             raise ParameterError("wall_flux", self.flux, "must be a finite number (energy flux into the flow)")
+        if self.law is not None:
+            if self.kind != "bumpy":
+                raise ParameterError("wall_law", self.law, "only a bumpy wall takes a wall law")
+            if self.slip is not None or self.flux is not None:
+                raise ParameterError("wall_law", self.law, "give a wall law or imposed wall values, not both")
+            if not hasattr(self.law, "flux_and_slip"):
+                raise ParameterError("wall_law", self.law, "must be a wall-law form with flux_and_slip(model, nu, s)")
 
     @property
     def conditions(self) -> dict:
@@ -53,6 +62,9 @@ class Boundary:
             return {"kind": "erodible", "slip": "none (u = 0 at the bed)", "energy_flux": "Eq. 10"}
         if self.kind == "adiabatic":
             return {"kind": "adiabatic", "slip": "none", "energy_flux": "none"}
+        if self.law is not None:
+            law = f"wall law {getattr(self.law, 'name', type(self.law).__name__)}"
+            return {"kind": "bumpy", "slip": law, "energy_flux": law}
         return {"kind": "bumpy",
                 "slip": "Eq. 11" if self.slip is None else f"imposed {self.slip:.10g}",
                 "energy_flux": "Eq. 12" if self.flux is None else f"imposed {self.flux:.10g}"}
@@ -104,10 +116,12 @@ def _wall_values(case: str, name: str, value) -> tuple:
     return (vals[0], vals[-1])
 
 
-def make_problem(case: str, U: float, model: Model, psi=None, H=None, wall_slip=None, wall_flux=None) -> Problem:
+def make_problem(case: str, U: float, model: Model, psi=None, H=None, wall_slip=None, wall_flux=None,
+                 wall_law=None) -> Problem:
     """The problem of a case; ``wall_slip`` and ``wall_flux`` (one number or a (bottom, top)
     pair) impose the slip and the energy flux into the flow at the bumpy wall(s) in place of
-    Eqs. 11 and 12 (see :class:`Boundary` for the convention)."""
+    Eqs. 11 and 12 (see :class:`Boundary` for the convention); ``wall_law`` (a form of
+    :mod:`theory.walllaw`) gives both at every bumpy wall from the state there."""
     case = case.upper()
     if case not in CASES:
         raise ParameterError("case", case, f"must be one of {', '.join(CASES)}")
@@ -115,8 +129,8 @@ def make_problem(case: str, U: float, model: Model, psi=None, H=None, wall_slip=
     if case == "EE":
         return Problem(model, Boundary("erodible"), Boundary("erodible"), U)
     if case == "BE":
-        return Problem(model, Boundary("erodible"), Boundary("bumpy", psi, st, qt), U)
-    return Problem(model, Boundary("bumpy", psi, sb, qb), Boundary("bumpy", psi, st, qt), U, H)
+        return Problem(model, Boundary("erodible"), Boundary("bumpy", psi, st, qt, wall_law), U)
+    return Problem(model, Boundary("bumpy", psi, sb, qb, wall_law), Boundary("bumpy", psi, st, qt, wall_law), U, H)
 
 
 # ---------------------------------------------------------------------- boundary terms
@@ -125,6 +139,8 @@ def _flux_and_slip(model: Model, b: Boundary, nu: float, s: float):
     if b.kind == "erodible":
         return model.erodible_flux(nu, s), (0.0, 0.0, 0.0)
     if b.kind == "bumpy":
+        if b.law is not None:
+            return b.law.flux_and_slip(model, nu, s)
         if b.slip is not None and b.flux is not None:
             return (b.flux, 0.0, 0.0), (b.slip, 0.0, 0.0)
         q, u = model.bumpy_flux(nu, s, b.psi)
@@ -133,8 +149,8 @@ def _flux_and_slip(model: Model, b: Boundary, nu: float, s: float):
 
 
 def imposed(problem: Problem) -> bool:
-    """Whether a wall value of the problem is imposed in place of Eq. 11 or 12."""
-    return any(b.slip is not None or b.flux is not None for b in (problem.bottom, problem.top))
+    """Whether a wall value of the problem is imposed, or a wall law holds, in place of Eq. 11 or 12."""
+    return any(b.slip is not None or b.flux is not None or b.law is not None for b in (problem.bottom, problem.top))
 
 
 def _collapse_limit(problem: Problem, case: str) -> dict:

@@ -83,7 +83,7 @@ def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None 
           nu_s: float | None = None, psi: float | None = None, H: float | None = None,
           mu: float | None = None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
           nodes: int | None = None, max_nodes: int = NODES_MAX, guess: Solution | None = None,
-          wall_slip=None, wall_flux=None) -> Solution:
+          wall_slip=None, wall_flux=None, wall_law=None) -> Solution:
     """Solve one steady problem at fixed pressure; unknowns delta and s.
 
     Parameters default to the paper's (e = 0.7, epsilon = 0.53, nu_s = 0.587, psi = pi/4,
@@ -97,13 +97,15 @@ def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None 
     speed of the flow relative to the wall at that wall (>= 0, in (p/rho)^(1/2)); ``wall_flux``
     the flux of fluctuation energy *into* the flow through that wall (positive: the wall is a
     source, as Q_B of Eq. 12; in p (p/rho)^(1/2)); so Q(0) = q_bottom and Q(delta) = -q_top.
-    ``Solution.boundary_conditions`` records which conditions were imposed.
+    ``wall_law`` (a form of :mod:`theory.walllaw`, fitted by ``shearband calibrate --walls``)
+    gives the slip and the flux at every bumpy wall from the solution's own state there, inside
+    the Newton system.  ``Solution.boundary_conditions`` records which conditions held.
     """
     t0 = time.perf_counter()
     U = _check_U(U)
     tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
-    problem = make_problem(case, U, model, psi, H, wall_slip, wall_flux)
+    problem = make_problem(case, U, model, psi, H, wall_slip, wall_flux, wall_law)
     _record_walls(problem, params)
     limit = _collapse_limit(problem, case)
     if limit == {} and imposed(problem):
@@ -118,16 +120,21 @@ def solve(case: str, U: float, *, e: float | None = None, epsilon: float | None 
 
 
 def _record_walls(problem: Problem, params: dict) -> None:
-    """The imposed wall values into the parameters a solution reports, as (bottom, top) pairs."""
+    """The imposed wall values (as (bottom, top) pairs) and the wall law into the parameters a
+    solution reports."""
     for key, attr in (("wall_slip", "slip"), ("wall_flux", "flux")):
         pair = [getattr(b, attr) for b in (problem.bottom, problem.top)]
         if any(v is not None for v in pair):
             params[key] = pair
+    laws = [b.law for b in (problem.bottom, problem.top) if b.law is not None]
+    if laws:
+        params["wall_law"] = repr(laws[0])
 
 
 def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=None, psi=None, H=None,
           mu=None, g0=None, f0=None, model: Model | None = None, tol: float = 1e-10,
-          max_nodes: int = NODES_MAX, batch: bool = True, wall_slip=None, wall_flux=None) -> list[Solution]:
+          max_nodes: int = NODES_MAX, batch: bool = True, wall_slip=None, wall_flux=None,
+          wall_law=None) -> list[Solution]:
     """Solutions at each U, returned in the order given.
 
     Continuation starts at the value nearest U = 1 (where a cold start is reliable) and goes
@@ -137,14 +144,14 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
     from the Hermite interpolant of the anchors and are solved together by one stacked Newton
     iteration, each point accepted by the same tests as a single solve (any that fails one is
     solved again by continuation from its nearest anchor).  ``wall_slip`` and ``wall_flux``
-    impose wall values as in :func:`solve`.
+    impose wall values, and ``wall_law`` a wall law, as in :func:`solve`.
     """
     U_values = [_check_U(U) for U in U_values]
     tol = _check_tol(tol)
     case, model, params, psi, H = _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu, model)
     if not U_values:
         return []
-    problem = make_problem(case, U_values[0], model, psi, H, wall_slip, wall_flux)
+    problem = make_problem(case, U_values[0], model, psi, H, wall_slip, wall_flux, wall_law)
     _record_walls(problem, params)
     order = np.argsort(U_values, kind="stable")
     Us = np.asarray(U_values)[order]
