@@ -113,3 +113,53 @@ def test_wall_builds_differ_by_any_of_their_keys():
     for k, v in (("wall_layout", "regular"), ("psi", PSI + 1e-3), ("mu_wall", 0.0), ("mu", 0.0),
                  ("psi_convention", "spacing")):
         assert not same_build(a, a | {k: v})
+
+
+def test_continuation_along_h_keeps_the_wall_law():
+    from theory.solver import continuation
+
+    sols = continuation("BB", "H", [8.0, 12.0], U=1.0, psi=PSI, wall_law=LAW)
+    for H, sol in zip((8.0, 12.0), sols):
+        one = solve("BB", 1.0, H=H, psi=PSI, wall_law=LAW)
+        assert sol.stress_ratio == pytest.approx(one.stress_ratio, rel=1e-8)
+        assert sol.boundary_conditions["top"]["slip"] == "wall law PowerLawWall"
+
+
+def _model_file(tmp_path, build):
+    from theory.modelfile import dumps, mapping
+    from theory.model import F0Paper, G0Paper
+
+    walls = LAW.to_mapping() | {"build": build, "fit": {"chi2": 1.0}}
+    path = tmp_path / "model.toml"
+    path.write_text(dumps(mapping(0.7, 0.53, G0Paper(0.587), F0Paper(), walls=walls)))
+    return path
+
+
+def test_a_model_files_wall_law_holds_for_its_build_only(tmp_path):
+    from theory.modelfile import load
+    from theory.scene import Scene
+
+    scene = Scene.load("inputs/validate-bb-small.toml")
+    build = {"wall_layout": "random", "psi": PSI, "psi_convention": "density", "mu_wall": 0.5, "mu": 0.5}
+    spec = load(_model_file(tmp_path, build))
+    assert spec.walls == LAW
+    kw = spec.solve_kwargs(scene)
+    assert kw["wall_law"] == LAW
+    assert "wall law" in spec.walls_note(scene)
+    other = load(_model_file(tmp_path, build | {"wall_layout": "regular"}))
+    assert "wall_law" not in other.solve_kwargs(scene)
+    assert other.walls_note(scene).startswith("Eqs. 11-12")
+
+
+@pytest.mark.parametrize("change, key", [({"slip_coeff": -2.0}, "walls.slip_coeff"),
+                                         ({"form": "Nope"}, "walls.form"),
+                                         ({"build": {"psi": PSI}}, "[walls.build]")])
+def test_a_bad_walls_section_is_refused_naming_the_key(tmp_path, change, key):
+    from theory.modelfile import dumps, from_mapping, mapping
+    from theory.model import F0Paper, G0Paper
+
+    walls = LAW.to_mapping() | {"build": {"wall_layout": "random", "psi": PSI, "psi_convention": "density"}}
+    data = mapping(0.7, 0.53, G0Paper(0.587), F0Paper(), walls=walls | change)
+    with pytest.raises(ParameterError) as info:
+        from_mapping(data, "m.toml")
+    assert info.value.name == key

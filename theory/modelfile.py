@@ -25,6 +25,18 @@ software versions::
     [f2]
     scale = 1.0          # optional: a measured f2 over Table I's (default 1)
 
+    [walls]              # optional: a wall law (theory.walllaw) for one wall build
+    form = "PowerLawWall"
+    slip_coeff = 3.1
+    ...
+    [walls.build]        # the build it holds for; other scenes are solved with Eqs. 11-12
+    wall_layout = "random"
+    psi = 0.785398
+    psi_convention = "density"
+    mu_wall = 0.5
+    mu = 0.5
+    [walls.fit]          # informational: free parameters, standard errors, covariance, runs
+
     [fit]                # optional from here on
     ...
     [[runs]]
@@ -33,7 +45,9 @@ software versions::
     ...
 
 :func:`load` returns a :class:`ModelSpec`; ``spec.model()`` is the :class:`~theory.model.Model`
-the solver accepts (``solve(..., model=spec.model())``), ``spec.g0`` and ``spec.f0`` the forms.
+the solver accepts (``solve(..., model=spec.model())``), ``spec.g0`` and ``spec.f0`` the forms,
+``spec.walls`` the wall law (or None); ``spec.solve_kwargs(scene)`` gives both, the wall law only
+where the scene's wall build is the law's.
 Anything wrong with the file is a :class:`~theory.errors.ParameterError` naming the file and
 the key (one line, exit code 2 on the command line).  :func:`dumps` writes the same layout.
 """
@@ -48,11 +62,12 @@ from pathlib import Path
 from .errors import ParameterError
 from .model import F0Paper, G0Paper, Model
 from .tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
+from .walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, wall_build
 
 FORMAT = 1
 G0_FORMS = {"G0Paper": G0Paper}
 F0_FORMS = {"F0Paper": F0Paper}
-SECTIONS = ("format", "description", "created", "material", "g0", "f0", "f2", "fit", "runs", "software")
+SECTIONS = ("format", "description", "created", "material", "g0", "f0", "f2", "fit", "runs", "software", "walls")
 
 
 @dataclass(frozen=True)
@@ -67,6 +82,8 @@ class ModelSpec:
     path: str = field(default="", compare=False)
     fit: dict = field(default_factory=dict, compare=False)
     runs: list = field(default_factory=list, compare=False)
+    walls: object = None
+    walls_fit: dict = field(default_factory=dict, compare=False)
 
     @property
     def nu_s(self) -> float:
@@ -84,9 +101,31 @@ class ModelSpec:
                                      "calibrate runs of this material", where)
 
     def solve_kwargs(self, scene) -> dict:
-        """Keywords of theory.solve/sweep for a scene with this model's forms (material checked)."""
+        """Keywords of theory.solve/sweep for a scene with this model's forms (material checked)
+        and its wall law where the scene's wall build is the law's (:meth:`wall_law_for`)."""
         self.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
-        return {k: v for k, v in scene.theory_params().items() if k in ("psi", "H")} | {"model": self.model()}
+        kw = {k: v for k, v in scene.theory_params().items() if k in ("psi", "H")} | {"model": self.model()}
+        law = self.wall_law_for(scene)
+        if law is not None:
+            kw["wall_law"] = law
+        return kw
+
+    def wall_law_for(self, scene):
+        """The model's wall law if the scene has bumpy walls of the law's build, else None."""
+        if self.walls is None or scene.case not in ("BB", "BE"):
+            return None
+        return self.walls if same_build(self.walls.build, wall_build(scene)) else None
+
+    def walls_note(self, scene) -> str:
+        """Which law holds at the scene's bumpy walls, and why (one line for reports)."""
+        if scene.case not in ("BB", "BE"):
+            return "no bumpy wall"
+        if self.walls is None:
+            return "Eqs. 11-12 (the model file has no wall law)"
+        if self.wall_law_for(scene) is not None:
+            return f"the model's wall law {self.walls.name} (fitted for {describe_build(self.walls.build)})"
+        return (f"Eqs. 11-12 (the model's wall law holds for {describe_build(self.walls.build)}; "
+                f"the scene has {describe_build(wall_build(scene))})")
 
     @property
     def hash(self) -> str:
@@ -102,6 +141,8 @@ class ModelSpec:
         out = {"model_file": self.path, "e": self.e, "epsilon": self.epsilon, "f2_scale": self.f2_scale,
                "g0": {"form": type(self.g0).__name__, **_params(self.g0)},
                "f0": {"form": type(self.f0).__name__, **_params(self.f0)}}
+        if self.walls is not None:
+            out["walls"] = self.walls.to_mapping() | {"build": dict(self.walls.build)}
         return out
 
 
@@ -165,7 +206,23 @@ def from_mapping(data: dict, path: str = "") -> ModelSpec:
     runs = data.get("runs", [])
     if not isinstance(fit, dict) or not isinstance(runs, list):
         raise _err(path, "[fit]/[[runs]]", "must be a table and an array of tables")
-    return ModelSpec(e, epsilon, g0, f0, scale, str(path), fit, runs)
+    walls, walls_fit = _walls(path, data["walls"]) if "walls" in data else (None, {})
+    return ModelSpec(e, epsilon, g0, f0, scale, str(path), fit, runs, walls, walls_fit)
+
+
+def _walls(path, table):
+    """The wall law of a ``[walls]`` table and its fit (validated)."""
+    if not isinstance(table, dict):
+        raise _err(path, "[walls]", "must be a table with form = ..., the law's parameters and [walls.build]")
+    build = table.get("build")
+    if not isinstance(build, dict) or sorted(set(build) - set(BUILD_KEYS)) or any(k not in build for k in BUILD_KEYS[:3]):
+        raise _err(path, "[walls.build]", f"must be a table of the wall build ({', '.join(BUILD_KEYS)})")
+    fit = table.get("fit", {})
+    if not isinstance(fit, dict):
+        raise _err(path, "[walls.fit]", "must be a table")
+    law_table = {k: v for k, v in table.items() if k not in ("build", "fit")}
+    law = _form(path, law_table, WALL_FORMS, "walls")
+    return dataclasses.replace(law, build=dict(build)), fit
 
 
 def load(path) -> ModelSpec:

@@ -165,14 +165,15 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
 
 
 def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol: float = 1e-10,
-                 g0=None, f0=None, model: Model | None = None, **params) -> list[Solution]:
+                 g0=None, f0=None, model: Model | None = None, wall_law=None, **params) -> list[Solution]:
     """Solutions along any one of H, psi, e, epsilon or nu_s (or U) with the others fixed,
-    visited in the order given (``model`` fixes the material: then only U, H or psi)."""
+    visited in the order given (``model`` fixes the material: then only U, H or psi;
+    ``wall_law`` holds at every bumpy wall, as in :func:`solve`)."""
     allowed = ("U", "H", "psi", "e", "epsilon", "nu_s")
     if name not in allowed:
         raise ParameterError("name", name, f"must be one of {', '.join(allowed)}")
     if name == "U":
-        return sweep(case, values, tol=tol, g0=g0, f0=f0, model=model, **params)
+        return sweep(case, values, tol=tol, g0=g0, f0=f0, model=model, wall_law=wall_law, **params)
     if model is not None and name not in ("H", "psi"):
         raise ParameterError("name", name, "with a model only U, H or psi can vary (the model fixes the material)")
     tol = _check_tol(tol)
@@ -183,8 +184,9 @@ def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol
     case, model, base, psi, H = _model_and_params(
         case, **{k: params.get(k) for k in ("e", "epsilon", "nu_s", "psi", "H")} | {name: values[0]}, g0=g0, f0=f0,
         model=model)
-    problem = make_problem(case, _check_U(U), model, psi, H)
-    return _continue(problem, case, base, values, tol, NODES_MAX, attr=name)
+    problem = make_problem(case, _check_U(U), model, psi, H, wall_law=wall_law)
+    _record_walls(problem, base)
+    return [_solution_of(sol, problem) for sol in _continue(problem, case, base, values, tol, NODES_MAX, attr=name)]
 
 
 def solve_scene(scene: Scene, **kw) -> Solution:
