@@ -91,6 +91,9 @@ def register(subparsers) -> None:
                    help="SS runs left out of the fit; the report gives the fitted theory's prediction error on them")
     p.add_argument("--free", nargs="+", default=[], metavar="PARAM",
                    help="SS: parameters fitted besides g0.nu_s and f0.coeff: f2_scale, f0.exponent, f0.nu_c, f0.nu_0")
+    p.add_argument("--walls", nargs="+", default=[], metavar="BB_RUN",
+                   help="BB runs of one wall build: fit a wall law (slip and wall dissipation against the first "
+                        "layer's T) and add it to model.toml")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=0.5,
                    help="BB: slab width in d (default 0.5)")
     p.add_argument("--f0-params", dest="f0_params", default="coeff",
@@ -250,6 +253,8 @@ def _theory_curves(folders, spec=None):
 def cmd_calibrate(args) -> int:
     from .calibrate import calibrate_runs
     from .calibrate_ss import calibrate_homogeneous
+    from .walllaw_fit import calibrate_walls
+    from .walllaw_fit import write as write_walls
     from .homogeneous import run_case
 
     cases = {r: run_case(r) for r in dict.fromkeys(args.runs + args.holdout)}   # refuse unfinished runs first
@@ -258,11 +263,16 @@ def cmd_calibrate(args) -> int:
     if any(cases[r] != "SS" for r in args.holdout):
         raise ParameterError("--holdout", [r for r in args.holdout if cases[r] != "SS"], "must be SS runs")
     out = Path(args.out) if args.out else Path("calibration")
+    if args.walls and not ss:
+        raise ParameterError("--walls", args.walls, "goes with SS runs (the bulk) as RUN_DIR")
     if ss:
+        walls = calibrate_walls(args.walls, progress=None) if args.walls else None   # refused before any write
         result = calibrate_homogeneous(ss, holdout=args.holdout, free=args.free)
         if bb:
             result.bb_rows = _bb_before_after(bb, result.fit.model, args.bin_width)
         files = result.write(out)
+        if walls is not None:
+            files += write_walls(out, walls)
         v = result.verdicts()
         f = result.fit
         text = ("SS calibration: " + ", ".join(f"{n} = {x:.5g} ± {e:.2g}" for n, x, e in zip(f.names, f.values, f.se))
