@@ -156,10 +156,22 @@ def _cmd_solve(args) -> int:
     from .solver import solve  # scipy: after the input is checked, so that bad input fails at once
 
     sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
+    summary = sol.summary()
+    if spec is not None and sol.converged and not walls:
+        from .uncertainty import solution_se
+
+        errors = solution_se(spec, scene)   # propagated from the model file's covariance
+        summary |= {f"{k}_se": v for k, v in errors.items() if k != "parameters"}
+        summary["walls"] = spec.walls_note(scene)
     if args.json:
-        print(json.dumps(sol.summary(), allow_nan=False, default=_json_default))
+        print(json.dumps(summary, allow_nan=False, default=_json_default))
     else:
         print(sol.report())
+        if "stress_ratio_se" in summary:
+            print(f"s/p = {sol.stress_ratio:.4f} ± {summary['stress_ratio_se']:.4f}, delta/d = {sol.thickness:.3f} ± "
+                  f"{summary['thickness_se']:.3f} (standard errors propagated from the model file's covariance)")
+        if spec is not None:
+            print(f"walls: {summary.get('walls', spec.walls_note(scene))}")
     return EXIT_OK if sol.converged else EXIT_FAILED
 
 
