@@ -1,14 +1,18 @@
 """``shearband decompose``: is the theory-DEM gap of a BB run the bulk's or the walls'?
 
-For each run folder four solutions of the theory are set against the DEM:
+For each run folder up to five solutions of the theory are set against the DEM:
 
 (a) ``paper``: the paper's bulk closures with its wall conditions (Eqs. 11-12);
 (b) ``calibrated``: the calibrated bulk (a model file, ``--model``) with Eqs. 11-12;
 (c) ``paper + DEM walls``: the paper's bulk with the slip and the fluctuation-energy flux
     measured at each DEM wall imposed in place of Eqs. 11-12 (the hybrid solve);
-(d) ``calibrated + DEM walls``.
+(d) ``calibrated + DEM walls``;
+(e) ``calibrated + wall law``: the calibrated bulk with the model file's wall law
+    (:mod:`theory.walllaw`, fitted by ``calibrate --walls`` on other runs) at the walls, a
+    prediction that uses nothing measured in this run.
 
-Without a model file (b) and (d) are reported as not available.  Each row gives s/p, delta/d
+Without a model file (b), (d) and (e) are reported as not available, and (e) also where the
+model file has no wall law for the run's wall build.  Each row gives s/p, delta/d
 and the RMS differences of the core profiles (nu, u/U, T^1/2) against the DEM, as
 :func:`comparison.compare.compare` measures them.  The split of the s/p gap of the paper's
 theory, ``gap(a) = s/p(DEM) - s/p(a)``: the walls' part is what imposing the DEM's walls
@@ -32,7 +36,13 @@ from theory.fileio import atomic_write, make_folder, save_figure
 
 from .commands import add_run_folders, show
 
-VARIANTS = ("paper", "calibrated", "paper + DEM walls", "calibrated + DEM walls")
+#: each variant: its letter, its legend, its colour and line style in the figures
+VARIANT = {"paper": ("(a)", "paper bulk, Eqs. 11-12", "C0", "-"),
+           "calibrated": ("(b)", "calibrated bulk, Eqs. 11-12", "C1", "-"),
+           "paper + DEM walls": ("(c)", "paper bulk, DEM walls", "C0", "--"),
+           "calibrated + DEM walls": ("(d)", "calibrated bulk, DEM walls", "C1", "--"),
+           "calibrated + wall law": ("(e)", "calibrated bulk, fitted wall law", "C2", ":")}
+VARIANTS = tuple(VARIANT)
 QUANTITIES = ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)")
 SLIPS = ("contact", "profile")
 
@@ -49,19 +59,23 @@ def measured_walls(comparison, slip: str = "contact") -> tuple[tuple, tuple]:
     return slips, flux
 
 
-def _solve(scene, model=None, wall_slip=None, wall_flux=None):
+def _solve(scene, model=None, wall_slip=None, wall_flux=None, wall_law=None):
     from theory import solve
 
     kw = {}
     if wall_slip is not None:
         kw.update(wall_slip=wall_slip, wall_flux=wall_flux)
+    if wall_law is not None:
+        kw["wall_law"] = wall_law
     if model is not None:
         return solve(scene.case, scene.U, psi=scene.psi, H=scene.H, model=model, **kw)
     return solve(scene.case, scene.U, **scene.theory_params(), **kw)
 
 
-def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_name: str = "") -> dict:
-    """The four solutions of one run folder against its DEM (module docstring)."""
+def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_name: str = "",
+                  wall_law=None) -> dict:
+    """The solutions of one run folder against its DEM (module docstring); ``wall_law``: the
+    model file's law for this run's wall build, or None."""
     from .compare import compare, compare_run
     from dem.runfolder import RunFolder
 
@@ -88,11 +102,16 @@ def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_n
     for name in VARIANTS:
         calibrated = name.startswith("calibrated")
         hybrid = name.endswith("DEM walls")
+        law = name.endswith("wall law")
         if calibrated and model is None:
             out["variants"][name] = {"available": False, "why": "no model file (--model): the calibrated bulk "
                                      "is not invented"}
             continue
-        sol = _solve(scene, model if calibrated else None, slips if hybrid else None, flux if hybrid else None)
+        if law and wall_law is None:
+            out["variants"][name] = {"available": False, "why": "the model file has no wall law for this wall build"}
+            continue
+        sol = _solve(scene, model if calibrated else None, slips if hybrid else None, flux if hybrid else None,
+                     wall_law if law else None)
         if not sol.converged:
             out["variants"][name] = {"available": False, "why": f"the theory did not converge ({sol.status})"}
             continue
@@ -172,10 +191,6 @@ def markdown(results: list) -> str:
     return "\n".join(lines)
 
 
-STYLE = {"paper": ("C0", "-"), "calibrated": ("C1", "-"), "paper + DEM walls": ("C0", "--"),
-         "calibrated + DEM walls": ("C1", "--")}
-
-
 def plot(d: dict, path) -> None:
     """One figure per run: u/U, T^1/2 and nu across the gap (one quantity per panel, DEM
     points, the available variants as lines), and s/p of each variant against the DEM."""
@@ -197,7 +212,7 @@ def plot(d: dict, path) -> None:
             p = d["profiles"].get(name)
             if p is None:
                 continue
-            c, ls = STYLE[name]
+            c, ls = VARIANT[name][2:]
             (line,) = ax.plot(p["y"], p[key], ls, color=c, lw=1.4)
             handles[name] = line
         ax.set_xlabel(r"$y/d$ from the theory's lower boundary")
@@ -208,20 +223,18 @@ def plot(d: dict, path) -> None:
     ax = axes[3]
     names = ["DEM"] + [n for n in VARIANTS if d["variants"][n]["available"]]
     vals = [d["dem"]["s/p"]] + [d["variants"][n]["s/p"] for n in names[1:]]
-    colors = ["k"] + [STYLE[n][0] for n in names[1:]]
+    colors = ["k"] + [VARIANT[n][2] for n in names[1:]]
     hatches = [""] + ["//" if n.endswith("DEM walls") else "" for n in names[1:]]
     bars = ax.bar(range(len(names)), vals, color=colors, alpha=0.75)
     for b, h in zip(bars, hatches):
         b.set_hatch(h)
     ax.errorbar([0], [d["dem"]["s/p"]], yerr=[d["dem"]["s/p_se"]], fmt="none", ecolor="0.5", capsize=3)
     ax.set_xticks(range(len(names)))
-    ax.set_xticklabels(["DEM"] + [{"paper": "(a)", "calibrated": "(b)", "paper + DEM walls": "(c)",
-                                   "calibrated + DEM walls": "(d)"}[n] for n in names[1:]])
+    ax.set_xticklabels(["DEM"] + [VARIANT[n][0] for n in names[1:]])
     lo = min(vals) * 0.9
     ax.set_ylim(lo, max(vals) * 1.03)
     ax.set_title("stress ratio s/p", fontsize=9)
-    labels = {"DEM": "DEM", "paper": "(a) paper bulk, Eqs. 11-12", "calibrated": "(b) calibrated bulk, Eqs. 11-12",
-              "paper + DEM walls": "(c) paper bulk, DEM walls", "calibrated + DEM walls": "(d) calibrated bulk, DEM walls"}
+    labels = {"DEM": "DEM"} | {n: f"{v[0]} {v[1]}" for n, v in VARIANT.items()}
     fig.legend([handles[k] for k in handles], [labels[k] for k in handles], loc="lower center",
                ncol=len(handles), fontsize=8, frameon=False, bbox_to_anchor=(0.5, -0.02))
     fig.suptitle(f"{d['run']}: is the gap the bulk's or the walls'?", fontsize=10)
@@ -269,7 +282,7 @@ def plot_gaps(results: list, path) -> None:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
-                              "(four solutions against the DEM)")
+                              "(up to five solutions against the DEM)")
     add_run_folders(p, "finished BB run folders")
     add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
     p.add_argument("--slip", default="contact", choices=SLIPS,
@@ -282,7 +295,7 @@ def cmd_decompose(args) -> int:
     from dem.runfolder import RunFolder
 
     folders = [RunFolder.open(r) for r in args.runs]    # refuse unfinished runs before any work
-    model, model_name = None, ""
+    model, model_name, spec = None, "", None
     if args.model:
         from theory.modelfile import load
 
@@ -294,7 +307,8 @@ def cmd_decompose(args) -> int:
     results = []
     for k, rf in enumerate(folders, 1):
         print(f"[{k}/{len(folders)}] {rf.path.name} ...", flush=True)
-        results.append(decompose_run(rf, model, args.slip, model_name=model_name))
+        results.append(decompose_run(rf, model, args.slip, model_name=model_name,
+                                     wall_law=spec.wall_law_for(rf.scene) if spec is not None else None))
     files = []
     for d in results:
         f = out / f"decomposition-{d['run']}.png"

@@ -79,9 +79,27 @@ def test_a_model_file_of_the_papers_own_forms_gives_the_papers_solutions(monkeyp
     monkeypatch.setattr(D, "measured_walls", lambda comparison, slip="contact": walls)
     d = D.decompose_run(rf, spec.model(), profiles=extract_run(rf, bin_width=0.25), model_name=str(f))
     v = d["variants"]
-    assert all(v[n]["available"] for n in D.VARIANTS)
+    assert all(v[n]["available"] for n in D.VARIANTS if n != "calibrated + wall law")
+    assert not v["calibrated + wall law"]["available"] and "no wall law" in v["calibrated + wall law"]["why"]
     assert v["calibrated"]["s/p"] == pytest.approx(v["paper"]["s/p"], rel=1e-8)
     assert v["calibrated + DEM walls"]["s/p"] == pytest.approx(v["paper + DEM walls"]["s/p"], rel=1e-8)
     # the imposed slips are the solution's slips
     assert v["paper + DEM walls"]["slip"] == pytest.approx(list(walls[0]), rel=1e-10)
     assert set(d["split"]) == {"paper", "calibrated"}
+
+
+def test_the_wall_law_variant_is_the_calibrated_bulk_solved_with_the_law(monkeypatch):
+    from theory import solve
+    from theory.model import Model
+    from theory.walllaw import PowerLawWall
+
+    rf = RunFolder.open(RUN)
+    s = rf.scene
+    model = Model(s.e, s.epsilon, s.nu_s)
+    law = PowerLawWall(3.0, 0.5, 1.0, 0.8)
+    monkeypatch.setattr(D, "measured_walls", lambda comparison, slip="contact": ((0.05, 0.06), (0.01, -0.002)))
+    d = D.decompose_run(rf, model, profiles=extract_run(rf, bin_width=0.25), model_name="m", wall_law=law)
+    v = d["variants"]["calibrated + wall law"]
+    want = solve(s.case, s.U, psi=s.psi, H=s.H, model=model, wall_law=law)
+    assert v["available"] and v["s/p"] == pytest.approx(want.stress_ratio, rel=1e-10)
+    assert v["slip"] == pytest.approx([want.slip_bottom, want.slip_top], rel=1e-10)
