@@ -195,6 +195,7 @@ def cmd_compare(args) -> int:
     from dem.runfolder import RunFolder
     from theory import solve
     from theory.modelfile import load, solve_kwargs
+    from theory.uncertainty import solution_se
 
     from .compare import compare_run, markdown_table, plot_runs, to_json, tolerance_lines
 
@@ -206,7 +207,8 @@ def cmd_compare(args) -> int:
     for rf in folders:
         kw = {"bin_width": args.bin_width} if args.bin_width else {}
         sol = solve(rf.scene.case, rf.scene.U, **solve_kwargs(spec, rf.scene)) if spec else None
-        comps.append(compare_run(rf, solution=sol, wall_offset=args.wall_offset, **kw))
+        errors = solution_se(spec, rf.scene) or None if spec else None     # the calibrated theory's errors
+        comps.append(compare_run(rf, solution=sol, wall_offset=args.wall_offset, theory_se=errors, **kw))
     out = Path(args.out) if args.out else (folders[0].path / "comparison" if len(folders) == 1 else Path("comparison"))
     make_folder(out)
     written = []
@@ -219,7 +221,8 @@ def cmd_compare(args) -> int:
     axes = plot_runs(comps, curves)
     save_figure(axes[0].figure, out / "runs.png")
     written.append(str(out / "runs.png"))
-    md = ("# DEM against theory\n\n" + (f"Theory with the model file {spec.path}.\n\n" if spec else "")
+    walls_notes = "".join(f"- walls of {rf.path.name}: {spec.walls_note(rf.scene)}\n" for rf in folders) if spec else ""
+    md = ("# DEM against theory\n\n" + (f"Theory with the model file {spec.path}.\n\n{walls_notes}\n" if spec else "")
           + markdown_table(comps) + "\n" + "\n".join(tolerance_lines()) + "\n")
     atomic_write(out / "comparison.md", md)
     atomic_write(out / "comparison.json", to_json([c.to_dict() for c in comps]) + "\n")

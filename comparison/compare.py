@@ -120,7 +120,7 @@ def _verdict(value, tol):
 def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: float | None = None,
             stress_ratio=None, wall_offset: float = WALL_OFFSET, core_margin: float = CORE_MARGIN,
             scene=None, tolerances: dict | None = None, gap_se: float | None = None, name: str = "",
-            lower_bounds=()) -> Comparison:
+            lower_bounds=(), theory_se: dict | None = None) -> Comparison:
     """Compare DEM ``profiles`` with a theory ``solution`` (duck-typed: ``y, nu, u, T,
     stress_ratio, thickness, converged, profile(y)``).
 
@@ -128,6 +128,9 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
     core ``-sigma_xy/sigma_yy`` is used.  ``lower_bounds`` names the quantities ("s/p",
     "delta/d") whose standard errors the run could not confirm (summary.json's
     ``se_reliable`` false): their rows say so, and the table prints the error as a bound.
+    ``theory_se`` (``{"stress_ratio": se, "thickness": se}``, a calibrated theory's errors from
+    :func:`theory.uncertainty.solution_se`) gives those rows a ``theory_se`` and ``z``, the
+    difference over the DEM's and the theory's errors combined.
     """
     tol = {k: v[0] for k, v in TOLERANCES.items()}
     tol.update(tolerances or {})
@@ -186,6 +189,11 @@ def compare(profiles, solution, *, y_wall_bottom: float, y_wall_top: float, U: f
     for r in rows:
         r["verdict"] = _verdict(r["distance"], r["tolerance"])
         r["dem_se_lower_bound"] = r["quantity"] in lower_bounds and r["dem_se"] is not None
+        th_se = (theory_se or {}).get({"s/p": "stress_ratio", "delta/d": "thickness"}.get(r["quantity"], ""))
+        if th_se is not None:
+            r["theory_se"] = float(th_se)
+            both = math.hypot(r["dem_se"] or 0.0, th_se)
+            r["z"] = (r["dem"] - r["theory"]) / both if both > 0 else math.nan
     # profiles for the figure
     keep = (profiles.nu > 1e-3) & np.isfinite(profiles.T)
     yy = np.linspace(0.0, delta_th, 101)
@@ -221,16 +229,24 @@ def tolerance_lines(tolerances=TOLERANCES) -> list[str]:
 
 def markdown_table(comparisons) -> str:
     """One Markdown table of every quantity of every run, with its verdict."""
-    lines = ["| run | U | quantity | DEM | DEM s.e. | theory | distance | measure | tolerance | verdict |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    errors = any("theory_se" in r for c in comparisons for r in c.rows)   # a calibrated theory's errors
+    extra = (" theory s.e. | z (both errors) |", "---|---|") if errors else ("", "")
+    lines = ["| run | U | quantity | DEM | DEM s.e. | theory | distance | measure | tolerance | verdict |" + extra[0],
+             "|---|---|---|---|---|---|---|---|---|---|" + extra[1]]
     for c in comparisons:
         name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
             se = ("≥ " if r.get("dem_se_lower_bound") else "") + num(r["dem_se"], ".2g")
-            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {num(r['dem'])} | {se} | "
-                         f"{num(r['theory'])} | {num(r['distance'], '+.3f')} | {r['measure']} | "
-                         f"{r['tolerance']:g} | {r['verdict']} |")
-    return "\n".join(lines) + "\n"
+            line = (f"| {name} | {c.U:g} | {r['quantity']} | {num(r['dem'])} | {se} | "
+                    f"{num(r['theory'])} | {num(r['distance'], '+.3f')} | {r['measure']} | "
+                    f"{r['tolerance']:g} | {r['verdict']} |")
+            if errors:
+                line += f" {num(r.get('theory_se'), '.2g')} | {num(r.get('z'), '+.1f')} |"
+            lines.append(line)
+    note = ("\nz: (DEM - theory) over the DEM's and the theory's standard errors combined (the theory's "
+            "propagated from the model file's covariance); |z| > 2 says they differ by more than both errors.\n"
+            if errors else "")
+    return "\n".join(lines) + "\n" + note
 
 
 def plot_runs(comparisons, curves=None, axes=None):
@@ -265,7 +281,7 @@ def plot_runs(comparisons, curves=None, axes=None):
 
 
 def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, core_margin=CORE_MARGIN,
-                solve_kwargs=None, walls: bool = True, **extract_kwargs) -> Comparison:
+                solve_kwargs=None, walls: bool = True, theory_se: dict | None = None, **extract_kwargs) -> Comparison:
     """Extract (unless ``profiles`` given), solve the run's scene, and compare; with ``walls``
     also measure the boundary and the energy balance (:mod:`comparison.walls`)."""
     from .extract import extract_run
@@ -295,7 +311,7 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     c = compare(profiles, solution, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U,
                 stress_ratio=sr if sr[0] is not None else None, wall_offset=wall_offset,
                 core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
-                lower_bounds=lower)
+                lower_bounds=lower, theory_se=theory_se)
     if walls:
         from . import walls as walls_mod
 

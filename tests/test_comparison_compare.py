@@ -175,3 +175,19 @@ def test_compare_several_runs_draws_them_against_U(tmp_path, main_json):
     assert (out / "runs.png").stat().st_size > 1000
     md = (out / "comparison.md").read_text()
     assert "| run | 2 |" in md and "| runB | 1.5 |" in md
+
+
+def test_a_theorys_error_is_weighed_with_the_dems_in_z(comparison_run):
+    import math
+
+    from comparison.compare import compare_run, markdown_table
+
+    plain = compare_run(comparison_run, walls=False)
+    assert "z (both errors)" not in markdown_table([plain])
+    c = compare_run(comparison_run, walls=False, theory_se={"stress_ratio": 0.01, "thickness": 0.1})
+    row = next(r for r in c.rows if r["quantity"] == "s/p")
+    want = (row["dem"] - row["theory"]) / math.hypot(row["dem_se"], 0.01)
+    assert row["theory_se"] == 0.01 and row["z"] == pytest.approx(want, rel=1e-12)
+    assert "z" not in next(r for r in c.rows if r["quantity"] == "nu (core)")
+    table = markdown_table([c])
+    assert "z (both errors)" in table and f"{want:+.1f}" in table

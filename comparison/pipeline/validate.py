@@ -223,6 +223,14 @@ class _Chain:
 
         return solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
 
+    def theory_se(self) -> dict | None:
+        """s/p and delta/d errors of a calibrated theory (from the model file's covariance), else None."""
+        if self.model is None:
+            return None
+        from theory.uncertainty import solution_se
+
+        return solution_se(self.model, self.scene) or None
+
     def theory_record(self) -> dict:
         """Summary and profiles of the theory (:func:`solution_record`)."""
         if self.solution is not None:
@@ -316,7 +324,7 @@ class _Chain:
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
-        c = compare_run(rf, self.dem_profiles(), solution=self.theory_solution())
+        c = compare_run(rf, self.dem_profiles(), solution=self.theory_solution(), theory_se=self.theory_se())
         ax = c.plot()
         save_figure(ax.figure, self.out / "profiles.png")
         self._sweep_figure(c)
@@ -446,7 +454,8 @@ def _model_lines(chain) -> list:
     g, f = m.summary()["g0"], m.summary()["f0"]
     return [f"- theory's forms: model file `{m.path}` (hash {m.hash[:12]}): g0 {g['form']} nu_s = {g['nu_s']:.5g}; "
             f"f0 {f['form']} " + ", ".join(f"{k} = {v:.5g}" for k, v in f.items() if k != "form")
-            + f"; f2 scale {m.f2_scale:.4g}; DEM run `{chain.run_dir}`"]
+            + f"; f2 scale {m.f2_scale:.4g}; DEM run `{chain.run_dir}`",
+            f"- theory's walls: {m.walls_note(chain.scene)}"]
 
 
 def _versions(summary: dict) -> dict:
