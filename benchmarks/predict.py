@@ -186,9 +186,10 @@ def main(argv=None) -> int:
             what = f"I = {s.I:g}" if s.case == "SS" else f"H = {s.H:g}, U = {s.U:g}"
             L.append(f"| {role} | {rf.path.name} | {s.case} | {what} |")
     L += ["", "## Predictions of scenes the fit never saw", "",
-          "Distances are theory/DEM - 1 for s/p and delta/d, RMS differences over the core (more than 2 d "
-          "from either wall) for nu and u/U, RMS relative difference for T^1/2 (`comparison.compare`); "
-          "the theory's s/p error is propagated from model.toml's covariance (`theory.uncertainty`).", "",
+          "Distances as `shearband compare` gives them: (DEM - theory)/theory for s/p and delta/d, RMS "
+          "differences over the core (more than 2 d from either wall) for nu and u/U, RMS relative difference "
+          "for T^1/2; z is (DEM - theory) over both standard errors combined, the theory's propagated from "
+          "model.toml's covariance (`theory.uncertainty`).", "",
           "| run | H | U | theory | s/p | s/p distance | z | delta/d distance | nu RMS | u/U RMS | T^1/2 RMS |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for rf in targets + walls:
@@ -213,7 +214,7 @@ def main(argv=None) -> int:
     L += ["", "(The wall runs are listed last: the law was fitted to them, so they are not predictions.)", "",
           "## Leave one out over the BB runs", "",
           "The wall law fitted on the walls of every other BB run of this build, the calibrated bulk, "
-          "predicting the one left out.", "",
+          "predicting the one left out; distance (DEM - theory)/theory.", "",
           "| left out | H | U | DEM s/p | predicted | distance | law (slip_coeff, dissipation_coeff, exponent) |",
           "|---|---|---|---|---|---|---|"]
     points = {}
@@ -223,7 +224,7 @@ def main(argv=None) -> int:
     for rf, dem, pred, fit in leave_one_out(spec, points, walls + targets):
         law = fit.law
         L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | {dem[0]:.4f} ± {dem[1]:.4f} | {pred:.4f} | "
-                 f"{_pct(pred / dem[0] - 1)} | {law.slip_coeff:.3g}, {law.dissipation_coeff:.3g}, "
+                 f"{_pct(dem[0] / pred - 1)} | {law.slip_coeff:.3g}, {law.dissipation_coeff:.3g}, "
                  f"{law.dissipation_exponent:.3g} |")
     results.write_text("\n".join(L) + "\n")
     print(f"wrote {results}")

@@ -115,7 +115,7 @@ def wall_points(run_dirs, progress=None) -> tuple[list, dict]:
     from .compare import compare_run
 
     points, build, first = [], None, None
-    folders = [RunFolder.open(r) for r in run_dirs]   # every run readable before any work
+    folders = [r if isinstance(r, RunFolder) else RunFolder.open(r) for r in run_dirs]   # readable before any work
     for rf in folders:
         if rf.scene.case != "BB":
             raise ParameterError("--walls", str(rf.path), f"must be BB runs (this one is case {rf.scene.case})")
