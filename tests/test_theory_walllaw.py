@@ -163,3 +163,16 @@ def test_a_bad_walls_section_is_refused_naming_the_key(tmp_path, change, key):
     with pytest.raises(ParameterError) as info:
         from_mapping(data, "m.toml")
     assert info.value.name == key
+
+
+def test_sweep_with_a_model_file_solves_every_point_with_its_wall_law(tmp_path, shearband_json):
+    build = {"wall_layout": "random", "psi": PSI, "psi_convention": "density", "mu_wall": 0.5, "mu": 0.5}
+    model = _model_file(tmp_path, build)
+    rows = shearband_json("sweep", "inputs/validate-bb-small.toml", "--along", "H", "--min", "8", "--max", "12",
+                          "--n", "3", "--model", model, "--json")
+    assert [r["boundary_conditions"]["bottom"]["slip"] for r in rows] == ["wall law PowerLawWall"] * 3
+    one = solve("BB", 1.0, H=12.0, psi=PSI, wall_law=LAW)
+    assert rows[-1]["stress_ratio"] == pytest.approx(one.stress_ratio, rel=1e-8)
+    rows = shearband_json("sweep", "inputs/validate-bb-small.toml", "--min", "0.5", "--max", "2", "--n", "6",
+                          "--model", model, "--json")
+    assert all(r["boundary_conditions"]["top"]["energy_flux"] == "wall law PowerLawWall" for r in rows)
