@@ -20,6 +20,22 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 
 
+def _lmp_found() -> bool:
+    """LAMMPS where the harness looks for it: beside this Python, or on PATH."""
+    here = Path(sys.executable).parent / "lmp"
+    return (here.exists() and os.access(here, os.X_OK)) or shutil.which("lmp") is not None
+
+
+def pytest_collection_modifyitems(config, items):
+    """``dem``-marked tests run LAMMPS: skipped, with the reason, where no lmp is found."""
+    if _lmp_found():
+        return
+    skip = pytest.mark.skip(reason=f"no lmp beside {sys.executable} or on PATH (pip install 'shearband[dem]')")
+    for item in items:
+        if "dem" in item.keywords:
+            item.add_marker(skip)
+
+
 @pytest.fixture
 def shearband():
     """Run ``shearband ARGS...`` in a fresh process from the project root; returns the

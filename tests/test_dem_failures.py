@@ -32,7 +32,7 @@ def _files(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-@pytest.mark.parametrize("action", ["deck", "run"])
+@pytest.mark.parametrize("action", ["deck", pytest.param("run", marks=pytest.mark.dem)])
 def test_a_read_only_folder_is_one_line_and_exit_1(small_fs, action):
     fs = small_fs(read_only=True)
     err = _one_line(_cli("dem", action, *SCENE, "--out", str(fs / "runs")), 1)
@@ -82,6 +82,7 @@ def test_a_launcher_that_does_not_exist_is_refused_before_any_work(tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.dem
 def test_a_launcher_that_cannot_start_is_one_line_and_exit_1(tmp_path):
     bad = tmp_path / "launcher"
     bad.write_text("#!/nonexistent/interpreter\n")
