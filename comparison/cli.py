@@ -15,6 +15,7 @@ several lines (LAMMPS's log tail) shows its first line; ``-v`` shows the rest.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import sys
@@ -37,9 +38,24 @@ from .pipeline import cli as pipeline_cli  # noqa: E402
 REGISTER = (theory_cli.register, dem_cli.register, commands.register, decompose.register, pipeline_cli.register)
 
 
+class _Version(argparse.Action):
+    """``--version``: print ``shearband X.Y.Z`` on stdout and exit 0 (the version is looked up
+    only when asked for)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from theory.provenance import shearband_version
+
+        print(f"shearband {shearband_version()}")
+        parser.exit(EXIT_OK)
+
+
 def build_parser() -> Parser:
     parser = Parser(prog="shearband", description="Kinetic theory of dense granular shear bands beside LAMMPS DEM")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (and whole error messages)")
+    parser.add_argument("--version", action=_Version, help="print the version of shearband and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     for register in REGISTER:

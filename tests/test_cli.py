@@ -7,7 +7,11 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tomllib
+from importlib import metadata
 from pathlib import Path
+
+import pytest
 
 import theory
 from comparison.cli import build_parser, error_line, main
@@ -42,6 +46,28 @@ def test_the_same_flag_has_the_same_default_everywhere():
     assert set(nps.values()) == {1}, nps
     readers = {name: _default(_subparser(parser, name), "reader") for name in ("extract", "validate")}
     assert set(readers.values()) == {"numpy"}, readers
+
+
+def _version_printed(capsys) -> str:
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_version_prints_the_package_version(capsys):
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert metadata.version("shearband") == version          # the installed package is this tree's
+    assert _version_printed(capsys) == f"shearband {version}\n"
+
+
+def test_version_of_a_source_tree_that_is_not_installed(monkeypatch, capsys):
+    def not_installed(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", not_installed)
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert _version_printed(capsys) == f"shearband {version}\n"
 
 
 def test_exit_codes_by_kind_of_failure():

@@ -6,11 +6,30 @@ import datetime
 import json
 import platform
 from importlib import metadata
+from pathlib import Path
+
+#: pyproject.toml of a source tree (the folder above the packages).
+PYPROJECT = Path(__file__).resolve().parents[1] / "pyproject.toml"
+
+
+def shearband_version() -> str:
+    """The version of shearband: the installed package's, else (a source tree that is not
+    installed) the ``version`` of its pyproject.toml; ``unknown`` without either."""
+    try:
+        return metadata.version("shearband")
+    except metadata.PackageNotFoundError:
+        pass
+    import tomllib
+
+    try:
+        return str(tomllib.loads(PYPROJECT.read_text())["project"]["version"])
+    except (OSError, ValueError, KeyError):
+        return "unknown"
 
 
 def versions() -> dict:
-    out = {"python": platform.python_version()}
-    for pkg in ("shearband", "numpy", "scipy", "h5py", "matplotlib", "MDAnalysis", "lammps"):
+    out = {"python": platform.python_version(), "shearband": shearband_version()}
+    for pkg in ("numpy", "scipy", "h5py", "matplotlib", "MDAnalysis", "lammps"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
