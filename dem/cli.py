@@ -1,4 +1,8 @@
-"""``shearband dem deck`` and ``shearband dem run``."""
+"""``shearband dem deck`` and ``shearband dem run``.
+
+``dem deck`` prints the deck's path; ``dem run`` prints its numbers and then, on the last line,
+the run folder (``run_folder`` in its ``--json`` object), which the comparison's commands read.
+"""
 
 from __future__ import annotations
 
@@ -138,13 +142,16 @@ def _cmd_run(args) -> int:
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
+    from .cases import case_of
     from .runner import run
 
+    folder = case_of(scene).deck.resolve_folder(scene, args.out, args.exact_out)
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
                   exact=args.exact_out, echo=args.echo)
     if args.json:
-        print(json.dumps(summary, default=str))
-    elif scene.case == "SS":
+        print(json.dumps({**summary, "run_folder": str(folder)}, default=str))
+        return EXIT_OK
+    if scene.case == "SS":
         _print_ss(summary)
     else:
         sp = summary["stress_ratio"]
@@ -155,6 +162,7 @@ def _cmd_run(args) -> int:
               f"stop: {summary['stop_reason']}   wall time {summary['wall_time_s']:.1f} s")
         if not summary["regime"]["in_theory_regime"]:
             print("warning: outside the regime of the theory: " + json.dumps(summary["regime"]))
+    print(folder)  # the run folder, on a line of its own: what the next command reads
     return EXIT_OK
 
 
