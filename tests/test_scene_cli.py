@@ -87,6 +87,32 @@ def test_failed_solve_exits_nonzero_with_its_status(shearband):
     assert d["status"] == "no_solution" and d["stress_ratio"] is None
 
 
+def test_a_solve_without_solution_says_so_in_one_line_on_stderr(capsys):
+    from comparison.cli import main
+
+    assert main(["solve", "--case", "BE", "--U", "0.05"]) == 1
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1
+    assert err.startswith("shearband solve: error: no_solution: case BE at U = 0.05: No BE band for U <= U_min")
+
+
+def test_a_solve_that_does_not_converge_prints_its_json_and_one_line_on_stderr(monkeypatch, capsys):
+    from comparison.cli import main
+    from theory import solver
+    from theory.solution import TERMINATION_MESSAGES, Solution
+
+    def stuck(case, U, **kw):
+        return Solution(case=case, U=U, params={}, status="max_iterations",
+                        message=TERMINATION_MESSAGES["max_iterations"])
+
+    monkeypatch.setattr(solver, "solve", stuck)
+    assert main(["solve", "--case", "BB", "--U", "1", "--json"]) == 1
+    out, err = capsys.readouterr()
+    assert json.loads(out)["status"] == "max_iterations"
+    assert err == ("shearband solve: error: max_iterations: case BB at U = 1: The maximum number of Newton "
+                   "iterations was reached without convergence.\n")
+
+
 @pytest.mark.parametrize("args,name", [
     (["--case", "BB", "--U", "1", "--nu-s", "0.7"], "nu_s"),
     (["--case", "BB", "--U", "1", "--e", "0"], "e"),

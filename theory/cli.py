@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from .errors import ParameterError
+from .errors import ParameterError, SolverError
 from .numfmt import num
 from .scene import CASES, Scene
 
@@ -156,11 +156,13 @@ def _cmd_solve(args) -> int:
     from .solver import solve  # scipy: after the input is checked, so that bad input fails at once
 
     sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
-    if args.json:
+    if args.json:  # the object with its status, converged or not
         print(json.dumps(sol.summary(), allow_nan=False, default=_json_default))
-    else:
+    elif sol.converged:
         print(sol.report())
-    return EXIT_OK if sol.converged else EXIT_FAILED
+    if not sol.converged:  # one line on stderr, exit code 1
+        raise SolverError(sol.status, f"case {scene.case} at U = {scene.U:g}: {sol.message}")
+    return EXIT_OK
 
 
 def _json_default(obj):
