@@ -2,24 +2,44 @@
 
 from __future__ import annotations
 
+import shlex
+from pathlib import Path
+
 from theory.errors import ShearbandError, SystemFailure, WorkError
 
 
 class LammpsError(WorkError, RuntimeError):
     """LAMMPS stopped with an error or without finishing its deck.
 
-    Carries the command, its return code and the last lines of the LAMMPS log (or screen
-    output, ``log_tail``); its message is one line: the first ERROR line and where the log is.
+    Carries the command, its return code and the last lines of the LAMMPS log followed by the
+    launcher's own lines, or of the screen output when there is no log (``log_tail``); ``log``
+    is the run folder's log.lammps when it exists, else "".  Its message is one line: the first
+    ERROR line (else the last line of output, quoted), and log.lammps only when there is one;
+    the tail follows on the next lines (``shearband -v`` shows it).
     """
 
     def __init__(self, returncode: int | None, log_tail: str, command: list[str] | None = None, folder: str = ""):
-        super().__init__(returncode=returncode, log_tail=log_tail, command=list(command or []), folder=folder)
+        log = Path(folder) / "log.lammps" if folder else None
+        super().__init__(returncode=returncode, log_tail=log_tail, command=list(command or []), folder=folder,
+                         log=str(log) if log is not None and log.is_file() else "")
+
+    @property
+    def launcher(self) -> str:
+        """The launcher's part of the command (the words before the LAMMPS executable)."""
+        cmd = self.command
+        end = cmd.index("-in") - 1 if "-in" in cmd else len(cmd)
+        return shlex.join([Path(cmd[0]).name] + cmd[1:end]) if end > 0 else "the launcher"
 
     def __str__(self) -> str:
-        errors = [ln for ln in self.log_tail.splitlines() if "ERROR" in ln]
-        first = errors[0].strip() if errors else "no ERROR line in the log"
-        where = f" (see {self.folder}/log.lammps)" if self.folder else ""
-        return f"LAMMPS failed (return code {self.returncode}): {first}{where}"
+        lines = [ln.strip() for ln in self.log_tail.splitlines() if ln.strip()]
+        errors = [ln for ln in lines if "ERROR" in ln]
+        said = errors[0] if errors else f"last output line {lines[-1]!r}" if lines else "no output"
+        if self.log:
+            line = f"LAMMPS failed (return code {self.returncode}): {said} (see {self.log})"
+        else:
+            line = (f"the launcher {self.launcher!r} ended (return code {self.returncode}) before LAMMPS wrote "
+                    f"its log: {said}")
+        return line + ("\n" + self.log_tail if lines else "")
 
 
 class LaunchError(SystemFailure):

@@ -203,12 +203,15 @@ def _read_log(folder: Path) -> str:
 
 
 def log_tail(folder: Path, reader: ScreenReader, n: int = 30, text: str | None = None) -> str:
-    """The last lines of log.lammps (with ERROR lines of the screen that it lacks), else of the
-    screen output."""
+    """The last ``n`` lines of log.lammps, then the screen's lines that they lack: the launcher's
+    own words (which LAMMPS's log never holds) and ERROR lines; without a log, the last ``n``
+    lines of the screen output (all there is of a launcher that failed before LAMMPS started)."""
     lines = (_read_log(folder) if text is None else text).splitlines()
     if lines:
-        extra = [ln for ln in reader.tail if ln.startswith("ERROR") and ln not in lines[-n:]]
-        return "\n".join(lines[-n:] + extra)
+        logged, last = set(lines), set(lines[-n:])
+        extra = [ln for ln in reader.tail
+                 if ln.strip() and (ln not in logged or ln.startswith("ERROR") and ln not in last)]
+        return "\n".join(lines[-n:] + extra[-n:])
     return "\n".join(list(reader.tail)[-n:])
 
 
