@@ -14,7 +14,7 @@ from pathlib import Path
 from theory.cli import EXIT_OK, add_model_argument, add_output, positive_float as _positive, positive_int as _pos_int
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
-from theory.numfmt import num
+from theory.numfmt import num, to_error
 
 from .compare import WALL_OFFSET
 
@@ -176,7 +176,7 @@ def cmd_extract(args) -> int:
         print(f"{'y':>8} " + " ".join(f"{n:>10} {'+-':>8}" for n in names))
         for r in rows:
             if r["nu"]:
-                print(f"{r['y']:8.3f} " + " ".join(f"{num(r[n], '.4g', 10)} {num(r[n + '_se'], '.2g', 8)}" for n in names))
+                print(f"{r['y']:8.3f} " + " ".join("{:>10} {:>8}".format(*to_error(r[n], r[n + "_se"])) for n in names))
         for name, c in checks.items():
             print(f"check {name}: {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')} "
                   f"{json.dumps({k: v for k, v in c.items() if k != 'ok'}, default=str)}")

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from theory.errors import ParameterError
-from theory.numfmt import num
+from theory.numfmt import num, to_error
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {
@@ -226,8 +226,9 @@ def markdown_table(comparisons) -> str:
     for c in comparisons:
         name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
-            se = ("≥ " if r.get("dem_se_lower_bound") else "") + num(r["dem_se"], ".2g")
-            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {num(r['dem'])} | {se} | "
+            dem, se = to_error(r["dem"], r["dem_se"])
+            se = ("≥ " if r.get("dem_se_lower_bound") else "") + se
+            lines.append(f"| {name} | {c.U:g} | {r['quantity']} | {dem} | {se} | "
                          f"{num(r['theory'])} | {num(r['distance'], '+.3f')} | {r['measure']} | "
                          f"{r['tolerance']:g} | {r['verdict']} |")
     return "\n".join(lines) + "\n"

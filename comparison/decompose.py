@@ -29,6 +29,7 @@ import numpy as np
 from theory.cli import EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
+from theory.numfmt import format_pm
 
 from .commands import add_run_folders, show
 
@@ -143,7 +144,7 @@ def markdown(results: list) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for d in results:
         dem = d["dem"]
-        lines.append(f"| {d['run']} | DEM | {dem['s/p']:.4f} ± {dem['s/p_se']:.2g} | | {dem['delta/d']:.3f} | | | | |")
+        lines.append(f"| {d['run']} | DEM | {format_pm(dem['s/p'], dem['s/p_se'])} | | {dem['delta/d']:.3f} | | | | |")
         for name in VARIANTS:
             v = d["variants"][name]
             if not v["available"]:

@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.numfmt import format_pm
 
 from .blocking import blocked_se
 
@@ -350,8 +351,7 @@ def _m(est, fmt=".4g"):
     if isinstance(est, dict):
         if est.get("mean") is None:
             return "-"
-        se = est.get("se")
-        return format(est["mean"], fmt) + (f" ± {se:.2g}" if se is not None else "")
+        return format_pm(est["mean"], est.get("se"), fmt)
     if est is None or (isinstance(est, float) and not math.isfinite(est)):
         return "-"
     return format(est, fmt)
@@ -396,6 +396,6 @@ def markdown(walls: dict | None, energy: dict | None) -> list[str]:
         lines += [f"Energy balance ({energy['frames']} frames): power in {_m(energy['power_in'])}; dissipation "
                   f"{_m(energy['dissipation_total'])} (flow-flow {_m(energy['dissipation_flow'])}, bottom wall "
                   f"{_m(dw['bottom'])}, top wall {_m(dw['top'])}); closure (power in - dissipation)/power in = "
-                  f"{energy['closure']:+.4f} ± {energy['closure_se']:.2g}: {verdict} "
+                  f"{format_pm(energy['closure'], energy['closure_se'], '+.4f')}: {verdict} "
                   "(within 3 % or 3 standard errors).", ""]
     return lines

@@ -11,6 +11,7 @@ import json
 
 from theory.cli import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.errors import ParameterError
+from theory.numfmt import format_pm
 
 
 def _dem_flags(args) -> dict:
@@ -156,8 +157,8 @@ def _cmd_run(args) -> int:
     else:
         sp = summary["stress_ratio"]
         pr = summary["pressure_measured"]
-        print(f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}   p_top = {pr['top']['mean']:.4f} ± {pr['top']['se']:.4f}   "
-              f"p_bottom = {pr['bottom']['mean']:.4f} ± {pr['bottom']['se']:.4f}   "
+        print(f"s/p = {format_pm(sp['mean'], sp['se'])}   p_top = {format_pm(pr['top']['mean'], pr['top']['se'])}   "
+              f"p_bottom = {format_pm(pr['bottom']['mean'], pr['bottom']['se'])}   "
               f"gap = {summary['gap']['mean']:.4f} d   t_production = {summary['t_production']:.1f}   "
               f"stop: {summary['stop_reason']}   wall time {summary['wall_time_s']:.1f} s")
         if not summary["regime"]["in_theory_regime"]:
@@ -167,12 +168,11 @@ def _cmd_run(args) -> int:
 
 
 def _print_ss(summary: dict) -> None:
-    def f(key, digits=4):
-        e = summary[key]
-        return f"{e['mean']:.{digits}f} ± {e['se']:.{digits}f}"
+    def f(key):
+        return format_pm(summary[key]["mean"], summary[key]["se"])
 
     print(f"s/p = {f('stress_ratio')}   nu = {f('volume_fraction')}   I = {f('inertial_number')}   "
-          f"T = {f('temperature', 5)}   P_yy = {f('pressure_measured')}   "
+          f"T = {f('temperature')}   P_yy = {f('pressure_measured')}   "
           f"strain_production = {summary['strain_production']:.2f}   stop: {summary['stop_reason']}   "
           f"wall time {summary['wall_time_s']:.1f} s")
     if not summary["regime"]["homogeneous_simple_shear"]:

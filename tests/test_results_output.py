@@ -4,12 +4,14 @@ precision of their error, and HDF5 datasets that say their units and meaning."""
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
 import pytest
 
 from comparison.cli import main
+from theory.numfmt import format_pm, to_error
 from theory.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,3 +45,40 @@ def test_dem_run_json_names_its_run_folder(finished_run, main_json):
     js = main_json(["dem", "run", str(finished_run / "scene.toml"), "--out", str(finished_run), "--exact-out", "--json"])
     assert js["run_folder"] == str(finished_run) and js["complete"] is True
     assert "run_folder" not in json.loads((finished_run / "summary.json").read_text())
+
+
+# ---------------------------------------------------------------------- values to the precision of their error
+@pytest.mark.parametrize("value, se, text", [
+    (0.49608, 0.01380, "0.496 ± 0.014"),           # the error to 2 digits, the value to its decimal place
+    (1234.5, 0.0012, "1234.5000 ± 0.0012"),         # a value known better than its digits
+    (1234.5, 56.7, "1235 ± 57"),                    # halves round away from zero
+    (12345.0, 567.0, "12350 ± 570"),                # an error above 100: the value to the tens
+    (0.5, 0.0996, "0.50 ± 0.10"),                   # an error that rounds up to the next power of ten
+    (-0.0123, 0.0045, "-0.0123 ± 0.0045"),
+    (-0.0001, 0.01, "0.000 ± 0.010"),               # no "-0.000"
+    (0.49608, 0.0, "0.4961 ± 0"),                   # an error of 0: the value to the default 4 digits
+    (0.49608, math.nan, "0.4961"),                  # no error: the value alone
+    (0.49608, None, "0.4961"),
+    (math.nan, 0.01380, "-"),                       # no value
+])
+def test_a_value_prints_to_the_precision_of_its_error(value, se, text):
+    assert format_pm(value, se) == text
+
+
+def test_a_signed_value_and_separate_columns_follow_the_same_rule():
+    assert format_pm(0.0123, 0.0045, "+.4f") == "+0.0123 ± 0.0045"
+    assert format_pm(0.0123, math.inf, "+.4f") == "+0.0123"
+    assert to_error(5.20255822432342, 1.959043510001246e-05) == ("5.202558", "0.000020")
+    assert to_error(None, 0.0138) == ("-", "0.014")
+
+
+def test_the_comparison_table_prints_the_dem_value_to_its_error():
+    from comparison.compare import markdown_table
+
+    class C:
+        U, name, scene = 2.0, "run", None
+        rows = [{"quantity": "s/p", "dem": 0.49608, "dem_se": 0.01380, "theory": 0.4093, "distance": 0.212,
+                 "measure": "relative error", "tolerance": 0.1, "verdict": "fail"}]
+
+    assert "| run | 2 | s/p | 0.496 | 0.014 | 0.4093 | +0.212 |" in markdown_table([C()])
+

@@ -1,11 +1,14 @@
 """Numbers as the tables and command lines print them: one place for every formatter.
 
 A value that is missing, not a number, infinite or nan prints as ``-`` (right-aligned to the
-width when one is given), so that a table of partial results keeps its columns.
+width when one is given), so that a table of partial results keeps its columns.  A value with a
+standard error prints to the precision of its error (:func:`format_pm`, :func:`to_error`): the
+error to two significant digits, the value to the same decimal place.
 """
 
 from __future__ import annotations
 
+import decimal
 import math
 
 MISSING = "-"
@@ -30,6 +33,40 @@ def num(x, spec: str = ".4g", width: int | None = None) -> str:
     return text if width is None else f"{text:>{width}}"
 
 
-def pm(x, se, spec: str = ".3f") -> str:
-    """``x ± se``, or ``x`` alone when the standard error is not a finite number."""
-    return f"{num(x, spec)} ± {num(se, spec)}" if finite(se) is not None else num(x, spec)
+#: Significant digits of a printed standard error.
+SE_DIGITS = 2
+
+
+def _rounded(x: float, places: int) -> str:
+    """``x`` rounded half away from zero to ``places`` decimal places (a negative number of
+    places rounds to tens, hundreds, ...), in plain notation, never ``-0``."""
+    q = decimal.Decimal(repr(x)).quantize(decimal.Decimal(1).scaleb(-places), rounding=decimal.ROUND_HALF_UP)
+    return format(q.copy_abs() if q.is_zero() else q, "f")
+
+
+def to_error(x, se, spec: str = ".4g") -> tuple[str, str]:
+    """``x`` and ``se`` as printed side by side: the error to SE_DIGITS significant digits and
+    the value to the same decimal place (0.49608 and 0.01380 give ``0.496`` and ``0.014``), the
+    rule of the Particle Data Group's Review without its one-digit range.  A value that is not a
+    finite number prints as ``-``; an error that is not (or is 0) leaves the value to ``spec``
+    and prints as ``-`` (``0``)."""
+    v, e = finite(x), finite(se)
+    if v is None:
+        return MISSING, num(se, f".{SE_DIGITS}g")
+    if e is None or e == 0:
+        return format(v, spec), MISSING if e is None else "0"
+    e = abs(e)
+    places = SE_DIGITS - 1 - math.floor(math.log10(e))
+    if decimal.Decimal(_rounded(e, places)) >= decimal.Decimal(10).scaleb(SE_DIGITS - 1 - places):
+        places -= 1                                   # 0.0996 rounds to 0.10, not 0.100
+    text = _rounded(v, places)
+    if "+" in spec and not text.startswith("-"):
+        text = "+" + text
+    return text, _rounded(e, places)
+
+
+def format_pm(x, se, spec: str = ".4g") -> str:
+    """``x ± se`` to the precision of the error (:func:`to_error`): ``0.496 ± 0.014``; ``x ± 0``
+    for an error of 0, and ``x`` alone (to ``spec``) when the error is not a finite number."""
+    v, e = to_error(x, se, spec)
+    return v if v == MISSING or e == MISSING else f"{v} ± {e}"

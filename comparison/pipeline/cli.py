@@ -14,6 +14,7 @@ from pathlib import Path
 from dem.cli import add_launch_arguments
 from theory.cli import EXIT_FAILED, EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
+from theory.numfmt import format_pm
 
 from ..commands import add_reader_argument, show
 
@@ -113,7 +114,7 @@ def cmd_validate(args) -> int:
                        "ok": res.ok, "summary": res.row()}))
     else:
         row = res.row()
-        print(f"{scene.name}: s/p DEM {row['dem_stress_ratio']:.4f} ± {row['dem_stress_ratio_se']:.4f}, theory "
+        print(f"{scene.name}: s/p DEM {format_pm(row['dem_stress_ratio'], row['dem_stress_ratio_se'])}, theory "
               f"{row['theory_stress_ratio']:.4f}; delta/d DEM {row['dem_thickness']:.3f}, theory "
               f"{row['theory_thickness']:.3f}; verdicts: "
               + ", ".join(f"{k} {v}" for k, v in row["verdicts"].items()))

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder
-from theory.numfmt import num
+from theory.numfmt import format_pm, num
 
 COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
 
@@ -58,12 +58,12 @@ def render(rows: list[dict]) -> str:
     lines = [head]
     for r in sorted(rows, key=lambda r: (r["mu"], r["I_imposed"])):
         lines.append(f"| {r['name']} | {r['mu']:g} | {r['I_imposed']:g} | "
-                     f"{num(r['stress_ratio'], '.4f')} ± {num(r['stress_ratio_se'], '.4f')} | "
+                     f"{format_pm(r['stress_ratio'], r['stress_ratio_se'])} | "
                      f"{num(r['theory_stress_ratio'], '.4f')} | "
-                     f"{num(r['volume_fraction'], '.4f')} ± {num(r['volume_fraction_se'], '.4f')} | "
+                     f"{format_pm(r['volume_fraction'], r['volume_fraction_se'])} | "
                      f"{num(r['theory_volume_fraction'], '.4f')} | "
-                     f"{num(r['temperature'], '.5f')} ± {num(r['temperature_se'], '.5f')} | "
-                     f"{num(r['pressure_measured'], '.3f')} ± {num(r['pressure_measured_se'], '.3f')} | "
+                     f"{format_pm(r['temperature'], r['temperature_se'])} | "
+                     f"{format_pm(r['pressure_measured'], r['pressure_measured_se'])} | "
                      f"{r['strain_production']:.1f} | {r['stop_reason']} | {'yes' if r['homogeneous'] else 'NO'} |")
     return "\n".join(lines) + "\n"
 
@@ -117,7 +117,7 @@ def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np:
 
     def said(scene, folder, summary):
         rows.append(row(scene.name, folder, summary))
-        return (f"s/p {num(rows[-1]['stress_ratio'], '.4f')} ± {num(rows[-1]['stress_ratio_se'], '.4f')}, "
+        return (f"s/p {format_pm(rows[-1]['stress_ratio'], rows[-1]['stress_ratio_se'])}, "
                 f"nu {num(rows[-1]['volume_fraction'], '.4f')}")
 
     dirs = [default_out(s, root) for s in scenes]

@@ -36,6 +36,7 @@ import numpy as np
 
 from theory.errors import ParameterError, SolverError
 from theory.fileio import atomic_write, make_folder, save_figure
+from theory.numfmt import format_pm
 from theory.scene import Scene
 
 from .progress import RunMonitor
@@ -280,7 +281,7 @@ class _Chain:
         if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
             self.summary = RunFolder(self.run_dir).summary
             sp = self.summary["stress_ratio"]
-            return f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}: the complete run in {self.run_dir}, read back"
+            return f"s/p = {format_pm(sp['mean'], sp['se'])}: the complete run in {self.run_dir}, read back"
         # the pipeline's own progress lines (pipeline/progress.py says why not dem's bar)
         monitor = RunMonitor(self.run_dir, self.scene, self.say) if self.progress else None
         if monitor:
@@ -293,7 +294,7 @@ class _Chain:
                 monitor.stop()
         sp = self.summary["stress_ratio"]
         how = self.launcher or f"mpirun -np {self.np}"
-        return (f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}, gap = {self.summary['gap']['mean']:.4f} d, "
+        return (f"s/p = {format_pm(sp['mean'], sp['se'])}, gap = {self.summary['gap']['mean']:.4f} d, "
                 f"t_production = {self.summary['t_production']:.1f}, stop: {self.summary['stop_reason']}; "
                 f"launched with {how}")
 

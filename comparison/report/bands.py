@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.fileio import atomic_path
-from theory.numfmt import num, pm
+from theory.numfmt import format_pm, num
 from theory.model import BED_FRACTION, PAPER_BE_SLOPES
 
 from ..bands import BED_RATE_FRACTION, DEFINITIONS, SHEARED, in_regime
@@ -25,14 +25,15 @@ def _table(head: str, rows) -> list[str]:
 
 def _dem_row(m) -> str:
     w, se, rg = m["whole"], m["se"], m["regime"]
-    return (f"| {m['U']:g} | {pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
-            f"{pm(m['delta'], m['delta_se'], '.2f')} | "
-            + " | ".join(f"{pm(w['sheared'][k], se[f'sheared.{k}'], '.2f')} "
+    return (f"| {m['U']:g} | {format_pm(m['stress_ratio'], m['stress_ratio_se'], '.4f')} | "
+            f"{format_pm(m['delta'], m['delta_se'], '.2f')} | "
+            + " | ".join(f"{format_pm(w['sheared'][k], se[f'sheared.{k}'], '.2f')} "
                          f"({num(w['sheared'][f'{k}_groups_mean'], '.2f')})" for k in SHEARED)
-            + f" | {pm(w['sheared']['centroid'], se['sheared.centroid'], '.1f')} | "
-            + " | ".join(pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
-            f"{pm(w['nu_centre'], se['nu_centre'], '.4f')} | {pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
-            f"{pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
+            + f" | {format_pm(w['sheared']['centroid'], se['sheared.centroid'], '.1f')} | "
+            + " | ".join(format_pm(w["band"][d], se[f"band.{d}"], ".2f") for d in DEFINITIONS) + " | "
+            f"{format_pm(w['nu_centre'], se['nu_centre'], '.4f')} | "
+            f"{format_pm(w['rate_centre'], se['rate_centre'], '.4f')} | "
+            f"{format_pm(w['rate_ratio'], se['rate_ratio'], '.2f')} | "
             f"{'yes' if w['bed_by_rate'] else 'no'}, {'yes' if w['bed_by_nu'] else 'no'} | "
             f"{num(m['window'].get('max_overlap'), '.4f')} ({num(rg.get('max_overlap'), '.4f')}) | "
             f"{num(rg.get('solid_fraction'), '.4f')} | "
@@ -48,9 +49,11 @@ def _sides_row(m) -> str:
     return (f"| {m['U']:g} | " + " | ".join(f"{num(w['bottom'][d], '.2f')} / {num(w['top'][d], '.2f')}"
                                             for d in DEFINITIONS)
             + f" | {num(pl.get('lo'), '.1f')} - {num(pl.get('hi'), '.1f')} | "
-            f"{pm(pl.get('width'), se.get('plug.width'), '.2f')} | {pm(pl.get('nu'), se.get('plug.nu'), '.4f')} | "
-            f"{pm(pl.get('rate_ratio'), se.get('plug.rate_ratio'), '.3f')} | {w.get('plug_groups')}/{m['groups']} | "
-            f"{pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {num(dr['bottom.rate'], '+.2f')} | "
+            f"{format_pm(pl.get('width'), se.get('plug.width'), '.2f')} | "
+            f"{format_pm(pl.get('nu'), se.get('plug.nu'), '.4f')} | "
+            f"{format_pm(pl.get('rate_ratio'), se.get('plug.rate_ratio'), '.3f')} | "
+            f"{w.get('plug_groups')}/{m['groups']} | "
+            f"{format_pm(w['jump_bottom'], se['jump_bottom'], '.3f')} | {num(dr['bottom.rate'], '+.2f')} | "
             f"{num(dr['nu_centre'], '+.4f')} | "
             f"{num(gs.get('first_half'), '.2f')} / {num(gs.get('second_half'), '.2f')} |")
 
@@ -104,7 +107,7 @@ def markdown(res) -> str:
     L += ["", "## Slopes d(band/d)/d(U_band), U_band = U/2 (least squares over the runs)", ""]
     L += _table("| | half sheared width, participation | half sheared width above half max | integral | u90 | rate | "
                 "nu |",
-                ["| DEM | " + " | ".join(pm(*s[d], ".2f") for d in ("half_participation", "half_above_fraction")
+                ["| DEM | " + " | ".join(format_pm(*s[d], ".2f") for d in ("half_participation", "half_above_fraction")
                                          + DEFINITIONS) + " |",
                  "| theory, same definition | " + " | ".join(num(s[f"theory_{d}"][0], ".2f") for d in
                                                              ("half_participation", "half_above_fraction")

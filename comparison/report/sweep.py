@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.model import PAPER_BE_SLOPES
-from theory.numfmt import num
+from theory.numfmt import num, to_error
 
 from ..bands import RATE_FRACTION, SMOOTH
 
@@ -27,8 +27,9 @@ def markdown(rows, curves, missing=()) -> str:
             be = num(float(np.interp(r["U"], c["be_U"], c["be_band"], left=np.nan, right=np.nan)), ".3g")
         band = f"{num(b.get('band'), '.3g')} ({num(b.get('bed'), '.3g')})" if b.get("has_bed") else "no bed"
         verdicts = ", ".join(f"{k}: {v}" for k, v in (r.get("verdicts") or {}).items())
+        sp, sp_se = to_error(r["dem_stress_ratio"], r["dem_stress_ratio_se"], ".4f")
         lines.append(f"| {r['name']} | {r['case']} | {num(r.get('H'), 'g') if r.get('H') is not None else '-'} | "
-                     f"{r['U']:g} | {num(r['dem_stress_ratio'], '.4f')} | {num(r['dem_stress_ratio_se'], '.4f')} | "
+                     f"{r['U']:g} | {sp} | {sp_se} | "
                      f"{num(r['theory_stress_ratio'], '.4f')} | {num(r['dem_thickness'], '.3f')} | "
                      f"{num(r['theory_thickness'], '.3f')} | {band} | {be or '-'} | {verdicts} | "
                      f"{r.get('in_theory_regime')} |")
