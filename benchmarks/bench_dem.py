@@ -57,6 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 from dem import plan, write_deck  # noqa: E402
 from dem.process import find_executable  # noqa: E402
+from theory.numfmt import format_pm  # noqa: E402
 from theory.scene import Scene  # noqa: E402
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
@@ -151,7 +152,7 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
             whole = float(re.findall(r"harness process CPU (\S+)", r.stderr)[-1])
             cpu.append((s["harness_cpu_s"], whole))
             sp = s["stress_ratio"]
-            print(f"{label}: harness, {np_} rank(s): s/p = {sp['mean']:.4f} +- {sp['se']:.4f} (relative "
+            print(f"{label}: harness, {np_} rank(s): s/p = {format_pm(sp['mean'], sp['se'])} (relative "
                   f"{sp['se'] / sp['mean']:.4f}), stop: {s['stop_reason']}, t_steady = {s['t_steady']:.2f}, "
                   f"t_production = {s['t_production']:.2f}, {s['steps']} steps; `shearband dem run` {e2e:.1f} s, "
                   f"LAMMPS {s['wall_time_s']:.1f} s, loop {t:.1f} s; harness CPU {s['harness_cpu_s']:.2f} s while LAMMPS ran, "

@@ -41,6 +41,7 @@ def _load() -> str:
 
 def one(args) -> None:
     from dem import runner
+    from theory.numfmt import format_pm
     from theory.scene import Scene
 
     scene = Scene.from_mapping({"case": "SS", "name": "bench-ss-i0.1", "I": 0.1, "mu": 0.5,
@@ -53,7 +54,7 @@ def one(args) -> None:
     wall = time.perf_counter() - t0
     sp = s["stress_ratio"]
     print(f"SS I = 0.1, mu = 0.5, 1000 spheres, np = {args.np}: wall {wall:.1f} s (target 60 s); "
-          f"s/p = {sp['mean']:.4f} ± {sp['se']:.4f} ({100 * sp['se'] / sp['mean']:.2f} %), "
+          f"s/p = {format_pm(sp['mean'], sp['se'])} ({100 * sp['se'] / sp['mean']:.2f} %), "
           f"strain of shear {s['strain_total'] - s['strain_production']:.2f} + production "
           f"{s['strain_production']:.2f}, {s['steps']} steps ({s['steps'] / wall:.0f} steps/s), stop: {s['stop_reason']}")
     print(_load())

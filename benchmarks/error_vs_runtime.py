@@ -47,6 +47,7 @@ import numpy as np  # noqa: E402
 from benchmarks.common import parser  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
 from theory.fileio import atomic_write, make_folder  # noqa: E402
+from theory.numfmt import format_pm  # noqa: E402
 
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
@@ -273,7 +274,7 @@ def _run(scene, runs: Path):
     t = time.perf_counter()
     s = run(scene, runs, np=1, progress=False)
     print(f"  {scene.name}: {s['n_flow']} spheres, t_production {s['t_production']:.0f}, s/p "
-          f"{s['stress_ratio']['mean']:.4f} ± {s['stress_ratio']['se']:.4f}, wall {s['wall_time_s']:.0f} s "
+          f"{format_pm(s['stress_ratio']['mean'], s['stress_ratio']['se'])}, wall {s['wall_time_s']:.0f} s "
           f"({time.perf_counter() - t:.0f} s here)", flush=True)
     return s
 

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
 from theory.fileio import atomic_write, make_folder  # noqa: E402
-from theory.numfmt import num  # noqa: E402
+from theory.numfmt import format_pm, num  # noqa: E402
 
 TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
         "dem": {"wall_area": 16.0, "max_time": 10.0, "target_se": 0.05}}
@@ -110,7 +110,7 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
         rows.append({"part": "DEM (dem_extreme.py)", "case": f"k {r['stiffness']:.0e}, dt {r['dt']}, U {r['U']:g}, "
                      f"H {r['H']:g} ({r['case']})",
                      "outcome": "finished, in regime" if ok else "finished, OUT of regime",
-                     "numbers": f"s/p {num(r['sp'], '.4f')} ± {num(r['se'], '.4f')}, gap {num(r['gap'], '.3f')} d, "
+                     "numbers": f"s/p {format_pm(r['sp'], r['se'])}, gap {num(r['gap'], '.3f')} d, "
                                 f"{r['N']} spheres, {r['steps']} steps, {num(r['wall'], '.0f')} s, stop {r['stop']}",
                      "why": why})
     return rows
@@ -140,7 +140,7 @@ def dem_rows(out: Path) -> list[dict]:
               f"; max overlap {reg['max_overlap']:.2g} d (limit {reg['overlap_limit']:g})"
         sp = s["stress_ratio"]
         rows.append({"part": "DEM", "case": label, "outcome": outcome,
-                     "numbers": f"s/p {sp['mean']:.4f} ± {sp['se']:.4f}, gap {s['gap']['mean']:.3f} d, "
+                     "numbers": f"s/p {format_pm(sp['mean'], sp['se'])}, gap {s['gap']['mean']:.3f} d, "
                                 f"{s['steps']} steps, {s['wall_time_s']:.0f} s",
                      "why": why})
         print(f"{label}: {outcome} ({time.perf_counter() - t:.0f} s)", file=sys.stderr)

@@ -14,7 +14,7 @@ from pathlib import Path
 from theory.cli import EXIT_OK, add_model_argument, add_output, positive_float as _positive, positive_int as _pos_int
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
-from theory.numfmt import num, to_error
+from theory.numfmt import to_error
 
 from .compare import WALL_OFFSET
 

@@ -96,7 +96,7 @@ def test_an_unconfirmed_error_is_printed_as_a_bound(prof, rf):
     rows = {r["quantity"]: r for r in compare(prof, sol, **kw, lower_bounds=["delta/d"]).rows}
     assert rows["delta/d"]["dem_se_lower_bound"] and not rows["s/p"]["dem_se_lower_bound"]
     md = markdown_table([compare(prof, sol, **kw, lower_bounds=["delta/d"])])
-    assert "| ≥ 0.012 |" in md and "| 0.01 |" in md
+    assert "| ≥ 0.012 |" in md and "| 0.010 |" in md
     assert "≥" not in markdown_table([compare(prof, sol, **kw)])
 
 

@@ -35,12 +35,14 @@ def num(x, spec: str = ".4g", width: int | None = None) -> str:
 
 #: Significant digits of a printed standard error.
 SE_DIGITS = 2
+#: Digits enough for any double rounded to any decimal place of another.
+_DECIMAL = decimal.Context(prec=1000, rounding=decimal.ROUND_HALF_UP)
 
 
 def _rounded(x: float, places: int) -> str:
     """``x`` rounded half away from zero to ``places`` decimal places (a negative number of
     places rounds to tens, hundreds, ...), in plain notation, never ``-0``."""
-    q = decimal.Decimal(repr(x)).quantize(decimal.Decimal(1).scaleb(-places), rounding=decimal.ROUND_HALF_UP)
+    q = decimal.Decimal(repr(x)).quantize(decimal.Decimal(1).scaleb(-places), context=_DECIMAL)
     return format(q.copy_abs() if q.is_zero() else q, "f")
 
 
