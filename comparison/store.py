@@ -25,6 +25,54 @@ from .errors import ProfilesFileError
 
 FORMAT = "shearband-profiles/1"
 
+#: The sign of every stress of comparison/profiles.py (its sums and profiles): LAMMPS's, compressive positive.
+STRESS_SIGN = ("compressive positive (LAMMPS's compute pressure): sigma_ab = [sum m c_a c_b + sum r_a f_b] / V, "
+               "r the branch vector from the second centre to the first, f the force on the first")
+
+#: Units and meaning of each per-block sum (per bin where it has a bin axis), for the files.
+SUM_UNITS = {
+    "n_frames": ("1", "frames in the block"),
+    "n_contact_frames": ("1", "frames in the block with a contact frame"),
+    "vol_flow": ("d^3", "sum over frames of the volume of the flowing spheres inside the slab"),
+    "vol_all": ("d^3", "sum over frames of the volume of all spheres (wall spheres too) inside the slab"),
+    "count": ("1", "sum over frames of the number of flowing-sphere centres in the slab"),
+    "vx_count": ("(p/rho)^1/2", "sum over those centres of their velocity along the flow"),
+    "mass": ("rho d^3", "sum of w m, w the fraction of a flowing sphere's volume in the slab"),
+    "mom": ("rho d^3 (p/rho)^1/2", "sum of w m v (x, y, z)"),
+    "cmass": ("rho d^3", "sum of m over the flowing-sphere centres in the slab"),
+    "cmom": ("rho d^3 (p/rho)^1/2", "sum of m v (x, y, z) over the flowing-sphere centres in the slab"),
+    "cmy": ("rho d^4", "sum of m y over the flowing-sphere centres in the slab"),
+    "kin": ("p d^3", "sum of w m c_a c_b (3 x 3), c the velocity about the local mean velocity; " + STRESS_SIGN),
+    "contact": ("p d^3", "sum over contacts of r_a f_b (3 x 3) times the fraction of the branch vector inside "
+                         "the slab; " + STRESS_SIGN),
+    "outside": ("d^3", "sum over frames of the volume of the flowing spheres outside the bins"),
+    "sphere_volume": ("d^3", "sum over frames of the volume of all spheres, from their radii"),
+    "chunk_count": ("1", "sum over frames of the number of flowing-sphere centres in each bin of the chunk "
+                         "edges (meta: chunk_edges)"),
+    "chunk_vx": ("(p/rho)^1/2", "sum over those centres of their velocity along the flow"),
+}
+
+#: Units and meaning of each profile (per bin; the tensors per bin and component), for the files;
+#: its standard error ``NAME_se`` has the same units.
+QUANTITY_UNITS = {
+    "nu": ("1", "volume fraction of the flowing spheres (exact sphere-slab volumes)"),
+    "nu_all": ("1", "volume fraction of all spheres (wall spheres too)"),
+    "n": ("d^-3", "number density of the flowing-sphere centres"),
+    "vx_count": ("(p/rho)^1/2", "mean velocity along the flow of the flowing-sphere centres in the bin "
+                                "(what LAMMPS's fix ave/chunk gives)"),
+    "u": ("(p/rho)^1/2", "mean velocity along the flow, mass-weighted by the volume in the slab"),
+    "T": ("p/rho", "granular temperature: a third of the mean square velocity about the local mean velocity"),
+    "sqrtT": ("(p/rho)^1/2", "square root of the granular temperature T"),
+    "sigma_xy": ("p", "shear stress sigma[y, x], the x-traction on planes of constant y, kinetic plus contact; "
+                      "negative when the top wall moves at +U, the theory's s is -sigma_xy; " + STRESS_SIGN),
+    "sigma_yy": ("p", "normal stress sigma[y, y] on planes of constant y, kinetic plus contact, the pressure p "
+                      "of the theory; " + STRESS_SIGN),
+    "sigma": ("p", "stress tensor [bin, a, b], kinetic plus contact; " + STRESS_SIGN),
+    "sigma_kin": ("p", "kinetic part of the stress tensor [bin, a, b], sum w m c_a c_b / V; " + STRESS_SIGN),
+    "sigma_contact": ("p", "contact part of the stress tensor [bin, a, b], sum r_a f_b / V (NaN without contact "
+                           "frames); " + STRESS_SIGN),
+}
+
 
 @contextlib.contextmanager
 def hdf5_file(path):
@@ -41,10 +89,13 @@ def hdf5_file(path):
 def write_profiles(prof, path, attrs: dict, scene=None) -> Path:
     """:class:`~comparison.profiles.Profiles` to HDF5, with the project's provenance attributes
     (theory.provenance: versions, time, ``scene`` as JSON and ``scene_hash``) and ``attrs``."""
-    from theory.provenance import write_h5_attrs
+    from theory.provenance import write_dataset, write_h5_attrs
 
     path = Path(path)
     make_folder(path.parent)
+    where = ("in the simulation's coordinates along the binning axis (settings: axis); in dem's runs the bottom "
+             "wall's sphere centres lie at summary.json's y_wall_bottom and the theory's lower boundary at "
+             "y_wall_bottom + 0.5 d")
     with hdf5_file(path) as h5:
         write_h5_attrs(h5, scene=scene)
         h5.attrs["format"] = FORMAT
@@ -56,19 +107,22 @@ def write_profiles(prof, path, attrs: dict, scene=None) -> Path:
         h5.attrs["n_blocks"] = prof.n_blocks
         for key, value in attrs.items():
             h5.attrs[key] = value if isinstance(value, (int, float, str)) else json.dumps(value, default=str)
-        h5["edges"] = prof.edges
-        h5["y"] = prof.y
-        h5["block_steps"] = prof.block_steps
+        h5.attrs["units"] = "d, rho, p = 1 (LAMMPS units lj of dem's runs); each dataset's units attribute"
+        h5.attrs["stress_sign"] = STRESS_SIGN
+        write_dataset(h5, "edges", prof.edges, "d", f"edges of the bins, {where}")
+        write_dataset(h5, "y", prof.y, "d", f"centres of the bins, {where}",
+                      origin="the simulation's y = 0 (not the theory's lower boundary)")
+        write_dataset(h5, "block_steps", prof.block_steps, "timestep", "first and last LAMMPS step of each block "
+                      "of frames (the rows of the sums)")
         g = h5.create_group("sums")
+        g.attrs["description"] = "per-block sums [block, bin, ...]: the profiles are their totals, divided once"
         for k, v in prof.sums.items():
-            g[k] = v
+            write_dataset(g, k, v, *SUM_UNITS[k])
         g = h5.create_group("profiles")
-        for k in prof.SCALARS:
-            g[k] = getattr(prof, k)
-            g[k + "_se"] = prof.se(k)
-        for k in ("sigma", "sigma_kin", "sigma_contact"):
-            g[k] = getattr(prof, k)
-            g[k + "_se"] = prof.se(k)
+        for k in prof.SCALARS + ("sigma", "sigma_kin", "sigma_contact"):
+            units, what = QUANTITY_UNITS[k]
+            write_dataset(g, k, getattr(prof, k), units, what)
+            write_dataset(g, k + "_se", prof.se(k), units, f"standard error of {k} (blocked over time): {what}")
     return path
 
 

@@ -42,7 +42,8 @@ def test_dem_run_prints_its_run_folder_last(finished_run, capsys):
 
 
 def test_dem_run_json_names_its_run_folder(finished_run, main_json):
-    js = main_json(["dem", "run", str(finished_run / "scene.toml"), "--out", str(finished_run), "--exact-out", "--json"])
+    js = main_json(["dem", "run", str(finished_run / "scene.toml"), "--out", str(finished_run), "--exact-out",
+                    "--json"])
     assert js["run_folder"] == str(finished_run) and js["complete"] is True
     assert "run_folder" not in json.loads((finished_run / "summary.json").read_text())
 
@@ -82,3 +83,96 @@ def test_the_comparison_table_prints_the_dem_value_to_its_error():
 
     assert "| run | 2 | s/p | 0.496 | 0.014 | 0.4093 | +0.212 |" in markdown_table([C()])
 
+
+# ---------------------------------------------------------------------- HDF5 datasets say their units and meaning
+@pytest.fixture(scope="module")
+def extracted():
+    from comparison.extract import extract_run
+    from dem.runfolder import RunFolder
+
+    rf = RunFolder.open(RUN)
+    return rf, extract_run(rf)
+
+
+def _datasets(path) -> dict:
+    """name -> attributes of every dataset of an HDF5 file."""
+    import h5py
+
+    found = {}
+
+    def visit(name, obj):          # returns None, so that visititems goes on
+        if isinstance(obj, h5py.Dataset):
+            found[name] = dict(obj.attrs)
+
+    with h5py.File(path, "r") as h5:
+        h5.visititems(visit)
+    return found
+
+
+def _assert_described(found: dict, expected: set) -> None:
+    assert expected <= set(found), expected - set(found)
+    for name, attrs in found.items():
+        for key in ("units", "description"):
+            value = attrs.get(key)
+            assert isinstance(value, str) and value.strip(), (name, key, value)
+        if "sigma" in name.rsplit("/", 1)[-1] or name in ("sums/kin", "sums/contact"):
+            assert "compressive positive" in attrs["description"], name
+
+
+def test_every_dataset_of_profiles_h5_has_units_and_a_description(extracted, tmp_path):
+    _, prof = extracted
+    prof.to_hdf5(tmp_path / "profiles.h5")
+    found = _datasets(tmp_path / "profiles.h5")
+    _assert_described(found, {"edges", "y", "block_steps", "sums/kin", "sums/contact", "profiles/sigma_xy",
+                               "profiles/sigma_yy_se", "profiles/sigma", "profiles/T"})
+    assert found["profiles/sigma_xy"]["units"] == "p" and found["profiles/u"]["units"] == "(p/rho)^1/2"
+
+
+def test_every_dataset_of_results_h5_has_units_and_one_origin_of_y(extracted, tmp_path):
+    import types
+
+    import h5py
+    import numpy as np
+
+    from comparison.compare import compare_run
+    from comparison.pipeline.validate import solution_record, write_results_h5
+    from theory import solve_scene
+
+    rf, prof = extracted
+    sol = solve_scene(rf.scene)
+    comp = compare_run(rf, prof, solution=sol, walls=False)
+    chain = types.SimpleNamespace(out=tmp_path, scene=rf.scene, markers={}, theory_record=lambda: solution_record(sol),
+                                  comparison_value=lambda: comp, dem_profiles=lambda: prof,
+                                  dem_summary=lambda: rf.summary)
+    path = write_results_h5(chain)
+    found = _datasets(path)
+    _assert_described(found, {"theory/y", "theory/Q", "dem/y", "dem/sigma_xy", "comparison/y",
+                              "comparison/theory_y"})
+    ys = ("theory/y", "dem/y", "comparison/y", "comparison/theory_y")
+    assert len({found[y]["origin"] for y in ys}) == 1 and "lower boundary" in found["theory/y"]["origin"]
+    # the theory's lower boundary is half a diameter above the bottom wall's sphere centres (summary.json)
+    y0 = json.loads((RUN / "summary.json").read_text())["gap"]["y_wall_bottom"] + 0.5
+    with h5py.File(path, "r") as h5:
+        np.testing.assert_allclose(h5["dem/y"][()], prof.y - y0, rtol=0, atol=1e-12)
+        assert h5["dem/y"].attrs["origin_in_run"] == pytest.approx(y0)
+        assert h5["theory/y"][0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_every_dataset_of_paper_h5_has_units_and_a_description(tmp_path):
+    from theory.figures import _write_h5
+    from theory.paper import paper_curves
+
+    _write_h5(paper_curves(2), tmp_path / "paper.h5")
+    found = _datasets(tmp_path / "paper.h5")
+    _assert_described(found, {"EE/U", "EE/stress_ratio", "EE/status", "fig5/U=0.5/Q", "fig6/bed_thickness"})
+
+
+def test_a_dataset_needs_units_and_a_description(tmp_path):
+    import h5py
+
+    from theory.provenance import write_dataset
+
+    with h5py.File(tmp_path / "x.h5", "w") as h5:
+        with pytest.raises(ValueError, match="units and description"):
+            write_dataset(h5, "y", [0.0, 1.0], "", "positions")
+        assert "y" not in h5

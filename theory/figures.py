@@ -17,7 +17,8 @@ import numpy as np
 from .fileio import atomic_path, atomic_write, save_figure
 from .model import Model
 from .paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
-from .provenance import write_h5_attrs
+from .provenance import write_dataset, write_h5_attrs
+from .solution import PROFILE_UNITS
 
 
 def _plt():
@@ -116,27 +117,45 @@ def fig_rheology(path: Path):
     _save(fig, path)
 
 
+#: Units and meaning of the datasets of paper.h5 (the profiles of Fig. 5: PROFILE_UNITS).
+PAPER_UNITS = {
+    "U": ("(p/rho)^1/2", "the top wall's velocity of each solve"),
+    "stress_ratio": ("1", "s/p of each solve (NaN where it did not converge)"),
+    "thickness": ("d", "band thickness delta of each solve (NaN where it did not converge)"),
+    "status": ("text", "status of each solve (theory.solution.TERMINATION_MESSAGES)"),
+    "bb_stress_ratio": ("1", "s/p on the BB branch (NaN where the BB centre is above nu_bed)"),
+    "bb_centre": ("1", "volume fraction at the centre y = delta/2 on the BB branch"),
+    "be_stress_ratio": ("1", "s/p of two BE bands, each sheared at U/2, and a bed (NaN where there is none)"),
+    "be_thickness": ("d", "thickness delta of each of the two BE bands"),
+    "bed_thickness": ("d", "thickness Delta of the erodible bed between the two BE bands"),
+}
+
+
 def _write_h5(data: PaperData, path: Path):
     import h5py
 
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        write_h5_attrs(f, {"content": "curves of Berzi & Jenkins 2015, Figs. 2-6", "doi": "10.1063/1.4914920"})
+        write_h5_attrs(f, {"content": "curves of Berzi & Jenkins 2015, Figs. 2-6", "doi": "10.1063/1.4914920",
+                           "units": "d, rho, p = 1; each dataset's units attribute"})
         for label, c in data.curves.items():
             g = f.create_group(label)
             g.attrs["case"] = c.case
             g.attrs["params"] = json.dumps(c.solutions[0].params)
-            g["U"] = c.U
-            g["stress_ratio"] = c.stress_ratio
-            g["thickness"] = c.thickness
-            g["status"] = np.array([s.status for s in c.solutions], dtype="S")
+            write_dataset(g, "U", c.U, *PAPER_UNITS["U"])
+            write_dataset(g, "stress_ratio", c.stress_ratio, *PAPER_UNITS["stress_ratio"])
+            write_dataset(g, "thickness", c.thickness, *PAPER_UNITS["thickness"])
+            write_dataset(g, "status", np.array([s.status for s in c.solutions], dtype="S"), *PAPER_UNITS["status"])
         for U, s in data.fig5.items():
             g = f.create_group(f"fig5/U={U:g}")
             for name in ("y", "nu", "u", "T", "Q"):
-                g[name] = getattr(s, name)
+                write_dataset(g, name, getattr(s, name), *PROFILE_UNITS[name],
+                              **({"origin": "the theory's lower boundary"} if name == "y" else {}))
         t = data.fig6
         g = f.create_group("fig6")
-        for name in ("U", "bb_stress_ratio", "be_stress_ratio", "be_thickness", "bed_thickness", "bb_centre"):
-            g[name] = getattr(t, name)
+        write_dataset(g, "U", t.U, "(p/rho)^1/2", "the top wall's velocity (of the BB branch; each BE band is "
+                      "sheared at U/2)")
+        for name in ("bb_stress_ratio", "be_stress_ratio", "be_thickness", "bed_thickness", "bb_centre"):
+            write_dataset(g, name, getattr(t, name), *PAPER_UNITS[name])
         for name in ("U_split", "U_fill", "U_ri", "plateau", "nu_bed"):
             g.attrs[name] = getattr(t, name)
 

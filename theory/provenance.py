@@ -46,3 +46,17 @@ def write_h5_attrs(h5obj, extra: dict | None = None, scene=None) -> None:
         h5obj.attrs["scene_hash"] = scene.hash
     for key, value in (extra or {}).items():
         h5obj.attrs[key] = value
+
+
+def write_dataset(group, name: str, data, units: str, description: str, **attrs):
+    """``group[name] = data`` with its ``units`` and ``description`` attributes (and ``attrs``):
+    the one way the harness writes a dataset into a results file.  Units are those of the
+    harness, d, rho, p = 1 (``1`` for a pure number, ``text`` for strings)."""
+    if not (units and description):
+        raise ValueError(f"dataset {name!r}: units and description must both be given")
+    ds = group.create_dataset(name, data=data)
+    ds.attrs["units"] = units
+    ds.attrs["description"] = description
+    for key, value in attrs.items():
+        ds.attrs[key] = value
+    return ds

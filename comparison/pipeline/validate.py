@@ -461,34 +461,47 @@ def _versions(summary: dict) -> dict:
 
 
 def write_results_h5(chain) -> Path:
-    from theory.provenance import write_h5_attrs
+    """results.h5: the theory's profiles, the DEM's and the figure's, every position on one
+    origin, the theory's lower boundary (the plane tangent to the bottom wall's spheres)."""
+    from theory.provenance import write_dataset, write_h5_attrs
+    from theory.solution import PROFILE_UNITS
 
-    from ..store import hdf5_file
+    from ..compare import FIGURE_PROFILES
+    from ..store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
 
     path = chain.out / "results.h5"
     theory, comp, prof = chain.theory_record(), chain.comparison_value(), chain.dem_profiles()
+    y0 = float(comp.mapping["theory_y0_in_dem"])
+    origin = {"origin": "the theory's lower boundary: the plane tangent to the bottom wall's spheres, "
+                        "y_wall_bottom + wall_offset (origin_in_run) in the run's coordinates",
+              "origin_in_run": y0}
     with hdf5_file(path) as h5:
         write_h5_attrs(h5, {"format": "shearband-validation/1",
                             "versions": json.dumps(_versions(chain.dem_summary()))}, scene=chain.scene)
         h5.attrs["stages"] = json.dumps(chain.markers)
+        h5.attrs["units"] = "d, rho, p = 1; each dataset's units attribute"
+        h5.attrs["stress_sign"] = STRESS_SIGN
         g = h5.create_group("theory")
         g.attrs["summary"] = _json(theory["summary"])
         for k, v in (theory.get("profiles") or {}).items():
-            g[k] = np.asarray(v, dtype=float)
+            write_dataset(g, k, np.asarray(v, dtype=float), *PROFILE_UNITS[k], **(origin if k == "y" else {}))
         g = h5.create_group("dem")
         g.attrs["summary"] = _json(chain.dem_summary())
-        g["y"] = prof.y
+        write_dataset(g, "y", prof.y - y0, "d", "centres of the DEM bins", **origin)
         for k in ("nu", "u", "T", "sigma_xy", "sigma_yy"):
             try:
-                g[k] = getattr(prof, k)
-                g[k + "_se"] = prof.se(k)
+                values, se = getattr(prof, k), prof.se(k)
             except Exception:  # noqa: BLE001 - a run without contacts has no stresses
                 continue
+            units, what = QUANTITY_UNITS[k]
+            write_dataset(g, k, values, units, f"DEM {what}")
+            write_dataset(g, k + "_se", se, units, f"standard error (blocked over time) of the DEM {what}")
         g = h5.create_group("comparison")
         d = json.loads(_json(comp.to_dict()))
         g.attrs["rows"] = _json(d["rows"])
         g.attrs["mapping"] = _json(d.get("mapping", {}))
         g.attrs["ok"] = bool(comp.ok)
         for k, v in comp.profiles.items():
-            g[k] = np.asarray(v, dtype=float)
+            write_dataset(g, k, np.asarray(v, dtype=float), *FIGURE_PROFILES[k],
+                          **(origin if k in ("y", "theory_y") else {}))
     return path
