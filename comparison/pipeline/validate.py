@@ -487,7 +487,8 @@ def write_results_h5(chain) -> Path:
             write_dataset(g, k, np.asarray(v, dtype=float), *PROFILE_UNITS[k], **(origin if k == "y" else {}))
         g = h5.create_group("dem")
         g.attrs["summary"] = _json(chain.dem_summary())
-        write_dataset(g, "y", prof.y - y0, "d", "centres of the DEM bins", **origin)
+        write_dataset(g, "y", prof.y - y0, "d", "centres of the DEM bins: profiles.h5's y (the run's coordinates) "
+                      "less origin_in_run", **origin)
         for k in ("nu", "u", "T", "sigma_xy", "sigma_yy"):
             try:
                 values, se = getattr(prof, k), prof.se(k)
