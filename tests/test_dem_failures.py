@@ -95,7 +95,8 @@ def test_a_launcher_that_cannot_start_is_one_line_and_exit_1(tmp_path):
 
 
 def _failed_launch(tmp_path, capsys, launcher: str, *flags) -> tuple[str, Path]:
-    """``dem run`` under ``launcher`` (which never starts LAMMPS): its stderr and the run folder."""
+    """``dem run`` under ``launcher``, which never starts LAMMPS (the harness still looks for lmp
+    first): its stderr and the run folder."""
     assert main([*flags, "dem", "run", *SCENE, "--out", str(tmp_path / "runs"), "--launcher", launcher,
                  "--no-progress"]) == 1
     (folder,) = (tmp_path / "runs").iterdir()
@@ -103,6 +104,7 @@ def _failed_launch(tmp_path, capsys, launcher: str, *flags) -> tuple[str, Path]:
     return capsys.readouterr().err, folder
 
 
+@pytest.mark.dem  # finds lmp (the launcher never starts it)
 def test_a_launcher_that_fails_at_once_says_so_and_names_no_log(tmp_path, capsys):
     err, folder = _failed_launch(tmp_path, capsys, "false")
     assert err == ("shearband dem: error: the launcher 'false' ended (return code 1) before LAMMPS wrote its log: "
@@ -110,6 +112,7 @@ def test_a_launcher_that_fails_at_once_says_so_and_names_no_log(tmp_path, capsys
     assert not (folder / "log.lammps").exists()
 
 
+@pytest.mark.dem  # finds lmp (the launcher never starts it)
 def test_a_failing_launcher_is_quoted_and_shown_whole_with_v(tmp_path, capsys):
     launcher = "sh -c 'echo starting; echo hydra: cannot connect to host >&2; exit 3' sh"
     err, folder = _failed_launch(tmp_path, capsys, launcher)
@@ -121,6 +124,7 @@ def test_a_failing_launcher_is_quoted_and_shown_whole_with_v(tmp_path, capsys):
     assert lines[i + 1:] == ["starting", "hydra: cannot connect to host"]
 
 
+@pytest.mark.dem  # finds lmp (the launcher never starts it)
 def test_a_launcher_that_fails_after_lammps_started_names_the_log(tmp_path, capsys):
     launcher = "sh -c 'echo LAMMPS started > log.lammps; echo rank 0 exited on signal 9; exit 137' sh"
     err, folder = _failed_launch(tmp_path, capsys, launcher)
