@@ -162,6 +162,7 @@ def main(argv=None) -> int:
 
     from comparison.walllaw_fit import wall_points
     from theory import modelfile
+    from theory.numfmt import format_pm
 
     ss, walls, targets = select(find_runs(args.runs), args)
     print(f"bulk: {len(ss)} SS runs; walls: {len(walls)} BB runs; targets: {len(targets)} BB runs", flush=True)
@@ -173,7 +174,7 @@ def main(argv=None) -> int:
          f"{platform.python_version()}).", "",
          "## Calibration", "", "```sh", cal_cmd, "```", ""]
     f = spec.fit
-    L.append("Bulk: " + ", ".join(f"{n} = {v:.5g} ± {e:.2g}" for n, v, e in
+    L.append("Bulk: " + ", ".join(f"{n} = {format_pm(v, e)}" for n, v, e in
                                   zip(f.get("parameters", []), f.get("values", []), f.get("se", [])))
              + f"; chi2/dof = {f.get('chi2_reduced', math.nan):.3g}.")
     L.append("")
@@ -197,7 +198,7 @@ def main(argv=None) -> int:
         comps, ses = predictions(rf, spec)
         first = next(c for c in comps.values() if c is not None)
         dem = _row(first, "s/p")
-        L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | DEM | {dem['dem']:.4f} ± {dem['dem_se']:.4f} |"
+        L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | DEM | {format_pm(dem['dem'], dem['dem_se'])} |"
                  f" | | | | | |")
         for label in LABELS:
             c = comps.get(label)
@@ -207,8 +208,7 @@ def main(argv=None) -> int:
             sp, dl = _row(c, "s/p"), _row(c, "delta/d")
             se = ses.get(label, {}).get("stress_ratio") if label in ses else 0.0
             z = (sp["theory"] - sp["dem"]) / math.hypot(sp["dem_se"] or 0.0, se or 0.0)
-            se_txt = f" ± {se:.4f}" if se else ""
-            L.append(f"| | | | {label} | {sp['theory']:.4f}{se_txt} | {_pct(sp['distance'])} | {z:+.1f} | "
+            L.append(f"| | | | {label} | {format_pm(sp['theory'], se) if se else format(sp['theory'], '.4f')} | {_pct(sp['distance'])} | {z:+.1f} | "
                      f"{_pct(dl['distance'])} | {_row(c, 'nu (core)')['distance']:.3f} | "
                      f"{_row(c, 'u/U (core)')['distance']:.3f} | {_row(c, 'T^1/2 (core)')['distance']:.3f} |")
     L += ["", "(The wall runs are listed last: the law was fitted to them, so they are not predictions.)", "",
@@ -223,7 +223,7 @@ def main(argv=None) -> int:
         points[rf.path.name] = pts
     for rf, dem, pred, fit in leave_one_out(spec, points, walls + targets):
         law = fit.law
-        L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | {dem[0]:.4f} ± {dem[1]:.4f} | {pred:.4f} | "
+        L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | {format_pm(*dem)} | {pred:.4f} | "
                  f"{_pct(dem[0] / pred - 1)} | {law.slip_coeff:.3g}, {law.dissipation_coeff:.3g}, "
                  f"{law.dissipation_exponent:.3g} |")
     results.write_text("\n".join(L) + "\n")

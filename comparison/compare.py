@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from theory.errors import ParameterError
-from theory.numfmt import num
+from theory.numfmt import num, to_error
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {
@@ -35,6 +35,22 @@ TOLERANCES = {
     "nu": (0.03, "RMS difference of nu in the core"),
     "u_over_U": (0.05, "RMS difference of u/U in the core"),
     "sqrtT": (0.20, "RMS relative difference of T^(1/2) in the core"),
+}
+
+#: The profiles of the figure (``Comparison.profiles``): units and meaning, for results.h5.  Every
+#: position is from the theory's lower boundary (the DEM's mapped by ``y - (y_wall_bottom + wall_offset)``).
+FIGURE_PROFILES = {
+    "y": ("d", "centres of the DEM bins that hold flow (nu > 0.001, a finite T)"),
+    "nu": ("1", "DEM volume fraction"),
+    "nu_se": ("1", "standard error of the DEM volume fraction"),
+    "u_over_U": ("1", "DEM mean velocity along the flow over the top wall's velocity U"),
+    "u_over_U_se": ("1", "standard error of u/U"),
+    "sqrtT": ("(p/rho)^1/2", "square root of the DEM granular temperature"),
+    "sqrtT_se": ("(p/rho)^1/2", "standard error of T^1/2"),
+    "theory_y": ("d", "positions across the theory's band, 0 to delta"),
+    "theory_nu": ("1", "the theory's volume fraction at theory_y"),
+    "theory_u_over_U": ("1", "the theory's mean velocity over U at theory_y"),
+    "theory_sqrtT": ("(p/rho)^1/2", "square root of the theory's granular temperature at theory_y"),
 }
 
 WALL_OFFSET = 0.5   # theory boundary above the wall-sphere centre plane, in d
@@ -236,8 +252,9 @@ def markdown_table(comparisons) -> str:
     for c in comparisons:
         name = c.name or getattr(c.scene, "name", "") or getattr(c.scene, "case", "")
         for r in c.rows:
-            se = ("≥ " if r.get("dem_se_lower_bound") else "") + num(r["dem_se"], ".2g")
-            line = (f"| {name} | {c.U:g} | {r['quantity']} | {num(r['dem'])} | {se} | "
+            dem, se = to_error(r["dem"], r["dem_se"])
+            se = ("≥ " if r.get("dem_se_lower_bound") else "") + se
+            line = (f"| {name} | {c.U:g} | {r['quantity']} | {dem} | {se} | "
                     f"{num(r['theory'])} | {num(r['distance'], '+.3f')} | {r['measure']} | "
                     f"{r['tolerance']:g} | {r['verdict']} |")
             if errors:

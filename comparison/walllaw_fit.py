@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from theory.errors import ParameterError
+from theory.numfmt import format_pm
 from theory.walllaw import PowerLawWall, describe_build, same_build, wall_build
 
 from .homogeneous import CHI2_DROP
@@ -90,10 +91,10 @@ class WallFit:
                f"({len(self.points)} walls):"]
         for q, cn, en, _ in LAWS:
             k = self.names.index(cn)
-            txt = f"- {q}: {cn} = {self.values[k]:.4g} ± {self.se[k]:.2g}"
+            txt = f"- {q}: {cn} = {format_pm(self.values[k], self.se[k])}"
             if en in self.names:
                 j = self.names.index(en)
-                txt += f", {en} = {self.values[j]:.3g} ± {self.se[j]:.2g} (freed: chi2 fell by more than {CHI2_DROP:g})"
+                txt += f", {en} = {format_pm(self.values[j], self.se[j])} (freed: chi2 fell by more than {CHI2_DROP:g})"
             else:
                 txt += f", {en} = {getattr(self.law, en):g} (fixed)"
             out.append(txt + f"; chi2/dof = {self.chi2[q]:.3g}/{self.dof[q]}")
@@ -102,8 +103,8 @@ class WallFit:
         out.append("|---|---|---|---|---|---|---|---|---|")
         for p in self.points:
             u, D, _ = self.law.values(p.T, p.shear_stress)
-            out.append(f"| {p.run} | {p.wall} | {p.H:g} | {p.U:g} | {p.T:.4g} ± {p.T_se:.1g} | "
-                       f"{p.slip:.4g} ± {p.slip_se:.1g} | {u:.4g} | {p.dissipation:.4g} ± {p.dissipation_se:.1g} | "
+            out.append(f"| {p.run} | {p.wall} | {p.H:g} | {p.U:g} | {format_pm(p.T, p.T_se)} | "
+                       f"{format_pm(p.slip, p.slip_se)} | {u:.4g} | {format_pm(p.dissipation, p.dissipation_se)} | "
                        f"{D:.4g} |")
         return out
 

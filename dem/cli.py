@@ -1,4 +1,8 @@
-"""``shearband dem deck`` and ``shearband dem run``."""
+"""``shearband dem deck`` and ``shearband dem run``.
+
+``dem deck`` prints the deck's path; ``dem run`` prints its numbers and then, on the last line,
+the run folder (``run_folder`` in its ``--json`` object), which the comparison's commands read.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ import json
 
 from theory.cli import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.errors import ParameterError
+from theory.numfmt import format_pm
 
 
 def _dem_flags(args) -> dict:
@@ -138,33 +143,36 @@ def _cmd_run(args) -> int:
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
+    from .cases import case_of
     from .runner import run
 
+    folder = case_of(scene).deck.resolve_folder(scene, args.out, args.exact_out)
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
                   exact=args.exact_out, echo=args.echo)
     if args.json:
-        print(json.dumps(summary, default=str))
-    elif scene.case == "SS":
+        print(json.dumps({**summary, "run_folder": str(folder)}, default=str))
+        return EXIT_OK
+    if scene.case == "SS":
         _print_ss(summary)
     else:
         sp = summary["stress_ratio"]
         pr = summary["pressure_measured"]
-        print(f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}   p_top = {pr['top']['mean']:.4f} ± {pr['top']['se']:.4f}   "
-              f"p_bottom = {pr['bottom']['mean']:.4f} ± {pr['bottom']['se']:.4f}   "
+        print(f"s/p = {format_pm(sp['mean'], sp['se'])}   p_top = {format_pm(pr['top']['mean'], pr['top']['se'])}   "
+              f"p_bottom = {format_pm(pr['bottom']['mean'], pr['bottom']['se'])}   "
               f"gap = {summary['gap']['mean']:.4f} d   t_production = {summary['t_production']:.1f}   "
               f"stop: {summary['stop_reason']}   wall time {summary['wall_time_s']:.1f} s")
         if not summary["regime"]["in_theory_regime"]:
             print("warning: outside the regime of the theory: " + json.dumps(summary["regime"]))
+    print(folder)  # the run folder, on a line of its own: what the next command reads
     return EXIT_OK
 
 
 def _print_ss(summary: dict) -> None:
-    def f(key, digits=4):
-        e = summary[key]
-        return f"{e['mean']:.{digits}f} ± {e['se']:.{digits}f}"
+    def f(key):
+        return format_pm(summary[key]["mean"], summary[key]["se"])
 
     print(f"s/p = {f('stress_ratio')}   nu = {f('volume_fraction')}   I = {f('inertial_number')}   "
-          f"T = {f('temperature', 5)}   P_yy = {f('pressure_measured')}   "
+          f"T = {f('temperature')}   P_yy = {f('pressure_measured')}   "
           f"strain_production = {summary['strain_production']:.2f}   stop: {summary['stop_reason']}   "
           f"wall time {summary['wall_time_s']:.1f} s")
     if not summary["regime"]["homogeneous_simple_shear"]:

@@ -14,8 +14,8 @@ import json
 import math
 from pathlib import Path
 
-from .errors import ParameterError
-from .numfmt import num
+from .errors import ParameterError, SolverError
+from .numfmt import format_pm, num
 from .scene import CASES, Scene
 
 #: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
@@ -163,16 +163,19 @@ def _cmd_solve(args) -> int:
         errors = solution_se(spec, scene)   # propagated from the model file's covariance
         summary |= {f"{k}_se": v for k, v in errors.items() if k != "parameters"}
         summary["walls"] = spec.walls_note(scene)
-    if args.json:
+    if args.json:  # the object with its status, converged or not
         print(json.dumps(summary, allow_nan=False, default=_json_default))
-    else:
+    elif sol.converged:
         print(sol.report())
         if "stress_ratio_se" in summary:
-            print(f"s/p = {sol.stress_ratio:.4f} ± {summary['stress_ratio_se']:.4f}, delta/d = {sol.thickness:.3f} ± "
-                  f"{summary['thickness_se']:.3f} (standard errors propagated from the model file's covariance)")
+            print(f"s/p = {format_pm(sol.stress_ratio, summary['stress_ratio_se'])}, delta/d = "
+                  f"{format_pm(sol.thickness, summary['thickness_se'])} (standard errors propagated from the "
+                  "model file's covariance)")
         if spec is not None:
             print(f"walls: {summary.get('walls', spec.walls_note(scene))}")
-    return EXIT_OK if sol.converged else EXIT_FAILED
+    if not sol.converged:  # one line on stderr, exit code 1
+        raise SolverError(sol.status, f"case {scene.case} at U = {scene.U:g}: {sol.message}")
+    return EXIT_OK
 
 
 def _json_default(obj):
