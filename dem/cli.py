@@ -73,12 +73,10 @@ def _scene(args):
             raise ParameterError("--" + flag.replace("_", "-"), getattr(args, flag), "used by case SS only")
     dem = _dem_flags(args)
     scene = scene_from_args(args, dem=dem or None)
-    if scene.dem is None:
-        import dataclasses
+    if scene.dem is None:   # a theory-only scene: the default [dem] table, checked with the scene
+        from theory.scene import Scene
 
-        from theory.scene import DemSettings
-
-        scene = dataclasses.replace(scene, dem=DemSettings().validate())
+        scene = Scene.from_mapping({**scene.to_dict(), "dem": {}}, where=getattr(args, "scene", None) or "")
     return scene
 
 
@@ -113,12 +111,27 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
 DEFAULT_NP = 1
 
 
+def launcher_line(text: str) -> str:
+    """An argparse type: a launcher command line that a shell can split into words (balanced
+    quotes, at least one word); the text itself is kept (dem.process splits it)."""
+    import shlex
+
+    try:
+        words = shlex.split(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--launcher must be a command line a shell can split, e.g. 'srun -n 4' "
+                                         f"({exc}) (got {text!r})") from None
+    if not words:
+        raise argparse.ArgumentTypeError(f"--launcher must name a command, e.g. 'srun -n 4' (got {text!r})")
+    return text
+
+
 def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> None:
     """``--np`` (and ``--launcher``, ``--no-progress``), with the one default of every command."""
     p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
     if launcher:
-        p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
-                       "'mpirun -np 8 -hostfile hosts'")
+        p.add_argument("--launcher", type=launcher_line, help="MPI launcher instead of 'mpirun -np N', e.g. "
+                       "'srun -n 4' or 'mpirun -np 8 -hostfile hosts'")
         p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress lines")
 
 

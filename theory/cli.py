@@ -52,6 +52,19 @@ def positive_int(name):
     return _checked(name, int, lambda v: v >= 1, "an integer >= 1")
 
 
+def int_in(name, lo: int, hi: int, why: str):
+    """An argparse type: an integer in [lo, hi]; ``why`` gives the reason of the bounds."""
+    return _checked(name, int, lambda v: lo <= v <= hi, f"an integer in [{lo}, {hi}] ({why})")
+
+
+#: Most values of one sweep (``sweep --n``): each solution keeps its profiles (up to 20 KB on
+#: NODES_MAX nodes) and takes milliseconds to seconds, so 1e5 of them stay within 2 GB and hours.
+MAX_SWEEP_POINTS = 100_000
+#: Most points per curve of ``paper``: it solves seven curves at every point and checks the
+#: claims on them (ten thousand points: 7e4 solutions, within MAX_SWEEP_POINTS).
+MAX_PAPER_POINTS = 10_000
+
+
 def add_output(p: argparse.ArgumentParser, func, *, json_help: str = "print one JSON object", out=None,
                **out_kw) -> None:
     """A subcommand's ``--out`` (when ``out`` is its help), ``--json`` and function."""
@@ -194,10 +207,9 @@ def _cmd_sweep(args) -> int:
     if spec is not None and args.along in MATERIAL_FLAGS:
         raise ParameterError("--along", args.along, "cannot vary a material parameter with --model (the file fixes it)")
     scene = scene_from_args(args)
-    if args.n < 2:
-        raise ParameterError("--n", args.n, "must be >= 2")
-    if not (args.min < args.max) or (args.log and args.min <= 0):
-        raise ParameterError("--min/--max", (args.min, args.max), "need min < max (and min > 0 with --log)")
+    if not (math.isfinite(args.min) and math.isfinite(args.max) and args.min < args.max) or (
+            args.log and args.min <= 0):
+        raise ParameterError("--min/--max", (args.min, args.max), "need finite min < max (and min > 0 with --log)")
     values = np.geomspace(args.min, args.max, args.n) if args.log else np.linspace(args.min, args.max, args.n)
     params = solve_kwargs(spec, scene)
     from .solver import continuation, sweep  # scipy: after the input is checked
@@ -229,6 +241,8 @@ def _cmd_simple_shear(args) -> int:
 
     if args.nu and args.I:
         raise ParameterError("--I", args.I, "give either --nu or --I, not both")
+    if args.I and not all(math.isfinite(i) and i > 0 for i in args.I):
+        raise ParameterError("--I", args.I, "must be finite numbers > 0")
     spec = model_spec(args)
     scene = Scene.from_params("EE", 1.0, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s, mu=args.mu)
     if spec is not None:
@@ -243,7 +257,7 @@ def _cmd_simple_shear(args) -> int:
                 for i, n, r, t in zip(st["I"], st["nu"], st["stress_ratio"], st["temperature"])]
     else:
         nu = np.asarray(args.nu if args.nu else np.linspace(0.45, m.nu_s, 12), dtype=float)
-        if np.any((nu <= 0) | (nu > m.nu_s)):
+        if not np.all(np.isfinite(nu) & (nu > 0) & (nu <= m.nu_s)):
             raise ParameterError("--nu", args.nu, f"must lie in (0, nu_s = {m.nu_s:g}]")
         ratio, inertial = m.simple_shear(nu)
         with np.errstate(divide="ignore"):
@@ -319,7 +333,9 @@ def register(sub) -> None:
     p.add_argument("--along", default="U", help=f"parameter to vary: one of {', '.join(SWEEP_PARAMS)}")
     p.add_argument("--min", type=float, default=0.1, help="first value (default 0.1)")
     p.add_argument("--max", type=float, default=3.0, help="last value (default 3)")
-    p.add_argument("--n", type=int, default=30, help="number of values (default 30)")
+    p.add_argument("--n", type=int_in("--n", 2, MAX_SWEEP_POINTS, "each value is a solve that keeps its "
+                                                            "profiles: 1e5 of them take up to 2 GB"), default=30,
+                   help=f"number of values, 2 to {MAX_SWEEP_POINTS} (default 30)")
     p.add_argument("--log", action="store_true", help="geometric spacing")
     add_model_argument(p)
     add_output(p, _cmd_sweep, json_help="print a JSON list")
@@ -340,7 +356,9 @@ def register(sub) -> None:
 
     p = sub.add_parser("paper", help="write Figs. 2-6 of the paper and the table of its claims")
     p.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
-    p.add_argument("--points", type=int, default=60, help="points per curve")
+    p.add_argument("--points", type=int_in("--points", 2, MAX_PAPER_POINTS, "a curve needs two; each "
+                                           "point solves seven curves: 1e4 take up to 2 GB"), default=60,
+                   help=f"points per curve, 2 to {MAX_PAPER_POINTS} (default 60)")
     p.set_defaults(func=_cmd_paper)
 
 

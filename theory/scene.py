@@ -68,6 +68,25 @@ PSI_CONVENTIONS = ("density", "spacing", "resting")
 OPTIONAL_DEM_KEYS = ("mu_wall", "psi_convention", "wall_length")
 
 
+#: A scene's name names its run and report folders (``<name>-<short hash>``): one plain file-name
+#: component of these characters, not "." or "..", at most MAX_NAME_LENGTH of them (a folder
+#: name stays far below the file systems' 255 bytes with the hash and the prefixes of a job).
+NAME_CHARACTERS = re.compile(r"[A-Za-z0-9._-]+")
+MAX_NAME_LENGTH = 100
+
+
+def check_name(name, where: str = "", origin: str = "") -> str:
+    """``name`` if it may name a folder (NAME_CHARACTERS, at most MAX_NAME_LENGTH), else a
+    ParameterError; "" (no name) is allowed.  ``origin`` says where a name not given came from."""
+    if not isinstance(name, str):
+        raise ParameterError("name", name, "must be a string", where)
+    if name and (len(name) > MAX_NAME_LENGTH or not NAME_CHARACTERS.fullmatch(name) or name in (".", "..")):
+        raise ParameterError("name", name if len(name) <= 2 * MAX_NAME_LENGTH else name[:MAX_NAME_LENGTH] + "...",
+                             f"must be one plain file-name component: letters, digits, '-', '_' and '.', not '.' "
+                             f"or '..', at most {MAX_NAME_LENGTH} characters (it names the run folder){origin}", where)
+    return name
+
+
 _PI_EXPR = re.compile(r"^\s*(?:(\d+(?:\.\d*)?)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 
 
@@ -87,6 +106,23 @@ def parse_angle(value, name="psi", where=""):
             raise ParameterError(name, value, "division by zero", where)
         return num * math.pi / den
     return value
+
+
+#: Bounds of the DEM settings that keep a run within one machine (24 GiB, 2 cores) and within
+#: what LAMMPS accepts; each refusal names its reason (SIZE_LIMIT names the machine).
+SIZE_LIMIT = "to fit a machine of 24 GiB and 2 cores"
+#: Largest wall area, d^2: the two wall arrays of 1e5 d^2 take 0.5 GB and 90 s to build.
+MAX_WALL_AREA = 1.0e5
+#: Most flowing spheres of a DEM run (H wall_area for BB, n_spheres for SS): LAMMPS holds about
+#: 1 KB per sphere, its dump frames 0.2 KB per sphere of text, and a million spheres take
+#: days of production on 2 cores.
+MAX_DEM_SPHERES = 1_000_000
+#: Largest seed: LAMMPS reads a seed as a 32-bit signed integer.
+MAX_SEED = 2**31 - 1
+#: Fewest time steps per binary collision time: below pi/2 the velocity-Verlet integration of
+#: a contact is unstable (LAMMPS fails at 1.5); 8 is the coarsest step the stability matrix ran
+#: within the theory's regime (docs/validation.md).
+MIN_TIMESTEP = 8.0
 
 
 @dataclass(frozen=True)
@@ -126,7 +162,8 @@ class DemSettings:
 
     def validate(self, where: str = "") -> "DemSettings":
         w = f"{where}[dem]" if where else "[dem]"
-        check_range("wall_area", self.wall_area, 0, None, where=w)
+        check_range("wall_area", self.wall_area, 0, MAX_WALL_AREA, hi_open=False, where=w,
+                    why=f"d^2, {SIZE_LIMIT}: the wall arrays of {MAX_WALL_AREA:g} d^2 take 0.5 GB to build")
         _check_contacts(self, w)
         check_range("max_time", self.max_time, 0, None, where=w)
         _check_seed(self.seed, w)
@@ -187,6 +224,7 @@ class SSDemSettings:
         if isinstance(n, bool) or not isinstance(n, int) or n < MIN_SS_SPHERES:
             raise ParameterError("n_spheres", n, f"must be an integer >= {MIN_SS_SPHERES} (a periodic box of side "
                                  f">= {MIN_SS_SIDE:g} d at nu = 0.64)", w)
+        check_spheres("n_spheres", n, w)
         _check_contacts(self, w)
         check_range("max_strain", self.max_strain, 0, None, where=w)
         if self.max_time is not None:
@@ -195,16 +233,25 @@ class SSDemSettings:
         return self
 
 
+def check_spheres(name: str, n, where: str = "") -> None:
+    """Refuse a DEM run of more than MAX_DEM_SPHERES flowing spheres (``n``, named ``name``)."""
+    if n > MAX_DEM_SPHERES:
+        raise ParameterError(name, n, f"must be at most {MAX_DEM_SPHERES} flowing spheres, {SIZE_LIMIT} (LAMMPS "
+                             "holds about 1 KB per sphere; a million take days on 2 cores)", where)
+
+
 def _check_contacts(dem, where: str) -> None:
     """The settings of the contacts and of the stopping rule that every [dem] table has."""
     check_range("stiffness", dem.stiffness, 0, None, where=where)
-    check_range("timestep", dem.timestep, 1, None, where=where)
+    check_range("timestep", dem.timestep, MIN_TIMESTEP, None, lo_open=False, where=where,
+                why="time steps per collision time: coarser steps make the contacts unstable")
     check_range("target_se", dem.target_se, 0, 1, where=where)
 
 
 def _check_seed(seed, where: str) -> None:
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 1):
-        raise ParameterError("seed", seed, "must be a positive integer", where)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 1 <= seed <= MAX_SEED):
+        raise ParameterError("seed", seed, f"must be an integer in [1, {MAX_SEED}] (LAMMPS reads a seed as a "
+                             "32-bit integer)", where)
 
 
 def _material(params: dict, where: str) -> tuple:
@@ -305,8 +352,10 @@ class Scene:
             dem = _dem_from_mapping(dem, where)
         elif dem is not None:
             dem = dem.validate(where)
+        if case == "BB" and dem is not None:
+            check_spheres("H * wall_area", round(H * dem.wall_area), where)
         return cls(case=case, U=U, e=e, epsilon=eps, nu_s=nu_s, mu=mu, psi=psi, H=H,
-                   name=str(name), description=str(description), dem=dem)
+                   name=check_name(name, where), description=str(description), dem=dem)
 
     @classmethod
     def _simple_shear(cls, U, params: dict, where: str, dem, name: str, description: str) -> "Scene":
@@ -333,7 +382,7 @@ class Scene:
         else:
             dem = _ss_dem_from_mapping(dem or {}, where)
         return cls(case="SS", U=None, e=e, epsilon=eps, nu_s=nu_s, mu=mu, I=I,
-                   name=str(name), description=str(description), dem=dem)
+                   name=check_name(name, where), description=str(description), dem=dem)
 
     @classmethod
     def from_mapping(cls, data: Mapping, where: str = "") -> "Scene":
@@ -355,9 +404,11 @@ class Scene:
     @classmethod
     def load(cls, path: str | Path) -> "Scene":
         path = Path(path)
-        scene = cls.from_mapping(read(path, "scene"), where=path.name)
+        scene = cls.from_mapping(read(path, "scene", folder="give a scene TOML file"), where=path.name)
         if not scene.name:
-            scene = dataclasses.replace(scene, name=path.stem)
+            name = check_name(path.stem, path.name, "; the scene gives no name, so its file's name is used: "
+                              "give name = \"...\" in the file")
+            scene = dataclasses.replace(scene, name=name)
         return scene
 
     # ------------------------------------------------------------------ identity

@@ -20,10 +20,10 @@ from .errors import ParameterError
 __all__ = ["check_range", "dumps", "read", "value"]
 
 
-def read(path, key: str, folder: str = "") -> dict:
+def read(path, key: str, folder: str = "give a TOML file") -> dict:
     """The parsed TOML of the file ``path``, named on the command line by ``key`` (``scene``,
-    ``--model``).  A missing or invalid file is a ParameterError of ``key``; so is a folder when
-    ``folder`` says what to give instead (else the folder's OSError goes up as it is)."""
+    ``--model``).  A missing file, a folder (``folder`` says what to give instead), a file that
+    is not UTF-8 text and one that is not valid TOML are each a ParameterError of ``key``."""
     p = Path(path)
     try:
         with p.open("rb") as fh:
@@ -31,17 +31,18 @@ def read(path, key: str, folder: str = "") -> dict:
     except FileNotFoundError:
         raise ParameterError(key, str(p), "file not found") from None
     except IsADirectoryError:
-        if not folder:
-            raise
         raise ParameterError(key, str(p), f"is a folder; {folder}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(key, str(p), f"is not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset "
+                             f"{exc.start}); a TOML file is UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(key, str(p), f"is not valid TOML ({exc})") from None
 
 
-def check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where=""):
+def check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where="", why=""):
     """``value`` as a float; a ParameterError of ``name`` (in ``where``, the file or table)
     unless it is a finite number with lo < value < hi (bounds open or closed as given, None for
-    none)."""
+    none); ``why``, when given, follows the allowed range in the message (the reason of a bound)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ParameterError(name, value, "must be a finite number", where)
     bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
@@ -55,7 +56,7 @@ def check_range(name, value, lo=None, hi=None, lo_open=True, hi_open=True, where
             allowed = f"must be {'>' if lo_open else '>='} {lo:g}"
         else:
             allowed = f"must be {'<' if hi_open else '<='} {hi:g}"
-        raise ParameterError(name, value, allowed, where)
+        raise ParameterError(name, value, f"{allowed} ({why})" if why else allowed, where)
     return float(value)
 
 
