@@ -10,7 +10,8 @@ imports this module or another package's command line above it.
 Errors are one line on stderr, ``shearband COMMAND: error: ...``, and the exit code says what
 kind: 2 for bad input (:class:`~theory.errors.ParameterError`, an input file that cannot be
 read), 1 for a failure of the work (no convergence, LAMMPS, the file system).  A message of
-several lines (LAMMPS's log tail) shows its first line; ``-v`` shows the rest.
+several lines (LAMMPS's log tail) shows its first line; ``-v`` shows the rest.  A library's
+warning is one line too, ``shearband COMMAND: warning: ...``, without its source line.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import warnings
 
 # One BLAS thread, unless the user asks for more, set before numpy loads: the command's arrays
 # are small, a sweep runs one process per core, and `dem run` shares the cores with the MPI
@@ -62,8 +64,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * args.verbose, format="%(levelname)s %(name)s: %(message)s")
     command = args.command
+
+    def one_line_warning(message, category, filename, lineno, file=None, line=None):
+        # a warning of a library (numpy's RuntimeWarning, ...) as one line, without its source line
+        first = (str(message).splitlines() or [""])[0]
+        print(f"shearband {command}: warning: {category.__name__}: {first}", file=sys.stderr)
+
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line_warning
+            return args.func(args)
     except BrokenPipeError:  # output piped into head and the like
         sys.stderr.close()
         return EXIT_OK

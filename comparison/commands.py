@@ -13,10 +13,11 @@ from pathlib import Path
 
 from theory.cli import EXIT_OK, add_model_argument, add_output, positive_float as _positive, positive_int as _pos_int
 from theory.errors import ParameterError
+from theory.tomlfile import check_range
 from theory.fileio import atomic_write, make_folder, save_figure
 from theory.numfmt import num
 
-from .compare import WALL_OFFSET
+from .compare import MAX_WALL_OFFSET, WALL_OFFSET
 
 #: The dump parser of every command that reads dumps (``extract``, ``validate``): the same
 #: frames by either; numpy is the faster.
@@ -45,6 +46,20 @@ def add_reader_argument(p: argparse.ArgumentParser) -> None:
 def add_run_folders(p: argparse.ArgumentParser, help: str | None = None) -> None:
     """The ``RUN_DIR`` positional (``args.runs``) of every command that reads finished run folders."""
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help=help)
+
+
+def open_bb_runs(paths, command: str, bin_width=None) -> list:
+    """The finished BB run folders ``paths`` of ``command``, every one checked before any work:
+    finished, of case BB, and wide enough for ``bin_width`` (when given)."""
+    from dem.runfolder import RunFolder
+
+    from .extract import check_bb_run, check_run_bins
+
+    folders = [RunFolder.open(p) for p in paths]
+    for rf in folders:
+        check_bb_run(rf, command)
+        check_run_bins(rf, bin_width)
+    return folders
 
 
 def _types(text):
@@ -118,7 +133,6 @@ def cmd_extract(args) -> int:
     from .checks import run_checks
     from .compare import to_json
     from .extract import RUN_FLOW_TYPES, Extraction, extract_run
-    from dem.runfolder import RunFolder
 
     if args.flow == args.axis:
         raise ParameterError("--flow", args.flow, f"must differ from --axis {args.axis}")
@@ -129,10 +143,12 @@ def cmd_extract(args) -> int:
         common["flow_types"] = args.flow_types
     out = Path(args.out) if args.out else (ins[0] / "profiles.h5" if len(ins) == 1 and ins[0].is_dir()
                                            else Path("profiles.h5"))
+    run_folder = len(ins) == 1 and ins[0].is_dir()
+    if run_folder:
+        (rf,) = open_bb_runs(ins, "extract", args.bin_width)
     check_writable(out)                                # before any work
     checks = {}
-    if len(ins) == 1 and ins[0].is_dir():
-        rf = RunFolder.open(ins[0])
+    if run_folder:
         if args.scene:
             raise ParameterError("--scene", args.scene, "a run folder has its own scene.toml")
         kw = dict(common)
@@ -189,14 +205,15 @@ def cmd_compare(args) -> int:
 
     matplotlib.use("Agg")
 
-    from dem.runfolder import RunFolder
     from theory import solve
     from theory.modelfile import load, solve_kwargs
 
     from .compare import compare_run, markdown_table, plot_runs, to_json, tolerance_lines
 
+    check_range("--wall-offset", args.wall_offset, 0, MAX_WALL_OFFSET, lo_open=False, hi_open=False,
+                why="d above the wall spheres' centre plane: from that plane to a sphere resting on their tops")
     spec = load(args.model) if args.model else None
-    folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
+    folders = open_bb_runs(args.runs, "compare", args.bin_width)   # refuse unfinished runs before any work
     for rf in folders:
         solve_kwargs(spec, rf.scene)                        # ... and a model of another material
     comps = []
@@ -337,10 +354,9 @@ def _register_bands(subparsers) -> None:
 def cmd_bands(args) -> int:
     import math
 
-    from .bands import analyse
+    from .bands import analyse, check_same_flow
     from .compare import to_json
     from .report.bands import markdown, plot
-    from dem.runfolder import RunFolder
 
     if args.groups < 2:
         raise ParameterError("--groups", args.groups, "must be an integer >= 2")
@@ -348,7 +364,8 @@ def cmd_bands(args) -> int:
         raise ParameterError("--start", args.start, "must be a finite time >= 0")
     if not (0 < args.rate_fraction < 1):
         raise ParameterError("--rate-fraction", args.rate_fraction, "must lie in (0, 1)")
-    folders = [RunFolder.open(r) for r in args.runs]       # refuse unfinished runs before any work
+    folders = open_bb_runs(args.runs, "bands", args.bin_width)   # refuse unfinished runs before any work
+    check_same_flow(folders)
     out = Path(args.out)
     make_folder(out)
     res = analyse(folders, groups=args.groups, bin_width=args.bin_width, start=args.start,

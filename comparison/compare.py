@@ -38,6 +38,7 @@ TOLERANCES = {
 }
 
 WALL_OFFSET = 0.5   # theory boundary above the wall-sphere centre plane, in d
+MAX_WALL_OFFSET = 1.0   # its largest value: the centre of a sphere resting on the wall spheres' tops
 CORE_MARGIN = 1.0   # core: at least this far inside both boundaries, in d
 
 

@@ -30,7 +30,7 @@ from theory.cli import EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
 
-from .commands import add_run_folders, show
+from .commands import add_run_folders, open_bb_runs, show
 
 VARIANTS = ("paper", "calibrated", "paper + DEM walls", "calibrated + DEM walls")
 QUANTITIES = ("s/p", "delta/d", "nu (core)", "u/U (core)", "T^1/2 (core)")
@@ -279,9 +279,8 @@ def register(subparsers) -> None:
 
 def cmd_decompose(args) -> int:
     from .compare import to_json
-    from dem.runfolder import RunFolder
 
-    folders = [RunFolder.open(r) for r in args.runs]    # refuse unfinished runs before any work
+    folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
     model, model_name = None, ""
     if args.model:
         from theory.modelfile import load
@@ -290,11 +289,11 @@ def cmd_decompose(args) -> int:
         for rf in folders:
             spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
         model, model_name = spec.model(), str(args.model)
-    out = make_folder(args.out)
     results = []
     for k, rf in enumerate(folders, 1):
         print(f"[{k}/{len(folders)}] {rf.path.name} ...", flush=True)
         results.append(decompose_run(rf, model, args.slip, model_name=model_name))
+    out = make_folder(args.out)   # after every run's decomposition: a refused run leaves no folder
     files = []
     for d in results:
         f = out / f"decomposition-{d['run']}.png"

@@ -27,6 +27,33 @@ DEFAULT_BIN_FRACTION = 0.25   # default bin width, in diameters
 #: The flowing spheres of dem's runs (dem/deck.py: flow type 1, wall spheres types 2 and 3).
 RUN_FLOW_TYPES = (1,)
 MAX_BLOCKS = 256     # automatic block length: frames / MAX_BLOCKS, at least one frame
+#: Fewest bins across the extent binned (a run's wall gap, a bare dump's box): the core of the
+#: profiles, a bin width inside each wall, then holds at least two bins.
+MIN_GAP_BINS = 4
+
+
+def check_bin_width(bin_width, extent, what: str, name: str = "--bin-width") -> None:
+    """Refuse, before any binning, a bin width that leaves fewer than MIN_GAP_BINS bins across
+    ``extent`` d (``what`` names it: "the wall gap of run R"); None (the default width) passes."""
+    if bin_width is not None and extent and bin_width > extent / MIN_GAP_BINS:
+        raise ParameterError(name, bin_width, f"must be at most {extent / MIN_GAP_BINS:.4g} d, 1/{MIN_GAP_BINS} "
+                             f"of {what} ({extent:.4g} d), so that the profiles' core holds two bins or more")
+
+
+def check_bb_run(rf, what: str) -> None:
+    """Refuse a run folder that is not of case BB: ``what`` (a command, the extraction) bins the
+    gap between two bumpy walls, which an SS run (a periodic box) does not have."""
+    if rf.scene.case != "BB":
+        raise ParameterError("RUN_DIR", str(rf.path), f"is a run of case {rf.scene.case} (homogeneous simple shear "
+                             f"in a periodic box); {what} needs a BB run (two bumpy walls); SS runs go to "
+                             "shearband calibrate")
+
+
+def check_run_bins(rf, bin_width, name: str = "--bin-width") -> None:
+    """:func:`check_bin_width` against a run folder's wall gap (centre plane to centre plane)."""
+    yb, yt = rf.y_walls
+    if yb is not None and yt is not None:
+        check_bin_width(bin_width, yt - yb, f"the wall gap of {rf.path.name}", name)
 
 
 class Extraction:
@@ -179,6 +206,7 @@ class Extraction:
             if w is None:
                 w = DEFAULT_BIN_FRACTION * 2.0 * float(np.mean(fr.radius[flow]))
             rmax = float(fr.radius.max())
+            check_bin_width(self.bin_width, float(fr.hi[a] - fr.lo[a]), f"the box along {self.axis}", "bin_width")
             edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=0.0)
         area = float(np.prod(np.delete(fr.length, a)))
         bf = self.block_frames
@@ -200,6 +228,8 @@ def extract_run(run, **kwargs) -> Profiles:
     from dem.runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
+    check_bb_run(rf, "the extraction")
+    check_run_bins(rf, kwargs.get("bin_width"), "bin_width")
     kwargs.setdefault("dt", rf.dt)
     kwargs.setdefault("flow_types", RUN_FLOW_TYPES)
     kwargs.setdefault("diameter", 1.0)

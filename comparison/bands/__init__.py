@@ -76,24 +76,33 @@ from .measure import (BED_RATE_FRACTION, BIN_WIDTH, CENTRE, DEFINITIONS, GROUPS,
 from .run import in_regime, measure_run, series_se
 from .theory import bb_profile, composite_profile, theory_bands
 
-__all__ = ["analyse", "band_widths", "measure_run", "theory_bands", "composite_profile", "bb_profile", "slope",
+__all__ = ["analyse", "check_same_flow", "band_widths", "measure_run", "theory_bands", "composite_profile", "bb_profile", "slope",
            "spread", "series_se", "in_regime", "DEFINITIONS", "SHEARED", "BED_RATE_FRACTION", "BIN_WIDTH", "CENTRE",
            "GROUPS", "MIN_JUMP", "RATE_FRACTION", "SMOOTH", "U_FRACTION"]
+
+
+def check_same_flow(folders) -> tuple:
+    """(H, psi, e, epsilon, nu_s) that the run folders share (one theory curve per call), read
+    from their scenes before any measurement; a ParameterError when they differ."""
+    if not folders:
+        raise ParameterError("RUN_DIR", None, "give at least one finished BB run folder")
+    keys = {(rf.scene.H, rf.scene.psi, rf.scene.e, rf.scene.epsilon, rf.scene.nu_s) for rf in folders}
+    if len(keys) > 1:
+        raise ParameterError("RUN_DIR", ", ".join(rf.scene.name or rf.path.name for rf in folders),
+                             "must share H, psi and the material (one theory curve per call)")
+    return keys.pop()
 
 
 def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
             centre=CENTRE, cache_dir=None) -> dict:
     """Measure every run, solve the theory at each (H, material) for the runs' U, fit slopes."""
-    if not runs:
-        raise ParameterError("RUN_DIR", None, "give at least one finished BB run folder")
-    meas = [measure_run(r, groups=groups, bin_width=bin_width, start=start, rate_fraction=rate_fraction,
-                        smooth=smooth, centre=centre, cache_dir=cache_dir) for r in runs]
+    from dem.runfolder import RunFolder
+
+    folders = [r if isinstance(r, RunFolder) else RunFolder.open(r) for r in runs]
+    H, psi, e, eps, nus = check_same_flow(folders)
+    meas = [measure_run(rf, groups=groups, bin_width=bin_width, start=start, rate_fraction=rate_fraction,
+                        smooth=smooth, centre=centre, cache_dir=cache_dir) for rf in folders]
     meas.sort(key=lambda m: (m["H"], m["U"]))
-    keys = {(m["H"], m["psi"], m["e"], m["epsilon"], m["nu_s"]) for m in meas}
-    if len(keys) > 1:
-        raise ParameterError("RUN_DIR", ", ".join(m["name"] for m in meas),
-                             "must share H, psi and the material (one theory curve per call)")
-    H, psi, e, eps, nus = keys.pop()
     Us = [m["U"] for m in meas]
     grid = sorted(set(np.round(np.geomspace(max(0.2, min(Us) / 2), max(4.0, 1.5 * max(Us)), 16), 6)) | set(Us))
     th = theory_bands(H, grid, psi=psi, e=e, epsilon=eps, nu_s=nus, rate_fraction=rate_fraction, smooth=smooth,
