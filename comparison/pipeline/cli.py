@@ -8,6 +8,7 @@ not converge.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -30,9 +31,8 @@ def _overrides(args) -> dict:
 
 
 def load_scene(path, overrides: dict | None = None):
-    """A scene file, with DEM settings overridden (validated like the file's own)."""
-    import dataclasses
-
+    """A scene file, with DEM settings overridden (the scene checked again as a whole, as the
+    file's own)."""
     from theory.scene import Scene
 
     scene = Scene.load(path)
@@ -41,8 +41,9 @@ def load_scene(path, overrides: dict | None = None):
             raise ParameterError("scene", str(path), "has no [dem] table to override")
         if scene.case == "SS" and "wall_area" in overrides:
             raise ParameterError("--wall-area", overrides["wall_area"], "not used by case SS (no walls)")
-        dem = dataclasses.replace(scene.dem, **{k: float(v) for k, v in overrides.items()})
-        scene = dataclasses.replace(scene, dem=dem.validate(Path(path).name))
+        data = scene.to_dict()
+        data["dem"] = {**data["dem"], **{k: float(v) for k, v in overrides.items()}}
+        scene = Scene.from_mapping(data, where=Path(path).name)
     return scene
 
 
@@ -125,7 +126,12 @@ def cmd_sweep_dem(args) -> int:
     from .sweeps import run_sweep
 
     _check_np(args.np)
+    from .validate import check_scene
+
     scenes = [load_scene(p, _overrides(args)) for p in args.scenes]   # all checked before any work
+    for s, p in zip(scenes, args.scenes):
+        if s.case != "SS":
+            check_scene(s, Path(p).name)   # ... as validate checks each, naming the file
     res = run_sweep(scenes, root=args.root, out=args.out, jobs=args.jobs, np=args.np)
     show(args, res, res["markdown"], res["files"])
     return EXIT_OK if not res["failed"] else EXIT_FAILED
@@ -139,7 +145,7 @@ def cmd_slurm(args) -> int:
                         launcher=args.launcher, setup=args.setup, account=args.account)
     for f in files:
         print(f)
-    print(f"submit with: bash {Path(args.out) / 'submit.sh'}", file=sys.stderr)
+    print(f"submit with: bash {shlex.quote(str(Path(args.out) / 'submit.sh'))}", file=sys.stderr)
     return EXIT_OK
 
 

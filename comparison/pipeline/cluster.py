@@ -44,6 +44,16 @@ def _check_word(name: str, value):
         raise ParameterError(name, value, "must be one word without quotes, spaces or shell characters")
 
 
+def sbatch_word(text: str) -> str:
+    """``text`` as one word of an ``#SBATCH`` line.  sbatch splits those lines at blanks itself
+    (``_get_argument`` in its ``opt.c``): quotes group a word and are dropped, a backslash keeps
+    the next character as it is, and an unquoted ``#`` ends the line; so a word with anything but
+    plain characters goes in double quotes, its backslashes and double quotes escaped."""
+    if re.fullmatch(r"[A-Za-z0-9_./%:=+,@-]+", text):
+        return text
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def _head(comments, sbatch, partition, account) -> list[str]:
     """The first lines of a batch script: its comments, its #SBATCH options, strict mode."""
     L = ["#!/bin/bash", *comments, *[f"#SBATCH {o}" for o in sbatch]]
@@ -70,7 +80,7 @@ def render_array(entries, root: str, *, ntasks: int = 4, time: str = "02:00:00",
                "# `shearband validate` (theory, deck, DEM run, extraction, comparison, report).",
                "# Submit with submit.sh (it also queues gather.sh to run after every task)."],
               [f"--job-name={job_name}", f"--array=0-{len(entries) - 1}", f"--ntasks={ntasks}", "--cpus-per-task=1",
-               f"--time={time}", f"--output={root}/logs/%x-%A_%a.out"], partition, account)
+               f"--time={time}", "--output=" + sbatch_word(f"{root}/logs/%x-%A_%a.out")], partition, account)
     L += ["", f"ROOT={q(root)}", "SCENES=("]
     L += [f"  {q(s)}" for s, _ in entries]
     L += [")", "REPORTS=("]
@@ -99,7 +109,8 @@ def render_gather(reports, root: str, *, time: str = "00:30:00", partition: str 
                   account: str | None = None, setup=(), job_name: str = "shearband-gather") -> str:
     q = shlex.quote
     L = _head(["# Written by `shearband slurm`: gathers the array's report folders into one table and figure."],
-              [f"--job-name={job_name}", "--ntasks=1", f"--time={time}", f"--output={root}/logs/%x-%j.out"],
+              [f"--job-name={job_name}", "--ntasks=1", f"--time={time}",
+               "--output=" + sbatch_word(f"{root}/logs/%x-%j.out")],
               partition, account)
     L += [f"cd {q(root)}"] + list(setup)
     L += ["shearband gather --allow-missing --out gathered \\"]
@@ -128,7 +139,9 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     """Write scenes/, array.sh, gather.sh and submit.sh into ``out``; return their paths."""
     from theory.scene import Scene
 
-    from theory.fileio import atomic_write
+    from theory.fileio import atomic_write, make_folder
+
+    from .validate import check_scene
 
     scenes = [Scene.load(p) for p in scene_paths]     # every scene checked before anything is written
     if not scenes:
@@ -139,6 +152,8 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
             raise ParameterError("scene", str(p), "a job array is all SS scenes or all BB scenes")
         if s.dem is None or s.case not in ("BB", "SS"):
             raise ParameterError("scene", str(p), "needs a [dem] table and case BB or SS (the DEM runs those)")
+        if s.case == "BB":
+            check_scene(s, Path(p).name)   # what each task's validate checks first
     hashes = {}
     for s, p in zip(scenes, scene_paths):
         if s.hash in hashes:
@@ -148,23 +163,28 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
         if "\n" in line:
             raise ParameterError("--setup", line, "must be one line")
     out = Path(out).resolve()
-    (out / "scenes").mkdir(parents=True, exist_ok=True)
-    (out / "logs").mkdir(exist_ok=True)
-    (out / "results").mkdir(exist_ok=True)
-    entries, files = [], []
+    if "\n" in str(out) or "\r" in str(out):
+        raise ParameterError("--out", str(out), "must not hold a line break (the scripts name the folder)")
+    entries, tomls = [], {}
     for k, s in enumerate(scenes):
         label = _NAME.sub("_", s.name or s.case)
         sf = Path("scenes") / f"{k:02d}-{label}.toml"
-        atomic_write(out / sf, s.to_toml())
-        files.append(out / sf)
+        tomls[sf] = s.to_toml()
         entries.append((str(sf), str(Path("results") / f"{label}-{s.short_hash}")))
     root = str(out)
+    # the scripts are rendered (and their options checked) before anything is written
     scripts = {"array.sh": render_array(entries, root, ntasks=ntasks, time=time, partition=partition,
                                         account=account, launcher=launcher, setup=setup,
                                         simple_shear=simple_shear),
                "gather.sh": render_gather([r for _, r in entries], root, partition=partition, account=account,
                                           setup=setup),
                "submit.sh": render_submit(root)}
+    for sub in ("scenes", "logs", "results"):
+        make_folder(out / sub)
+    files = []
+    for sf, text in tomls.items():
+        atomic_write(out / sf, text)
+        files.append(out / sf)
     for name, text in scripts.items():
         atomic_write(out / name, text)
         os.chmod(out / name, 0o755)

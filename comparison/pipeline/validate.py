@@ -352,6 +352,25 @@ class _Chain:
         return str(self.out / "report.md")
 
 
+def check_scene(scene: Scene, where: str = "") -> None:
+    """What :func:`validate` asks of a scene, before any work: a [dem] table, case BB and walls
+    that can be built (:func:`dem.plan` builds them); ``where`` (the scene's file) names the
+    scene in a refusal.  ``sweep-dem`` and ``slurm`` ask it of every scene before the first runs."""
+    if scene.dem is None:
+        raise ParameterError("dem", None, f"scene {scene.name or scene.case} has no [dem] table: it is theory-only "
+                             "(add a [dem] table, e.g. as in inputs/validate-bb-small.toml)", where)
+    if scene.case != "BB":
+        raise ParameterError("case", scene.case, "validate needs a DEM run, and the DEM runs case BB only", where)
+    from dem import plan
+
+    try:
+        plan(scene)  # a scene whose walls cannot be built is refused here, before any stage
+    except ParameterError as exc:
+        if not where or exc.where:
+            raise
+        raise ParameterError(exc.name, exc.value, exc.allowed, where) from None
+
+
 def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bool = True,
              reader: str = "numpy", force: bool = False, say=None, model=None) -> Validation:
     """Run the chain for ``scene`` into ``out`` (default :func:`default_out`); return what was done.
@@ -367,18 +386,11 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     """
     if not isinstance(scene, Scene):
         raise ParameterError("scene", type(scene).__name__, "must be a Scene (Scene.load('inputs/....toml'))")
-    if scene.dem is None:
-        raise ParameterError("dem", None, f"scene {scene.name or scene.case} has no [dem] table: it is theory-only "
-                             "(add a [dem] table, e.g. as in inputs/validate-bb-small.toml)")
-    if scene.case != "BB":
-        raise ParameterError("case", scene.case, "validate needs a DEM run, and the DEM runs case BB only")
+    check_scene(scene)
     if isinstance(np, bool) or not isinstance(np, int) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
     if reader not in ("numpy", "mdanalysis"):
         raise ParameterError("reader", reader, "must be numpy or mdanalysis")
-    from dem import plan
-
-    plan(scene)  # a scene whose walls cannot be built is refused here, before any stage
     out = Path(out) if out is not None else default_out(scene)
     run_dir = None
     if model is not None:
