@@ -3,9 +3,9 @@
 Scene names that would leave ``--out``, files that are not UTF-8 text or are folders, sizes
 beyond the machine (wall area, sphere count, sweep and paper points), numbers that are not
 finite or out of range, run folders of the wrong case, and the refusals of ``decompose``,
-``bands``, ``slurm`` and ``sweep-dem`` that happen before anything is written.  Every test calls
-the command in this process (:func:`comparison.cli.main`); none starts LAMMPS: where the old
-path would have started work, that work is replaced by a stand-in that fails the test.
+``bands``, ``slurm`` and ``sweep-dem`` that happen before anything is written.  The commands
+run in this process (:func:`comparison.cli.main`); none starts LAMMPS: where a refusal missed
+would start the work, the work is a stand-in that fails the test.
 """
 
 from __future__ import annotations
