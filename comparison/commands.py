@@ -146,20 +146,8 @@ def cmd_extract(args) -> int:
     run_folder = len(ins) == 1 and ins[0].is_dir()
     if run_folder:
         (rf,) = open_bb_runs(ins, "extract", args.bin_width)
-    check_writable(out)                                # before any work
-    checks = {}
-    if run_folder:
         if args.scene:
             raise ParameterError("--scene", args.scene, "a run folder has its own scene.toml")
-        kw = dict(common)
-        for k in ("dt", "diameter", "density"):
-            if getattr(args, k) is not None:
-                kw[k] = getattr(args, k)
-        if args.contacts:
-            kw["contacts"] = args.contacts
-        prof = extract_run(rf, **kw)
-        scene = rf.scene
-        checks = run_checks(prof, rf)
     else:
         for p in ins:
             if p.is_dir():
@@ -170,8 +158,22 @@ def cmd_extract(args) -> int:
 
             scene = Scene.load(args.scene)
             common.setdefault("flow_types", RUN_FLOW_TYPES)   # a scene's dumps are dem's: flow type 1
-        prof = Extraction(ins, contacts=args.contacts, dt=args.dt, diameter=args.diameter, density=args.density,
-                          meta={"scene_hash": scene.hash if scene else ""}, **common).run().results
+        extraction = Extraction(ins, contacts=args.contacts, dt=args.dt, diameter=args.diameter,
+                                density=args.density, meta={"scene_hash": scene.hash if scene else ""}, **common)
+    check_writable(out)                                # before any work
+    checks = {}
+    if run_folder:
+        kw = dict(common)
+        for k in ("dt", "diameter", "density"):
+            if getattr(args, k) is not None:
+                kw[k] = getattr(args, k)
+        if args.contacts:
+            kw["contacts"] = args.contacts
+        prof = extract_run(rf, **kw)
+        scene = rf.scene
+        checks = run_checks(prof, rf)
+    else:
+        prof = extraction.run().results
     attrs = {"checks": json.dumps(checks, default=str)}
     if scene is None:
         attrs.update(scene="", scene_hash="")

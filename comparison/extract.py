@@ -93,6 +93,9 @@ class Extraction:
             raise ParameterError("reader", reader, f"must be one of {', '.join(READERS)}")
         self.reader = reader
         self.dumps = [READERS[reader](p, dt=dt, diameter=diameter, density=density) for p in dumps]
+        if edges is None:
+            lo, hi = self.dumps[0].bounds[AXES[axis]]
+            check_bin_width(bin_width, hi - lo, f"the box along {axis} of {self.dumps[0].path.name}", "bin_width")
         if contacts is not None:
             if isinstance(contacts, (str, Path)):
                 contacts = [contacts]
@@ -206,7 +209,6 @@ class Extraction:
             if w is None:
                 w = DEFAULT_BIN_FRACTION * 2.0 * float(np.mean(fr.radius[flow]))
             rmax = float(fr.radius.max())
-            check_bin_width(self.bin_width, float(fr.hi[a] - fr.lo[a]), f"the box along {self.axis}", "bin_width")
             edges = make_edges(fr.lo[a] - rmax, fr.hi[a] + rmax, w, origin=0.0)
         area = float(np.prod(np.delete(fr.length, a)))
         bf = self.block_frames

@@ -120,7 +120,12 @@ def read_header(path: Path) -> dict:
     if not lines[8].startswith("ITEM: ATOMS"):
         raise DumpError(path, 0, f"malformed header (expected 'ITEM: ATOMS ...', got {lines[8].strip()[:40]!r})")
     columns = lines[8].split()[2:]
-    return {"step": step, "n_atoms": n_atoms, "flags": box[3:6], "triclinic": triclinic, "columns": columns}
+    try:
+        bounds = [(float(ln.split()[0]), float(ln.split()[1])) for ln in lines[5:8]]
+    except (ValueError, IndexError):
+        raise DumpError(path, 0, "malformed header (a box bound is not a pair of numbers)") from None
+    return {"step": step, "n_atoms": n_atoms, "flags": box[3:6], "triclinic": triclinic, "columns": columns,
+            "bounds": bounds}
 
 
 class _Tap:
@@ -210,6 +215,7 @@ class LammpsDump:
         self.columns = cols
         self.first_step = head["step"]
         self.n_atoms = head["n_atoms"]
+        self.bounds = head["bounds"]   # (lo, hi) of the first frame's box along x, y, z
         self.convention = next((name for name, c in CONVENTIONS.items() if all(x in cols for x in c)), None)
         if self.convention is None:
             raise DumpError(self.path, 0, "no coordinate columns (need x y z, xs ys zs, xu yu zu or xsu ysu zsu)")

@@ -341,3 +341,15 @@ def test_sweep_dem_checks_every_scene_file_before_the_first_runs(tmp_path, capsy
     err = refused(["sweep-dem", TINY, bad, "--root", tmp_path / "v", "--out", tmp_path / "s"], capsys)
     assert err.startswith("shearband sweep-dem: error: wall1.toml: wall_area: too small")
     assert files(tmp_path) == ["wall1.toml"]
+
+
+def test_a_bare_dump_refuses_a_bin_width_wider_than_a_quarter_of_its_box(comparison_run, tmp_path, capsys):
+    import gzip
+
+    work = tmp_path / "work"
+    work.mkdir()
+    with gzip.open(comparison_run / "production.dump.gz", "rb") as fh:
+        (work / "bare.dump").write_bytes(fh.read())
+    err = refused(["extract", work / "bare.dump", "--bin-width", "1e6", "--out", work / "out" / "p.h5"], capsys)
+    assert "bin_width: must be at most" in err and "1/4 of the box along y of bare.dump" in err
+    assert files(work) == ["bare.dump"]
