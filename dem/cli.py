@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from theory.cli import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.errors import ParameterError
@@ -76,7 +77,8 @@ def _scene(args):
     if scene.dem is None:   # a theory-only scene: the default [dem] table, checked with the scene
         from theory.scene import Scene
 
-        scene = Scene.from_mapping({**scene.to_dict(), "dem": {}}, where=getattr(args, "scene", None) or "")
+        path = getattr(args, "scene", None)
+        scene = Scene.from_mapping({**scene.to_dict(), "dem": {}}, where=Path(path).name if path else "")
     return scene
 
 
