@@ -114,8 +114,8 @@ SIZE_LIMIT = "to fit a machine of 24 GiB and 2 cores"
 #: Largest wall area, d^2: the two wall arrays of 1e5 d^2 take 0.5 GB and 90 s to build.
 MAX_WALL_AREA = 1.0e5
 #: Most flowing spheres of a DEM run (H wall_area for BB, n_spheres for SS): LAMMPS holds about
-#: 1 KB per sphere, its dump frames 0.2 KB per sphere of text, and a million spheres take
-#: days of production on 2 cores.
+#: 0.5 KB per sphere (0.48 GB measured for a million granular spheres in contact), each dump
+#: frame 0.2 KB per sphere of text, and a million spheres take days of production on 2 cores.
 MAX_DEM_SPHERES = 1_000_000
 #: Largest seed: LAMMPS reads a seed as a 32-bit signed integer.
 MAX_SEED = 2**31 - 1
@@ -237,7 +237,8 @@ def check_spheres(name: str, n, where: str = "") -> None:
     """Refuse a DEM run of more than MAX_DEM_SPHERES flowing spheres (``n``, named ``name``)."""
     if n > MAX_DEM_SPHERES:
         raise ParameterError(name, n, f"must be at most {MAX_DEM_SPHERES} flowing spheres, {SIZE_LIMIT} (LAMMPS "
-                             "holds about 1 KB per sphere; a million take days on 2 cores)", where)
+                             "holds 0.5 KB per sphere, a dump frame 0.2 KB per sphere; a million take days on "
+                             "2 cores)", where)
 
 
 def _check_contacts(dem, where: str) -> None:
