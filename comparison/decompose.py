@@ -35,7 +35,7 @@ from theory.errors import ParameterError
 from theory.fileio import atomic_write, make_folder, save_figure
 from theory.numfmt import format_pm
 
-from .commands import add_run_folders, show
+from .commands import add_run_folders, open_bb_runs, show
 
 #: each variant: its letter, its legend, its colour and line style in the figures
 VARIANT = {"paper": ("(a)", "paper bulk, Eqs. 11-12", "C0", "-"),
@@ -293,9 +293,8 @@ def register(subparsers) -> None:
 
 def cmd_decompose(args) -> int:
     from .compare import to_json
-    from dem.runfolder import RunFolder
 
-    folders = [RunFolder.open(r) for r in args.runs]    # refuse unfinished runs before any work
+    folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
     model, model_name, spec = None, "", None
     if args.model:
         from theory.modelfile import load
@@ -304,12 +303,12 @@ def cmd_decompose(args) -> int:
         for rf in folders:
             spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
         model, model_name = spec.model(), str(args.model)
-    out = make_folder(args.out)
     results = []
     for k, rf in enumerate(folders, 1):
         print(f"[{k}/{len(folders)}] {rf.path.name} ...", flush=True)
         results.append(decompose_run(rf, model, args.slip, model_name=model_name,
                                      wall_law=spec.wall_law_for(rf.scene) if spec is not None else None))
+    out = make_folder(args.out)   # after every run's decomposition: a refused run leaves no folder
     files = []
     for d in results:
         f = out / f"decomposition-{d['run']}.png"
