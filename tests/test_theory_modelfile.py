@@ -126,3 +126,57 @@ def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
     plain = compare_run(rf)
     assert abs(got["theory"]["stress_ratio"] / plain.to_dict()["theory"]["stress_ratio"] - 1) > 0.01
     assert "model file" in (tmp_path / "cmp" / "comparison.md").read_text()
+
+
+def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
+    from theory.model import F2Cutoff, F2Power, F2Scale
+
+    for form in (F2Power(1.1234567891, 0.0512345), F2Cutoff(1.05, 0.3, 0.004), F2Scale(1.3)):
+        path = _write(tmp_path, f2_scale=form)
+        spec = modelfile.load(path)
+        assert spec.f2 == form and spec.model().f2_form == form
+        assert spec.f2_scale == form.scale
+        assert ("f2" in spec.summary()) == (not isinstance(form, F2Scale))
+    # a file with only a scale under [f2] (no form) is an F2Scale; its hash is that of the same F2Scale
+    path = _write(tmp_path, f2_scale=1.3)
+    text = path.read_text()
+    assert 'form = "F2Scale"' in text
+    plain = tmp_path / "plain.toml"
+    plain.write_text(text.replace('form = "F2Scale"\n', "").replace("scale = 1.3", "scale = 1.3\nscale_se = 0.01"))
+    old = modelfile.load(plain)
+    assert old.f2 == F2Scale(1.3) and old.hash == modelfile.load(path).hash
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace("nu_c = 0.64", "nu_c = 0.59"), "f0.nu_c"),          # nu_c below nu_s = 0.6
+    (lambda t: t.replace("nu_0 = 0.49", "nu_0 = 0.64"), "f0.nu_0"),          # nu_0 not below nu_c
+    (lambda t: t.replace("coeff = 2.0", "coeff = 0.0"), "f0.coeff"),
+    (lambda t: t.replace("exponent = 1.5", "exponent = -1.5"), "f0.exponent"),
+    (lambda t: t.replace('form = "F2Power"', 'form = "F2Other"'), "f2.form"),
+    (lambda t: t.replace("exponent = 0.1\n", "exponent = -0.1\n"), "f2.exponent"),
+    (lambda t: t.replace("exponent = 0.1\n", "exponent = 0.1\ncutoff = 0.1\n"), "f2.cutoff"),
+    (lambda t: t.replace("scale = 1.2", "scale = 0"), "f2.scale"),
+])
+def test_every_forms_parameters_are_range_checked_at_load(tmp_path, edit, key):
+    from theory.model import F2Power
+
+    path = _write(tmp_path, f2_scale=F2Power(1.2, 0.1))
+    path.write_text(edit(path.read_text()))
+    with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
+        modelfile.load(path)
+    if key == "f0.nu_c":   # the "converged" s/p of f0 negative in (nu_c, nu_s) is refused: one line, exit 2
+        r = run_cli("simple-shear", "--I", "0.1", "--model", str(path))
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "f0.nu_c" in r.stderr
+
+
+def test_simple_shear_with_a_power_f2_has_no_yield_ratio(tmp_path):
+    from theory.model import F2Power
+
+    path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=F2Power(1.2, 0.1))
+    r = run_cli("simple-shear", "--model", str(path), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["yield_stress_ratio"] is None and d["model"]["f2"] == {"form": "F2Power", "scale": 1.2, "exponent": 0.1}
+    assert d["rows"][-1]["nu"] == pytest.approx(0.587) and d["rows"][-1]["stress_ratio"] is None
+    r = run_cli("simple-shear", "--model", str(path))
+    assert r.returncode == 0 and "yield stress ratio: none" in r.stdout and "diverges at nu_s" in r.stdout

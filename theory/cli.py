@@ -15,7 +15,7 @@ import math
 from pathlib import Path
 
 from .errors import ParameterError
-from .numfmt import num
+from .numfmt import finite, num
 from .scene import CASES, Scene
 
 #: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
@@ -248,19 +248,24 @@ def _cmd_simple_shear(args) -> int:
         ratio, inertial = m.simple_shear(nu)
         with np.errstate(divide="ignore"):
             T = np.where(nu < m.nu_s, 1.0 / m.f1(np.minimum(nu, m.nu_s * (1 - 1e-15))), 0.0)
-        rows = [{"nu": float(a), "stress_ratio": float(b), "inertial_parameter": float(c), "I": float(c),
-                 "temperature": float(t)} for a, b, c, t in zip(nu, ratio, inertial, T)]
-    out = {"yield_stress_ratio": m.yield_stress_ratio(), "nu_s": m.nu_s, "e": m.e, "epsilon": m.epsilon,
+        rows = [{"nu": float(a), "stress_ratio": finite(b), "inertial_parameter": float(c), "I": float(c),
+                 "temperature": float(t)} for a, b, c, t in zip(nu, ratio, inertial, T)]  # s/p inf at nu_s: None
+    y = m.yield_stress_ratio()
+    out = {"yield_stress_ratio": y if math.isfinite(y) else None, "nu_s": m.nu_s, "e": m.e, "epsilon": m.epsilon,
            "model": spec.summary() if spec else None, "rows": rows}
     if args.json:
         print(json.dumps(out))
     else:
         if spec is not None:
             print(f"model file {spec.path}")
-        print(f"yield stress ratio (simple shear at nu_s = {m.nu_s:g}): {out['yield_stress_ratio']:.6f}")
+        if math.isfinite(y):
+            print(f"yield stress ratio (simple shear at nu_s = {m.nu_s:g}): {y:.6f}")
+        else:
+            print(f"yield stress ratio: none (the f2 form {m.f2_form!r} diverges at nu_s = {m.nu_s:g}, "
+                  "so s/p grows without bound as I -> 0)")
         print(f"{'I':>10} {'nu':>8} {'s/p':>10} {'T/(p/rho)':>12}")
         for r in rows:
-            print(f"{r['I']:10.6g} {r['nu']:8.5f} {r['stress_ratio']:10.6f} {r['temperature']:12.6g}")
+            print(f"{r['I']:10.6g} {r['nu']:8.5f} {num(r['stress_ratio'], '.6f', 10)} {r['temperature']:12.6g}")
     return EXIT_OK
 
 

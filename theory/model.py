@@ -22,8 +22,15 @@ pluggable *forms*: any object with
 can replace the paper's :class:`G0Paper` and :class:`F0Paper` (see :func:`as_g0`, :func:`as_f0`
 for plain callables).  Calibration fits the parameters of these forms.
 
-``f2_scale`` (default 1) multiplies f2 in the bulk balances, for a measured f2 that differs from
-Table I's; J in the wall conditions (11)-(12) and the prefactor of :class:`F0Paper` keep Table I's.
+f2 is pluggable too: ``f2 = r(nu) a2 phi``, Table I's times the ratio ``r`` of an *f2 form*,
+any object with ``f2.ratio(nu, x, model) -> (r, dr/dnu)`` (``x = nu_s - nu``, given exactly
+where the caller has it) and a parameter ``scale``.  :class:`F2Scale` (a constant; scale 1 is
+Table I's, the default), :class:`F2Power` (a ratio that rises as a power of ``nu_s - nu``
+towards jamming) and :class:`F2Cutoff` (the same with a finite limit at jamming) are the forms
+a model file can name.  The ratio enters the bulk balances and, through the dissipation length
+``L = f0 s a1/(a2 r)``, the boundary fluxes (10) and (12); J in the wall conditions (11)-(12)
+and the prefactor of :class:`F0Paper` keep Table I's.  ``Model(..., f2_scale=c)`` is short for
+``Model(..., f2=F2Scale(c))``.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError
+from .tomlfile import check_range
 
 SQRT_PI = math.sqrt(math.pi)
 
@@ -140,7 +148,7 @@ class F0Paper:
 
     The paper's values are coeff = 26/15, nu_0 = 0.49, nu_c = 0.64, exponent = 3/2; f0 diverges
     at nu_c, the random close packing of frictional spheres.  The prefactor takes Table I's f2
-    (``model.a2_table``): a model's ``f2_scale`` leaves f0 as it is.
+    (``model.a2_table``): a model's f2 form leaves f0 as it is.
     """
 
     coeff: float = 26.0 / 15.0
@@ -148,6 +156,12 @@ class F0Paper:
     nu_c: float = 0.64
     exponent: float = 1.5
     params = ("coeff", "nu_0", "nu_c", "exponent")
+
+    def __post_init__(self):
+        check_range("coeff", self.coeff, 0.0, None)
+        check_range("nu_c", self.nu_c, 0.0, 1.0)
+        check_range("nu_0", self.nu_0, 0.0, self.nu_c, lo_open=False)
+        check_range("exponent", self.exponent, 0.0, None)
 
     def bracket(self, nu, epsilon):
         c = self.coeff * (1.0 - epsilon)
@@ -177,6 +191,116 @@ class F0Paper:
 
     def __call__(self, nu, model: "Model"):
         return self.derivatives(nu, model)[0]
+
+
+# ---------------------------------------------------------------------- f2 forms
+#: largest exponent an f2 form accepts (a ratio rising faster than (nu_s - nu)^-2 is no closure)
+F2_EXPONENT_MAX = 2.0
+
+
+@dataclass(frozen=True)
+class F2Scale:
+    """``f2 = scale a2 phi``: Table I's f2 times a constant (scale 1: Table I's, the default).
+
+    A constant factor of the viscosity, such as a friction correction of J, is an F2Scale value.
+    """
+
+    scale: float = 1.0
+    params = ("scale",)
+
+    def __post_init__(self):
+        check_range("scale", self.scale, 0.0, None)
+
+    @property
+    def constant(self):
+        """The ratio where it does not depend on nu (here always), else None."""
+        return float(self.scale)
+
+    def ratio(self, nu, x=None, model=None):
+        """``(r, dr/dnu)`` with ``f2 = r a2 phi``."""
+        if isinstance(nu, np.ndarray) and nu.ndim:
+            return np.full(nu.shape, float(self.scale)), np.zeros(nu.shape)
+        return float(self.scale), 0.0
+
+
+@dataclass(frozen=True)
+class F2Power:
+    """``f2 = scale (1 - nu/nu_s)^(-exponent) a2 phi``, with nu_s that of the model's g0 form.
+
+    The ratio to Table I's rises towards jamming; ``ln r = ln scale - exponent ln((nu_s - nu)/nu_s)``
+    is linear in the solver's variable ``w = ln(nu_s - nu)``, so the form is smooth up to
+    jamming.  ``exponent = 0`` is ``F2Scale(scale)``.  For ``exponent > 0`` r diverges at
+    nu_s, and with it s/p of simple shear (as r^(2/3)): the model has no finite yield stress
+    ratio (:meth:`Model.yield_stress_ratio` returns inf).
+    """
+
+    scale: float = 1.0
+    exponent: float = 0.0
+    params = ("scale", "exponent")
+
+    def __post_init__(self):
+        check_range("scale", self.scale, 0.0, None)
+        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+
+    @property
+    def constant(self):
+        return float(self.scale) if self.exponent == 0 else None
+
+    def ratio(self, nu, x, model):
+        """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu)``."""
+        nus = model.nu_s
+        if self.exponent == 0:
+            return F2Scale(self.scale).ratio(nu)
+        x = nus - np.asarray(nu, dtype=float) if x is None else np.asarray(x, dtype=float)
+        with np.errstate(divide="ignore"):
+            r = self.scale * np.power(x / nus, -self.exponent)
+            return r, (self.exponent / x) * r
+
+
+@dataclass(frozen=True)
+class F2Cutoff:
+    """``f2 = scale ((nu_s - nu + cutoff)/(nu_s + cutoff))^(-exponent) a2 phi``: :class:`F2Power`
+    with a finite limit at jamming, ``scale (1 + nu_s/cutoff)^exponent`` (and so a finite yield
+    stress ratio); ``cutoff -> 0`` is F2Power, ``exponent = 0`` F2Scale.  ``r = scale`` at nu = 0.
+    """
+
+    scale: float = 1.0
+    exponent: float = 0.0
+    cutoff: float = 0.01
+    params = ("scale", "exponent", "cutoff")
+
+    def __post_init__(self):
+        check_range("scale", self.scale, 0.0, None)
+        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+        check_range("cutoff", self.cutoff, 0.0, 1.0)
+
+    @property
+    def constant(self):
+        return float(self.scale) if self.exponent == 0 else None
+
+    def ratio(self, nu, x, model):
+        """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu + cutoff)``."""
+        nus = model.nu_s
+        if self.exponent == 0:
+            return F2Scale(self.scale).ratio(nu)
+        x = nus - np.asarray(nu, dtype=float) if x is None else np.asarray(x, dtype=float)
+        xc = x + self.cutoff
+        r = self.scale * np.power(xc / (nus + self.cutoff), -self.exponent)
+        return r, (self.exponent / xc) * r
+
+
+def as_f2(obj, f2_scale: float = 1.0):
+    """Normalise an f2 form: a form with ``ratio(nu, x, model)``, or None (``F2Scale(f2_scale)``)."""
+    if obj is None:
+        if isinstance(f2_scale, bool) or not isinstance(f2_scale, (int, float)) or not (0 < f2_scale < math.inf):
+            raise ParameterError("f2_scale", f2_scale, "must be a finite number > 0")
+        return F2Scale(float(f2_scale))
+    if f2_scale != 1.0:
+        raise ParameterError("f2_scale", f2_scale, "give either an f2 form or f2_scale, not both")
+    if not hasattr(obj, "ratio") or not hasattr(obj, "scale"):
+        raise ParameterError("f2", obj, "must be an f2 form with ratio(nu, x, model) and a scale (F2Scale, F2Power, "
+                             "F2Cutoff)")
+    return obj
 
 
 # ---------------------------------------------------------------------- plain callables
@@ -251,14 +375,14 @@ def _times_phi(coefficient: str):
 
 
 class Model:
-    """Material (e, epsilon) with the g0 and f0 forms; all Table I functions of nu.
+    """Material (e, epsilon) with the g0, f0 and f2 forms; all Table I functions of nu.
 
     ``nu_s`` is that of the g0 form (where g0 diverges); the erodible bed is at
     ``nu_bed = 0.99 nu_s``.
     """
 
     def __init__(self, e: float = 0.7, epsilon: float = 0.53, nu_s: float | None = None, g0=None, f0=None,
-                 bed_fraction: float = BED_FRACTION, f2_scale: float = 1.0):
+                 bed_fraction: float = BED_FRACTION, f2_scale: float = 1.0, f2=None):
         if not (0 < e <= 1):
             raise ParameterError("e", e, "must lie in (0, 1]")
         if not (0 < epsilon <= 1):
@@ -275,22 +399,21 @@ class Model:
         if not (0 < bed_fraction < 1):
             raise ParameterError("bed_fraction", bed_fraction, "must lie in (0, 1)")
         self.bed_fraction = float(bed_fraction)
-        if isinstance(f2_scale, bool) or not isinstance(f2_scale, (int, float)) or not (0 < f2_scale < math.inf):
-            raise ParameterError("f2_scale", f2_scale, "must be a finite number > 0")
-        self.f2_scale = float(f2_scale)
+        self.f2_form = as_f2(f2, f2_scale)
+        self._f2_constant = getattr(self.f2_form, "constant", None)
         self.nu_bed = self.bed_fraction * self.nu_s
         self._w_bed = math.log(self.nu_s - self.nu_bed)  # the bed in the solver's unknown w
         self._w_empty = math.log(self.nu_s)  # ... and nu = 0
         self.J = J_of(e)
         self.M = M_of(e)
         self.a1 = 2.0 * (1.0 + e)
-        self.a2_table = 8.0 * self.J / (5.0 * SQRT_PI)
-        self.a2 = self.f2_scale * self.a2_table  # f2_scale: a measured f2 over Table I's
+        self.a2_table = 8.0 * self.J / (5.0 * SQRT_PI)   # f2 = r a2_table phi, r of the f2 form
         self.a3 = 12.0 * (1.0 - epsilon**2) / SQRT_PI
         self.a4 = 4.0 * self.M / SQRT_PI
         self._cA = self.a1**1.5 / self.a4
-        self._cB = math.sqrt(self.a1) / self.a2
-        self._cC = self.a3 * self.a2 * self.a1**-2.5
+        k = 1.0 if self._f2_constant is None else self._f2_constant   # a constant ratio sits in B and C
+        self._cB = math.sqrt(self.a1) / (k * self.a2_table)
+        self._cC = self.a3 * k * self.a2_table * self.a1**-2.5
         try:
             self._g0_takes = frozenset(inspect.signature(self.g0_form.derivatives).parameters)
         except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
@@ -298,17 +421,24 @@ class Model:
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
-        scale = "" if self.f2_scale == 1.0 else f", f2_scale={self.f2_scale!r}"
+        f2 = "" if self.f2_form == F2Scale() else f", f2={self.f2_form!r}"
         return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
-                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r}{scale})")
+                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r}{f2})")
+
+    @property
+    def f2_scale(self) -> float:
+        """The f2 form's ``scale`` (for :class:`F2Scale` the whole ratio to Table I's f2)."""
+        return float(self.f2_form.scale)
 
     def replace(self, **changes) -> "Model":
-        """A copy with some of e, epsilon, nu_s, g0, f0, bed_fraction, f2_scale changed (a new
-        nu_s rebuilds the paper's g0 form)."""
+        """A copy with some of e, epsilon, nu_s, g0, f0, bed_fraction, f2 (or f2_scale) changed (a
+        new nu_s rebuilds the paper's g0 form)."""
         kw = {"e": self.e, "epsilon": self.epsilon, "nu_s": self.nu_s, "g0": self.g0_form,
-              "f0": self.f0_form, "bed_fraction": self.bed_fraction, "f2_scale": self.f2_scale}
+              "f0": self.f0_form, "bed_fraction": self.bed_fraction, "f2": self.f2_form}
         if "nu_s" in changes and "g0" not in changes:
             kw["g0"] = None
+        if "f2_scale" in changes and "f2" not in changes:
+            kw["f2"] = None
         kw.update(changes)
         return Model(**kw)
 
@@ -330,9 +460,23 @@ class Model:
         return nu2 * g, ph1, ph2
 
     f1 = _times_phi("a1")
-    f2 = _times_phi("a2")
     f3 = _times_phi("a3")
     f4 = _times_phi("a4")
+
+    def f2_ratio(self, nu, x=None):
+        """``(r, dr/dnu)`` of the f2 form at nu (``x = nu_s - nu`` if known exactly)."""
+        return self.f2_form.ratio(nu, x, self)
+
+    def f2(self, nu, x=None):
+        """``f2 = r a2 phi``: Table I's ``a2 phi`` times the f2 form's ratio r."""
+        return self.a2_table * self.f2_ratio(nu, x)[0] * self.phi(nu, x, order=1)[0]
+
+    def _f2_log(self, nu, x):
+        """(r, d ln r/dnu) for the interior: (None, 0.0) when r is a constant (held in B and C)."""
+        if self._f2_constant is not None:
+            return None, 0.0
+        r, r1 = self.f2_ratio(nu, x)
+        return r, r1 / r
 
     def temperature(self, nu):
         """T = p/(rho f1), in p/rho."""
@@ -356,45 +500,59 @@ class Model:
         """
         ph, ph1, ph2 = self.phi(nu, x)
         f0, f01 = self.f0_form.derivatives(nu, self)
-        A, B, C, lp = self._abc(ph, ph1, f0)
+        r, lr1 = self._f2_log(nu, x)
+        A, B, C, lp = self._abc(ph, ph1, f0, r)
         A1 = A * (1.5 * lp - ph2 / ph1)
-        B1 = (-0.5 * lp) * B
-        C1 = C * (-0.5 * lp - f01 / f0)
+        B1 = (-0.5 * lp - lr1) * B
+        C1 = C * (-0.5 * lp - f01 / f0 + lr1)
         return A, A1, B, B1, C, C1
 
     def interior_values(self, nu, x=None):
         """``(A, B, C)`` of :meth:`interior` without the derivatives (cheaper)."""
         ph, ph1, _ = self.phi(nu, x, order=1)
         f0 = self.f0_form.derivatives(nu, self)[0]
-        return self._abc(ph, ph1, f0)[:3]
+        return self._abc(ph, ph1, f0, self._f2_log(nu, x)[0])[:3]
 
-    def _abc(self, ph, ph1, f0):
-        r = np.sqrt(ph)
-        ir = 1.0 / r
-        A = self._cA * (ph * r) / ph1    # a1^(3/2) phi^(3/2)/(a4 phi')
-        B = self._cB * ir                # a1^(1/2)/(a2 phi^(1/2))
-        C = (self._cC * ir) / f0         # a3 a2 a1^(-5/2)/(phi^(1/2) f0)
+    def _abc(self, ph, ph1, f0, r=None):
+        """A, B, C and phi'/phi; ``r`` the f2 ratio where it depends on nu (None: a constant,
+        already in the coefficients)."""
+        rt = np.sqrt(ph)
+        ir = 1.0 / rt
+        A = self._cA * (ph * rt) / ph1   # a1^(3/2) phi^(3/2)/(a4 phi')
+        B = self._cB * ir                # a1^(1/2)/(a2 r phi^(1/2))
+        C = (self._cC * ir) / f0         # a3 a2 r a1^(-5/2)/(phi^(1/2) f0)
+        if r is not None:
+            B = B / r
+            C = C * r
         return A, B, C, ph1 / ph
 
     # --- simple shear ---------------------------------------------------------------
-    def simple_shear(self, nu):
-        """Homogeneous simple shear at volume fraction nu: ``(s/p, I)``.
+    def simple_shear(self, nu, x=None):
+        """Homogeneous simple shear at volume fraction nu: ``(s/p, I)`` (``x = nu_s - nu`` if known
+        exactly).
 
         With Q = 0, ``s u' = Gamma`` gives ``s/p = (f2/f1)(f3/(f0 f2))^(1/3)`` and the inertial
-        parameter ``I = u' d/(p/rho)^(1/2) = (f3/(f0 f2))^(1/3) / f1^(1/2)``.  g0 cancels from
-        ``s/p``, which is therefore finite at nu_s (the yield stress ratio).
+        parameter ``I = u' d/(p/rho)^(1/2) = (f3/(f0 f2))^(1/3) / f1^(1/2)``.  With
+        ``f2 = r a2 phi`` that is ``s/p = (a2/a1)(a3/(a2 f0))^(1/3) r^(2/3)``: g0 cancels, so s/p
+        at nu_s (the yield stress ratio) is finite where r is (not for :class:`F2Power`).
         """
         nu = np.asarray(nu, dtype=float)
-        ratio = np.cbrt(self.a3 / (self.a2 * self.f0(nu)))
-        mu = self.a2 / self.a1 * ratio
-        below = nu < self.nu_s
+        if x is None:
+            x = self.nu_s - nu
         with np.errstate(divide="ignore", invalid="ignore"):
-            inertial = np.where(below, ratio / np.sqrt(self.f1(np.where(below, nu, 0.5))), 0.0)  # T -> 0 at nu_s
+            r = np.asarray(self.f2_ratio(nu, x)[0], dtype=float)
+            base = np.cbrt(self.a3 / (self.a2_table * self.f0(nu)))
+            cr = np.cbrt(r)
+            mu = self.a2_table / self.a1 * base * (cr * cr)
+            below = nu < self.nu_s
+            inertial = np.where(below, base / cr / np.sqrt(self.f1(np.where(below, nu, 0.5))), 0.0)  # T -> 0 at nu_s
         return mu, inertial
 
     def yield_stress_ratio(self) -> float:
-        """s/p of simple shear at nu = nu_s (where g0 diverges and T -> 0)."""
-        return float(self.a2 / self.a1 * np.cbrt(self.a3 / (self.a2 * self.f0(self.nu_s))))
+        """s/p of simple shear at nu = nu_s (where g0 diverges and T -> 0); inf where the f2 form
+        diverges there (:class:`F2Power` with exponent > 0)."""
+        mu = self.simple_shear(np.array([self.nu_s]), np.array([0.0]))[0]
+        return float(mu[0])
 
     # --- boundary conditions -----------------------------------------------------------
     def _point(self, nu):
@@ -411,16 +569,27 @@ class Model:
             g, g1, f0, f01 = float(g), float(g1), float(f0), float(f01)
         return g, g1, nu * nu * g, 2 * nu * g + nu * nu * g1, f0, f01
 
+    def _f2_point(self, nu):
+        """(r, d ln r/dnu) of the f2 form at boundary values of nu (floats for one value)."""
+        if self._f2_constant is not None:
+            return self._f2_constant, 0.0
+        if isinstance(nu, np.ndarray) and nu.ndim:
+            r, r1 = self.f2_ratio(nu)
+            return r, r1 / r
+        r, r1 = self.f2_ratio(np.array([float(nu)]))
+        return float(r[0]), float(r1[0] / r[0])
+
     def erodible_flux(self, nu, s):
         """Q_E of Eq. (10) with d/L: ``-2 p T^(1/2) [3 M (1 - epsilon) d/(pi L)]^(1/2)``.
 
-        ``L = f0 u' d^2/T^(1/2)`` with ``u' = s/(f2 T^(1/2))`` gives ``L = f0 s a1/a2``.
+        ``L = f0 u' d^2/T^(1/2)`` with ``u' = s/(f2 T^(1/2))`` gives ``L = f0 s a1/(a2 r)``.
         Returns ``(Q_E, dQ_E/dnu, dQ_E/ds)``.
         """
         _, _, ph, ph1, f0, f01 = self._point(nu)
-        L = f0 * s * self.a1 / self.a2
+        r, lr1 = self._f2_point(nu)
+        L = f0 * s * self.a1 / (self.a2_table * r)
         q = -2.0 * (3.0 * self.M * (1.0 - self.epsilon) / (math.pi * L * self.a1 * ph)) ** 0.5
-        return q, q * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * q / s
+        return q, q * (-0.5 * ph1 / ph - 0.5 * f01 / f0 + 0.5 * lr1), -0.5 * q / s
 
     def bumpy_constants(self, psi: float):
         """The psi-dependent constants of Eqs. (11)-(12), computed without cancellation."""
@@ -459,9 +628,10 @@ class Model:
         point = self._point(nu)
         uB, duB, duBs = self._slip(_value(nu), s, psi, point)
         _, _, ph, ph1, f0, f01 = point
-        L = f0 * s * self.a1 / self.a2
+        r, lr1 = self._f2_point(nu)
+        L = f0 * s * self.a1 / (self.a2_table * r)
         diss = kq * (1.0 - self.epsilon) / ((self.a1 * ph) ** 0.5 * L)
         q = s * uB - diss
-        dq_nu = s * duB - diss * (-0.5 * ph1 / ph - f01 / f0)
+        dq_nu = s * duB - diss * (-0.5 * ph1 / ph - f01 / f0 + lr1)
         dq_s = uB + s * duBs + diss / s
         return (q, dq_nu, dq_s), (uB, duB, duBs)

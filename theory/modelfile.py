@@ -1,4 +1,4 @@
-"""Model files: the fitted g0 and f0 forms that ``shearband calibrate`` writes and ``--model`` reads.
+"""Model files: the fitted g0, f0 and f2 forms that ``shearband calibrate`` writes and ``--model`` reads.
 
 A model file (``model.toml``) names the material it was calibrated for, the forms with their
 parameters, and (informational, for provenance) the fit: which parameters were free, their
@@ -22,8 +22,10 @@ software versions::
     nu_c = 0.64
     exponent = 1.5
 
-    [f2]
-    scale = 1.0          # optional: a measured f2 over Table I's (default 1)
+    [f2]                 # optional: f2 = r(nu) a2 phi, r of the form (default F2Scale, scale 1: Table I's)
+    form = "F2Power"     # F2Scale (scale), F2Power (scale, exponent), F2Cutoff (scale, exponent, cutoff)
+    scale = 1.1
+    exponent = 0.05
 
     [fit]                # optional from here on
     ...
@@ -33,9 +35,12 @@ software versions::
     ...
 
 :func:`load` returns a :class:`ModelSpec`; ``spec.model()`` is the :class:`~theory.model.Model`
-the solver accepts (``solve(..., model=spec.model())``), ``spec.g0`` and ``spec.f0`` the forms.
-Anything wrong with the file is a :class:`~theory.errors.ParameterError` naming the file and
-the key (one line, exit code 2 on the command line).  :func:`dumps` writes the same layout.
+the solver accepts (``solve(..., model=spec.model())``), ``spec.g0``, ``spec.f0`` and ``spec.f2``
+the forms.  An ``[f2]`` table without ``form`` holds only ``scale`` (an F2Scale).  Every form's
+parameters are range-checked at load, and across the forms f0 must diverge beyond g0
+(``f0.nu_c > g0.nu_s``: f0 is negative past nu_c).  Anything wrong with the file is a
+:class:`~theory.errors.ParameterError` naming the file and the key (one line, exit code 2 on the
+command line).  :func:`dumps` writes the same layout.
 """
 
 from __future__ import annotations
@@ -46,24 +51,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ParameterError
-from .model import F0Paper, G0Paper, Model
+from .model import F0Paper, F2Cutoff, F2Power, F2Scale, G0Paper, Model
 from .tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
 
 FORMAT = 1
 G0_FORMS = {"G0Paper": G0Paper}
 F0_FORMS = {"F0Paper": F0Paper}
+F2_FORMS = {"F2Scale": F2Scale, "F2Power": F2Power, "F2Cutoff": F2Cutoff}
 SECTIONS = ("format", "description", "created", "material", "g0", "f0", "f2", "fit", "runs", "software")
 
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """What a model file defines: the material, the g0 and f0 forms and an f2 scale."""
+    """What a model file defines: the material and the g0, f0 and f2 forms."""
 
     e: float
     epsilon: float
     g0: object
     f0: object
-    f2_scale: float = 1.0
+    f2: object = F2Scale()
     path: str = field(default="", compare=False)
     fit: dict = field(default_factory=dict, compare=False)
     runs: list = field(default_factory=list, compare=False)
@@ -72,8 +78,13 @@ class ModelSpec:
     def nu_s(self) -> float:
         return float(self.g0.nu_s)
 
+    @property
+    def f2_scale(self) -> float:
+        """The f2 form's scale (for F2Scale the whole ratio to Table I's f2)."""
+        return float(self.f2.scale)
+
     def model(self) -> Model:
-        return Model(self.e, self.epsilon, self.nu_s, g0=self.g0, f0=self.f0, f2_scale=self.f2_scale)
+        return Model(self.e, self.epsilon, self.nu_s, g0=self.g0, f0=self.f0, f2=self.f2)
 
     def check_material(self, e: float, epsilon: float, where: str = "") -> None:
         """Refuse a scene of another material than the one this model was calibrated for."""
@@ -90,7 +101,7 @@ class ModelSpec:
 
     @property
     def hash(self) -> str:
-        """SHA-256 of what defines the theory (material, forms, f2 scale): names report folders."""
+        """SHA-256 of what defines the theory (material, forms): names report folders."""
         import hashlib
         import json
 
@@ -98,10 +109,13 @@ class ModelSpec:
         return hashlib.sha256(blob.encode()).hexdigest()
 
     def summary(self) -> dict:
-        """The parameters as a flat dict (for JSON output)."""
+        """The parameters as a flat dict (for JSON output); ``f2`` only when the form is not an
+        F2Scale (whose scale is ``f2_scale``)."""
         out = {"model_file": self.path, "e": self.e, "epsilon": self.epsilon, "f2_scale": self.f2_scale,
                "g0": {"form": type(self.g0).__name__, **_params(self.g0)},
                "f0": {"form": type(self.f0).__name__, **_params(self.f0)}}
+        if not isinstance(self.f2, F2Scale):
+            out["f2"] = {"form": type(self.f2).__name__, **_params(self.f2)}
         return out
 
 
@@ -118,7 +132,8 @@ def _err(path, key, allowed, value=None):
     return ParameterError(key, value, allowed, where=str(path))
 
 
-def _form(path, table, forms, name):
+def _form(path, table, forms, name, also=()):
+    """The form of a table ``form = ..., parameters``; keys in ``also`` are allowed and ignored."""
     if not isinstance(table, dict):
         raise _err(path, f"[{name}]", "must be a table with form = ... and the form's parameters")
     kind = table.get("form")
@@ -126,7 +141,7 @@ def _form(path, table, forms, name):
         raise _err(path, f"{name}.form", f"must be one of {', '.join(forms)}", kind)
     cls = forms[kind]
     known = set(cls.params)
-    extra = sorted(set(table) - known - {"form"})
+    extra = sorted(set(table) - known - {"form"} - set(also))
     if extra:
         raise _err(path, f"{name}.{extra[0]}", f"is not a parameter of {kind} ({', '.join(cls.params)})")
     missing = [k for k in cls.params if k not in table]
@@ -157,15 +172,31 @@ def from_mapping(data: dict, path: str = "") -> ModelSpec:
     epsilon = check_range("material.epsilon", mat.get("epsilon"), 0.0, 1.0 + 1e-15, where=str(path))
     g0 = _form(path, data.get("g0"), G0_FORMS, "g0")
     f0 = _form(path, data.get("f0"), F0_FORMS, "f0")
-    f2 = data.get("f2", {})
-    if not isinstance(f2, dict) or sorted(set(f2) - {"scale", "scale_se"}):
-        raise _err(path, "[f2]", "may hold only scale (and scale_se)")
-    scale = check_range("f2.scale", f2["scale"], 0.0, math.inf, where=str(path)) if "scale" in f2 else 1.0
+    f2 = _f2_form(path, data.get("f2", {}))
+    if not f0.nu_c > g0.nu_s:   # past nu_c f0 is negative: no dissipation length in (nu_c, nu_s)
+        raise _err(path, "f0.nu_c", f"must exceed g0.nu_s = {g0.nu_s:g} (f0 diverges at nu_c and is negative "
+                   "beyond)", f0.nu_c)
     fit = data.get("fit", {})
     runs = data.get("runs", [])
     if not isinstance(fit, dict) or not isinstance(runs, list):
         raise _err(path, "[fit]/[[runs]]", "must be a table and an array of tables")
-    return ModelSpec(e, epsilon, g0, f0, scale, str(path), fit, runs)
+    return ModelSpec(e, epsilon, g0, f0, f2, str(path), fit, runs)
+
+
+def _f2_form(path, table):
+    """The [f2] table: a form with its parameters, or (no form) a plain scale; ``<param>_se``
+    keys are informational."""
+    if not isinstance(table, dict):
+        raise _err(path, "[f2]", "must be a table with form = ... and the form's parameters")
+    if "form" not in table:
+        table = {"form": "F2Scale", **table}
+        if not set(table) <= {"form", "scale", "scale_se"}:
+            extra = sorted(set(table) - {"form", "scale", "scale_se"})[0]
+            raise _err(path, f"f2.{extra}", "is not a key of an [f2] table without form (scale, scale_se)")
+        table.setdefault("scale", 1.0)
+    cls = F2_FORMS.get(table["form"])
+    also = [f"{k}_se" for k in cls.params] if cls else []
+    return _form(path, table, F2_FORMS, "f2", also)
 
 
 def load(path) -> ModelSpec:
@@ -173,8 +204,9 @@ def load(path) -> ModelSpec:
     return from_mapping(read(path, "--model", folder="give its model.toml"), str(Path(path)))
 
 
-def mapping(e: float, epsilon: float, g0, f0, f2_scale: float = 1.0, **extra) -> dict:
-    """The mapping of a model file for these forms (``extra``: fit, runs, software, ...)."""
+def mapping(e: float, epsilon: float, g0, f0, f2=1.0, **extra) -> dict:
+    """The mapping of a model file for these forms (``f2``: an f2 form or a number, the scale of
+    an F2Scale; ``extra``: fit, runs, software, ...)."""
     out = {"format": FORMAT}
     for k in ("description", "created"):
         if k in extra:
@@ -182,17 +214,17 @@ def mapping(e: float, epsilon: float, g0, f0, f2_scale: float = 1.0, **extra) ->
     out["material"] = {"e": float(e), "epsilon": float(epsilon)}
     out["g0"] = {"form": type(g0).__name__, **_params(g0)}
     out["f0"] = {"form": type(f0).__name__, **_params(f0)}
-    out["f2"] = {"scale": float(f2_scale)}
-    if "f2_scale_se" in extra:
-        out["f2"]["scale_se"] = float(extra.pop("f2_scale_se"))
+    f2 = F2Scale(float(f2)) if isinstance(f2, (int, float)) and not isinstance(f2, bool) else f2
+    out["f2"] = {"form": type(f2).__name__, **_params(f2)}
     out.update(extra)
     return out
 
 
 def spec_of(model: Model, path: str = "") -> ModelSpec:
     """The ModelSpec of a Model (its forms must be ones a model file can name)."""
-    for form, forms in ((model.g0_form, G0_FORMS), (model.f0_form, F0_FORMS)):
+    for form, forms in ((model.g0_form, G0_FORMS), (model.f0_form, F0_FORMS), (model.f2_form, F2_FORMS)):
         if type(form).__name__ not in forms:
-            raise ParameterError("model", repr(form), f"a model file holds only {', '.join({**G0_FORMS, **F0_FORMS})}")
+            raise ParameterError("model", repr(form), "a model file holds only "
+                                 f"{', '.join({**G0_FORMS, **F0_FORMS, **F2_FORMS})}")
     return ModelSpec(model.e, model.epsilon, dataclasses.replace(model.g0_form), dataclasses.replace(model.f0_form),
-                     model.f2_scale, path)
+                     dataclasses.replace(model.f2_form), path)

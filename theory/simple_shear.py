@@ -6,7 +6,9 @@ at volume fraction nu::
     s/p = (f2/f1) (f3/(f0 f2))^(1/3),      I = u' d/(p/rho)^(1/2) = (f3/(f0 f2))^(1/3) / f1^(1/2)
 
 g0 cancels from s/p, so its value at nu = nu_s (where T -> 0 and I -> 0) is finite: the yield
-stress ratio, the dotted lines of Figs. 2-4.
+stress ratio, the dotted lines of Figs. 2-4.  With an f2 form that diverges at nu_s
+(:class:`~theory.model.F2Power`) s/p grows without bound as I -> 0 and there is no yield
+stress ratio (:func:`yield_stress_ratio` returns inf).
 
 :func:`at_inertial` inverts ``I(nu)``: the homogeneous state at a given inertial number, which
 is what a DEM run at fixed pressure and shear rate measures (``nu(I)``, ``s/p(I)``, ``T(I)``).
@@ -43,8 +45,9 @@ def _log_inertial(m: Model, x):
     with np.errstate(all="ignore"):
         f0 = m.f0(nu)
         f1 = m.a1 * m.phi(nu, x, order=1)[0]
-        val = np.cbrt(m.a3 / (m.a2 * f0)) / np.sqrt(f1)
-        return np.where((f0 > 0) & (f1 > 0), np.log(val), np.nan)
+        f2 = m.a2_table * m.f2_ratio(nu, x)[0]    # f2 / phi
+        val = np.cbrt(m.a3 / (f2 * f0)) / np.sqrt(f1)
+        return np.where((f0 > 0) & (f1 > 0) & (f2 > 0), np.log(val), np.nan)
 
 
 def at_inertial(I, model: Model | None = None, **material) -> dict:
@@ -82,7 +85,7 @@ def at_inertial(I, model: Model | None = None, **material) -> dict:
         t = brentq(h, lx[i], lx[i + 1], xtol=1e-14, rtol=1e-14)
         x[k] = math.exp(t)
     nu = m.nu_s - x
-    ratio = m.simple_shear(nu)[0]
+    ratio = m.simple_shear(nu, x)[0]
     T = 1.0 / (m.a1 * m.phi(nu, x, order=1)[0])  # x exact: no digits lost next to nu_s
     return {"I": I, "nu": nu, "stress_ratio": np.asarray(ratio, dtype=float), "temperature": T, "shear_rate": I.copy()}
 
@@ -95,5 +98,5 @@ def rheology(n: int = 200, nu_min: float = 0.45, model: Model | None = None, **m
 
 
 def yield_stress_ratio(model: Model | None = None, **material) -> float:
-    """s/p of simple shear at nu = nu_s."""
+    """s/p of simple shear at nu = nu_s (inf where the f2 form diverges there)."""
     return (model or Model(**material)).yield_stress_ratio()

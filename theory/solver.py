@@ -41,7 +41,7 @@ from .collocation import FLUX_FLOOR, cold_guess, resample, residual, residual_ch
 from .continuation import (_anchors, _continue, _solve_with_fallback, _sweep_batched, _sweep_sorted,  # noqa: F401
                            _tangent)
 from .errors import ParameterError
-from .model import F0Paper, Model
+from .model import F0Paper, F2Scale, Model
 from .newton import NODES_MAX, _newton_batch, newton, solve_problem  # noqa: F401
 from .problem import (Boundary, Problem, _check_tol, _check_U, _collapse_limit, be_collapse_limit,  # noqa: F401
                       imposed, make_problem)
@@ -70,8 +70,11 @@ def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=Non
         params["nu_s"] = model.nu_s
     if f0 is not None or model.f0_form != F0Paper():   # a model given whole: record what it changes
         params["f0"] = repr(model.f0_form)
-    if model.f2_scale != 1.0:
-        params["f2_scale"] = model.f2_scale
+    if model.f2_form != F2Scale():
+        if isinstance(model.f2_form, F2Scale):
+            params["f2_scale"] = model.f2_scale
+        else:
+            params["f2"] = repr(model.f2_form)
     return scene.case, model, params, scene.psi, scene.H
 
 
