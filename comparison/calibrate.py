@@ -1,6 +1,7 @@
 """Calibration of the model functions g0 and f0 from DEM bins.
 
-In each bin of the core the constitutive relations of Table I are inverted (d = rho = 1)::
+In each bin of the core the constitutive relations of Table I are inverted (d = rho = 1;
+:func:`comparison.homogeneous.closures`, the inversion the SS calibration uses)::
 
     g0 = p / (2 (1 + e) nu^2 T)                  from  p = rho f1 T,  f1 = 2 (1 + e) nu G,  G = nu g0
     f2 = s / (T^(1/2) u')                         from  s = rho d f2 T^(1/2) u'
@@ -69,11 +70,10 @@ class Points:
         z = np.zeros_like(nu)
         r = {k: (np.asarray(se.get(k, z), dtype=float) / v) for k, v in
              (("nu", nu), ("T", T), ("p", p), ("s", s), ("dudy", dudy))}
-        a1 = 2.0 * (1.0 + e)
-        a3 = 12.0 * (1.0 - epsilon**2) / math.sqrt(math.pi)
-        g0 = p / (a1 * nu * nu * T)
-        f2 = s / (np.sqrt(T) * dudy)
-        f0 = (a3 / a1) * p * T / (s * dudy**2)
+        from .homogeneous import closures
+
+        c = closures(nu, T, p, s, dudy, e, epsilon)
+        g0, f2, f0 = c["g0"], c["f2"], c["f0"]
         g0_se = np.abs(g0) * np.sqrt(r["p"] ** 2 + (2 * r["nu"]) ** 2 + r["T"] ** 2)
         f2_se = np.abs(f2) * np.sqrt(r["s"] ** 2 + (0.5 * r["T"]) ** 2 + r["dudy"] ** 2)
         f0_se = np.abs(f0) * np.sqrt(r["p"] ** 2 + r["T"] ** 2 + r["s"] ** 2 + (2 * r["dudy"]) ** 2)
@@ -105,8 +105,8 @@ def measure(profiles, *, e, epsilon, y_bottom, y_top, core_margin=1.0, window=WI
     core = (e_[:-1] >= y_bottom + core_margin) & (e_[1:] <= y_top - core_margin) & (profiles.nu > 0.05)
     u, u_se = profiles.u, profiles.se("u")
     T, T_se = profiles.T, profiles.se("T")
-    M4 = (1 + e) / 2 + (9 * math.pi / 8) * (2 * e - 1) * (1 + e) ** 2 / (9 + 7 * e)
-    a1, a4 = 2.0 * (1 + e), 4.0 * M4 / math.sqrt(math.pi)
+    m = _model(e, epsilon, 0.587)
+    a1, a4 = m.a1, m.a4
     rows = {k: [] for k in ("nu", "T", "p", "s", "dudy", "nu_se", "T_se", "p_se", "s_se", "dudy_se", "hom")}
     for i in np.flatnonzero(core):
         cu, su = _local_fit(y[core], u[core], u_se[core], y[i], window, 1)

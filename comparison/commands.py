@@ -89,8 +89,10 @@ def register(subparsers) -> None:
     add_run_folders(p)
     p.add_argument("--holdout", nargs="+", default=[], metavar="RUN_DIR",
                    help="SS runs left out of the fit; the report gives the fitted theory's prediction error on them")
-    p.add_argument("--free", nargs="+", default=[], metavar="PARAM",
-                   help="SS: parameters fitted besides g0.nu_s and f0.coeff: f2_scale, f0.exponent, f0.nu_c, f0.nu_0")
+    p.add_argument("--free", nargs="+", default=None, metavar="PARAM",
+                   help="SS: parameters fitted besides g0.nu_s and f0.coeff (default: those the data demand, by the "
+                        "rule of comparison.calibrate_ss): f0.exponent, f0.nu_c, f0.nu_0, f2.scale, f2.exponent, "
+                        "f2.cutoff")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=0.5,
                    help="BB: slab width in d (default 0.5)")
     p.add_argument("--f0-params", dest="f0_params", default="coeff",
@@ -261,12 +263,11 @@ def cmd_calibrate(args) -> int:
     if ss:
         result = calibrate_homogeneous(ss, holdout=args.holdout, free=args.free)
         if bb:
-            result.bb_rows = _bb_before_after(bb, result.fit.model, args.bin_width)
+            result.bb_rows = _bb_before_after(bb, result.model, args.bin_width)
         files = result.write(out)
         v = result.verdicts()
-        f = result.fit
-        text = ("SS calibration: " + ", ".join(f"{n} = {x:.5g} ± {e:.2g}" for n, x, e in zip(f.names, f.values, f.se))
-                + f"; chi2/dof {f.chi2_reduced:.3g}; issue 9's bar {'met' if v['met'] else 'not met'}")
+        text = (f"SS calibration: {result.decision()}; chi2/dof {result.fit.chi2_reduced:.3g}; "
+                f"issue 9's bar {'met' if v['met'] else 'not met'}")
         show(args, {**result.to_dict(), "files": files}, text, files)
         return EXIT_OK
     if args.holdout or args.free:

@@ -1,4 +1,4 @@
-"""Calibration of g0 and f0 (and optionally an f2 scale) from homogeneous simple-shear DEM runs.
+"""Calibration of g0, f0 and f2 from homogeneous simple-shear DEM runs.
 
 A run of ``case = "SS"`` (Lees-Edwards, no walls) is homogeneous, so the relations of Table I
 hold exactly in it and each run gives one point of each closure (rho = d = 1, p the imposed
@@ -11,17 +11,21 @@ pressure, every quantity from the run's summary.json with its standard error)::
 
 with ``f3 = (a3/a1) f1`` and f1 measured as p/T, so the f0 points need no g0 form.  The f2
 *ratio* ``(f2/f1)/(a2/a1) = (a1/a2) (s/p) T^(1/2)/gamma_dot`` compares f2 with Table I's
-without a g0 form either.
+without a g0 form either: it is what the f2 form's ``r(nu)`` models (:func:`closures`, the one
+inversion of Table I, also used on the core bins of BB runs by :mod:`comparison.calibrate`).
 
 The parameters (at least ``nu_s`` of :class:`~theory.model.G0Paper` and ``coeff`` of
-:class:`~theory.model.F0Paper`; optionally more, and an f2 scale) are fitted to the logarithms
-of the points by ``scipy.optimize.least_squares``, with each run's true volume fraction a
-latent unknown (orthogonal-distance regression: nu is measured with an error too, and g0 is
-steep near nu_s).  The measured nu, ln g0, ln f0 (and ln f2-ratio) of one run share its nu, s/p,
-T, p and gamma_dot, so they are correlated; each run's residuals are whitened with their
-covariance, propagated to first order from the run's standard errors.  Standard errors and
-correlations of the parameters come from the Jacobian at the solution (not scaled by chi2;
-the report gives chi2/dof and says when the forms do not fit).
+:class:`~theory.model.F0Paper`; optionally more of F0Paper's and the f2 form's: ``f2.scale``,
+``f2.exponent`` (:class:`~theory.model.F2Power`), ``f2.cutoff`` (:class:`~theory.model.F2Cutoff`))
+are fitted to the logarithms of the points by ``scipy.optimize.least_squares``, with each
+run's true volume fraction a latent unknown (orthogonal-distance regression: nu is measured
+with an error too, and g0 is steep near nu_s).  The measured nu, ln g0, ln f0 (and ln
+f2-ratio) of one run share its nu, s/p, T, p and gamma_dot, so they are correlated; each run's
+residuals are whitened with their covariance, propagated to first order from the run's
+standard errors.  Standard errors, correlations and the covariance of the parameters come from
+the Jacobian at the solution (not scaled by chi2; the report gives chi2/dof and says when the
+forms do not fit).  Which parameters are freed by default is the rule of
+:mod:`comparison.calibrate_ss`.
 """
 
 from __future__ import annotations
@@ -38,15 +42,17 @@ from theory.errors import ParameterError
 
 from .errors import RunFolderError
 
-#: Parameters that ``--free`` may add to the minimal set (g0.nu_s, f0.coeff), with bounds.
 #: freeing one more parameter is "demanded by the data" when chi2 falls by more than this
 #: (the 99.7 % point of chi2 with one degree of freedom)
 CHI2_DROP = 9.0
 #: the bars of the calibration's verdicts (comparison.calibrate_ss, its report)
 BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
+#: Parameters the fit can free, with bounds; the minimal set is always free.  A free f2.exponent
+#: makes the f2 form an F2Power, a free f2.cutoff an F2Cutoff (it needs f2.exponent).
 BOUNDS = {"g0.nu_s": (0.45, 0.64), "f0.coeff": (1e-3, 1e3), "f0.nu_0": (0.0, 0.58), "f0.nu_c": (0.58, 0.74),
-          "f0.exponent": (0.1, 5.0), "f2_scale": (0.2, 5.0)}
+          "f0.exponent": (0.1, 5.0), "f2.scale": (0.2, 5.0), "f2.exponent": (0.0, 1.0), "f2.cutoff": (1e-4, 0.2)}
 MINIMAL = ("g0.nu_s", "f0.coeff")
+ALIASES = {"f2_scale": "f2.scale"}   # another spelling --free accepts
 COVARIANCE_JITTER = 1e-9  # relative diagonal added to each run's covariance (inputs without error)
 QUANTITIES = ("volume_fraction", "stress_ratio", "temperature", "pressure_measured", "shear_rate",
               "inertial_number")
@@ -123,16 +129,12 @@ class SSPoints:
 
     @classmethod
     def from_runs(cls, runs, e: float, epsilon: float) -> "SSPoints":
-        a1, a2, a3 = _coefficients(e, epsilon)
         get = lambda q: np.array([r.values[q] for r in runs])          # noqa: E731
         sig = lambda q: np.array([r.se[q] for r in runs])             # noqa: E731
         nu, sr, T, p, rate = (get(q) for q in ("volume_fraction", "stress_ratio", "temperature",
                                                "pressure_measured", "shear_rate"))
-        s = sr * p
-        g0 = p / (a1 * nu * nu * T)
-        f0 = (a3 / a1) * p * T / (s * rate**2)
-        f2 = s / (np.sqrt(T) * rate)
-        ratio = (a1 / a2) * sr * np.sqrt(T) / rate
+        c = closures(nu, T, p, sr * p, rate, e, epsilon)
+        g0, f0, f2, ratio = c["g0"], c["f0"], c["f2"], c["f2_ratio"]
         rel = np.column_stack([sig(q) / get(q) for q in ("stress_ratio", "temperature", "pressure_measured",
                                                           "shear_rate")])
         nu_se = sig("volume_fraction")
@@ -146,11 +148,22 @@ class SSPoints:
         return pts
 
 
-def _coefficients(e, epsilon):
+def closures(nu, T, p, s, rate, e: float, epsilon: float) -> dict:
+    """Table I inverted in a locally homogeneous state (rho = d = 1): the measured g0, f2, f0
+    and f2 ratio (arrays) from nu, T, the normal stress p, the shear stress s and the shear rate::
+
+        g0 = p/(a1 nu^2 T),  f2 = s/(T^(1/2) rate),  f0 = (a3/a1) p T/(s rate^2),
+        f2 ratio = (f2/f1)/(a2/a1) = (a1/a2) (s/p) T^(1/2)/rate
+
+    (f0 from s rate = Gamma = f3 T^(3/2)/L, L = f0 rate/T^(1/2), f3 = (a3/a1) f1 with f1 = p/T
+    measured, so neither f0 nor the f2 ratio needs a g0 form; a2 is Table I's)."""
     from theory.model import Model
 
     m = Model(e, epsilon, 0.587)
-    return m.a1, m.a2_table, m.a3
+    nu, T, p, s, rate = (np.asarray(a, dtype=float) for a in (nu, T, p, s, rate))
+    return {"g0": p / (m.a1 * nu * nu * T), "f2": s / (np.sqrt(T) * rate),
+            "f0": (m.a3 / m.a1) * p * T / (s * rate**2),
+            "f2_ratio": (m.a1 / m.a2_table) * (s / p) * np.sqrt(T) / rate}
 
 
 # ---------------------------------------------------------------------- the fit
@@ -170,11 +183,46 @@ class SSFit:
     def chi2_reduced(self) -> float:
         return self.chi2 / self.dof if self.dof > 0 else math.nan
 
+    @property
+    def covariance(self) -> np.ndarray:
+        return self.correlation * np.outer(self.se, self.se)
+
     def to_dict(self) -> dict:
         return {"parameters": list(self.names), "values": [float(v) for v in self.values],
                 "se": [float(v) for v in self.se], "correlation": [[float(x) for x in row] for row in self.correlation],
+                "covariance": [[float(x) for x in row] for row in self.covariance],
+                "forms": {"g0": type(self.model.g0_form).__name__, "f0": type(self.model.f0_form).__name__,
+                          "f2": type(self.model.f2_form).__name__},
                 "chi2": float(self.chi2), "dof": int(self.dof), "chi2_reduced": float(self.chi2_reduced),
                 "status": self.status}
+
+
+def parameter_names(free) -> list:
+    """The minimal set and the ``free`` extras (aliases resolved), checked against BOUNDS."""
+    names = list(MINIMAL)
+    for f in free:
+        f = ALIASES.get(f, f)
+        if f not in BOUNDS:
+            raise ParameterError("--free", f, f"must be among {', '.join(k for k in BOUNDS if k not in MINIMAL)}")
+        if f not in names:
+            names.append(f)
+    if "f2.cutoff" in names and "f2.exponent" not in names:
+        raise ParameterError("--free", "f2.cutoff", "needs f2.exponent free too (a cutoff of a constant ratio is none)")
+    return names
+
+
+def f2_form_for(names, base_form):
+    """The f2 form a fit of ``names`` uses: F2Cutoff when f2.cutoff is named, F2Power when
+    f2.exponent is, else ``base_form`` (F2Scale by default); the base's parameters carried over."""
+    from theory.model import F2Cutoff, F2Power
+
+    kind = F2Cutoff if "f2.cutoff" in names else F2Power if "f2.exponent" in names else None
+    if kind is None or type(base_form) is kind:
+        return base_form
+    kw = {"scale": base_form.scale, "exponent": getattr(base_form, "exponent", 0.0)}
+    if kind is F2Cutoff:
+        kw["cutoff"] = F2Cutoff.cutoff
+    return kind(**kw)
 
 
 def build_model(e, epsilon, names, x, base=None):
@@ -186,7 +234,16 @@ def build_model(e, epsilon, names, x, base=None):
     g0 = G0Paper(kv.get("g0.nu_s", base.nu_s))
     f0 = dataclasses.replace(base.f0_form if isinstance(base.f0_form, F0Paper) else F0Paper(),
                              **{k[3:]: v for k, v in kv.items() if k.startswith("f0.")})
-    return Model(e, epsilon, g0.nu_s, g0=g0, f0=f0, f2_scale=kv.get("f2_scale", 1.0))
+    f2 = dataclasses.replace(f2_form_for(names, base.f2_form), **{k[3:]: v for k, v in kv.items() if k.startswith("f2.")})
+    return Model(e, epsilon, g0.nu_s, g0=g0, f0=f0, f2=f2)
+
+
+def _start_value(base, name):
+    """The starting value of a parameter in the model ``base`` (its f2 form upgraded as named)."""
+    if name == "g0.nu_s":
+        return base.nu_s
+    form = base.f0_form if name.startswith("f0.") else base.f2_form
+    return getattr(f2_form_for([name], form) if name.startswith("f2.") else form, name[3:])
 
 
 def _log_forms(model, nu):
@@ -230,16 +287,14 @@ def fit(pts: SSPoints, e: float, epsilon: float, free=(), start=None, f2_residua
     below the divergence, whatever the measured nu), fitted with the parameters: the residuals
     of run i are its measured (nu, ln g0, ln f0[, ln f2-ratio]) less the forms at nu_i, whitened
     with their covariance (orthogonal-distance regression in the errors of every measured input).
-    The f2-ratio residuals enter when f2_scale is free, or (against a fixed scale, to compare
-    chi2 with a fit that frees it) with ``f2_residuals``.
+    The f2-ratio residuals (ln of the measured ratio less ln r of the f2 form at nu_i) enter when
+    an f2 parameter is free, or (against a fixed f2 form, to compare chi2 with a fit that frees
+    one) with ``f2_residuals``.
     """
     from scipy.optimize import least_squares
 
-    names = list(MINIMAL) + [f for f in free if f not in MINIMAL]
-    for nme in names:
-        if nme not in BOUNDS:
-            raise ParameterError("--free", nme, f"must be among {', '.join(k for k in BOUNDS if k not in MINIMAL)}")
-    with_f2 = "f2_scale" in names or f2_residuals
+    names = parameter_names(free)
+    with_f2 = any(q.startswith("f2.") for q in names) or f2_residuals
     n, k = len(pts.nu), len(names)
     n_res = n * (4 if with_f2 else 3)
     if n_res - n <= k:
@@ -247,8 +302,7 @@ def fit(pts: SSPoints, e: float, epsilon: float, free=(), start=None, f2_residua
     base = start or build_model(e, epsilon, [], [])
     lower = np.array([BOUNDS[q][0] for q in names], dtype=float)
     upper = np.array([BOUNDS[q][1] for q in names], dtype=float)
-    x0 = np.array([base.nu_s if q == "g0.nu_s" else base.f2_scale if q == "f2_scale" else getattr(base.f0_form, q[3:])
-                   for q in names], dtype=float)
+    x0 = np.array([_start_value(base, q) for q in names], dtype=float)
     x0[0] = max(x0[0], min(float(pts.nu.max()) + 2e-3, upper[0] - 1e-3))
     x0 = np.clip(x0, lower + 1e-6 * (upper - lower), upper - 1e-6 * (upper - lower))
     t0 = np.log(np.maximum(x0[0] - pts.nu, 1e-4))
@@ -265,7 +319,7 @@ def fit(pts: SSPoints, e: float, epsilon: float, free=(), start=None, f2_residua
             g = m.g0_form.derivatives(nu, x=gap, order=1)[0] if "x" in m._g0_takes else m.g0(nu)
             cols = [nu, np.log(g), np.log(m.f0(nu))]
             if with_f2:
-                cols.append(np.full(n, math.log(m.f2_scale)))
+                cols.append(np.log(m.f2_ratio(nu, gap)[0]) * np.ones(n))
         r = np.einsum("nij,nj->ni", W, meas - np.column_stack(cols)).ravel()
         return np.where(np.isfinite(r), r, 1e6)
 
@@ -342,7 +396,6 @@ def deviations(pts: SSPoints, model) -> dict:
     W = _whiteners(pts, True)
     n = len(pts.nu)
     meas = np.column_stack([pts.nu, np.log(pts.g0), np.log(pts.f0), np.log(pts.f2_ratio)])
-    lk = math.log(model.f2_scale)
     out = {k: {"relative": np.full(n, np.nan), "z": np.full(n, np.nan)} for k in ("g0", "f0", "f2", "nu")}
     out["nu_best"] = np.full(n, np.nan)
     for i in range(n):
@@ -354,7 +407,8 @@ def deviations(pts: SSPoints, model) -> dict:
             with np.errstate(all="ignore"):
                 g = model.g0_form.derivatives(np.array([nu]), x=np.array([gap]), order=1)[0][0] \
                     if "x" in model._g0_takes else model.g0(np.array([nu]))[0]
-                return np.array([nu, math.log(g), math.log(model.f0(np.array([nu]))[0]), lk])
+                lr = math.log(model.f2_ratio(np.array([nu]), np.array([gap]))[0][0])
+                return np.array([nu, math.log(g), math.log(model.f0(np.array([nu]))[0]), lr])
 
         def resid(t):
             r = W[i] @ (meas[i] - forms(t[0]))
@@ -375,7 +429,7 @@ def deviations(pts: SSPoints, model) -> dict:
 def shares(model, dev) -> dict:
     """First-order shares of g0, f0 and f2 in the theory's miss of s/p and nu at each run's I.
 
-    With s/p = (a2/a1)(a3/(a2 f0))^(1/3) and I = (a3/(a2 f0))^(1/3)/f1^(1/2) (f2 = a2 nu^2 g0 k),
+    With s/p = (a2 r/a1)(a3/(a2 r f0))^(1/3) and I = (a3/(a2 r f0))^(1/3)/f1^(1/2) (f2 = r a2 nu^2 g0),
     a form that differs from the measured function by d = ln(form/measured) moves, at fixed nu,
     ln(s/p) by (2/3) d_f2 - (1/3) d_f0 and ln I by -(1/3)(d_f2 + d_f0) - (1/2) d_g0; at the run's
     I the theory's nu then moves by -(that change of ln I)/(d ln I/d nu) and its s/p with it.

@@ -3,7 +3,7 @@
 Each folder holds a ``scene.toml`` and a ``summary.json`` laid out as dem writes SS runs
 (``case``, ``scene``, ``scene_hash``, ``stress_ratio``, ``volume_fraction``, ``inertial_number``,
 ``temperature``, ``pressure_measured``, ``shear_rate``, each ``{mean, se}``, and ``regime``).  The means are the
-homogeneous theory at each I with the given g0/f0 forms (and f2 scale), plus Gaussian noise of
+homogeneous theory at each I with the given g0/f0 forms (and f2 form or scale), plus Gaussian noise of
 the stated standard errors; the errors written are those standard errors.
 """
 
@@ -18,14 +18,14 @@ import numpy as np
 SE = {"volume_fraction": 5e-4, "stress_ratio": 0.01, "temperature": 0.02, "pressure_measured": 0.005}
 
 
-def make_runs(root, I_values, *, g0, f0, e=0.7, epsilon=0.53, mu=0.5, f2_scale=1.0, seed=0, se=None,
+def make_runs(root, I_values, *, g0, f0, e=0.7, epsilon=0.53, mu=0.5, f2_scale=1.0, f2=None, seed=0, se=None,
               noise=True, prefix="ss") -> list:
     from theory.model import Model
     from theory.scene import Scene
     from theory.simple_shear import at_inertial
 
     se = {**SE, **(se or {})}
-    m = Model(e, epsilon, g0.nu_s, g0=g0, f0=f0, f2_scale=f2_scale)
+    m = Model(e, epsilon, g0.nu_s, g0=g0, f0=f0, f2_scale=f2_scale, f2=f2)
     st = at_inertial(I_values, m)
     rng = np.random.default_rng(seed)
     root = Path(root)

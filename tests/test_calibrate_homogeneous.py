@@ -14,7 +14,7 @@ from comparison.calibrate_ss import calibrate_homogeneous
 from ss_synthetic import make_runs
 from theory import modelfile
 from theory.errors import ParameterError
-from theory.model import F0Paper, G0Paper, Model
+from theory.model import F0Paper, F2Cutoff, F2Power, F2Scale, G0Paper, Model
 from theory.simple_shear import at_inertial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,22 +82,31 @@ def test_noisy_runs_recover_the_parameters_with_honest_errors(tmp_path):
 
 def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
     folders = make_runs(tmp_path, I_SET, g0=TRUE_G0, f0=TRUE_F0, f2_scale=1.2, seed=3)
-    f = _fit(folders, free=("f2_scale",))
-    k = f.names.index("f2_scale")
+    f = _fit(folders, free=("f2.scale",))
+    k = f.names.index("f2.scale")
     assert abs(f.values[k] - 1.2) < 3 * f.se[k] and f.se[k] < 0.01
     assert abs(f.values[0] - 0.6) < 3 * f.se[0]
-    cal = calibrate_homogeneous(folders)                  # not freed: the forms cannot fit s/p
-    assert cal.fit.chi2_reduced < 3                       # g0 and f0 points alone are fine ...
+    assert _fit(folders, free=("f2_scale",)).values == pytest.approx(f.values, rel=1e-12)   # the other spelling
+    assert _fit(folders).chi2_reduced < 3                 # g0 and f0 points alone are fine ...
+    cal = calibrate_homogeneous(folders, free=())         # the minimal set: the forms cannot fit s/p
+    assert cal.fit.chi2_reduced > 30                      # ... the f2 ratio among the residuals is not
     ratio = np.average(cal.points.f2_ratio, weights=cal.points.f2_ratio_se**-2)
     assert ratio == pytest.approx(1.2, abs=0.01)          # ... the f2 ratio says what is off
-    v = cal.verdicts()
+    v = cal.verdicts(of="fit")
     assert not v["met"] and v["misses"] and all(m["cause"] == "f2" for m in v["misses"])
     for m in v["misses"]:   # the first-order shares add up to the miss, and f2 holds nearly all of it
         assert m["quantity"] == "stress_ratio"
         assert sum(m["shares"]["stress_ratio"].values()) == pytest.approx(np.log1p(m["miss"]), abs=0.005)
         assert m["shares"]["stress_ratio"]["f2"] / sum(m["shares"]["stress_ratio"].values()) > 0.8
     freeing = {x["parameter"]: x for x in cal.extras}
-    assert freeing["f2_scale"]["demanded"]
+    assert freeing["f2.scale"]["demanded"]
+    # by default the rule frees it (and only it), and the calibrated theory is the true one within 1 %
+    chosen = calibrate_homogeneous(folders)
+    assert chosen.fit.names == ["g0.nu_s", "f0.coeff", "f2.scale"] and not chosen.paper_kept
+    true = at_inertial(I_SET, Model(0.7, 0.53, 0.6, g0=TRUE_G0, f0=TRUE_F0, f2_scale=1.2))
+    got = at_inertial(I_SET, chosen.model)
+    np.testing.assert_allclose(got["stress_ratio"], true["stress_ratio"], rtol=0.01)
+    np.testing.assert_allclose(got["nu"], true["nu"], atol=0.002)
 
 
 def test_holdout_prediction_and_outputs(tmp_path):
@@ -156,12 +165,64 @@ def test_flagged_runs_are_excluded_and_bad_input_refused(tmp_path):
 def test_bb_runs_beside_ss_runs_are_listed_not_fitted(tmp_path):
     folders = make_runs(tmp_path / "runs", I_SET[:5], g0=TRUE_G0, f0=TRUE_F0, seed=4)
     bb = ROOT / "tests" / "data" / "comparison" / "run"
-    only_ss = _fit(folders)
+    only_ss = calibrate_homogeneous(folders)
     r = run_cli("calibrate", *map(str, folders), str(bb), "--out", str(tmp_path / "cal"), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    assert d["fit"]["values"] == pytest.approx(list(only_ss.values), rel=1e-9)     # BB not in the fit
+    assert d["fit"]["values"] == pytest.approx(list(only_ss.fit.values), rel=1e-9)     # BB not in the fit
     rows = {row["quantity"]: row for row in d["bb_runs"]}
     assert set(rows) == {"s/p", "delta/d"}
     assert rows["s/p"]["theory_after"] != pytest.approx(rows["s/p"]["theory_before"], rel=1e-3)
     assert "weaker data" in (tmp_path / "cal" / "calibration.md").read_text()
+
+
+def test_default_rule_finds_an_f2_rising_towards_jamming(tmp_path):
+    """Runs made with an F2Power f2: the rule frees f2.exponent, the calibrated theory is the true
+    one within 2 % in s/p at every I from 0.01 to 0.5, the held-out runs are predicted within
+    3 %; model.toml carries the form and the covariance."""
+    truth = F2Power(1.05, 0.08)
+    folders = make_runs(tmp_path / "runs", I_SET, g0=TRUE_G0, f0=TRUE_F0, f2=truth, seed=5)
+    hold = [folders[2], folders[6]]
+    out = tmp_path / "cal"
+    cal = calibrate_homogeneous([f for f in folders if f not in hold], holdout=hold)
+    cal.write(out)
+    d = json.loads((out / "calibration.json").read_text())
+    assert "f2.exponent" in d["fit"]["parameters"] and not d["paper_kept"]
+    kept = [t["parameter"] for rnd in d["selection"] for t in rnd if t.get("kept")]
+    assert kept == d["fit"]["parameters"][2:]
+    spec = modelfile.load(out / "model.toml")
+    assert isinstance(spec.f2, (F2Power, F2Cutoff)) and spec.f2.exponent > 0.04    # rising towards jamming
+    true, got = (at_inertial(I_SET, m) for m in (Model(0.7, 0.53, 0.6, g0=TRUE_G0, f0=TRUE_F0, f2=truth), spec.model()))
+    np.testing.assert_allclose(got["stress_ratio"], true["stress_ratio"], rtol=0.02)   # 2 s.e. of one run's s/p
+    np.testing.assert_allclose(got["nu"], true["nu"], atol=0.002)
+    k = len(spec.fit["parameters"])
+    cov = np.array(spec.fit["covariance"])
+    assert cov.shape == (k, k) and np.allclose(np.sqrt(np.diag(cov)), spec.fit["se"], rtol=1e-12)
+    for row in d["distance_result"][-2:]:
+        assert abs(row["stress_ratio"]["relative"]) < 0.03 and abs(row["nu"]["relative"]) < 0.03
+        assert abs(row["temperature"]["relative"]) < 0.1
+    md = (out / "calibration.md").read_text()
+    assert "held-out error" in md and "F2Power" in md and "T fitted" in md
+
+
+def test_a_fit_that_predicts_worse_than_the_paper_is_not_returned(tmp_path):
+    """Runs of the paper's own forms whose T is measured 20 % high: the g0 and f0 points move the fit
+    away from the paper's forms, whose s/p and nu are the runs' own. calibrate keeps the paper's
+    forms, writes them to model.toml and says so; leave-one-out stands for the missing hold-out."""
+    paper = Model(0.7, 0.53, 0.587)
+    folders = make_runs(tmp_path / "runs", I_SET[:6], g0=paper.g0_form, f0=paper.f0_form, noise=False)
+    for f in folders:
+        s = json.loads((f / "summary.json").read_text())
+        s["temperature"]["mean"] *= 1.2
+        (f / "summary.json").write_text(json.dumps(s))
+    out = tmp_path / "cal"
+    r = run_cli("calibrate", *map(str, folders), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "kept the paper's forms" in r.stdout and len([x for x in r.stdout.splitlines() if "kept" in x]) == 1
+    spec = modelfile.load(out / "model.toml")
+    assert (spec.g0, spec.f0, spec.f2) == (G0Paper(0.587), F0Paper(), F2Scale())
+    assert spec.fit["parameters"] == [] and spec.fit["kept"] == "paper's forms"
+    d = json.loads((out / "calibration.json").read_text())
+    assert d["heldout_mode"] == "leave-one-out" and d["paper_kept"]
+    assert d["prediction_error"]["paper"]["fitted"]["combined"] < 1e-6 < d["prediction_error"]["fit"]["fitted"]["combined"]
+    assert "model.toml holds the paper's forms" in (out / "calibration.md").read_text()

@@ -363,6 +363,19 @@ def _value(nu):
 
 
 # ---------------------------------------------------------------------- the model
+_TAKES: dict = {}
+
+
+def _takes(kind, form) -> frozenset:
+    """The keywords a g0 form's derivatives take (x, order), once per class of form."""
+    if kind not in _TAKES:
+        try:
+            _TAKES[kind] = frozenset(inspect.signature(form.derivatives).parameters)
+        except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+            _TAKES[kind] = frozenset()
+    return _TAKES[kind]
+
+
 def _times_phi(coefficient: str):
     """The method of :class:`Model` for the coefficient of Table I that is ``coefficient`` times
     ``phi`` (``f1 = _times_phi("a1")``)."""
@@ -414,10 +427,7 @@ class Model:
         k = 1.0 if self._f2_constant is None else self._f2_constant   # a constant ratio sits in B and C
         self._cB = math.sqrt(self.a1) / (k * self.a2_table)
         self._cC = self.a3 * k * self.a2_table * self.a1**-2.5
-        try:
-            self._g0_takes = frozenset(inspect.signature(self.g0_form.derivatives).parameters)
-        except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
-            self._g0_takes = frozenset()
+        self._g0_takes = _takes(type(self.g0_form), self.g0_form)
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
