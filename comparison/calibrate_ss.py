@@ -11,11 +11,13 @@ I within 3 %.  :meth:`SSCalibration.write` writes ``model.toml`` (read back by `
 Which parameters the data demand (the default, no ``--free``), by this rule (:func:`select`):
 
 1. Start from the minimal set (g0.nu_s, f0.coeff; f2 Table I's).
-2. Each round, free each remaining candidate of :data:`CANDIDATES` on top of the chosen set
-   (f2.exponent makes f2 an F2Power, f2.cutoff an F2Cutoff and needs f2.exponent).  A candidate
-   *passes* when chi2 falls by more than :data:`~comparison.homogeneous.CHI2_DROP` and the
-   held-out error does not rise; of those that pass, the one with the largest fall of chi2 is
-   kept.  Stop when none passes.
+2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
+   chosen set: single parameters and the f2 forms' sets (f2.exponent makes f2 an F2Power,
+   f2.cutoff an F2Cutoff and needs f2.exponent).  A candidate of k parameters *passes* when chi2
+   falls by more than :func:`chi2_drop` (k) (:data:`~comparison.homogeneous.CHI2_DROP` for one,
+   the same significance for more) and the held-out error does not rise; of those that pass, the
+   most significant fall of chi2 (the smallest chance of a fall as large by noise) is kept.
+   Stop when none passes.
 3. The held-out error (:func:`prediction_error`: the RMS over runs of the relative errors of
    s/p and nu at the run's I) is that of the ``--holdout`` runs, or with none given that of
    leave-one-out over the fitted runs (each refitted without it and predicting it).
@@ -43,8 +45,18 @@ from . import homogeneous as hom
 
 from .homogeneous import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
 
-#: Parameters the selection may add to the minimal set, in the order they are tried.
-CANDIDATES = ("f0.exponent", "f0.nu_c", "f0.nu_0", "f2.scale", "f2.exponent", "f2.cutoff")
+#: Parameter sets the selection may add to the minimal set, in the order they are tried: each
+#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's parameters).
+CANDIDATES = (("f0.exponent",), ("f0.nu_c",), ("f0.nu_0",), ("f2.scale",), ("f2.exponent",),
+              ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"), ("f2.scale", "f2.exponent", "f2.cutoff"))
+
+
+def chi2_drop(k: int) -> float:
+    """The fall of chi2 that k more parameters must beat: CHI2_DROP for one, and for k the
+    point of chi2 with k degrees of freedom at the same significance."""
+    from scipy.stats import chi2
+
+    return CHI2_DROP if k == 1 else float(chi2.ppf(chi2.cdf(CHI2_DROP, 1), k))
 
 
 def prediction_error(rows) -> dict:
@@ -82,27 +94,39 @@ def heldout_rows(names, fitted, fit_runs, hold_runs, e, eps) -> list:
     return rows
 
 
-def _trial(names, base_fit, fit_runs, hold_runs, e, eps, base_err):
-    """Free the last of ``names`` on top of ``base_fit``: its fit, fall of chi2 and held-out error."""
-    c = names[-1]
+def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
+    """Free ``added`` on top of ``base_fit`` (of ``names``): its fit, fall of chi2, significance
+    and held-out error."""
+    from scipy.stats import chi2
+
+    label = " + ".join(added)
     try:
-        g = _fit(fit_runs, e, eps, names, start=base_fit.model)
+        g = _fit(fit_runs, e, eps, names + list(added), start=base_fit.model)
     except ParameterError as exc:
-        return {"parameter": c, "chi2": math.nan, "drop": math.nan, "passes": False, "note": str(exc)}
+        return {"parameter": label, "added": list(added), "chi2": math.nan, "drop": math.nan, "passes": False,
+                "note": str(exc)}
     drop = base_fit.chi2 - g.chi2
+    need = chi2_drop(len(added))
     err = {"combined": math.nan}
-    if drop > CHI2_DROP:   # the held-out error only where chi2 asks for the parameter (leave-one-out costs n fits)
-        err = prediction_error(heldout_rows(names, g, fit_runs, hold_runs, e, eps))
-    i = g.names.index(c)
-    return {"parameter": c, "value": float(g.values[i]), "se": float(g.se[i]), "chi2": g.chi2,
-            "chi2_before": base_fit.chi2, "drop": drop, "heldout_before": base_err["combined"],
-            "heldout": err["combined"], "passes": bool(drop > CHI2_DROP and err["combined"] <= base_err["combined"]),
-            "demanded": bool(drop > CHI2_DROP), "status": g.status, "fit": g, "error": err}
+    if drop > need:   # the held-out error only where chi2 asks for the parameters (leave-one-out costs n fits)
+        err = prediction_error(heldout_rows(g.names, g, fit_runs, hold_runs, e, eps))
+    idx = [g.names.index(c) for c in added]
+    return {"parameter": label, "added": list(added), "value": [float(g.values[i]) for i in idx],
+            "se": [float(g.se[i]) for i in idx], "chi2": g.chi2, "chi2_before": base_fit.chi2, "drop": drop,
+            "drop_needed": need, "log_chance": float(chi2.logsf(max(drop, 0.0), len(added))),
+            "heldout_before": base_err["combined"], "heldout": err["combined"],
+            "passes": bool(drop > need and err["combined"] <= base_err["combined"]), "demanded": bool(drop > need),
+            "status": g.status, "fit": g, "error": err}
 
 
 def _candidates(names):
-    out = [c for c in CANDIDATES if c not in names]
-    return [c for c in out if c != "f2.cutoff" or "f2.exponent" in names]
+    """The candidate sets less what is chosen: new, distinct, and a cutoff only with an exponent."""
+    out = []
+    for c in CANDIDATES:
+        added = tuple(q for q in c if q not in names)
+        if added and added not in out and ("f2.cutoff" not in c or "f2.exponent" in c):
+            out.append(added)
+    return out
 
 
 def select(fit_runs, hold_runs, e, eps, free=None):
@@ -115,14 +139,14 @@ def select(fit_runs, hold_runs, e, eps, free=None):
     err = prediction_error(heldout_rows(names, current, fit_runs, hold_runs, e, eps))
     rounds = []
     while True:
-        trials = [_trial(names + [c], current, fit_runs, hold_runs, e, eps, err) for c in _candidates(names)]
+        trials = [_trial(names, c, current, fit_runs, hold_runs, e, eps, err) for c in _candidates(names)]
         rounds.append(trials)
         passing = [t for t in trials if t["passes"]]
         if free is not None or not passing:
             break
-        best = max(passing, key=lambda t: t["drop"])
+        best = min(passing, key=lambda t: (t["log_chance"], -t["drop"]))
         best["kept"] = True
-        names, current, err = names + [best["parameter"]], best["fit"], best["error"]
+        names, current, err = names + best["added"], best["fit"], best["error"]
     return current, err, rounds
 
 

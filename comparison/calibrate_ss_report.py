@@ -59,12 +59,14 @@ def markdown(cal) -> str:
                  "no selection. The table gives each further parameter freed on top of it.")
     else:
         L.append("Rule: start from the minimal set (g0.nu_s, f0.coeff; Table I's f2); each round free each candidate "
-                 f"on top of the chosen set; a candidate passes when chi2 falls by more than {CHI2_DROP:g} and the "
-                 f"held-out error ({held}: the RMS over runs of the relative errors of s/p and nu) does not rise; the "
-                 "passing candidate with the largest fall of chi2 is kept; stop when none passes. f2.exponent makes "
-                 "f2 an F2Power, f2.cutoff an F2Cutoff. chi2 always includes the measured f2 ratio.")
+                 "set (a further f0 parameter, or an f2 form's parameters) on top of the chosen set; a candidate of k "
+                 f"parameters passes when chi2 falls by more than {CHI2_DROP:g} for k = 1 (for k > 1 the point of the "
+                 "same significance, in brackets) and the held-out error "
+                 f"({held}: the RMS over runs of the relative errors of s/p and nu) does not rise; the passing "
+                 "candidate of the most significant fall is kept; stop when none passes. f2.exponent makes f2 an "
+                 "F2Power, f2.cutoff an F2Cutoff. chi2 always includes the measured f2 ratio.")
     L.append("")
-    L.append("| round | parameter | value if freed | chi2 | fall of chi2 | held-out error | passes | kept |")
+    L.append("| round | parameters | values if freed | chi2 | fall of chi2 (needed) | held-out error | passes | kept |")
     L.append("|---|---|---|---|---|---|---|---|")
     for k, trials in enumerate(cal.rounds, 1):
         base = next((t.get("heldout_before") for t in trials if "heldout_before" in t), math.nan)
@@ -72,7 +74,8 @@ def markdown(cal) -> str:
                  f"{_pct0(base)} | | |")
         for t in trials:
             if math.isfinite(t.get("chi2", math.nan)):
-                L.append(f"| {k} | {t['parameter']} | {_pm(t['value'], t['se'])} | {t['chi2']:.4g} | {t['drop']:.3g} | "
+                vals = ", ".join(_pm(x, e) for x, e in zip(t["value"], t["se"]))
+                L.append(f"| {k} | {t['parameter']} | {vals} | {t['chi2']:.4g} | {t['drop']:.3g} ({t['drop_needed']:.3g}) | "
                          f"{_pct0(t['heldout'])} | {'yes' if t['passes'] else 'no'} | {'yes' if t.get('kept') else ''} |")
             else:
                 L.append(f"| {k} | {t['parameter']} | - | - | - | - | no ({t.get('note', '')}) | |")

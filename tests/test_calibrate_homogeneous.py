@@ -99,6 +99,7 @@ def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
         assert sum(m["shares"]["stress_ratio"].values()) == pytest.approx(np.log1p(m["miss"]), abs=0.005)
         assert m["shares"]["stress_ratio"]["f2"] / sum(m["shares"]["stress_ratio"].values()) > 0.8
     freeing = {x["parameter"]: x for x in cal.extras}
+    assert set(freeing) >= {"f2.scale", "f2.scale + f2.exponent", "f0.nu_c"}
     assert freeing["f2.scale"]["demanded"]
     # by default the rule frees it (and only it), and the calibrated theory is the true one within 1 %
     chosen = calibrate_homogeneous(folders)
@@ -188,7 +189,7 @@ def test_default_rule_finds_an_f2_rising_towards_jamming(tmp_path):
     cal.write(out)
     d = json.loads((out / "calibration.json").read_text())
     assert "f2.exponent" in d["fit"]["parameters"] and not d["paper_kept"]
-    kept = [t["parameter"] for rnd in d["selection"] for t in rnd if t.get("kept")]
+    kept = [q for rnd in d["selection"] for t in rnd if t.get("kept") for q in t["added"]]
     assert kept == d["fit"]["parameters"][2:]
     spec = modelfile.load(out / "model.toml")
     assert isinstance(spec.f2, (F2Power, F2Cutoff)) and spec.f2.exponent > 0.04    # rising towards jamming
