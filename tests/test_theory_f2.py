@@ -11,7 +11,7 @@ import pytest
 from theory import collocation, reference, solve
 from theory import solver as S
 from theory.errors import ParameterError
-from theory.model import F0Paper, F2Cutoff, F2Power, F2Scale, G0Paper, J_of, Model
+from theory.model import F0Paper, F2Cutoff, F2Power, F2Scale, J_of, Model
 from theory.simple_shear import at_inertial
 
 E, EPS, NUS = 0.7, 0.53, 0.587
@@ -36,9 +36,8 @@ class HandF2:
     """Model with f2 replaced by Table I's times r_hand: what the reference formulation reads."""
 
     def __init__(self, form):
-        self.base = Model(E, EPS, NUS)                     # Table I's f2
+        self.base = Model(E, EPS, NUS)                     # Table I's f2 (f0's prefactor is Table I's either way)
         self.form = form
-        self.full = Model(E, EPS, NUS, f2=form)            # for f0 only: its prefactor is Table I's either way
 
     def __getattr__(self, name):
         return getattr(self.base, name)
@@ -212,4 +211,3 @@ def test_bad_f2_forms_are_refused():
     for bad in (dict(coeff=0.0), dict(exponent=-1.0), dict(nu_0=0.65), dict(nu_c=1.2)):
         with pytest.raises(ParameterError, match=next(iter(bad))):
             F0Paper(**bad)
-    assert G0Paper(0.6).nu_s == 0.6
