@@ -18,9 +18,11 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
    the same significance for more) and the held-out error does not rise; of those that pass, the
    most significant fall of chi2 (the smallest chance of a fall as large by noise) is kept.
    Stop when none passes.
-3. The held-out error (:func:`prediction_error`: the RMS over runs of the relative errors of
-   s/p and nu at the run's I) is that of the ``--holdout`` runs, or with none given that of
-   leave-one-out over the fitted runs (each refitted without it and predicting it).
+3. The held-out error (:func:`prediction_error`: the RMS of the relative errors of s/p and nu at
+   the runs' I) is that of every out-of-sample prediction (:func:`heldout_rows`): each fitted run
+   predicted by a refit without it (leave-one-out) and the ``--holdout`` runs predicted by the
+   fit.  Not the held-out runs alone: one or two runs decide by chance (an I where Table I's f2
+   happens to be right favours whatever leaves f2 alone).
 
 Then the chosen model is compared with the paper's forms (G0Paper at the scene's nu_s, F0Paper's
 defaults, F2Scale(1)) on the fitted runs and on the held-out ones (leave-one-out when none are
@@ -79,11 +81,10 @@ def _fit(runs, e, eps, names, start=None):
 
 
 def heldout_rows(names, fitted, fit_runs, hold_runs, e, eps) -> list:
-    """Distances of the held-out predictions of a fit of ``names``: the ``hold_runs`` predicted
-    by ``fitted``, or (none held out) each fitted run predicted by a refit without it."""
-    if hold_runs:
-        return hom.distances(_safe_predict(fitted.model, hold_runs), hold_runs)
-    rows = []
+    """Distances of the out-of-sample predictions of a fit of ``names``: each fitted run predicted
+    by a refit without it (leave-one-out), and the ``hold_runs`` predicted by ``fitted``; [] where
+    too few runs are left to refit."""
+    rows = hom.distances(_safe_predict(fitted.model, hold_runs), hold_runs) if hold_runs else []
     for i, r in enumerate(fit_runs):
         rest = fit_runs[:i] + fit_runs[i + 1:]
         try:
@@ -92,6 +93,11 @@ def heldout_rows(names, fitted, fit_runs, hold_runs, e, eps) -> list:
             return []
         rows += hom.distances(_safe_predict(g.model, [r]), [r])
     return rows
+
+
+def _loo_error(names, fitted, fit_runs, e, eps) -> dict:
+    """prediction_error of leave-one-out over the fitted runs alone."""
+    return prediction_error(heldout_rows(names, fitted, fit_runs, [], e, eps))
 
 
 def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
@@ -356,7 +362,9 @@ def calibrate_homogeneous(run_dirs, holdout=(), free=None, extras=True) -> SSCal
     n = len(fit_runs)
     errors = {"paper": {"fitted": prediction_error(before[:n]),
                         "heldout": prediction_error(before[n:] if hold_runs else before[:n])},
-              "fit": {"fitted": prediction_error(after[:n]), "heldout": held_err}}
+              "fit": {"fitted": prediction_error(after[:n]),
+                      "heldout": prediction_error(after[n:]) if hold_runs else _loo_error(f.names, f, fit_runs, e, eps)},
+              "cross_validation": held_err}
     worse = [k for k in ("fitted", "heldout") if not errors["fit"][k]["combined"] <= errors["paper"][k]["combined"]]
     try:
         after_se = hom.prediction_se(f, e, eps, both)

@@ -52,8 +52,8 @@ def markdown(cal) -> str:
                                                                  "crystallised", "overlap_ok", "steady_detected")
                              if k in x["regime"]) + " |")
     L += ["", "## Which parameters the data demand", ""]
-    held = ("the held-out runs'" if cal.heldout_mode == "holdout" else
-            "leave-one-out over the fitted runs (each refitted without it and predicting it)")
+    held = ("each fitted run predicted by a refit without it, and the held-out runs by the fit"
+            if cal.heldout_mode == "holdout" else "each fitted run predicted by a refit without it")
     if cal.free is not None:
         L.append(f"The set was given ({', '.join(cal.free) or 'the minimal set'} freed besides g0.nu_s and f0.coeff): "
                  "no selection. The table gives each further parameter freed on top of it.")
