@@ -112,6 +112,10 @@ def markdown(cal) -> str:
         for who, name in (("paper", "paper's"), ("fit", "fitted")):
             x = cal.errors[who][k]
             L.append(f"| {label} | {name} | {_pct0(x['stress_ratio'])} | {_pct0(x['nu'])} | {_pct0(x['combined'])} |")
+    cv = cal.errors.get("cross_validation")
+    if cv:
+        L.append(f"| all, out of sample (the selection's held-out error) | fitted | {_pct0(cv['stress_ratio'])} | "
+                 f"{_pct0(cv['nu'])} | {_pct0(cv['combined'])} |")
     L.append("")
     L.append(("**model.toml holds the paper's forms**: " if cal.paper_kept else "model.toml holds the fitted forms: ")
              + cal.decision() + ".")
