@@ -126,7 +126,7 @@ def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
 
 
 def _candidates(names):
-    """The candidate sets less what is chosen: new, distinct, and a cutoff only with an exponent."""
+    """The candidate sets less what is chosen (none empty, none twice; a cutoff only with an exponent)."""
     out = []
     for c in CANDIDATES:
         added = tuple(q for q in c if q not in names)
