@@ -207,7 +207,8 @@ def parameter_names(free) -> list:
         if f not in names:
             names.append(f)
     if "f2.cutoff" in names and "f2.exponent" not in names:
-        raise ParameterError("--free", "f2.cutoff", "needs f2.exponent free too (without an exponent the cutoff does nothing)")
+        raise ParameterError("--free", "f2.cutoff",
+                             "needs f2.exponent free too (without an exponent the cutoff does nothing)")
     return names
 
 
