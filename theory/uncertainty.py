@@ -57,10 +57,12 @@ def with_parameter(spec, name: str, value: float):
         return dataclasses.replace(spec, f0=dataclasses.replace(spec.f0, **{attr: value}))
     if head == "walls":
         return dataclasses.replace(spec, walls=dataclasses.replace(spec.walls, **{attr: value}))
-    if head == "f2" and hasattr(spec, "f2") and attr:
-        return dataclasses.replace(spec, f2=dataclasses.replace(spec.f2, **{attr: value}))
-    if name in ("f2_scale", "f2.scale") and hasattr(spec, "f2_scale"):
-        return dataclasses.replace(spec, f2_scale=value)
+    if head in ("f2", "f2_scale"):   # f2.scale, f2.exponent, ...; f2_scale is f2.scale
+        attr = attr or "scale"
+        if dataclasses.is_dataclass(getattr(spec, "f2", None)):
+            return dataclasses.replace(spec, f2=dataclasses.replace(spec.f2, **{attr: value}))
+        if attr == "scale":
+            return dataclasses.replace(spec, f2_scale=value)
     raise ParameterError("parameter", name, "is not a parameter of the model file's forms or wall law")
 
 
@@ -96,6 +98,8 @@ def solution_se(spec, scene, solve=None) -> dict:
 
 def _value(spec, name: str) -> float:
     head, _, attr = name.partition(".")
-    if head in ("g0", "f0", "walls") or (head == "f2" and hasattr(spec, "f2") and attr):
+    if head in ("g0", "f0", "walls"):
         return float(getattr(getattr(spec, head), attr))
+    if dataclasses.is_dataclass(getattr(spec, "f2", None)):
+        return float(getattr(spec.f2, attr or "scale"))
     return float(spec.f2_scale)

@@ -464,10 +464,14 @@ def _model_lines(chain) -> list:
     m = chain.model
     if m is None:
         return ["- theory's forms: the paper's (g0 of Vescovi et al., f0 with coeff 26/15)"]
-    g, f = m.summary()["g0"], m.summary()["f0"]
+    summary = m.summary()
+    g, f = summary["g0"], summary["f0"]
+    f2 = summary.get("f2")
+    f2_text = (f"f2 {f2['form']} " + ", ".join(f"{k} = {v:.5g}" for k, v in f2.items() if k != "form")
+               if f2 else f"f2 scale {m.f2_scale:.4g}")
     return [f"- theory's forms: model file `{m.path}` (hash {m.hash[:12]}): g0 {g['form']} nu_s = {g['nu_s']:.5g}; "
             f"f0 {f['form']} " + ", ".join(f"{k} = {v:.5g}" for k, v in f.items() if k != "form")
-            + f"; f2 scale {m.f2_scale:.4g}; DEM run `{chain.run_dir}`",
+            + f"; {f2_text}; DEM run `{chain.run_dir}`",
             f"- theory's walls: {m.walls_note(chain.scene)}"]
 
 
