@@ -7,7 +7,7 @@ The runs are made by the test generator (tests/ss_synthetic.py: the theory with 
 plus noise of 1 % on s/p); each repeat times ``shearband calibrate RUNS --out DIR`` in this
 process: reading, the fit, the extra-parameter fits, the predictions with their errors, and
 writing model.toml, calibration.md, calibration.png and calibration.json.  Prints the fit time,
-the whole time, and the median of the repeats (issue 9: under 5 s for 10 runs).
+the whole time, and the median of the repeats (target: under 5 s for 10 runs).
 """
 
 from __future__ import annotations

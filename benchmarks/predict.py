@@ -93,6 +93,24 @@ def _rel(p) -> str:
         return p.name
 
 
+def run_command(rf) -> str:
+    """The ``shearband dem run`` call that makes this run folder (from its scene)."""
+    from theory.scene import Scene
+
+    s = rf.scene
+    out = _rel(rf.path.parent)
+    if s.case == "SS":
+        extra = "" if s.mu in (0.1, 0.5) else f" --nu-s {s.nu_s:g}"
+        return (f"shearband dem run --case SS --I {s.I:g} --mu {s.mu:g}{extra} --n-spheres {s.dem.n_spheres} "
+                f"--target-se {s.dem.target_se:g} --np 1 --out {out}")
+    src = ROOT / "inputs" / f"{s.name}.toml"
+    if src.is_file():
+        base = Scene.load(src)
+        flags = "".join(f" --{k} {getattr(s, k):g}" for k in ("U", "H") if getattr(s, k) != getattr(base, k))
+        return f"shearband dem run inputs/{s.name}.toml{flags} --np 1 --out {out}"
+    return f"(scene {s.name}: {rf.path / 'scene.toml'})"
+
+
 def predictions(rf, spec):
     """The DEM and the three theories for one BB run: {label: Comparison} and the model's s/p se."""
     from comparison.compare import compare
@@ -156,7 +174,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="calibration folder (default out/predict-muMU)")
     ap.add_argument("--results", type=Path, default=None, help="results page (default docs/prediction-muMU.md)")
     args = ap.parse_args(argv)
-    tag = f"mu{str(args.mu).replace('.', '')}".replace("mu00", "mu0").replace("mu05", "mu05")
+    tag = "mu" + f"{args.mu:g}".replace(".", "")   # mu05, mu0, mu01
     out = args.out or Path("out") / f"predict-{tag}"
     results = args.results or ROOT / "docs" / f"prediction-{tag}.md"
 
@@ -186,7 +204,9 @@ def main(argv=None) -> int:
             s = rf.scene
             what = f"I = {s.I:g}" if s.case == "SS" else f"H = {s.H:g}, U = {s.U:g}"
             L.append(f"| {role} | {rf.path.name} | {s.case} | {what} |")
-    L += ["", "## Predictions of scenes the fit never saw", "",
+    L += ["", "The runs were made by (one rank each, two at a time on the 2 cores):", "", "```sh"]
+    L += [run_command(rf) for rf in ss + walls + targets]
+    L += ["```", "", "## Predictions of scenes the fit never saw", "",
           "Distances as `shearband compare` gives them: (DEM - theory)/theory for s/p and delta/d, RMS "
           "differences over the core (more than 2 d from either wall) for nu and u/U, RMS relative difference "
           "for T^1/2; z is (DEM - theory) over both standard errors combined, the theory's propagated from "
@@ -215,7 +235,7 @@ def main(argv=None) -> int:
           "## Leave one out over the BB runs", "",
           "The wall law fitted on the walls of every other BB run of this build, the calibrated bulk, "
           "predicting the one left out; distance (DEM - theory)/theory.", "",
-          "| left out | H | U | DEM s/p | predicted | distance | law (slip_coeff, dissipation_coeff, exponent) |",
+          "| left out | H | U | DEM s/p | predicted | distance | law: slip_coeff, slip_exponent; dissipation_coeff, dissipation_exponent |",
           "|---|---|---|---|---|---|---|"]
     points = {}
     for rf in walls + targets:
@@ -224,8 +244,8 @@ def main(argv=None) -> int:
     for rf, dem, pred, fit in leave_one_out(spec, points, walls + targets):
         law = fit.law
         L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | {format_pm(*dem)} | {pred:.4f} | "
-                 f"{_pct(dem[0] / pred - 1)} | {law.slip_coeff:.3g}, {law.dissipation_coeff:.3g}, "
-                 f"{law.dissipation_exponent:.3g} |")
+                 f"{_pct(dem[0] / pred - 1)} | {law.slip_coeff:.3g}, {law.slip_exponent:.3g}; "
+                 f"{law.dissipation_coeff:.3g}, {law.dissipation_exponent:.3g} |")
     results.write_text("\n".join(L) + "\n")
     print(f"wrote {results}")
     return 0

@@ -4,7 +4,7 @@ verdicts, model.toml and the report.
 :func:`calibrate_homogeneous` reads the runs, fits (:mod:`comparison.homogeneous`; the measured
 f2 ratio is always among the residuals, so chi2 says how well f2 is modelled too), predicts
 every run (fitted and held out) with the paper's forms and with the fitted ones, and measures
-against issue 9's bar: s/p and nu within 3 % (or 2 DEM standard errors) at every I used, held-out
+against the bar: s/p and nu within 3 % (or 2 DEM standard errors) at every I used, held-out
 I within 3 %.  :meth:`SSCalibration.write` writes ``model.toml`` (read back by ``--model``),
 ``calibration.md``, ``calibration.png`` and ``calibration.json``.
 

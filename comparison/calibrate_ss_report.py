@@ -155,7 +155,7 @@ def markdown(cal) -> str:
         f"{_pm(a['nu']['dem'], a['nu']['dem_se'])}, T {_pm(a['temperature']['dem'], a['temperature']['dem_se'])}"
         for a in cal.after) + ".")
     L += ["", "## Verdict", ""]
-    L.append(f"Bar (issue 9): s/p and nu within {100 * BAR_RELATIVE:g} % or {BAR_Z:g} DEM standard errors at every "
+    L.append(f"Bar: s/p and nu within {100 * BAR_RELATIVE:g} % or {BAR_Z:g} DEM standard errors at every "
              f"fitted I; held-out I within {100 * HOLDOUT_RELATIVE:g} %.")
     L.append("")
     L.append(f"- **{'Met' if v['met'] else 'Not met'}.** Fitted runs within the bar: "

@@ -249,7 +249,7 @@ def cmd_compare(args) -> int:
     atomic_write(out / "comparison.json", to_json([c.to_dict() for c in comps]) + "\n")
     written += [str(out / "comparison.md"), str(out / "comparison.json")]
     obj = {"runs": [c.to_dict() for c in comps], "files": written, "ok": all(c.ok for c in comps)}
-    if len(comps) == 1:   # one run: its walls and energy blocks at the top (the contract of issue 11)
+    if len(comps) == 1:   # one run: its walls and energy blocks at the top (what other tools read)
         obj.update(walls=comps[0].walls, energy=comps[0].energy)
     show(args, obj, md, written)
     return EXIT_OK
@@ -299,7 +299,7 @@ def cmd_calibrate(args) -> int:
             files += write_walls(out, walls)
         v = result.verdicts()
         text = (f"SS calibration: {result.decision()}; chi2/dof {result.fit.chi2_reduced:.3g}; "
-                f"issue 9's bar {'met' if v['met'] else 'not met'}")
+                f"the bar (s/p and nu within 3 % or 2 s.e.) {'met' if v['met'] else 'not met'}")
         show(args, {**result.to_dict(), "files": files}, text, files)
         return EXIT_OK
     if args.holdout or args.free:

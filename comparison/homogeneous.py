@@ -450,5 +450,5 @@ def shares(model, dev) -> dict:
 
 
 def within_bar(row, tol=0.03, z=2.0) -> bool:
-    """Issue 9's bar for one run: s/p and nu within 3 % or within 2 DEM standard errors."""
+    """The calibration's bar for one run: s/p and nu within 3 % or within 2 DEM standard errors."""
     return all(abs(row[q]["relative"]) <= tol or abs(row[q]["z"]) <= z for q in ("stress_ratio", "nu"))
