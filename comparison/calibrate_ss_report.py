@@ -189,6 +189,7 @@ def figure(cal, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     from theory.fileio import save_figure
     from theory.simple_shear import at_inertial
@@ -218,6 +219,7 @@ def figure(cal, path) -> None:
             if c is not None:
                 a.plot(grid, c[0][key], c[1], label=label)
         a.set_xscale("log")
+        a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())   # a decade or less: no crowded labels
         a.set_xlabel("I")
         a.set_ylabel(lab)
         a.legend(fontsize=7)
