@@ -41,12 +41,13 @@ LABELS = ("paper", "calibrated bulk", "calibrated bulk + wall law")
 
 def find_runs(root: Path) -> list:
     from dem.runfolder import RunFolder
+    from theory.errors import ShearbandError
 
     out = []
     for summary in sorted(root.rglob("summary.json")):
         try:
             out.append(RunFolder.open(summary.parent))
-        except Exception as exc:  # noqa: BLE001 - a broken folder is listed, not fatal
+        except ShearbandError as exc:   # a folder the harness cannot read is listed, not fatal
             print(f"skipped {summary.parent}: {exc}", file=sys.stderr)
     return out
 

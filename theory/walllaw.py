@@ -28,8 +28,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from .errors import ParameterError
 
 #: What defines a wall build: the keys of :meth:`WallBuild.of_scene`.
@@ -115,31 +113,3 @@ class PowerLawWall:
 
 
 WALL_FORMS = {"PowerLawWall": PowerLawWall}
-
-
-def as_wall_law(obj):
-    """A wall law given as a form (anything with ``flux_and_slip``), or None."""
-    if obj is None or hasattr(obj, "flux_and_slip"):
-        return obj
-    raise ParameterError("wall_law", obj, "must be a wall-law form with flux_and_slip(model, nu, s)")
-
-
-def standard_errors(law, covariance: np.ndarray, names, model, nu: float, s: float, step: float = 1e-6) -> dict:
-    """Standard errors of the law's slip and flux at one state, from the covariance of the
-    parameters ``names`` (first-order propagation by central differences)."""
-    base = np.array([float(getattr(law, n)) for n in names])
-    grads = np.zeros((2, len(names)))
-    for k, n in enumerate(names):
-        h = step * max(abs(base[k]), 1.0)
-        plus = _replace(law, n, base[k] + h).flux_and_slip(model, nu, s)
-        minus = _replace(law, n, base[k] - h).flux_and_slip(model, nu, s)
-        grads[0, k] = (plus[1][0] - minus[1][0]) / (2 * h)
-        grads[1, k] = (plus[0][0] - minus[0][0]) / (2 * h)
-    var = np.einsum("ik,kl,il->i", grads, covariance, grads)
-    return {"slip": float(math.sqrt(max(var[0], 0.0))), "energy_flux": float(math.sqrt(max(var[1], 0.0)))}
-
-
-def _replace(law, name, value):
-    kw = {k: getattr(law, k) for k in law.params}
-    kw[name] = value
-    return type(law)(**kw, build=law.build)
