@@ -215,7 +215,7 @@ def parameter_names(free) -> list:
 def f2_form_for(names, base_form):
     """The f2 form a fit of ``names`` uses: F2Cutoff when f2.cutoff is named, F2Power when
     f2.exponent is, else ``base_form`` (F2Scale by default); the base's parameters carried over."""
-    from theory.model import F2Cutoff, F2Power
+    from theory.f2forms import F2Cutoff, F2Power
 
     kind = F2Cutoff if "f2.cutoff" in names else F2Power if "f2.exponent" in names else None
     if kind is None or type(base_form) is kind:

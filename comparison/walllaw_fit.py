@@ -172,6 +172,7 @@ def _fit_one(T, Tse, y, yse, b_default, free_exponent):
 
 def fit_wall_law(points, build, free=()) -> WallFit:
     """Fit the law to the points (module docstring); ``free`` forces exponents free by name."""
+    import scipy.linalg
     if len(points) < 3:
         raise ParameterError("--walls", len(points), "needs at least two BB runs (two walls each)")
     T = np.array([p.T for p in points])
@@ -193,15 +194,9 @@ def fit_wall_law(points, build, free=()) -> WallFit:
         kw[en] = float(x[1]) if use_free else b0
         if use_free:
             freed.append(en)
-    n = len(values)
-    cov = np.zeros((n, n))
-    k = 0
-    for c in blocks:
-        m = c.shape[0]
-        cov[k:k + m, k:k + m] = c
-        k += m
+    cov = scipy.linalg.block_diag(*blocks)   # slip and dissipation fitted apart: uncorrelated
     law = PowerLawWall(**kw, build=dict(build))
-    return WallFit(law, names, values, [float(math.sqrt(max(cov[i, i], 0.0))) for i in range(n)],
+    return WallFit(law, names, values, [float(math.sqrt(max(v, 0.0))) for v in np.diag(cov)],
                    cov.tolist(), chi2, dof, freed, list(points))
 
 

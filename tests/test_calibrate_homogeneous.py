@@ -14,7 +14,8 @@ from comparison.calibrate_ss import calibrate_homogeneous
 from ss_synthetic import make_runs
 from theory import modelfile
 from theory.errors import ParameterError
-from theory.model import F0Paper, F2Cutoff, F2Power, F2Scale, G0Paper, Model
+from theory.f2forms import F2Cutoff, F2Power, F2Scale
+from theory.model import F0Paper, G0Paper, Model
 from theory.simple_shear import at_inertial
 
 ROOT = Path(__file__).resolve().parents[1]

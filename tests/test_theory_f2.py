@@ -11,7 +11,8 @@ import pytest
 from theory import collocation, reference, solve
 from theory import solver as S
 from theory.errors import ParameterError
-from theory.model import F0Paper, F2Cutoff, F2Power, F2Scale, J_of, Model
+from theory.f2forms import F2Cutoff, F2Power, F2Scale
+from theory.model import F0Paper, J_of, Model
 from theory.simple_shear import at_inertial
 
 E, EPS, NUS = 0.7, 0.53, 0.587

@@ -129,7 +129,7 @@ def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
 
 
 def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
-    from theory.model import F2Cutoff, F2Power, F2Scale
+    from theory.f2forms import F2Cutoff, F2Power, F2Scale
 
     for form in (F2Power(1.1234567891, 0.0512345), F2Cutoff(1.05, 0.3, 0.004), F2Scale(1.3)):
         path = _write(tmp_path, f2_scale=form)
@@ -158,7 +158,7 @@ def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
     (lambda t: t.replace("scale = 1.2", "scale = 0"), "f2.scale"),
 ])
 def test_every_forms_parameters_are_range_checked_at_load(tmp_path, edit, key):
-    from theory.model import F2Power
+    from theory.f2forms import F2Power
 
     path = _write(tmp_path, f2_scale=F2Power(1.2, 0.1))
     path.write_text(edit(path.read_text()))
@@ -170,7 +170,7 @@ def test_every_forms_parameters_are_range_checked_at_load(tmp_path, edit, key):
 
 
 def test_simple_shear_with_a_power_f2_has_no_yield_ratio(tmp_path):
-    from theory.model import F2Power
+    from theory.f2forms import F2Power
 
     path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=F2Power(1.2, 0.1))
     r = run_cli("simple-shear", "--model", str(path), "--json")

@@ -24,10 +24,10 @@ for plain callables).  Calibration fits the parameters of these forms.
 
 f2 is pluggable too: ``f2 = r(nu) a2 phi``, Table I's times the ratio ``r`` of an *f2 form*,
 any object with ``f2.ratio(nu, x, model) -> (r, dr/dnu)`` (``x = nu_s - nu``, given exactly
-where the caller has it) and a parameter ``scale``.  :class:`F2Scale` (a constant; scale 1 is
-Table I's, the default), :class:`F2Power` (a ratio that rises as a power of ``nu_s - nu``
-towards jamming) and :class:`F2Cutoff` (the same with a finite limit at jamming) are the forms
-a model file can name.  The ratio enters the bulk balances and, through the dissipation length
+where the caller has it) and a parameter ``scale``.  The forms a model file can name are in
+:mod:`theory.f2forms`: F2Scale (a constant; scale 1 is Table I's, the default), F2Power (a ratio
+that rises as a power of ``nu_s - nu`` towards jamming) and F2Cutoff (the same with a finite
+limit at jamming).  The ratio enters the bulk balances and, through the dissipation length
 ``L = f0 s a1/(a2 r)``, the boundary fluxes (10) and (12); J in the wall conditions (11)-(12)
 and the prefactor of :class:`F0Paper` keep Table I's.  ``Model(..., f2_scale=c)`` is short for
 ``Model(..., f2=F2Scale(c))``.
@@ -43,6 +43,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ParameterError
+from .f2forms import F2Scale, as_f2
 from .tomlfile import check_range
 
 SQRT_PI = math.sqrt(math.pi)
@@ -191,116 +192,6 @@ class F0Paper:
 
     def __call__(self, nu, model: "Model"):
         return self.derivatives(nu, model)[0]
-
-
-# ---------------------------------------------------------------------- f2 forms
-#: largest exponent an f2 form accepts (a ratio rising faster than (nu_s - nu)^-2 is no closure)
-F2_EXPONENT_MAX = 2.0
-
-
-@dataclass(frozen=True)
-class F2Scale:
-    """``f2 = scale a2 phi``: Table I's f2 times a constant (scale 1: Table I's, the default).
-
-    A constant factor of the viscosity, such as a friction correction of J, is an F2Scale value.
-    """
-
-    scale: float = 1.0
-    params = ("scale",)
-
-    def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-
-    @property
-    def constant(self):
-        """The ratio where it does not depend on nu (here always), else None."""
-        return float(self.scale)
-
-    def ratio(self, nu, x=None, model=None):
-        """``(r, dr/dnu)`` with ``f2 = r a2 phi``."""
-        if isinstance(nu, np.ndarray) and nu.ndim:
-            return np.full(nu.shape, float(self.scale)), np.zeros(nu.shape)
-        return float(self.scale), 0.0
-
-
-@dataclass(frozen=True)
-class F2Power:
-    """``f2 = scale (1 - nu/nu_s)^(-exponent) a2 phi``, with nu_s that of the model's g0 form.
-
-    The ratio to Table I's rises towards jamming; ``ln r = ln scale - exponent ln((nu_s - nu)/nu_s)``
-    is linear in the solver's variable ``w = ln(nu_s - nu)``, so the form is smooth up to
-    jamming.  ``exponent = 0`` is ``F2Scale(scale)``.  For ``exponent > 0`` r diverges at
-    nu_s, and with it s/p of simple shear (as r^(2/3)): the model has no finite yield stress
-    ratio (:meth:`Model.yield_stress_ratio` returns inf).
-    """
-
-    scale: float = 1.0
-    exponent: float = 0.0
-    params = ("scale", "exponent")
-
-    def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
-
-    @property
-    def constant(self):
-        return float(self.scale) if self.exponent == 0 else None
-
-    def ratio(self, nu, x, model):
-        """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu)``."""
-        nus = model.nu_s
-        if self.exponent == 0:
-            return F2Scale(self.scale).ratio(nu)
-        x = nus - np.asarray(nu, dtype=float) if x is None else np.asarray(x, dtype=float)
-        with np.errstate(divide="ignore"):
-            r = self.scale * np.power(x / nus, -self.exponent)
-            return r, (self.exponent / x) * r
-
-
-@dataclass(frozen=True)
-class F2Cutoff:
-    """``f2 = scale ((nu_s - nu + cutoff)/(nu_s + cutoff))^(-exponent) a2 phi``: :class:`F2Power`
-    with a finite limit at jamming, ``scale (1 + nu_s/cutoff)^exponent`` (and so a finite yield
-    stress ratio); ``cutoff -> 0`` is F2Power, ``exponent = 0`` F2Scale.  ``r = scale`` at nu = 0.
-    """
-
-    scale: float = 1.0
-    exponent: float = 0.0
-    cutoff: float = 0.01
-    params = ("scale", "exponent", "cutoff")
-
-    def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
-        check_range("cutoff", self.cutoff, 0.0, 1.0)
-
-    @property
-    def constant(self):
-        return float(self.scale) if self.exponent == 0 else None
-
-    def ratio(self, nu, x, model):
-        """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu + cutoff)``."""
-        nus = model.nu_s
-        if self.exponent == 0:
-            return F2Scale(self.scale).ratio(nu)
-        x = nus - np.asarray(nu, dtype=float) if x is None else np.asarray(x, dtype=float)
-        xc = x + self.cutoff
-        r = self.scale * np.power(xc / (nus + self.cutoff), -self.exponent)
-        return r, (self.exponent / xc) * r
-
-
-def as_f2(obj, f2_scale: float = 1.0):
-    """Normalise an f2 form: a form with ``ratio(nu, x, model)``, or None (``F2Scale(f2_scale)``)."""
-    if obj is None:
-        if isinstance(f2_scale, bool) or not isinstance(f2_scale, (int, float)) or not (0 < f2_scale < math.inf):
-            raise ParameterError("f2_scale", f2_scale, "must be a finite number > 0")
-        return F2Scale(float(f2_scale))
-    if f2_scale != 1.0:
-        raise ParameterError("f2_scale", f2_scale, "give either an f2 form or f2_scale, not both")
-    if not hasattr(obj, "ratio") or not hasattr(obj, "scale"):
-        raise ParameterError("f2", obj, "must be an f2 form with ratio(nu, x, model) and a scale (F2Scale, F2Power, "
-                             "F2Cutoff)")
-    return obj
 
 
 # ---------------------------------------------------------------------- plain callables

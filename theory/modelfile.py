@@ -64,7 +64,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ParameterError
-from .model import F0Paper, F2Cutoff, F2Power, F2Scale, G0Paper, Model
+from .f2forms import F2Cutoff, F2Power, F2Scale
+from .model import F0Paper, G0Paper, Model
 from .tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
 from .walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, wall_build
 

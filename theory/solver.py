@@ -41,7 +41,8 @@ from .collocation import FLUX_FLOOR, cold_guess, resample, residual, residual_ch
 from .continuation import (_anchors, _continue, _solve_with_fallback, _sweep_batched, _sweep_sorted,  # noqa: F401
                            _tangent)
 from .errors import ParameterError
-from .model import F0Paper, F2Scale, Model
+from .f2forms import F2Scale
+from .model import F0Paper, Model
 from .newton import NODES_MAX, _newton_batch, newton, solve_problem  # noqa: F401
 from .problem import (Boundary, Problem, _check_tol, _check_U, _collapse_limit, be_collapse_limit,  # noqa: F401
                       imposed, make_problem)

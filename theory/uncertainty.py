@@ -15,6 +15,7 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.linalg
 
 from .errors import ParameterError
 
@@ -31,21 +32,16 @@ def parameters(spec) -> tuple[list, np.ndarray]:
     fit = spec.fit or {}
     if fit.get("parameters") and fit.get("se"):
         se = np.asarray(fit["se"], dtype=float)
-        corr = np.asarray(fit.get("correlation", np.eye(len(se))), dtype=float)
+        if fit.get("covariance"):
+            blocks.append(np.asarray(fit["covariance"], dtype=float))
+        else:
+            blocks.append(np.asarray(fit.get("correlation", np.eye(len(se))), dtype=float) * np.outer(se, se))
         names += list(fit["parameters"])
-        blocks.append(corr * np.outer(se, se))
     law_fit = spec.walls_fit or {}
     if spec.walls is not None and law_fit.get("free") and law_fit.get("covariance"):
         names += [f"walls.{n}" for n in law_fit["free"]]
         blocks.append(np.asarray(law_fit["covariance"], dtype=float))
-    n = len(names)
-    cov = np.zeros((n, n))
-    k = 0
-    for b in blocks:
-        m = b.shape[0]
-        cov[k:k + m, k:k + m] = b
-        k += m
-    return names, cov
+    return names, (scipy.linalg.block_diag(*blocks) if blocks else np.zeros((0, 0)))
 
 
 def with_parameter(spec, name: str, value: float):
