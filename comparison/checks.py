@@ -3,7 +3,8 @@
 * volume: the spheres' volume in the bins, per frame, equals the number of spheres times
   their volume; the mean volume fraction over the box is that over the box volume;
 * chunks: number density and mean flow velocity by centres equal LAMMPS's own ``fix
-  ave/chunk`` output of the same run (exactly when it sampled at the dump steps);
+  ave/chunk`` output of the same run (exactly when it sampled at the dump steps); blocks
+  missing from its series (a gap in its evenly spaced steps) are named;
 * momentum: the stress is uniform across the gap and equals the wall tractions of the run
   (``sigma_yx = Fx_top/A = -Fx_bottom/A``, ``sigma_yy = Fy_top/A = -Fy_bottom/A``).
 
@@ -38,13 +39,16 @@ def chunks_check(prof, chunks: dict, step_range=None, rtol: float = 1e-9) -> dic
     """Compare centre-binned density and velocity with fix ave/chunk rows in ``step_range``.
 
     Exact agreement (to ``rtol``) is expected when LAMMPS sampled the dump steps; otherwise
-    (dem averages every few steps between dumps) agreement within the standard errors.
+    (dem averages every few steps between dumps) agreement within the standard errors.  The
+    blocks of chunks.dat come at evenly spaced steps; ``missing_steps`` lists those absent
+    from the range (the comparison is then with the blocks there are, and ``note`` says so).
     """
     steps = chunks["steps"]
     lo, hi = step_range if step_range is not None else (steps.min(), steps.max())
     keep = (steps >= lo) & (steps <= hi)
     if not keep.any():
         return {"ok": None, "note": "no chunk rows in the profiles' step range"}
+    missing = missing_steps(steps[keep])
     cp = prof.centre_profiles()
     coord = chunks["coord"]
     if len(coord) != len(cp["coord"]) or not np.allclose(cp["coord"], coord, atol=1e-9):
@@ -67,16 +71,34 @@ def chunks_check(prof, chunks: dict, step_range=None, rtol: float = 1e-9) -> dic
     z = z[np.isfinite(z) & (se_n > 0)]
     zmax = float(z.max()) if z.size else math.nan
     out = {"max_abs_n": dn, "max_rel_n": dn / scale_n, "max_abs_vx": dv, "max_rel_vx": dv / scale_v,
-           "max_z_n": zmax, "exact": bool(exact), "bins": int(len(coord)), "rows": int(keep.sum())}
+           "max_z_n": zmax, "exact": bool(exact), "bins": int(len(coord)), "rows": int(keep.sum()),
+           "missing_steps": missing}
+    notes = []
+    if missing:
+        shown = ", ".join(map(str, missing[:5])) + (", ..." if len(missing) > 5 else "")
+        notes.append(f"chunks.dat lacks {len(missing)} of its blocks in the range (steps {shown}): compared with "
+                     f"the {int(keep.sum())} it has")
     if exact:
         out["ok"] = True
     elif prof.n_blocks < MIN_BLOCKS_CHECK:
         out["ok"] = None
-        out["note"] = f"{prof.n_blocks} blocks: too few for a statistical verdict"
+        notes.append(f"{prof.n_blocks} blocks: too few for a statistical verdict")
     else:
         # the largest of many z-scores: allow for the number of bins compared
         out["ok"] = bool(zmax <= N_SIGMA + 1)
+    if notes:
+        out["note"] = "; ".join(notes)
     return out
+
+
+def missing_steps(steps) -> list[int]:
+    """The steps absent from a series that comes every (smallest gap) steps, between its first
+    and last."""
+    s = np.unique(np.asarray(steps, dtype=np.int64))
+    if len(s) < 3:
+        return []
+    every = int(np.diff(s).min())
+    return sorted(set(range(int(s[0]), int(s[-1]) + 1, every)) - set(s.tolist()))
 
 
 def core_mask(prof, y_bottom: float, y_top: float) -> np.ndarray:

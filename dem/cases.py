@@ -32,10 +32,13 @@ class Case:
     #: What LAMMPS writes in the run folder: tables (rows appended) and dumps (frames appended).
     tables: tuple[str, ...]
     dumps: tuple[str, ...]
+    #: resumable(plan, step, phase): whether a run resumed from the restart file at `step` (of
+    #: a segment of `phase`) writes what the uninterrupted run writes (every table complete).
+    resumable: Callable = lambda plan, step, phase: True
 
 
 def _bb() -> Case:
-    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS)
+    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable)
 
 
 def _ss() -> Case:

@@ -291,7 +291,11 @@ def render_deck(p: Plan) -> str:
     add("# runs would move atoms between processors without rebuilding the lists and reset or")
     add("# mix up the tangential history of contacts across processor and periodic boundaries.")
     add(blocks.SEGMENT_RESTART)
-    add('if "${resume} == 1" then "jump SELF ${resume_phase}"')
+    add("# a resumed run goes on where the run that wrote its restart file went on after it (the")
+    add("# segment loops' *_resume labels); production first sets up its dumps and averages")
+    add(f'if {blocks.RESUMING_PRODUCTION} then "jump SELF prod_setup"')
+    add('if "${resume} == 1" then "variable t_shear_end equal ${t_shear_start}+${t_shear}" &')
+    add('                "jump SELF ${resume_phase}_resume"')
 
     L += banner("phase 1, preparation: compaction at rest under the load")
     add("label           prep")
@@ -304,9 +308,7 @@ def render_deck(p: Plan) -> str:
     add("velocity        top set ${U} 0.0 0.0 units box")
     add(TOP_WALL_FIX)
     add("variable        t_shear_end equal $(time)+${t_shear}")
-    add("label           shear")
     add(blocks.phase_mark("shear"))
-    add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
     L += blocks.segment_loop_lines("shear", "${steady} == 0 && $(time) < ${t_shear_end}", REMAKE_TOP_WALL)
 
     L += banner("phase 3, production: dumps, binned averages, wall forces")
@@ -317,6 +319,7 @@ def render_deck(p: Plan) -> str:
     add(f"compute         bins flow chunk/atom bin/1d y 0.0 {number(CHUNK_WIDTH)} units box")
     add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
     add("                density/number vx ${wmode} chunks.dat format \" %20.15g\"")
+    L += blocks.production_resume_lines(["production", "contacts"] if d.stresses else ["production"])
     L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", REMAKE_TOP_WALL)
 
     L += blocks.end_lines([
@@ -328,6 +331,16 @@ def render_deck(p: Plan) -> str:
         f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
         " without the harness)."])
     return blocks.deck_text(L)
+
+
+def resumable(p: Plan, step: int, phase: str) -> bool:
+    """Whether a run resumed from the restart file at `step` (ending a segment of `phase`)
+    writes what the uninterrupted run writes: always, except in production between two frames
+    of chunks.dat.  fix ave/chunk averages over the n_dump steps that end at a frame, and a
+    restart file does not hold its partial sums: the resumed run would lose the block across
+    its restart.  The harness keeps two restart files, one segment apart, and a frame comes
+    every second segment, so one of the two is always at a frame."""
+    return phase != "prod" or step % p.n_dump == 0
 
 
 def is_current(folder, p: Plan) -> bool:
@@ -345,6 +358,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = 
     """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path.
     Each file is written whole or not at all; a folder that cannot be written is a
     FileWriteError (exit code 1)."""
+    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan (the walls' Monte Carlo)
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
     data = render_walls_data(p)
     return blocks.write_folder(scene, out_dir, exact, {"walls.data": data, "deck.in": render_deck(p),

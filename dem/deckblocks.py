@@ -19,6 +19,7 @@ from theory.fileio import atomic_write, make_folder
 from theory.scene import DemSettings, Scene, SSDemSettings
 
 from . import contact
+from .errors import RunFolderError
 
 #: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
 #: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.
@@ -131,6 +132,7 @@ def harness_variables(resume_phase_note: str) -> list[tuple[str, str, str]]:
         ("resume", "0", "1: continue from the restart file resume_file"),
         ("resume_file", "none", "restart file to continue from"),
         ("resume_phase", "prep", resume_phase_note),
+        ("t_shear_start", "-1", "time shear started (when resuming shear)"),
         ("t_prod_start", "-1", "time production started (when resuming production)"),
     ]
 
@@ -176,6 +178,7 @@ def system_lines(boundary: str, comm_modify: str, layout: list[str], create: lis
             f"comm_modify     {comm_modify}",
             "newton          off",
             *layout,
+            "shell           mkdir restart                # the folder of the restart files and their index",
             'if "${resume} == 1" then "jump SELF resume_system"',
             *create,
             "set             type 1 diameter 1.0",
@@ -235,32 +238,58 @@ def phase_mark(phase: str) -> str:
     return f'print           "SHEARBAND phase {phase} step $(step) time $(time)" append phases.txt screen yes'
 
 
-def restart_mark(phase: str) -> str:
-    """The line of restart/index.txt for the restart file of the segment just run."""
-    return f'print           "SHEARBAND restart $(step) {phase}" append restart/index.txt screen yes'
+def restart_mark(phase: str, carry: tuple[tuple[str, str], ...] = ()) -> str:
+    """The line of restart/index.txt for the restart file of the segment just run: its step and
+    phase, and ``NAME=VALUE`` for each (index variable, value) of `carry`, the state that the
+    restart file does not hold and a run resumed from it is given back (``-var NAME VALUE``)."""
+    extra = "".join(f" {name}={value}" for name, value in carry)
+    return f'print           "SHEARBAND restart $(step) {phase}{extra}" append restart/index.txt screen yes'
 
 
-def segment_loop_lines(phase: str, again: str, before_run: list[str] = (), handshake: bool = True) -> list[str]:
+def segment_loop_lines(phase: str, again: str, before_run: list[str] = (), handshake: bool = True,
+                       carry: tuple[tuple[str, str], ...] = ()) -> list[str]:
     """A phase's loop of segments: `before_run`, a run of n_seg steps (its restart file
-    indexed), the harness's handshake (with `handshake`), and another segment while the LAMMPS
-    condition `again` holds."""
-    lines = [f"label           {phase}_loop", *before_run, "run             ${n_seg}", restart_mark(phase)]
+    indexed, with the state it does not hold: `carry`, see :func:`restart_mark`), the
+    harness's handshake (with `handshake`), and another segment while the LAMMPS condition
+    `again` holds.  A run resumed from a restart file of the phase enters at the label
+    ``{phase}_resume``, right after that file was indexed: it goes on exactly as the run that
+    wrote it went on (the handshake for that step, then the condition)."""
+    lines = [f"label           {phase}_loop", *before_run, "run             ${n_seg}", restart_mark(phase, carry),
+             f"label           {phase}_resume"]
     if handshake:
         lines += [f'if "${{control}} == 1" then "variable control_return string {phase}_next" "jump SELF control_wait"',
                   f"label           {phase}_next"]
     return [*lines, f'if "{again}" then "jump SELF {phase}_loop"']
 
 
+#: The condition under which a run resumes production (from a restart file of production).
+RESUMING_PRODUCTION = '"${resume} == 1 && ${resume_phase} == prod"'
+
+
 def production_start_lines() -> list[str]:
-    """The start of production: its end time (from its start, kept on a resume), its mark, and
-    whether the dumps are appended to (on a resume)."""
+    """The start of production: its mark, then (where a run resumed in production enters, label
+    ``prod_setup``) its end time (from its start, kept on a resume) and whether the dumps are
+    appended to (on a resume)."""
     return ["label           prod",
+            phase_mark("prod"),
+            "label           prod_setup",
             'if "${t_prod_start} < 0" then "variable t_prod_begin equal $(time)" &',
             '                else "variable t_prod_begin equal ${t_prod_start}"',
             "variable        t_prod_end equal ${t_prod_begin}+${t_prod}",
-            phase_mark("prod"),
             "variable        append string no",
             'if "${resume} == 1" then "variable append string yes"']
+
+
+def production_resume_lines(dumps: list[str]) -> list[str]:
+    """The end of production's set-up on a run resumed in production: no frame of the `dumps`
+    at the restart's step (the run that wrote the restart file wrote it at the end of that step;
+    written again at the set-up of the resumed run it would differ: the top wall's velocities
+    made again by fix rigid, the contact forces with the ghost atoms' velocities of the set-up),
+    then on into the segment loop where the restart file was indexed."""
+    delays = " ".join(f'"dump_modify {d} delay $(step+1)"' for d in dumps)
+    return ["# a resumed production goes on after its restart file was indexed (phase 3's segment loop);",
+            "# the dumps at that step are written already",
+            f'if {RESUMING_PRODUCTION} then {delays} "jump SELF prod_resume"']
 
 
 def sphere_dump_lines(spins: bool) -> list[str]:
@@ -335,12 +364,42 @@ def write_folder(scene: Scene, out_dir, exact: bool, files: dict[str, str]) -> P
     """Write scene.toml and `files` (name: text, deck.in among them) into the scene's run
     folder, with its restart folder; return the deck's path.  Each file is written whole or not
     at all; a folder that cannot be written is a FileWriteError (exit code 1)."""
-    folder = make_folder(resolve_folder(scene, out_dir, exact))
+    folder = make_folder(refuse_other_run(scene, out_dir, exact))
     make_folder(folder / "restart")
     atomic_write(folder / "scene.toml", scene.to_toml())
     for name, text in files.items():
         atomic_write(folder / name, text)
     return folder / "deck.in"
+
+
+#: Files that only a run leaves in its folder (a deck alone has none of them).
+RUN_MARKS = ("summary.json", "state.json", "phases.txt", "restart/index.txt")
+
+
+def other_run(folder, scene: Scene) -> str | None:
+    """The name of the other scene whose run (finished or not) the folder holds, or None: a
+    folder with a scene.toml of another scene and one of :data:`RUN_MARKS`."""
+    folder = Path(folder)
+    if not (folder / "scene.toml").is_file() or not any((folder / name).exists() for name in RUN_MARKS):
+        return None
+    try:
+        held = Scene.load(folder / "scene.toml")
+    except (OSError, ValueError):
+        return "an unreadable scene.toml"
+    if held.hash == scene.hash:
+        return None
+    return f"{held.name or held.case}, {held.short_hash}"
+
+
+def refuse_other_run(scene: Scene, out_dir, exact: bool = False) -> Path:
+    """The scene's run folder, unless it holds a run of another scene (:func:`other_run`): a
+    RunFolderError (exit code 2), before anything is planned or written."""
+    folder = resolve_folder(scene, out_dir, exact)
+    other = other_run(folder, scene)
+    if other is not None:
+        raise RunFolderError(folder, f"holds a run of another scene ({other}); write the deck into another "
+                             "folder, or delete this one")
+    return folder
 
 
 def holds(folder, files: dict[str, str]) -> bool:

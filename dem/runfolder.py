@@ -21,6 +21,7 @@ import shutil
 import time
 import warnings
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -136,7 +137,8 @@ def read_walls(path, area=None, t_min=None, t_max=None) -> dict:
     return out
 
 
-_RESTART_LINE = re.compile(r"^\s*SHEARBAND restart (\d+) (\w+)", re.MULTILINE)
+_RESTART_LINE = re.compile(r"^\s*SHEARBAND restart (\d+) (\w+)([^\n]*)", re.MULTILINE)
+_MARK = re.compile(r"SHEARBAND (phase (\w+)|done) step (\d+) time (\S+)")
 _NUMBER = re.compile(r"[-+]?(?:nan|inf|(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", re.IGNORECASE)
 
 
@@ -237,7 +239,7 @@ def read_phases(path: Path) -> list[tuple[str, int, float]]:
     except OSError:
         return out
     for line in text.splitlines():
-        m = re.match(r"SHEARBAND (phase (\w+)|done) step (\d+) time (\S+)", line.strip())
+        m = _MARK.match(line.strip())
         if m:
             out.append((m.group(2) or "done", int(m.group(3)), float(m.group(4))))
     return out
@@ -279,56 +281,102 @@ def rotate_log(folder: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- resume truncation
-def truncate_table(path: Path, last_step: int) -> None:
-    """Drop the rows of a fix ave/time or ave/chunk file written after last_step."""
+def tidy_table(path: Path, last_step: int | None = None) -> None:
+    """A fix ave/time or ave/chunk file as one uninterrupted run writes it: its first header,
+    then its rows (ave/chunk: blocks) in increasing step, none after `last_step` (None: no
+    limit).  A resumed run appends a header of its own, and a fix ave/time of Nrepeat 1 writes
+    the row of the restart's step again at its set-up: those go (the first row of a step is the
+    one of the run that went through that step)."""
+    path = Path(path)
     if not path.exists():
         return
-    out, skip = [], False
-    for line in path.read_text().splitlines(keepends=True):
+    text = path.read_text()
+    out, skip, last, rows = [], False, None, False
+    for line in text.splitlines(keepends=True):
         if line.startswith("#"):
-            out.append(line)
+            if not rows:
+                out.append(line)
             continue
         parts = line.split()
         if not parts:
             continue
-        if len(parts) in (3, 4) and not line.startswith(" "):  # ave/chunk block header: step nchunks total
-            skip = int(float(parts[0])) > last_step
-        elif not line.startswith(" "):  # ave/time row
-            skip = int(float(parts[0])) > last_step
+        if not line.startswith(" "):  # an ave/time row, or the head of an ave/chunk block (step nchunks total)
+            rows = True
+            try:
+                step = int(float(parts[0]))
+            except ValueError:  # a line cut short by a kill
+                skip = True
+                continue
+            skip = (last is not None and step <= last) or (last_step is not None and step > last_step)
+            if not skip:
+                last = step
         if not skip:
             out.append(line)
-    atomic_write(path, "".join(out))
+    tidy = "".join(out)
+    if tidy != text:
+        atomic_write(path, tidy)
 
 
-def truncate_dump(path: Path, last_step: int) -> None:
-    """Drop the frames of a dump at or after last_step (the resumed run writes that one again)."""
+def truncate_table(path: Path, last_step: int) -> None:
+    """Drop the rows of a fix ave/time or ave/chunk file written after last_step (and what a
+    resumed run wrote twice: :func:`tidy_table`)."""
+    tidy_table(path, last_step)
+
+
+def truncate_dump(path: Path, last_step: int, keep_last: bool = True) -> None:
+    """Drop the frames of a dump after last_step, and the one at last_step unless `keep_last`
+    (a run resumed in production does not write the frame of its restart's step again; one
+    resumed before production writes it when production starts there)."""
     if not path.exists():
         return
+
+    def kept(step):
+        return step is not None and (step < last_step or (keep_last and step == last_step))
+
     keep = []
     with path.open() as fh:
         frame: list[str] = []
         step = None
         for line in fh:
             if line.startswith("ITEM: TIMESTEP"):
-                if frame and step is not None and step < last_step:
+                if frame and kept(step):
                     keep.append("".join(frame))
                 frame, step = [line], None
                 continue
             if step is None and frame and frame[-1].startswith("ITEM: TIMESTEP"):
                 step = int(line.split()[0])
             frame.append(line)
-        if frame and step is not None and step < last_step:
+        if frame and kept(step):
             keep.append("".join(frame))
     atomic_write(path, "".join(keep))
 
 
 def truncate_phases(path: Path, last_step: int) -> None:
-    """Drop the marks after last_step, and the mark of the phase entered at last_step (the
-    resumed invocation prints it again)."""
+    """Drop the marks from last_step on: the marks of the phases entered at last_step come after
+    its restart file, and the resumed invocation prints them again.  The lines kept are kept as
+    they are."""
+    path = Path(path)
     if path.exists():
-        keep = [f"SHEARBAND {'done' if ev == 'done' else 'phase ' + ev} step {st} time {tt!r}\n"
-                for ev, st, tt in read_phases(path) if st < last_step]
+        keep = [ln for ln in path.read_text().splitlines(keepends=True)
+                if (m := _MARK.match(ln.strip())) and int(m.group(3)) < last_step]
         atomic_write(path, "".join(keep))
+
+
+def truncate_restarts(folder: Path, last_step: int) -> None:
+    """Drop the restart index lines and files after last_step (the resumed run writes them again)."""
+    folder = Path(folder) / "restart"
+    index = folder / "index.txt"
+    if index.exists():
+        lines = index.read_text().splitlines(keepends=True)
+        keep = [ln for ln in lines if not ((m := _RESTART_LINE.match(ln)) and int(m.group(1)) > last_step)]
+        if keep != lines:
+            atomic_write(index, "".join(keep))
+    for f in folder.glob("step.*.restart"):
+        try:
+            if int(f.name.split(".")[1]) > last_step:
+                f.unlink(missing_ok=True)
+        except ValueError:
+            pass
 
 
 def _find(folder: Path, stem: str) -> Path | None:
@@ -340,6 +388,16 @@ def _find(folder: Path, stem: str) -> Path | None:
 
 
 # ---------------------------------------------------------------------------- the folder
+class Restart(NamedTuple):
+    """A complete restart file: its step, the phase of the segment it ends, its path, and the
+    state the deck carries beside it in the index (``NAME=VALUE``, given back to a run resumed
+    from it as ``-var NAME VALUE``)."""
+    step: int
+    phase: str
+    path: Path
+    carry: dict
+
+
 class _OutputFile:
     """A RunFolder attribute: the path of one of LAMMPS's outputs in the folder, plain or
     gzipped, or None when it is not there."""
@@ -430,8 +488,8 @@ class RunFolder:
         a = read_table(self.path / name, columns)
         return {c: a[:, k] for k, c in enumerate(columns)}
 
-    def restarts(self) -> list[tuple[int, str, Path]]:
-        """Complete restart files, oldest first: (step, phase, path).  A file is complete once
+    def restarts(self) -> list[Restart]:
+        """Complete restart files, oldest first (:class:`Restart`).  A file is complete once
         the deck has listed it in restart/index.txt (after LAMMPS wrote it) and while it is there;
         one read of the index and one listing of the folder, whatever the length of the run."""
         folder = self.path / "restart"
@@ -440,23 +498,30 @@ class RunFolder:
             present = {e.name for e in os.scandir(folder)}
         except OSError:
             return []
-        return [(int(step), phase, folder / name) for step, phase in _RESTART_LINE.findall(text)
-                if (name := f"step.{step}.restart") in present]
+        return [Restart(int(step), phase, folder / name, dict(kv.split("=", 1) for kv in rest.split() if "=" in kv))
+                for step, phase, rest in _RESTART_LINE.findall(text) if (name := f"step.{step}.restart") in present]
 
     def prune_restarts(self, keep: int = 2) -> None:
         """Delete all but the newest `keep` complete restart files."""
-        for _, _, f in self.restarts()[:-keep]:
-            f.unlink(missing_ok=True)
+        for r in self.restarts()[:-keep]:
+            r.path.unlink(missing_ok=True)
 
-    def truncate(self, step: int, tables=TABLES, dumps=DUMPS) -> None:
-        """Cut the outputs back to the restart at `step`: what a run resumed from there writes
-        again (table rows after it, dump frames at or after it, the phase marks from it); the
-        tables and dumps of case BB unless named."""
+    def truncate(self, step: int, phase: str, tables=TABLES, dumps=DUMPS) -> None:
+        """Cut the outputs back to the restart at `step`, of a segment of `phase`: what a run
+        resumed from there writes again (table rows after it, dump frames after it, and the one
+        at it unless the restart is of production; the phase marks from it; the restart files
+        after it); the tables and dumps of case BB unless named."""
         truncate_phases(self.path / PHASES, step)
+        truncate_restarts(self.path, step)
         for name in tables:
             truncate_table(self.path / name, step)
         for name in dumps:
-            truncate_dump(self.path / name, step)
+            truncate_dump(self.path / name, step, keep_last=phase == "prod")
+
+    def tidy(self, tables=TABLES) -> None:
+        """After a resumed run: each table as one uninterrupted run writes it (:func:`tidy_table`)."""
+        for name in tables:
+            tidy_table(self.path / name)
 
     def clear(self, tables=TABLES, dumps=DUMPS) -> None:
         """Remove what a run wrote (outputs, logs, marks, state, summary, restart files) before a

@@ -7,11 +7,12 @@ deterministic: at the end of every segment of shear and production (after its re
 the deck waits until ``control.in`` carries that segment's step (``control_step``); the harness
 writes it as soon as the segment's last row is there, deciding from the rows up to that step
 only (dem/control.py, dem/ss_run.py).  So two runs of a scene on the same number of ranks are
-identical whatever the timing.  A folder with restart files is resumed from its last complete
-restart, after the outputs written past it are cut off (dem/runfolder.py), so the result is
-that of a run never interrupted (statistically: the trajectory after a restart differs in
-round-off).  ``summary.json`` (dem/summary.py, dem/ss_run.py) is written last, atomically: a
-folder without it is never finished.
+identical whatever the timing.  A folder with restart files is resumed from its newest restart
+that the case resumes exactly, after the outputs written past it are cut off (dem/runfolder.py);
+the deck goes on from the handshake of that restart's step, and the result is, byte for byte,
+that of a run never interrupted (dem/RUNFOLDER.md, "Resume").  ``summary.json``
+(dem/summary.py, dem/ss_run.py) is written last, atomically: a folder without it is never
+finished.
 
 The modules: runfolder (layout, tables, resume), process (the LAMMPS processes), control (the
 decisions at segment boundaries), summary, cases (each case's deck, policy and summary); this
@@ -102,8 +103,9 @@ def _holds_scene(folder, scene: Scene) -> bool:
 
 
 def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, int]:
-    """Resume from the newest restart, or start afresh (deck written, old outputs removed).
-    Returns (state, the deck's resume variables, the step it starts from)."""
+    """Resume from the newest restart that the case resumes exactly (``case.resumable``), or
+    start afresh (deck written, old outputs removed).  Returns (state, the deck's resume
+    variables, the step it starts from)."""
     folder = rf.path
     current = case.deck.is_current(folder, p)  # deck.in (and walls.data) exactly the plan's
     restarts = rf.restarts() if current else []
@@ -118,9 +120,15 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
         else:
             case.deck.write_deck(scene, folder, exact=True, plan_=p)
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
-    step, phase, rfile = restarts[-1]
-    resume = {"resume": "1", "resume_file": str(rfile.relative_to(folder)), "resume_phase": phase}
-    rf.truncate(step, case.tables, case.dumps)
+    exact = [r for r in restarts if case.resumable(p, r.step, r.phase)]
+    if not exact:  # only by hand: the harness keeps a restart file that is resumable
+        log.warning("%s: no restart file resumes it exactly; resuming from step %d, whose averages across it "
+                    "are lost", folder, restarts[-1].step)
+        state.setdefault("inexact_resumes", []).append(restarts[-1].step)
+    r = (exact or restarts)[-1]
+    step, phase = r.step, r.phase
+    resume = {"resume": "1", "resume_file": str(r.path.relative_to(folder)), "resume_phase": phase, **r.carry}
+    rf.truncate(step, phase, case.tables, case.dumps)
     marks = {ev: (st, tt) for ev, st, tt in reversed(read_phases(folder / PHASES))}
     if phase == "prod":
         state["step_prod_begin"], state["t_prod_begin"] = marks["prod"]
@@ -129,6 +137,7 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
         state.pop("t_prod_begin", None)
     if "shear" in marks:
         state["t_shear_begin"] = marks["shear"][1]
+        resume["t_shear_start"] = repr(state["t_shear_begin"])
     rotate_log(folder)
     log.info("resuming %s from step %d (%s)", folder, step, phase)
     return state, resume, step
@@ -180,7 +189,9 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     last = {"sp": math.nan, "se": math.nan}
     tail = TableTail(folder / policy.table, policy.columns)
     n_rows = 0
-    decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
+    # the last segment boundary decided: a resumed run decides again at its restart's step (the
+    # deck waits there, as the run that wrote the restart file did)
+    decided = step - 1 if resume else step
     t_pids = -math.inf  # the first scan at the first boundary
     old_term = process.on_sigterm()
     marks, marks_size, kept = [], -1, []  # phase marks (and phases.txt's size), boundaries since the start
@@ -271,6 +282,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     if proc.returncode != 0 or not done:
         raise LammpsError(proc.returncode, tail_text, cmd, str(folder))
     rf.prune_restarts()
+    if state.get("resumed"):
+        rf.tidy(case.tables)
     summary = case.summarise(folder, scene, p, state)
     atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary

@@ -58,6 +58,9 @@ S_SHEAR_HAND = 3.0
 SS_COLUMNS = ["step", "time", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "drift_x"]
 DIAG_COLUMNS = ["step", "time", "ly", "nu", "ke", "max_overlap", "xy"]
 PRESS_COLUMNS = ["step", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "ly_rate", "drift_x"]
+#: What the restart index carries beside each restart file of shear and production (the state
+#: the file does not hold): the controller's P_yy, to 17 digits (exactly).
+CARRY = (("pyy_restart", "$(f_pyy:%.17g)"),)
 #: Before every run of the shear and production: fix deform's reference ly and xy made again.
 RUN_START = ["variable        ly_run0 equal $(ly:%.17g)",
              "variable        xy_run0 equal $(xy:%.17g)"]
@@ -132,7 +135,8 @@ def render_deck(p: SSPlan) -> str:
              ("nu_prep", number(p.nu_prep), "volume fraction of the compaction at rest"),
              ("gain", number(GAIN), "rate of the height controller, per unit strain"),
              ("s_shear", number(S_SHEAR_HAND), "shear strain before production (the harness ends it at steady state)"),
-             ("t_prod", number(p.max_time), "production time limit (max_strain/gamma_dot)")],
+             ("t_prod", number(p.max_time), "production time limit (max_strain/gamma_dot)"),
+             ("pyy_restart", "-1", "the controller's P_yy at the restart's step (when resuming shear or production)")],
         resume_phase="phase of the restart file: prep, shear or prod",
         collision_notes=[
             "# derived values: binary collision time t_c of two spheres (m_eff = pi/12) with the damping",
@@ -201,7 +205,13 @@ def render_deck(p: SSPlan) -> str:
     add("compute         press all pressure tdef")
     add("# P_yy every step for the controller (a fix ave/time, so that the virial is tallied each step)")
     add("fix             pyy all ave/time 1 1 1 c_press[2]")
-    add("variable        perr equal (f_pyy-v_p)/v_p")
+    add("# a restart file does not hold fix pyy's value: the restart index carries it, and a run")
+    add("# resumed in shear or production controls with it on its restart's step (the set-up), as")
+    add("# the run that wrote the file did, and with fix pyy's own from the next step on")
+    add("variable        pyy_ctrl equal f_pyy")
+    add('if "${resume} == 1 && ${resume_phase} != prep" then &')
+    add('                "variable pyy_ctrl equal ternary(step>$(step),f_pyy,${pyy_restart})"')
+    add("variable        perr equal (v_pyy_ctrl-v_p)/v_p")
     add("variable        ly_rate equal v_gain*v_gd*ly*ternary(v_perr>1,1,ternary(v_perr<-1,-1,v_perr))")
     add("variable        xy_rate equal v_gd*ly")
     add("# fix deform's variable style sets ly = ly(run start) + v_ly_change: the change is the")
@@ -230,10 +240,13 @@ def render_deck(p: SSPlan) -> str:
     add("                ${wmode} diag.dat format \" %20.15g\" title2 \"# step time ly nu ke max_overlap xy\"")
     L += blocks.thermo_style_lines("step time v_nu f_pyy c_press[4] v_T v_overlap cpu")
     add("variable        s_shear_end equal $(time)+${s_shear}/v_gd")
-    add('if "${resume} == 1 && ${resume_phase} == prod" then "jump SELF prod"')
-    add("label           shear")
+    add("# a resumed run goes on where the run that wrote its restart file went on after it (the")
+    add("# segment loops' *_resume labels); production first sets up its dumps and averages")
+    add('if "${resume} == 1 && ${resume_phase} != prep" then "variable s_shear_end equal ${t_shear_start}+${s_shear}/v_gd"')
+    add(f'if {blocks.RESUMING_PRODUCTION} then "jump SELF prod_setup"')
+    add('if "${resume} == 1 && ${resume_phase} == shear" then "jump SELF shear_resume"')
     add(blocks.phase_mark("shear"))
-    L += blocks.segment_loop_lines("shear", "${steady} == 0 && $(time) < ${s_shear_end}", RUN_START)
+    L += blocks.segment_loop_lines("shear", "${steady} == 0 && $(time) < ${s_shear_end}", RUN_START, carry=CARRY)
 
     L += banner("phase 3, production: dumps of spheres and contacts, pressure at the dump steps")
     L += blocks.production_start_lines()
@@ -243,7 +256,8 @@ def render_deck(p: SSPlan) -> str:
     add("fix             press_out all ave/time ${n_contacts} 1 ${n_contacts} c_press[1] c_press[2] c_press[3] &")
     add("                c_press[4] c_press[5] c_press[6] v_T v_ly_rate v_drift_x ${wmode} press.dat format \" %20.15g\" &")
     add('                title2 "# step Pxx Pyy Pzz Pxy Pxz Pyz T ly_rate drift_x"')
-    L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", RUN_START)
+    L += blocks.production_resume_lines(["production", "contacts"])
+    L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", RUN_START, carry=CARRY)
     L += blocks.end_lines(["# as in the BB deck: wait until control.in carries this segment's step"])
     return blocks.deck_text(L)
 
@@ -252,6 +266,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: SSPlan | None 
     """Write scene.toml and deck.in into the run folder; return the deck's path.  Each file is
     written whole or not at all; a folder that cannot be written is a FileWriteError (exit
     code 1)."""
+    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
     return blocks.write_folder(scene, out_dir, exact, {"deck.in": render_deck(p)})
 

@@ -141,6 +141,17 @@ class SimpleShearPolicy(ControlPolicy):
 
 
 # ---------------------------------------------------------------------------- summary
+def production_stop_reason(sp: dict, p: deckmod.SSPlan) -> str:
+    """Why production ended, from the estimate of s/p over it: "target_se" when its standard
+    error met the target, else the limit the deck ran to (its t_prod, :attr:`SSPlan.max_time`):
+    "max_time" when max_time is the shorter of the two limits, "max_strain" when max_strain is."""
+    if math.isfinite(sp["se"]) and sp["se"] <= p.dem.target_se * abs(sp["mean"]):
+        return "target_se"
+    if p.dem.max_time is not None and p.dem.max_time < p.dem.max_strain / p.gamma_dot:
+        return "max_time"
+    return "max_strain"
+
+
 def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dict:
     folder = Path(folder)
     ss = series(folder)
@@ -166,8 +177,7 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
     slope = stats.estimate(a["profile_slopes"])
     max_overlap = float(diag[dm, 5].max()) if dm.any() else math.nan
     t_end = float(ss["time"][-1])
-    stop_reason = ("target_se" if math.isfinite(sp["se"]) and sp["se"] <= p.dem.target_se * abs(sp["mean"])
-                   else "max_strain")
+    stop_reason = production_stop_reason(sp, p)
     band = a["banding"]
     regime = {
         "max_overlap": max_overlap, "overlap_limit": OVERLAP_LIMIT, "overlap_ok": bool(max_overlap <= OVERLAP_LIMIT),

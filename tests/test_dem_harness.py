@@ -125,3 +125,114 @@ def test_the_plane_shear_policy_decides_as_the_pure_function():
         want = _decide(ref, int(S), "shear", first, window, p.dem, 0, 0)
         want.pop("scan_from")
         assert got == want
+
+
+# ---------------------------------------------------------------------------- resume: the cut, the tidy-up
+WALLS_HEAD = "# Time-averaged data for fix walls_out\n# step time gap\n"
+
+
+def test_a_resumed_table_is_tidied_to_the_uninterrupted_one(tmp_path):
+    """A table cut back to its restart's step, then appended to by the resumed run (its own
+    header, and a fix ave/time of Nrepeat 1 writes the restart's row again at its set-up), is
+    tidied to what the uninterrupted run wrote: the first of each step, one header."""
+    from dem.runfolder import tidy_table, truncate_table
+
+    whole = WALLS_HEAD + "".join(f"{s} {s / 1000:.3f} 5.0\n" for s in (150, 300, 450, 600))
+    t = tmp_path / "diag.dat"
+    t.write_text(whole + "750 0.7")  # killed while writing a row past the restart
+    truncate_table(t, 450)
+    assert t.read_text() == WALLS_HEAD + "150 0.150 5.0\n300 0.300 5.0\n450 0.450 5.0\n"
+    with t.open("a") as fh:  # the resumed run
+        fh.write(WALLS_HEAD + "450 0.450 5.0\n600 0.600 5.0\n")
+    tidy_table(t)
+    assert t.read_text() == whole
+    # chunks.dat: blocks of a head line and rows that start with a space
+    block = lambda s: f"{s} 2 10\n  1 0.1 4 0.5 0.1\n  2 0.3 6 0.7 0.2\n"  # noqa: E731
+    head = "# Chunk-averaged data\n# Timestep Number-of-chunks Total-count\n# Chunk Coord1 Ncount density/number vx\n"
+    c = tmp_path / "chunks.dat"
+    c.write_text(head + block(6000) + block(12000) + head + block(12000) + block(18000))
+    tidy_table(c)
+    assert c.read_text() == head + block(6000) + block(12000) + block(18000)
+    truncate_table(c, 12000)
+    assert c.read_text() == head + block(6000) + block(12000)
+
+
+def test_the_cut_keeps_marks_and_the_restarts_frame_as_they_are(tmp_path):
+    """Phase marks before the restart's step are kept byte for byte (not re-formatted); the dump
+    frame at the restart's step stays when the restart is of production (its resumed run does not
+    write it again) and goes otherwise (production starts there after the restart)."""
+    from dem.runfolder import truncate_dump, truncate_phases, truncate_restarts
+
+    marks = ("SHEARBAND phase prep step 0 time 0\nSHEARBAND phase shear step 3000 time 1.0000000000000000208\n"
+             "SHEARBAND phase prod step 9000 time 3.0000000000000000624\n")
+    ph = tmp_path / "phases.txt"
+    ph.write_text(marks + "SHEARBAND done step 12000 time 4.0\n")
+    truncate_phases(ph, 12000)
+    assert ph.read_text() == marks
+    truncate_phases(ph, 9000)
+    assert ph.read_text() == "".join(marks.splitlines(keepends=True)[:2])
+    frame = lambda s: f"ITEM: TIMESTEP\n{s}\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id x\n1 0.5\n"  # noqa: E731
+    d = tmp_path / "production.dump"
+    d.write_text(frame(6000) + frame(9000) + frame(12000))
+    truncate_dump(d, 9000, keep_last=True)
+    assert d.read_text() == frame(6000) + frame(9000)
+    truncate_dump(d, 9000, keep_last=False)
+    assert d.read_text() == frame(6000)
+    (tmp_path / "restart").mkdir()
+    index = "".join(f"SHEARBAND restart {s} prod pyy_restart=1.0\n" for s in (3000, 6000, 9000))
+    (tmp_path / "restart" / "index.txt").write_text(index)
+    for s in (6000, 9000):
+        (tmp_path / "restart" / f"step.{s}.restart").write_text("x")
+    truncate_restarts(tmp_path, 6000)
+    assert (tmp_path / "restart" / "index.txt").read_text() == "".join(index.splitlines(keepends=True)[:2])
+    assert sorted(p.name for p in (tmp_path / "restart").glob("*.restart")) == ["step.6000.restart"]
+    from dem.runfolder import RunFolder
+
+    (r,) = RunFolder(tmp_path).restarts()
+    assert (r.step, r.phase, r.carry) == (6000, "prod", {"pyy_restart": "1.0"})
+
+
+def test_production_resumes_only_at_a_frame_of_chunks_dat():
+    """fix ave/chunk's partial sums are not in a restart file: production resumes exactly only
+    from a restart at a frame step (every n_dump steps, two segments); shear and preparation
+    from any."""
+    from dem.deck import plan, resumable
+
+    p = plan(Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
+                                 "dem": {"wall_area": 25.0, "wall_layout": "regular"}}))
+    assert p.n_dump == 2 * p.n_seg
+    assert resumable(p, 22 * p.n_seg, "prod") and not resumable(p, 23 * p.n_seg, "prod")
+    assert resumable(p, 23 * p.n_seg, "shear") and resumable(p, 3 * p.n_seg, "prep")
+
+
+def test_deck_into_another_scenes_run_is_refused(tmp_path):
+    """`dem deck --exact-out` into the folder of another scene's run: one line, exit code 2,
+    nothing written (a deck over it would make that scene's next `dem run` start afresh)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    other = Scene.from_mapping({"case": "BB", "name": "other", "U": 0.5, "H": 5.0, "psi": "pi/4",
+                                "dem": {"wall_area": 16.0}})
+    run = tmp_path / "run"
+    run.mkdir()
+    files = {"scene.toml": other.to_toml(), "deck.in": "# the other scene's deck\n", "walls.data": "walls\n",
+             "walls.json": "{}\n", "summary.json": json.dumps({"complete": True, "scene_hash": other.hash})}
+    for name, text in files.items():
+        (run / name).write_text(text)
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "deck", "--case", "BB", "--U", "1.0",
+                        "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
+                       cwd=root, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "another scene" in lines[0] and "other" in lines[0], r.stderr
+    assert {p.name: p.read_text() for p in run.iterdir()} == files
+    # the scene's own folder, or one with only another scene's deck (no run), takes the deck
+    (run / "summary.json").unlink()
+    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "deck", "--case", "BB", "--U", "1.0",
+                        "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
+                       cwd=root, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert Scene.load(run / "scene.toml").U == 1.0

@@ -230,42 +230,33 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     # boundary, and the resumed run adds its own
     assert 0.0 < killed <= t_kill - t_launch
     assert killed < s["wall_time_s"] <= killed + t_resume
-    # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced
-    w = read_table(folder / "walls.dat", WALLS_COLUMNS)
-    assert np.all(np.diff(w[:, 0]) > 0) and len(set(np.diff(w[:, 0]))) == 1
-    # the resumed run continues the uninterrupted one: up to the restart it resumed from, the rows
-    # are the same to the last digit (the handshake is deterministic), and for 1500 steps after
-    # it they differ by round-off only (the restart holds positions, velocities and contact
-    # history exactly; LAMMPS may sum the forces in another order, and that difference grows by
-    # about 10 per 1000 steps, from 1e-14).  A lost or stale piece of state (a contact's
-    # tangential spring, the wall's velocity) would change the wall forces by order 1 at once.
-    prod = [int(ln.split()[4]) for ln in (folder / "phases.txt").read_text().splitlines() if " phase prod " in ln]
-    assert len(prod) == 2, prod  # production began, and was resumed
-    resumed_at = prod[1]
-    wr = read_table(tiny_run[1] / "walls.dat", WALLS_COLUMNS)
-    before = w[:, 0] <= resumed_at
-    assert np.array_equal(w[before], wr[: before.sum()])
-    after = (w[:, 0] > resumed_at) & (w[:, 0] <= resumed_at + 1500)
-    ref_rows = {int(r[0]): r for r in wr}
-    diff = np.array([np.abs(r[1:] - ref_rows[int(r[0])][1:]).max() for r in w[after]])
-    assert len(diff) == 10 and diff.max() < 1e-8, diff
-    steps = [f[0] for f in _dump_frames(folder / "production.dump")]
-    assert len(set(np.diff(steps))) == 1
-    assert [f[0] for f in _dump_frames(folder / "contacts.dump")] == steps
-    # statistically the same results as the uninterrupted run, for the quantities whose standard
-    # errors are honest: s/p and the wall pressures (benchmarks/se_calibration.py: on this scene
-    # two productions of 30 never differed by 3 combined errors in 4950 pairs, for s/p and for the
-    # top wall's pressure; the bottom wall's is measured the same way).  Not the gap: in
-    # a layer this thin it has correlations longer than any production (its blocking curve still
-    # rises at 400 time units), its error from a production of 30 is 3/4 of the true one, and
-    # two productions differed by more than 3 combined errors in 4.6 % of the pairs.  Its
-    # continuity is checked row by row above.
-    assert s["stress_ratio"]["se_reliable"] and ref["stress_ratio"]["se_reliable"]
-    d = abs(s["stress_ratio"]["mean"] - ref["stress_ratio"]["mean"])
-    assert d < 3 * math.hypot(s["stress_ratio"]["se"], ref["stress_ratio"]["se"])
-    for wall in ("top", "bottom"):
-        a, b = s["pressure_measured"][wall], ref["pressure_measured"][wall]
-        assert abs(a["mean"] - b["mean"]) < 3 * math.hypot(a["se"], b["se"])
+    # the resumed run is the uninterrupted one, on two ranks too: every table, dump and mark to the
+    # last byte (tests/test_dem_resume.py kills runs at every kind of restart step, on one rank)
+    assert "read_restart    restart/step." in (folder / "log.lammps").read_text()
+    for name in ("walls.dat", "diag.dat", "chunks.dat", "phases.txt", "production.dump", "contacts.dump",
+                 "restart/index.txt"):
+        assert (folder / name).read_bytes() == (tiny_run[1] / name).read_bytes(), name
+    assert {k: v for k, v in s.items() if k not in ("wall_time_s", "harness_cpu_s", "resumed")} == \
+        {k: v for k, v in ref.items() if k not in ("wall_time_s", "harness_cpu_s", "resumed")}
+
+
+def test_a_copied_deck_runs_beyond_its_first_segment(tmp_path):
+    """deck.in and walls.data copied into a folder of their own run by hand to the end: the deck
+    makes its restart folder (without one LAMMPS stopped at the first restart file)."""
+    import shutil
+
+    written = dem.write_deck(tiny("copied"), tmp_path / "written").parent
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("deck.in", "walls.data"):
+        shutil.copy(written / name, copy / name)
+    cmd = [str(Path(sys.executable).parent / "mpirun"), "-np", "1", str(Path(sys.executable).parent / "lmp"),
+           "-in", "deck.in", "-var", "t_prep", "1", "-var", "t_shear", "1", "-var", "t_prod", "1"]
+    r = subprocess.run(cmd, cwd=copy, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:]
+    events = [ln.split()[1:3] for ln in (copy / "phases.txt").read_text().splitlines()]
+    assert [e[0] if e[0] == "done" else e[1] for e in events] == ["prep", "shear", "prod", "done"]
+    assert len(list((copy / "restart").glob("step.*.restart"))) >= 3
 
 
 def test_lammps_failure_raises_with_return_code_and_log_tail(tmp_path, monkeypatch):

@@ -178,6 +178,18 @@ def test_ratio_estimate_is_the_ratio_of_the_means():
     assert e["se"] == pytest.approx(0.02 / math.sqrt(4000), rel=0.15)
 
 
+def test_stop_reason_names_the_limit_that_ended_production():
+    """Production ends at the target error, or at the shorter of max_strain/gamma_dot and
+    max_time: the summary names which (here max_time = 50 at gamma_dot = 0.1 ends it before
+    max_strain = 20, at t = 200)."""
+    sp = {"mean": 0.4, "se": 0.04}
+    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "max_time"
+    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 500.0}))) == "max_strain"
+    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss())) == "max_strain"
+    done = {"mean": 0.4, "se": 0.001}
+    assert ss_run.production_stop_reason(done, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "target_se"
+
+
 # ---------------------------------------------------------------------------- LAMMPS
 TINY = {"I": 0.3, "dem": {"n_spheres": 200, "target_se": 0.03, "max_strain": 4.0, "seed": 11}}
 
