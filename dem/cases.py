@@ -33,12 +33,14 @@ class Case:
     tables: tuple[str, ...]
     dumps: tuple[str, ...]
     #: resumable(plan, step, phase): whether a run resumed from the restart file at `step` (of
-    #: a segment of `phase`) writes what the uninterrupted run writes (every table complete).
+    #: a segment of `phase`) follows the uninterrupted run's trajectory to the last digit.
     resumable: Callable = lambda plan, step, phase: True
+    #: resume_gaps(plan, step, phase): the tables that lose a block across that restart.
+    resume_gaps: Callable = lambda plan, step, phase: ()
 
 
 def _bb() -> Case:
-    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable)
+    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable, deck.resume_gaps)
 
 
 def _ss() -> Case:

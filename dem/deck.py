@@ -335,12 +335,22 @@ def render_deck(p: Plan) -> str:
 
 def resumable(p: Plan, step: int, phase: str) -> bool:
     """Whether a run resumed from the restart file at `step` (ending a segment of `phase`)
-    writes what the uninterrupted run writes: always, except in production between two frames
-    of chunks.dat.  fix ave/chunk averages over the n_dump steps that end at a frame, and a
-    restart file does not hold its partial sums: the resumed run would lose the block across
-    its restart.  The harness keeps two restart files, one segment apart, and a frame comes
-    every second segment, so one of the two is always at a frame."""
-    return phase != "prod" or step % p.n_dump == 0
+    follows the uninterrupted run's trajectory to the last digit: not from a restart of
+    production at a dump frame (every n_dump steps).  Measured on the tiny scene, one rank: a
+    run resumed there differs from the uninterrupted one from its first step on, in the last
+    digit of the force of one contact of the top wall, with or without the dumps and with or
+    without the sorting of the atoms; the cause is not found.  The harness keeps two restart
+    files, a segment apart, and frames come every second segment: one of the two is off the
+    frames."""
+    return phase != "prod" or step % p.n_dump != 0
+
+
+def resume_gaps(p: Plan, step: int, phase: str) -> tuple[str, ...]:
+    """The tables that lose a block when a run resumes from the restart file at `step`:
+    chunks.dat from a restart of production between two frames (fix ave/chunk averages over
+    the n_dump steps that end at a frame, and a restart file does not hold its partial sums,
+    so the resumed run writes its first block at the frame after the next one)."""
+    return ("chunks.dat",) if phase == "prod" and step % p.n_dump else ()
 
 
 def is_current(folder, p: Plan) -> bool:

@@ -122,11 +122,13 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
     exact = [r for r in restarts if case.resumable(p, r.step, r.phase)]
     if not exact:  # only by hand: the harness keeps a restart file that is resumable
-        log.warning("%s: no restart file resumes it exactly; resuming from step %d, whose averages across it "
-                    "are lost", folder, restarts[-1].step)
+        log.warning("%s: no restart file resumes it to the last digit; resuming from step %d", folder,
+                    restarts[-1].step)
         state.setdefault("inexact_resumes", []).append(restarts[-1].step)
     r = (exact or restarts)[-1]
     step, phase = r.step, r.phase
+    for name in case.resume_gaps(p, step, phase):  # marked, for the summary and the checks that read it
+        state.setdefault("tables_resumed", {}).setdefault(name, []).append(step)
     resume = {"resume": "1", "resume_file": str(r.path.relative_to(folder)), "resume_phase": phase, **r.carry}
     rf.truncate(step, phase, case.tables, case.dumps)
     marks = {ev: (st, tt) for ev, st, tt in reversed(read_phases(folder / PHASES))}

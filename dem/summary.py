@@ -30,11 +30,14 @@ OVERLAP_LIMIT = 0.01
 
 
 def provenance(folder: Path, scene: Scene, state: dict) -> dict:
-    """The keys that end every summary: resumes, the scene and its hash, the versions."""
+    """The keys that end every summary: resumes (and the tables that lost a block across one),
+    the scene and its hash, the versions."""
     from theory import __version__
 
     return {
         "resumed": state.get("resumed", 0),
+        # {table: [restart steps]}: tables that lost the block across a resume from those steps
+        "tables_resumed": state.get("tables_resumed", {}),
         "scene": scene.to_dict(),
         "scene_hash": scene.hash,
         "versions": {"shearband": __version__, "lammps": lammps_version(folder), "python": sys.version.split()[0]},

@@ -192,17 +192,20 @@ def test_the_cut_keeps_marks_and_the_restarts_frame_as_they_are(tmp_path):
     assert (r.step, r.phase, r.carry) == (6000, "prod", {"pyy_restart": "1.0"})
 
 
-def test_production_resumes_only_at_a_frame_of_chunks_dat():
-    """fix ave/chunk's partial sums are not in a restart file: production resumes exactly only
-    from a restart at a frame step (every n_dump steps, two segments); shear and preparation
-    from any."""
-    from dem.deck import plan, resumable
+def test_production_resumes_off_the_frames_and_marks_the_chunk_block_it_loses():
+    """Production resumes from a restart between two frames (every n_dump steps, two segments):
+    from one at a frame the trajectory differs in the last digit (dem.deck.resumable); there
+    chunks.dat loses the block across the restart (fix ave/chunk's partial sums are not in a
+    restart file), and the harness marks it.  Shear and preparation resume from any."""
+    from dem.deck import plan, resumable, resume_gaps
 
     p = plan(Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
                                  "dem": {"wall_area": 25.0, "wall_layout": "regular"}}))
     assert p.n_dump == 2 * p.n_seg
-    assert resumable(p, 22 * p.n_seg, "prod") and not resumable(p, 23 * p.n_seg, "prod")
-    assert resumable(p, 23 * p.n_seg, "shear") and resumable(p, 3 * p.n_seg, "prep")
+    assert resumable(p, 23 * p.n_seg, "prod") and not resumable(p, 22 * p.n_seg, "prod")
+    assert resumable(p, 22 * p.n_seg, "shear") and resumable(p, 4 * p.n_seg, "prep")
+    assert resume_gaps(p, 23 * p.n_seg, "prod") == ("chunks.dat",)
+    assert resume_gaps(p, 22 * p.n_seg, "prod") == () == resume_gaps(p, 23 * p.n_seg, "shear")
 
 
 def test_deck_into_another_scenes_run_is_refused(tmp_path):

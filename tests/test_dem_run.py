@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -230,14 +231,41 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     # boundary, and the resumed run adds its own
     assert 0.0 < killed <= t_kill - t_launch
     assert killed < s["wall_time_s"] <= killed + t_resume
-    # the resumed run is the uninterrupted one, on two ranks too: every table, dump and mark to the
-    # last byte (tests/test_dem_resume.py kills runs at every kind of restart step, on one rank)
-    assert "read_restart    restart/step." in (folder / "log.lammps").read_text()
-    for name in ("walls.dat", "diag.dat", "chunks.dat", "phases.txt", "production.dump", "contacts.dump",
-                 "restart/index.txt"):
-        assert (folder / name).read_bytes() == (tiny_run[1] / name).read_bytes(), name
-    assert {k: v for k, v in s.items() if k not in ("wall_time_s", "harness_cpu_s", "resumed")} == \
-        {k: v for k, v in ref.items() if k not in ("wall_time_s", "harness_cpu_s", "resumed")}
+    # the stitched outputs look like one run: rows and frames strictly increasing, evenly spaced,
+    # one header; the phase marks up to production are the uninterrupted run's, none repeated
+    w = read_table(folder / "walls.dat", WALLS_COLUMNS)
+    assert np.all(np.diff(w[:, 0]) > 0) and len(set(np.diff(w[:, 0]))) == 1
+    for name in ("walls.dat", "diag.dat", "chunks.dat"):
+        text = (folder / name).read_text()
+        assert text.count("# Time-averaged") + text.count("# Chunk-averaged") == 1, name
+    marks = (folder / "phases.txt").read_text().splitlines()
+    assert marks[:3] == (tiny_run[1] / "phases.txt").read_text().splitlines()[:3] and marks[3].startswith("SHEARBAND done")
+    # up to the restart it resumed from the rows are the same to the last digit (the handshake
+    # is deterministic), and for 1500 steps after it they differ by round-off at most (on two
+    # ranks LAMMPS may sum the forces in another order after a restart, and that difference
+    # grows by about 10 per 1000 steps, from 1e-14; tests/test_dem_resume.py checks that one
+    # rank gives the same files to the last byte).  A lost or stale piece of state (a
+    # contact's tangential spring, the wall's velocity) would change the wall forces by order 1.
+    resumed_at = int(re.search(r"read_restart\s+restart/step\.(\d+)\.restart", (folder / "log.lammps").read_text())[1])
+    wr = read_table(tiny_run[1] / "walls.dat", WALLS_COLUMNS)
+    before = w[:, 0] <= resumed_at
+    assert np.array_equal(w[before], wr[: before.sum()])
+    after = (w[:, 0] > resumed_at) & (w[:, 0] <= resumed_at + 1500)
+    ref_rows = {int(r[0]): r for r in wr}
+    diff = np.array([np.abs(r[1:] - ref_rows[int(r[0])][1:]).max() for r in w[after]])
+    assert len(diff) == 10 and diff.max() < 1e-8, diff
+    steps = [f[0] for f in _dump_frames(folder / "production.dump")]
+    assert len(set(np.diff(steps))) == 1
+    assert [f[0] for f in _dump_frames(folder / "contacts.dump")] == steps
+    # statistically the same results as the uninterrupted run, for the quantities whose standard
+    # errors are honest: s/p and the wall pressures (benchmarks/se_calibration.py: on this scene
+    # two productions of 30 never differed by 3 combined errors in 4950 pairs)
+    assert s["stress_ratio"]["se_reliable"] and ref["stress_ratio"]["se_reliable"]
+    d = abs(s["stress_ratio"]["mean"] - ref["stress_ratio"]["mean"])
+    assert d < 3 * math.hypot(s["stress_ratio"]["se"], ref["stress_ratio"]["se"])
+    for wall in ("top", "bottom"):
+        a, b = s["pressure_measured"][wall], ref["pressure_measured"][wall]
+        assert abs(a["mean"] - b["mean"]) < 3 * math.hypot(a["se"], b["se"])
 
 
 def test_a_copied_deck_runs_beyond_its_first_segment(tmp_path):
