@@ -284,9 +284,9 @@ def rotate_log(folder: Path) -> None:
 def tidy_table(path: Path, last_step: int | None = None) -> None:
     """A fix ave/time or ave/chunk file as one uninterrupted run writes it: its first header,
     then its rows (ave/chunk: blocks) in increasing step, none after `last_step` (None: no
-    limit).  A resumed run appends a header of its own, and a fix ave/time of Nrepeat 1 writes
-    the row of the restart's step again at its set-up: those go (the first row of a step is the
-    one of the run that went through that step)."""
+    limit).  A resumed run appends a header of its own (also to a table that has no row yet),
+    and a fix ave/time of Nrepeat 1 writes the row of the restart's step again at its set-up:
+    those go (the first row of a step is the one of the run that went through that step)."""
     path = Path(path)
     if not path.exists():
         return
@@ -294,7 +294,7 @@ def tidy_table(path: Path, last_step: int | None = None) -> None:
     out, skip, last, rows = [], False, None, False
     for line in text.splitlines(keepends=True):
         if line.startswith("#"):
-            if not rows:
+            if not rows and line not in out:  # a header before any row is appended once
                 out.append(line)
             continue
         parts = line.split()
@@ -510,7 +510,10 @@ class RunFolder:
         """Cut the outputs back to the restart at `step`, of a segment of `phase`: what a run
         resumed from there writes again (table rows after it, dump frames after it, and the one
         at it unless the restart is of production; the phase marks from it; the restart files
-        after it); the tables and dumps of case BB unless named."""
+        after it; the temporary file of a write the kill cut short); the tables and dumps of
+        case BB unless named."""
+        for tmp in self.path.glob(".*.tmp-*"):  # a file being written when the run was killed
+            tmp.unlink(missing_ok=True)
         truncate_phases(self.path / PHASES, step)
         truncate_restarts(self.path, step)
         for name in tables:

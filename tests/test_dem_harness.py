@@ -155,6 +155,9 @@ def test_a_resumed_table_is_tidied_to_the_uninterrupted_one(tmp_path):
     assert c.read_text() == head + block(6000) + block(12000) + block(18000)
     truncate_table(c, 12000)
     assert c.read_text() == head + block(6000) + block(12000)
+    c.write_text(head + head + block(6000))  # resumed where production, and the table, began
+    tidy_table(c)
+    assert c.read_text() == head + block(6000)
 
 
 def test_the_cut_keeps_marks_and_the_restarts_frame_as_they_are(tmp_path):
