@@ -40,7 +40,8 @@ class Case:
 
 
 def _bb() -> Case:
-    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable, deck.resume_gaps)
+    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable,
+                deck.resume_gaps)
 
 
 def _ss() -> Case:
