@@ -291,7 +291,11 @@ def render_deck(p: Plan) -> str:
     add("# runs would move atoms between processors without rebuilding the lists and reset or")
     add("# mix up the tangential history of contacts across processor and periodic boundaries.")
     add(blocks.SEGMENT_RESTART)
-    add('if "${resume} == 1" then "jump SELF ${resume_phase}"')
+    add("# a resumed run goes on where the run that wrote its restart file went on after it (the")
+    add("# segment loops' *_resume labels); production first sets up its dumps and averages")
+    add(f'if {blocks.RESUMING_PRODUCTION} then "jump SELF prod_setup"')
+    add('if "${resume} == 1" then "variable t_shear_end equal ${t_shear_start}+${t_shear}" &')
+    add('                "jump SELF ${resume_phase}_resume"')
 
     L += banner("phase 1, preparation: compaction at rest under the load")
     add("label           prep")
@@ -304,9 +308,7 @@ def render_deck(p: Plan) -> str:
     add("velocity        top set ${U} 0.0 0.0 units box")
     add(TOP_WALL_FIX)
     add("variable        t_shear_end equal $(time)+${t_shear}")
-    add("label           shear")
     add(blocks.phase_mark("shear"))
-    add('if "${resume_phase} == shear" then "variable t_shear_end equal $(time)+${t_shear}"')
     L += blocks.segment_loop_lines("shear", "${steady} == 0 && $(time) < ${t_shear_end}", REMAKE_TOP_WALL)
 
     L += banner("phase 3, production: dumps, binned averages, wall forces")
@@ -317,6 +319,7 @@ def render_deck(p: Plan) -> str:
     add(f"compute         bins flow chunk/atom bin/1d y 0.0 {number(CHUNK_WIDTH)} units box")
     add(f"fix             chunks_out flow ave/chunk {CHUNK_EVERY} $(v_n_dump/{CHUNK_EVERY}:%.0f) ${{n_dump}} bins &")
     add("                density/number vx ${wmode} chunks.dat format \" %20.15g\"")
+    L += blocks.production_resume_lines(["production", "contacts"] if d.stresses else ["production"])
     L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", REMAKE_TOP_WALL)
 
     L += blocks.end_lines([
@@ -328,6 +331,26 @@ def render_deck(p: Plan) -> str:
         f"# (about {CONTROL_SHORT_TRIES * CONTROL_SLEEP_SHORT + (CONTROL_TRIES - CONTROL_SHORT_TRIES) * CONTROL_SLEEP_LONG:.0f} s"
         " without the harness)."])
     return blocks.deck_text(L)
+
+
+def resumable(p: Plan, step: int, phase: str) -> bool:
+    """Whether a run resumed from the restart file at `step` (ending a segment of `phase`)
+    follows the uninterrupted run's trajectory to the last digit: not from a restart of
+    production at a dump frame (every n_dump steps).  Measured on the tiny scene, one rank: a
+    run resumed there differs from the uninterrupted one from its first step on, in the last
+    digit of the force of one contact of the top wall, with or without the dumps and with or
+    without the sorting of the atoms; the cause is not found.  The harness keeps two restart
+    files, a segment apart, and frames come every second segment: one of the two is off the
+    frames."""
+    return phase != "prod" or step % p.n_dump != 0
+
+
+def resume_gaps(p: Plan, step: int, phase: str) -> tuple[str, ...]:
+    """The tables that lose a block when a run resumes from the restart file at `step`:
+    chunks.dat from a restart of production between two frames (fix ave/chunk averages over
+    the n_dump steps that end at a frame, and a restart file does not hold its partial sums,
+    so the resumed run writes its first block at the frame after the next one)."""
+    return ("chunks.dat",) if phase == "prod" and step % p.n_dump else ()
 
 
 def is_current(folder, p: Plan) -> bool:
@@ -345,6 +368,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = 
     """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path.
     Each file is written whole or not at all; a folder that cannot be written is a
     FileWriteError (exit code 1)."""
+    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan (the walls' Monte Carlo)
     p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
     data = render_walls_data(p)
     return blocks.write_folder(scene, out_dir, exact, {"walls.data": data, "deck.in": render_deck(p),
