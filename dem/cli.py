@@ -113,13 +113,20 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
 DEFAULT_NP = 1
 
 
+#: What --lmp chooses, and in which order (dem.process.find_lmp).
+LMP_HELP = ("the LAMMPS executable: a path, or a name looked up on PATH (e.g. 'lmp' after 'module load lammps'); "
+            "without it $SHEARBAND_LMP, else the lmp beside the Python that runs shearband, else lmp on PATH")
+
+
 def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> None:
-    """``--np`` (and ``--launcher``, ``--no-progress``), with the one default of every command."""
+    """``--np`` (and ``--launcher``, ``--lmp``, ``--no-progress``), with the one default of every command."""
     p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
     if launcher:
         p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
                        "'mpirun -np 8 -hostfile hosts'")
-        p.add_argument("--no-progress", dest="no_progress", action="store_true", help="no progress lines")
+        p.add_argument("--lmp", metavar="PATH", help=LMP_HELP)
+        p.add_argument("--no-progress", dest="no_progress", action="store_true",
+                       help="no progress (a bar on a terminal, else a line every 30 s)")
 
 
 def _cmd_deck(args) -> int:
@@ -141,7 +148,7 @@ def _cmd_run(args) -> int:
     from .runner import run
 
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
-                  exact=args.exact_out, echo=args.echo)
+                  exact=args.exact_out, echo=args.echo, lmp=args.lmp)
     if args.json:
         print(json.dumps(summary, default=str))
     elif scene.case == "SS":

@@ -32,6 +32,22 @@ class LaunchError(SystemFailure):
         return f"cannot start {self.command[0] if self.command else 'LAMMPS'}: {self.cause}"
 
 
+class RankError(LaunchError):
+    """The launcher did not start one LAMMPS run of the ranks asked: log.lammps shows other
+    processor grids (e.g. two one-rank runs of ``srun -n 2`` without the MPI plugin).
+    ``command`` the launcher's words, ``grids`` the (R, S, T) grids the log shows."""
+
+    def __init__(self, command: list[str], asked: int, grids, folder: str = ""):
+        super().__init__(command, "processor grids other than the ranks asked")
+        self.asked, self.grids, self.folder = asked, [tuple(g) for g in grids], folder
+
+    def __str__(self) -> str:
+        seen = ", ".join(f"{r} by {s} by {t}" for r, s, t in self.grids)
+        return (f"the launcher {' '.join(self.command)!r} did not start one {self.asked}-rank LAMMPS run: "
+                f"{self.folder}/log.lammps shows {len(self.grids)} run(s) with the MPI processor grid {seen} "
+                "(with srun, an MPICH needs --mpi=pmi2)")
+
+
 class RunFolderError(ShearbandError, ValueError):
     """A folder that is not what was asked for: not a finished run (no complete summary.json, a
     missing file), a run of another scene, or one that LAMMPS still writes.  The one such error

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from theory.errors import ParameterError
 
-from .errors import LaunchError
+from .errors import LaunchError, RankError
 
 #: Words of a command line that mark a process as part of a LAMMPS run.
 LAUNCHED = (b"lmp", b"mpirun", b"mpiexec", b"hydra", b"srun")
@@ -38,6 +38,61 @@ def find_executable(name: str) -> str:
         return found
     raise ParameterError(name, None, f"executable not found beside {sys.executable} or on PATH "
                          "(install the dem extra: pip install 'shearband[dem]')")
+
+
+#: The environment variable that names the LAMMPS executable when ``--lmp`` does not.
+LMP_ENV = "SHEARBAND_LMP"
+
+
+def find_lmp(given: str | None = None) -> str:
+    """The LAMMPS executable: ``given`` (``--lmp``), else $SHEARBAND_LMP, else the environment's
+    ``lmp`` (beside sys.executable), else ``lmp`` on PATH.  A name without a slash is looked up
+    on PATH (e.g. the ``lmp`` of a cluster's ``module load lammps``); one that is not there is a
+    ParameterError naming where it came from."""
+    for value, where in ((given, "--lmp"), (os.environ.get(LMP_ENV) or None, LMP_ENV)):
+        if value is None:
+            continue
+        found = shutil.which(value)   # a path (relative or absolute) or a name on PATH
+        if not found:
+            raise ParameterError(where, value, "must be an executable LAMMPS: a path, or a name on PATH")
+        return str(Path(found).absolute())
+    return find_executable("lmp")
+
+
+#: The words of a launcher that give its number of ranks (srun -n 4, mpirun -np 4, --ntasks=4).
+_RANK_FLAGS = ("-n", "-np", "--np", "--ntasks")
+
+
+def ranks_asked(np_: int, launcher: list[str]) -> int:
+    """The ranks a launch command asks for: the number after its last -n, -np or --ntasks (or
+    in ``--ntasks=N``), else ``np_``."""
+    n = None
+    for k, w in enumerate(launcher):
+        flag, eq, val = w.partition("=")
+        if flag in _RANK_FLAGS:
+            val = val if eq else (launcher[k + 1] if k + 1 < len(launcher) else "")
+            n = int(val) if val.isdigit() else n
+    return n if n is not None else np_
+
+
+def processor_grids(folder: Path) -> list[tuple[int, int, int]]:
+    """The MPI processor grids ("R by S by T MPI processor grid") in log.lammps: one per LAMMPS
+    process that wrote it (two one-rank runs of the same deck write two)."""
+    import re
+
+    pat = re.compile(r"^\s*(\d+) by (\d+) by (\d+) MPI processor grid", re.M)
+    return [tuple(int(g) for g in m.groups()) for m in pat.finditer(_read_log(folder))]
+
+
+def check_ranks(folder: Path, asked: int, launcher: list[str]) -> bool:
+    """A RankError unless every processor grid in log.lammps has ``asked`` ranks: a launcher
+    that starts several independent one-rank runs (srun without the MPI plugin the MPI needs,
+    e.g. ``srun --mpi=pmi2`` for MPICH) is found, not taken for an N-rank run.  Returns whether
+    the log shows a grid yet."""
+    grids = processor_grids(folder)
+    if any(r * s * t != asked for r, s, t in grids):
+        raise RankError(launcher, asked, grids, str(folder))
+    return bool(grids)
 
 
 def launch_command(np_: int, launcher: str | list[str] | None) -> list[str]:

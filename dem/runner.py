@@ -15,7 +15,7 @@ folder without it is never finished.
 
 The modules: runfolder (layout, tables, resume), process (the LAMMPS processes), control (the
 decisions at segment boundaries), summary, cases (each case's deck, policy and summary); this
-one puts them together for every case and shows the progress.
+one puts them together for every case and shows the progress (dem/progress.py).
 """
 
 from __future__ import annotations
@@ -34,8 +34,9 @@ from theory.scene import Scene
 from . import process
 from .cases import Case, case_of
 from .control import phase_at, write_control
-from .errors import LammpsError, RunFolderError
-from .process import find_executable, launch_command
+from .errors import LammpsError, RankError, RunFolderError
+from .process import find_lmp, launch_command
+from .progress import Progress
 from .runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,
                         write_state)
 
@@ -47,50 +48,21 @@ log = logging.getLogger(__name__)
 PID_SCAN_EVERY = 60.0
 
 
-def _progress_bar(enabled: bool, policy):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover
-        return None
-    return tqdm(total=round(policy.horizon, 2), unit=policy.unit, file=sys.stderr, dynamic_ncols=True,
-                bar_format="{desc} {percentage:3.0f}%|{bar}| " + policy.unit
-                + "={n:.2f}/{total:.1f} [{elapsed}<{remaining}] {postfix}")
-
-
-def _update_bar(bar, policy, phase, t_now, last, t_prod0, wall):
-    """Refresh the progress bar; a display problem never stops the run."""
-    try:
-        _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall)
-    except Exception:  # noqa: BLE001 - the bar is cosmetic
-        pass
-
-
-def _draw_bar(bar, policy, phase, t_now, last, t_prod0, wall):
-    sp, dem = last["sp"], policy.plan.dem
-    post = f"s/p={sp:.4f}±{last['se']:.4f}" if math.isfinite(sp) and math.isfinite(last["se"]) else ""
-    if phase == "prod" and t_prod0 is not None and math.isfinite(last["se"]) and last["se"] > 0 and math.isfinite(sp):
-        dur = max(t_now - t_prod0, 1e-9)
-        need = min(dur * (last["se"] / (dem.target_se * abs(sp))) ** 2, dem.max_time)
-        rate = t_now / max(wall, 1e-9)
-        left = max(0.0, need - dur) / max(rate, 1e-9)
-        post += f" left≈{left:.0f}s"
-        bar.total = round(policy.in_units(t_prod0 + need), 2)
-    # tqdm drops a total that n has passed (and '{total:.1f}' then fails): keep total ahead
-    n = policy.in_units(t_now)
-    bar.total = max(bar.total, round(n, 2) + 0.01)
-    bar.n = round(min(n, bar.total), 2)
-    bar.set_description_str(phase)
-    bar.set_postfix_str(post)
-    bar.refresh()
-
-
 def _size(path) -> int:
     try:
         return path.stat().st_size
     except OSError:
         return -1
+
+
+def _check_ranks(rf: RunFolder, asked: int, launch: list[str]) -> bool:
+    """process.check_ranks; a folder that several runs wrote keeps no restart to resume from."""
+    try:
+        return process.check_ranks(rf.path, asked, launch)
+    except RankError:
+        for *_, f in rf.restarts():
+            f.unlink(missing_ok=True)
+        raise
 
 
 def _holds_scene(folder, scene: Scene) -> bool:
@@ -135,9 +107,13 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
 
 
 def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True, exact: bool = False,
-        echo: bool = False, poll: float = 1.0) -> dict:
+        echo: bool = False, poll: float = 1.0, lmp: str | None = None) -> dict:
     """Run (or resume, or just read back) the DEM of a scene, of any case of dem/cases.py;
-    return the summary dict."""
+    return the summary dict.  ``progress``: True (a bar on a terminal, else lines on stderr),
+    False (none), or a callable that takes each progress line (dem/progress.py).  ``lmp``: the
+    LAMMPS executable (:func:`dem.process.find_lmp`: it, else $SHEARBAND_LMP, else the
+    environment's).  A run whose log shows other MPI processor grids than the ranks the
+    launcher asked for is a RankError."""
     if not isinstance(np, int) or isinstance(np, bool) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
     case = case_of(scene)
@@ -151,8 +127,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         return rf.summary
     p = case.plan_in(scene, folder)  # a deck written for the scene keeps its walls
     policy = case.policy(scene, p, folder)
-    cmd = launch_command(np, launcher) + [find_executable("lmp"), "-in", "deck.in", "-log", "log.lammps",
-                                          "-var", "control", "1"]
+    launch = launch_command(np, launcher)
+    cmd = launch + [find_lmp(lmp), "-in", "deck.in", "-log", "log.lammps", "-var", "control", "1"]
     for k, v in policy.lammps_vars.items():
         cmd += ["-var", k, v]
 
@@ -167,8 +143,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         cmd += ["-var", k, v]
     log.info("running %s in %s", " ".join(cmd), folder)
 
-    bar = _progress_bar(progress, policy)
-    t_start = time.monotonic()
+    display = Progress(policy, say=progress if callable(progress) else None) if progress else None
     clock = run_clock(state)  # the time so far, in state.json at every boundary
 
     proc = process.start(cmd, folder)
@@ -182,6 +157,7 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
     n_rows = 0
     decided = step  # the last segment boundary decided (a resumed run starts at its restart's step)
     t_pids = -math.inf  # the first scan at the first boundary
+    asked, grid_seen = process.ranks_asked(np, launch), False
     old_term = process.on_sigterm()
     marks, marks_size, kept = [], -1, []  # phase marks (and phases.txt's size), boundaries since the start
     fresh_output = False  # look at the table at once, then at each segment's end
@@ -200,6 +176,8 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
             n_rows = len(rows)
             boundaries = [int(s) for s in fresh if int(s) % p.n_seg == 0 and int(s) > decided]
             if boundaries:
+                if not grid_seen:  # one run of the ranks asked, seen as soon as LAMMPS logs its grid
+                    grid_seen = _check_ranks(rf, asked, launch)
                 ser = policy.series(rows)
                 size = _size(folder / PHASES)
                 if size != marks_size:  # the deck appends a mark when a phase starts
@@ -235,9 +213,9 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
                 kept.extend(boundaries)
                 while len(kept) > 3:
                     (folder / "restart" / f"step.{kept.pop(0)}.restart").unlink(missing_ok=True)
-                if bar is not None:
-                    t_prod0 = first["prod"][1] if "prod" in first else None
-                    _update_bar(bar, policy, phase, float(ser["t"][-1]), last, t_prod0, time.monotonic() - t_start)
+                if display is not None:
+                    display.update(phase, float(ser["t"][-1]), last["sp"], last["se"],
+                                   first["prod"][1] if "prod" in first else None)
             if out.eof:
                 break
             if decided > step and time.monotonic() - t_pids > PID_SCAN_EVERY:  # the ranks, for a clean kill
@@ -260,13 +238,14 @@ def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True
         out.close()
         tail.close()
         policy.close()
-        if bar is not None:
-            bar.close()
+        if display is not None:
+            display.close()
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
     state.pop("lammps_pids", None)
     clock()
     write_state(folder, state)
+    _check_ranks(rf, asked, launch)
     done, tail_text = process.finished(folder, out)
     if proc.returncode != 0 or not done:
         raise LammpsError(proc.returncode, tail_text, cmd, str(folder))

@@ -17,20 +17,15 @@ from theory.scene import Scene
 
 from .jobs import cores, plan_jobs, run_scenes  # noqa: F401 - plan_jobs is part of this module's interface
 
-#: Seconds between the progress lines of each scene's DEM run in a sweep.
-PROGRESS_EVERY = 30.0
-
 
 def _worker(scene: Scene, out: str, np: int) -> dict:
     from . import validate as V
-    from .progress import RunMonitor
 
     label = scene.name or scene.case
 
     def say(line):
         print(f"{label}: {line.strip()}", file=sys.stderr, flush=True)
 
-    RunMonitor.EVERY = PROGRESS_EVERY   # this worker process's own copy
     res = V.validate(scene, out, np=np, progress=True, say=say)
     return res.row()
 

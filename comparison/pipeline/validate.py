@@ -26,6 +26,7 @@ import datetime
 import json
 import logging
 import math
+import os
 import resource
 import sys
 import time
@@ -38,7 +39,6 @@ from theory.errors import ParameterError, SolverError
 from theory.fileio import atomic_write, make_folder, save_figure
 from theory.scene import Scene
 
-from .progress import RunMonitor
 
 
 log = logging.getLogger(__name__)
@@ -136,9 +136,10 @@ def summary_row(scene: Scene, comparison: dict, summary: dict, where) -> dict:
 # ---------------------------------------------------------------------- the chain
 class _Chain:
     def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say,
-                 model=None, run_dir: Path | None = None):
-        self.scene, self.out, self.np, self.launcher = scene, out, np_, launcher
+                 model=None, run_dir: Path | None = None, own_say: bool = False, lmp=None):
+        self.scene, self.out, self.np, self.launcher, self.lmp = scene, out, np_, launcher, lmp
         self.progress, self.reader, self.say = progress, reader, say
+        self.own_say = own_say      # say is validate's own (stderr): the DEM run may draw its bar there
         self.model = model          # a theory.modelfile.ModelSpec, or None for the paper's forms
         self.run_dir = run_dir or out / "run"
         self.markers = self._read_markers()
@@ -276,21 +277,17 @@ class _Chain:
 
     def stage_run(self):
         from dem import RunFolder, run
+        from dem.progress import terminal_columns
 
         if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
             self.summary = RunFolder(self.run_dir).summary
             sp = self.summary["stress_ratio"]
             return f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}: the complete run in {self.run_dir}, read back"
-        # the pipeline's own progress lines (pipeline/progress.py says why not dem's bar)
-        monitor = RunMonitor(self.run_dir, self.scene, self.say) if self.progress else None
-        if monitor:
-            monitor.start()
-        try:
-            self.summary = run(self.scene, self.run_dir, np=self.np, launcher=self.launcher, progress=False,
-                               exact=True)
-        finally:
-            if monitor:
-                monitor.stop()
+        # dem's display: a bar on a terminal, else lines among the stage lines (dem/progress.py)
+        progress = self.progress and (True if self.own_say and terminal_columns() > 0
+                                      else (lambda line: self.say(f"      {line}")))
+        self.summary = run(self.scene, self.run_dir, np=self.np, launcher=self.launcher, progress=progress,
+                           exact=True, lmp=self.lmp)
         sp = self.summary["stress_ratio"]
         how = self.launcher or f"mpirun -np {self.np}"
         return (f"s/p = {sp['mean']:.5f} ± {sp['se']:.5f}, gap = {self.summary['gap']['mean']:.4f} d, "
@@ -353,7 +350,7 @@ class _Chain:
 
 
 def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bool = True,
-             reader: str = "numpy", force: bool = False, say=None, model=None) -> Validation:
+             reader: str = "numpy", force: bool = False, say=None, model=None, lmp=None) -> Validation:
     """Run the chain for ``scene`` into ``out`` (default :func:`default_out`); return what was done.
 
     ``model`` (a :class:`theory.modelfile.ModelSpec`, or a model file's path) solves the theory
@@ -363,7 +360,8 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     ``np`` MPI ranks (``mpirun -np N``) or ``launcher`` (e.g. ``"srun -n 4"``) for the DEM;
     ``reader`` the dump parser of the extraction (``numpy`` or ``mdanalysis``, same frames);
     ``force`` runs every stage again except a complete DEM run.  ``say`` receives one line per
-    stage (default: stderr).
+    stage and the DEM run's progress lines (default: stderr, where a terminal gets the run's
+    bar); ``lmp`` the LAMMPS executable (:func:`dem.process.find_lmp`).
     """
     if not isinstance(scene, Scene):
         raise ParameterError("scene", type(scene).__name__, "must be a Scene (Scene.load('inputs/....toml'))")
@@ -379,6 +377,10 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     from dem import plan
 
     plan(scene)  # a scene whose walls cannot be built is refused here, before any stage
+    from dem.process import LMP_ENV, find_lmp
+
+    if lmp is not None or os.environ.get(LMP_ENV):
+        find_lmp(lmp)  # a LAMMPS named that is not there is refused before any stage
     out = Path(out) if out is not None else default_out(scene)
     run_dir = None
     if model is not None:
@@ -398,11 +400,13 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
                                  f"{other.short_hash}); choose another folder")
     make_folder(out)
     atomic_write(out / "scene.toml", scene.to_toml())
+    own_say = say is None
     if say is None:
         def say(line):
             print(line, file=sys.stderr, flush=True)
 
-    chain = _Chain(scene, out, np, launcher, progress, reader, say, model=model, run_dir=run_dir)
+    chain = _Chain(scene, out, np, launcher, progress, reader, say, model=model, run_dir=run_dir, own_say=own_say,
+                   lmp=lmp)
     result = Validation(scene, out)
     dirty = False
     label = scene.name or scene.case
