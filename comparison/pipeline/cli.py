@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from dem.cli import add_launch_arguments
+from dem.cli import LMP_HELP, add_launch_arguments
 from theory.cli import EXIT_FAILED, EXIT_OK, add_model_argument, add_output
 from theory.errors import ParameterError
 
@@ -52,6 +52,8 @@ def _check_np(value, name="--np"):
 
 
 def register(subparsers) -> None:
+    from .cluster import SRUN_MPI
+
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
     p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
@@ -76,12 +78,19 @@ def register(subparsers) -> None:
     p.add_argument("scenes", nargs="+", metavar="SCENE")
     p.add_argument("--out", required=True, help="folder for the scripts, the scenes and the results")
     p.add_argument("--partition", help="SLURM partition")
-    p.add_argument("--ntasks", type=int, default=4, help="MPI ranks per scene (default 4)")
+    p.add_argument("--ntasks", type=int, default=4,
+                   help="MPI ranks per scene (default 4); refused above the CPUs of the partition where sinfo answers")
     p.add_argument("--time", default="02:00:00", help="time limit per task, [D-]HH:MM:SS (default 02:00:00)")
     p.add_argument("--launcher", default="srun", choices=("srun", "mpirun"),
-                   help="srun (default) or mpirun with a host file made from the allocation")
+                   help="srun --mpi=MPI (default) or mpirun (the one beside the LAMMPS) with a host file made "
+                   "from the allocation")
+    p.add_argument("--mpi", default=SRUN_MPI, help=f"srun's MPI plugin (default {SRUN_MPI}, for the pip-installed "
+                   "MPICH; 'srun --mpi=list' names a cluster's)")
+    p.add_argument("--lmp", metavar="PATH", help=LMP_HELP + "; the scripts name it by absolute path, a bare name "
+                   "is looked up on the job's PATH after the --setup lines")
     p.add_argument("--setup", action="append", default=[],
-                   help="a shell line run before shearband, e.g. 'source ~/venv/bin/activate' (repeatable)")
+                   help="a shell line run before shearband, e.g. 'module load lammps' (repeatable); the "
+                   "scripts run the shearband of this environment by absolute path")
     p.add_argument("--account", help="SLURM account")
     p.set_defaults(func=cmd_slurm)
 
@@ -106,7 +115,7 @@ def cmd_validate(args) -> int:
         model = load(args.model)
         model.check_material(scene.e, scene.epsilon, where=scene.name or args.scene)
     res = validate(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
-                   reader=args.reader, force=args.force, model=model)
+                   reader=args.reader, force=args.force, model=model, lmp=args.lmp)
     if args.json:
         print(to_json({"out": str(res.out), "report": str(res.report), "results": str(res.results),
                        "stages": [vars(s) for s in res.stages], "ran": res.ran, "skipped": res.skipped,
@@ -136,7 +145,7 @@ def cmd_slurm(args) -> int:
 
     _check_np(args.ntasks, "--ntasks")
     files = write_slurm(args.scenes, args.out, partition=args.partition, ntasks=args.ntasks, time=args.time,
-                        launcher=args.launcher, setup=args.setup, account=args.account)
+                        launcher=args.launcher, setup=args.setup, account=args.account, lmp=args.lmp, mpi=args.mpi)
     for f in files:
         print(f)
     print(f"submit with: bash {Path(args.out) / 'submit.sh'}", file=sys.stderr)

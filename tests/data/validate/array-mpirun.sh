@@ -12,6 +12,8 @@
 set -euo pipefail
 
 ROOT=/scratch/me/sweep
+SHEARBAND=/home/me/shearband/.venv/bin/shearband
+LMP=/home/me/shearband/.venv/bin/lmp
 SCENES=(
   scenes/00-sweep-bb-h10-u0.5.toml
   scenes/01-sweep-bb-h10-u1.toml
@@ -27,6 +29,6 @@ cd "$ROOT"
 export OMP_NUM_THREADS=1
 HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"
 srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation
-LAUNCHER="mpirun -np $n -hostfile $HOSTS"
-echo "task $i: ${SCENES[$i]} -> ${REPORTS[$i]} with $LAUNCHER"
-exec shearband validate "${SCENES[$i]}" --out "${REPORTS[$i]}" --np "$n" --launcher "$LAUNCHER" --no-progress
+LAUNCHER="/home/me/shearband/.venv/bin/mpirun -np $n -hostfile $HOSTS"
+echo "task $i: ${SCENES[$i]} -> ${REPORTS[$i]} with $LAUNCHER $LMP"
+exec "$SHEARBAND" validate "${SCENES[$i]}" --out "${REPORTS[$i]}" --np "$n" --launcher "$LAUNCHER" --lmp "$LMP"

@@ -7,6 +7,6 @@
 #SBATCH --partition=short
 set -euo pipefail
 cd /scratch/me/sweep
-shearband gather --allow-missing --out gathered \
+/home/me/shearband/.venv/bin/shearband gather --allow-missing --out gathered \
   results/sweep-bb-h10-u0.5-aaaaaaaaaaaa \
   results/sweep-bb-h10-u1-bbbbbbbbbbbb
