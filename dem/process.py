@@ -8,6 +8,7 @@ process that the launcher started (:func:`descendants`, from Linux's /proc).
 from __future__ import annotations
 
 import os
+import re
 import selectors
 import shlex
 import shutil
@@ -75,13 +76,13 @@ def ranks_asked(np_: int, launcher: list[str]) -> int:
     return n if n is not None else np_
 
 
+_GRID = re.compile(r"^\s*(\d+) by (\d+) by (\d+) MPI processor grid", re.M)
+
+
 def processor_grids(folder: Path) -> list[tuple[int, int, int]]:
     """The MPI processor grids ("R by S by T MPI processor grid") in log.lammps: one per LAMMPS
     process that wrote it (two one-rank runs of the same deck write two)."""
-    import re
-
-    pat = re.compile(r"^\s*(\d+) by (\d+) by (\d+) MPI processor grid", re.M)
-    return [tuple(int(g) for g in m.groups()) for m in pat.finditer(_read_log(folder))]
+    return [tuple(int(g) for g in m.groups()) for m in _GRID.finditer(_read_log(folder))]
 
 
 def check_ranks(folder: Path, asked: int, launcher: list[str]) -> bool:

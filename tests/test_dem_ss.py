@@ -263,8 +263,8 @@ def test_slurm_array_of_ss_scenes_runs_the_dem(tmp_path):
 
     files = write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "ss-mu0-i0.1.toml"], tmp_path)
     array = (tmp_path / "array.sh").read_text()
-    assert 'shearband dem run "${SCENES[$i]}" --out "${REPORTS[$i]}" --exact-out' in array
-    assert "shearband validate" not in array.split("SCENES=(")[1]
+    assert '"$SHEARBAND" dem run "${SCENES[$i]}" --out "${REPORTS[$i]}" --exact-out' in array
+    assert '"$SHEARBAND" validate' not in array.split("SCENES=(")[1]
     assert len(files) == 5
     with pytest.raises(ParameterError):
         write_slurm([ROOT / "inputs" / "ss-mu05-i0.1.toml", ROOT / "inputs" / "sweep-bb-h10-u1.toml"], tmp_path / "x")

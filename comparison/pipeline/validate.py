@@ -40,7 +40,6 @@ from theory.fileio import atomic_write, make_folder, save_figure
 from theory.scene import Scene
 
 
-
 log = logging.getLogger(__name__)
 
 STAGES = ("theory", "deck", "run", "extract", "compare", "report")
