@@ -122,7 +122,7 @@ def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> N
     """``--np`` (and ``--launcher``, ``--lmp``, ``--no-progress``), with the one default of every command."""
     p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
     if launcher:
-        p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun -n 4' or "
+        p.add_argument("--launcher", help="MPI launcher instead of 'mpirun -np N', e.g. 'srun --mpi=pmi2 -n 4' or "
                        "'mpirun -np 8 -hostfile hosts'")
         p.add_argument("--lmp", metavar="PATH", help=LMP_HELP)
         p.add_argument("--no-progress", dest="no_progress", action="store_true",

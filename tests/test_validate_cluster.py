@@ -272,14 +272,19 @@ def test_find_lmp_precedence_and_refusal(tmp_path, monkeypatch):
         find_lmp()
 
 
-@pytest.mark.parametrize("cmd", [["dem", "run"], ["validate"]])
-def test_a_missing_lmp_is_refused_before_any_work(cmd, tmp_path, capsys):
+@pytest.mark.parametrize("cmd, by", [(["dem", "run"], "--lmp"), (["validate"], "--lmp"),
+                                     (["validate"], "SHEARBAND_LMP")])
+def test_a_missing_lmp_is_refused_before_any_work(cmd, by, tmp_path, capsys, monkeypatch):
     from comparison.cli import main
 
-    rc = main(cmd + [str(ROOT / "inputs" / "dem-bb-tiny.toml"), "--out", str(tmp_path / "o"), "--lmp",
-                     str(tmp_path / "no-lmp")])
+    argv = cmd + [str(ROOT / "inputs" / "dem-bb-tiny.toml"), "--out", str(tmp_path / "o")]
+    if by == "--lmp":
+        argv += ["--lmp", str(tmp_path / "no-lmp")]
+    else:
+        monkeypatch.setenv(by, str(tmp_path / "no-lmp"))
+    rc = main(argv)
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and "--lmp" in err[-1] and "no-lmp" in err[-1], err
+    assert rc == 2 and len(err) == 1 and by in err[0] and "no-lmp" in err[0], err
     assert not any(tmp_path.rglob("deck.in")) and not any(tmp_path.rglob("state.json"))
 
 

@@ -356,7 +356,7 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     with its forms; the report then goes to ``out/model-<model hash>/`` and the DEM run is the
     one in ``out/run`` (shared with the paper-model validation of the same scene: never run twice).
 
-    ``np`` MPI ranks (``mpirun -np N``) or ``launcher`` (e.g. ``"srun -n 4"``) for the DEM;
+    ``np`` MPI ranks (``mpirun -np N``) or ``launcher`` (e.g. ``"srun --mpi=pmi2 -n 4"``) for the DEM;
     ``reader`` the dump parser of the extraction (``numpy`` or ``mdanalysis``, same frames);
     ``force`` runs every stage again except a complete DEM run.  ``say`` receives one line per
     stage and the DEM run's progress lines (default: stderr, where a terminal gets the run's
