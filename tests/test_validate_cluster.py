@@ -41,7 +41,7 @@ SRUN_FOR_MPIRUN = [
     ('cd "$ROOT"\n', 'cd "$ROOT"\nmodule load lammps\nsource ~/venvs/shearband/bin/activate\n'),
     ('HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"\n'
      'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation\n'
-     f'LAUNCHER="{GOLDEN_BIN}mpirun -np $n -hostfile $HOSTS"\n', 'LAUNCHER="srun --mpi=pmi2 -n $n"\n'),
+     f'LAUNCHER="{GOLDEN_BIN}mpirun -np $n -hostfile $HOSTS"\n', 'LAUNCHER="srun --mpi=pmi2 --kill-on-bad-exit=1 -n $n"\n'),
 ]
 
 
@@ -162,7 +162,7 @@ def test_array_task_runs_validate_on_its_own_scene_with_srun(sweep_dir):
     lmp = str(out.parent / "bin" / "lmp")
     assert call == ["shearband", "FROM_SETUP=yes", "validate", "scenes/01-sweep-bb-h10-u0.5.toml", "--out",
                     f"results/sweep-bb-h10-u0.5-{scene.short_hash}", "--np", "3", "--launcher",
-                    "srun --mpi=pmi2 -n 3", "--lmp", lmp]
+                    "srun --mpi=pmi2 --kill-on-bad-exit=1 -n 3", "--lmp", lmp]
 
 
 def test_array_task_with_mpirun_writes_a_host_file_of_one_line_per_rank(tmp_path, sweep_dir):

@@ -15,8 +15,9 @@ path (a job does not see the submitter's PATH, and an environment called as ``.v
 is never on it); ``--lmp`` (or $SHEARBAND_LMP) names another LAMMPS, a bare name being looked up
 on the job's PATH after the ``--setup`` lines (``--lmp lmp --setup 'module load lammps'``).
 
-The launcher of each task is ``srun --mpi=pmi2 -n $SLURM_NTASKS`` (the default; ``--mpi`` names
-another plugin of srun, e.g. pmix) or ``mpirun -np $SLURM_NTASKS -hostfile HOSTS`` with a host
+The launcher of each task is ``srun --mpi=pmi2 --kill-on-bad-exit=1 -n $SLURM_NTASKS`` (the
+default; ``--mpi`` names another plugin of srun, e.g. pmix; a rank that fails, as in an MPI_Init
+that UCX now and then fails, ends the step instead of leaving the others waiting) or ``mpirun -np $SLURM_NTASKS -hostfile HOSTS`` with a host
 file listing one line per rank of the allocation (``srun hostname``), for an MPI that SLURM does
 not launch itself; the mpirun is the one beside the LAMMPS.  Either way the run checks that LAMMPS
 ran as one run of that many ranks (dem.process.check_ranks).  Where SLURM answers (``sinfo``),
@@ -175,7 +176,7 @@ def render_array(entries, root: str, *, shearband: str, lmp: str, mpirun: str = 
     L += list(setup)
     L += ["export OMP_NUM_THREADS=1"]
     if launcher == "srun":
-        L += [f'LAUNCHER="srun --mpi={mpi} -n $n"']
+        L += [f'LAUNCHER="srun --mpi={mpi} --kill-on-bad-exit=1 -n $n"']   # a rank that fails ends the run
     else:
         L += ['HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"',
               'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation',
