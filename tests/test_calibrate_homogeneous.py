@@ -81,6 +81,7 @@ def test_noisy_runs_recover_the_parameters_with_honest_errors(tmp_path):
     assert 0.7 < np.mean(chi) < 1.3
 
 
+@pytest.mark.long
 def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
     folders = make_runs(tmp_path, I_SET, g0=TRUE_G0, f0=TRUE_F0, f2_scale=1.2, seed=3)
     f = _fit(folders, free=("f2.scale",))
@@ -111,6 +112,7 @@ def test_f2_scale_measured_and_fitted_when_freed(tmp_path):
     np.testing.assert_allclose(got["nu"], true["nu"], atol=0.002)
 
 
+@pytest.mark.long
 def test_holdout_prediction_and_outputs(tmp_path):
     folders = make_runs(tmp_path / "runs", I_SET, g0=TRUE_G0, f0=TRUE_F0, seed=11)
     out = tmp_path / "cal"
@@ -164,6 +166,7 @@ def test_flagged_runs_are_excluded_and_bad_input_refused(tmp_path):
     assert r.returncode == 2 and "summary.json" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.long
 def test_bb_runs_beside_ss_runs_are_listed_not_fitted(tmp_path):
     folders = make_runs(tmp_path / "runs", I_SET[:5], g0=TRUE_G0, f0=TRUE_F0, seed=4)
     bb = ROOT / "tests" / "data" / "comparison" / "run"
@@ -178,6 +181,7 @@ def test_bb_runs_beside_ss_runs_are_listed_not_fitted(tmp_path):
     assert "weaker data" in (tmp_path / "cal" / "calibration.md").read_text()
 
 
+@pytest.mark.long
 def test_default_rule_finds_an_f2_rising_towards_jamming(tmp_path):
     """Runs made with an F2Power f2: the rule frees f2.exponent, the calibrated theory is the true
     one within 2 % in s/p at every I from 0.01 to 0.5, the held-out runs are predicted within
@@ -207,6 +211,7 @@ def test_default_rule_finds_an_f2_rising_towards_jamming(tmp_path):
     assert "held-out error" in md and "F2Power" in md and "T fitted" in md
 
 
+@pytest.mark.long
 def test_a_fit_that_predicts_worse_than_the_paper_is_not_returned(tmp_path):
     """Runs of the paper's own forms whose T is measured 20 % high: the g0 and f0 points move the fit
     away from the paper's forms, whose s/p and nu are the runs' own. calibrate keeps the paper's

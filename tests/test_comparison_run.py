@@ -139,6 +139,7 @@ def _lammps():
 
 @pytest.mark.dem
 @pytest.mark.skipif(_lammps() is None, reason="needs lmp and mpirun next to the Python interpreter")
+@pytest.mark.long
 def test_momentum_balance_of_a_steady_run(tmp_path):
     """Stress uniform across the gap and equal to the wall tractions of the same run."""
     import importlib.util

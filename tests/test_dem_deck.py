@@ -90,7 +90,7 @@ def test_write_deck_lays_out_folder(tmp_path):
 
 
 # ----------------------------------------------------------------------------- wall arrays
-@pytest.mark.parametrize("layout", ["random", "regular"])
+@pytest.mark.parametrize("layout", [pytest.param("random", marks=pytest.mark.long), "regular"])
 def test_realised_wall_density_against_psi(layout):
     psi = math.pi / 4
     n = W.density_from_psi(psi)
@@ -107,6 +107,7 @@ def test_realised_wall_density_against_psi(layout):
         assert wall.largest_hole() < W.HOLE_MAX            # no flowing sphere reaches the plane
 
 
+@pytest.mark.long
 def test_random_array_is_disordered_and_plain_adsorption_has_holes():
     rng = np.random.default_rng(3)
     L = 20.0
@@ -119,6 +120,7 @@ def test_random_array_is_disordered_and_plain_adsorption_has_holes():
     assert W.hex_order(bottom) < 0.9 * W.hex_order(regular)
 
 
+@pytest.mark.long
 def test_walls_depend_on_seed():
     a, _ = W.build_walls(math.pi / 4, 100.0, "random", seed=1)
     b, _ = W.build_walls(math.pi / 4, 100.0, "random", seed=2)

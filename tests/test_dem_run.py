@@ -163,6 +163,7 @@ def test_contact_history_survives_segment_boundaries(tmp_path):
     assert at_boundary <= max(1, max(inside)), (at_boundary, inside)
 
 
+@pytest.mark.long
 def test_two_runs_of_a_scene_are_identical(tiny_run, tmp_path):
     """The handshake is deterministic: LAMMPS waits at each segment boundary for the harness's
     decision, taken from the rows up to that step, so the same scene on the same number of ranks
@@ -194,6 +195,7 @@ def test_deck_runs_by_hand_without_the_harness(tmp_path):
     assert "include         control.in" not in (folder / "log.lammps").read_text()
 
 
+@pytest.mark.resume
 def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
     _, _, ref = tiny_run
     scene = tiny()
