@@ -230,6 +230,7 @@ def test_theory_only_or_repeated_scenes_are_refused_before_writing(tmp_path):
 
 
 # ---------------------------------------------------------------------- the executables the scripts run
+@pytest.mark.dem   # finds the environment's lmp
 def test_scripts_name_this_environments_shearband_and_lmp_by_absolute_path(tmp_path, monkeypatch):
     monkeypatch.delenv("SHEARBAND_LMP", raising=False)
     monkeypatch.setenv("PATH", "/usr/bin:/bin")   # sinfo (if any) cannot reach a cluster here: not checked
@@ -257,6 +258,7 @@ def test_lmp_of_the_jobs_is_chosen_by_flag_then_variable(flag, env, expect, tmp_
     assert f"\nLMP={expect.replace('ABS', str(tmp_path))}\n" in (tmp_path / "s" / "array.sh").read_text()
 
 
+@pytest.mark.dem   # finds the environment's lmp
 def test_find_lmp_precedence_and_refusal(tmp_path, monkeypatch):
     from dem.process import find_lmp
 
@@ -272,6 +274,7 @@ def test_find_lmp_precedence_and_refusal(tmp_path, monkeypatch):
         find_lmp()
 
 
+@pytest.mark.dem   # the refusal is checked beside the environment's lmp
 @pytest.mark.parametrize("cmd, by", [(["dem", "run"], "--lmp"), (["validate"], "--lmp"),
                                      (["validate"], "SHEARBAND_LMP")])
 def test_a_missing_lmp_is_refused_before_any_work(cmd, by, tmp_path, capsys, monkeypatch):
