@@ -113,30 +113,27 @@ def run_command(rf) -> str:
 
 
 def predictions(rf, spec):
-    """The DEM and the three theories for one BB run: {label: Comparison} and the model's s/p se."""
-    from comparison.compare import compare
+    """The DEM against the three theories for one BB run, from one extraction of its dumps:
+    {label: Comparison or None}, the calibrated theories' s/p errors, and the run's wall points
+    (measured once, in the paper's comparison)."""
+    from comparison.compare import compare_run
     from comparison.extract import extract_run
+    from comparison.walllaw_fit import points_of
     from theory import solve, solve_scene
     from theory.uncertainty import solution_se
 
     prof = extract_run(rf)
-    yb, yt = rf.y_walls
-    sr = rf.stress_ratio()
-    gap = rf.summary.get("gap")
-    gap_se = gap.get("se") if isinstance(gap, dict) else None
     bulk = dataclasses.replace(spec, walls=None)
-    sols = {"paper": solve_scene(rf.scene),
-            "calibrated bulk": solve(rf.scene.case, rf.scene.U, **bulk.solve_kwargs(rf.scene)),
-            "calibrated bulk + wall law": solve(rf.scene.case, rf.scene.U, **spec.solve_kwargs(rf.scene))}
-    out = {}
-    for label, sol in sols.items():
-        if not sol.converged:
-            out[label] = None
-            continue
-        out[label] = compare(prof, sol, y_wall_bottom=yb, y_wall_top=yt, U=rf.scene.U, stress_ratio=sr,
-                             scene=rf.scene, gap_se=gap_se, name=rf.path.name)
-    ses = {"calibrated bulk": solution_se(bulk, rf.scene), "calibrated bulk + wall law": solution_se(spec, rf.scene)}
-    return out, ses
+    specs = {"calibrated bulk": bulk, "calibrated bulk + wall law": spec}
+    sols = {"paper": solve_scene(rf.scene)} | {label: solve(rf.scene.case, rf.scene.U, **sp.solve_kwargs(rf.scene))
+                                               for label, sp in specs.items()}
+    ses = {label: solution_se(sp, rf.scene) for label, sp in specs.items()}
+    out = {label: compare_run(rf, prof, solution=sol, walls=label == "paper",
+                              theory_se=ses.get(label) or None) if sol.converged else None
+           for label, sol in sols.items()}
+    if out["paper"] is None:
+        raise SystemExit(f"predict: the paper's theory did not converge for {rf.path.name}")
+    return out, ses, points_of(rf, out["paper"])
 
 
 def _row(c, q):
@@ -179,7 +176,6 @@ def main(argv=None) -> int:
     out = args.out or Path("out") / f"predict-{tag}"
     results = args.results or ROOT / "docs" / f"prediction-{tag}.md"
 
-    from comparison.walllaw_fit import wall_points
     from theory import modelfile
     from theory.numfmt import format_pm
 
@@ -214,9 +210,10 @@ def main(argv=None) -> int:
           "model.toml's covariance (`theory.uncertainty`).", "",
           "| run | H | U | theory | s/p | s/p distance | z | delta/d distance | nu RMS | u/U RMS | T^1/2 RMS |",
           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    points = {}
     for rf in targets + walls:
         print(f"predicting {rf.path.name}", flush=True)
-        comps, ses = predictions(rf, spec)
+        comps, ses, points[rf.path.name] = predictions(rf, spec)
         first = next(c for c in comps.values() if c is not None)
         dem = _row(first, "s/p")
         L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | DEM | {format_pm(dem['dem'], dem['dem_se'])} |"
@@ -238,10 +235,6 @@ def main(argv=None) -> int:
           "predicting the one left out; distance (DEM - theory)/theory.", "",
           "| left out | H | U | DEM s/p | predicted | distance | law: slip_coeff, slip_exponent; dissipation_coeff, dissipation_exponent |",
           "|---|---|---|---|---|---|---|"]
-    points = {}
-    for rf in walls + targets:
-        pts, _ = wall_points([rf])
-        points[rf.path.name] = pts
     for rf, dem, pred, fit in leave_one_out(spec, points, walls + targets):
         law = fit.law
         L.append(f"| {rf.path.name} | {rf.scene.H:g} | {rf.scene.U:g} | {format_pm(*dem)} | {pred:.4f} | "

@@ -241,7 +241,8 @@ class SSCalibration:
                 "I_ranges_within_bar": held, "misses": causes}
 
     # ------------------------------------------------------------------ outputs
-    def model_mapping(self) -> dict:
+    def model_mapping(self, walls: dict | None = None) -> dict:
+        """model.toml's mapping; ``walls`` its ``[walls]`` table (a wall law fitted beside, or None)."""
         from theory import modelfile
         from theory.provenance import versions
 
@@ -261,6 +262,8 @@ class SSCalibration:
                  "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                  "fit": fit, "runs": runs,
                  "software": {**versions(), **({"lammps_runs": ", ".join(lammps)} if lammps else {})}}
+        if walls is not None:
+            extra["walls"] = walls
         return modelfile.mapping(m.e, m.epsilon, m.g0_form, m.f0_form, m.f2_form, **extra)
 
     def to_dict(self) -> dict:
@@ -279,7 +282,8 @@ class SSCalibration:
 
         return markdown(self)
 
-    def write(self, out) -> list:
+    def write(self, out, walls: dict | None = None) -> list:
+        """model.toml (with ``walls``, a ``[walls]`` table, where given), the figure, the report, the JSON."""
         from theory import modelfile
         from theory.fileio import atomic_write, make_folder
 
@@ -287,7 +291,7 @@ class SSCalibration:
         from .compare import to_json
 
         out = make_folder(out)
-        text = modelfile.dumps(self.model_mapping(), header="shearband model file, written by shearband calibrate; "
+        text = modelfile.dumps(self.model_mapping(walls), header="shearband model file, written by shearband calibrate; "
                                "read it with --model")
         modelfile.from_mapping(tomllib.loads(text), str(out / "model.toml"))   # what is written reads back
         files = [atomic_write(out / "model.toml", text)]

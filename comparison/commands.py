@@ -277,8 +277,7 @@ def _theory_curves(folders, spec=None):
 def cmd_calibrate(args) -> int:
     from .calibrate import calibrate_runs
     from .calibrate_ss import calibrate_homogeneous
-    from .walllaw_fit import calibrate_walls
-    from .walllaw_fit import write as write_walls
+    from .walllaw_fit import calibrate_walls, write_report
     from .homogeneous import run_case
 
     cases = {r: run_case(r) for r in dict.fromkeys(args.runs + args.holdout)}   # refuse unfinished runs first
@@ -294,9 +293,9 @@ def cmd_calibrate(args) -> int:
         result = calibrate_homogeneous(ss, holdout=args.holdout, free=args.free)
         if bb:
             result.bb_rows = _bb_before_after(bb, result.model, args.bin_width)
-        files = result.write(out)
+        files = result.write(out, walls=walls.to_mapping() if walls is not None else None)
         if walls is not None:
-            files += write_walls(out, walls)
+            files += write_report(out, walls)
         v = result.verdicts()
         text = (f"SS calibration: {result.decision()}; chi2/dof {result.fit.chi2_reduced:.3g}; "
                 f"the bar (s/p and nu within 3 % or 2 s.e.) {'met' if v['met'] else 'not met'}")

@@ -129,20 +129,26 @@ def wall_points(run_dirs, progress=None) -> tuple[list, dict]:
     for rf in folders:
         if progress:
             progress(f"walls of {rf.path.name}")
-        c = compare_run(rf)
-        if "unavailable" in c.walls:
-            raise ParameterError("--walls", str(rf.path), f"has no walls block: {c.walls['unavailable']}")
-        for w in ("bottom", "top"):
-            b = c.walls[w]
-            layer = b["first_layer"]
-            vals = (layer["T"]["mean"], layer["T"]["se"], b["slip"]["mean"], b["slip"]["se"],
-                    b["dissipation"]["mean"], b["dissipation"]["se"])
-            if not all(v is not None and math.isfinite(v) for v in vals) or vals[0] <= 0:
-                raise ParameterError("--walls", str(rf.path), f"its {w} wall has no finite T, slip or dissipation "
-                                     "with errors (too short a production?)")
-            points.append(WallPoint(rf.path.name, w, *vals, b["shear_stress"]["mean"], layer["nu"]["mean"],
-                                    float(rf.scene.H), float(rf.scene.U)))
+        points += points_of(rf, compare_run(rf))
     return points, build
+
+
+def points_of(rf, comparison) -> list:
+    """The two points (bottom and top wall) of a BB run from its comparison's walls block."""
+    if "unavailable" in comparison.walls:
+        raise ParameterError("--walls", str(rf.path), f"has no walls block: {comparison.walls['unavailable']}")
+    points = []
+    for w in ("bottom", "top"):
+        b = comparison.walls[w]
+        layer = b["first_layer"]
+        vals = (layer["T"]["mean"], layer["T"]["se"], b["slip"]["mean"], b["slip"]["se"],
+                b["dissipation"]["mean"], b["dissipation"]["se"])
+        if not all(v is not None and math.isfinite(v) for v in vals) or vals[0] <= 0:
+            raise ParameterError("--walls", str(rf.path), f"its {w} wall has no finite T, slip or dissipation "
+                                 "with errors (too short a production?)")
+        points.append(WallPoint(rf.path.name, w, *vals, b["shear_stress"]["mean"], layer["nu"]["mean"],
+                                float(rf.scene.H), float(rf.scene.U)))
+    return points
 
 
 def _fit_one(T, Tse, y, yse, b_default, free_exponent):
@@ -206,19 +212,11 @@ def calibrate_walls(run_dirs, free=(), progress=None) -> WallFit:
     return fit_wall_law(points, build, free)
 
 
-def write(out, fit: WallFit) -> list:
-    """Add the law to ``out/model.toml`` (read back and validated before it replaces the file)
-    and write ``out/walls.md`` (the fit and its points)."""
-    import tomllib
+def write_report(out, fit: WallFit) -> list:
+    """``out/walls.md``: the fit and its points (the law itself goes into model.toml's ``[walls]``,
+    :meth:`WallFit.to_mapping`)."""
     from pathlib import Path
 
-    from theory import modelfile
     from theory.fileio import atomic_write
 
-    path = Path(out) / "model.toml"
-    data = tomllib.loads(path.read_text())
-    data["walls"] = fit.to_mapping()
-    text = modelfile.dumps(data, header="shearband model file, written by shearband calibrate; read it with --model")
-    modelfile.from_mapping(tomllib.loads(text), str(path))   # what is written reads back
-    atomic_write(path, text)
     return [str(atomic_write(Path(out) / "walls.md", "\n".join(fit.lines()) + "\n"))]
