@@ -94,6 +94,7 @@ def _fake_compare_run(law):
     return fake
 
 
+@pytest.mark.long
 def test_calibrate_with_walls_writes_a_law_that_solve_uses_for_that_build_only(tmp_path, comparison_run,
                                                                                   monkeypatch, main_json, capsys):
     """SS runs (synthetic) for the bulk, two copies of the shipped BB run for the walls: model.toml

@@ -205,6 +205,7 @@ def tiny_ss(request, tmp_path_factory):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_tiny_ss_runs_homogeneous_at_the_imposed_pressure(tiny_ss):
     scene, folder, s = tiny_ss
     assert s["case"] == "SS" and s["complete"] and (folder / "summary.json").exists()
@@ -226,6 +227,7 @@ def test_tiny_ss_runs_homogeneous_at_the_imposed_pressure(tiny_ss):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_harness_stress_equals_lammps_compute_pressure(tiny_ss):
     """Kinetic (about the streaming profile) plus contact virial, summed by the harness from the
     dumps, is LAMMPS's compute pressure at the same steps, every component including xy.
@@ -257,6 +259,7 @@ def test_harness_stress_equals_lammps_compute_pressure(tiny_ss):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_ss_resumes_from_its_last_restart(tiny_ss, tmp_path):
     scene, folder, s = tiny_ss
     import shutil

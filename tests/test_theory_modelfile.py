@@ -69,6 +69,7 @@ def test_bad_files_are_one_line_errors(tmp_path, edit, key):
         assert "g0.nu_s" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.long
 def test_model_changes_solve_as_the_forms_say(tmp_path):
     path = _write(tmp_path)
     r = run_cli("solve", "--case", "BB", "--U", "1", "--H", "10", "--model", str(path), "--json")

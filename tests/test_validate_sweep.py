@@ -105,6 +105,7 @@ def swept(tmp_path_factory):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_sweep_runs_both_scenes_at_once(swept):
     base, scenes, res, lines = swept
     assert res["failed"] == [] and res["jobs"] == 2
@@ -120,6 +121,7 @@ def test_sweep_runs_both_scenes_at_once(swept):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_gathered_rows_are_the_runs_numbers_beside_the_theory(swept):
     base, scenes, res, _ = swept
     rows = {r["name"]: r for r in res["rows"]}
@@ -141,6 +143,7 @@ def test_gathered_rows_are_the_runs_numbers_beside_the_theory(swept):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_gather_of_bare_run_folders_gives_the_same_rows(swept, tmp_path):
     base, scenes, res, _ = swept
     runs = [base / "validate" / f"{s.name}-{s.short_hash}" / "run" for s in scenes]
@@ -152,6 +155,7 @@ def test_gather_of_bare_run_folders_gives_the_same_rows(swept, tmp_path):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_gather_allow_missing_lists_the_unfinished(swept, tmp_path):
     base, scenes, res, _ = swept
     empty = tmp_path / "never-ran"
@@ -167,6 +171,7 @@ def test_gather_allow_missing_lists_the_unfinished(swept, tmp_path):
 
 
 @pytest.mark.dem
+@pytest.mark.long
 def test_a_second_sweep_reuses_every_report(swept, monkeypatch):
     base, scenes, res, _ = swept
     folders = [base / "validate" / f"{s.name}-{s.short_hash}" for s in scenes]
