@@ -22,3 +22,33 @@ def parser(doc: str, out: str, *, brief: bool = False, np: bool = False, parts: 
         ap.add_argument("--no-dem", action="store_true", help="leave out the DEM part (no LAMMPS)")
         ap.add_argument("--no-theory", action="store_true", help="leave out the theory part")
     return ap
+
+
+def write_results_page(name: str, title: str, body: str, command: str) -> "Path":
+    """Write ``docs/results/<name>.md``: the benchmark's own results page, with its title, the
+    command that wrote it, the date and the machine (CPU model, cores, Python), then ``body``
+    (Markdown). Written atomically; returns its path."""
+    import datetime
+    import os
+    import platform
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    head = (f"# {title}\n\n"
+            f"Written by `{command}` on {datetime.date.today().isoformat()}; machine: {cpu}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}. Run the command again to "
+            f"measure this machine; the page is rewritten whole.\n\n")
+    path = root / "docs" / "results" / f"{name}.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(head + body.rstrip() + "\n")
+    os.replace(tmp, path)
+    return path
