@@ -57,18 +57,18 @@ sys.path.insert(0, str(ROOT))
 
 from dem import plan, write_deck  # noqa: E402
 from dem.process import find_executable  # noqa: E402
-from theory.numfmt import format_pm  # noqa: E402
-from theory.scene import Scene  # noqa: E402
+from theory.kit.numfmt import format_pm  # noqa: E402
+from theory.kit.scene import Scene  # noqa: E402
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
 #: The shearband command of this checkout and environment.
-SHEARBAND = [sys.executable, "-m", "comparison.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli.main"]
 #: `shearband` that prints, at its exit, the CPU time of its own process (its children, LAMMPS
 #: and the launcher, not counted): start-up, the watch of the run and the summary.
 SHEARBAND_TIMED = [sys.executable, "-c", "import atexit, resource, sys\n"
                    "def cpu():\n    r = resource.getrusage(resource.RUSAGE_SELF)\n"
                    "    print(f'harness process CPU {r.ru_utime + r.ru_stime:.4f}', file=sys.stderr)\n"
-                   "atexit.register(cpu)\nsys.argv[0] = 'shearband'\nfrom comparison.cli import main\nsys.exit(main())"]
+                   "atexit.register(cpu)\nsys.argv[0] = 'shearband'\nfrom comparison.cli.main import main\nsys.exit(main())"]
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
 
 

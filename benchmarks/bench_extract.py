@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from comparison.extract import Extraction  # noqa: E402
+from comparison.measure.extract import Extraction  # noqa: E402
 from tests.synthetic import write_contacts, write_dump  # noqa: E402  (the tests' dump writer)
 
 
@@ -75,13 +75,13 @@ def main(argv=None):
     ap.add_argument("--every", type=int, nargs="+", default=[100, 1000])
     ap.add_argument("--run", nargs="*", default=[], help="dem run folders: extraction time against summary wall_time_s")
     args = ap.parse_args(argv)
-    from comparison.reader import _tapped_reader_class
+    from comparison.measure.reader import _tapped_reader_class
 
     _tapped_reader_class()          # import MDAnalysis once, outside the timings
     for run in args.run:
         import json
 
-        from comparison.extract import extract_run
+        from comparison.measure.extract import extract_run
 
         wall = json.loads((Path(run) / "summary.json").read_text()).get("wall_time_s")
         for reader in ("mdanalysis", "numpy"):

@@ -41,8 +41,8 @@ def _load() -> str:
 
 def one(args) -> None:
     from dem import runner
-    from theory.numfmt import format_pm
-    from theory.scene import Scene
+    from theory.kit.numfmt import format_pm
+    from theory.kit.scene import Scene
 
     scene = Scene.from_mapping({"case": "SS", "name": "bench-ss-i0.1", "I": 0.1, "mu": 0.5,
                                 "dem": {"n_spheres": 1000, "target_se": 0.01}})
@@ -91,7 +91,7 @@ def report(dirs) -> None:
 
 def run_set(args) -> None:
     from comparison.pipeline.sweeps import run_sweep
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     scenes = [Scene.load(f) for f in sorted((ROOT / "inputs").glob("ss-mu05-i*.toml"))]
     shutil.rmtree(args.root, ignore_errors=True)

@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import parser  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
 from theory import reference, solve, sweep  # noqa: E402
-from theory.fileio import make_folder  # noqa: E402
+from theory.kit.files import make_folder  # noqa: E402
 from theory.model import Model  # noqa: E402
 from theory.paper import CURVES  # noqa: E402
 
@@ -172,7 +172,7 @@ def against_baselines(refs, tol, quick=False):
 
 def cli_cold_start():
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "comparison.cli", "solve", "--case", "BB", "--U", "1", "--json"],
+    subprocess.run([sys.executable, "-m", "comparison.cli.main", "solve", "--case", "BB", "--U", "1", "--json"],
                    check=True, capture_output=True)
     return time.perf_counter() - t
 

@@ -23,8 +23,8 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
 from dem import run  # noqa: E402
-from theory.fileio import make_folder  # noqa: E402
-from theory.scene import Scene  # noqa: E402
+from theory.kit.files import make_folder  # noqa: E402
+from theory.kit.scene import Scene  # noqa: E402
 
 VARIANTS = {
     "stiffness": [("stiffness", v) for v in (1e3, 1e5, 1e6)],

@@ -46,8 +46,8 @@ import numpy as np  # noqa: E402
 
 from benchmarks.common import parser  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
-from theory.fileio import atomic_write, make_folder  # noqa: E402
-from theory.numfmt import format_pm  # noqa: E402
+from theory.kit.files import atomic_write, make_folder  # noqa: E402
+from theory.kit.numfmt import format_pm  # noqa: E402
 
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
@@ -254,7 +254,7 @@ def _plot_theory(res, path):
 
 
 def _save(fig, path):
-    from theory.fileio import save_figure
+    from theory.kit.files import save_figure
 
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path)
@@ -262,7 +262,7 @@ def _save(fig, path):
 
 # ---------------------------------------------------------------------- DEM
 def _scene(name, **dem):
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     d = {"wall_area": 16.0, "target_se": 1e-4, "max_time": T_SIZE, **dem}
     return Scene.from_mapping({**BASE, "name": name, "dem": d})
@@ -302,7 +302,7 @@ def _series(summaries: dict, prefix: str, values):
 
 def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     """s/p, the gap and the profiles from the first T of production of one run."""
-    from comparison.extract import extract_run
+    from comparison.measure.extract import extract_run
     from dem import stats
     from dem.runfolder import RunFolder
     from dem.control import wall_series as _series
@@ -523,7 +523,7 @@ def main(argv=None):
     print("\n== recommended ==")
     for line in rec:
         print("- " + line)
-    from comparison.compare import to_json
+    from comparison.bb.compare import to_json
 
     atomic_write(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
     print(f"\nwrote {out}/error_vs_runtime.json, theory_work_precision.png, dem_error_vs_runtime.png "

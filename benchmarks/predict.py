@@ -14,7 +14,7 @@ It finds the finished run folders below ``--runs`` (any folder holding a summary
 Then ``shearband calibrate BULK... --walls WALLS... --out OUT/cal`` (with its defaults), and for
 each target, from one extraction of its dumps: the DEM's s/p (wall tractions) and delta/d, the
 paper's theory, the calibrated bulk alone (Eqs. 11-12 at the walls), and the calibrated bulk with
-the wall law, each with the core RMS of nu, u/U and T^(1/2) (``comparison.compare``), the theory's
+the wall law, each with the core RMS of nu, u/U and T^(1/2) (``comparison.bb.compare``), the theory's
 s/p standard error propagated from model.toml's covariance where the model has one.  Last, the
 wall law left out one BB run at a time (fitted on the others of the wall set and the targets),
 predicting that run.  Writes the results page ``--results`` (date, machine, commands, tables).
@@ -41,7 +41,7 @@ LABELS = ("paper", "calibrated bulk", "calibrated bulk + wall law")
 
 def find_runs(root: Path) -> list:
     from dem.runfolder import RunFolder
-    from theory.errors import ShearbandError
+    from theory.kit.errors import ShearbandError
 
     out = []
     for summary in sorted(root.rglob("summary.json")):
@@ -76,7 +76,7 @@ def select(runs, args):
 
 
 def calibrate(ss, walls, out: Path) -> tuple:
-    cmd = [sys.executable, "-m", "comparison.cli", "calibrate", *[str(rf.path) for rf in ss],
+    cmd = [sys.executable, "-m", "comparison.cli.main", "calibrate", *[str(rf.path) for rf in ss],
            "--walls", *[str(rf.path) for rf in walls], "--out", str(out), "--json"]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if r.returncode != 0:
@@ -96,7 +96,7 @@ def _rel(p) -> str:
 
 def run_command(rf) -> str:
     """The ``shearband dem run`` call that makes this run folder (from its scene)."""
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     s = rf.scene
     out = _rel(rf.path.parent)
@@ -116,9 +116,9 @@ def predictions(rf, spec):
     """The DEM against the three theories for one BB run, from one extraction of its dumps:
     {label: Comparison or None}, the calibrated theories' s/p errors, and the run's wall points
     (measured once, in the paper's comparison)."""
-    from comparison.compare import compare_run
-    from comparison.extract import extract_run
-    from comparison.walllaw_fit import points_of
+    from comparison.bb.compare import compare_run
+    from comparison.measure.extract import extract_run
+    from comparison.bb.walllaw import points_of
     from theory import solve, solve_scene
     from theory.uncertainty import solution_se
 
@@ -146,7 +146,7 @@ def _pct(x):
 
 def leave_one_out(spec, points_by_run, runs):
     """s/p of each BB run with the calibrated bulk and a wall law fitted on the other runs' walls."""
-    from comparison.walllaw_fit import fit_wall_law
+    from comparison.bb.walllaw import fit_wall_law
     from theory import solve
 
     rows = []
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
     results = args.results or ROOT / "docs" / f"prediction-{tag}.md"
 
     from theory import modelfile
-    from theory.numfmt import format_pm
+    from theory.kit.numfmt import format_pm
 
     ss, walls, targets = select(find_runs(args.runs), args)
     print(f"bulk: {len(ss)} SS runs; walls: {len(walls)} BB runs; targets: {len(targets)} BB runs", flush=True)

@@ -30,8 +30,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
-from theory.fileio import atomic_write, make_folder  # noqa: E402
-from theory.numfmt import format_pm, num  # noqa: E402
+from theory.kit.files import atomic_write, make_folder  # noqa: E402
+from theory.kit.numfmt import format_pm, num  # noqa: E402
 
 TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
         "dem": {"wall_area": 16.0, "max_time": 10.0, "target_se": 0.05}}
@@ -118,8 +118,8 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
 
 def dem_rows(out: Path) -> list[dict]:
     from dem import run
-    from theory.errors import ShearbandError
-    from theory.scene import Scene
+    from theory.kit.errors import ShearbandError
+    from theory.kit.scene import Scene
 
     rows = []
     for label, changes, dem_changes in DEM_CASES:
@@ -144,7 +144,7 @@ def dem_rows(out: Path) -> list[dict]:
                                 f"{s['steps']} steps, {s['wall_time_s']:.0f} s",
                      "why": why})
         print(f"{label}: {outcome} ({time.perf_counter() - t:.0f} s)", file=sys.stderr)
-    from dem.deck import plan
+    from dem.bb.deck import plan
 
     for label, data in DEM_REFUSED:
         try:

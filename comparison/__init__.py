@@ -10,17 +10,17 @@ Public API (imports are lazy: MDAnalysis, h5py and matplotlib load only when use
     c = compare_run("runs/BB-abc123"); print(c.markdown()); c.plot()
     cal = calibrate_runs(["runs/..."]); cal.g0_fit.values, cal.f0_fit.se
 
-Command line: ``shearband extract``, ``compare``, ``calibrate``, ``bands`` (:mod:`~comparison.commands`);
+Command line: ``shearband extract``, ``compare``, ``calibrate``, ``bands`` (:mod:`~comparison.cli.commands`);
 ``validate``, ``sweep-dem``, ``slurm``, ``gather`` (:mod:`~comparison.pipeline`); the ``shearband``
 command itself is :func:`comparison.cli.main`.
 
-Modules: :mod:`~comparison.reader` (dumps through MDAnalysis, box origin and precision
-corrected; contact dumps), :mod:`~comparison.slabs` (exact sphere/slab volumes, branch-vector
-fractions), :mod:`~comparison.profiles` (block sums, temperature about the local mean,
-kinetic + contact stress), :mod:`~comparison.blocking` (correlated standard errors),
-:mod:`~comparison.extract`, :mod:`~comparison.checks` (volume, fix ave/chunk, momentum
-balance), :mod:`~comparison.store` (HDF5), :mod:`~comparison.compare` (boundary mapping,
-distances, verdicts, figures), :mod:`~comparison.calibrate`; run folders are read through
+Modules: :mod:`~comparison.measure.reader` (dumps through MDAnalysis, box origin and precision
+corrected; contact dumps), :mod:`~comparison.measure.slabs` (exact sphere/slab volumes, branch-vector
+fractions), :mod:`~comparison.measure.profiles` (block sums, temperature about the local mean,
+kinetic + contact stress), :mod:`~comparison.measure.blocking` (correlated standard errors),
+:mod:`~comparison.measure.extract`, :mod:`~comparison.measure.consistency` (volume, fix ave/chunk, momentum
+balance), :mod:`~comparison.measure.store` (HDF5), :mod:`~comparison.bb.compare` (boundary mapping,
+distances, verdicts, figures), :mod:`~comparison.bb.calibrate_bins`; run folders are read through
 :class:`dem.RunFolder` (dem/runfolder.py).
 """
 
@@ -32,13 +32,13 @@ def __getattr__(name):
     # lazy, so that ``import comparison`` loads neither h5py nor MDAnalysis nor matplotlib (absolute
     # imports: ``from . import extract`` would ask this function for the submodule again)
     if name in ("extract", "extract_run", "Extraction"):
-        import comparison.extract as module
+        import comparison.measure.extract as module
     elif name == "Profiles":
-        import comparison.profiles as module
+        import comparison.measure.profiles as module
     elif name in ("compare", "compare_run"):
-        import comparison.compare as module
+        import comparison.bb.compare as module
     elif name == "calibrate_runs":
-        import comparison.calibrate as module
+        import comparison.bb.calibrate_bins as module
     elif name == "RunFolder":
         import dem.runfolder as module
     elif name in ("DumpError", "RunFolderError"):

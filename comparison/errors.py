@@ -1,18 +1,18 @@
-"""Errors of the comparison package (members of the one family of :mod:`theory.errors`);
+"""Errors of the comparison package (members of the one family of :mod:`theory.kit.errors`);
 :class:`RunFolderError` is dem's (dem owns the run folder), and so are :class:`InputFileError`
 and :class:`DumpError` (dem parses the dumps, :mod:`dem.dumps`)."""
 
 from __future__ import annotations
 
 from dem.errors import DumpError, InputFileError, RunFolderError
-from theory.errors import ParameterError, ShearbandError
+from theory.kit.errors import ParameterError, ShearbandError
 
 __all__ = ["InputFileError", "DumpError", "RunFolderError", "ProfilesFileError", "NotComputedError", "ParameterError",
            "ShearbandError"]
 
 
 class ProfilesFileError(InputFileError):
-    """A file that is not a readable profiles file of :mod:`comparison.store`."""
+    """A file that is not a readable profiles file of :mod:`comparison.measure.store`."""
 
 
 class NotComputedError(ShearbandError, RuntimeError):

@@ -11,9 +11,9 @@ Units: d = rho = p = 1 (LAMMPS units lj).  The run-folder layout is documented i
 ``dem/RUNFOLDER.md``.
 """
 
-from .deck import plan, render_deck, write_deck
-from .errors import LammpsError, RunFolderError
-from .runfolder import RunFolder
-from .runner import run
+from dem.bb.deck import plan, render_deck, write_deck
+from dem.errors import LammpsError, RunFolderError
+from dem.runfolder import RunFolder
+from dem.runner import run
 
 __all__ = ["write_deck", "run", "RunFolder", "plan", "render_deck", "LammpsError", "RunFolderError"]

@@ -2,7 +2,7 @@
 
 A case is added by writing its deck module (plan, write_deck, resolve_folder, is_current), its
 policy (the interface of :class:`dem.control.ControlPolicy`) and its summary function (that of
-:func:`dem.summary.plane_shear_summary`) in modules of its own and naming them here;
+:func:`dem.bb.summary.plane_shear_summary`) in modules of its own and naming them here;
 :func:`dem.runner.run` and the others are not touched.
 """
 
@@ -12,12 +12,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
 
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
-from . import deck
-from .control import PlaneShearPolicy
-from .runfolder import DUMPS, TABLES
-from .summary import plane_shear_summary
+from dem.bb import deck
+from dem.control import PlaneShearPolicy
+from dem.runfolder import DUMPS, TABLES
+from dem.bb.summary import plane_shear_summary
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def _bb() -> Case:
 
 
 def _ss() -> Case:
-    from . import ss_deck, ss_run  # only when an SS scene runs
+    from dem.ss import deck as ss_deck, policy as ss_run  # only when an SS scene runs
 
     return Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
                 ss_run.TABLES, ss_run.DUMPS)

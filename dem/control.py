@@ -19,10 +19,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from theory.fileio import atomic_write
+from theory.kit.files import atomic_write
 
-from . import stats
-from .runfolder import CONTROL, WALLS_COLUMNS
+from dem import stats
+from dem.runfolder import CONTROL, WALLS_COLUMNS
 
 #: Steady-state windows: max(T_WINDOW_MIN, T_WINDOW_STRAIN / U, T_WINDOW_GAP_STRAIN gap/U) time
 #: units, the gap estimated as H pi/(6 NU_GAP): at least 5 d of wall travel and half a strain of

@@ -1,5 +1,5 @@
-"""The blocks both decks are made of: plane shear between walls (:mod:`dem.deck`) and
-homogeneous simple shear (:mod:`dem.ss_deck`).
+"""The blocks both decks are made of: plane shear between walls (:mod:`dem.bb.deck`) and
+homogeneous simple shear (:mod:`dem.ss.deck`).
 
 Each block is a function that returns the deck's lines (LAMMPS commands and the comments
 beside them); a deck is its blocks in order with the lines of its own geometry between them.
@@ -15,11 +15,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from theory.fileio import atomic_write, make_folder
-from theory.scene import DemSettings, Scene, SSDemSettings
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.scene import DemSettings, Scene, SSDemSettings
 
-from . import contact
-from .errors import RunFolderError
+from dem import contact
+from dem.errors import RunFolderError
 
 #: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
 #: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.

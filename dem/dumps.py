@@ -10,8 +10,8 @@ A frame is a header of nine lines and a block of rows::
 
 :func:`frames` (or :func:`read_frames` on a stream already open) yields each as a
 :class:`DumpFrame`, its rows parsed as float64 by one numpy call a frame; what the columns
-mean is the reader's: :mod:`comparison.reader` (profiles: MDAnalysis's reader or this one,
-contacts), :mod:`dem.ss_analysis` and :mod:`dem.order` (the harness's own sums).  A frame that
+mean is the reader's: :mod:`comparison.measure.reader` (profiles: MDAnalysis's reader or this one,
+contacts), :mod:`dem.ss.frames` and :mod:`dem.order` (the harness's own sums).  A frame that
 is cut or malformed, or a file that cannot be read, is a :class:`~dem.errors.DumpError` naming
 the file, the frame and its step.
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DumpError
+from dem.errors import DumpError
 
 #: What reading a damaged or cut file raises (gzip: EOFError for a cut stream, zlib.error or
 #: BadGzipFile, an OSError, for damaged bytes).

@@ -1,11 +1,11 @@
-"""Errors of the DEM package (members of the one family in :mod:`theory.errors`)."""
+"""Errors of the DEM package (members of the one family in :mod:`theory.kit.errors`)."""
 
 from __future__ import annotations
 
 import shlex
 from pathlib import Path
 
-from theory.errors import ShearbandError, SystemFailure, WorkError
+from theory.kit.errors import ShearbandError, SystemFailure, WorkError
 
 
 class LammpsError(WorkError, RuntimeError):

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from . import dumps
+from dem import dumps
 
 CUTOFF = 1.2
 BOND_D6 = 0.7

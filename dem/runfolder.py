@@ -25,12 +25,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from theory.errors import ParameterError
-from theory.fileio import atomic_write
-from theory.numfmt import finite as finite_float
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.files import atomic_write
+from theory.kit.numfmt import finite as finite_float
+from theory.kit.scene import Scene
 
-from .errors import RunFolderError
+from dem.errors import RunFolderError
 
 SUMMARY = "summary.json"
 STATE = "state.json"

@@ -6,12 +6,12 @@ plane shear, BB; ss.dat for the homogeneous simple shear, SS) while it runs.  Th
 deterministic: at the end of every segment of shear and production (after its restart file)
 the deck waits until ``control.in`` carries that segment's step (``control_step``); the harness
 writes it as soon as the segment's last row is there, deciding from the rows up to that step
-only (dem/control.py, dem/ss_run.py).  So two runs of a scene on the same number of ranks are
+only (dem/control.py, dem/ss/policy.py).  So two runs of a scene on the same number of ranks are
 identical whatever the timing.  A folder with restart files is resumed from its newest restart
 that the case resumes exactly, after the outputs written past it are cut off (dem/runfolder.py);
 the deck goes on from the handshake of that restart's step, and the result is, byte for byte,
 that of a run never interrupted (dem/RUNFOLDER.md, "Resume").  ``summary.json``
-(dem/summary.py, dem/ss_run.py) is written last, atomically: a folder without it is never
+(dem/bb/summary.py, dem/ss/policy.py) is written last, atomically: a folder without it is never
 finished.
 
 The modules: runfolder (layout, tables, resume), process (the LAMMPS processes), control (the
@@ -28,17 +28,17 @@ import signal
 import sys
 import time
 
-from theory.errors import ParameterError
-from theory.fileio import atomic_write, make_folder
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.scene import Scene
 
-from . import process
-from .cases import Case, case_of
-from .control import phase_at, write_control
-from .errors import LammpsError, RankError, RunFolderError
-from .process import find_lmp, launch_command
-from .progress import Progress
-from .runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,
+from dem import process
+from dem.cases import Case, case_of
+from dem.control import phase_at, write_control
+from dem.errors import LammpsError, RankError, RunFolderError
+from dem.process import find_lmp, launch_command
+from dem.progress import Progress
+from dem.runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,
                         write_state)
 
 log = logging.getLogger(__name__)

@@ -41,7 +41,7 @@ def shearband():
     """Run ``shearband ARGS...`` in a fresh process from the project root; returns the
     CompletedProcess (text stdout and stderr)."""
     def run(*args, cwd=ROOT, timeout=600):
-        return subprocess.run([sys.executable, "-m", "comparison.cli", *map(str, args)], capture_output=True,
+        return subprocess.run([sys.executable, "-m", "comparison.cli.main", *map(str, args)], capture_output=True,
                               text=True, cwd=cwd, timeout=timeout)
     return run
 
@@ -61,7 +61,7 @@ def shearband_json(shearband):
 def main_json(capsys):
     """Run ``shearband ARGV`` in this process (:func:`comparison.cli.main`), assert that it
     returns 0 and return what it printed, parsed as JSON."""
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     def run(argv):
         rc = main(argv)

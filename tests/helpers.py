@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 
-from theory.scene import Scene
+from theory.kit.scene import Scene
 
 TINY = dict(case="BB", U=1.0, H=5.0, psi="pi/4", dem={"wall_area": 25.0, "max_time": 30.0, "target_se": 0.02})
 

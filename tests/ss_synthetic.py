@@ -21,7 +21,7 @@ SE = {"volume_fraction": 5e-4, "stress_ratio": 0.01, "temperature": 0.02, "press
 def make_runs(root, I_values, *, g0, f0, e=0.7, epsilon=0.53, mu=0.5, f2_scale=1.0, f2=None, seed=0, se=None,
               noise=True, prefix="ss") -> list:
     from theory.model import Model
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
     from theory.simple_shear import at_inertial
 
     se = {**SE, **(se or {})}

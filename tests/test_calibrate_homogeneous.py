@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparison import homogeneous as hom
-from comparison.calibrate_ss import calibrate_homogeneous
+from comparison.ss import fit as hom
+from comparison.ss.calibrate import calibrate_homogeneous
 from ss_synthetic import make_runs
 from theory import modelfile
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.f2forms import F2Cutoff, F2Power, F2Scale
 from theory.model import F0Paper, G0Paper, Model
 from theory.simple_shear import at_inertial
@@ -24,7 +24,7 @@ TRUE_G0, TRUE_F0 = G0Paper(0.600), F0Paper(coeff=2.4)
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli.main", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 def _fit(folders, **kw):

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 import theory
-from comparison.cli import build_parser, error_line, main
-from theory.errors import FileWriteError, ParameterError, SolverError, WorkError
+from comparison.cli.main import build_parser, error_line, main
+from theory.kit.errors import FileWriteError, ParameterError, SolverError, WorkError
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -107,7 +107,7 @@ def test_a_multi_line_error_shows_its_first_line(monkeypatch, capsys):
     def fail(args):
         raise _TwoLines()
 
-    monkeypatch.setattr("theory.cli._cmd_solve", fail)
+    monkeypatch.setattr("comparison.cli.theory._cmd_solve", fail)
     rc = main(["solve", "--case", "BB", "--U", "1"])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and len(err.splitlines()) == 1 and "Lost atoms" in err
@@ -158,7 +158,7 @@ def _threads_after_numpy(env_value):
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
     if env_value is not None:
         env["OPENBLAS_NUM_THREADS"] = env_value
-    code = ("import os, comparison.cli, numpy; numpy.ones((64, 64)) @ numpy.ones((64, 64)); "
+    code = ("import os, comparison.cli.main, numpy; numpy.ones((64, 64)) @ numpy.ones((64, 64)); "
             "print(len(os.listdir('/proc/self/task')))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
     return int(r.stdout)
@@ -174,7 +174,7 @@ def test_the_command_runs_numpy_on_one_blas_thread_unless_asked():
 
 def test_bad_input_is_refused_before_the_solver_loads():
     # the solver's scipy import is most of a `solve` call's start-up: bad input is checked first
-    code = ("import sys; from comparison.cli import main; "
+    code = ("import sys; from comparison.cli.main import main; "
             "rc = main(['solve', '--case', 'BB', '--U', '1', '--e', '0']); print(rc, 'scipy' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert r.stdout.split() == ["2", "False"], r.stdout + r.stderr

@@ -11,7 +11,7 @@ RUN = Path(__file__).parent / "data" / "comparison" / "run"
 
 
 def test_importing_the_cli_loads_no_heavy_module():
-    code = ("import sys, comparison.cli; comparison.cli.build_parser(); import comparison; "
+    code = ("import sys, comparison.cli.main; comparison.cli.main.build_parser(); import comparison; "
             "print([m for m in ('MDAnalysis', 'h5py', 'matplotlib', 'scipy') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
@@ -37,7 +37,7 @@ def test_plots_return_axes(tmp_path):
 def test_reading_the_stress_of_a_run_without_contacts(tmp_path):
     pytest.importorskip("MDAnalysis")
     from comparison.errors import NotComputedError
-    from comparison.extract import extract
+    from comparison.measure.extract import extract
 
     prof = extract(RUN / "production.dump.gz", dt=3e-4)
     assert not prof.has_stress

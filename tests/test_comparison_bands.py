@@ -1,4 +1,4 @@
-"""Band thickness of BB profiles (comparison/bands/), on profiles built by hand with known
+"""Band thickness of BB profiles (comparison/bb/bands/), on profiles built by hand with known
 answers, the theory's split profile against the hold-up, the short real run of
 tests/data/comparison, and bad input."""
 
@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparison import bands
-from theory.errors import ParameterError
+from comparison.bb import bands
+from theory.kit.errors import ParameterError
 
 RUN = Path(__file__).parent / "data" / "comparison" / "run"
 NU_BED = 0.99 * 0.587
@@ -182,7 +182,7 @@ def test_real_run_measured_and_reported(tmp_path):
 
 
 def test_command_line(comparison_run, tmp_path, capsys):
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     run = comparison_run
     assert main(["bands", str(run), "--groups", "4", "--out", str(tmp_path / "o")]) == 0

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from comparison.calibrate import Points, fit_f0, fit_g0
+from comparison.bb.calibrate_bins import Points, fit_f0, fit_g0
 from theory.model import F0Paper, G0Paper, Model
 
 E, EPS = 0.7, 0.53
@@ -71,7 +71,7 @@ def test_f0_uses_only_homogeneous_points():
                           homogeneous=[False, False, False, True, True, True])
     f = fit_f0(P, Model(E, EPS, 0.587), names=("coeff",))
     assert f.values[0] == pytest.approx(26 / 15, rel=1e-5)
-    from theory.errors import ParameterError
+    from theory.kit.errors import ParameterError
 
     with pytest.raises(ParameterError, match="f0_params"):
         fit_f0(P, Model(E, EPS, 0.587), names=("bogus",))

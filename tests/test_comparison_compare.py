@@ -9,11 +9,11 @@ import pytest
 
 pytest.importorskip("MDAnalysis")
 
-from comparison.compare import compare, markdown_table
-from comparison.extract import extract_run
-from comparison.cli import main
+from comparison.bb.compare import compare, markdown_table
+from comparison.measure.extract import extract_run
+from comparison.cli.main import main
 from dem.runfolder import RunFolder
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
 RUN = Path(__file__).parent / "data" / "comparison" / "run"
 
@@ -103,7 +103,7 @@ def test_an_unconfirmed_error_is_printed_as_a_bound(prof, rf):
 def test_compare_run_takes_the_bounds_from_the_summary(prof, comparison_run):
     """summary.json's se_reliable false (here set by hand on a copy of the real run) makes the
     row's error a bound; a summary from before the flag existed leaves the rows as they were."""
-    from comparison.compare import compare_run
+    from comparison.bb.compare import compare_run
 
     run = comparison_run
     summary = json.loads((run / "summary.json").read_text())
@@ -180,7 +180,7 @@ def test_compare_several_runs_draws_them_against_U(tmp_path, main_json):
 def test_a_theorys_error_is_weighed_with_the_dems_in_z(comparison_run):
     import math
 
-    from comparison.compare import compare_run, markdown_table
+    from comparison.bb.compare import compare_run, markdown_table
 
     plain = compare_run(comparison_run, walls=False)
     assert "z (both errors)" not in markdown_table([plain])

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from comparison import decompose as D
-from comparison.extract import extract_run
+from comparison.bb import decompose as D
+from comparison.measure.extract import extract_run
 from dem.runfolder import RunFolder
 from theory import solve_scene
-from comparison.cli import main
+from comparison.cli.main import main
 
 RUN = Path(__file__).parent / "data" / "comparison" / "run"
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from comparison.cli import main
+from comparison.cli.main import main
 from synthetic import write_dump
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,10 +95,10 @@ def test_extract_onto_a_full_disk(small_fs, capsys):
 
 
 def test_extract_when_the_write_fails_halfway(tmp_path, monkeypatch, capsys):
-    """The same without root: the writes of theory.fileio fail with ENOSPC after half the file."""
+    """The same without root: the writes of theory.kit.files fail with ENOSPC after half the file."""
     import builtins
 
-    import theory.fileio
+    import theory.kit.files
 
     class _Full:
         def __init__(self, fh):
@@ -117,7 +117,7 @@ def test_extract_when_the_write_fails_halfway(tmp_path, monkeypatch, capsys):
         def __exit__(self, *exc):
             self.fh.close()
 
-    monkeypatch.setattr(theory.fileio, "open", lambda *a, **k: _Full(builtins.open(*a, **k)), raising=False)
+    monkeypatch.setattr(theory.kit.files, "open", lambda *a, **k: _Full(builtins.open(*a, **k)), raising=False)
     rc = main(["extract", str(DUMP), "--dt", "3e-4", "--out", str(tmp_path / "p.h5")])
     line = _error(capsys)
     assert rc == 1 and "No space left on device" in line

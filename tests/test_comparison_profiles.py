@@ -8,10 +8,10 @@ import pytest
 pytest.importorskip("MDAnalysis")
 
 from comparison.errors import NotComputedError
-from comparison.extract import Extraction, extract
-from comparison.slabs import make_edges, segment_slab_fractions, sphere_slab_volumes
+from comparison.measure.extract import Extraction, extract
+from comparison.measure.slabs import make_edges, segment_slab_fractions, sphere_slab_volumes
 from synthetic import write_contacts, write_dump
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
 
 # ---------------------------------------------------------------------- geometry by hand

@@ -9,9 +9,9 @@ import pytest
 pytest.importorskip("MDAnalysis")
 
 from comparison.errors import DumpError
-from comparison.reader import FastDump, LammpsDump, iter_contacts
+from comparison.measure.reader import FastDump, LammpsDump, iter_contacts
 from synthetic import write_contacts, write_dump
-from theory.errors import ParameterError, ShearbandError
+from theory.kit.errors import ParameterError, ShearbandError
 
 LO, HI = (-3.0, -2.5, 1.0), (3.0, 7.5, 7.0)     # a box whose origin is not at 0
 

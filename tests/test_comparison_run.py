@@ -9,14 +9,14 @@ import pytest
 
 pytest.importorskip("MDAnalysis")
 
-from comparison.checks import chunks_check, momentum_check, volume_check
+from comparison.measure.consistency import chunks_check, momentum_check, volume_check
 from comparison.errors import RunFolderError
-from comparison.extract import extract_run
-from comparison.profiles import Profiles
-from comparison.reader import iter_contacts
-from comparison.cli import main
+from comparison.measure.extract import extract_run
+from comparison.measure.profiles import Profiles
+from comparison.measure.reader import iter_contacts
+from comparison.cli.main import main
 from dem.runfolder import RunFolder, read_chunks, read_walls
-from theory.scene import Scene
+from theory.kit.scene import Scene
 
 DATA = Path(__file__).parent / "data" / "comparison"
 RUN = DATA / "run"

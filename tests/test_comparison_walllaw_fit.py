@@ -1,4 +1,4 @@
-"""The wall-law fit of comparison.walllaw_fit on points made from a known law (exact and noisy),
+"""The wall-law fit of comparison.bb.walllaw on points made from a known law (exact and noisy),
 and its refusals."""
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from comparison.walllaw_fit import WallPoint, fit_wall_law
-from theory.errors import ParameterError
+from comparison.bb.walllaw import WallPoint, fit_wall_law
+from theory.kit.errors import ParameterError
 from theory.walllaw import PowerLawWall
 
 BUILD = {"wall_layout": "random", "psi": math.pi / 4, "psi_convention": "density", "mu_wall": 0.5, "mu": 0.5}
@@ -66,7 +66,7 @@ def test_runs_of_two_builds_are_refused_in_one_line(comparison_run, tmp_path, sh
     text = toml.read_text()
     assert 'wall_layout = "regular"' in text
     toml.write_text(text.replace('wall_layout = "regular"', 'wall_layout = "random"'))
-    from comparison.walllaw_fit import wall_points
+    from comparison.bb.walllaw import wall_points
 
     with pytest.raises(ParameterError) as info:
         wall_points([comparison_run, other])
@@ -104,7 +104,7 @@ def test_calibrate_with_walls_writes_a_law_that_solve_uses_for_that_build_only(t
     import sys
     from pathlib import Path
 
-    import comparison.compare
+    import comparison.bb.compare
 
     sys.path.insert(0, str(Path(__file__).parent))
     from ss_synthetic import make_runs
@@ -112,7 +112,7 @@ def test_calibrate_with_walls_writes_a_law_that_solve_uses_for_that_build_only(t
     from theory.model import F0Paper, G0Paper
 
     law = PowerLawWall(3.0, 0.9, 1.0, 0.8)
-    monkeypatch.setattr(comparison.compare, "compare_run", _fake_compare_run(law))
+    monkeypatch.setattr(comparison.bb.compare, "compare_run", _fake_compare_run(law))
     ss = make_runs(tmp_path / "ss", [0.05, 0.1, 0.2, 0.4], g0=G0Paper(0.587), f0=F0Paper(), seed=3)
     twin = tmp_path / "twin"
     shutil.copytree(comparison_run, twin)

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from comparison import walls as W
-from comparison.reader import ContactFrame, Frame
+from comparison.bb import walls as W
+from comparison.measure.reader import ContactFrame, Frame
 from theory.model import Model
 
 KN = 1.0e4
@@ -105,9 +105,9 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
     """A run of 125 spheres, 60 frames of production.  The contact estimate scatters a lot from
     frame to frame (a rate summed over a few hundred contacts, and the tangential springs'
     stored energy): 20 frames of 80 spheres leave the closure +-13 %, hence the length."""
-    from comparison.compare import compare_run
+    from comparison.bb.compare import compare_run
     from dem.runner import run
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     (tmp_path / "s.toml").write_text(SHORT)
     scene = Scene.load(tmp_path / "s.toml")
@@ -133,7 +133,7 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
         assert b["energy_flux"]["mean"] == pytest.approx(
             b["shear_stress"]["mean"] * b["slip"]["mean"] - b["dissipation"]["mean"], rel=1e-12)
     # the contract other tools read: compare --json carries walls and energy at the top
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     capsys.readouterr()
     assert main(["compare", str(folder), "--out", str(tmp_path / "cmp"), "--json"]) == 0

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from dem import plan, render_deck, write_deck
-from dem import walls as W
+from dem.bb import walls as W
 from dem.contact import collision_time, damping_ratio
-from theory.errors import ParameterError
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data" / "dem"
@@ -140,7 +140,7 @@ def test_only_bb_runs():
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli.main", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 def test_cli_deck_and_bad_input(tmp_path):
@@ -161,7 +161,7 @@ def test_a_written_deck_is_run_with_its_own_walls(tmp_path, monkeypatch):
     """dem.run on a folder where the deck of the scene was written reads the walls back from
     walls.data (no Monte Carlo: the deck is the one run by hand); a walls.data that is not what
     its plan renders (here a sphere missing, so the atom count is wrong) is not taken."""
-    import dem.deck as D
+    import dem.bb.deck as D
 
     scene = Scene.from_params("BB", 1.0, H=5, dem={"wall_area": 25.0}, name="again")
     deck = write_deck(scene, tmp_path, exact=True)
@@ -194,7 +194,7 @@ def test_walls_json_holds_the_geometry_of_the_walls_data_beside_it(tmp_path):
     the run's summary; a walls.json that does not describe the folder's walls.data is not used."""
     import json
 
-    from dem.deck import wall_geometry
+    from dem.bb.deck import wall_geometry
 
     scene = Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4", "dem": {"wall_area": 25.0}})
     p = plan(scene)

@@ -11,15 +11,15 @@ from pathlib import Path
 
 import pytest
 
-from comparison.cli import main
-from theory.errors import FileWriteError
+from comparison.cli.main import main
+from theory.kit.errors import FileWriteError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ["--case", "BB", "--U", "1", "--H", "5", "--wall-area", "25"]
 
 
 def _cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "comparison.cli.main", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def _one_line(r, code: int) -> str:
@@ -42,7 +42,7 @@ def test_a_read_only_folder_is_one_line_and_exit_1(small_fs, action):
 
 def test_a_folder_without_permission_is_one_line_and_exit_1(tmp_path, monkeypatch, capsys):
     # root writes through permission bits: the refusal of the file system is simulated
-    import theory.fileio as fileio
+    import theory.kit.files as fileio
 
     real = fileio.os.replace
 

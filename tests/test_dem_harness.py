@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from dem.control import decide as _decide, phase_at as _phase_at, write_control as _write_control
-from theory.scene import DemSettings, Scene
+from theory.kit.scene import DemSettings, Scene
 
 DT_ROW = 0.05          # time between walls.dat rows
 STEPS_PER_ROW = 150
@@ -79,7 +79,7 @@ def test_windows_and_preparation_grow_with_the_gap():
     """H <= 10 keeps the windows of max(5, 5/U) and 10 time units of preparation; a thick layer
     gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and the preparation its
     top wall needs to land and settle (at H = 40: landed at t = 35, settled at t = 70)."""
-    from dem.deck import prep_time
+    from dem.bb.deck import prep_time
     from dem.control import steady_window as _window
 
     assert _window(1.0, 10.0) == 5.0 and _window(0.5, 10.0) == 10.0 and _window(5.0, 10.0) == 5.0
@@ -97,9 +97,9 @@ def test_the_plane_shear_policy_decides_as_the_pure_function():
     those of dem.control.decide on the series it derives (s/p = (Fbot_x - Ftop_x) / 2A)."""
     from dem.cases import case_of
     from dem.control import steady_window, wall_series
-    from dem.deck import plan
+    from dem.bb.deck import plan
     from dem.runfolder import WALLS_COLUMNS
-    from dem.summary import plane_shear_summary
+    from dem.bb.summary import plane_shear_summary
 
     scene = Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
                                 "dem": {"wall_area": 25.0, "wall_layout": "regular"}})
@@ -197,10 +197,10 @@ def test_the_cut_keeps_marks_and_the_restarts_frame_as_they_are(tmp_path):
 
 def test_production_resumes_off_the_frames_and_marks_the_chunk_block_it_loses():
     """Production resumes from a restart between two frames (every n_dump steps, two segments):
-    from one at a frame the trajectory differs in the last digit (dem.deck.resumable); there
+    from one at a frame the trajectory differs in the last digit (dem.bb.deck.resumable); there
     chunks.dat loses the block across the restart (fix ave/chunk's partial sums are not in a
     restart file), and the harness marks it.  Shear and preparation resume from any."""
-    from dem.deck import plan, resumable, resume_gaps
+    from dem.bb.deck import plan, resumable, resume_gaps
 
     p = plan(Scene.from_mapping({"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
                                  "dem": {"wall_area": 25.0, "wall_layout": "regular"}}))
@@ -228,7 +228,7 @@ def test_deck_into_another_scenes_run_is_refused(tmp_path):
     for name, text in files.items():
         (run / name).write_text(text)
     root = Path(__file__).resolve().parents[1]
-    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "deck", "--case", "BB", "--U", "1.0",
+    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "deck", "--case", "BB", "--U", "1.0",
                         "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
                        cwd=root, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
@@ -237,7 +237,7 @@ def test_deck_into_another_scenes_run_is_refused(tmp_path):
     assert {p.name: p.read_text() for p in run.iterdir()} == files
     # the scene's own folder, or one with only another scene's deck (no run), takes the deck
     (run / "summary.json").unlink()
-    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "deck", "--case", "BB", "--U", "1.0",
+    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "deck", "--case", "BB", "--U", "1.0",
                         "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
                        cwd=root, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

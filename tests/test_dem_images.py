@@ -19,7 +19,7 @@ import pytest
 from dem import plan, render_deck
 from dem.process import find_executable
 from helpers import deck_parts  # tests/ is on the path (pytest prepends it)
-from theory.scene import Scene
+from theory.kit.scene import Scene
 
 pytestmark = pytest.mark.dem
 

@@ -12,7 +12,7 @@ that wrote it, larger for a resumed one; that each resumes the same run is what 
 kills shows, every resume after the first being from a file a resumed invocation wrote); and
 what LAMMPS cannot give: a
 production resumed between two dump frames (the harness passes over a restart at a frame,
-dem.deck.resumable) loses chunks.dat's block across its restart (fix ave/chunk's partial sums
+dem.bb.deck.resumable) loses chunks.dat's block across its restart (fix ave/chunk's partial sums
 are not in a restart file), which state.json and summary.json name under tables_resumed.
 
 Opt-in (``-m resume``; .ci/run runs it after the default selection): four DEM runs and twelve
@@ -33,7 +33,7 @@ import pytest
 from dem import RunFolder, run
 from dem.process import alive, descendants, kill_processes
 from helpers import tiny
-from theory.scene import Scene
+from theory.kit.scene import Scene
 
 pytestmark = [pytest.mark.dem, pytest.mark.resume]
 
@@ -79,7 +79,7 @@ def _kill_steps(folder: Path, n_seg: int, n_dump: int) -> list[int]:
 def _run_and_kill_after(scene_file: Path, folder: Path, step: int) -> None:
     """`shearband dem run` of the scene into `folder`, killed (SIGKILL, the harness and every
     LAMMPS process) as soon as the deck has indexed the restart file of `step`."""
-    cmd = [sys.executable, "-m", "comparison.cli", "dem", "run", str(scene_file), "--np", "1", "--out", str(folder),
+    cmd = [sys.executable, "-m", "comparison.cli.main", "dem", "run", str(scene_file), "--np", "1", "--out", str(folder),
            "--exact-out", "--no-progress"]
     proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
@@ -178,7 +178,7 @@ def _kill_and_resume_everywhere(scene: Scene, tmp_path: Path, n_seg: int, n_dump
 
 
 def test_bb_resumed_anywhere_is_the_uninterrupted_run(tmp_path):
-    from dem.deck import plan
+    from dem.bb.deck import plan
 
     scene = tiny("resume")
     p = plan(scene)
@@ -188,7 +188,7 @@ def test_bb_resumed_anywhere_is_the_uninterrupted_run(tmp_path):
 @pytest.mark.xfail(strict=True, reason="an SS run resumed in shear or production does not follow the uninterrupted "
                    "one to the last digit (it stops at another step); the state the restart misses is not found")
 def test_ss_resumed_anywhere_is_the_uninterrupted_run(tmp_path):
-    from dem.ss_deck import plan
+    from dem.ss.deck import plan
 
     scene = Scene.from_mapping(SS)
     p = plan(scene)

@@ -21,7 +21,7 @@ from dem.errors import LammpsError
 from dem.process import alive as _alive, descendants, kill_processes
 from dem.runfolder import WALLS_COLUMNS, read_table
 from helpers import tiny
-from theory.scene import Scene
+from theory.kit.scene import Scene
 
 pytestmark = pytest.mark.dem
 
@@ -290,8 +290,8 @@ def test_a_copied_deck_runs_beyond_its_first_segment(tmp_path):
 
 
 def test_lammps_failure_raises_with_return_code_and_log_tail(tmp_path, monkeypatch):
-    real = dem.deck.render_deck
-    monkeypatch.setattr(dem.deck, "render_deck", lambda p: real(p).replace("run             ${n_seg}",
+    real = dem.bb.deck.render_deck
+    monkeypatch.setattr(dem.bb.deck, "render_deck", lambda p: real(p).replace("run             ${n_seg}",
                                                                            "no_such_command 1", 1))
     with pytest.raises(LammpsError) as err:
         run(tiny("broken"), tmp_path, np=1, progress=False)

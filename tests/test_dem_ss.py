@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem import order, run, ss_analysis, ss_deck, ss_run
+from dem import order, run
+from dem.ss import deck as ss_deck, frames as ss_analysis, policy as ss_run
 from dem.runfolder import read_table
-from theory.errors import ParameterError
-from theory.scene import MIN_SS_SPHERES, Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import MIN_SS_SPHERES, Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "data" / "ss"
@@ -67,7 +68,7 @@ def test_shipped_ss_scenes_cover_the_sets():
     ["--case", "SS", "--I", "0.1", "--wall-area", "30"],
 ])
 def test_cli_bad_ss_input_exits_2_with_one_line(args, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "run", *args, "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "run", *args, "--out", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr

@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from dem import plan, render_deck
-from dem import walls as W
-from theory.errors import ParameterError
-from theory.scene import Scene
+from dem.bb import walls as W
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "inputs" / "validate-bb-small.toml"
@@ -82,7 +82,7 @@ def test_bad_values_exit_2_in_one_line(tmp_path, flag, value):
         text += f"{flag} = {value}\n"
     f = tmp_path / "bad.toml"
     f.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "comparison.cli", "dem", "deck", str(f), "--out", str(tmp_path)],
+    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "deck", str(f), "--out", str(tmp_path)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()

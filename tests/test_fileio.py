@@ -1,4 +1,4 @@
-"""Atomic writes (theory.fileio): nothing half-written, one error naming the file and the cause."""
+"""Atomic writes (theory.kit.files): nothing half-written, one error naming the file and the cause."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import os
 
 import pytest
 
-from theory import fileio
-from theory.errors import FileWriteError, ShearbandError, WorkError
-from theory.fileio import atomic_path, atomic_write, make_folder
+from theory.kit import files as fileio
+from theory.kit.errors import FileWriteError, ShearbandError, WorkError
+from theory.kit.files import atomic_path, atomic_write, make_folder
 
 
 def _listing(folder):

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from comparison.cli import main
-from theory.errors import ParameterError
-from theory.scene import MAX_DEM_SPHERES, MAX_NAME_LENGTH, MAX_SEED, MAX_WALL_AREA, Scene
+from comparison.cli.main import main
+from theory.kit.errors import ParameterError
+from theory.kit.scene import MAX_DEM_SPHERES, MAX_NAME_LENGTH, MAX_SEED, MAX_WALL_AREA, Scene
 
 from helpers import tiny_toml
 
@@ -256,13 +256,13 @@ def test_a_bin_width_wider_than_a_quarter_of_the_gap_is_refused_before_binning(c
 def test_a_warning_of_a_library_is_one_line_without_its_source(monkeypatch, capsys):
     import numpy as np
 
-    import comparison.commands
+    import comparison.cli.commands
 
     def warn(args):
         np.nanmean(np.array([]))
         return 0
 
-    monkeypatch.setattr(comparison.commands, "cmd_extract", warn)
+    monkeypatch.setattr(comparison.cli.commands, "cmd_extract", warn)
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         assert main(["extract", "x.dump"]) == 0
@@ -271,7 +271,7 @@ def test_a_warning_of_a_library_is_one_line_without_its_source(monkeypatch, caps
 
 def test_bands_of_runs_of_different_hold_up_is_refused_before_measuring(comparison_run, tmp_path, capsys,
                                                                         monkeypatch):
-    import comparison.bands
+    import comparison.bb.bands
 
     other = tmp_path / "other"
     shutil.copytree(comparison_run, other)
@@ -280,7 +280,7 @@ def test_bands_of_runs_of_different_hold_up_is_refused_before_measuring(comparis
     (other / "scene.toml").write_text(changed.to_toml())
     summary = json.loads((other / "summary.json").read_text())
     (other / "summary.json").write_text(json.dumps({**summary, "scene_hash": changed.hash}))
-    monkeypatch.setattr(comparison.bands, "measure_run", fail_if_called("the measurement"))
+    monkeypatch.setattr(comparison.bb.bands, "measure_run", fail_if_called("the measurement"))
     err = refused(["bands", comparison_run, other, "--out", tmp_path / "b"], capsys)
     assert "must share H, psi and the material" in err
     assert not (tmp_path / "b").exists()

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from comparison.cli import main
-from theory.numfmt import format_pm, to_error
-from theory.scene import Scene
+from comparison.cli.main import main
+from theory.kit.numfmt import format_pm, to_error
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ROOT / "tests" / "data" / "comparison" / "run"
@@ -74,7 +74,7 @@ def test_a_signed_value_and_separate_columns_follow_the_same_rule():
 
 
 def test_the_comparison_table_prints_the_dem_value_to_its_error():
-    from comparison.compare import markdown_table
+    from comparison.bb.compare import markdown_table
 
     class C:
         U, name, scene = 2.0, "run", None
@@ -87,7 +87,7 @@ def test_the_comparison_table_prints_the_dem_value_to_its_error():
 # ---------------------------------------------------------------------- HDF5 datasets say their units and meaning
 @pytest.fixture(scope="module")
 def extracted():
-    from comparison.extract import extract_run
+    from comparison.measure.extract import extract_run
     from dem.runfolder import RunFolder
 
     rf = RunFolder.open(RUN)
@@ -134,7 +134,7 @@ def test_every_dataset_of_results_h5_has_units_and_one_origin_of_y(extracted, tm
     import h5py
     import numpy as np
 
-    from comparison.compare import compare_run
+    from comparison.bb.compare import compare_run
     from comparison.pipeline.validate import solution_record, write_results_h5
     from theory import solve_scene
 
@@ -170,7 +170,7 @@ def test_every_dataset_of_paper_h5_has_units_and_a_description(tmp_path):
 def test_a_dataset_needs_units_and_a_description(tmp_path):
     import h5py
 
-    from theory.provenance import write_dataset
+    from theory.kit.provenance import write_dataset
 
     with h5py.File(tmp_path / "x.h5", "w") as h5:
         with pytest.raises(ValueError, match="units and description"):

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from theory.errors import ParameterError
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -88,7 +88,7 @@ def test_failed_solve_exits_nonzero_with_its_status(shearband):
 
 
 def test_a_solve_without_solution_says_so_in_one_line_on_stderr(capsys):
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     assert main(["solve", "--case", "BE", "--U", "0.05"]) == 1
     out, err = capsys.readouterr()
@@ -97,7 +97,7 @@ def test_a_solve_without_solution_says_so_in_one_line_on_stderr(capsys):
 
 
 def test_a_solve_that_does_not_converge_prints_its_json_and_one_line_on_stderr(monkeypatch, capsys):
-    from comparison.cli import main
+    from comparison.cli.main import main
     from theory import solver
     from theory.solution import TERMINATION_MESSAGES, Solution
 

@@ -10,7 +10,7 @@ import pytest
 
 from theory import collocation, reference, solve
 from theory import solver as S
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.f2forms import F2Cutoff, F2Power, F2Scale
 from theory.model import F0Paper, J_of, Model
 from theory.simple_shear import at_inertial

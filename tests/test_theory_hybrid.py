@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from theory import solve
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
 CASES = [("BB", 1.0, {"H": 10.0}), ("BB", 3.0, {"H": 5.0}), ("BE", 1.0, {}), ("BE", 0.6, {})]
 

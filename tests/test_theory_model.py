@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from theory import reference
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.model import F0Paper, G0Paper, J_of, M_of, Model
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from theory import solve
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.model import F0Paper, G0Paper, Model
 from theory import modelfile
 
@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "comparison.cli", *args], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "comparison.cli.main", *args], capture_output=True, text=True, cwd=ROOT)
 
 
 def _write(tmp_path, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0), f2_scale=1.0, **extra):
@@ -113,9 +113,9 @@ def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
 
 
 def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
-    from comparison.compare import compare_run
+    from comparison.bb.compare import compare_run
     from dem.runfolder import RunFolder
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     run = ROOT / "tests" / "data" / "comparison" / "run"
     path = _write(tmp_path)

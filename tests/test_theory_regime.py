@@ -48,7 +48,7 @@ def test_thick_bands_are_continuum():
 
 
 def test_cli_json_carries_the_regime():
-    r = subprocess.run([sys.executable, "-c", "import sys; from comparison.cli import main; sys.exit(main())",
+    r = subprocess.run([sys.executable, "-c", "import sys; from comparison.cli.main import main; sys.exit(main())",
                         "solve", "--case", "EE", "--U", "1e-3", "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from theory.errors import ParameterError, SolverError
+from theory.kit.errors import ParameterError, SolverError
 from theory.model import F0Paper, G0Paper, Model, J_of
 from theory.simple_shear import at_inertial
 

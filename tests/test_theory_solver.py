@@ -11,7 +11,7 @@ from theory import reference, solve, sweep
 from theory import continuation as continuation_module
 from theory import newton as newton_module
 from theory import solver as S
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.model import Model
 
 CASES = [("EE", 1.0, {}), ("BE", 1.0, {}), ("BB", 1.0, {}), ("BB", 3.0, {"H": 5.0}), ("BE", 2.0, {"psi": math.pi / 6})]

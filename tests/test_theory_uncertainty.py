@@ -10,7 +10,7 @@ import pytest
 from theory import solve
 from theory.model import F0Paper, G0Paper
 from theory.modelfile import ModelSpec
-from theory.scene import Scene
+from theory.kit.scene import Scene
 from theory.uncertainty import parameters, solution_se, with_parameter
 from theory.walllaw import PowerLawWall, wall_build
 

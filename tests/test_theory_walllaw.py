@@ -9,7 +9,7 @@ import pytest
 
 from theory import solve
 from theory.collocation import residual
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 from theory.model import Model
 from theory.problem import make_problem
 from theory.walllaw import PowerLawWall, same_build
@@ -137,7 +137,7 @@ def _model_file(tmp_path, build):
 
 def test_a_model_files_wall_law_holds_for_its_build_only(tmp_path):
     from theory.modelfile import load
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     scene = Scene.load("inputs/validate-bb-small.toml")
     build = {"wall_layout": "random", "psi": PSI, "psi_convention": "density", "mu_wall": 0.5, "mu": 0.5}

@@ -17,11 +17,11 @@ import pytest
 from comparison.pipeline import validate as V
 from helpers import tiny_toml
 from theory import solve
-from theory.errors import ParameterError
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-SHEARBAND = [sys.executable, "-m", "comparison.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli.main"]
 
 TINY = tiny_toml("vtiny", 1.0)
 

@@ -17,12 +17,12 @@ from types import SimpleNamespace
 import pytest
 
 from comparison.pipeline.cluster import render_array, render_gather, render_submit, write_slurm
-from theory.errors import ParameterError
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "validate"
-SHEARBAND = [sys.executable, "-m", "comparison.cli"]
+SHEARBAND = [sys.executable, "-m", "comparison.cli.main"]
 ENTRIES = [("scenes/00-sweep-bb-h10-u0.5.toml", "results/sweep-bb-h10-u0.5-aaaaaaaaaaaa"),
            ("scenes/01-sweep-bb-h10-u1.toml", "results/sweep-bb-h10-u1-bbbbbbbbbbbb")]
 GOLDEN_ROOT = "/scratch/me/sweep"
@@ -278,7 +278,7 @@ def test_find_lmp_precedence_and_refusal(tmp_path, monkeypatch):
 @pytest.mark.parametrize("cmd, by", [(["dem", "run"], "--lmp"), (["validate"], "--lmp"),
                                      (["validate"], "SHEARBAND_LMP")])
 def test_a_missing_lmp_is_refused_before_any_work(cmd, by, tmp_path, capsys, monkeypatch):
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     argv = cmd + [str(ROOT / "inputs" / "dem-bb-tiny.toml"), "--out", str(tmp_path / "o")]
     if by == "--lmp":
@@ -323,7 +323,7 @@ def test_two_one_rank_runs_in_one_folder_are_a_launch_failure(tmp_path):
 def _slurm_cli(tmp_path, sinfo_body, *argv):
     """``shearband slurm`` of the tiny scene in this process, with only a stand-in sinfo (if any)
     on PATH: (exit code, stderr)."""
-    from comparison.cli import main
+    from comparison.cli.main import main
 
     bindir = tmp_path / "bin"
     bindir.mkdir(exist_ok=True)

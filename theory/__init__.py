@@ -10,8 +10,8 @@ Everything is dimensionless in units of the sphere diameter d, the particle dens
 the pressure p.
 """
 
-from .errors import ParameterError, ShearbandError, SolverError
-from .scene import Scene
+from theory.kit.errors import ParameterError, ShearbandError, SolverError
+from theory.kit.scene import Scene
 
 __all__ = ["solve", "sweep", "solve_scene", "Scene", "Solution", "Model",
            "ShearbandError", "ParameterError", "SolverError"]
@@ -19,11 +19,11 @@ __all__ = ["solve", "sweep", "solve_scene", "Scene", "Solution", "Model",
 __version__ = "0.1.0"
 
 
-def __getattr__(name):  # lazy: importing theory.scene must not pull in the solver
+def __getattr__(name):  # lazy: importing theory.kit.scene must not pull in the solver
     if name in ("solve", "sweep", "solve_scene", "Solution"):
-        from . import solver
+        from theory import solver
         return getattr(solver, name)
     if name == "Model":
-        from .model import Model
+        from theory.model import Model
         return Model
     raise AttributeError(f"module 'theory' has no attribute {name!r}")

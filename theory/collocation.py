@@ -11,8 +11,8 @@ import math
 import numpy as np
 import scipy.optimize
 
-from . import chebyshev as cheb
-from .problem import Problem, _flux_and_slip, _homogeneous
+from theory import chebyshev as cheb
+from theory.problem import Problem, _flux_and_slip, _homogeneous
 
 REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
 

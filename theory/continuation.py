@@ -12,10 +12,10 @@ import time
 
 import numpy as np
 
-from .collocation import _check_batch, _resolution_batch, _unpack, resample, residual
-from .newton import NODES_INITIAL, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
-from .problem import Problem, _collapse_limit
-from .solution import Solution, _build_solution, _no_band, _no_shear
+from theory.collocation import _check_batch, _resolution_batch, _unpack, resample, residual
+from theory.newton import NODES_INITIAL, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
+from theory.problem import Problem, _collapse_limit
+from theory.solution import Solution, _build_solution, _no_band, _no_shear
 
 CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 times
 ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)

@@ -26,7 +26,7 @@ def u_grid(Us, *, n: int = POINTS, span=SPAN, floor=FLOOR) -> np.ndarray:
 def against_u(case: str, U, **params) -> dict:
     """The converged solutions of ``theory.sweep(case, U, **params)`` as lists ``U``,
     ``stress_ratio``, ``thickness`` (empty when none converged)."""
-    from .solver import sweep
+    from theory.solver import sweep
 
     sols = [s for s in sweep(case, [float(u) for u in U], **params) if s.converged]
     return {"U": [s.U for s in sols], "stress_ratio": [s.stress_ratio for s in sols],

@@ -3,7 +3,7 @@
 Every form has one signature, ``ratio(nu, x, model) -> (r, dr/dnu)`` (x = nu_s - nu given
 exactly where the solver knows it, ``model.nu_s`` that of the g0 form), a ``scale`` and
 ``constant`` (the ratio where it does not depend on nu, else None); calibration fits their
-parameters (``comparison.homogeneous``).
+parameters (``comparison.ss.fit``).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
-from .tomlfile import check_range
+from theory.kit.errors import ParameterError
+from theory.kit.tomlfile import check_range
 
 #: largest exponent an f2 form accepts (a ratio rising faster than (nu_s - nu)^-2 is no closure)
 F2_EXPONENT_MAX = 2.0

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .fileio import atomic_path, atomic_write, save_figure
-from .model import Model
-from .paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
-from .provenance import write_dataset, write_h5_attrs
-from .solution import PROFILE_UNITS
+from theory.kit.files import atomic_path, atomic_write, save_figure
+from theory.model import Model
+from theory.paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
+from theory.kit.provenance import write_dataset, write_h5_attrs
+from theory.solution import PROFILE_UNITS
 
 
 def _plt():
@@ -103,7 +103,7 @@ def fig6(data: PaperData, path: Path):
 
 
 def fig_rheology(path: Path):
-    from .simple_shear import rheology
+    from theory.simple_shear import rheology
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5, 4))

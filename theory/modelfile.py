@@ -52,7 +52,7 @@ the forms, ``spec.walls`` the wall law (or None); ``spec.solve_kwargs(scene)`` g
 the wall law, the law only where the scene's wall build is the law's.  An ``[f2]`` table without
 ``form`` holds only ``scale`` (an F2Scale).  Every form's parameters are range-checked at load,
 and across the forms f0 must diverge beyond g0 (``f0.nu_c > g0.nu_s``: f0 is negative past
-nu_c).  Anything wrong with the file is a :class:`~theory.errors.ParameterError` naming the file
+nu_c).  Anything wrong with the file is a :class:`~theory.kit.errors.ParameterError` naming the file
 and the key (one line, exit code 2 on the command line).  :func:`dumps` writes the same layout.
 """
 
@@ -63,11 +63,11 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import ParameterError
-from .f2forms import F2Cutoff, F2Power, F2Scale
-from .model import F0Paper, G0Paper, Model
-from .tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
-from .walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, wall_build
+from theory.kit.errors import ParameterError
+from theory.f2forms import F2Cutoff, F2Power, F2Scale
+from theory.model import F0Paper, G0Paper, Model
+from theory.kit.tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
+from theory.walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, wall_build
 
 FORMAT = 1
 G0_FORMS = {"G0Paper": G0Paper}

@@ -10,11 +10,11 @@ import time
 import numpy as np
 import scipy.linalg
 
-from . import pieces
-from .collocation import (_flux_scale, _flux_scales, _nodes_needed, _resolution, _residual_check, cold_guess,
+from theory import pieces
+from theory.collocation import (_flux_scale, _flux_scales, _nodes_needed, _resolution, _residual_check, cold_guess,
                           resample, residual, to_nu)
-from .problem import Problem, _check_tol
-from .solution import TERMINATION_MESSAGES, Solution, _build_solution
+from theory.problem import Problem, _check_tol
+from theory.solution import TERMINATION_MESSAGES, Solution, _build_solution
 
 # Tuning constants of the Newton iteration and the mesh refinement, in one place.
 NODES_INITIAL = 16        # Lobatto intervals for a cold start

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from .model import PAPER_BE_SLOPES, Model
-from .solver import Solution, _continue, make_problem, sweep
-from .transition import Transition, transition
+from theory.model import PAPER_BE_SLOPES, Model
+from theory.solver import Solution, _continue, make_problem, sweep
+from theory.transition import Transition, transition
 
 PI = math.pi
 #: The curves of Figs. 2-4: label -> (case, parameters).

@@ -23,10 +23,10 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from . import chebyshev as cheb
-from .collocation import _SIGNS, FLUX_FLOOR, _nodes_needed, to_nu
-from .problem import Problem, _flux_and_slip
-from .solution import Solution, _build_solution
+from theory import chebyshev as cheb
+from theory.collocation import _SIGNS, FLUX_FLOOR, _nodes_needed, to_nu
+from theory.problem import Problem, _flux_and_slip
+from theory.solution import Solution, _build_solution
 
 PIECE_NODES_MIN = 12     # Lobatto intervals per piece at the start
 PIECE_MAX_ITER = 30      # Newton iterations per resolution level

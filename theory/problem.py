@@ -9,9 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from .errors import ParameterError
-from .model import Model
-from .scene import CASES
+from theory.kit.errors import ParameterError
+from theory.model import Model
+from theory.kit.scene import CASES
 
 
 @dataclass(frozen=True)

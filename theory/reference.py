@@ -15,7 +15,7 @@ import math
 import numpy as np
 import scipy.integrate
 
-from .model import Model
+from theory.model import Model
 
 P = RHO = D = 1.0  # the units
 

@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from .errors import ParameterError, SolverError
-from .model import Model
+from theory.kit.errors import ParameterError, SolverError
+from theory.model import Model
 
 #: The inversion of I(nu) searches nu_s - nu between these (a grid in its logarithm, then brentq).
 GAP_MAX_NU = 0.05        # lowest volume fraction searched

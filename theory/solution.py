@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import chebyshev as cheb
-from .collocation import _unpack, to_nu
-from .errors import ParameterError
-from .problem import Problem, _flux_and_slip
+from theory import chebyshev as cheb
+from theory.collocation import _unpack, to_nu
+from theory.kit.errors import ParameterError
+from theory.problem import Problem, _flux_and_slip
 
 
 #: What each status means (the habit of scipy's solve_bvp TERMINATION_MESSAGES).

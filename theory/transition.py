@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
-from .errors import SolverError
-from .solver import Solution, solve, sweep
+from theory.kit.errors import SolverError
+from theory.solver import Solution, solve, sweep
 
 
 def _centre(sol: Solution) -> float:

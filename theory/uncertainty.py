@@ -17,7 +17,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from .errors import ParameterError
+from theory.kit.errors import ParameterError
 
 #: the step of the central differences, in standard errors of each parameter
 STEP = 0.25
@@ -65,7 +65,7 @@ def with_parameter(spec, name: str, value: float):
 def solution_se(spec, scene, solve=None) -> dict:
     """Standard errors of s/p and delta/d of ``scene`` solved with ``spec`` (a ModelSpec), from
     the covariance of its fitted parameters; {} where the model has no fit or a solve fails."""
-    from .solver import solve as solve_theory
+    from theory.solver import solve as solve_theory
 
     solve = solve or (lambda sp: solve_theory(scene.case, scene.U, **sp.solve_kwargs(scene)))
     names, cov = parameters(spec)

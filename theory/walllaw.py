@@ -2,7 +2,7 @@
 of the flow beside it, in place of Eqs. 11-12.
 
 A wall law is fitted from the walls blocks of BB runs (``shearband calibrate ... --walls``,
-:mod:`comparison.walllaw_fit`) for one *wall build*: how the wall is made (layout, psi and its
+:mod:`comparison.bb.walllaw`) for one *wall build*: how the wall is made (layout, psi and its
 convention, the friction of flow-wall contacts, the friction of the flow).  It holds for that
 build only; a scene of another build is solved with Eqs. 11-12.
 
@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .errors import ParameterError
+from theory.kit.errors import ParameterError
 
 #: What defines a wall build: the keys of :meth:`WallBuild.of_scene`.
 BUILD_KEYS = ("wall_layout", "psi", "psi_convention", "mu_wall", "mu")

@@ -36,7 +36,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
 LAUNCHERS = ("srun", "mpirun")
 #: srun's MPI plugin for the srun launcher: the pip-installed MPICH needs pmi2 (SLURM's default
@@ -235,11 +235,11 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     """Write scenes/, array.sh, gather.sh and submit.sh into ``out``; return their paths.
     ``lmp``: the LAMMPS of the jobs (:func:`executables`); ``mpi``: srun's MPI plugin.  ``say``
     takes the notes (what the jobs run, a check that could not be made; default stderr)."""
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
-    from theory.fileio import atomic_write, make_folder
+    from theory.kit.files import atomic_write, make_folder
 
-    from .validate import check_scene
+    from comparison.pipeline.validate import check_scene
 
     if say is None:
         def say(line):

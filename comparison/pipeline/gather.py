@@ -2,10 +2,10 @@
 
 :func:`gather` reads each folder's numbers (a validate folder's ``comparison.json``, or the
 comparison of a bare run folder made anew), measures the band thickness of each run with a
-central bed (:func:`band_thickness`, the plug of :mod:`comparison.bands`), solves the theory's
+central bed (:func:`band_thickness`, the plug of :mod:`comparison.bb.bands`), solves the theory's
 curves for each distinct material, bumpiness and hold-up (the BB curve and, for BB, the BE curve
 at U/2 that each band of a bed-split flow sees) and writes ``sweep.md``, ``sweep.json`` and
-``sweep.png`` (:mod:`comparison.report.sweep`).
+``sweep.png`` (:mod:`comparison.pipeline.report_sweep`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.errors import ParameterError
-from theory.scene import Scene
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
-from ..bands import band_widths
-from ..compare import to_json
+from comparison.bb.bands import band_widths
+from comparison.bb.compare import to_json
 
 #: Points of each theory curve in the figure.
 CURVE_POINTS = 30
@@ -29,7 +29,7 @@ def band_thickness(y, u_over_U, delta) -> dict:
     """Bed and band thickness from a velocity profile across the gap (theory frame, 0..delta).
 
     ``y`` bin centres, ``u_over_U`` the DEM's u/U there.  The bed is the plug of
-    :func:`comparison.bands.band_widths` (the unsheared region between the two bands of the rate
+    :func:`comparison.bb.bands.band_widths` (the unsheared region between the two bands of the rate
     definition); returns ``bed`` (its width, 0 without one), ``band`` (``(delta - bed)/2``) and
     ``has_bed``.
     """
@@ -43,7 +43,7 @@ def _row_of(folder: Path) -> dict:
     """One sweep row from a validate report folder, or from a bare DEM run folder."""
     from dem import RunFolder
 
-    from .validate import summary_row
+    from comparison.pipeline.validate import summary_row
 
     if (folder / "comparison.json").is_file() and (folder / "scene.toml").is_file():
         scene = Scene.load(folder / "scene.toml")
@@ -53,7 +53,7 @@ def _row_of(folder: Path) -> dict:
         row = summary_row(scene, comp, summary, folder)
         fp = comp.get("figure_profiles") or {}
     elif (folder / "summary.json").is_file():
-        from ..compare import compare_run
+        from comparison.bb.compare import compare_run
 
         rf = RunFolder.open(folder)
         c = compare_run(rf)
@@ -80,13 +80,13 @@ def _group_key(row) -> tuple:
 
 def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     """Rows of every folder, a Markdown table, sweep.json and the figure sweep.png in ``out``."""
-    from ..report.sweep import markdown, plot
-    from theory.fileio import atomic_write, make_folder
+    from comparison.pipeline.report_sweep import markdown, plot
+    from theory.kit.files import atomic_write, make_folder
 
     dirs = [Path(d) for d in dirs]
     if not dirs:
         raise ParameterError("RUN_DIR", None, "give at least one folder")
-    from .ss_sweep import gather_ss, is_ss_folder
+    from comparison.pipeline.ss_sweep import gather_ss, is_ss_folder
 
     if all(is_ss_folder(d) for d in dirs):
         return gather_ss(dirs, out, allow_missing=allow_missing)

@@ -10,7 +10,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from theory.errors import ParameterError
+from theory.kit.errors import ParameterError
 
 
 def cores() -> int:

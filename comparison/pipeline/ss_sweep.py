@@ -14,9 +14,9 @@ import json
 import math
 from pathlib import Path
 
-from theory.errors import ParameterError
-from theory.fileio import atomic_write, make_folder
-from theory.numfmt import format_pm, num
+from theory.kit.errors import ParameterError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.numfmt import format_pm, num
 
 COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
 
@@ -41,7 +41,7 @@ def row(name: str, folder, summary: dict) -> dict:
 
 def theory_at(scene: dict, I: float) -> dict:
     """The paper model's homogeneous state at the measured I (``shearband simple-shear --I``)."""
-    from theory.errors import ShearbandError
+    from theory.kit.errors import ShearbandError
     from theory.model import Model
     from theory.simple_shear import at_inertial
 
@@ -70,7 +70,7 @@ def render(rows: list[dict]) -> str:
 
 def is_ss_folder(folder) -> bool:
     """Whether a folder is an SS run folder (its scene.toml says case SS)."""
-    from theory.scene import Scene
+    from theory.kit.scene import Scene
 
     try:
         return Scene.load(Path(folder) / "scene.toml").case == "SS"
@@ -106,8 +106,8 @@ def _write(rows, out, failed=(), missing=()) -> dict:
 
 def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
-    from .jobs import run_scenes
-    from .validate import default_out
+    from comparison.pipeline.jobs import run_scenes
+    from comparison.pipeline.validate import default_out
 
     scenes = list(scenes)
     if any(s.case != "SS" for s in scenes):

@@ -6,8 +6,8 @@
     scene.toml        the scene, as validated
     theory.json       the theory's solution: summary and profiles at its Chebyshev nodes
     run/              the DEM run folder (dem/runfolder.py; summary.json is written last)
-    profiles.h5       the DEM profiles (comparison/store.py)
-    comparison.json   distances and verdicts (comparison/compare.py)
+    profiles.h5       the DEM profiles (comparison/measure/store.py)
+    comparison.json   distances and verdicts (comparison/bb/compare.py)
     profiles.png      DEM profiles beside the theory's
     sweep.png         s/p and delta against U: this run beside the theory curve
     report.md         what was run, with which versions; verdicts; figures; time per stage
@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.errors import ParameterError, SolverError
-from theory.fileio import atomic_write, make_folder, save_figure
-from theory.numfmt import format_pm
-from theory.scene import Scene
+from theory.kit.errors import ParameterError, SolverError
+from theory.kit.files import atomic_write, make_folder, save_figure
+from theory.kit.numfmt import format_pm
+from theory.kit.scene import Scene
 
 
 log = logging.getLogger(__name__)
@@ -61,7 +61,7 @@ def cpu_seconds() -> float:
 
 
 def _json(obj) -> str:
-    from ..compare import to_json
+    from comparison.bb.compare import to_json
 
     return to_json(obj)
 
@@ -190,7 +190,7 @@ class _Chain:
 
                 return RunFolder(self.run_dir).complete
             if stage == "extract":
-                from ..store import read_attrs
+                from comparison.measure.store import read_attrs
 
                 f = o / "profiles.h5"
                 return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
@@ -240,7 +240,7 @@ class _Chain:
 
     def dem_profiles(self):
         if self.profiles is None:
-            from ..profiles import Profiles
+            from comparison.measure.profiles import Profiles
 
             self.profiles = Profiles.from_hdf5(self.out / "profiles.h5")
         return self.profiles
@@ -253,9 +253,9 @@ class _Chain:
         return self.summary
 
     def comparison_value(self):
-        """The :class:`~comparison.compare.Comparison`: this call's, or the one comparison.json holds."""
+        """The :class:`~comparison.bb.compare.Comparison`: this call's, or the one comparison.json holds."""
         if self.comparison is None:
-            from ..compare import Comparison
+            from comparison.bb.compare import Comparison
 
             self.comparison = Comparison.from_dict(json.loads((self.out / "comparison.json").read_text()), self.scene)
         return self.comparison
@@ -303,8 +303,8 @@ class _Chain:
                 f"launched with {how}")
 
     def stage_extract(self):
-        from ..checks import run_checks
-        from ..extract import extract_run
+        from comparison.measure.consistency import run_checks
+        from comparison.measure.extract import extract_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
@@ -317,7 +317,7 @@ class _Chain:
             f"{k} {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')}" for k, c in checks.items())
 
     def stage_compare(self):
-        from ..compare import compare_run
+        from comparison.bb.compare import compare_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
@@ -339,7 +339,7 @@ class _Chain:
         from theory.curves import against_u, u_grid
         from theory.modelfile import solve_kwargs
 
-        from ..compare import plot_runs
+        from comparison.bb.compare import plot_runs
 
         s = self.scene
         curve = against_u(s.case, u_grid([s.U]), **solve_kwargs(self.model, s))
@@ -348,7 +348,7 @@ class _Chain:
         save_figure(axes[0].figure, self.out / "sweep.png")
 
     def stage_report(self):
-        from ..report.validation import ReportData, render
+        from comparison.bb.report_validation import ReportData, render
 
         data = ReportData(self.scene, self.dem_summary(), self.comparison_value(), self.theory_record()["summary"],
                           self.markers, _versions(self.dem_summary()), STAGES, _model_lines(self))
@@ -441,7 +441,7 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
                 chain._mark(stage, first, "found complete")
             say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
             if stage == "run":
-                from dem import deck as deckmod
+                from dem.bb import deck as deckmod
 
                 if not deckmod.is_current(chain.run_dir, deckmod.plan(scene)):
                     say(f"      note: {chain.run_dir} was {deckmod.STALE_NOTE}")
@@ -479,7 +479,7 @@ def _model_lines(chain) -> list:
 
 
 def _versions(summary: dict) -> dict:
-    from theory.provenance import versions
+    from theory.kit.provenance import versions
 
     v = versions()
     lmp = ((summary or {}).get("versions") or {}).get("lammps")
@@ -491,11 +491,11 @@ def _versions(summary: dict) -> dict:
 def write_results_h5(chain) -> Path:
     """results.h5: the theory's profiles, the DEM's and the figure's, every position on one
     origin, the theory's lower boundary (the plane tangent to the bottom wall's spheres)."""
-    from theory.provenance import write_dataset, write_h5_attrs
+    from theory.kit.provenance import write_dataset, write_h5_attrs
     from theory.solution import PROFILE_UNITS
 
-    from ..compare import FIGURE_PROFILES
-    from ..store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
+    from comparison.bb.compare import FIGURE_PROFILES
+    from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
 
     path = chain.out / "results.h5"
     theory, comp, prof = chain.theory_record(), chain.comparison_value(), chain.dem_profiles()

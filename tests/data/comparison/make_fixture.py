@@ -64,13 +64,13 @@ def make_run(RUN: Path, bindir: Path | None = None, gz: bool = True, **overrides
 
 
 def write_summary(RUN: Path, run_vars: dict, gz: bool = True) -> None:
-    """scene.toml and summary.json in the layout dem writes (dem/summary.py)."""
+    """scene.toml and summary.json in the layout dem writes (dem/bb/summary.py)."""
     (RUN / "scene.toml").write_text(SCENE.format(U=float(run_vars["U"]), H=N_FLOW / L**2,
                                                  psi=math.asin(SPACING / 2), area=L * L))
     w = np.loadtxt(RUN / "walls.dat")
     step, t, gap, fxt, fyt, fxb, fyb = w.T
     area = L * L
-    from comparison.reader import LammpsDump
+    from comparison.measure.reader import LammpsDump
 
     fr = next(iter(LammpsDump(RUN / ("production.dump" + (".gz" if gz else "")))))
     y, types = fr.pos[:, 1], fr.types

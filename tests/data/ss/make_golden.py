@@ -4,8 +4,8 @@ Run it again only when the SS deck changes on purpose, and say why in the commit
 
 from pathlib import Path
 
-from dem import ss_deck
-from theory.scene import Scene
+from dem.ss import deck as ss_deck
+from theory.kit.scene import Scene
 
 SCENE = {"case": "SS", "name": "golden-ss", "I": 0.1, "e": 0.7, "mu": 0.5,
          "dem": {"n_spheres": 1000, "seed": 4242, "target_se": 0.01, "max_strain": 20.0}}

@@ -1,0 +1,218 @@
+"""``shearband dem deck`` and ``shearband dem run``.
+
+``dem deck`` prints the deck's path; ``dem run`` prints its numbers and then, on the last line,
+the run folder (``run_folder`` in its ``--json`` object), which the comparison's commands read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from comparison.cli.theory import EXIT_OK, add_scene_arguments, scene_from_args
+from theory.kit.errors import ParameterError
+from theory.kit.numfmt import format_pm
+
+
+def _dem_flags(args) -> dict:
+    dem = {}
+    for flag, key in (("wall_area", "wall_area"), ("stiffness", "stiffness"), ("target_se", "target_se"),
+                      ("max_time", "max_time"), ("seed", "seed"), ("timestep", "timestep"),
+                      ("wall_layout", "wall_layout"), ("mu_wall", "mu_wall"),
+                      ("psi_convention", "psi_convention"), ("wall_length", "wall_length")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            dem[key] = value
+    if getattr(args, "no_stresses", False):
+        dem["stresses"] = False
+    return dem
+
+
+_SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
+_BB_ONLY_FLAGS = ("wall_area", "wall_layout")
+
+
+def _ss_scene(args):
+    """An SS scene from a scene file and/or the flags (flags override the file)."""
+    from theory.kit.scene import Scene
+
+    base: dict = {}
+    if getattr(args, "scene", None):
+        base = Scene.load(args.scene).to_dict()
+    base["case"] = "SS"
+    for key in ("e", "epsilon", "nu_s", "mu", "psi", "H", "U"):
+        value = getattr(args, key, None)
+        if value is not None:
+            base[key] = value
+    if args.I is not None:
+        base["I"] = args.I
+    dem = dict(base.get("dem", {}))
+    for key in _BB_ONLY_FLAGS:
+        if getattr(args, key, None) is not None:
+            raise ParameterError("--" + key.replace("_", "-"), getattr(args, key), "not used by case SS (no walls)")
+    if getattr(args, "no_stresses", False):
+        raise ParameterError("--no-stresses", True, "not used by case SS (its dumps always carry the contacts)")
+    for key in _SS_DEM_FLAGS:
+        value = getattr(args, key, None)
+        if value is not None:
+            dem[key] = value
+    base["dem"] = dem
+    return Scene.from_mapping(base, where=getattr(args, "scene", None) or "")
+
+
+def _is_ss(args) -> bool:
+    if args.case is not None:
+        return args.case == "SS"
+    if getattr(args, "scene", None):
+        from theory.kit.scene import Scene
+
+        return Scene.load(args.scene).case == "SS"
+    return False
+
+
+def _scene(args):
+    if _is_ss(args):
+        return _ss_scene(args)
+    for flag in ("I", "n_spheres", "max_strain"):
+        if getattr(args, flag, None) is not None:
+            raise ParameterError("--" + flag.replace("_", "-"), getattr(args, flag), "used by case SS only")
+    dem = _dem_flags(args)
+    scene = scene_from_args(args, dem=dem or None)
+    if scene.dem is None:   # a theory-only scene: the default [dem] table, checked with the scene
+        from theory.kit.scene import Scene
+
+        path = getattr(args, "scene", None)
+        scene = Scene.from_mapping({**scene.to_dict(), "dem": {}}, where=Path(path).name if path else "")
+    return scene
+
+
+def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
+    add_scene_arguments(p)
+    g = p.add_argument_group("DEM settings (the [dem] table of a scene file)")
+    g.add_argument("--wall-area", dest="wall_area", type=float, help="area of each wall, d^2 (default 100)")
+    g.add_argument("--stiffness", type=float, help="normal contact stiffness k/(p d) (default 1e4)")
+    g.add_argument("--timestep", type=float, help="time step as a fraction of the collision time: dt = t_c/X (default 50)")
+    g.add_argument("--target-se", dest="target_se", type=float,
+                   help="relative standard error of s/p at which production stops (default 0.01)")
+    g.add_argument("--max-time", dest="max_time", type=float,
+                   help="limit on production time, d (rho/p)^(1/2) (default 2000)")
+    g.add_argument("--seed", type=int, help="random seed (default: from the scene hash)")
+    g.add_argument("--wall-layout", dest="wall_layout", choices=("random", "regular", "square"), help="wall array")
+    g.add_argument("--mu-wall", dest="mu_wall", type=float, help="friction of flow-wall contacts (default: mu)")
+    g.add_argument("--psi-convention", dest="psi_convention",
+                   help="how the array realises psi: density (default), spacing or resting")
+    g.add_argument("--wall-length", dest="wall_length", type=float,
+                   help="wall length in the flow direction, d (default: a nearly square wall)")
+    g.add_argument("--no-stresses", dest="no_stresses", action="store_true", help="do not dump contacts")
+    s = p.add_argument_group("case SS (homogeneous simple shear in a periodic box)")
+    s.add_argument("--I", type=float, help="inertial number gamma_dot d (rho/p)^(1/2), in (0, 1]")
+    s.add_argument("--n-spheres", dest="n_spheres", type=int, help="spheres in the box (default 1000)")
+    s.add_argument("--max-strain", dest="max_strain", type=float, help="limit on production strain (default 20)")
+    p.add_argument("--out", default="runs", help="parent folder of the run folder (default runs/)")
+    p.add_argument("--exact-out", dest="exact_out", action="store_true", help="use --out itself as the run folder")
+
+
+#: MPI ranks of a DEM run, the one default of every command that runs LAMMPS (dem run, validate,
+#: sweep-dem): on the small scenes one rank finishes as soon as two (docs/validation.md).
+DEFAULT_NP = 1
+
+
+def launcher_line(text: str) -> str:
+    """An argparse type: a launcher command line that a shell can split into words (balanced
+    quotes, at least one word); the text itself is kept (dem.process splits it)."""
+    import shlex
+
+    try:
+        words = shlex.split(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"--launcher must be a command line a shell can split, e.g. 'srun -n 4' "
+                                         f"({exc}) (got {text!r})") from None
+    if not words:
+        raise argparse.ArgumentTypeError(f"--launcher must name a command, e.g. 'srun -n 4' (got {text!r})")
+    return text
+
+
+#: What --lmp chooses, and in which order (dem.process.find_lmp).
+LMP_HELP = ("the LAMMPS executable: a path, or a name looked up on PATH (e.g. 'lmp' after 'module load lammps'); "
+            "without it $SHEARBAND_LMP, else the lmp beside the Python that runs shearband, else lmp on PATH")
+
+
+def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> None:
+    """``--np`` (and ``--launcher``, ``--lmp``, ``--no-progress``), with the one default of every command."""
+    p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
+    if launcher:
+        p.add_argument("--launcher", type=launcher_line, help="MPI launcher instead of 'mpirun -np N', e.g. "
+                       "'srun --mpi=pmi2 -n 4' or 'mpirun -np 8 -hostfile hosts'")
+        p.add_argument("--lmp", metavar="PATH", help=LMP_HELP)
+        p.add_argument("--no-progress", dest="no_progress", action="store_true",
+                       help="no progress (a bar on a terminal, else a line every 30 s)")
+
+
+def _cmd_deck(args) -> int:
+    scene = _scene(args)
+    if scene.case == "SS":
+        from dem.ss.deck import write_deck
+    else:
+        from dem.bb.deck import write_deck
+
+    path = write_deck(scene, args.out, exact=args.exact_out)
+    print(path)
+    return EXIT_OK
+
+
+def _cmd_run(args) -> int:
+    if args.np < 1:
+        raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
+    scene = _scene(args)
+    from dem.cases import case_of
+    from dem.runner import run
+
+    folder = case_of(scene).deck.resolve_folder(scene, args.out, args.exact_out)
+    summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
+                  exact=args.exact_out, echo=args.echo, lmp=args.lmp)
+    if args.json:
+        print(json.dumps({**summary, "run_folder": str(folder)}, default=str))
+        return EXIT_OK
+    if scene.case == "SS":
+        _print_ss(summary)
+    else:
+        sp = summary["stress_ratio"]
+        pr = summary["pressure_measured"]
+        print(f"s/p = {format_pm(sp['mean'], sp['se'])}   p_top = {format_pm(pr['top']['mean'], pr['top']['se'])}   "
+              f"p_bottom = {format_pm(pr['bottom']['mean'], pr['bottom']['se'])}   "
+              f"gap = {summary['gap']['mean']:.4f} d   t_production = {summary['t_production']:.1f}   "
+              f"stop: {summary['stop_reason']}   wall time {summary['wall_time_s']:.1f} s")
+        if not summary["regime"]["in_theory_regime"]:
+            print("warning: outside the regime of the theory: " + json.dumps(summary["regime"]))
+    print(folder)  # the run folder, on a line of its own: what the next command reads
+    return EXIT_OK
+
+
+def _print_ss(summary: dict) -> None:
+    def f(key):
+        return format_pm(summary[key]["mean"], summary[key]["se"])
+
+    print(f"s/p = {f('stress_ratio')}   nu = {f('volume_fraction')}   I = {f('inertial_number')}   "
+          f"T = {f('temperature')}   P_yy = {f('pressure_measured')}   "
+          f"strain_production = {summary['strain_production']:.2f}   stop: {summary['stop_reason']}   "
+          f"wall time {summary['wall_time_s']:.1f} s")
+    if not summary["regime"]["homogeneous_simple_shear"]:
+        r = summary["regime"]
+        print("warning: not homogeneous simple shear: " + json.dumps(
+            {k: r[k] for k in ("overlap_ok", "crystallised", "banded", "steady_detected")}))
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("dem", help="LAMMPS plane-shear runs (write decks, run them)")
+    sub = p.add_subparsers(dest="dem_command", metavar="ACTION", parser_class=type(p))
+    sub.required = True
+    d = sub.add_parser("deck", help="write the LAMMPS deck of a scene (no run)")
+    _add_dem_arguments(d)
+    d.set_defaults(func=_cmd_deck)
+    r = sub.add_parser("run", help="run (or resume) a scene's DEM with a progress bar")
+    _add_dem_arguments(r)
+    add_launch_arguments(r)
+    r.add_argument("--echo", action="store_true", help="echo LAMMPS's screen output")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    r.set_defaults(func=_cmd_run)
