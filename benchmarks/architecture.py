@@ -8,7 +8,17 @@
 * ``importlib`` used to import (``import_module``, ``importlib.util``, ``__import__``) in the
   project's own code; ``importlib.metadata``, which reads installed distributions' versions for
   the provenance of results files and imports nothing, is not counted;
-* modules longer than ``MAX_LINES`` lines.
+* modules longer than ``MAX_LINES`` lines;
+* the layers: each module belongs to one layer (``LAYERS``, first match of its dotted name) and
+  imports only modules of its own layer or of the layers below it. From the bottom: the kit
+  (theory/kit: errors, files, number formatting, provenance, the scene, command-line pieces); the
+  physics (theory) and the DEM engine (dem, without its cases); the DEM cases (dem/bb, dem/ss) and
+  their registry (dem/cases.py); the measurement (comparison/measure); the comparison cases
+  (comparison/bb, comparison/ss); the pipeline (comparison/pipeline); the command line
+  (comparison/cli) and the package facade;
+* the wings: a case's modules (``WINGS``) never import another case's, in dem/ or in comparison/,
+  and the DEM engine never imports a case (it receives one: :class:`dem.case.Case`);
+* imports of the project's own modules sit at the top of a module, not inside a function.
 
 ``tests/test_architecture.py`` asserts the same.
 """
@@ -22,6 +32,24 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("theory", "dem", "comparison")
 MAX_LINES = 600
+
+#: (layer, rank, prefixes): a module's layer is that of the first prefix its dotted name starts
+#: with; a module may import modules of its own rank or below. The physics and the DEM engine
+#: share a rank but not each other (``APART``).
+LAYERS = (
+    ("kit", 0, ("theory.kit",)),
+    ("dem cases", 2, ("dem.bb", "dem.ss", "dem.cases")),
+    ("dem engine", 1, ("dem",)),
+    ("physics", 1, ("theory",)),
+    ("measurement", 3, ("comparison.measure",)),
+    ("comparison cases", 4, ("comparison.bb", "comparison.ss")),
+    ("pipeline", 5, ("comparison.pipeline",)),
+    ("command line", 6, ("comparison.cli", "comparison")),
+)
+#: Layers of one rank that never import each other.
+APART = {("dem engine", "physics"), ("physics", "dem engine")}
+#: The case wings: the modules under one prefix never import those under another of its group.
+WINGS = (("dem.bb", "dem.ss"), ("comparison.bb", "comparison.ss"))
 
 
 def modules(root: Path = ROOT) -> dict[str, Path]:
@@ -123,15 +151,75 @@ def long_modules(root: Path = ROOT, limit: int = MAX_LINES) -> list[tuple[str, i
     return out
 
 
+def _under(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+def layer(name: str) -> tuple[str, int]:
+    """The (layer, rank) of a dotted module name."""
+    for lay, rank, prefixes in LAYERS:
+        if any(_under(name, p) for p in prefixes):
+            return lay, rank
+    raise ValueError(f"{name} is in no layer of LAYERS")
+
+
+def _wing(name: str) -> tuple[int, str] | None:
+    for g, group in enumerate(WINGS):
+        for prefix in group:
+            if _under(name, prefix):
+                return g, prefix
+    return None
+
+
+def layer_breaks(graph: dict[str, set[str]]) -> list[str]:
+    """Each import that runs up the layers, across a wing, or from the DEM engine into a case."""
+    out = []
+    for a in sorted(graph):
+        (la, ra), wa = layer(a), _wing(a)
+        for b in sorted(graph[a]):
+            (lb, rb), wb = layer(b), _wing(b)
+            if rb > ra or (la, lb) in APART:
+                out.append(f"{a} ({la}) imports {b} ({lb})")
+            elif wa and wb and wa[0] == wb[0] and wa[1] != wb[1]:
+                out.append(f"{a} imports {b}: the wings {wa[1]} and {wb[1]} never import each other")
+    return out
+
+
+def inner_imports(root: Path = ROOT) -> list[str]:
+    """file:line of each import of a project module inside a function."""
+    known = modules(root)
+    out = []
+    for name, path in known.items():
+        tree = ast.parse(path.read_text())
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, ast.Import):
+                    mods = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    mods = [node.module or ""] if not node.level else ["."]
+                else:
+                    continue
+                if any(m == "." or m.split(".")[0] in PACKAGES for m in mods):
+                    out.append(f"{path.relative_to(root)}:{node.lineno}")
+    return sorted(set(out))
+
+
 def main() -> int:
-    cyc = circles(import_graph())
+    graph = import_graph()
+    cyc = circles(graph)
     imp = importlib_uses()
     long = long_modules()
+    breaks = layer_breaks(graph)
+    inner = inner_imports()
     print(f"modules: {len(modules())} in {', '.join(PACKAGES)}")
     print(f"import circles: {len(cyc)}" + "".join(f"\n  {' <-> '.join(c)}" for c in cyc))
     print(f"importlib uses: {len(imp)}" + "".join(f"\n  {u}" for u in imp))
     print(f"modules over {MAX_LINES} lines: {len(long)}" + "".join(f"\n  {p}: {n}" for p, n in long))
-    return 1 if (cyc or imp or long) else 0
+    print(f"imports against the layers or wings: {len(breaks)}" + "".join(f"\n  {b}" for b in breaks))
+    print(f"project imports inside functions: {len(inner)}" + "".join(f"\n  {u}" for u in inner))
+    return 1 if (cyc or imp or long or breaks or inner) else 0
 
 
 if __name__ == "__main__":

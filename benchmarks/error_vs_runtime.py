@@ -523,7 +523,7 @@ def main(argv=None):
     print("\n== recommended ==")
     for line in rec:
         print("- " + line)
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
 
     atomic_write(out / "error_vs_runtime.json", to_json({"theory": th, "dem": dm, "recommended": rec}) + "\n")
     print(f"\nwrote {out}/error_vs_runtime.json, theory_work_precision.png, dem_error_vs_runtime.png "

@@ -12,7 +12,7 @@ Units: d = rho = p = 1 (LAMMPS units lj).  The run-folder layout is documented i
 """
 
 from dem.bb.deck import plan, render_deck, write_deck
-from dem.errors import LammpsError, RunFolderError
+from theory.kit.errors import LammpsError, RunFolderError
 from dem.runfolder import RunFolder
 from dem.runner import run
 

@@ -19,7 +19,7 @@ from theory.kit.files import atomic_write, make_folder
 from theory.kit.scene import DemSettings, Scene, SSDemSettings
 
 from dem import contact
-from dem.errors import RunFolderError
+from theory.kit.errors import RunFolderError
 
 #: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
 #: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.

@@ -12,7 +12,7 @@ A frame is a header of nine lines and a block of rows::
 :class:`DumpFrame`, its rows parsed as float64 by one numpy call a frame; what the columns
 mean is the reader's: :mod:`comparison.measure.reader` (profiles: MDAnalysis's reader or this one,
 contacts), :mod:`dem.ss.frames` and :mod:`dem.order` (the harness's own sums).  A frame that
-is cut or malformed, or a file that cannot be read, is a :class:`~dem.errors.DumpError` naming
+is cut or malformed, or a file that cannot be read, is a :class:`~theory.kit.errors.DumpError` naming
 the file, the frame and its step.
 """
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.errors import DumpError
+from theory.kit.errors import DumpError
 
 #: What reading a damaged or cut file raises (gzip: EOFError for a cut stream, zlib.error or
 #: BadGzipFile, an OSError, for damaged bytes).

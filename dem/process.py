@@ -22,7 +22,7 @@ from pathlib import Path
 
 from theory.kit.errors import ParameterError
 
-from dem.errors import LaunchError, RankError
+from theory.kit.errors import LaunchError, RankError
 
 #: Words of a command line that mark a process as part of a LAMMPS run.
 LAUNCHED = (b"lmp", b"mpirun", b"mpiexec", b"hydra", b"srun")

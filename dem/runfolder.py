@@ -2,7 +2,7 @@
 
 One class, :class:`RunFolder`, for both sides: the harness (``dem.run``) asks whether a folder
 is finished (``complete``) and where to resume (``restarts``); the comparison opens a finished
-one (``RunFolder.open``, which refuses anything else with a :class:`~dem.errors.RunFolderError`
+one (``RunFolder.open``, which refuses anything else with a :class:`~theory.kit.errors.RunFolderError`
 naming what is missing) and reads its summary and tables.  The layout is described in
 dem/RUNFOLDER.md.  ``summary.json`` is written last: a folder without a valid one is not a
 finished run.
@@ -30,7 +30,7 @@ from theory.kit.files import atomic_write
 from theory.kit.numfmt import finite as finite_float
 from theory.kit.scene import Scene
 
-from dem.errors import RunFolderError
+from theory.kit.errors import RunFolderError
 
 SUMMARY = "summary.json"
 STATE = "state.json"

@@ -35,7 +35,7 @@ from theory.kit.scene import Scene
 from dem import process
 from dem.cases import Case, case_of
 from dem.control import phase_at, write_control
-from dem.errors import LammpsError, RankError, RunFolderError
+from theory.kit.errors import LammpsError, RankError, RunFolderError
 from dem.process import find_lmp, launch_command
 from dem.progress import Progress
 from dem.runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,

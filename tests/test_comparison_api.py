@@ -36,7 +36,7 @@ def test_plots_return_axes(tmp_path):
 
 def test_reading_the_stress_of_a_run_without_contacts(tmp_path):
     pytest.importorskip("MDAnalysis")
-    from comparison.errors import NotComputedError
+    from theory.kit.errors import NotComputedError
     from comparison.measure.extract import extract
 
     prof = extract(RUN / "production.dump.gz", dt=3e-4)

@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("MDAnalysis")
 
-from comparison.errors import NotComputedError
+from theory.kit.errors import NotComputedError
 from comparison.measure.extract import Extraction, extract
 from comparison.measure.slabs import make_edges, segment_slab_fractions, sphere_slab_volumes
 from synthetic import write_contacts, write_dump
@@ -195,7 +195,7 @@ def test_contact_frames_must_match_steps(tmp_path):
     cpath = tmp_path / "c.dump"
     write_contacts(cpath, [{"step": 0, "rows": [[1, 2, 0, 1, 0]]}, {"step": 20, "rows": [[1, 2, 0, 1, 0]]}],
                    lo=BOX_LO, hi=BOX_HI)
-    from comparison.errors import DumpError
+    from theory.kit.errors import DumpError
 
     with pytest.raises(DumpError, match="no contact frame at step 10"):
         extract(dump, contacts=cpath)
@@ -275,7 +275,7 @@ def test_temperature_of_a_maxwellian_shear_with_one_frame_blocks(tmp_path):
 
 
 def test_bad_contact_file_and_changing_box_are_named(tmp_path):
-    from comparison.errors import DumpError
+    from theory.kit.errors import DumpError
 
     frames, dump = _two_still_spheres(tmp_path)
     bad = tmp_path / "notlocal.dump"

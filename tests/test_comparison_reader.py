@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("MDAnalysis")
 
-from comparison.errors import DumpError
+from theory.kit.errors import DumpError
 from comparison.measure.reader import FastDump, LammpsDump, iter_contacts
 from synthetic import write_contacts, write_dump
 from theory.kit.errors import ParameterError, ShearbandError

@@ -10,7 +10,7 @@ import pytest
 pytest.importorskip("MDAnalysis")
 
 from comparison.measure.consistency import chunks_check, momentum_check, volume_check
-from comparison.errors import RunFolderError
+from theory.kit.errors import RunFolderError
 from comparison.measure.extract import extract_run
 from comparison.measure.profiles import Profiles
 from comparison.measure.reader import iter_contacts

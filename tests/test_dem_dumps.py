@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dem import dumps, order
-from dem.errors import DumpError
+from theory.kit.errors import DumpError
 
 
 def _atoms_frame(step, rows, bounds, words="pp pp pp"):

@@ -17,7 +17,7 @@ import pytest
 
 import dem
 from dem import RunFolder, run
-from dem.errors import LammpsError
+from theory.kit.errors import LammpsError
 from dem.process import alive as _alive, descendants, kill_processes
 from dem.runfolder import WALLS_COLUMNS, read_table
 from helpers import tiny

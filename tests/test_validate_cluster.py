@@ -303,7 +303,7 @@ def test_ranks_asked_are_read_from_the_launcher():
 
 
 def test_two_one_rank_runs_in_one_folder_are_a_launch_failure(tmp_path):
-    from dem.errors import RankError
+    from theory.kit.errors import RankError
     from dem.process import check_ranks
 
     grid = "  {} by {} by {} MPI processor grid\n"

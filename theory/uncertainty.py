@@ -25,6 +25,11 @@ STEP = 0.25
 RESULTS = ("stress_ratio", "thickness")
 
 
+#: Freeing one more parameter of a fit is "demanded by the data" when chi2 falls by more than
+#: this (the 99.7 % point of chi2 with one degree of freedom): the rule of the bulk and the wall fits.
+CHI2_DROP = 9.0
+
+
 def parameters(spec) -> tuple[list, np.ndarray]:
     """The fitted parameters of a model file (names as ``g0.nu_s``, ``walls.slip_coeff``) and their
     covariance; empty where the file has no fit."""

@@ -1,7 +1,7 @@
 """Calibration of the model functions g0 and f0 from DEM bins.
 
 In each bin of the core the constitutive relations of Table I are inverted (d = rho = 1;
-:func:`comparison.ss.fit.closures`, the inversion the SS calibration uses)::
+:func:`theory.inversion.closures`, the inversion the SS calibration uses)::
 
     g0 = p / (2 (1 + e) nu^2 T)                  from  p = rho f1 T,  f1 = 2 (1 + e) nu G,  G = nu g0
     f2 = s / (T^(1/2) u')                         from  s = rho d f2 T^(1/2) u'
@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.kit.errors import ParameterError
+from theory.inversion import closures
 from theory.kit.numfmt import num
 
 
@@ -70,8 +71,6 @@ class Points:
         z = np.zeros_like(nu)
         r = {k: (np.asarray(se.get(k, z), dtype=float) / v) for k, v in
              (("nu", nu), ("T", T), ("p", p), ("s", s), ("dudy", dudy))}
-        from comparison.ss.fit import closures
-
         c = closures(nu, T, p, s, dudy, e, epsilon)
         g0, f2, f0 = c["g0"], c["f2"], c["f0"]
         g0_se = np.abs(g0) * np.sqrt(r["p"] ** 2 + (2 * r["nu"]) ** 2 + r["T"] ** 2)
@@ -284,7 +283,7 @@ class Calibration:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from comparison.bb.compare import to_json
+        from theory.kit.numfmt import to_json
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -316,7 +315,7 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
         prof = extract_run(rf, bin_width=bin_width, **kw)
         yb, yt = rf.y_walls
         if yb is None or yt is None:
-            from comparison.errors import RunFolderError
+            from theory.kit.errors import RunFolderError
 
             raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top")
         pts = measure(prof, e=e, epsilon=eps, y_bottom=yb, y_top=yt, source=str(rf.path))

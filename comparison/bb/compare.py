@@ -317,7 +317,7 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
         solution = solve_scene(rf.scene, **(solve_kwargs or {}))
     yb, yt = rf.y_walls
     if yb is None or yt is None:
-        from comparison.errors import RunFolderError
+        from theory.kit.errors import RunFolderError
 
         raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top (the wall centre heights)")
     sr = rf.stress_ratio()
@@ -338,23 +338,3 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
         except ParameterError as exc:   # a run without contacts or spins: say so, compare the rest
             c.walls = c.energy = {"unavailable": str(exc)}
     return c
-
-
-def to_json(obj) -> str:
-    def default(o):
-        if isinstance(o, (np.floating, np.integer)):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-        return str(o)
-
-    def clean(o):
-        if isinstance(o, float) and not math.isfinite(o):
-            return None
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        return o
-
-    return json.dumps(clean(json.loads(json.dumps(obj, default=default))), allow_nan=False)

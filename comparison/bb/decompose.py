@@ -292,7 +292,7 @@ def register(subparsers) -> None:
 
 
 def cmd_decompose(args) -> int:
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
 
     folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
     model, model_name, spec = None, "", None

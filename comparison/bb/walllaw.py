@@ -33,7 +33,7 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.walllaw import PowerLawWall, describe_build, same_build, wall_build
 
-from comparison.ss.fit import CHI2_DROP
+from theory.uncertainty import CHI2_DROP
 
 #: the two laws fitted, each (quantity, coefficient name, exponent name, default exponent)
 LAWS = (("slip", "slip_coeff", "slip_exponent", 1.0),

@@ -27,7 +27,7 @@ DEFAULT_READER = "numpy"
 def show(args, data, text: str, files) -> None:
     """What a command made: ``data`` as one JSON object with ``--json``, else ``text`` and the
     files it wrote."""
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
 
     if args.json:
         print(to_json(data))
@@ -136,7 +136,7 @@ def check_writable(path: Path) -> None:
 
 def cmd_extract(args) -> int:
     from comparison.measure.consistency import run_checks
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
     from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
 
     if args.flow == args.axis:
@@ -216,7 +216,8 @@ def cmd_compare(args) -> int:
     from theory.modelfile import load, solve_kwargs
     from theory.uncertainty import solution_se
 
-    from comparison.bb.compare import compare_run, markdown_table, plot_runs, to_json, tolerance_lines
+    from comparison.bb.compare import compare_run, markdown_table, plot_runs, tolerance_lines
+    from theory.kit.numfmt import to_json
 
     check_range("--wall-offset", args.wall_offset, 0, MAX_WALL_OFFSET, lo_open=False, hi_open=False,
                 why="d above the wall spheres' centre plane: from that plane to a sphere resting on their tops")
@@ -370,7 +371,7 @@ def cmd_bands(args) -> int:
     import math
 
     from comparison.bb.bands import analyse, check_same_flow
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
     from comparison.bb.bands.report import markdown, plot
 
     if args.groups < 2:

@@ -105,7 +105,7 @@ def register(subparsers) -> None:
 
 
 def cmd_validate(args) -> int:
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
     from comparison.pipeline.validate import validate
 
     _check_np(args.np)

@@ -2,7 +2,7 @@
 
 :class:`Extraction` follows MDAnalysis's ``AnalysisBase``: every parameter and every file
 header is checked in ``__init__``; :meth:`Extraction.run` reads the frames; ``results`` raises
-:class:`~comparison.errors.NotComputedError` until then.
+:class:`~theory.kit.errors.NotComputedError` until then.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 
 from theory.kit.errors import ParameterError
 
-from comparison.errors import DumpError, NotComputedError
+from theory.kit.errors import DumpError, NotComputedError
 from comparison.measure.profiles import AXES, ProfileAccumulator, Profiles, check_axes
 from comparison.measure.reader import READERS, check_contact_header, count_frames, iter_contacts
 from comparison.measure.slabs import make_edges

@@ -57,7 +57,7 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import finite
 
 from comparison.measure import blocking
-from comparison.errors import NotComputedError
+from theory.kit.errors import NotComputedError
 from comparison.measure.slabs import scatter, segment_slab_fractions, sphere_slab_volumes
 
 AXES = {"x": 0, "y": 1, "z": 2}

@@ -25,7 +25,7 @@ Contact dumps (``dump local``, which MDAnalysis does not read) are read by
 frames from :mod:`dem.dumps`, the project's one parser of LAMMPS text dumps, and give them
 meaning here.
 
-A truncated or malformed file raises :class:`~comparison.errors.DumpError` naming the file and
+A truncated or malformed file raises :class:`~theory.kit.errors.DumpError` naming the file and
 the frame.
 """
 
@@ -44,7 +44,7 @@ from theory.kit.errors import ParameterError
 
 from dem.dumps import READ_ERRORS, open_text, read_frames, unreadable
 
-from comparison.errors import DumpError
+from theory.kit.errors import DumpError
 
 #: Coordinate conventions, in the order MDAnalysis tries them.
 CONVENTIONS = {

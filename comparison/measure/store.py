@@ -21,7 +21,7 @@ import numpy as np
 
 from theory.kit.files import atomic_write, make_folder
 
-from comparison.errors import ProfilesFileError
+from theory.kit.errors import ProfilesFileError
 
 FORMAT = "shearband-profiles/1"
 

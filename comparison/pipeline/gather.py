@@ -19,7 +19,7 @@ from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 
 from comparison.bb.bands import band_widths
-from comparison.bb.compare import to_json
+from theory.kit.numfmt import to_json
 
 #: Points of each theory curve in the figure.
 CURVE_POINTS = 30

@@ -61,7 +61,7 @@ def cpu_seconds() -> float:
 
 
 def _json(obj) -> str:
-    from comparison.bb.compare import to_json
+    from theory.kit.numfmt import to_json
 
     return to_json(obj)
 

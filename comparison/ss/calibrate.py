@@ -288,7 +288,7 @@ class SSCalibration:
         from theory.kit.files import atomic_write, make_folder
 
         from comparison.ss.report import figure
-        from comparison.bb.compare import to_json
+        from theory.kit.numfmt import to_json
 
         out = make_folder(out)
         text = modelfile.dumps(self.model_mapping(walls), header="shearband model file, written by shearband calibrate; "

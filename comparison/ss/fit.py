@@ -38,13 +38,9 @@ from pathlib import Path
 import numpy as np
 
 from dem.runfolder import RunFolder
-from theory.kit.errors import ParameterError
-
-from comparison.errors import RunFolderError
-
-#: freeing one more parameter is "demanded by the data" when chi2 falls by more than this
-#: (the 99.7 % point of chi2 with one degree of freedom)
-CHI2_DROP = 9.0
+from theory.inversion import closures
+from theory.kit.errors import ParameterError, RunFolderError
+from theory.uncertainty import CHI2_DROP
 #: the bars of the calibration's verdicts (comparison.ss.calibrate, its report)
 BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 #: Parameters the fit can free, with bounds; the minimal set is always free.  A free f2.exponent
@@ -146,24 +142,6 @@ class SSPoints:
         pts.f2_se = f2 * np.sqrt(rs**2 + rp**2 + (0.5 * rT) ** 2 + rg**2)
         pts.f2_ratio_se = ratio * np.sqrt(rs**2 + (0.5 * rT) ** 2 + rg**2)
         return pts
-
-
-def closures(nu, T, p, s, rate, e: float, epsilon: float) -> dict:
-    """Table I inverted in a locally homogeneous state (rho = d = 1): the measured g0, f2, f0
-    and f2 ratio (arrays) from nu, T, the normal stress p, the shear stress s and the shear rate::
-
-        g0 = p/(a1 nu^2 T),  f2 = s/(T^(1/2) rate),  f0 = (a3/a1) p T/(s rate^2),
-        f2 ratio = (f2/f1)/(a2/a1) = (a1/a2) (s/p) T^(1/2)/rate
-
-    (f0 from s rate = Gamma = f3 T^(3/2)/L, L = f0 rate/T^(1/2), f3 = (a3/a1) f1 with f1 = p/T
-    measured, so neither f0 nor the f2 ratio needs a g0 form; a2 is Table I's)."""
-    from theory.model import Model
-
-    m = Model(e, epsilon, 0.587)
-    nu, T, p, s, rate = (np.asarray(a, dtype=float) for a in (nu, T, p, s, rate))
-    return {"g0": p / (m.a1 * nu * nu * T), "f2": s / (np.sqrt(T) * rate),
-            "f0": (m.a3 / m.a1) * p * T / (s * rate**2),
-            "f2_ratio": (m.a1 / m.a2_table) * (s / p) * np.sqrt(T) / rate}
 
 
 # ---------------------------------------------------------------------- the fit

@@ -21,7 +21,7 @@ from dem import order, stats
 from dem.bb import walls as wallmod
 from dem.control import wall_series
 from dem.bb.deck import wall_geometry
-from dem.errors import RunFolderError
+from theory.kit.errors import RunFolderError
 from dem.process import lammps_version
 from dem.runfolder import RunFolder
 

@@ -26,7 +26,7 @@ from dem import order, stats
 from dem.ss import frames as ss_analysis
 from dem.ss import deck as deckmod
 from dem.control import ControlPolicy, boundary_decision
-from dem.errors import RunFolderError
+from theory.kit.errors import RunFolderError
 from dem.runfolder import TableTail, read_table
 from dem.bb.summary import OVERLAP_LIMIT, provenance
 

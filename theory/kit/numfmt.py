@@ -9,6 +9,7 @@ error to two significant digits, the value to the same decimal place.
 from __future__ import annotations
 
 import decimal
+import json
 import math
 
 MISSING = "-"
@@ -72,3 +73,26 @@ def format_pm(x, se, spec: str = ".4g") -> str:
     for an error of 0, and ``x`` alone (to ``spec``) when the error is not a finite number."""
     v, e = to_error(x, se, spec)
     return v if v == MISSING or e == MISSING else f"{v} ± {e}"
+
+
+def to_json(obj) -> str:
+    """One line of JSON of ``obj``: numpy numbers and arrays as plain ones, NaN and inf as null."""
+    import numpy as np
+
+    def default(o):
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return str(o)
+
+    def clean(o):
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+
+    return json.dumps(clean(json.loads(json.dumps(obj, default=default))), allow_nan=False)
