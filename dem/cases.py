@@ -18,6 +18,7 @@ from dem.bb import deck
 from dem.control import PlaneShearPolicy
 from dem.runfolder import DUMPS, TABLES
 from dem.bb.summary import plane_shear_summary
+from dem.ss import deck as ss_deck, policy as ss_run
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,6 @@ def _bb() -> Case:
 
 
 def _ss() -> Case:
-    from dem.ss import deck as ss_deck, policy as ss_run  # only when an SS scene runs
 
     return Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
                 ss_run.TABLES, ss_run.DUMPS)

@@ -12,7 +12,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.fft
 
 
 @lru_cache(maxsize=64)
@@ -128,6 +127,7 @@ def coefficients(values: np.ndarray) -> np.ndarray:
 def _coefficient_matrix(N: int) -> np.ndarray:
     """The DCT-I that maps nodal values to Chebyshev coefficients, as a matrix (for small N a
     matrix product is cheaper than a call into scipy.fft)."""
+    import scipy.fft
     C = scipy.fft.dct(np.eye(N + 1), type=1, axis=0) / N
     C[0] /= 2.0
     C[-1] /= 2.0

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.optimize
 
 from theory import chebyshev as cheb
 from theory.problem import Problem, _flux_and_slip, _homogeneous
@@ -140,6 +139,7 @@ def _flux_scale(problem: Problem, z, N) -> float:
 
 def cold_guess(problem: Problem, N: int) -> np.ndarray:
     """A uniform-shear starting point: nu uniform, s and shear rate of simple shear at that nu."""
+    import scipy.optimize
     m = problem.model
     xi = cheb.grid(N)[0]
 

@@ -8,6 +8,7 @@ converged solutions of :func:`theory.sweep` along it.
 from __future__ import annotations
 
 import numpy as np
+from theory.solver import sweep
 
 #: Points of a curve, and its span around the runs' U values (factors of the smallest and the
 #: largest U), with the least lower and upper ends.
@@ -26,7 +27,6 @@ def u_grid(Us, *, n: int = POINTS, span=SPAN, floor=FLOOR) -> np.ndarray:
 def against_u(case: str, U, **params) -> dict:
     """The converged solutions of ``theory.sweep(case, U, **params)`` as lists ``U``,
     ``stress_ratio``, ``thickness`` (empty when none converged)."""
-    from theory.solver import sweep
 
     sols = [s for s in sweep(case, [float(u) for u in U], **params) if s.converged]
     return {"U": [s.U for s in sols], "stress_ratio": [s.stress_ratio for s in sols],

@@ -19,6 +19,7 @@ from theory.model import Model
 from theory.paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
 from theory.kit.provenance import write_dataset, write_h5_attrs
 from theory.solution import PROFILE_UNITS
+from theory.simple_shear import rheology
 
 
 def _plt():
@@ -103,7 +104,6 @@ def fig6(data: PaperData, path: Path):
 
 
 def fig_rheology(path: Path):
-    from theory.simple_shear import rheology
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5, 4))

@@ -4,11 +4,11 @@ solve that raises N until the Chebyshev coefficients decay, then checks the resi
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
-import scipy.linalg
 
 from theory import pieces
 from theory.collocation import (_flux_scale, _flux_scales, _nodes_needed, _resolution, _residual_check, cold_guess,
@@ -64,20 +64,24 @@ def _max_step(problem, z, dz, N):
     return alpha
 
 
-_GETRF, _GETRS = scipy.linalg.get_lapack_funcs(("getrf", "getrs"), (np.empty((2, 2)),))
+@functools.cache
+def _lapack():
+    """LAPACK's getrf and getrs for double arrays (scipy loads at the first solve)."""
+    import scipy.linalg
+    return scipy.linalg.get_lapack_funcs(("getrf", "getrs"), (np.empty((2, 2)),))
 
 
 def _factor(Jm):
     """LU factors of the Newton matrix (LAPACK getrf, without scipy's per-call checks), or
     None if it is singular or not finite."""
-    lu, piv, info = _GETRF(Jm)
+    lu, piv, info = _lapack()[0](Jm)
     if info != 0 or not np.isfinite(lu).all():
         return None
     return lu, piv
 
 
 def _lu_solve(lu, b):
-    x, info = _GETRS(lu[0], lu[1], b)
+    x, info = _lapack()[1](lu[0], lu[1], b)
     return x
 
 

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize
 
 from theory.model import PAPER_BE_SLOPES, Model
 from theory.solver import Solution, _continue, make_problem, sweep
@@ -128,6 +127,7 @@ def _with_bed(curve: Curve, bed_fraction: float, U) -> list[float]:
 
 
 def _bed_fraction_for_slope(case, target, params):
+    import scipy.optimize
     U = np.linspace(1.0, 3.0, 3)
 
     def f(logx):  # bed_fraction = 1 - 10^logx

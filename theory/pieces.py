@@ -20,8 +20,6 @@ import math
 import time
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 
 from theory import chebyshev as cheb
 from theory.collocation import _SIGNS, FLUX_FLOOR, _nodes_needed, to_nu
@@ -35,6 +33,7 @@ PIECE_DAMPING_MIN = 1.0 / 256
 
 def crossings(problem: Problem, z: np.ndarray, N: int, kink: float) -> list[float]:
     """The points xi in (0, 1) where the single-interval interpolant of nu crosses ``kink``."""
+    import scipy.optimize
     nu = to_nu(problem, z[:N + 1])
     xs = np.linspace(0.0, 1.0, 8 * N + 1)
     vals = cheb.interpolate(nu, xs) - kink
@@ -203,6 +202,7 @@ def _max_step(problem, z, dz, N, K) -> float:
 def newton(problem, z, N, K, w_kink, tol, max_iter=PIECE_MAX_ITER):
     """Damped Newton (a fresh Jacobian each step; a step is accepted when the simplified Newton
     correction shrinks).  Returns (z, status, iterations)."""
+    import scipy.optimize
     prev = math.inf
     for it in range(1, max_iter + 1):
         R, J = residual(problem, z, N, K, w_kink)

@@ -7,7 +7,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 
 from theory.kit.errors import ParameterError
 from theory.model import Model
@@ -167,6 +166,7 @@ def _homogeneous(m: Model, nu):
 def be_collapse_limit(m: Model, psi: float) -> dict:
     """The BE band as delta -> 0: nu -> nu_bed, Q(0) = Q(delta) so Q_B + Q_E = 0 fixes s, and
     U -> u_B(nu_bed, s).  Below this U no BE band exists."""
+    import scipy.optimize
     nu = m.nu_bed
 
     def g(log_s):

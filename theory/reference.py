@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.integrate
 
 from theory.model import Model
 
@@ -85,6 +84,7 @@ def _boundary(m: Model, case: str, U, psi, H, ya, yb, na, nb, s, bed):
 
 
 def _solve_bvp(fun, bc, guess, tol: float, max_nodes: int):
+    import scipy.integrate
     xi, y0, p0 = guess
     with np.errstate(all="ignore"):
         res = scipy.integrate.solve_bvp(fun, bc, xi, y0, p=np.asarray(p0, float), tol=tol, max_nodes=max_nodes,

@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize
 
 from theory.kit.errors import SolverError
 from theory.solver import Solution, solve, sweep
@@ -88,6 +87,7 @@ def transition(H: float = 10.0, U_values=None, *, psi: float | None = None, e: f
         first sign change of ``values - target``, refined by brentq on fresh solves of ``case`` at
         ``speed * U`` started from the grid solution ``guesses(i)``.  Returns (U, a function
         that solves there), or (nan, None) without a crossing on the grid."""
+        import scipy.optimize
         f = values - target
         i = next((k for k in range(len(U) - 1) if np.isfinite(f[k]) and np.isfinite(f[k + 1])
                   and f[k] * f[k + 1] <= 0), None)

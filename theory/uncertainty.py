@@ -15,9 +15,9 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 
 from theory.kit.errors import ParameterError
+from theory.solver import solve as solve_theory
 
 #: the step of the central differences, in standard errors of each parameter
 STEP = 0.25
@@ -33,6 +33,7 @@ CHI2_DROP = 9.0
 def parameters(spec) -> tuple[list, np.ndarray]:
     """The fitted parameters of a model file (names as ``g0.nu_s``, ``walls.slip_coeff``) and their
     covariance; empty where the file has no fit."""
+    import scipy.linalg
     names, blocks = [], []
     fit = spec.fit or {}
     if fit.get("parameters") and fit.get("se"):
@@ -70,7 +71,6 @@ def with_parameter(spec, name: str, value: float):
 def solution_se(spec, scene, solve=None) -> dict:
     """Standard errors of s/p and delta/d of ``scene`` solved with ``spec`` (a ModelSpec), from
     the covariance of its fitted parameters; {} where the model has no fit or a solve fails."""
-    from theory.solver import solve as solve_theory
 
     solve = solve or (lambda sp: solve_theory(scene.case, scene.U, **sp.solve_kwargs(scene)))
     names, cov = parameters(spec)

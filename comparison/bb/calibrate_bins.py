@@ -32,6 +32,15 @@ import numpy as np
 from theory.kit.errors import ParameterError
 from theory.inversion import closures
 from theory.kit.numfmt import num
+from theory.model import Model
+from theory.model import G0Paper
+from theory.model import F0Paper
+from theory import solve
+from comparison.bb.compare import compare_run
+from comparison.measure.extract import extract_run
+from dem.runfolder import RunFolder
+from theory.kit.errors import RunFolderError
+from theory.kit.numfmt import to_json
 
 
 HOMOGENEOUS_TOL = 0.2   # |Q'| / (s u') below which a bin counts as locally homogeneous
@@ -39,7 +48,6 @@ WINDOW = 1.0            # half-width (in d) of the straight-line fits for u', T'
 
 
 def _model(e, epsilon, nu_s, g0=None, f0=None):
-    from theory.model import Model
 
     return Model(e, epsilon, nu_s, g0=g0, f0=f0)
 
@@ -165,7 +173,6 @@ def _least_squares(resid, x0, lower, upper, n_points):
 
 def fit_g0(points: Points, nu_s0: float = 0.587) -> Fit:
     """Fit ``G0Paper(nu_s)`` to the measured g0 points (in log)."""
-    from theory.model import G0Paper
 
     ok = np.isfinite(points.g0) & (points.g0 > 0) & (points.g0_se > 0)
     if ok.sum() < 2:
@@ -186,7 +193,6 @@ F0_BOUNDS = {"coeff": (1e-3, 1e3), "nu_0": (0.0, 0.6), "nu_c": (0.58, 0.74), "ex
 
 def fit_f0(points: Points, model, names=("coeff",), start=None) -> Fit:
     """Fit the named parameters of ``F0Paper`` to the homogeneous f0 points (in log)."""
-    from theory.model import F0Paper
 
     for n in names:
         if n not in F0_BOUNDS:
@@ -283,7 +289,6 @@ class Calibration:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from theory.kit.numfmt import to_json
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -298,11 +303,7 @@ class Calibration:
 
 def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=True, **kw) -> Calibration:
     """Measure points in every run, fit g0 then f0, and re-solve the theory with the fitted forms."""
-    from theory import solve
 
-    from comparison.bb.compare import compare_run
-    from comparison.measure.extract import extract_run
-    from dem.runfolder import RunFolder
 
     folders = [RunFolder.open(r) for r in runs]
     scenes = [rf.scene for rf in folders]
@@ -315,7 +316,6 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
         prof = extract_run(rf, bin_width=bin_width, **kw)
         yb, yt = rf.y_walls
         if yb is None or yt is None:
-            from theory.kit.errors import RunFolderError
 
             raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top")
         pts = measure(prof, e=e, epsilon=eps, y_bottom=yb, y_top=yt, source=str(rf.path))

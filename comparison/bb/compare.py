@@ -27,6 +27,11 @@ import numpy as np
 
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import num, to_error
+from comparison.measure.extract import extract_run
+from dem.runfolder import RunFolder
+from theory import solve_scene
+from theory.kit.errors import RunFolderError
+from comparison.bb import walls as walls_mod
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {
@@ -302,8 +307,6 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
                 solve_kwargs=None, walls: bool = True, theory_se: dict | None = None, **extract_kwargs) -> Comparison:
     """Extract (unless ``profiles`` given), solve the run's scene, and compare; with ``walls``
     also measure the boundary and the energy balance (:mod:`comparison.bb.walls`)."""
-    from comparison.measure.extract import extract_run
-    from dem.runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     if rf.scene.case != "BB":
@@ -312,12 +315,10 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     if profiles is None:
         profiles = extract_run(rf, **extract_kwargs)
     if solution is None:
-        from theory import solve_scene
 
         solution = solve_scene(rf.scene, **(solve_kwargs or {}))
     yb, yt = rf.y_walls
     if yb is None or yt is None:
-        from theory.kit.errors import RunFolderError
 
         raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top (the wall centre heights)")
     sr = rf.stress_ratio()
@@ -331,7 +332,6 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
                 core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
                 lower_bounds=lower, theory_se=theory_se)
     if walls:
-        from comparison.bb import walls as walls_mod
 
         try:
             c.walls, c.energy = walls_mod.measure(rf, profiles, c, solution)

@@ -36,6 +36,12 @@ from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import format_pm
 
 from comparison.cli.commands import add_run_folders, open_bb_runs, show
+from theory import solve
+from comparison.bb.compare import compare, compare_run
+from dem.runfolder import RunFolder
+from comparison.measure.extract import extract_run
+from theory.kit.numfmt import to_json
+from theory.modelfile import load
 
 #: each variant: its letter, its legend, its colour and line style in the figures
 VARIANT = {"paper": ("(a)", "paper bulk, Eqs. 11-12", "C0", "-"),
@@ -61,7 +67,6 @@ def measured_walls(comparison, slip: str = "contact") -> tuple[tuple, tuple]:
 
 
 def _solve(scene, model=None, wall_slip=None, wall_flux=None, wall_law=None):
-    from theory import solve
 
     kw = {}
     if wall_slip is not None:
@@ -77,12 +82,9 @@ def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_n
                   wall_law=None) -> dict:
     """The solutions of one run folder against its DEM (module docstring); ``wall_law``: the
     model file's law for this run's wall build, or None."""
-    from comparison.bb.compare import compare, compare_run
-    from dem.runfolder import RunFolder
 
     if slip not in SLIPS:
         raise ParameterError("--slip", slip, f"must be one of {', '.join(SLIPS)}")
-    from comparison.measure.extract import extract_run
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     prof = profiles if profiles is not None else extract_run(rf, reader="numpy")
@@ -292,12 +294,10 @@ def register(subparsers) -> None:
 
 
 def cmd_decompose(args) -> int:
-    from theory.kit.numfmt import to_json
 
     folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
     model, model_name, spec = None, "", None
     if args.model:
-        from theory.modelfile import load
 
         spec = load(args.model)
         for rf in folders:

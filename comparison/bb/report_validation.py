@@ -14,6 +14,7 @@ from typing import Callable
 from theory.kit.numfmt import num
 
 from comparison.bb.compare import TOLERANCES, markdown_table, tolerance_lines
+from comparison.bb.walls import markdown
 
 
 @dataclass
@@ -71,7 +72,6 @@ def _verdicts(r: ReportData) -> list[str]:
 
 
 def _walls(r: ReportData) -> list[str]:
-    from comparison.bb.walls import markdown
 
     return markdown(getattr(r.comparison, "walls", None), getattr(r.comparison, "energy", None))
 

@@ -34,6 +34,9 @@ from theory.kit.numfmt import format_pm
 from theory.walllaw import PowerLawWall, describe_build, same_build, wall_build
 
 from theory.uncertainty import CHI2_DROP
+from dem.runfolder import RunFolder
+from comparison.bb.compare import compare_run
+from theory.kit.files import atomic_write
 
 #: the two laws fitted, each (quantity, coefficient name, exponent name, default exponent)
 LAWS = (("slip", "slip_coeff", "slip_exponent", 1.0),
@@ -111,9 +114,7 @@ class WallFit:
 
 def wall_points(run_dirs, progress=None) -> tuple[list, dict]:
     """The points of each run's walls block and the build they share (refused if they differ)."""
-    from dem.runfolder import RunFolder
 
-    from comparison.bb.compare import compare_run
 
     points, build, first = [], None, None
     folders = [r if isinstance(r, RunFolder) else RunFolder.open(r) for r in run_dirs]   # readable before any work
@@ -217,6 +218,5 @@ def write_report(out, fit: WallFit) -> list:
     :meth:`WallFit.to_mapping`)."""
     from pathlib import Path
 
-    from theory.kit.files import atomic_write
 
     return [str(atomic_write(Path(out) / "walls.md", "\n".join(fit.lines()) + "\n"))]

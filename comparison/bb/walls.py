@@ -41,6 +41,9 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 
 from comparison.measure.blocking import blocked_se
+from dem.stats import estimate
+from dem.runfolder import read_columns
+from comparison.measure.reader import FastDump, check_contact_header, iter_contacts
 
 WALLS = ("bottom", "top")
 #: Atom types: flowing spheres, bottom wall, top wall (dem's run-folder contract).
@@ -167,7 +170,6 @@ def energy_from_sums(sums: dict, area: float) -> tuple[dict, dict]:
 
 
 def _series_estimate(x):
-    from dem.stats import estimate
 
     e = estimate(np.asarray(x, dtype=float))
     return float(e.mean), float(e.se)
@@ -176,7 +178,6 @@ def _series_estimate(x):
 def wall_forces(rf) -> dict:
     """Production means of the wall forces per unit area and the power put in by the top
     wall, from walls.dat (rows from the production's first step on)."""
-    from dem.runfolder import read_columns
 
     if rf.walls is None:
         raise ParameterError("walls.dat", None, f"{rf.path} has no walls.dat: no power input to measure")
@@ -265,7 +266,6 @@ def _propagate(a, sa, b, sb):
 def measure(rf, profiles, comparison, solution=None, model=None, progress=None) -> tuple[dict, dict]:
     """The ``walls`` and ``energy`` blocks of a BB run (module docstring).  ``comparison`` is
     the run's :class:`comparison.bb.compare.Comparison` (for the wall mapping and U)."""
-    from comparison.measure.reader import FastDump, check_contact_header, iter_contacts
 
     if rf.contacts is None:
         raise ParameterError("contacts.dump", None, f"{rf.path} has no contact dump: the walls block needs "

@@ -18,6 +18,30 @@ from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import to_error
 
 from comparison.bb.compare import MAX_WALL_OFFSET, WALL_OFFSET
+from theory.kit.numfmt import to_json
+from dem.runfolder import RunFolder
+from comparison.measure.extract import check_bb_run, check_run_bins
+from theory.kit.errors import FileWriteError
+from theory.kit.files import make_folder
+from comparison.measure.consistency import run_checks
+from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
+from theory.kit.scene import Scene
+from theory import solve
+from theory.modelfile import load, solve_kwargs
+from theory.uncertainty import solution_se
+from comparison.bb.compare import compare_run, markdown_table, plot_runs, tolerance_lines
+from theory.curves import against_u, u_grid
+from theory.modelfile import solve_kwargs
+from comparison.bb.calibrate_bins import calibrate_runs
+from comparison.ss.calibrate import calibrate_homogeneous
+from comparison.bb.walllaw import calibrate_walls, write_report
+from comparison.ss.fit import run_case
+from theory.modelfile import spec_of
+from comparison.bb.compare import compare_run
+from comparison.measure.extract import extract_run
+from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH
+from comparison.bb.bands import analyse, check_same_flow
+from comparison.bb.bands.report import markdown, plot
 
 #: The dump parser of every command that reads dumps (``extract``, ``validate``): the same
 #: frames by either; numpy is the faster.
@@ -27,7 +51,6 @@ DEFAULT_READER = "numpy"
 def show(args, data, text: str, files) -> None:
     """What a command made: ``data`` as one JSON object with ``--json``, else ``text`` and the
     files it wrote."""
-    from theory.kit.numfmt import to_json
 
     if args.json:
         print(to_json(data))
@@ -51,9 +74,7 @@ def add_run_folders(p: argparse.ArgumentParser, help: str | None = None) -> None
 def open_bb_runs(paths, command: str, bin_width=None) -> list:
     """The finished BB run folders ``paths`` of ``command``, every one checked before any work:
     finished, of case BB, and wide enough for ``bin_width`` (when given)."""
-    from dem.runfolder import RunFolder
 
-    from comparison.measure.extract import check_bb_run, check_run_bins
 
     folders = [RunFolder.open(p) for p in paths]
     for rf in folders:
@@ -126,8 +147,6 @@ def check_writable(path: Path) -> None:
     must be writable (a FileWriteError, exit code 1)."""
     import os
 
-    from theory.kit.errors import FileWriteError
-    from theory.kit.files import make_folder
 
     folder = make_folder(Path(path).parent)
     if not os.access(folder, os.W_OK):
@@ -135,9 +154,6 @@ def check_writable(path: Path) -> None:
 
 
 def cmd_extract(args) -> int:
-    from comparison.measure.consistency import run_checks
-    from theory.kit.numfmt import to_json
-    from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
 
     if args.flow == args.axis:
         raise ParameterError("--flow", args.flow, f"must differ from --axis {args.axis}")
@@ -159,7 +175,6 @@ def cmd_extract(args) -> int:
                 raise ParameterError("inputs", str(p), "give one run folder, or dump files (not both)")
         scene = None
         if args.scene:
-            from theory.kit.scene import Scene
 
             scene = Scene.load(args.scene)
             common.setdefault("flow_types", RUN_FLOW_TYPES)   # a scene's dumps are dem's: flow type 1
@@ -212,12 +227,7 @@ def cmd_compare(args) -> int:
 
     matplotlib.use("Agg")
 
-    from theory import solve
-    from theory.modelfile import load, solve_kwargs
-    from theory.uncertainty import solution_se
 
-    from comparison.bb.compare import compare_run, markdown_table, plot_runs, tolerance_lines
-    from theory.kit.numfmt import to_json
 
     check_range("--wall-offset", args.wall_offset, 0, MAX_WALL_OFFSET, lo_open=False, hi_open=False,
                 why="d above the wall spheres' centre plane: from that plane to a sphere resting on their tops")
@@ -258,8 +268,6 @@ def cmd_compare(args) -> int:
 
 def _theory_curves(folders, spec=None):
     """Theory s/p and delta against U for each distinct material/geometry among the runs."""
-    from theory.curves import against_u, u_grid
-    from theory.modelfile import solve_kwargs
 
     groups = {}
     for rf in folders:
@@ -276,10 +284,6 @@ def _theory_curves(folders, spec=None):
 
 # ---------------------------------------------------------------------- calibrate
 def cmd_calibrate(args) -> int:
-    from comparison.bb.calibrate_bins import calibrate_runs
-    from comparison.ss.calibrate import calibrate_homogeneous
-    from comparison.bb.walllaw import calibrate_walls, write_report
-    from comparison.ss.fit import run_case
 
     cases = {r: run_case(r) for r in dict.fromkeys(args.runs + args.holdout)}   # refuse unfinished runs first
     ss = [r for r in args.runs if cases[r] == "SS"]
@@ -317,12 +321,7 @@ def _bb_before_after(runs, model, bin_width) -> list:
     """s/p and delta of BB runs with the paper's forms and with the SS-calibrated ones."""
     import math
 
-    from dem.runfolder import RunFolder
-    from theory import solve
-    from theory.modelfile import spec_of
 
-    from comparison.bb.compare import compare_run
-    from comparison.measure.extract import extract_run
 
     spec = spec_of(model)
     rows = []
@@ -346,7 +345,6 @@ def _bb_before_after(runs, model, bin_width) -> list:
 
 # ---------------------------------------------------------------------- bands
 def _register_bands(subparsers) -> None:
-    from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH
 
     p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
                               "beside the theory's BE bands and the paper's slopes")
@@ -370,9 +368,6 @@ def _register_bands(subparsers) -> None:
 def cmd_bands(args) -> int:
     import math
 
-    from comparison.bb.bands import analyse, check_same_flow
-    from theory.kit.numfmt import to_json
-    from comparison.bb.bands.report import markdown, plot
 
     if args.groups < 2:
         raise ParameterError("--groups", args.groups, "must be an integer >= 2")

@@ -13,6 +13,9 @@ from pathlib import Path
 from comparison.cli.theory import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
+from theory.kit.scene import Scene
+from dem.cases import case_of
+from dem.runner import run
 
 
 def _dem_flags(args) -> dict:
@@ -35,7 +38,6 @@ _BB_ONLY_FLAGS = ("wall_area", "wall_layout")
 
 def _ss_scene(args):
     """An SS scene from a scene file and/or the flags (flags override the file)."""
-    from theory.kit.scene import Scene
 
     base: dict = {}
     if getattr(args, "scene", None):
@@ -65,7 +67,6 @@ def _is_ss(args) -> bool:
     if args.case is not None:
         return args.case == "SS"
     if getattr(args, "scene", None):
-        from theory.kit.scene import Scene
 
         return Scene.load(args.scene).case == "SS"
     return False
@@ -80,7 +81,6 @@ def _scene(args):
     dem = _dem_flags(args)
     scene = scene_from_args(args, dem=dem or None)
     if scene.dem is None:   # a theory-only scene: the default [dem] table, checked with the scene
-        from theory.kit.scene import Scene
 
         path = getattr(args, "scene", None)
         scene = Scene.from_mapping({**scene.to_dict(), "dem": {}}, where=Path(path).name if path else "")
@@ -151,12 +151,7 @@ def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> N
 
 def _cmd_deck(args) -> int:
     scene = _scene(args)
-    if scene.case == "SS":
-        from dem.ss.deck import write_deck
-    else:
-        from dem.bb.deck import write_deck
-
-    path = write_deck(scene, args.out, exact=args.exact_out)
+    path = case_of(scene).deck.write_deck(scene, args.out, exact=args.exact_out)
     print(path)
     return EXIT_OK
 
@@ -165,8 +160,6 @@ def _cmd_run(args) -> int:
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
-    from dem.cases import case_of
-    from dem.runner import run
 
     folder = case_of(scene).deck.resolve_folder(scene, args.out, args.exact_out)
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,

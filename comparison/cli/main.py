@@ -36,6 +36,7 @@ from theory.kit.errors import ShearbandError  # noqa: E402
 from comparison.cli import commands
 from comparison.bb import decompose  # noqa: E402
 from comparison.cli import pipeline as pipeline_cli  # noqa: E402
+from theory.kit.provenance import shearband_version
 
 #: Each package's ``register(subparsers)``, in the order of ``shearband --help``.
 REGISTER = (theory_cli.register, dem_cli.register, commands.register, decompose.register, pipeline_cli.register)
@@ -49,7 +50,6 @@ class _Version(argparse.Action):
         super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from theory.kit.provenance import shearband_version
 
         print(f"shearband {shearband_version()}")
         parser.exit(EXIT_OK)

@@ -18,6 +18,15 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 
 from comparison.cli.commands import add_reader_argument, show
+from theory.kit.scene import Scene
+from comparison.pipeline.cluster import SRUN_MPI
+from theory.kit.numfmt import to_json
+from comparison.pipeline.validate import validate
+from theory.modelfile import load
+from comparison.pipeline.sweeps import run_sweep
+from comparison.pipeline.validate import check_scene
+from comparison.pipeline.cluster import write_slurm
+from comparison.pipeline.gather import gather
 
 
 def _add_dem_overrides(p: argparse.ArgumentParser) -> None:
@@ -34,7 +43,6 @@ def _overrides(args) -> dict:
 def load_scene(path, overrides: dict | None = None):
     """A scene file, with DEM settings overridden (the scene checked again as a whole, as the
     file's own)."""
-    from theory.kit.scene import Scene
 
     scene = Scene.load(path)
     if overrides:
@@ -54,7 +62,6 @@ def _check_np(value, name="--np"):
 
 
 def register(subparsers) -> None:
-    from comparison.pipeline.cluster import SRUN_MPI
 
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
@@ -105,14 +112,11 @@ def register(subparsers) -> None:
 
 
 def cmd_validate(args) -> int:
-    from theory.kit.numfmt import to_json
-    from comparison.pipeline.validate import validate
 
     _check_np(args.np)
     scene = load_scene(args.scene, _overrides(args))
     model = None
     if args.model:
-        from theory.modelfile import load
 
         model = load(args.model)
         model.check_material(scene.e, scene.epsilon, where=scene.name or args.scene)
@@ -133,10 +137,8 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep_dem(args) -> int:
-    from comparison.pipeline.sweeps import run_sweep
 
     _check_np(args.np)
-    from comparison.pipeline.validate import check_scene
 
     scenes = [load_scene(p, _overrides(args)) for p in args.scenes]   # all checked before any work
     for s, p in zip(scenes, args.scenes):
@@ -148,7 +150,6 @@ def cmd_sweep_dem(args) -> int:
 
 
 def cmd_slurm(args) -> int:
-    from comparison.pipeline.cluster import write_slurm
 
     _check_np(args.ntasks, "--ntasks")
     files = write_slurm(args.scenes, args.out, partition=args.partition, ntasks=args.ntasks, time=args.time,
@@ -160,7 +161,6 @@ def cmd_slurm(args) -> int:
 
 
 def cmd_gather(args) -> int:
-    from comparison.pipeline.gather import gather
 
     res = gather(args.dirs, args.out, allow_missing=args.allow_missing)
     show(args, res, res["markdown"], res["files"])

@@ -17,6 +17,15 @@ from pathlib import Path
 from theory.kit.errors import ParameterError, SolverError
 from theory.kit.numfmt import finite, format_pm, num
 from theory.kit.scene import CASES, Scene
+from theory.modelfile import load
+from theory.modelfile import solve_kwargs
+from theory.solver import solve
+from theory.uncertainty import solution_se
+from theory.figures import write_paper
+from theory.solver import continuation, sweep
+from theory.model import Model
+from theory.simple_shear import at_inertial
+from theory.transition import transition
 
 #: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -141,7 +150,6 @@ def model_spec(args, scene_file: str | None = None):
     material flags its material becomes the scene's; otherwise the two must agree."""
     if not getattr(args, "model", None):
         return None
-    from theory.modelfile import load
 
     spec = load(args.model)
     flags = {k: getattr(args, k, None) for k in MATERIAL_FLAGS}
@@ -154,7 +162,6 @@ def model_spec(args, scene_file: str | None = None):
 
 # ---------------------------------------------------------------------- theory subcommands
 def _cmd_solve(args) -> int:
-    from theory.modelfile import solve_kwargs
 
     spec = model_spec(args, args.scene)
     scene = scene_from_args(args)
@@ -166,12 +173,10 @@ def _cmd_solve(args) -> int:
                 raise ParameterError("--" + key.replace("_", "-"), value, "takes one number (both walls) or two "
                                      "(bottom, top)")
             walls[key] = value[0] if len(value) == 1 else value
-    from theory.solver import solve  # scipy: after the input is checked, so that bad input fails at once
 
     sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
     summary = sol.summary()
     if spec is not None and sol.converged and not walls:
-        from theory.uncertainty import solution_se
 
         errors = solution_se(spec, scene)   # propagated from the model file's covariance
         summary |= {f"{k}_se": v for k, v in errors.items() if k != "parameters"}
@@ -199,7 +204,6 @@ def _json_default(obj):
 
 
 def _cmd_paper(args) -> int:
-    from theory.figures import write_paper
 
     out = Path(args.out)
     write_paper(out, n_points=args.points)
@@ -212,7 +216,6 @@ SWEEP_PARAMS = ("U", "H", "psi", "e", "epsilon", "nu_s")
 def _cmd_sweep(args) -> int:
     import numpy as np
 
-    from theory.modelfile import solve_kwargs
 
     if args.along not in SWEEP_PARAMS:
         raise ParameterError("--along", args.along, f"must be one of {', '.join(SWEEP_PARAMS)}")
@@ -227,7 +230,6 @@ def _cmd_sweep(args) -> int:
         raise ParameterError("--min/--max", (args.min, args.max), "need finite min < max (and min > 0 with --log)")
     values = np.geomspace(args.min, args.max, args.n) if args.log else np.linspace(args.min, args.max, args.n)
     params = solve_kwargs(spec, scene)
-    from theory.solver import continuation, sweep  # scipy: after the input is checked
 
     if args.along == "U":
         sols = sweep(scene.case, values, **params)
@@ -251,8 +253,6 @@ def _cmd_sweep(args) -> int:
 def _cmd_simple_shear(args) -> int:
     import numpy as np
 
-    from theory.model import Model
-    from theory.simple_shear import at_inertial
 
     if args.nu and args.I:
         raise ParameterError("--I", args.I, "give either --nu or --I, not both")
@@ -305,7 +305,6 @@ def _cmd_transition(args) -> int:
         raise ParameterError("--H", args.H, "must be > 0")
     scene = Scene.from_params("BB", 1.0, H=args.H, psi=args.psi, e=args.e, epsilon=args.epsilon, nu_s=args.nu_s,
                               mu=args.mu)
-    from theory.transition import transition  # the solver (scipy): after the input is checked
 
     t = transition(scene.H, np.geomspace(0.05, 10, 60), psi=scene.psi, e=scene.e, epsilon=scene.epsilon,
                    nu_s=scene.nu_s)

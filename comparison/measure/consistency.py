@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from dem.runfolder import read_chunks
 
 #: A profile value agrees with its reference when within this many standard errors.
 N_SIGMA = 3.0
@@ -135,7 +136,6 @@ def momentum_check(prof, walls: dict, y_bottom: float, y_top: float) -> dict:
 
 def run_checks(prof, rf) -> dict:
     """The checks of :mod:`comparison.measure.consistency` that a run folder's files allow."""
-    from dem.runfolder import read_chunks
 
     out = {}
     out["volume"] = volume_check(prof)

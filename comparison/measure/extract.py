@@ -20,6 +20,8 @@ from theory.kit.errors import DumpError, NotComputedError
 from comparison.measure.profiles import AXES, ProfileAccumulator, Profiles, check_axes
 from comparison.measure.reader import READERS, check_contact_header, count_frames, iter_contacts
 from comparison.measure.slabs import make_edges
+from dem.runfolder import RunFolder
+from dem.runfolder import read_chunks
 
 log = logging.getLogger(__name__)
 
@@ -227,7 +229,6 @@ def extract(dumps, **kwargs) -> Profiles:
 
 def extract_run(run, **kwargs) -> Profiles:
     """Profiles of a finished run folder; its scene and summary supply what the dump lacks."""
-    from dem.runfolder import RunFolder
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     check_bb_run(rf, "the extraction")
@@ -239,7 +240,6 @@ def extract_run(run, **kwargs) -> Profiles:
     if rf.contacts is not None:
         kwargs.setdefault("contacts", rf.contacts)
     if rf.chunks is not None and "chunk_edges" not in kwargs:
-        from dem.runfolder import read_chunks
 
         coord = read_chunks(rf.chunks)["coord"]
         if len(coord) > 1:

@@ -59,6 +59,8 @@ from theory.kit.numfmt import finite
 from comparison.measure import blocking
 from theory.kit.errors import NotComputedError
 from comparison.measure.slabs import scatter, segment_slab_fractions, sphere_slab_volumes
+from comparison.measure.store import write_profiles
+from comparison.measure.store import read_profiles
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -467,13 +469,11 @@ class Profiles:
 
     def to_hdf5(self, path, attrs: dict | None = None, scene=None):
         """Write to ``path`` atomically (a temporary name, then a rename), naming the scene."""
-        from comparison.measure.store import write_profiles
 
         write_profiles(self, path, attrs or {}, scene=scene)
 
     @classmethod
     def from_hdf5(cls, path) -> "Profiles":
-        from comparison.measure.store import read_profiles
 
         return cls(**read_profiles(path))
 

@@ -22,6 +22,7 @@ import numpy as np
 from theory.kit.files import atomic_write, make_folder
 
 from theory.kit.errors import ProfilesFileError
+from theory.kit.provenance import write_dataset, write_h5_attrs
 
 FORMAT = "shearband-profiles/1"
 
@@ -89,7 +90,6 @@ def hdf5_file(path):
 def write_profiles(prof, path, attrs: dict, scene=None) -> Path:
     """:class:`~comparison.measure.profiles.Profiles` to HDF5, with the project's provenance attributes
     (theory.kit.provenance: versions, time, ``scene`` as JSON and ``scene_hash``) and ``attrs``."""
-    from theory.kit.provenance import write_dataset, write_h5_attrs
 
     path = Path(path)
     make_folder(path.parent)

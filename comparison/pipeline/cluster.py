@@ -37,6 +37,10 @@ import sys
 from pathlib import Path
 
 from theory.kit.errors import ParameterError
+from dem.process import LMP_ENV, find_executable
+from theory.kit.scene import Scene
+from theory.kit.files import atomic_write, make_folder
+from comparison.pipeline.validate import check_scene
 
 LAUNCHERS = ("srun", "mpirun")
 #: srun's MPI plugin for the srun launcher: the pip-installed MPICH needs pmi2 (SLURM's default
@@ -84,7 +88,6 @@ def executables(lmp: str | None = None) -> tuple[str, str, list[str]]:
     that runs this (the environment's), by absolute path.  lmp: ``lmp`` (``--lmp``), else
     $SHEARBAND_LMP, else the environment's by absolute path; a path is made absolute, a bare
     name is kept (the job looks it up on its PATH, e.g. after ``module load lammps``)."""
-    from dem.process import LMP_ENV, find_executable
 
     notes = []
     try:
@@ -235,11 +238,8 @@ def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str 
     """Write scenes/, array.sh, gather.sh and submit.sh into ``out``; return their paths.
     ``lmp``: the LAMMPS of the jobs (:func:`executables`); ``mpi``: srun's MPI plugin.  ``say``
     takes the notes (what the jobs run, a check that could not be made; default stderr)."""
-    from theory.kit.scene import Scene
 
-    from theory.kit.files import atomic_write, make_folder
 
-    from comparison.pipeline.validate import check_scene
 
     if say is None:
         def say(line):

@@ -20,6 +20,13 @@ from theory.kit.scene import Scene
 
 from comparison.bb.bands import band_widths
 from theory.kit.numfmt import to_json
+from dem import RunFolder
+from comparison.pipeline.validate import summary_row
+from comparison.bb.compare import compare_run
+from comparison.pipeline.report_sweep import markdown, plot
+from theory.kit.files import atomic_write, make_folder
+from comparison.pipeline.ss_sweep import gather_ss, is_ss_folder
+from theory.curves import against_u, u_grid
 
 #: Points of each theory curve in the figure.
 CURVE_POINTS = 30
@@ -41,9 +48,7 @@ def band_thickness(y, u_over_U, delta) -> dict:
 
 def _row_of(folder: Path) -> dict:
     """One sweep row from a validate report folder, or from a bare DEM run folder."""
-    from dem import RunFolder
 
-    from comparison.pipeline.validate import summary_row
 
     if (folder / "comparison.json").is_file() and (folder / "scene.toml").is_file():
         scene = Scene.load(folder / "scene.toml")
@@ -53,7 +58,6 @@ def _row_of(folder: Path) -> dict:
         row = summary_row(scene, comp, summary, folder)
         fp = comp.get("figure_profiles") or {}
     elif (folder / "summary.json").is_file():
-        from comparison.bb.compare import compare_run
 
         rf = RunFolder.open(folder)
         c = compare_run(rf)
@@ -80,13 +84,10 @@ def _group_key(row) -> tuple:
 
 def gather(dirs, out, *, allow_missing: bool = False) -> dict:
     """Rows of every folder, a Markdown table, sweep.json and the figure sweep.png in ``out``."""
-    from comparison.pipeline.report_sweep import markdown, plot
-    from theory.kit.files import atomic_write, make_folder
 
     dirs = [Path(d) for d in dirs]
     if not dirs:
         raise ParameterError("RUN_DIR", None, "give at least one folder")
-    from comparison.pipeline.ss_sweep import gather_ss, is_ss_folder
 
     if all(is_ss_folder(d) for d in dirs):
         return gather_ss(dirs, out, allow_missing=allow_missing)
@@ -120,7 +121,6 @@ def gather(dirs, out, *, allow_missing: bool = False) -> dict:
 def theory_curves(rows) -> dict:
     """For each group of rows: the BB theory curve over their U range, and the BE curve at U/2
     (what each band of a bed-split BB flow sees), as lists; keyed by a label."""
-    from theory.curves import against_u, u_grid
 
     groups = {}
     for r in rows:

@@ -11,6 +11,7 @@ from theory.model import PAPER_BE_SLOPES
 from theory.kit.numfmt import num, to_error
 
 from comparison.bb.bands import RATE_FRACTION, SMOOTH
+from theory.kit.files import save_figure
 
 
 def markdown(rows, curves, missing=()) -> str:
@@ -62,7 +63,6 @@ def plot(rows, curves, path: Path) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from theory.kit.files import save_figure
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     labels = list(curves)

@@ -17,12 +17,19 @@ from pathlib import Path
 from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write, make_folder
 from theory.kit.numfmt import format_pm, num
+from dem import runner
+from theory.kit.errors import ShearbandError
+from theory.model import Model
+from theory.simple_shear import at_inertial
+from theory.kit.scene import Scene
+from dem.runfolder import RunFolder
+from comparison.pipeline.jobs import run_scenes
+from comparison.pipeline.validate import default_out
 
 COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
 
 
 def _worker(scene, folder: str, np_: int) -> dict:
-    from dem import runner
 
     return runner.run(scene, folder, np=np_, progress=False, exact=True)
 
@@ -41,9 +48,6 @@ def row(name: str, folder, summary: dict) -> dict:
 
 def theory_at(scene: dict, I: float) -> dict:
     """The paper model's homogeneous state at the measured I (``shearband simple-shear --I``)."""
-    from theory.kit.errors import ShearbandError
-    from theory.model import Model
-    from theory.simple_shear import at_inertial
 
     try:
         st = at_inertial([I], Model(scene["e"], scene["epsilon"], scene["nu_s"]))
@@ -70,7 +74,6 @@ def render(rows: list[dict]) -> str:
 
 def is_ss_folder(folder) -> bool:
     """Whether a folder is an SS run folder (its scene.toml says case SS)."""
-    from theory.kit.scene import Scene
 
     try:
         return Scene.load(Path(folder) / "scene.toml").case == "SS"
@@ -80,7 +83,6 @@ def is_ss_folder(folder) -> bool:
 
 def gather_ss(dirs, out, *, allow_missing: bool = False) -> dict:
     """The rows of finished SS run folders into sweep.md and sweep.json in ``out``."""
-    from dem.runfolder import RunFolder
 
     rows, missing = [], []
     for d in map(Path, dirs):
@@ -106,8 +108,6 @@ def _write(rows, out, failed=(), missing=()) -> dict:
 
 def run_ss_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Run every SS scene (``jobs`` at a time, ``np`` ranks each) and gather the rows."""
-    from comparison.pipeline.jobs import run_scenes
-    from comparison.pipeline.validate import default_out
 
     scenes = list(scenes)
     if any(s.case != "SS" for s in scenes):

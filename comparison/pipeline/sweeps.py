@@ -16,10 +16,13 @@ from theory.kit.numfmt import num
 from theory.kit.scene import Scene
 
 from comparison.pipeline.jobs import cores, plan_jobs, run_scenes  # noqa: F401 - plan_jobs is part of this module's interface
+from comparison.pipeline import validate as V
+from comparison.pipeline.gather import gather
+from comparison.pipeline.validate import default_out
+from comparison.pipeline.ss_sweep import run_ss_sweep
 
 
 def _worker(scene: Scene, out: str, np: int) -> dict:
-    from comparison.pipeline import validate as V
 
     label = scene.name or scene.case
 
@@ -32,14 +35,11 @@ def _worker(scene: Scene, out: str, np: int) -> dict:
 
 def run_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: int = 1, say=None) -> dict:
     """Validate every scene (``jobs`` at a time, ``np`` ranks each), then :func:`gather` them."""
-    from comparison.pipeline.gather import gather
-    from comparison.pipeline.validate import default_out
 
     scenes = list(scenes)
     if not scenes:
         raise ParameterError("scenes", None, "give at least one scene")
     if any(s.case == "SS" for s in scenes):
-        from comparison.pipeline.ss_sweep import run_ss_sweep
 
         return run_ss_sweep(scenes, root=root, out=out, jobs=jobs, np=np, say=say)
     seen = {}

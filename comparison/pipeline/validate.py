@@ -39,6 +39,32 @@ from theory.kit.errors import ParameterError, SolverError
 from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
+from theory.kit.numfmt import to_json
+from dem import plan
+from dem.process import LMP_ENV, find_lmp
+from theory.modelfile import ModelSpec, load
+from dem.bb import deck as deckmod
+from theory.kit.provenance import versions
+from theory.kit.provenance import write_dataset, write_h5_attrs
+from theory.solution import PROFILE_UNITS
+from comparison.bb.compare import FIGURE_PROFILES
+from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
+from dem import RunFolder
+from comparison.measure.store import read_attrs
+from theory import solve
+from theory.modelfile import solve_kwargs
+from theory.uncertainty import solution_se
+from comparison.measure.profiles import Profiles
+from comparison.bb.compare import Comparison
+from dem import RunFolder, write_deck
+from dem import RunFolder, run
+from dem.progress import terminal_columns
+from comparison.measure.consistency import run_checks
+from comparison.measure.extract import extract_run
+from comparison.bb.compare import compare_run
+from theory.curves import against_u, u_grid
+from comparison.bb.compare import plot_runs
+from comparison.bb.report_validation import ReportData, render
 
 
 log = logging.getLogger(__name__)
@@ -61,7 +87,6 @@ def cpu_seconds() -> float:
 
 
 def _json(obj) -> str:
-    from theory.kit.numfmt import to_json
 
     return to_json(obj)
 
@@ -186,11 +211,9 @@ class _Chain:
                 return (self._marked(stage) and (self.run_dir / "deck.in").is_file()
                         and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
             if stage == "run":
-                from dem import RunFolder
 
                 return RunFolder(self.run_dir).complete
             if stage == "extract":
-                from comparison.measure.store import read_attrs
 
                 f = o / "profiles.h5"
                 return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
@@ -219,8 +242,6 @@ class _Chain:
         return self.solution
 
     def _solve(self):
-        from theory import solve
-        from theory.modelfile import solve_kwargs
 
         return solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
 
@@ -228,7 +249,6 @@ class _Chain:
         """s/p and delta/d errors of a calibrated theory (from the model file's covariance), else None."""
         if self.model is None:
             return None
-        from theory.uncertainty import solution_se
 
         return solution_se(self.model, self.scene) or None
 
@@ -240,14 +260,12 @@ class _Chain:
 
     def dem_profiles(self):
         if self.profiles is None:
-            from comparison.measure.profiles import Profiles
 
             self.profiles = Profiles.from_hdf5(self.out / "profiles.h5")
         return self.profiles
 
     def dem_summary(self) -> dict:
         if self.summary is None:
-            from dem import RunFolder
 
             self.summary = RunFolder(self.run_dir).summary
         return self.summary
@@ -255,7 +273,6 @@ class _Chain:
     def comparison_value(self):
         """The :class:`~comparison.bb.compare.Comparison`: this call's, or the one comparison.json holds."""
         if self.comparison is None:
-            from comparison.bb.compare import Comparison
 
             self.comparison = Comparison.from_dict(json.loads((self.out / "comparison.json").read_text()), self.scene)
         return self.comparison
@@ -276,7 +293,6 @@ class _Chain:
         return f"s/p = {sol.stress_ratio:.5f}, delta/d = {sol.thickness:.4f} ({sol.nodes} nodes)"
 
     def stage_deck(self):
-        from dem import RunFolder, write_deck
 
         if RunFolder(self.run_dir).complete:  # never rewrite the deck of a finished run
             return f"{self.run_dir / 'deck.in'} kept (the run in {self.run_dir} is complete)"
@@ -284,8 +300,6 @@ class _Chain:
         return str(deck)
 
     def stage_run(self):
-        from dem import RunFolder, run
-        from dem.progress import terminal_columns
 
         if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
             self.summary = RunFolder(self.run_dir).summary
@@ -303,8 +317,6 @@ class _Chain:
                 f"launched with {how}")
 
     def stage_extract(self):
-        from comparison.measure.consistency import run_checks
-        from comparison.measure.extract import extract_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
@@ -317,7 +329,6 @@ class _Chain:
             f"{k} {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')}" for k, c in checks.items())
 
     def stage_compare(self):
-        from comparison.bb.compare import compare_run
         from dem.runfolder import RunFolder
 
         rf = RunFolder.open(self.run_dir)
@@ -336,10 +347,7 @@ class _Chain:
         import matplotlib
 
         matplotlib.use("Agg")
-        from theory.curves import against_u, u_grid
-        from theory.modelfile import solve_kwargs
 
-        from comparison.bb.compare import plot_runs
 
         s = self.scene
         curve = against_u(s.case, u_grid([s.U]), **solve_kwargs(self.model, s))
@@ -348,7 +356,6 @@ class _Chain:
         save_figure(axes[0].figure, self.out / "sweep.png")
 
     def stage_report(self):
-        from comparison.bb.report_validation import ReportData, render
 
         data = ReportData(self.scene, self.dem_summary(), self.comparison_value(), self.theory_record()["summary"],
                           self.markers, _versions(self.dem_summary()), STAGES, _model_lines(self))
@@ -366,7 +373,6 @@ def check_scene(scene: Scene, where: str = "") -> None:
                              "(add a [dem] table, e.g. as in inputs/validate-bb-small.toml)", where)
     if scene.case != "BB":
         raise ParameterError("case", scene.case, "validate needs a DEM run, and the DEM runs case BB only", where)
-    from dem import plan
 
     try:
         plan(scene)  # a scene whose walls cannot be built is refused here, before any stage
@@ -397,14 +403,12 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
     if reader not in ("numpy", "mdanalysis"):
         raise ParameterError("reader", reader, "must be numpy or mdanalysis")
-    from dem.process import LMP_ENV, find_lmp
 
     if lmp is not None or os.environ.get(LMP_ENV):
         find_lmp(lmp)  # a LAMMPS named that is not there is refused before any stage
     out = Path(out) if out is not None else default_out(scene)
     run_dir = None
     if model is not None:
-        from theory.modelfile import ModelSpec, load
 
         model = model if isinstance(model, ModelSpec) else load(model)
         model.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
@@ -441,7 +445,6 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
                 chain._mark(stage, first, "found complete")
             say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
             if stage == "run":
-                from dem.bb import deck as deckmod
 
                 if not deckmod.is_current(chain.run_dir, deckmod.plan(scene)):
                     say(f"      note: {chain.run_dir} was {deckmod.STALE_NOTE}")
@@ -479,7 +482,6 @@ def _model_lines(chain) -> list:
 
 
 def _versions(summary: dict) -> dict:
-    from theory.kit.provenance import versions
 
     v = versions()
     lmp = ((summary or {}).get("versions") or {}).get("lammps")
@@ -491,11 +493,7 @@ def _versions(summary: dict) -> dict:
 def write_results_h5(chain) -> Path:
     """results.h5: the theory's profiles, the DEM's and the figure's, every position on one
     origin, the theory's lower boundary (the plane tangent to the bottom wall's spheres)."""
-    from theory.kit.provenance import write_dataset, write_h5_attrs
-    from theory.solution import PROFILE_UNITS
 
-    from comparison.bb.compare import FIGURE_PROFILES
-    from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
 
     path = chain.out / "results.h5"
     theory, comp, prof = chain.theory_record(), chain.comparison_value(), chain.dem_profiles()

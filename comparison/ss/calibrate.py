@@ -46,6 +46,13 @@ from theory.kit.errors import ParameterError
 from comparison.ss import fit as hom
 
 from comparison.ss.fit import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
+from theory.model import Model
+from theory import modelfile
+from theory.kit.provenance import versions
+from comparison.ss.report import markdown
+from theory.kit.files import atomic_write, make_folder
+from comparison.ss.report import figure
+from theory.kit.numfmt import to_json
 
 #: Parameter sets the selection may add to the minimal set, in the order they are tried: each
 #: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's parameters).
@@ -243,8 +250,6 @@ class SSCalibration:
     # ------------------------------------------------------------------ outputs
     def model_mapping(self, walls: dict | None = None) -> dict:
         """model.toml's mapping; ``walls`` its ``[walls]`` table (a wall law fitted beside, or None)."""
-        from theory import modelfile
-        from theory.kit.provenance import versions
 
         m = self.model
         f = self.fit
@@ -278,17 +283,12 @@ class SSCalibration:
                                                    self.points.f2_ratio_se)]}
 
     def report(self) -> str:
-        from comparison.ss.report import markdown
 
         return markdown(self)
 
     def write(self, out, walls: dict | None = None) -> list:
         """model.toml (with ``walls``, a ``[walls]`` table, where given), the figure, the report, the JSON."""
-        from theory import modelfile
-        from theory.kit.files import atomic_write, make_folder
 
-        from comparison.ss.report import figure
-        from theory.kit.numfmt import to_json
 
         out = make_folder(out)
         text = modelfile.dumps(self.model_mapping(walls), header="shearband model file, written by shearband calibrate; "
@@ -338,7 +338,6 @@ def calibrate_homogeneous(run_dirs, holdout=(), free=None, extras=True) -> SSCal
     """Fit the forms to the SS runs in ``run_dirs`` that are not in ``holdout`` (the parameters
     by the selection rule, or MINIMAL + ``free`` when given, ``()`` for the minimal set alone);
     predict all; keep the paper's forms where the fit predicts worse."""
-    from theory.model import Model
 
     hold_paths = {str(Path(p).resolve()) for p in holdout}
     every = list(dict.fromkeys([str(Path(p)) for p in run_dirs] + [str(Path(p)) for p in holdout]))

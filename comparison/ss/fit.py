@@ -41,6 +41,9 @@ from dem.runfolder import RunFolder
 from theory.inversion import closures
 from theory.kit.errors import ParameterError, RunFolderError
 from theory.uncertainty import CHI2_DROP
+from theory.f2forms import F2Cutoff, F2Power
+from theory.model import F0Paper, G0Paper, Model
+from theory.simple_shear import at_inertial
 #: the bars of the calibration's verdicts (comparison.ss.calibrate, its report)
 BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 #: Parameters the fit can free, with bounds; the minimal set is always free.  A free f2.exponent
@@ -193,7 +196,6 @@ def parameter_names(free) -> list:
 def f2_form_for(names, base_form):
     """The f2 form a fit of ``names`` uses: F2Cutoff when f2.cutoff is named, F2Power when
     f2.exponent is, else ``base_form`` (F2Scale by default); the base's parameters carried over."""
-    from theory.f2forms import F2Cutoff, F2Power
 
     kind = F2Cutoff if "f2.cutoff" in names else F2Power if "f2.exponent" in names else None
     if kind is None or type(base_form) is kind:
@@ -206,7 +208,6 @@ def f2_form_for(names, base_form):
 
 def build_model(e, epsilon, names, x, base=None):
     """The Model with the named parameters set to x (others from ``base``, default the paper's)."""
-    from theory.model import F0Paper, G0Paper, Model
 
     base = base or Model(e, epsilon, 0.587)
     kv = dict(zip(names, map(float, x)))
@@ -327,7 +328,6 @@ def fit(pts: SSPoints, e: float, epsilon: float, free=(), start=None, f2_residua
 # ---------------------------------------------------------------------- predictions
 def predict(model, runs) -> dict:
     """The homogeneous theory at each run's I: nu, s/p, T (arrays)."""
-    from theory.simple_shear import at_inertial
 
     return at_inertial([r.I for r in runs], model)
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from comparison.ss.fit import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
+from theory.kit.files import save_figure
+from theory.simple_shear import at_inertial
 
 
 def _pm(v, s, digits=4):
@@ -26,7 +29,6 @@ def _z(x):
 
 
 def markdown(cal) -> str:
-    from comparison.ss.fit import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
 
     f, v = cal.fit, cal.verdicts()
     m = f.model
@@ -191,8 +193,6 @@ def figure(cal, path) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from theory.kit.files import save_figure
-    from theory.simple_shear import at_inertial
 
     fig, ax = plt.subplots(2, 3, figsize=(13, 7.5))
     runs = cal.all_runs

@@ -24,6 +24,7 @@ from dem.bb.deck import wall_geometry
 from theory.kit.errors import RunFolderError
 from dem.process import lammps_version
 from dem.runfolder import RunFolder
+from theory import __version__
 
 #: Regime limits (the theory describes rigid, collisional, disordered flow between walls in contact).
 OVERLAP_LIMIT = 0.01
@@ -32,7 +33,6 @@ OVERLAP_LIMIT = 0.01
 def provenance(folder: Path, scene: Scene, state: dict) -> dict:
     """The keys that end every summary: resumes (and the tables that lost a block across one),
     the scene and its hash, the versions."""
-    from theory import __version__
 
     return {
         "resumed": state.get("resumed", 0),

@@ -75,6 +75,7 @@ from comparison.bb.bands.measure import (BED_RATE_FRACTION, BIN_WIDTH, CENTRE, D
                       SMOOTH, U_FRACTION, band_widths, slope, spread)
 from comparison.bb.bands.run import in_regime, measure_run, series_se
 from comparison.bb.bands.theory import bb_profile, composite_profile, theory_bands
+from dem.runfolder import RunFolder
 
 __all__ = ["analyse", "check_same_flow", "band_widths", "measure_run", "theory_bands", "composite_profile", "bb_profile", "slope",
            "spread", "series_se", "in_regime", "DEFINITIONS", "SHEARED", "BED_RATE_FRACTION", "BIN_WIDTH", "CENTRE",
@@ -96,7 +97,6 @@ def check_same_flow(folders) -> tuple:
 def analyse(runs, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
             centre=CENTRE, cache_dir=None) -> dict:
     """Measure every run, solve the theory at each (H, material) for the runs' U, fit slopes."""
-    from dem.runfolder import RunFolder
 
     folders = [r if isinstance(r, RunFolder) else RunFolder.open(r) for r in runs]
     H, psi, e, eps, nus = check_same_flow(folders)

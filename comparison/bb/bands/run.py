@@ -15,14 +15,19 @@ from theory.model import BED_FRACTION
 from comparison.bb.compare import WALL_OFFSET
 from comparison.bb.bands.measure import (BIN_WIDTH, CENTRE, DEFINITIONS, GROUPS, RATE_FRACTION, SMOOTH, _number, band_widths,
                       spread)
+from comparison.measure.extract import extract_run
+from comparison.measure.profiles import Profiles
+from dem.runfolder import RunFolder
+from dem.stats import estimate
+from dem.runfolder import read_columns
+from dem.control import wall_series
+from dem.runfolder import TRACTIONS
+from dem.bb.summary import OVERLAP_LIMIT
 
 
 def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION,
                 smooth=SMOOTH, centre=CENTRE, reader="numpy", cache_dir=None) -> dict:
     """Extract a finished run folder's profiles and measure them, whole and by time groups."""
-    from comparison.measure.extract import extract_run
-    from comparison.measure.profiles import Profiles
-    from dem.runfolder import RunFolder
 
     if isinstance(groups, bool) or not isinstance(groups, int) or groups < 2:
         raise ParameterError("groups", groups, "must be an integer >= 2 (time groups for the standard error)")
@@ -105,7 +110,6 @@ def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_frac
 def series_se(x) -> tuple[float, float]:
     """Mean and standard error of a walls.dat time series, by the estimator of summary.json
     (dem.stats.estimate: blocking or the autocorrelation sum, whichever is larger)."""
-    from dem.stats import estimate
 
     x = np.asarray(x, dtype=float)
     e = estimate(x[np.isfinite(x)])
@@ -114,7 +118,6 @@ def series_se(x) -> tuple[float, float]:
 
 def _columns(path) -> dict | None:
     """A walls.dat or diag.dat table as {column name: values}; None if there is no such file."""
-    from dem.runfolder import read_columns
 
     if path is None or not Path(path).is_file():
         return None
@@ -143,8 +146,6 @@ def _window_series(col, dc, area, t0) -> dict:
     """s/p, gap (delta = gap - 1), overlaps and lift-off over the measured window t > t0, from
     the walls.dat and diag.dat columns (the summary's numbers cover all of production, transient
     included)."""
-    from dem.control import wall_series
-    from dem.runfolder import TRACTIONS
 
     out = {}
     if col is None or not set(TRACTIONS.values()) <= set(col):
@@ -177,7 +178,6 @@ def in_regime(m) -> bool | None:
     w, rg = m["window"], m["regime"]
     if "max_overlap" not in w:
         return None
-    from dem.bb.summary import OVERLAP_LIMIT
 
     return bool(w["max_overlap"] <= OVERLAP_LIMIT and w.get("lift_rows", 1) == 0
                 and w.get("min_clearance", 1.0) > 0 and not rg.get("crystallised")

@@ -11,6 +11,8 @@ import numpy as np
 from theory.kit.errors import ParameterError
 
 from comparison.bb.bands.measure import CENTRE, RATE_FRACTION, SMOOTH, band_widths
+from theory import solve
+from theory.transition import transition
 
 
 def theory_bands(H, Us, *, psi, e, epsilon, nu_s, rate_fraction=RATE_FRACTION, smooth=SMOOTH,
@@ -18,8 +20,6 @@ def theory_bands(H, Us, *, psi, e, epsilon, nu_s, rate_fraction=RATE_FRACTION, s
     """The theory at hold-up H for each U: the BB -> BE transition's numbers, and the four band
     definitions applied to the theory's own profile (two BE bands at U/2 and the bed of the split
     branch where it exists, else the BB solution)."""
-    from theory import solve
-    from theory.transition import transition
 
     Us = [float(u) for u in Us]
     mat = dict(psi=psi, e=e, epsilon=epsilon, nu_s=nu_s)
