@@ -34,11 +34,12 @@ PACKAGES = ("theory", "dem", "comparison")
 MAX_LINES = 600
 
 #: (layer, rank, prefixes): a module's layer is that of the first prefix its dotted name starts
-#: with; a module may import modules of its own rank or below. The physics and the DEM engine
+#: with (``=name``: that module alone, the package facade ``dem``); a module may import modules of
+#: its own rank or below. The physics and the DEM engine
 #: share a rank but not each other (``APART``).
 LAYERS = (
     ("kit", 0, ("theory.kit",)),
-    ("dem cases", 2, ("dem.bb", "dem.ss", "dem.cases")),
+    ("dem cases", 2, ("dem.bb", "dem.ss", "dem.cases", "=dem")),
     ("dem engine", 1, ("dem",)),
     ("physics", 1, ("theory",)),
     ("measurement", 3, ("comparison.measure",)),
@@ -152,6 +153,9 @@ def long_modules(root: Path = ROOT, limit: int = MAX_LINES) -> list[tuple[str, i
 
 
 def _under(name: str, prefix: str) -> bool:
+    """Whether a dotted name lies under ``prefix`` (``=name``: that module only)."""
+    if prefix.startswith("="):
+        return name == prefix[1:]
     return name == prefix or name.startswith(prefix + ".")
 
 
@@ -186,13 +190,17 @@ def layer_breaks(graph: dict[str, set[str]]) -> list[str]:
 
 
 def inner_imports(root: Path = ROOT) -> list[str]:
-    """file:line of each import of a project module inside a function."""
+    """file:line of each import of a project module inside a function, but for the lazy
+    ``__getattr__`` of a package's ``__init__`` (its facade: ``import theory.kit.scene`` must not
+    load the solver, nor ``import comparison`` MDAnalysis)."""
     known = modules(root)
     out = []
     for name, path in known.items():
         tree = ast.parse(path.read_text())
         for fn in ast.walk(tree):
             if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            if path.name == "__init__.py" and fn.name == "__getattr__" and fn in tree.body:
                 continue
             for node in ast.walk(fn):
                 if isinstance(node, ast.Import):

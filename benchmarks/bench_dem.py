@@ -55,7 +55,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dem import plan, write_deck  # noqa: E402
+from dem.cases import plan, write_deck  # noqa: E402
 from dem.process import find_executable  # noqa: E402
 from theory.kit.numfmt import format_pm  # noqa: E402
 from theory.kit.scene import Scene  # noqa: E402

@@ -40,7 +40,7 @@ def _load() -> str:
 
 
 def one(args) -> None:
-    from dem import runner
+    from dem.cases import run
     from theory.kit.numfmt import format_pm
     from theory.kit.scene import Scene
 
@@ -50,7 +50,7 @@ def one(args) -> None:
     shutil.rmtree(out, ignore_errors=True)
     print(_load())
     t0 = time.perf_counter()
-    s = runner.run(scene, out, np=args.np, progress=False)
+    s = run(scene, out, np=args.np, progress=False)
     wall = time.perf_counter() - t0
     sp = s["stress_ratio"]
     print(f"SS I = 0.1, mu = 0.5, 1000 spheres, np = {args.np}: wall {wall:.1f} s (target 60 s); "

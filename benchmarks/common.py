@@ -24,7 +24,7 @@ def parser(doc: str, out: str, *, brief: bool = False, np: bool = False, parts: 
     return ap
 
 
-def write_results_page(name: str, title: str, body: str, command: str) -> "Path":
+def write_results_page(name: str, title: str, body: str, command: str):
     """Write ``docs/results/<name>.md``: the benchmark's own results page, with its title, the
     command that wrote it, the date and the machine (CPU model, cores, Python), then ``body``
     (Markdown). Written atomically; returns its path."""

@@ -305,7 +305,7 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     from comparison.measure.extract import extract_run
     from dem import stats
     from dem.runfolder import RunFolder
-    from dem.control import wall_series as _series
+    from dem.bb.policy import wall_series as _series
 
     rf = RunFolder.open(folder)
     ser = _series(rf.table("walls.dat"), summary["wall_area"])

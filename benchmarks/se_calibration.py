@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
 from dem import RunFolder, run, stats  # noqa: E402
-from dem.control import wall_series as _series  # noqa: E402
+from dem.bb.policy import wall_series as _series  # noqa: E402
 from theory.kit.scene import Scene  # noqa: E402
 
 PIECES = (30.0, 60.0, 100.0, 200.0)

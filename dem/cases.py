@@ -1,62 +1,43 @@
-"""The DEM cases the harness runs: each case's deck, control policy, summary and outputs.
+"""The DEM cases the harness runs, by the scene's ``case``: each a :class:`dem.case.Case` in a
+folder of its own (dem/bb, dem/ss); and :func:`run`, the engine run of a scene's case.
 
-A case is added by writing its deck module (plan, write_deck, resolve_folder, is_current), its
-policy (the interface of :class:`dem.control.ControlPolicy`) and its summary function (that of
-:func:`dem.bb.summary.plane_shear_summary`) in modules of its own and naming them here;
-:func:`dem.runner.run` and the others are not touched.
+A case is added by writing its folder (deck, policy, summary and the Case object) and naming it
+in ``CASES``; the engine (:func:`dem.runner.run`) is not touched.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from types import ModuleType
+from pathlib import Path
 
+from dem import runner
+from dem.bb.case import CASE as PLANE_SHEAR
+from dem.case import Case
+from dem.ss.case import CASE as SIMPLE_SHEAR
 from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
-from dem.bb import deck
-from dem.control import PlaneShearPolicy
-from dem.runfolder import DUMPS, TABLES
-from dem.bb.summary import plane_shear_summary
-from dem.ss import deck as ss_deck, policy as ss_run
+#: The cases, by the scene's ``case``.
+CASES: dict[str, Case] = {"BB": PLANE_SHEAR, "SS": SIMPLE_SHEAR}
 
 
-@dataclass(frozen=True)
-class Case:
-    #: plan(scene), write_deck(scene, out, exact, plan_), resolve_folder(scene, out, exact),
-    #: is_current(folder, plan), STALE_NOTE
-    deck: ModuleType
-    policy: type
-    summarise: Callable
-    #: The plan of a scene for a folder that may already hold its deck (BB: its walls read back).
-    plan_in: Callable
-    #: What LAMMPS writes in the run folder: tables (rows appended) and dumps (frames appended).
-    tables: tuple[str, ...]
-    dumps: tuple[str, ...]
-    #: resumable(plan, step, phase): whether a run resumed from the restart file at `step` (of
-    #: a segment of `phase`) follows the uninterrupted run's trajectory to the last digit.
-    resumable: Callable = lambda plan, step, phase: True
-    #: resume_gaps(plan, step, phase): the tables that lose a block across that restart.
-    resume_gaps: Callable = lambda plan, step, phase: ()
-
-
-def _bb() -> Case:
-    return Case(deck, PlaneShearPolicy, plane_shear_summary, deck.plan_in, TABLES, DUMPS, deck.resumable,
-                deck.resume_gaps)
-
-
-def _ss() -> Case:
-
-    return Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
-                ss_run.TABLES, ss_run.DUMPS)
-
-
-#: The cases, each named by a function that returns its Case (its modules imported when it runs).
-CASES = {"BB": _bb, "SS": _ss}
-
-
-def case_of(scene) -> Case:
-    make = CASES.get(scene.case)
-    if make is None:
+def case_of(scene: Scene) -> Case:
+    """The Case of a scene, or a ParameterError naming the cases there are."""
+    case = CASES.get(scene.case)
+    if case is None:
         raise ParameterError("case", scene.case, f"has no DEM harness (cases: {', '.join(sorted(CASES))})")
-    return make()
+    return case
+
+
+def run(scene: Scene, out_dir, np: int = 2, **kwargs) -> dict:
+    """Run (or resume, or read back) the DEM of a scene (:func:`dem.runner.run` with its case)."""
+    return runner.run(case_of(scene), scene, out_dir, np=np, **kwargs)
+
+
+def plan(scene: Scene):
+    """Every number of the scene's deck, by its case."""
+    return case_of(scene).plan(scene)
+
+
+def write_deck(scene: Scene, out_dir, exact: bool = False) -> Path:
+    """Write the scene's deck into its run folder under ``out_dir``, by its case; return deck.in's path."""
+    return case_of(scene).write_deck(scene, out_dir, exact=exact)

@@ -33,7 +33,7 @@ from theory.kit.files import atomic_write, make_folder
 from theory.kit.scene import Scene
 
 from dem import process
-from dem.cases import Case, case_of
+from dem.case import Case
 from dem.control import phase_at, write_control
 from theory.kit.errors import LammpsError, RankError, RunFolderError
 from dem.process import find_lmp, launch_command
@@ -79,7 +79,7 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
     start afresh (deck written, old outputs removed).  Returns (state, the deck's resume
     variables, the step it starts from)."""
     folder = rf.path
-    current = case.deck.is_current(folder, p)  # deck.in (and walls.data) exactly the plan's
+    current = case.is_current(folder, p)  # deck.in (and walls.data) exactly the plan's
     restarts = rf.restarts() if current else []
     state = read_state(folder)
     if process.alive(state.get("lammps_pids")):
@@ -90,7 +90,7 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
         if current and _holds_scene(folder, scene):  # a deck `dem deck` wrote is kept as it is
             make_folder(folder / "restart")
         else:
-            case.deck.write_deck(scene, folder, exact=True, plan_=p)
+            case.write_deck(scene, folder, exact=True, plan_=p)
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
     exact = [r for r in restarts if case.resumable(p, r.step, r.phase)]
     if not exact:  # only by hand: the harness keeps a restart file that is resumable
@@ -117,24 +117,23 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
     return state, resume, step
 
 
-def run(scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True, exact: bool = False,
-        echo: bool = False, poll: float = 1.0, lmp: str | None = None) -> dict:
-    """Run (or resume, or just read back) the DEM of a scene, of any case of dem/cases.py;
-    return the summary dict.  ``progress``: True (a bar on a terminal, else lines on stderr),
+def run(case: Case, scene: Scene, out_dir, np: int = 2, launcher=None, progress: bool = True,
+        exact: bool = False, echo: bool = False, poll: float = 1.0, lmp: str | None = None) -> dict:
+    """Run (or resume, or just read back) the DEM of a scene with its ``case``
+    (:class:`dem.case.Case`; :func:`dem.cases.run` looks it up); return the summary dict.  ``progress``: True (a bar on a terminal, else lines on stderr),
     False (none), or a callable that takes each progress line (dem/progress.py).  ``lmp``: the
     LAMMPS executable (:func:`dem.process.find_lmp`: it, else $SHEARBAND_LMP, else the
     environment's).  A run whose log shows other MPI processor grids than the ranks the
     launcher asked for is a RankError."""
     if not isinstance(np, int) or isinstance(np, bool) or np < 1:
         raise ParameterError("np", np, "must be a positive integer (MPI ranks)")
-    case = case_of(scene)
-    folder = case.deck.resolve_folder(scene, out_dir, exact)
+    folder = case.resolve_folder(scene, out_dir, exact)
     rf = RunFolder(folder)
     if rf.complete:
         if rf.scene.hash != scene.hash:  # pragma: no cover - the hash is in the name
             raise RunFolderError(folder, "belongs to another scene")
-        if not case.deck.is_current(folder, case.plan_in(scene, folder)):
-            log.warning("%s: %s", folder, case.deck.STALE_NOTE)
+        if not case.is_current(folder, case.plan_in(scene, folder)):
+            log.warning("%s: %s", folder, case.stale_note)
         return rf.summary
     p = case.plan_in(scene, folder)  # a deck written for the scene keeps its walls
     policy = case.policy(scene, p, folder)

@@ -127,6 +127,12 @@ def geyer_tau(x) -> float:
     return float(-1.0 + 2.0 * pairs.sum()) if len(pairs) else 1.0
 
 
+def reached_target(mean: float, se: float, target_se: float) -> bool:
+    """The stop rule of production, the same for every case: the standard error of s/p at most
+    ``target_se`` times its magnitude."""
+    return bool(math.isfinite(se) and se <= target_se * abs(mean))
+
+
 def estimate(x) -> Estimate:
     """Mean and standard error of a correlated series: the larger of the blocking and the
     initial monotone sequence estimates (see the module docstring), with tau and n_eff."""

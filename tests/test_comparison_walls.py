@@ -106,7 +106,7 @@ def test_energy_balance_closes_on_a_real_short_run(tmp_path, capsys):
     frame to frame (a rate summed over a few hundred contacts, and the tangential springs'
     stored energy): 20 frames of 80 spheres leave the closure +-13 %, hence the length."""
     from comparison.bb.compare import compare_run
-    from dem.runner import run
+    from dem.cases import run
     from theory.kit.scene import Scene
 
     (tmp_path / "s.toml").write_text(SHORT)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem import plan, render_deck, write_deck
+from dem.bb.deck import plan, render_deck, write_deck
 from dem.bb import walls as W
 from dem.contact import collision_time, damping_ratio
 from theory.kit.errors import ParameterError

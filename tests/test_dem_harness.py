@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from dem.control import decide as _decide, phase_at as _phase_at, write_control as _write_control
+from dem.bb.policy import decide as _decide
+from dem.control import phase_at as _phase_at, write_control as _write_control
 from theory.kit.scene import DemSettings, Scene
 
 DT_ROW = 0.05          # time between walls.dat rows
@@ -80,7 +81,7 @@ def test_windows_and_preparation_grow_with_the_gap():
     gets half a gap-strain per window (gap = H pi/(6 x 0.6), by hand) and the preparation its
     top wall needs to land and settle (at H = 40: landed at t = 35, settled at t = 70)."""
     from dem.bb.deck import prep_time
-    from dem.control import steady_window as _window
+    from dem.bb.policy import steady_window as _window
 
     assert _window(1.0, 10.0) == 5.0 and _window(0.5, 10.0) == 10.0 and _window(5.0, 10.0) == 5.0
     gap50 = 50 * math.pi / 3.6
@@ -96,7 +97,7 @@ def test_the_plane_shear_policy_decides_as_the_pure_function():
     """dem/cases.py gives case BB the plane-shear policy; its decisions from walls.dat rows are
     those of dem.control.decide on the series it derives (s/p = (Fbot_x - Ftop_x) / 2A)."""
     from dem.cases import case_of
-    from dem.control import steady_window, wall_series
+    from dem.bb.policy import steady_window, wall_series
     from dem.bb.deck import plan
     from dem.runfolder import WALLS_COLUMNS
     from dem.bb.summary import plane_shear_summary

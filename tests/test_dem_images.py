@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from dem import plan, render_deck
+from dem.bb.deck import plan, render_deck
 from dem.process import find_executable
 from helpers import deck_parts  # tests/ is on the path (pytest prepends it)
 from theory.kit.scene import Scene

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from dem import plan, render_deck
+from dem.bb.deck import plan, render_deck
 from dem.bb import walls as W
 from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene

@@ -19,7 +19,6 @@ against a stated tolerance (:data:`TOLERANCES`) for a verdict.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 

@@ -22,7 +22,6 @@ from theory.kit.numfmt import to_json
 from dem.runfolder import RunFolder
 from comparison.measure.extract import check_bb_run, check_run_bins
 from theory.kit.errors import FileWriteError
-from theory.kit.files import make_folder
 from comparison.measure.consistency import run_checks
 from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
 from theory.kit.scene import Scene
@@ -31,14 +30,11 @@ from theory.modelfile import load, solve_kwargs
 from theory.uncertainty import solution_se
 from comparison.bb.compare import compare_run, markdown_table, plot_runs, tolerance_lines
 from theory.curves import against_u, u_grid
-from theory.modelfile import solve_kwargs
 from comparison.bb.calibrate_bins import calibrate_runs
 from comparison.ss.calibrate import calibrate_homogeneous
 from comparison.bb.walllaw import calibrate_walls, write_report
 from comparison.ss.fit import run_case
 from theory.modelfile import spec_of
-from comparison.bb.compare import compare_run
-from comparison.measure.extract import extract_run
 from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH
 from comparison.bb.bands import analyse, check_same_flow
 from comparison.bb.bands.report import markdown, plot

@@ -15,7 +15,7 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
 from dem.cases import case_of
-from dem.runner import run
+from dem.cases import run
 
 
 def _dem_flags(args) -> dict:

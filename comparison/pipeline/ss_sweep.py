@@ -17,7 +17,7 @@ from pathlib import Path
 from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write, make_folder
 from theory.kit.numfmt import format_pm, num
-from dem import runner
+from dem.cases import run
 from theory.kit.errors import ShearbandError
 from theory.model import Model
 from theory.simple_shear import at_inertial
@@ -31,7 +31,7 @@ COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", 
 
 def _worker(scene, folder: str, np_: int) -> dict:
 
-    return runner.run(scene, folder, np=np_, progress=False, exact=True)
+    return run(scene, folder, np=np_, progress=False, exact=True)
 
 
 def row(name: str, folder, summary: dict) -> dict:

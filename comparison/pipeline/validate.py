@@ -40,24 +40,21 @@ from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
 from theory.kit.numfmt import to_json
-from dem import plan
+from dem.cases import case_of, plan, run, write_deck
 from dem.process import LMP_ENV, find_lmp
 from theory.modelfile import ModelSpec, load
-from dem.bb import deck as deckmod
 from theory.kit.provenance import versions
 from theory.kit.provenance import write_dataset, write_h5_attrs
 from theory.solution import PROFILE_UNITS
 from comparison.bb.compare import FIGURE_PROFILES
 from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
-from dem import RunFolder
+from dem.runfolder import RunFolder
 from comparison.measure.store import read_attrs
 from theory import solve
 from theory.modelfile import solve_kwargs
 from theory.uncertainty import solution_se
 from comparison.measure.profiles import Profiles
 from comparison.bb.compare import Comparison
-from dem import RunFolder, write_deck
-from dem import RunFolder, run
 from dem.progress import terminal_columns
 from comparison.measure.consistency import run_checks
 from comparison.measure.extract import extract_run
@@ -317,8 +314,6 @@ class _Chain:
                 f"launched with {how}")
 
     def stage_extract(self):
-        from dem.runfolder import RunFolder
-
         rf = RunFolder.open(self.run_dir)
         prof = extract_run(rf, reader=self.reader)
         checks = run_checks(prof, rf)
@@ -329,8 +324,6 @@ class _Chain:
             f"{k} {'ok' if c.get('ok') else ('n/a' if c.get('ok') is None else 'FAILED')}" for k, c in checks.items())
 
     def stage_compare(self):
-        from dem.runfolder import RunFolder
-
         rf = RunFolder.open(self.run_dir)
         c = compare_run(rf, self.dem_profiles(), solution=self.theory_solution(), theory_se=self.theory_se())
         ax = c.plot()
@@ -445,9 +438,9 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
                 chain._mark(stage, first, "found complete")
             say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
             if stage == "run":
-
-                if not deckmod.is_current(chain.run_dir, deckmod.plan(scene)):
-                    say(f"      note: {chain.run_dir} was {deckmod.STALE_NOTE}")
+                case = case_of(scene)
+                if not case.is_current(chain.run_dir, case.plan(scene)):
+                    say(f"      note: {chain.run_dir} was {case.stale_note}")
             result.stages.append(StageRecord(stage, "skipped", 0.0, first))
             continue
         dirty = True

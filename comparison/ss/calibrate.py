@@ -14,7 +14,7 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
 2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
    chosen set: single parameters and the f2 forms' sets (f2.exponent makes f2 an F2Power,
    f2.cutoff an F2Cutoff and needs f2.exponent).  A candidate of k parameters *passes* when chi2
-   falls by more than :func:`chi2_drop` (k) (:data:`~comparison.ss.fit.CHI2_DROP` for one,
+   falls by more than :func:`chi2_drop` (k) (:data:`~theory.uncertainty.CHI2_DROP` for one,
    the same significance for more) and the held-out error does not rise; of those that pass, the
    most significant fall of chi2 (the smallest chance of a fall as large by noise) is kept.
    Stop when none passes.
@@ -45,7 +45,8 @@ from theory.kit.errors import ParameterError
 
 from comparison.ss import fit as hom
 
-from comparison.ss.fit import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
+from comparison.ss.fit import BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
+from theory.uncertainty import CHI2_DROP
 from theory.model import Model
 from theory import modelfile
 from theory.kit.provenance import versions

@@ -33,14 +33,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from dem.runfolder import RunFolder
 from theory.inversion import closures
 from theory.kit.errors import ParameterError, RunFolderError
-from theory.uncertainty import CHI2_DROP
 from theory.f2forms import F2Cutoff, F2Power
 from theory.model import F0Paper, G0Paper, Model
 from theory.simple_shear import at_inertial

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from comparison.ss.fit import BAR_RELATIVE, BAR_Z, CHI2_DROP, HOLDOUT_RELATIVE
+from comparison.ss.fit import BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE
+from theory.uncertainty import CHI2_DROP
 from theory.kit.files import save_figure
 from theory.simple_shear import at_inertial
 

@@ -1,16 +1,14 @@
 """summary.json: what a finished run measured, whether it is in the regime of the theory, and
 what made it.
 
-Each case has its summary function (dem/cases.py names it), taking (folder, scene, plan, state)
-and returning the dict written to summary.json; :func:`provenance` gives the keys every case's
-summary ends with.  The plane shear between walls (BB) is :func:`plane_shear_summary`; its keys
-are described in dem/RUNFOLDER.md.
+The plane shear between walls (BB) is :func:`plane_shear_summary`, the summary function its
+Case names (dem/cases.py); its keys are described in dem/RUNFOLDER.md, and it ends with the keys
+of every case's summary (:func:`dem.summary.provenance`).
 """
 
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,30 +17,11 @@ from theory.kit.scene import Scene
 
 from dem import order, stats
 from dem.bb import walls as wallmod
-from dem.control import wall_series
+from dem.bb.policy import wall_series
 from dem.bb.deck import wall_geometry
 from theory.kit.errors import RunFolderError
-from dem.process import lammps_version
 from dem.runfolder import RunFolder
-from theory import __version__
-
-#: Regime limits (the theory describes rigid, collisional, disordered flow between walls in contact).
-OVERLAP_LIMIT = 0.01
-
-
-def provenance(folder: Path, scene: Scene, state: dict) -> dict:
-    """The keys that end every summary: resumes (and the tables that lost a block across one),
-    the scene and its hash, the versions."""
-
-    return {
-        "resumed": state.get("resumed", 0),
-        # {table: [restart steps]}: tables that lost the block across a resume from those steps
-        "tables_resumed": state.get("tables_resumed", {}),
-        "scene": scene.to_dict(),
-        "scene_hash": scene.hash,
-        "versions": {"shearband": __version__, "lammps": lammps_version(folder), "python": sys.version.split()[0]},
-    }
-
+from dem.summary import OVERLAP_LIMIT, provenance
 
 def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     """The summary of a plane-shear run between walls (BB)."""
@@ -62,7 +41,7 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     lift_rows = int(np.sum(w["Ftop_y"][m] <= 0.0))
     t_end = float(ser["t"][-1]) if len(ser["t"]) else math.nan
     t_prod = t_end - t0
-    stop_reason = "target_se" if (math.isfinite(sp.se) and sp.se <= p.dem.target_se * abs(sp.mean)) else "max_time"
+    stop_reason = "target_se" if stats.reached_target(sp.mean, sp.se, p.dem.target_se) else "max_time"
     steps_total = int(w["step"][-1]) if len(w["step"]) else 0
     regime = {
         "max_overlap": max_overlap,

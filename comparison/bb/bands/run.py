@@ -20,9 +20,9 @@ from comparison.measure.profiles import Profiles
 from dem.runfolder import RunFolder
 from dem.stats import estimate
 from dem.runfolder import read_columns
-from dem.control import wall_series
+from dem.bb.policy import wall_series
 from dem.runfolder import TRACTIONS
-from dem.bb.summary import OVERLAP_LIMIT
+from dem.summary import OVERLAP_LIMIT
 
 
 def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION,
