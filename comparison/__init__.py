@@ -10,9 +10,10 @@ Public API (imports are lazy: MDAnalysis, h5py and matplotlib load only when use
     c = compare_run("runs/BB-abc123"); print(c.markdown()); c.plot()
     cal = calibrate_runs(["runs/..."]); cal.g0_fit.values, cal.f0_fit.se
 
-Command line: ``shearband extract``, ``compare``, ``calibrate``, ``bands`` (:mod:`~comparison.cli.commands`);
-``validate``, ``sweep-dem``, ``slurm``, ``gather`` (:mod:`~comparison.pipeline`); the ``shearband``
-command itself is :func:`comparison.cli.main`.
+Command line: ``shearband extract`` (:mod:`~comparison.cli.measure`), ``compare``, ``decompose``,
+``bands`` (:mod:`~comparison.cli.bb`), ``calibrate`` (:mod:`~comparison.cli.ss`); ``validate``,
+``sweep-dem``, ``slurm``, ``gather`` (:mod:`~comparison.cli.pipeline`); the ``shearband`` command
+itself is :func:`comparison.cli.main.main`.
 
 Modules: :mod:`~comparison.measure.reader` (dumps through MDAnalysis, box origin and precision
 corrected; contact dumps), :mod:`~comparison.measure.slabs` (exact sphere/slab volumes, branch-vector

@@ -104,7 +104,7 @@ def test_calibrate_with_walls_writes_a_law_that_solve_uses_for_that_build_only(t
     import sys
     from pathlib import Path
 
-    import comparison.bb.compare
+    import comparison.bb.walllaw
 
     sys.path.insert(0, str(Path(__file__).parent))
     from ss_synthetic import make_runs
@@ -112,7 +112,7 @@ def test_calibrate_with_walls_writes_a_law_that_solve_uses_for_that_build_only(t
     from theory.model import F0Paper, G0Paper
 
     law = PowerLawWall(3.0, 0.9, 1.0, 0.8)
-    monkeypatch.setattr(comparison.bb.compare, "compare_run", _fake_compare_run(law))
+    monkeypatch.setattr(comparison.bb.walllaw, "compare_run", _fake_compare_run(law))
     ss = make_runs(tmp_path / "ss", [0.05, 0.1, 0.2, 0.4], g0=G0Paper(0.587), f0=F0Paper(), seed=3)
     twin = tmp_path / "twin"
     shutil.copytree(comparison_run, twin)

@@ -60,11 +60,11 @@ def fail_if_called(what: str):
 
 def no_work(monkeypatch) -> None:
     """Stand-ins for the work of ``dem run`` and ``validate`` (the DEM run, the chain)."""
-    import comparison.pipeline.validate
-    import dem.runner
+    import comparison.cli.dem
+    import comparison.cli.pipeline
 
-    monkeypatch.setattr(dem.runner, "run", fail_if_called("the DEM run"))
-    monkeypatch.setattr(comparison.pipeline.validate, "validate", fail_if_called("validate"))
+    monkeypatch.setattr(comparison.cli.dem, "run", fail_if_called("the DEM run"))
+    monkeypatch.setattr(comparison.cli.pipeline, "validate", fail_if_called("validate"))
 
 
 # ---------------------------------------------------------------------- scene names
@@ -139,18 +139,18 @@ def test_a_launcher_that_a_shell_cannot_split_is_refused(launcher, why, tmp_path
 
 @pytest.mark.parametrize("points", ["0", "1", "-3", "10001"])
 def test_paper_points_out_of_range_are_refused_before_any_folder(points, tmp_path, capsys, monkeypatch):
-    import theory.figures
+    import comparison.cli.theory
 
-    monkeypatch.setattr(theory.figures, "write_paper", fail_if_called("paper"))
+    monkeypatch.setattr(comparison.cli.theory, "write_paper", fail_if_called("paper"))
     err = refused(["paper", "--points", points, "--out", tmp_path / "p"], capsys)
     assert "--points must be an integer in [2, 10000]" in err
     assert files(tmp_path) == []
 
 
 def test_a_sweep_longer_than_its_bound_is_refused(capsys, monkeypatch):
-    import theory.solver
+    import comparison.cli.theory
 
-    monkeypatch.setattr(theory.solver, "sweep", fail_if_called("the sweep"))
+    monkeypatch.setattr(comparison.cli.theory, "sweep", fail_if_called("the sweep"))
     err = refused(["sweep", "--case", "EE", "--n", "100001"], capsys)
     assert "--n must be an integer in [2, 100000]" in err and "2 GB" in err
     assert "finite" in refused(["sweep", "--case", "EE", "--max", "inf"], capsys)
@@ -256,13 +256,13 @@ def test_a_bin_width_wider_than_a_quarter_of_the_gap_is_refused_before_binning(c
 def test_a_warning_of_a_library_is_one_line_without_its_source(monkeypatch, capsys):
     import numpy as np
 
-    import comparison.cli.commands
+    import comparison.cli.measure
 
     def warn(args):
         np.nanmean(np.array([]))
         return 0
 
-    monkeypatch.setattr(comparison.cli.commands, "cmd_extract", warn)
+    monkeypatch.setattr(comparison.cli.measure, "cmd_extract", warn)
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         assert main(["extract", "x.dump"]) == 0
@@ -334,9 +334,9 @@ def test_slurm_applies_validates_checks_and_writes_nothing_when_refused(tmp_path
 
 
 def test_sweep_dem_checks_every_scene_file_before_the_first_runs(tmp_path, capsys, monkeypatch):
-    import comparison.pipeline.sweeps
+    import comparison.cli.pipeline
 
-    monkeypatch.setattr(comparison.pipeline.sweeps, "run_sweep", fail_if_called("the sweep"))
+    monkeypatch.setattr(comparison.cli.pipeline, "run_sweep", fail_if_called("the sweep"))
     bad = scene_file(tmp_path, "wall1.toml", tiny_toml("other-name").replace("wall_area = 16.0", "wall_area = 1.0"))
     err = refused(["sweep-dem", TINY, bad, "--root", tmp_path / "v", "--out", tmp_path / "s"], capsys)
     assert err.startswith("shearband sweep-dem: error: wall1.toml: wall_area: too small")

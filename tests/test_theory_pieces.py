@@ -7,7 +7,6 @@ import pytest
 
 from theory import chebyshev as cheb
 from theory import reference, solve, sweep
-from theory import solver as S
 from theory.model import Model
 
 

@@ -155,7 +155,7 @@ def test_a_model_files_wall_law_holds_for_its_build_only(tmp_path):
                                          ({"form": "Nope"}, "walls.form"),
                                          ({"build": {"psi": PSI}}, "[walls.build]")])
 def test_a_bad_walls_section_is_refused_naming_the_key(tmp_path, change, key):
-    from theory.modelfile import dumps, from_mapping, mapping
+    from theory.modelfile import from_mapping, mapping
     from theory.model import F0Paper, G0Paper
 
     walls = LAW.to_mapping() | {"build": {"wall_layout": "random", "psi": PSI, "psi_convention": "density"}}

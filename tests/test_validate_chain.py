@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
+import comparison.pipeline.validate
 from comparison.pipeline import validate as V
 from helpers import tiny_toml
 from theory import solve
@@ -109,12 +110,11 @@ def test_results_h5_carries_scene_hash_versions_and_the_numbers(done):
 
 def test_second_run_skips_every_stage_and_starts_no_lammps(done, monkeypatch):
     scene, base, res, _, _ = done
-    import dem
 
     def boom(*a, **k):
         raise AssertionError("dem.run called on a finished run")
 
-    monkeypatch.setattr(dem, "run", boom)
+    monkeypatch.setattr(comparison.pipeline.validate, "run", boom)
     before = {p.name: p.stat().st_mtime_ns for p in res.out.iterdir() if p.is_file()}
     lines = []
     again = V.validate(scene, res.out, np=1, progress=False, say=lines.append)
@@ -128,9 +128,8 @@ def test_second_run_skips_every_stage_and_starts_no_lammps(done, monkeypatch):
 
 def test_a_lost_output_redoes_that_stage_and_those_after_it_only(done, monkeypatch):
     scene, base, res, _, _ = done
-    import dem
 
-    monkeypatch.setattr(dem, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
+    monkeypatch.setattr(comparison.pipeline.validate, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
     (res.out / "profiles.h5").unlink()
     again = V.validate(scene, res.out, np=1, progress=False, say=lambda s: None)
     assert again.skipped == ["theory", "deck", "run"]
@@ -187,9 +186,8 @@ def test_a_model_file_solves_with_its_forms_and_reuses_the_run(done, monkeypatch
     from theory.model import F0Paper, G0Paper
 
     scene, base, res, _, _ = done
-    import dem
 
-    monkeypatch.setattr(dem, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
+    monkeypatch.setattr(comparison.pipeline.validate, "run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("dem.run called")))
     path = tmp_path / "model.toml"
     path.write_text(modelfile.dumps(modelfile.mapping(0.7, 0.53, G0Paper(0.6), F0Paper(coeff=2.0))))
     run_summary = (res.out / "run" / "summary.json").stat().st_mtime_ns

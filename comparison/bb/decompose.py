@@ -30,18 +30,14 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from comparison.cli.theory import EXIT_OK, add_model_argument, add_output
 from theory.kit.errors import ParameterError
-from theory.kit.files import atomic_write, make_folder, save_figure
+from theory.kit.files import save_figure
 from theory.kit.numfmt import format_pm
 
-from comparison.cli.commands import add_run_folders, open_bb_runs, show
 from theory import solve
 from comparison.bb.compare import compare, compare_run
 from dem.runfolder import RunFolder
 from comparison.measure.extract import extract_run
-from theory.kit.numfmt import to_json
-from theory.modelfile import load
 
 #: each variant: its letter, its legend, its colour and line style in the figures
 VARIANT = {"paper": ("(a)", "paper bulk, Eqs. 11-12", "C0", "-"),
@@ -283,43 +279,3 @@ def plot_gaps(results: list, path) -> None:
     save_figure(fig, path)
 
 
-def register(subparsers) -> None:
-    p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
-                              "(up to five solutions against the DEM)")
-    add_run_folders(p, "finished BB run folders")
-    add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
-    p.add_argument("--slip", default="contact", choices=SLIPS,
-                   help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
-    add_output(p, cmd_decompose, out="output folder (default decomposition/)", default="decomposition")
-
-
-def cmd_decompose(args) -> int:
-
-    folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
-    model, model_name, spec = None, "", None
-    if args.model:
-
-        spec = load(args.model)
-        for rf in folders:
-            spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
-        model, model_name = spec.model(), str(args.model)
-    results = []
-    for k, rf in enumerate(folders, 1):
-        print(f"[{k}/{len(folders)}] {rf.path.name} ...", flush=True)
-        results.append(decompose_run(rf, model, args.slip, model_name=model_name,
-                                     wall_law=spec.wall_law_for(rf.scene) if spec is not None else None))
-    out = make_folder(args.out)   # after every run's decomposition: a refused run leaves no folder
-    files = []
-    for d in results:
-        f = out / f"decomposition-{d['run']}.png"
-        plot(d, f)
-        files.append(str(f))
-    if len(results) > 1:
-        plot_gaps(results, out / "decomposition-gaps.png")
-        files.append(str(out / "decomposition-gaps.png"))
-    md = "# Bulk or walls: the theory-DEM gap split\n\n" + markdown(results)
-    atomic_write(out / "decomposition.md", md)
-    atomic_write(out / "decomposition.json", to_json(results) + "\n")
-    files += [str(out / "decomposition.md"), str(out / "decomposition.json")]
-    show(args, {"runs": results, "files": files}, md, files)
-    return EXIT_OK

@@ -10,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from comparison.cli.theory import EXIT_OK, add_scene_arguments, scene_from_args
+from comparison.cli.common import EXIT_OK, add_scene_arguments, scene_from_args
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene

@@ -1,11 +1,11 @@
 """The ``shearband`` command: one parser, each package's subcommands registered statically.
 
-The dependencies point down: this module, at the top of the comparison package, imports the
-``register(subparsers)`` of :mod:`comparison.cli.theory` (solve, sweep, simple-shear, transition, paper),
-:mod:`comparison.cli.dem` (dem deck, dem run), :mod:`comparison.cli.commands` (extract, compare, calibrate,
-bands), :mod:`comparison.bb.decompose` (decompose) and :mod:`comparison.cli.pipeline` (validate,
-sweep-dem, slurm, gather).  None of them
-imports this module or another package's command line above it.
+The dependencies point down: this module, at the top of the layers (benchmarks/architecture.py),
+imports the ``register(subparsers)`` of :mod:`comparison.cli.theory` (solve, sweep, simple-shear,
+transition, paper), :mod:`comparison.cli.dem` (dem deck, dem run), :mod:`comparison.cli.measure`
+(extract), :mod:`comparison.cli.bb` (compare, decompose, bands), :mod:`comparison.cli.ss`
+(calibrate) and :mod:`comparison.cli.pipeline` (validate, sweep-dem, slurm, gather); they share
+:mod:`comparison.cli.common`.  None of them imports this module.
 
 Errors are one line on stderr, ``shearband COMMAND: error: ...``, and the exit code says what
 kind: 2 for bad input (:class:`~theory.kit.errors.ParameterError`, an input file that cannot be
@@ -30,16 +30,17 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from comparison.cli import dem as dem_cli  # noqa: E402 - after the BLAS setting
 from comparison.cli import theory as theory_cli  # noqa: E402
-from comparison.cli.theory import EXIT_FAILED, EXIT_OK, Parser  # noqa: E402
-from theory.kit.errors import ShearbandError  # noqa: E402
-
-from comparison.cli import commands
-from comparison.bb import decompose  # noqa: E402
+from comparison.cli import bb as bb_cli  # noqa: E402
+from comparison.cli import measure as measure_cli  # noqa: E402
 from comparison.cli import pipeline as pipeline_cli  # noqa: E402
-from theory.kit.provenance import shearband_version
+from comparison.cli import ss as ss_cli  # noqa: E402
+from comparison.cli.common import EXIT_FAILED, EXIT_OK, Parser  # noqa: E402
+from theory.kit.errors import ShearbandError  # noqa: E402
+from theory.kit.provenance import shearband_version  # noqa: E402
 
 #: Each package's ``register(subparsers)``, in the order of ``shearband --help``.
-REGISTER = (theory_cli.register, dem_cli.register, commands.register, decompose.register, pipeline_cli.register)
+REGISTER = (theory_cli.register, dem_cli.register, measure_cli.register, bb_cli.register, ss_cli.register,
+            pipeline_cli.register)
 
 
 class _Version(argparse.Action):

@@ -13,11 +13,10 @@ import sys
 from pathlib import Path
 
 from comparison.cli.dem import LMP_HELP, add_launch_arguments
-from comparison.cli.theory import EXIT_FAILED, EXIT_OK, add_model_argument, add_output
+from comparison.cli.common import EXIT_FAILED, EXIT_OK, add_model_argument, add_output, add_reader_argument, show
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 
-from comparison.cli.commands import add_reader_argument, show
 from theory.kit.scene import Scene
 from comparison.pipeline.cluster import SRUN_MPI
 from theory.kit.numfmt import to_json

@@ -1,11 +1,5 @@
-"""The theory's subcommands of ``shearband`` (solve, sweep, simple-shear, transition, paper),
-and the pieces every package's command line shares (the parser class, the scene flags, the
-argument types, the exit codes).
-
-The command itself is :func:`comparison.cli.main`, at the top of the dependencies: it imports
-``register(subparsers)`` of ``comparison.cli.theory``, ``comparison.cli.dem`` and the comparison's command lines.
-Heavy imports happen inside the commands, so that ``shearband solve`` stays quick.
-"""
+"""The theory's subcommands of ``shearband``: solve, sweep, simple-shear, transition, paper
+(registered by :func:`comparison.cli.main.main`)."""
 
 from __future__ import annotations
 
@@ -14,10 +8,11 @@ import json
 import math
 from pathlib import Path
 
+from comparison.cli.common import (EXIT_FAILED, EXIT_OK, MATERIAL_FLAGS, add_model_argument, add_output,
+                                   add_scene_arguments, int_in, model_spec, scene_from_args)
 from theory.kit.errors import ParameterError, SolverError
 from theory.kit.numfmt import finite, format_pm, num
-from theory.kit.scene import CASES, Scene
-from theory.modelfile import load
+from theory.kit.scene import Scene
 from theory.modelfile import solve_kwargs
 from theory.solver import solve
 from theory.uncertainty import solution_se
@@ -27,44 +22,6 @@ from theory.model import Model
 from theory.simple_shear import at_inertial
 from theory.transition import transition
 
-#: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (argparse already exits with code 2)."""
-
-    def error(self, message):  # pragma: no cover - exercised through the CLI tests
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
-def _checked(name, cast, ok, what):
-    """An argparse type: ``cast(text)`` that ``ok`` accepts, else an error naming the flag."""
-    def conv(text):
-        try:
-            v = cast(text)
-        except ValueError:
-            v = None
-        if v is None or not ok(v):
-            raise argparse.ArgumentTypeError(f"{name} must be {what} (got {text!r})")
-        return v
-    return conv
-
-
-def positive_float(name):
-    """An argparse type: a finite number > 0."""
-    return _checked(name, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
-
-
-def positive_int(name):
-    """An argparse type: an integer >= 1."""
-    return _checked(name, int, lambda v: v >= 1, "an integer >= 1")
-
-
-def int_in(name, lo: int, hi: int, why: str):
-    """An argparse type: an integer in [lo, hi]; ``why`` gives the reason of the bounds."""
-    return _checked(name, int, lambda v: lo <= v <= hi, f"an integer in [{lo}, {hi}] ({why})")
-
 
 #: Most values of one sweep (``sweep --n``): each solution keeps its profiles (up to 20 KB on
 #: NODES_MAX nodes) and takes milliseconds to seconds, so 1e5 of them stay within 2 GB and hours.
@@ -72,92 +29,6 @@ MAX_SWEEP_POINTS = 100_000
 #: Most points per curve of ``paper``: it solves seven curves at every point and checks the
 #: claims on them (ten thousand points: 7e4 solutions, within MAX_SWEEP_POINTS).
 MAX_PAPER_POINTS = 10_000
-
-
-def add_output(p: argparse.ArgumentParser, func, *, json_help: str = "print one JSON object", out=None,
-               **out_kw) -> None:
-    """A subcommand's ``--out`` (when ``out`` is its help), ``--json`` and function."""
-    if out is not None:
-        p.add_argument("--out", help=out, **out_kw)
-    p.add_argument("--json", action="store_true", help=json_help)
-    p.set_defaults(func=func)
-
-
-def add_scene_arguments(parser: argparse.ArgumentParser, scene_file: bool = True) -> None:
-    """The scene flags shared by every subcommand that takes a scene.
-
-    Either a scene file (positional ``SCENE``) or ``--case`` with the parameter flags.
-    """
-    if scene_file:
-        parser.add_argument("scene", nargs="?", metavar="SCENE", help="scene TOML file (inputs/*.toml)")
-    g = parser.add_argument_group("scene parameters (paper defaults for what is not given)")
-    g.add_argument("--case", type=str.upper, help=f"one of {', '.join(CASES)}")
-    g.add_argument("--U", type=float, help="top-wall velocity in (p/rho)^(1/2)")
-    g.add_argument("--psi", type=str, help="bumpiness in radians, or e.g. pi/4 (BE, BB)")
-    g.add_argument("--H", type=float, help="hold-up: flowing spheres per unit wall area d^2 (BB)")
-    g.add_argument("--e", type=float, help="normal coefficient of restitution (0, 1]")
-    g.add_argument("--epsilon", type=float, help="effective coefficient of restitution (0, 1]")
-    g.add_argument("--nu-s", dest="nu_s", type=float, help="volume fraction at which g0 diverges (0.4, 0.64)")
-    g.add_argument("--mu", type=float, help="contact friction (sets epsilon and nu_s from the literature table)")
-
-
-def scene_from_args(args: argparse.Namespace, dem: dict | None = None) -> Scene:
-    """The scene named by a file, or built from the flags; flags override a file's values."""
-    flags = {k: getattr(args, k, None) for k in ("psi", "H", "e", "epsilon", "nu_s", "mu")}
-    path = getattr(args, "scene", None)
-    if path:
-        scene = Scene.load(path)
-        if args.case is None and args.U is None and not any(v is not None for v in flags.values()) and not dem:
-            return scene
-        base = scene.to_dict()
-        base.pop("dem", None)
-        merged = {**base, **{k: v for k, v in flags.items() if v is not None}}
-        if args.case is not None:
-            merged["case"] = args.case
-        if args.U is not None:
-            merged["U"] = args.U
-        dem_table = dict(scene.to_dict().get("dem", {}))
-        dem_table.update(dem or {})
-        if dem_table:
-            merged["dem"] = dem_table
-        # a flag that moves the case away from BE/BB drops what the new case does not use
-        if merged["case"] == "EE":
-            for key in ("psi", "H"):
-                if flags.get(key) is None:
-                    merged.pop(key, None)
-        if merged["case"] == "BE" and flags.get("H") is None:
-            merged.pop("H", None)
-        return Scene.from_mapping(merged, where=Path(path).name)
-    if args.case is None:
-        raise ParameterError("case", None, f"give a SCENE file or --case (one of {', '.join(CASES)})")
-    if args.U is None:
-        raise ParameterError("U", None, "must be given (top-wall velocity in (p/rho)^(1/2), >= 0)")
-    return Scene.from_params(args.case, args.U, dem=dem, **flags)
-
-
-MATERIAL_FLAGS = ("e", "epsilon", "nu_s", "mu")
-
-
-def add_model_argument(parser: argparse.ArgumentParser, more: str = "") -> None:
-    """``--model FILE``: the theory with a model file's fitted forms (every command that solves)."""
-    parser.add_argument("--model", metavar="FILE",
-                        help="model file of fitted g0/f0 forms (model.toml written by shearband calibrate)"
-                        + (f": {more}" if more else ""))
-
-
-def model_spec(args, scene_file: str | None = None):
-    """The model file named by ``--model`` (None without one).  Without a scene file and without
-    material flags its material becomes the scene's; otherwise the two must agree."""
-    if not getattr(args, "model", None):
-        return None
-
-    spec = load(args.model)
-    flags = {k: getattr(args, k, None) for k in MATERIAL_FLAGS}
-    if not scene_file and all(v is None for v in flags.values()):
-        args.e, args.epsilon, args.nu_s = spec.e, spec.epsilon, spec.nu_s
-    elif flags.get("nu_s") is not None:
-        raise ParameterError("--nu-s", flags["nu_s"], "cannot be given with --model (the model file's g0 sets nu_s)")
-    return spec
 
 
 # ---------------------------------------------------------------------- theory subcommands

@@ -1,0 +1,195 @@
+"""The pieces every subcommand of ``shearband`` shares: the parser class, the exit codes, the
+argument types, the scene and model flags, the output options, run folders and how a command
+shows what it made."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+
+from dem.runfolder import RunFolder
+from theory.kit.errors import FileWriteError, ParameterError
+from theory.kit.files import make_folder
+from theory.kit.numfmt import to_json
+from theory.kit.scene import CASES, Scene
+from theory.modelfile import load
+from comparison.measure.extract import check_bb_run, check_run_bins
+
+
+#: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse already exits with code 2)."""
+
+    def error(self, message):  # pragma: no cover - exercised through the CLI tests
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _checked(name, cast, ok, what):
+    """An argparse type: ``cast(text)`` that ``ok`` accepts, else an error naming the flag."""
+    def conv(text):
+        try:
+            v = cast(text)
+        except ValueError:
+            v = None
+        if v is None or not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {what} (got {text!r})")
+        return v
+    return conv
+
+
+def positive_float(name):
+    """An argparse type: a finite number > 0."""
+    return _checked(name, float, lambda v: math.isfinite(v) and v > 0, "a finite number > 0")
+
+
+def positive_int(name):
+    """An argparse type: an integer >= 1."""
+    return _checked(name, int, lambda v: v >= 1, "an integer >= 1")
+
+
+def int_in(name, lo: int, hi: int, why: str):
+    """An argparse type: an integer in [lo, hi]; ``why`` gives the reason of the bounds."""
+    return _checked(name, int, lambda v: lo <= v <= hi, f"an integer in [{lo}, {hi}] ({why})")
+
+
+def add_output(p: argparse.ArgumentParser, func, *, json_help: str = "print one JSON object", out=None,
+               **out_kw) -> None:
+    """A subcommand's ``--out`` (when ``out`` is its help), ``--json`` and function."""
+    if out is not None:
+        p.add_argument("--out", help=out, **out_kw)
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.set_defaults(func=func)
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser, scene_file: bool = True) -> None:
+    """The scene flags shared by every subcommand that takes a scene.
+
+    Either a scene file (positional ``SCENE``) or ``--case`` with the parameter flags.
+    """
+    if scene_file:
+        parser.add_argument("scene", nargs="?", metavar="SCENE", help="scene TOML file (inputs/*.toml)")
+    g = parser.add_argument_group("scene parameters (paper defaults for what is not given)")
+    g.add_argument("--case", type=str.upper, help=f"one of {', '.join(CASES)}")
+    g.add_argument("--U", type=float, help="top-wall velocity in (p/rho)^(1/2)")
+    g.add_argument("--psi", type=str, help="bumpiness in radians, or e.g. pi/4 (BE, BB)")
+    g.add_argument("--H", type=float, help="hold-up: flowing spheres per unit wall area d^2 (BB)")
+    g.add_argument("--e", type=float, help="normal coefficient of restitution (0, 1]")
+    g.add_argument("--epsilon", type=float, help="effective coefficient of restitution (0, 1]")
+    g.add_argument("--nu-s", dest="nu_s", type=float, help="volume fraction at which g0 diverges (0.4, 0.64)")
+    g.add_argument("--mu", type=float, help="contact friction (sets epsilon and nu_s from the literature table)")
+
+
+def scene_from_args(args: argparse.Namespace, dem: dict | None = None) -> Scene:
+    """The scene named by a file, or built from the flags; flags override a file's values."""
+    flags = {k: getattr(args, k, None) for k in ("psi", "H", "e", "epsilon", "nu_s", "mu")}
+    path = getattr(args, "scene", None)
+    if path:
+        scene = Scene.load(path)
+        if args.case is None and args.U is None and not any(v is not None for v in flags.values()) and not dem:
+            return scene
+        base = scene.to_dict()
+        base.pop("dem", None)
+        merged = {**base, **{k: v for k, v in flags.items() if v is not None}}
+        if args.case is not None:
+            merged["case"] = args.case
+        if args.U is not None:
+            merged["U"] = args.U
+        dem_table = dict(scene.to_dict().get("dem", {}))
+        dem_table.update(dem or {})
+        if dem_table:
+            merged["dem"] = dem_table
+        # a flag that moves the case away from BE/BB drops what the new case does not use
+        if merged["case"] == "EE":
+            for key in ("psi", "H"):
+                if flags.get(key) is None:
+                    merged.pop(key, None)
+        if merged["case"] == "BE" and flags.get("H") is None:
+            merged.pop("H", None)
+        return Scene.from_mapping(merged, where=Path(path).name)
+    if args.case is None:
+        raise ParameterError("case", None, f"give a SCENE file or --case (one of {', '.join(CASES)})")
+    if args.U is None:
+        raise ParameterError("U", None, "must be given (top-wall velocity in (p/rho)^(1/2), >= 0)")
+    return Scene.from_params(args.case, args.U, dem=dem, **flags)
+
+
+MATERIAL_FLAGS = ("e", "epsilon", "nu_s", "mu")
+
+
+def add_model_argument(parser: argparse.ArgumentParser, more: str = "") -> None:
+    """``--model FILE``: the theory with a model file's fitted forms (every command that solves)."""
+    parser.add_argument("--model", metavar="FILE",
+                        help="model file of fitted g0/f0 forms (model.toml written by shearband calibrate)"
+                        + (f": {more}" if more else ""))
+
+
+def model_spec(args, scene_file: str | None = None):
+    """The model file named by ``--model`` (None without one).  Without a scene file and without
+    material flags its material becomes the scene's; otherwise the two must agree."""
+    if not getattr(args, "model", None):
+        return None
+
+    spec = load(args.model)
+    flags = {k: getattr(args, k, None) for k in MATERIAL_FLAGS}
+    if not scene_file and all(v is None for v in flags.values()):
+        args.e, args.epsilon, args.nu_s = spec.e, spec.epsilon, spec.nu_s
+    elif flags.get("nu_s") is not None:
+        raise ParameterError("--nu-s", flags["nu_s"], "cannot be given with --model (the model file's g0 sets nu_s)")
+    return spec
+
+
+#: The dump parser of every command that reads dumps (``extract``, ``validate``): the same
+#: frames by either; numpy is the faster.
+DEFAULT_READER = "numpy"
+
+
+def show(args, data, text: str, files) -> None:
+    """What a command made: ``data`` as one JSON object with ``--json``, else ``text`` and the
+    files it wrote."""
+
+    if args.json:
+        print(to_json(data))
+    else:
+        print(text)
+        print("wrote " + ", ".join(str(f) for f in files))
+
+
+def add_reader_argument(p: argparse.ArgumentParser) -> None:
+    """``--reader``, with the one default of every command."""
+    p.add_argument("--reader", default=DEFAULT_READER, choices=("numpy", "mdanalysis"),
+                   help=f"dump parser: numpy or MDAnalysis's DumpReader (same frames; numpy is faster; "
+                        f"default {DEFAULT_READER})")
+
+
+def add_run_folders(p: argparse.ArgumentParser, help: str | None = None) -> None:
+    """The ``RUN_DIR`` positional (``args.runs``) of every command that reads finished run folders."""
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help=help)
+
+
+def open_bb_runs(paths, command: str, bin_width=None) -> list:
+    """The finished BB run folders ``paths`` of ``command``, every one checked before any work:
+    finished, of case BB, and wide enough for ``bin_width`` (when given)."""
+
+
+    folders = [RunFolder.open(p) for p in paths]
+    for rf in folders:
+        check_bb_run(rf, command)
+        check_run_bins(rf, bin_width)
+    return folders
+
+
+# ---------------------------------------------------------------------- extract
+def check_writable(path: Path) -> None:
+    """Refuse, before any work, a file that cannot be written: its folder is made if needed and
+    must be writable (a FileWriteError, exit code 1)."""
+
+
+    folder = make_folder(Path(path).parent)
+    if not os.access(folder, os.W_OK):
+        raise FileWriteError(path, f"the folder {folder} is not writable")
