@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 from .collocation import _check_batch, _resolution_batch, _unpack, resample, residual
-from .newton import NODES_INITIAL, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
-from .problem import Problem, _collapse_limit
+from .newton import NODES_INITIAL, NODES_MAX, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
+from .problem import Problem, _check_tol, _collapse_limit
 from .solution import Solution, _build_solution, _no_band, _no_shear
 
 CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 times
@@ -46,9 +46,7 @@ def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, li
             sols = _continue(problem, case, params, path, tol, max_nodes, start=anchor)
             if sols[-1].converged:
                 sol = sols[-1]
-    sol.limit = limit
-    sol.solve_time = time.perf_counter() - t0
-    return sol
+    return dataclasses.replace(sol, limit=limit, solve_time=time.perf_counter() - t0)
 
 
 def _anchor(problem: Problem, tol, max_nodes, limit) -> Solution | None:
@@ -142,13 +140,23 @@ def _continue(problem: Problem, case, params, values, tol, max_nodes, attr="U", 
             sol = _solve_with_fallback(p, case, par, tol, None, max_nodes, None, limit, t0)
         else:
             sol = _step_to(problem, case, par, attr, target, prev, tol, max_nodes, 0, p)
-        sol.solve_time = time.perf_counter() - t0
-        if attr == "U":
-            sol.limit = limit
+        sol = dataclasses.replace(sol, solve_time=time.perf_counter() - t0, **({"limit": limit} if attr == "U" else {}))
         sols.append(sol)
         if sol.converged:
             prev = (prev + [(float(target), sol._z, sol._N, _tangent(p, attr, target, sol))])[-2:]
     return sols
+
+
+def continue_problem(problem: Problem, attr: str, values, *, case: str = "", params: dict | None = None,
+                     tol: float = 1e-10, max_nodes: int = NODES_MAX) -> list[Solution]:
+    """Solutions of any :class:`~theory.problem.Problem` along one of its parameters, visited in
+    the order given: ``attr`` is U, H or psi (of the problem) or e, epsilon, nu_s or
+    bed_fraction (of its model).  Continuation with a cubic Hermite predictor and step halving
+    where Newton fails, from a cold start at the first value; ``case`` and ``params`` only
+    label the solutions.  The lower-level sibling of :func:`theory.solver.continuation`, which
+    builds the problem from a case and the paper's parameters."""
+    return _continue(problem, case, dict(params or {}), [float(v) for v in values], _check_tol(tol), max_nodes,
+                     attr=attr)
 
 
 def _step_to(problem, case, par, attr, target, prev, tol, max_nodes, depth, p=None):
@@ -212,8 +220,8 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     out: list = [None] * len(Us)
     for i in np.flatnonzero(Us <= U_min):  # U = 0, or a BE band below its minimum velocity
         t0 = time.perf_counter()
-        out[i] = _no_shear(case, 0.0, params, t0) if Us[i] == 0 else _no_band(case, float(Us[i]), params, limit, t0)
-        out[i].limit = limit
+        sol = _no_shear(case, 0.0, params, t0) if Us[i] == 0 else _no_band(case, float(Us[i]), params, limit, t0)
+        out[i] = dataclasses.replace(sol, limit=limit)
     Uv = Us[ok]
     anchor_idx = _anchors(Uv)
     k0 = anchor_idx[0]
@@ -257,17 +265,16 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     for r, i in enumerate(rest):
         p = dataclasses.replace(problem, U=float(Ur[r]))
         if passed[r]:
+            # solve_time: the stacked iteration's time, shared among its points
             sol = _build_solution(p, case, params, Z[r], N, "converged", int(iters[r]), t0, float(res[r]),
-                                  slips=(float(ub[r]), float(ut[r])))
-            sol.residual = float(check[r])
-            sol.solve_time = share  # the stacked iteration's time, shared among its points
+                                  slips=(float(ub[r]), float(ut[r])), residual=float(check[r]), limit=limit,
+                                  solve_time=share)
         else:  # point by point, by continuation from the nearest anchor (in ln U)
             a = min(marks, key=lambda m: abs(table[m][0] - math.log(Ur[r])))
             asol = table[a][3]
             t_sol = time.perf_counter()
             prev = [(asol.U, asol._z, asol._N, _tangent(asol._problem, "U", asol.U, asol))]
             sol = _step_to(problem, case, params, "U", float(Ur[r]), prev, tol, max_nodes, 0, p)
-            sol.solve_time = time.perf_counter() - t_sol
-        sol.limit = limit
+            sol = dataclasses.replace(sol, solve_time=time.perf_counter() - t_sol, limit=limit)
         out[ok[i]] = sol
     return out

@@ -253,7 +253,5 @@ def _solve_problem(problem: Problem, case: str, params: dict, z0: np.ndarray | N
     limit = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
     status = "converged" if check <= limit else "residual"
     msg = None if status == "converged" else f"{TERMINATION_MESSAGES['residual']} Residual {check:.1e} > {limit:.0e}."
-    sol = _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu, message=msg,
-                          slips=(ub, ut) if status == "converged" else None)
-    sol.residual = check
-    return sol
+    return _build_solution(problem, case, params, z, N, status, total, t0, res, lu=lu, message=msg,
+                           slips=(ub, ut) if status == "converged" else None, residual=check)

@@ -17,7 +17,6 @@ conditions of the single-interval problem with the integrals summed over the pie
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import scipy.linalg
@@ -322,22 +321,18 @@ def solve(problem: Problem, case: str, params: dict, z1: np.ndarray, N1: int, to
     check = residual_check(problem, z, N, K, w_kink)
     status = "converged" if check <= check_limit else "residual"
     WQ, edges, s, delta = _parts(z, N, K)
-    sol = _build_solution(problem, case, params, z1, N1, status, total, t0, float(res.max()), lu=lu1,
-                          message=None if status == "converged" else
-                          f"Newton converged but the independent residual check between the nodes failed. "
-                          f"Residual {check:.1e} > {check_limit:.0e}.")
     xi = cheb.grid(N)[0]
     L = np.diff(edges)
-    sol.y = np.concatenate([delta * (a + l * xi) for a, l in zip(edges[:-1], L)])
-    sol._xn = np.exp(WQ[:, 0]).reshape(-1)
-    sol.nu = problem.model.nu_s - sol._xn
-    sol.Q = WQ[:, 1].reshape(-1).copy()
-    sol.nodes = K * (N + 1)
-    sol.breaks = tuple(float(delta * b) for b in edges[1:-1])
-    sol.piece_tails = tuple(float(t) for t in res)
-    sol.stress_ratio, sol.thickness = s, delta
-    sol.slip_bottom = float(_flux_and_slip(problem.model, problem.bottom, float(sol.nu[0]), s)[1][0])
-    sol.slip_top = float(_flux_and_slip(problem.model, problem.top, float(sol.nu[-1]), s)[1][0])
-    sol.residual = check
-    sol.solve_time = time.perf_counter() - t0
-    return sol
+    xn = np.exp(WQ[:, 0]).reshape(-1)
+    nu = problem.model.nu_s - xn
+    profile = dict(y=np.concatenate([delta * (a + l * xi) for a, l in zip(edges[:-1], L)]), _xn=xn, nu=nu,
+                   Q=WQ[:, 1].reshape(-1).copy(), nodes=K * (N + 1),
+                   breaks=tuple(float(delta * b) for b in edges[1:-1]), piece_tails=tuple(float(t) for t in res),
+                   stress_ratio=s, thickness=delta)
+    slips = (float(_flux_and_slip(problem.model, problem.bottom, float(nu[0]), s)[1][0]),
+             float(_flux_and_slip(problem.model, problem.top, float(nu[-1]), s)[1][0]))
+    return _build_solution(problem, case, params, z1, N1, status, total, t0, float(res.max()), lu=lu1,
+                           message=None if status == "converged" else
+                           f"Newton converged but the independent residual check between the nodes failed. "
+                           f"Residual {check:.1e} > {check_limit:.0e}.",
+                           slips=slips, residual=check, profile=profile)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -60,9 +60,12 @@ def _node_profile(compute):
     return functools.cached_property(profile)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Solution:
     """The result of a solve, converged or not (check ``status`` or ``converged``).
+
+    Frozen: every field is given when it is built; :func:`dataclasses.replace` makes a
+    modified copy.
 
     Profiles are on the mesh ``y`` (in d, from the lower boundary); ``stress_ratio`` is s/p,
     ``thickness`` delta/d, ``inertial_parameter`` U/delta (velocities in (p/rho)^(1/2)).
@@ -242,25 +245,35 @@ class Solution:
 
 
 def _build_solution(problem: Problem, case: str, params: dict, z, N, status, iters, t0, resolution=math.nan,
-                    message=None, limit=None, lu=None, slips=None) -> Solution:
-    m = problem.model
-    sol = Solution(case=case, U=problem.U, params=params, status=status,
-                   message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
-                   resolution=resolution, limit=limit or {}, _problem=problem, _lu=lu)
+                    message=None, limit=None, lu=None, slips=None, residual=math.nan, solve_time=None,
+                    profile=None) -> Solution:
+    """The Solution of the single-interval state ``z`` on N intervals (None: no state).
+
+    ``slips`` (bottom, top) are taken as given (the residual check evaluates them at the same
+    state), else computed where the state is physical; ``profile`` gives the node fields of a
+    piecewise solution (y, nu, Q, nodes, breaks, piece_tails, _xn) in place of those of ``z``;
+    ``solve_time`` defaults to the time since ``t0``."""
+    fields = dict(case=case, U=problem.U, params=params, status=status,
+                  message=message or TERMINATION_MESSAGES[status], iterations=iters, nodes=N + 1,
+                  resolution=resolution, residual=residual, limit=limit or {}, _problem=problem, _lu=lu)
     if z is not None:
         w, Q, s, delta = _unpack(z, N)
-        nu = to_nu(problem, w)
-        sol._z = z
-        sol.stress_ratio, sol.thickness = float(s), float(delta)
-        sol.y = delta * cheb.grid(N)[0]
-        sol.nu, sol.Q = nu, Q.copy()
-        if slips is not None:  # from the residual check, at the same state
-            sol.slip_bottom, sol.slip_top = slips
-        elif sol.physical:
-            sol.slip_bottom = float(_flux_and_slip(m, problem.bottom, float(nu[0]), float(s))[1][0])
-            sol.slip_top = float(_flux_and_slip(m, problem.top, float(nu[-1]), float(s))[1][0])
-    sol.solve_time = time.perf_counter() - t0
-    return sol
+        s, delta = float(s), float(delta)
+        fields.update(_z=z, stress_ratio=s, thickness=delta, y=delta * cheb.grid(N)[0], nu=to_nu(problem, w),
+                      Q=Q.copy())
+        if profile is not None:
+            fields.update(profile)
+        if slips is None:
+            nu = fields["nu"]
+            x = fields["_xn"] if fields.get("_xn") is not None else np.exp(w)
+            if nu.size and ((nu > 0) & (x > 0)).all() and s > 0 and delta > 0:
+                m = problem.model
+                slips = (float(_flux_and_slip(m, problem.bottom, float(nu[0]), s)[1][0]),
+                         float(_flux_and_slip(m, problem.top, float(nu[-1]), s)[1][0]))
+        if slips is not None:
+            fields.update(slip_bottom=slips[0], slip_top=slips[1])
+    fields["solve_time"] = time.perf_counter() - t0 if solve_time is None else solve_time
+    return Solution(**fields)
 
 
 def _no_shear(case, U, params, t0):
@@ -277,5 +290,5 @@ def _no_band(case, U, params, limit, t0):
 
 
 def _solution_of(sol: Solution, problem: Problem) -> Solution:
-    sol.boundary_conditions = {"bottom": problem.bottom.conditions, "top": problem.top.conditions}
-    return sol
+    """``sol`` with the boundary conditions of ``problem`` recorded."""
+    return replace(sol, boundary_conditions={"bottom": problem.bottom.conditions, "top": problem.top.conditions})
