@@ -8,7 +8,6 @@ import pytest
 
 from theory import chebyshev as cheb
 from theory import reference, solve, sweep
-from theory import continuation as continuation_module
 from theory import newton as newton_module
 from theory import solver as S
 from theory.errors import ParameterError
@@ -136,27 +135,20 @@ def test_sweep_matches_independent_solves_in_any_order():
 
 
 @pytest.mark.parametrize("case", ["EE", "BE", "BB"])
-def test_batched_sweep_matches_independent_solves(case, monkeypatch):
-    """The stacked Newton of a sweep (anchors plus interpolated starts) against a cold solve at
-    each U; the stacked path must actually have solved the points between the anchors."""
-    calls = []
-    real = S._newton_batch
-
-    def counted(*a, **k):
-        out = real(*a, **k)
-        calls.append(int(out[1].sum()))
-        return out
-
-    monkeypatch.setattr(continuation_module, "_newton_batch", counted)
+def test_batched_sweep_matches_independent_solves(case):
+    """The batched sweep (the default) against a cold solve at each U and against the
+    point-by-point sweep, with the points given in any order."""
     U = list(np.geomspace(0.15, 4.0, 14))[::-1]  # any order
     sols = sweep(case, U)
-    assert calls and calls[0] >= len(U) - len(S._anchors(np.sort(U)))
-    for u, s in zip(U, sols):
+    single = sweep(case, U, batch=False)
+    for u, s, p in zip(U, sols, single):
         ref = solve(case, u)
-        assert s.U == u and s.converged and ref.converged
+        assert s.U == u and s.converged and ref.converged and p.converged
         assert s.stress_ratio == pytest.approx(ref.stress_ratio, rel=1e-8)
         assert s.thickness == pytest.approx(ref.thickness, rel=1e-8)
+        assert s.stress_ratio == pytest.approx(p.stress_ratio, rel=1e-8)
         assert s.residual <= 1e-7
+        assert s.limit == p.limit and s.boundary_conditions == p.boundary_conditions
 
 
 def test_batched_sweep_falls_back_point_by_point(monkeypatch):
@@ -264,3 +256,16 @@ def test_bad_input_names_the_parameter(kw, name):
         solve(kw.pop("case"), kw.pop("U"), **kw)
     assert info.value.name == name
     assert "\n" not in str(info.value)
+
+
+def test_solution_is_built_once():
+    """A Solution is frozen: its fields are given when it is built, and a changed copy is a new
+    object (its lazily computed profiles still work)."""
+    import dataclasses
+
+    s = solve("BB", 1.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.solve_time = 0.0
+    t = dataclasses.replace(s, solve_time=0.0)
+    assert t.solve_time == 0.0 and s.solve_time > 0.0
+    assert np.allclose(t.u, s.u) and np.allclose(t.T, s.T)

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.optimize
 
 from .model import PAPER_BE_SLOPES, Model
-from .solver import Solution, _continue, make_problem, sweep
+from .solver import Solution, continue_problem, make_problem, sweep
 from .transition import Transition, transition
 
 PI = math.pi
@@ -110,7 +110,7 @@ def _slope_for_bed(case, bed_fraction, U, params):
     for u in U:
         prob = make_problem(case, float(u), m, params.get("psi"), None)
         path = list(np.linspace(0.99, bed_fraction, 8)) if bed_fraction > 0.99 else [0.99]
-        sol = _continue(prob, case, {}, path, 1e-10, 384, attr="bed_fraction")[-1]
+        sol = continue_problem(prob, "bed_fraction", path, case=case, max_nodes=384)[-1]
         out.append(sol.thickness if sol.converged else math.nan)
     return _slope(np.asarray(U), np.asarray(out))[0], out
 
@@ -121,8 +121,8 @@ def _with_bed(curve: Curve, bed_fraction: float, U) -> list[float]:
     out = []
     for u in U:
         prob = make_problem(curve.case, float(u), m, curve.params.get("psi"), curve.params.get("H"))
-        sol = _continue(prob, curve.case, {}, list(np.linspace(0.99, bed_fraction, 10)), 1e-10, 384,
-                        attr="bed_fraction")[-1]
+        sol = continue_problem(prob, "bed_fraction", np.linspace(0.99, bed_fraction, 10), case=curve.case,
+                               max_nodes=384)[-1]
         out.append(sol.stress_ratio if sol.converged else math.nan)
     return out
 
@@ -184,7 +184,7 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
         data.extra["EE bed fraction for slope 30"] = bf
         if math.isfinite(bf):
             prob = make_problem("EE", 3.0, Model(), None, None)
-            at3 = _continue(prob, "EE", {}, list(np.linspace(0.99, bf, 10)), 1e-10, 384, attr="bed_fraction")[-1]
+            at3 = continue_problem(prob, "bed_fraction", np.linspace(0.99, bf, 10), case="EE", max_nodes=384)[-1]
             note += (f"; slope 30 needs the bed at {bf:.5f} nu_s instead of 0.99 nu_s, and with that bed "
                      f"s/p = {at3.stress_ratio:.4f} at U = 3, {100 * (at3.stress_ratio / yield_05 - 1):.1f}% above "
                      f"the yield ratio: the paper's Fig. 2 is consistent with a bed much closer to nu_s")
@@ -269,8 +269,8 @@ def claims(data: PaperData, explore: bool = True) -> list[dict]:
         numin > 0.5, "below 0.5: " + ", ".join(f"{k} (down to {v:.3f})" for k, v in lows.items() if v <= 0.5))
     fr = {}
     for U in (0.1, 1.0):
-        sols = _continue(make_problem("BB", U, Model(), PI / 4, 5.0), "BB", {}, [5.0, 10.0, 20.0, 50.0, 100.0],
-                         1e-10, 384, attr="H")
+        sols = continue_problem(make_problem("BB", U, Model(), PI / 4, 5.0), "H", [5.0, 10.0, 20.0, 50.0, 100.0],
+                                case="BB", max_nodes=384)
         fr[U] = {s.params.get("H"): _flux_fraction(s) for s in sols if s.converged}
     txt = "; ".join(f"U = {U:g}: " + ", ".join(f"H = {H:g} {100 * v:.1f}%" for H, v in d.items()) for U, d in fr.items())
     add("BB-flux-10pc", "Sec. III",

@@ -38,17 +38,16 @@ from typing import Sequence
 import numpy as np
 
 from .collocation import FLUX_FLOOR, cold_guess, resample, residual, residual_check, to_nu, to_w  # noqa: F401
-from .continuation import (_anchors, _continue, _solve_with_fallback, _sweep_batched, _sweep_sorted,  # noqa: F401
-                           _tangent)
+from .continuation import _continue, _solve_with_fallback, _sweep_batched, _sweep_sorted, continue_problem  # noqa: F401
 from .errors import ParameterError
 from .f2forms import F2Scale
 from .model import F0Paper, Model
-from .newton import NODES_MAX, _newton_batch, newton, solve_problem  # noqa: F401
+from .newton import NODES_MAX, newton, solve_problem  # noqa: F401
 from .problem import (Boundary, Problem, _check_tol, _check_U, _collapse_limit, be_collapse_limit,  # noqa: F401
                       imposed, make_problem)
 from .scene import Scene
 from .solution import (REGIME_MESSAGES, TERMINATION_MESSAGES, THIN_BAND_THICKNESS, Solution,  # noqa: F401
-                       _no_band, _no_shear, _solution_of)
+                       _solution_of)
 
 
 def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=None):
