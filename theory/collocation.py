@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.optimize
 
 from . import chebyshev as cheb
 from .problem import Problem, _flux_and_slip, _homogeneous
@@ -138,6 +137,31 @@ def _flux_scale(problem: Problem, z, N) -> float:
     return float(_flux_scales(z[None, :], N, problem.U)[0])
 
 
+GUESS_GRID = 48  # values of nu_s - nu (geometric, from nu_s - 0.3 to 1e-9 nu_s) the cold start scans
+
+
+def _holdup_fraction(problem: Problem) -> float:
+    """The uniform nu of homogeneous shear with the problem's hold-up and velocity (both walls'
+    slips included): the root of the velocity mismatch, bracketed on a geometric grid of
+    nu_s - nu in one vectorised evaluation and placed by linear interpolation in ln(nu_s - nu);
+    nu_s (1 - 1e-6) where there is no sign change.  A starting guess only."""
+    m = problem.model
+    x = np.geomspace(m.nu_s - 0.3, m.nu_s * 1e-9, GUESS_GRID)
+    nu = m.nu_s - x
+    with np.errstate(all="ignore"):
+        s, rate = m.simple_shear(nu, x)
+        slip = sum(np.broadcast_to(_flux_and_slip(m, b, nu, s)[1][0], nu.shape) for b in (problem.bottom, problem.top))
+        mis = problem.U - slip - rate * math.pi * problem.H / (6.0 * nu)
+    cap = m.nu_s * (1 - 1e-6)
+    if not (np.isfinite(mis[0]) and np.isfinite(mis[-1])) or mis[0] * mis[-1] >= 0:
+        return cap
+    k = int(np.flatnonzero(np.sign(mis[1:]) != np.sign(mis[:-1]))[0])
+    lx0, lx1 = math.log(x[k]), math.log(x[k + 1])
+    f0, f1 = float(mis[k]), float(mis[k + 1])
+    lx = lx0 + (lx1 - lx0) * f0 / (f0 - f1) if f0 != f1 else lx0
+    return min(m.nu_s - math.exp(lx), cap)
+
+
 def cold_guess(problem: Problem, N: int) -> np.ndarray:
     """A uniform-shear starting point: nu uniform, s and shear rate of simple shear at that nu."""
     m = problem.model
@@ -147,16 +171,7 @@ def cold_guess(problem: Problem, N: int) -> np.ndarray:
         return sum(float(_flux_and_slip(m, b, nu, s)[1][0]) for b in (problem.bottom, problem.top))
 
     if problem.closure == "holdup":
-        def mismatch(nu):
-            s, rate = _homogeneous(m, nu)
-            return problem.U - slips(nu, s) - rate * math.pi * problem.H / (6.0 * nu)
-
-        lo, hi = 0.3, m.nu_s * (1 - 1e-9)
-        try:
-            nu0 = scipy.optimize.brentq(mismatch, lo, hi, xtol=1e-12) if mismatch(lo) * mismatch(hi) < 0 else hi
-        except ValueError:
-            nu0 = 0.5 * (lo + hi)
-        nu0 = min(nu0, m.nu_s * (1 - 1e-6))
+        nu0 = _holdup_fraction(problem)
         s0, rate = _homogeneous(m, nu0)
         delta0 = math.pi * problem.H / (6.0 * nu0)
     else:
