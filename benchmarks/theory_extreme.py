@@ -32,9 +32,9 @@ def cases():
     m = Model()
     U_min = S.be_collapse_limit(m, math.pi / 4)["U_min"]
     yield "BB H=50 U=0.01 (centre within 1e-5 of nu_s)", lambda: solve("BB", 0.01, H=50.0), {"case": "BB", "U": 0.01, "H": 50.0}
-    yield "EE U=2, bed at 0.99999 nu_s (bed within 6e-6 of nu_s)", lambda: S._continue(
-        S.make_problem("EE", 2.0, m), "EE", {}, list(np.linspace(0.99, 0.99999, 12)), 1e-10, 384,
-        attr="bed_fraction")[-1], None
+    yield "EE U=2, bed at 0.99999 nu_s (bed within 6e-6 of nu_s)", lambda: S.continue_problem(
+        S.make_problem("EE", 2.0, m), "bed_fraction", list(np.linspace(0.99, 0.99999, 12)), case="EE",
+        max_nodes=S.NODES_MAX)[-1], None
     for case in ("EE", "BE", "BB"):
         for U in (0.001, 30.0):
             yield f"{case} U={U:g}", (lambda c=case, u=U: solve(c, u)), {"case": case, "U": U}
