@@ -88,7 +88,7 @@ class _NotConverged:
 
 
 def test_validate_exits_1_when_the_theory_does_not_converge(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(comparison.pipeline.validate, "solve", lambda case, U, **kw: _NotConverged())
+    monkeypatch.setattr(comparison.pipeline.validate, "solve_scene", lambda scene, spec=None, **kw: _NotConverged())
     rc = main(["validate", str(ROOT / "inputs" / "validate-bb-small.toml"), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err.strip().splitlines()      # the progress lines, then the error
     assert rc == 1

@@ -192,6 +192,11 @@ def continuation(case: str, name: str, values: Sequence[float], *, U: float, tol
     return [_solution_of(sol, problem) for sol in _continue(problem, case, base, values, tol, NODES_MAX, attr=name)]
 
 
-def solve_scene(scene: Scene, **kw) -> Solution:
-    """Solve the theory for a scene (its case, U and material)."""
-    return solve(scene.case, scene.U, **scene.theory_params(), **kw)
+def solve_scene(scene: Scene, spec=None, **kw) -> Solution:
+    """Solve the theory for a scene: its case and U, with its own material and the paper's wall
+    conditions, or with a model file's forms and wall law (``spec``, a
+    :class:`theory.modelfile.ModelSpec`: :meth:`~theory.modelfile.ModelSpec.solve_kwargs`, which
+    also refuses a scene of another material); ``kw``: further keywords of :func:`solve` (tol,
+    wall_slip, wall_flux, wall_law).  Every caller that solves a scene solves it here."""
+    params = scene.theory_params() if spec is None else spec.solve_kwargs(scene)
+    return solve(scene.case, scene.U, **params, **kw)

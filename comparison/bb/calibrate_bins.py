@@ -33,9 +33,10 @@ from theory.kit.errors import ParameterError
 from theory.inversion import closures
 from theory.kit.numfmt import num
 from theory.model import Model
+from theory.modelfile import spec_of
 from theory.model import G0Paper
 from theory.model import F0Paper
-from theory import solve
+from theory import solve_scene
 from comparison.bb.compare import compare_run
 from comparison.measure.extract import extract_run
 from dem.runfolder import RunFolder
@@ -332,8 +333,7 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
     if compare_after:
         for rf, prof in zip(folders, profs):
             c0 = compare_run(rf, prof)
-            sol = solve(rf.scene.case, rf.scene.U, **{**rf.scene.theory_params(), "nu_s": g0.form.nu_s},
-                        g0=g0.form, f0=f0.form if f0 else None)
+            sol = solve_scene(rf.scene, spec_of(model))
             name = str(rf.path.name)
             cal.before.append({"run": name, "rows": c0.rows})
             if sol.converged:

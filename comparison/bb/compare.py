@@ -303,19 +303,19 @@ def plot_runs(comparisons, curves=None, axes=None):
 
 
 def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, core_margin=CORE_MARGIN,
-                solve_kwargs=None, walls: bool = True, theory_se: dict | None = None, **extract_kwargs) -> Comparison:
+                spec=None, walls: bool = True, theory_se: dict | None = None, **extract_kwargs) -> Comparison:
     """Extract (unless ``profiles`` given), solve the run's scene, and compare; with ``walls``
     also measure the boundary and the energy balance (:mod:`comparison.bb.walls`)."""
 
     rf = run if isinstance(run, RunFolder) else RunFolder.open(run)
     if rf.scene.case != "BB":
-        raise ParameterError("case", rf.scene.case, "a run folder is compared as two bumpy walls (BB): the wall "
-                             "mapping has no erodible boundary, and dem runs case BB only")
+        raise ParameterError("case", rf.scene.case, "compare needs a BB run (two bumpy walls): an SS run is compared "
+                             "with the theory by `shearband calibrate`")
     if profiles is None:
         profiles = extract_run(rf, **extract_kwargs)
     if solution is None:
 
-        solution = solve_scene(rf.scene, **(solve_kwargs or {}))
+        solution = solve_scene(rf.scene, spec)
     yb, yt = rf.y_walls
     if yb is None or yt is None:
 

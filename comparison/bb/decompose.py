@@ -34,7 +34,8 @@ from theory.kit.errors import ParameterError
 from theory.kit.files import save_figure
 from theory.kit.numfmt import format_pm
 
-from theory import solve
+from theory import solve_scene
+from theory.modelfile import spec_of
 from comparison.bb.compare import compare, compare_run
 from dem.runfolder import RunFolder
 from comparison.measure.extract import extract_run
@@ -63,15 +64,14 @@ def measured_walls(comparison, slip: str = "contact") -> tuple[tuple, tuple]:
 
 
 def _solve(scene, model=None, wall_slip=None, wall_flux=None, wall_law=None):
-
+    """One variant's solution: the paper's or the calibrated bulk (``model``), with the paper's
+    walls, the measured ones (``wall_slip``, ``wall_flux``) or the wall law."""
     kw = {}
     if wall_slip is not None:
         kw.update(wall_slip=wall_slip, wall_flux=wall_flux)
     if wall_law is not None:
         kw["wall_law"] = wall_law
-    if model is not None:
-        return solve(scene.case, scene.U, psi=scene.psi, H=scene.H, model=model, **kw)
-    return solve(scene.case, scene.U, **scene.theory_params(), **kw)
+    return solve_scene(scene, spec_of(model) if model is not None else None, **kw)
 
 
 def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_name: str = "",

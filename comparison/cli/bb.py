@@ -10,7 +10,7 @@ from pathlib import Path
 
 from comparison.cli.common import (EXIT_OK, add_model_argument, add_output, add_run_folders, open_bb_runs, positive_float as _positive,
                                    positive_int as _pos_int, show)
-from theory import solve
+from theory import solve_scene
 from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import to_json
@@ -40,7 +40,7 @@ def cmd_compare(args) -> int:
     comps = []
     for rf in folders:
         kw = {"bin_width": args.bin_width} if args.bin_width else {}
-        sol = solve(rf.scene.case, rf.scene.U, **solve_kwargs(spec, rf.scene)) if spec else None
+        sol = solve_scene(rf.scene, spec) if spec else None
         errors = solution_se(spec, rf.scene) or None if spec else None     # the calibrated theory's errors
         comps.append(compare_run(rf, solution=sol, wall_offset=args.wall_offset, theory_se=errors, **kw))
     out = Path(args.out) if args.out else (folders[0].path / "comparison" if len(folders) == 1 else Path("comparison"))

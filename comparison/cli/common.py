@@ -193,3 +193,44 @@ def check_writable(path: Path) -> None:
     folder = make_folder(Path(path).parent)
     if not os.access(folder, os.W_OK):
         raise FileWriteError(path, f"the folder {folder} is not writable")
+
+
+#: The flags of the DEM settings, the [dem] table of a scene file: (flag, dest, type or choices,
+#: help). ``dem run`` and ``dem deck`` take them all; validate, sweep-dem and slurm the overrides
+#: (DEM_OVERRIDES) of a scene file's table.
+DEM_FLAGS = (
+    ("--wall-area", "wall_area", float, "area of each wall, d^2 (default 100)"),
+    ("--stiffness", "stiffness", float, "normal contact stiffness k/(p d) (default 1e4)"),
+    ("--timestep", "timestep", float, "time step as a fraction of the collision time: dt = t_c/X (default 50)"),
+    ("--target-se", "target_se", float, "relative standard error of s/p at which production stops (default 0.01)"),
+    ("--max-time", "max_time", float, "limit on production time, d (rho/p)^(1/2) (default 2000)"),
+    ("--seed", "seed", int, "random seed (default: from the scene hash)"),
+    ("--wall-layout", "wall_layout", ("random", "regular", "square"), "wall array"),
+    ("--mu-wall", "mu_wall", float, "friction of flow-wall contacts (default: mu)"),
+    ("--psi-convention", "psi_convention", str, "how the array realises psi: density (default), spacing or resting"),
+    ("--wall-length", "wall_length", float, "wall length in the flow direction, d (default: a nearly square wall)"),
+)
+DEM_OVERRIDES = ("max_time", "target_se", "wall_area")
+
+
+def add_dem_flags(p: argparse.ArgumentParser, title: str, only: tuple[str, ...] | None = None):
+    """The DEM-settings flags (all, or those whose dest is in ``only``) in a group ``title``;
+    returns the group."""
+    g = p.add_argument_group(title)
+    for flag, dest, kind, text in DEM_FLAGS:
+        if only is not None and dest not in only:
+            continue
+        if isinstance(kind, tuple):
+            g.add_argument(flag, dest=dest, choices=kind, help=text)
+        else:
+            g.add_argument(flag, dest=dest, type=kind, help=text)
+    return g
+
+
+def dem_flags(args, only: tuple[str, ...] | None = None) -> dict:
+    """The DEM settings given as flags ({dest: value}); ``--no-stresses`` as ``stresses = false``."""
+    out = {dest: getattr(args, dest) for _, dest, _, _ in DEM_FLAGS
+           if (only is None or dest in only) and getattr(args, dest, None) is not None}
+    if only is None and getattr(args, "no_stresses", False):
+        out["stresses"] = False
+    return out

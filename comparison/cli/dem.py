@@ -10,26 +10,12 @@ import argparse
 import json
 from pathlib import Path
 
-from comparison.cli.common import EXIT_OK, add_scene_arguments, scene_from_args
+from comparison.cli.common import EXIT_OK, add_dem_flags, add_scene_arguments, dem_flags, scene_from_args
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
 from dem.cases import case_of
 from dem.cases import run
-
-
-def _dem_flags(args) -> dict:
-    dem = {}
-    for flag, key in (("wall_area", "wall_area"), ("stiffness", "stiffness"), ("target_se", "target_se"),
-                      ("max_time", "max_time"), ("seed", "seed"), ("timestep", "timestep"),
-                      ("wall_layout", "wall_layout"), ("mu_wall", "mu_wall"),
-                      ("psi_convention", "psi_convention"), ("wall_length", "wall_length")):
-        value = getattr(args, flag, None)
-        if value is not None:
-            dem[key] = value
-    if getattr(args, "no_stresses", False):
-        dem["stresses"] = False
-    return dem
 
 
 _SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
@@ -78,7 +64,7 @@ def _scene(args):
     for flag in ("I", "n_spheres", "max_strain"):
         if getattr(args, flag, None) is not None:
             raise ParameterError("--" + flag.replace("_", "-"), getattr(args, flag), "used by case SS only")
-    dem = _dem_flags(args)
+    dem = dem_flags(args)
     scene = scene_from_args(args, dem=dem or None)
     if scene.dem is None:   # a theory-only scene: the default [dem] table, checked with the scene
 
@@ -89,21 +75,7 @@ def _scene(args):
 
 def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(p)
-    g = p.add_argument_group("DEM settings (the [dem] table of a scene file)")
-    g.add_argument("--wall-area", dest="wall_area", type=float, help="area of each wall, d^2 (default 100)")
-    g.add_argument("--stiffness", type=float, help="normal contact stiffness k/(p d) (default 1e4)")
-    g.add_argument("--timestep", type=float, help="time step as a fraction of the collision time: dt = t_c/X (default 50)")
-    g.add_argument("--target-se", dest="target_se", type=float,
-                   help="relative standard error of s/p at which production stops (default 0.01)")
-    g.add_argument("--max-time", dest="max_time", type=float,
-                   help="limit on production time, d (rho/p)^(1/2) (default 2000)")
-    g.add_argument("--seed", type=int, help="random seed (default: from the scene hash)")
-    g.add_argument("--wall-layout", dest="wall_layout", choices=("random", "regular", "square"), help="wall array")
-    g.add_argument("--mu-wall", dest="mu_wall", type=float, help="friction of flow-wall contacts (default: mu)")
-    g.add_argument("--psi-convention", dest="psi_convention",
-                   help="how the array realises psi: density (default), spacing or resting")
-    g.add_argument("--wall-length", dest="wall_length", type=float,
-                   help="wall length in the flow direction, d (default: a nearly square wall)")
+    g = add_dem_flags(p, "DEM settings (the [dem] table of a scene file)")
     g.add_argument("--no-stresses", dest="no_stresses", action="store_true", help="do not dump contacts")
     s = p.add_argument_group("case SS (homogeneous simple shear in a periodic box)")
     s.add_argument("--I", type=float, help="inertial number gamma_dot d (rho/p)^(1/2), in (0, 1]")

@@ -7,13 +7,13 @@ not converge.
 
 from __future__ import annotations
 
-import argparse
 import shlex
 import sys
 from pathlib import Path
 
 from comparison.cli.dem import LMP_HELP, add_launch_arguments
-from comparison.cli.common import EXIT_FAILED, EXIT_OK, add_model_argument, add_output, add_reader_argument, show
+from comparison.cli.common import (DEM_OVERRIDES, EXIT_FAILED, EXIT_OK, add_dem_flags, add_model_argument, add_output,
+                                   add_reader_argument, dem_flags, show)
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 
@@ -26,17 +26,6 @@ from comparison.pipeline.sweeps import run_sweep
 from comparison.pipeline.validate import check_scene
 from comparison.pipeline.cluster import write_slurm
 from comparison.pipeline.gather import gather
-
-
-def _add_dem_overrides(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("DEM settings that override the scene's [dem] table (they change its hash)")
-    g.add_argument("--max-time", dest="max_time", type=float, help="limit on production time, d (rho/p)^(1/2)")
-    g.add_argument("--target-se", dest="target_se", type=float, help="relative standard error of s/p to stop at")
-    g.add_argument("--wall-area", dest="wall_area", type=float, help="area of each wall, d^2")
-
-
-def _overrides(args) -> dict:
-    return {k: getattr(args, k) for k in ("max_time", "target_se", "wall_area") if getattr(args, k, None) is not None}
 
 
 def load_scene(path, overrides: dict | None = None):
@@ -71,7 +60,7 @@ def register(subparsers) -> None:
                        "OUT/run is reused")
     p.add_argument("--force", action="store_true", help="redo every stage except a complete DEM run")
     p.add_argument("--strict", action="store_true", help="exit with 1 when a verdict fails")
-    _add_dem_overrides(p)
+    add_dem_flags(p, "DEM settings that override the scene's [dem] table (they change its hash)", DEM_OVERRIDES)
     add_output(p, cmd_validate, json_help="print one JSON object (stage records, verdicts)")
 
     p = subparsers.add_parser("sweep-dem", help="validate a set of scenes, several at a time, and gather them")
@@ -79,7 +68,7 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, help="scenes run at once (default: cores // np)")
     add_launch_arguments(p, launcher=False)
     p.add_argument("--root", default="out/validate", help="parent of the report folders (default out/validate)")
-    _add_dem_overrides(p)
+    add_dem_flags(p, "DEM settings that override the scene's [dem] table (they change its hash)", DEM_OVERRIDES)
     add_output(p, cmd_sweep_dem, out="folder of the gathered table and figure (default out/sweep)", default="out/sweep")
 
     p = subparsers.add_parser("slurm", help="write a SLURM job-array script (one task per scene) and its gather step")
@@ -113,7 +102,7 @@ def register(subparsers) -> None:
 def cmd_validate(args) -> int:
 
     _check_np(args.np)
-    scene = load_scene(args.scene, _overrides(args))
+    scene = load_scene(args.scene, dem_flags(args, DEM_OVERRIDES))
     model = None
     if args.model:
 
@@ -139,7 +128,7 @@ def cmd_sweep_dem(args) -> int:
 
     _check_np(args.np)
 
-    scenes = [load_scene(p, _overrides(args)) for p in args.scenes]   # all checked before any work
+    scenes = [load_scene(p, dem_flags(args, DEM_OVERRIDES)) for p in args.scenes]   # all checked before any work
     for s, p in zip(scenes, args.scenes):
         if s.case != "SS":
             check_scene(s, Path(p).name)   # ... as validate checks each, naming the file

@@ -11,7 +11,7 @@ from pathlib import Path
 from comparison.cli.common import (EXIT_OK, add_output, add_run_folders, positive_float as _positive,
                                    show)
 from dem.runfolder import RunFolder
-from theory import solve
+from theory import solve_scene
 from theory.kit.errors import ParameterError
 from theory.modelfile import spec_of
 from comparison.bb.calibrate_bins import calibrate_runs
@@ -59,8 +59,6 @@ def cmd_calibrate(args) -> int:
 
 def _bb_before_after(runs, model, bin_width) -> list:
     """s/p and delta of BB runs with the paper's forms and with the SS-calibrated ones."""
-
-
     spec = spec_of(model)
     rows = []
     for r in runs:
@@ -68,8 +66,7 @@ def _bb_before_after(runs, model, bin_width) -> list:
         spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)
         prof = extract_run(rf, bin_width=bin_width)
         c0 = compare_run(rf, prof)
-        params = {k: v for k, v in rf.scene.theory_params().items() if k in ("psi", "H")}
-        sol = solve(rf.scene.case, rf.scene.U, model=model, **params)
+        sol = solve_scene(rf.scene, spec)
         c1 = compare_run(rf, prof, solution=sol) if sol.converged else None
         for i, row in enumerate(c0.rows):
             if row["quantity"] not in ("s/p", "delta/d"):

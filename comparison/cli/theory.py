@@ -14,7 +14,7 @@ from theory.kit.errors import ParameterError, SolverError
 from theory.kit.numfmt import finite, format_pm, num
 from theory.kit.scene import Scene
 from theory.modelfile import solve_kwargs
-from theory.solver import solve
+from theory.solver import solve_scene
 from theory.uncertainty import solution_se
 from theory.figures import write_paper
 from theory.solver import continuation, sweep
@@ -45,7 +45,7 @@ def _cmd_solve(args) -> int:
                                      "(bottom, top)")
             walls[key] = value[0] if len(value) == 1 else value
 
-    sol = solve(scene.case, scene.U, tol=args.tol, **solve_kwargs(spec, scene), **walls)
+    sol = solve_scene(scene, spec, tol=args.tol, **walls)
     summary = sol.summary()
     if spec is not None and sol.converged and not walls:
 

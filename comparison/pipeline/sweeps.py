@@ -48,7 +48,7 @@ def run_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: in
             raise ParameterError("scenes", s.name, f"is the same scene as {seen[s.hash]} (same hash)")
         seen[s.hash] = s.name
         if s.dem is None or s.case != "BB":
-            raise ParameterError("scene", s.name, "needs a [dem] table and case BB (the DEM runs BB only)")
+            raise ParameterError("scene", s.name, "needs a [dem] table and case BB (sweep-dem runs validate's chain)")
     dirs = [default_out(s, root) for s in scenes]
 
     def said(scene, folder, row):

@@ -50,7 +50,7 @@ from comparison.bb.compare import FIGURE_PROFILES
 from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
 from dem.runfolder import RunFolder
 from comparison.measure.store import read_attrs
-from theory import solve
+from theory import solve_scene
 from theory.modelfile import solve_kwargs
 from theory.uncertainty import solution_se
 from comparison.measure.profiles import Profiles
@@ -240,7 +240,7 @@ class _Chain:
 
     def _solve(self):
 
-        return solve(self.scene.case, self.scene.U, **solve_kwargs(self.model, self.scene))
+        return solve_scene(self.scene, self.model)
 
     def theory_se(self) -> dict | None:
         """s/p and delta/d errors of a calibrated theory (from the model file's covariance), else None."""
@@ -357,6 +357,10 @@ class _Chain:
         return str(self.out / "report.md")
 
 
+#: The cases validate runs end to end: the DEM run, its extraction and the comparison with the BVP.
+CHAINS = ("BB",)
+
+
 def check_scene(scene: Scene, where: str = "") -> None:
     """What :func:`validate` asks of a scene, before any work: a [dem] table, case BB and walls
     that can be built (:func:`dem.plan` builds them); ``where`` (the scene's file) names the
@@ -364,8 +368,10 @@ def check_scene(scene: Scene, where: str = "") -> None:
     if scene.dem is None:
         raise ParameterError("dem", None, f"scene {scene.name or scene.case} has no [dem] table: it is theory-only "
                              "(add a [dem] table, e.g. as in inputs/validate-bb-small.toml)", where)
-    if scene.case != "BB":
-        raise ParameterError("case", scene.case, "validate needs a DEM run, and the DEM runs case BB only", where)
+    case_of(scene)  # a case the DEM runs
+    if scene.case not in CHAINS:
+        raise ParameterError("case", scene.case, f"has no validate chain (cases: {', '.join(CHAINS)}); an SS scene is "
+                             "run by `shearband dem run` and compared by `shearband calibrate`", where)
 
     try:
         plan(scene)  # a scene whose walls cannot be built is refused here, before any stage

@@ -100,7 +100,7 @@ PLANS_KEPT = 4
 
 
 def plan(scene: Scene) -> Plan:
-    """The numbers of a run for a scene (BB only: the DEM has two bumpy walls).  Refuses, with a
+    """The numbers of a BB run for a scene (two bumpy walls).  Refuses, with a
     ParameterError, a scene whose walls cannot be built (the wall arrays are built here)."""
     p = _PLANS.get(scene.hash)
     if p is None:
@@ -147,7 +147,8 @@ def _walls_from_data(text: str, layout: str) -> tuple:
 
 def _plan(scene: Scene, wall_arrays: tuple | None = None) -> Plan:
     if scene.case != "BB":
-        raise ParameterError("case", scene.case, "the DEM runs case BB only (two bumpy walls; H sets the hold-up)")
+        raise ParameterError("case", scene.case, "is not the BB deck's case (two bumpy walls; H sets the hold-up): "
+                             "dem.cases.case_of gives each case its deck")
     dem = _dem(scene).validate()
     bottom, top = wall_arrays or walls.build_walls(scene.psi, dem.wall_area, dem.wall_layout, scene.seed,
                                                    dem.psi_convention, dem.wall_length)
