@@ -104,7 +104,6 @@ def fig6(data: PaperData, path: Path):
 
 
 def fig_rheology(path: Path):
-
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5, 4))
     for lab, kw in (("mu = 0.5", {}), ("mu = 0.1", {"epsilon": 0.59, "nu_s": 0.613})):

@@ -49,7 +49,6 @@ WINDOW = 1.0            # half-width (in d) of the straight-line fits for u', T'
 
 
 def _model(e, epsilon, nu_s, g0=None, f0=None):
-
     return Model(e, epsilon, nu_s, g0=g0, f0=f0)
 
 
@@ -317,7 +316,6 @@ def calibrate_runs(runs, *, bin_width=0.5, f0_params=("coeff",), compare_after=T
         prof = extract_run(rf, bin_width=bin_width, **kw)
         yb, yt = rf.y_walls
         if yb is None or yt is None:
-
             raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top")
         pts = measure(prof, e=e, epsilon=eps, y_bottom=yb, y_top=yt, source=str(rf.path))
         profs.append(prof)

@@ -314,11 +314,9 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
     if profiles is None:
         profiles = extract_run(rf, **extract_kwargs)
     if solution is None:
-
         solution = solve_scene(rf.scene, spec)
     yb, yt = rf.y_walls
     if yb is None or yt is None:
-
         raise RunFolderError(rf.path, "summary.json lacks y_wall_bottom / y_wall_top (the wall centre heights)")
     sr = rf.stress_ratio()
     gap = rf.summary.get("gap")
@@ -331,7 +329,6 @@ def compare_run(run, profiles=None, *, solution=None, wall_offset=WALL_OFFSET, c
                 core_margin=core_margin, scene=rf.scene, gap_se=gap_se, name=rf.path.name,
                 lower_bounds=lower, theory_se=theory_se)
     if walls:
-
         try:
             c.walls, c.energy = walls_mod.measure(rf, profiles, c, solution)
         except ParameterError as exc:   # a run without contacts or spins: say so, compare the rest

@@ -72,7 +72,6 @@ def _verdicts(r: ReportData) -> list[str]:
 
 
 def _walls(r: ReportData) -> list[str]:
-
     return markdown(getattr(r.comparison, "walls", None), getattr(r.comparison, "energy", None))
 
 

@@ -170,7 +170,6 @@ def energy_from_sums(sums: dict, area: float) -> tuple[dict, dict]:
 
 
 def _series_estimate(x):
-
     e = estimate(np.asarray(x, dtype=float))
     return float(e.mean), float(e.se)
 

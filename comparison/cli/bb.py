@@ -86,7 +86,6 @@ def _theory_curves(folders, spec=None):
 
 # ---------------------------------------------------------------------- bands
 def _register_bands(subparsers) -> None:
-
     p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
                               "beside the theory's BE bands and the paper's slopes")
     add_run_folders(p, "finished dem run folders (same H and material)")
@@ -107,7 +106,6 @@ def _register_bands(subparsers) -> None:
 
 
 def cmd_bands(args) -> int:
-
 
     if args.groups < 2:
         raise ParameterError("--groups", args.groups, "must be an integer >= 2")
@@ -141,11 +139,9 @@ def _register_decompose(subparsers) -> None:
 
 
 def cmd_decompose(args) -> int:
-
     folders = open_bb_runs(args.runs, "decompose")    # refuse unfinished and SS runs before any work
     model, model_name, spec = None, "", None
     if args.model:
-
         spec = load(args.model)
         for rf in folders:
             spec.check_material(rf.scene.e, rf.scene.epsilon, where=rf.path.name)

@@ -53,7 +53,6 @@ def _is_ss(args) -> bool:
     if args.case is not None:
         return args.case == "SS"
     if getattr(args, "scene", None):
-
         return Scene.load(args.scene).case == "SS"
     return False
 

@@ -51,7 +51,6 @@ class _Version(argparse.Action):
         super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
 
     def __call__(self, parser, namespace, values, option_string=None):
-
         print(f"shearband {shearband_version()}")
         parser.exit(EXIT_OK)
 

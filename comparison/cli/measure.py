@@ -25,7 +25,6 @@ def _types(text):
 
 
 def cmd_extract(args) -> int:
-
     if args.flow == args.axis:
         raise ParameterError("--flow", args.flow, f"must differ from --axis {args.axis}")
     ins = [Path(p) for p in args.inputs]
@@ -46,7 +45,6 @@ def cmd_extract(args) -> int:
                 raise ParameterError("inputs", str(p), "give one run folder, or dump files (not both)")
         scene = None
         if args.scene:
-
             scene = Scene.load(args.scene)
             common.setdefault("flow_types", RUN_FLOW_TYPES)   # a scene's dumps are dem's: flow type 1
         extraction = Extraction(ins, contacts=args.contacts, dt=args.dt, diameter=args.diameter,

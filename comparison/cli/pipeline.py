@@ -50,7 +50,6 @@ def _check_np(value, name="--np"):
 
 
 def register(subparsers) -> None:
-
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
     p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
@@ -100,12 +99,10 @@ def register(subparsers) -> None:
 
 
 def cmd_validate(args) -> int:
-
     _check_np(args.np)
     scene = load_scene(args.scene, dem_flags(args, DEM_OVERRIDES))
     model = None
     if args.model:
-
         model = load(args.model)
         model.check_material(scene.e, scene.epsilon, where=scene.name or args.scene)
     res = validate(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
@@ -125,7 +122,6 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep_dem(args) -> int:
-
     _check_np(args.np)
 
     scenes = [load_scene(p, dem_flags(args, DEM_OVERRIDES)) for p in args.scenes]   # all checked before any work
@@ -138,7 +134,6 @@ def cmd_sweep_dem(args) -> int:
 
 
 def cmd_slurm(args) -> int:
-
     _check_np(args.ntasks, "--ntasks")
     files = write_slurm(args.scenes, args.out, partition=args.partition, ntasks=args.ntasks, time=args.time,
                         launcher=args.launcher, setup=args.setup, account=args.account, lmp=args.lmp, mpi=args.mpi)
@@ -149,7 +144,6 @@ def cmd_slurm(args) -> int:
 
 
 def cmd_gather(args) -> int:
-
     res = gather(args.dirs, args.out, allow_missing=args.allow_missing)
     show(args, res, res["markdown"], res["files"])
     return EXIT_OK

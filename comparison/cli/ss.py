@@ -24,7 +24,6 @@ from comparison.ss.fit import run_case
 
 # ---------------------------------------------------------------------- calibrate
 def cmd_calibrate(args) -> int:
-
     cases = {r: run_case(r) for r in dict.fromkeys(args.runs + args.holdout)}   # refuse unfinished runs first
     ss = [r for r in args.runs if cases[r] == "SS"]
     bb = [r for r in args.runs if cases[r] != "SS"]

@@ -33,7 +33,6 @@ MAX_PAPER_POINTS = 10_000
 
 # ---------------------------------------------------------------------- theory subcommands
 def _cmd_solve(args) -> int:
-
     spec = model_spec(args, args.scene)
     scene = scene_from_args(args)
     walls = {}
@@ -48,7 +47,6 @@ def _cmd_solve(args) -> int:
     sol = solve_scene(scene, spec, tol=args.tol, **walls)
     summary = sol.summary()
     if spec is not None and sol.converged and not walls:
-
         errors = solution_se(spec, scene)   # propagated from the model file's covariance
         summary |= {f"{k}_se": v for k, v in errors.items() if k != "parameters"}
         summary["walls"] = spec.walls_note(scene)
@@ -75,7 +73,6 @@ def _json_default(obj):
 
 
 def _cmd_paper(args) -> int:
-
     out = Path(args.out)
     write_paper(out, n_points=args.points)
     return EXIT_OK

@@ -240,7 +240,6 @@ def extract_run(run, **kwargs) -> Profiles:
     if rf.contacts is not None:
         kwargs.setdefault("contacts", rf.contacts)
     if rf.chunks is not None and "chunk_edges" not in kwargs:
-
         coord = read_chunks(rf.chunks)["coord"]
         if len(coord) > 1:
             wc = float(np.median(np.diff(coord)))

@@ -474,7 +474,6 @@ class Profiles:
 
     @classmethod
     def from_hdf5(cls, path) -> "Profiles":
-
         return cls(**read_profiles(path))
 
     def plot(self, names=("nu", "u", "sqrtT"), ax=None):

@@ -58,7 +58,6 @@ def _row_of(folder: Path) -> dict:
         row = summary_row(scene, comp, summary, folder)
         fp = comp.get("figure_profiles") or {}
     elif (folder / "summary.json").is_file():
-
         rf = RunFolder.open(folder)
         c = compare_run(rf)
         comp = json.loads(to_json(c.to_dict()))

@@ -30,7 +30,6 @@ COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", 
 
 
 def _worker(scene, folder: str, np_: int) -> dict:
-
     return run(scene, folder, np=np_, progress=False, exact=True)
 
 

@@ -23,7 +23,6 @@ from comparison.pipeline.ss_sweep import run_ss_sweep
 
 
 def _worker(scene: Scene, out: str, np: int) -> dict:
-
     label = scene.name or scene.case
 
     def say(line):
@@ -40,7 +39,6 @@ def run_sweep(scenes, *, root="out/validate", out="out/sweep", jobs=None, np: in
     if not scenes:
         raise ParameterError("scenes", None, "give at least one scene")
     if any(s.case == "SS" for s in scenes):
-
         return run_ss_sweep(scenes, root=root, out=out, jobs=jobs, np=np, say=say)
     seen = {}
     for s in scenes:

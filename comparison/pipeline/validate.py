@@ -30,12 +30,13 @@ import os
 import resource
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError, SolverError
+from theory.kit.errors import ParameterError, ShearbandError, SolverError
 from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
@@ -84,7 +85,6 @@ def cpu_seconds() -> float:
 
 
 def _json(obj) -> str:
-
     return to_json(obj)
 
 
@@ -156,6 +156,13 @@ def summary_row(scene: Scene, comparison: dict, summary: dict, where) -> dict:
 
 
 # ---------------------------------------------------------------------- the chain
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    done: Callable[["_Chain"], bool]
+    body: Callable[["_Chain"], str]
+
+
 class _Chain:
     def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say,
                  model=None, run_dir: Path | None = None, own_say: bool = False, lmp=None):
@@ -182,45 +189,54 @@ class _Chain:
     def model_hash(self) -> str:
         return self.model.hash if self.model is not None else ""
 
-    def _marked(self, stage: str) -> bool:
+    def marked(self, stage: str) -> bool:
         m = self.markers.get(stage)
         return (isinstance(m, dict) and m.get("scene_hash") == self.scene.hash
                 and m.get("model_hash", "") == self.model_hash)
 
-    def _mark(self, stage: str, seconds: float, note: str = "", cpu: float | None = None) -> None:
+    def mark(self, stage: str, seconds: float, note: str = "", cpu: float | None = None) -> None:
         self.markers[stage] = {"scene_hash": self.scene.hash, "model_hash": self.model_hash, "seconds": seconds,
                                "cpu_seconds": cpu, "note": note,
                                "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
         atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
-    def _unmark_from(self, stage: str) -> None:
+    def unmark_from(self, stage: str) -> None:
         for s in STAGES[STAGES.index(stage):]:
             self.markers.pop(s, None)
         atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
-    # completeness of each stage's output ----------------------------------------------
-    def complete(self, stage: str) -> bool:
-        o = self.out
+    # whether each stage's output is complete for this scene (and model): the stage table's done-tests
+    def theory_done(self) -> bool:
         try:
-            if stage == "theory":
-                return self._marked(stage) and self._load_theory() is not None
-            if stage == "deck":
-                return (self._marked(stage) and (self.run_dir / "deck.in").is_file()
-                        and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
-            if stage == "run":
-
-                return RunFolder(self.run_dir).complete
-            if stage == "extract":
-
-                f = o / "profiles.h5"
-                return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
-            if stage == "compare":
-                return self._marked(stage) and json.loads((o / "comparison.json").read_text()).get("rows") is not None
-            if stage == "report":
-                return self._marked(stage) and (o / "report.md").is_file() and (o / "results.h5").is_file()
-        except Exception:  # noqa: BLE001 - anything unreadable is incomplete
+            return self.marked("theory") and self._load_theory() is not None
+        except (OSError, ValueError, KeyError, TypeError):
             return False
-        raise AssertionError(stage)
+
+    def deck_done(self) -> bool:
+        try:
+            return (self.marked("deck") and (self.run_dir / "deck.in").is_file()
+                    and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
+        except (OSError, ValueError, ShearbandError):
+            return False
+
+    def run_done(self) -> bool:
+        return RunFolder(self.run_dir).complete
+
+    def extract_done(self) -> bool:
+        f = self.out / "profiles.h5"
+        try:
+            return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
+        except (OSError, ValueError, KeyError, ShearbandError):
+            return False
+
+    def compare_done(self) -> bool:
+        try:
+            return self.marked("compare") and json.loads((self.out / "comparison.json").read_text()).get("rows") is not None
+        except (OSError, ValueError, AttributeError):
+            return False
+
+    def report_done(self) -> bool:
+        return self.marked("report") and (self.out / "report.md").is_file() and (self.out / "results.h5").is_file()
 
     def _load_theory(self) -> dict | None:
         """theory.json of an earlier call, if it is this scene's."""
@@ -239,7 +255,6 @@ class _Chain:
         return self.solution
 
     def _solve(self):
-
         return solve_scene(self.scene, self.model)
 
     def theory_se(self) -> dict | None:
@@ -257,20 +272,17 @@ class _Chain:
 
     def dem_profiles(self):
         if self.profiles is None:
-
             self.profiles = Profiles.from_hdf5(self.out / "profiles.h5")
         return self.profiles
 
     def dem_summary(self) -> dict:
         if self.summary is None:
-
             self.summary = RunFolder(self.run_dir).summary
         return self.summary
 
     def comparison_value(self):
         """The :class:`~comparison.bb.compare.Comparison`: this call's, or the one comparison.json holds."""
         if self.comparison is None:
-
             self.comparison = Comparison.from_dict(json.loads((self.out / "comparison.json").read_text()), self.scene)
         return self.comparison
 
@@ -290,14 +302,12 @@ class _Chain:
         return f"s/p = {sol.stress_ratio:.5f}, delta/d = {sol.thickness:.4f} ({sol.nodes} nodes)"
 
     def stage_deck(self):
-
         if RunFolder(self.run_dir).complete:  # never rewrite the deck of a finished run
             return f"{self.run_dir / 'deck.in'} kept (the run in {self.run_dir} is complete)"
         deck = write_deck(self.scene, self.run_dir, exact=True)
         return str(deck)
 
     def stage_run(self):
-
         if RunFolder(self.run_dir).complete:   # a finished run (e.g. shared with another model): read back
             self.summary = RunFolder(self.run_dir).summary
             sp = self.summary["stress_ratio"]
@@ -349,12 +359,24 @@ class _Chain:
         save_figure(axes[0].figure, self.out / "sweep.png")
 
     def stage_report(self):
-
         data = ReportData(self.scene, self.dem_summary(), self.comparison_value(), self.theory_record()["summary"],
                           self.markers, _versions(self.dem_summary()), STAGES, _model_lines(self))
         write_results_h5(self)
         atomic_write(self.out / "report.md", render(data))
         return str(self.out / "report.md")
+
+
+#: The chain, in order: each stage's name, its done-test (its output complete for this scene and
+#: model, so that it is skipped) and its body (runs it; returns the line validate prints).
+STAGE_TABLE = (
+    Stage("theory", _Chain.theory_done, _Chain.stage_theory),    # theory.json
+    Stage("deck", _Chain.deck_done, _Chain.stage_deck),          # run/deck.in (+ walls.data)
+    Stage("run", _Chain.run_done, _Chain.stage_run),             # run/ (summary.json last)
+    Stage("extract", _Chain.extract_done, _Chain.stage_extract),  # profiles.h5
+    Stage("compare", _Chain.compare_done, _Chain.stage_compare),  # comparison.json, profiles.png, sweep.png
+    Stage("report", _Chain.report_done, _Chain.stage_report),     # report.md, results.h5
+)
+assert tuple(st.name for st in STAGE_TABLE) == STAGES
 
 
 #: The cases validate runs end to end: the DEM run, its extraction and the comparison with the BVP.
@@ -408,7 +430,6 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     out = Path(out) if out is not None else default_out(scene)
     run_dir = None
     if model is not None:
-
         model = model if isinstance(model, ModelSpec) else load(model)
         model.check_material(scene.e, scene.epsilon, where=scene.name or "scene")
         run_dir = out / "run"
@@ -435,13 +456,14 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
     label = scene.name or scene.case
     say(f"validate {label} ({scene.short_hash}) -> {out}"
         + (f" (theory: model file {model.path}; DEM run in {run_dir})" if model is not None else ""))
-    for k, stage in enumerate(STAGES, 1):
-        head = f"[{k}/{len(STAGES)}] {stage:8}"
-        skip = not dirty and chain.complete(stage) and not (force and stage != "run")
+    for k, st in enumerate(STAGE_TABLE, 1):
+        stage = st.name
+        head = f"[{k}/{len(STAGE_TABLE)}] {stage:8}"
+        skip = not dirty and st.done(chain) and not (force and stage != "run")
         if skip:
             first = float((chain.markers.get(stage) or {}).get("seconds", math.nan))
-            if not chain._marked(stage):  # complete output made outside validate (e.g. shearband dem run)
-                chain._mark(stage, first, "found complete")
+            if not chain.marked(stage):  # complete output made outside validate (e.g. shearband dem run)
+                chain.mark(stage, first, "found complete")
             say(f"{head} skipped (complete; took {first:.1f} s when it ran)")
             if stage == "run":
                 case = case_of(scene)
@@ -450,12 +472,12 @@ def validate(scene: Scene, out=None, *, np: int = 1, launcher=None, progress: bo
             result.stages.append(StageRecord(stage, "skipped", 0.0, first))
             continue
         dirty = True
-        chain._unmark_from(stage)
+        chain.unmark_from(stage)
         say(f"{head} ...")
         t0, c0 = time.perf_counter(), cpu_seconds()
-        note = getattr(chain, f"stage_{stage}")()
+        note = st.body(chain)
         dt, cpu = time.perf_counter() - t0, cpu_seconds() - c0
-        chain._mark(stage, dt, note, cpu)
+        chain.mark(stage, dt, note, cpu)
         say(f"{head} done in {dt:.1f} s (CPU {cpu:.1f} s): {note}")
         result.stages.append(StageRecord(stage, "ran", dt, dt, note))
     chain.markers = chain._read_markers()
@@ -481,7 +503,6 @@ def _model_lines(chain) -> list:
 
 
 def _versions(summary: dict) -> dict:
-
     v = versions()
     lmp = ((summary or {}).get("versions") or {}).get("lammps")
     if lmp:

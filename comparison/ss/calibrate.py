@@ -284,7 +284,6 @@ class SSCalibration:
                                                    self.points.f2_ratio_se)]}
 
     def report(self) -> str:
-
         return markdown(self)
 
     def write(self, out, walls: dict | None = None) -> list:

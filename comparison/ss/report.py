@@ -30,7 +30,6 @@ def _z(x):
 
 
 def markdown(cal) -> str:
-
     f, v = cal.fit, cal.verdicts()
     m = f.model
     f2 = m.f2_form
