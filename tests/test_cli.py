@@ -129,28 +129,13 @@ def test_the_circle_finder_finds_a_circle(tmp_path):
     assert architecture.importlib_uses(tmp_path) == [str(Path("dem") / "c.py") + ":1"]
 
 
-def test_the_readme_module_map_names_every_module():
-    import re
-
-    text = (ROOT / "README.md").read_text()
-    block = text.split("Module map", 1)[1].split("```", 2)[1]
-    sections, current = {}, None
-    for line in block.splitlines():
-        head = re.match(r"^(\w+/| {2}\w+/)", line)
-        if head:
-            name = head.group(1).strip()
-            current = name if not line.startswith("  ") else f"comparison/{name}"
-        if current:
-            sections[current] = sections.get(current, "") + line + "\n"
-    missing = []
-    for name, path in architecture.modules().items():
-        parts = name.split(".")
-        if path.name == "__init__.py":
-            continue
-        folder = "/".join(parts[:-1]) + "/"
-        if not re.search(rf"\b{parts[-1]}\b", sections.get(folder, "")):
-            missing.append(name)
-    assert missing == [], f"README's module map lacks {missing}"
+def test_the_architecture_page_names_every_module():
+    """docs/architecture.md's module map names every module of the packages by its path."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    block = text.split("## Module map", 1)[1].split("```", 2)[1]
+    missing = [str(path.relative_to(ROOT)) for path in architecture.modules().values()
+               if path.name != "__init__.py" and str(path.relative_to(ROOT)) not in block]
+    assert missing == [], f"docs/architecture.md's module map lacks {missing}"
 
 
 def _threads_after_numpy(env_value):
