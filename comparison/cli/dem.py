@@ -122,7 +122,7 @@ def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> N
 
 def _cmd_deck(args) -> int:
     scene = _scene(args)
-    path = case_of(scene).deck.write_deck(scene, args.out, exact=args.exact_out)
+    path = case_of(scene).write_deck(scene, args.out, exact=args.exact_out)
     print(path)
     return EXIT_OK
 
@@ -132,7 +132,7 @@ def _cmd_run(args) -> int:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
 
-    folder = case_of(scene).deck.resolve_folder(scene, args.out, args.exact_out)
+    folder = case_of(scene).resolve_folder(scene, args.out, args.exact_out)
     summary = run(scene, args.out, np=args.np, launcher=args.launcher, progress=not args.no_progress,
                   exact=args.exact_out, echo=args.echo, lmp=args.lmp)
     if args.json:
