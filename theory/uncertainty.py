@@ -15,9 +15,9 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 
-from .errors import ParameterError
+from theory.kit.errors import ParameterError
+from theory.solver import solve as solve_theory
 
 #: the step of the central differences, in standard errors of each parameter
 STEP = 0.25
@@ -25,9 +25,15 @@ STEP = 0.25
 RESULTS = ("stress_ratio", "thickness")
 
 
+#: Freeing one more parameter of a fit is "demanded by the data" when chi2 falls by more than
+#: this (the 99.7 % point of chi2 with one degree of freedom): the rule of the bulk and the wall fits.
+CHI2_DROP = 9.0
+
+
 def parameters(spec) -> tuple[list, np.ndarray]:
     """The fitted parameters of a model file (names as ``g0.nu_s``, ``walls.slip_coeff``) and their
     covariance; empty where the file has no fit."""
+    import scipy.linalg
     names, blocks = [], []
     fit = spec.fit or {}
     if fit.get("parameters") and fit.get("se"):
@@ -65,7 +71,6 @@ def with_parameter(spec, name: str, value: float):
 def solution_se(spec, scene, solve=None) -> dict:
     """Standard errors of s/p and delta/d of ``scene`` solved with ``spec`` (a ModelSpec), from
     the covariance of its fitted parameters; {} where the model has no fit or a solve fails."""
-    from .solver import solve as solve_theory
 
     solve = solve or (lambda sp: solve_theory(scene.case, scene.U, **sp.solve_kwargs(scene)))
     names, cov = parameters(spec)
