@@ -68,11 +68,16 @@ def _env(bindir: Path) -> dict:
 
 
 def _shearband_command(bindir: Path) -> None:
-    """A ``shearband`` on PATH that runs this checkout's code with this Python."""
+    """A ``shearband`` on PATH that runs this checkout's code with this Python, through the entry
+    point that pyproject.toml declares."""
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    module, func = scripts["shearband"].split(":")
     bindir.mkdir()
     exe = bindir / "shearband"
-    exe.write_text(f"#!/bin/sh\nexec {shlex.quote(sys.executable)} -c "
-                   f"'from comparison.cli import main; main()' \"$@\"\n")
+    code = f"import sys; from {module} import {func}; sys.exit({func}())"
+    exe.write_text(f"#!/bin/sh\nexec {shlex.quote(sys.executable)} -c {shlex.quote(code)} \"$@\"\n")
     exe.chmod(0o755)
 
 
