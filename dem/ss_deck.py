@@ -61,6 +61,8 @@ PRESS_COLUMNS = ["step", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "ly_rate
 #: What the restart index carries beside each restart file of shear and production (the state
 #: the file does not hold): the controller's P_yy, to 17 digits (exactly).
 CARRY = (("pyy_restart", "$(f_pyy:%.17g)"),)
+#: The atoms' own positions at every segment's end, for a resumed run (see the deck's comment).
+KEEP_X = "fix             keep_x all store/state ${n_seg} x y z"
 #: Before every run of the shear and production: fix deform's reference ly and xy made again.
 RUN_START = ["variable        ly_run0 equal $(ly:%.17g)",
              "variable        xy_run0 equal $(xy:%.17g)"]
@@ -171,6 +173,14 @@ def render_deck(p: SSPlan) -> str:
          "create_box      1 box",
          "create_atoms    1 random ${n_spheres} ${seed} NULL overlap 1.0 maxtry 1000 units box"],
         "velocity        all create 0.01 ${seed} dist gaussian units box")
+    add("# the positions in a restart file are not the atoms' own: under fix deform LAMMPS maps them into")
+    add("# the box in the file (through lamda coordinates, which moves some in their last bit), and every")
+    add("# run maps them at its set-up, so a run resumed from the file would map twice what the run that")
+    add("# wrote it mapped once.  fix keep_x holds the atoms' own at every segment's end (after fix")
+    add("# deform's remap of preparation) and goes into the file exactly: a resumed run puts them back")
+    add(f'if "${{resume}} == 1" then "{KEEP_X}" "variable x_kept atom f_keep_x[1]" &')
+    add('                "variable y_kept atom f_keep_x[2]" "variable z_kept atom f_keep_x[3]" &')
+    add('                "set group all x v_x_kept y v_y_kept z v_z_kept"')
 
     L += blocks.contact_lines(p)
     add("fix             integrate all nve/sphere")
@@ -188,6 +198,7 @@ def render_deck(p: SSPlan) -> str:
     add(blocks.phase_mark("prep"))
     add("restart         ${n_prep} restart/step.*.restart   # one restart file, at the end of preparation")
     add("fix             compaction all deform 1 x final 0 ${L_prep} y final 0 ${L_prep} z final 0 ${L_prep} remap x")
+    add(KEEP_X)
     L += blocks.thermo_style_lines("step time v_nu c_ke v_overlap cpu")
     add("run             ${n_prep}")
     add("unfix           compaction")
