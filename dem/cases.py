@@ -32,9 +32,10 @@ class Case:
     #: What LAMMPS writes in the run folder: tables (rows appended) and dumps (frames appended).
     tables: tuple[str, ...]
     dumps: tuple[str, ...]
-    #: resumable(plan, step, phase): whether a run resumed from the restart file at `step` (of
-    #: a segment of `phase`) follows the uninterrupted run's trajectory to the last digit.
-    resumable: Callable = lambda plan, step, phase: True
+    #: resumable(plan, step, phase, carry): whether a run resumed from the restart file at `step`
+    #: (of a segment of `phase`, with the state its index line carries) follows the uninterrupted
+    #: run's trajectory to the last digit.
+    resumable: Callable = lambda plan, step, phase, carry=None: True
     #: resume_gaps(plan, step, phase): the tables that lose a block across that restart.
     resume_gaps: Callable = lambda plan, step, phase: ()
 
@@ -48,7 +49,7 @@ def _ss() -> Case:
     from . import ss_deck, ss_run  # only when an SS scene runs
 
     return Case(ss_deck, ss_run.SimpleShearPolicy, ss_run.summarise, lambda scene, folder: ss_deck.plan(scene),
-                ss_run.TABLES, ss_run.DUMPS)
+                ss_run.TABLES, ss_run.DUMPS, ss_deck.resumable)
 
 
 #: The cases, each named by a function that returns its Case (its modules imported when it runs).

@@ -333,7 +333,7 @@ def render_deck(p: Plan) -> str:
     return blocks.deck_text(L)
 
 
-def resumable(p: Plan, step: int, phase: str) -> bool:
+def resumable(p: Plan, step: int, phase: str, carry: dict | None = None) -> bool:
     """Whether a run resumed from the restart file at `step` (ending a segment of `phase`)
     follows the uninterrupted run's trajectory to the last digit: not from a restart of
     production at a dump frame (every n_dump steps).  Measured on the tiny scene, one rank: a

@@ -92,7 +92,7 @@ def _prepare(rf: RunFolder, case: Case, scene: Scene, p) -> tuple[dict, dict, in
         else:
             case.deck.write_deck(scene, folder, exact=True, plan_=p)
         return {"scene_hash": scene.hash, "wall_time_s": 0.0}, {}, 0
-    exact = [r for r in restarts if case.resumable(p, r.step, r.phase)]
+    exact = [r for r in restarts if case.resumable(p, r.step, r.phase, r.carry)]
     if not exact:  # only by hand: the harness keeps a restart file that is resumable
         log.warning("%s: no restart file resumes it to the last digit; resuming from step %d", folder,
                     restarts[-1].step)

@@ -59,8 +59,9 @@ SS_COLUMNS = ["step", "time", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "dr
 DIAG_COLUMNS = ["step", "time", "ly", "nu", "ke", "max_overlap", "xy"]
 PRESS_COLUMNS = ["step", "Pxx", "Pyy", "Pzz", "Pxy", "Pxz", "Pyz", "T", "ly_rate", "drift_x"]
 #: What the restart index carries beside each restart file of shear and production (the state
-#: the file does not hold): the controller's P_yy, to 17 digits (exactly).
-CARRY = (("pyy_restart", "$(f_pyy:%.17g)"),)
+#: the file does not hold): the controller's P_yy, to 17 digits (exactly); whether fix deform's
+#: box flip is pending (:func:`resumable`), 1 or 0, by fix deform's own test of the tilt.
+CARRY = (("pyy_restart", "$(f_pyy:%.17g)"), ("flip_pending", "$(abs(xy*(1.0/lx))>0.5:%.0f)"))
 #: The atoms' own positions at every segment's end, for a resumed run (see the deck's comment).
 KEEP_X = "fix             keep_x all store/state ${n_seg} x y z"
 #: Before every run of the shear and production: fix deform's reference ly and xy made again.
@@ -271,6 +272,18 @@ def render_deck(p: SSPlan) -> str:
     L += blocks.segment_loop_lines("prod", "${stop} == 0 && $(time) < ${t_prod_end}", RUN_START, carry=CARRY)
     L += blocks.end_lines(["# as in the BB deck: wait until control.in carries this segment's step"])
     return blocks.deck_text(L)
+
+
+def resumable(p: SSPlan, step: int, phase: str, carry: dict | None = None) -> bool:
+    """Whether a run resumed from the restart file at `step` (ending a segment of `phase`, with
+    the index's `carry`) follows the uninterrupted run's trajectory to the last digit: not when
+    fix deform's box flip is pending there.  Fix deform flips the box on the step after the one
+    on which the tilt passed half the box length, and a restart file does not hold a pending
+    flip: the run that wrote it flips on the next step, a run resumed from it one step later
+    (its fix deform sees the tilt only then).  Flips come once every strain of about one, a
+    segment is a tenth of that or the strain of one time unit, and the harness keeps two restart
+    files a segment apart: one of them has no flip pending."""
+    return (carry or {}).get("flip_pending", "0") != "1"
 
 
 def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: SSPlan | None = None) -> Path:

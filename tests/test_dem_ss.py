@@ -294,3 +294,23 @@ def test_shear_ends_only_when_the_controller_has_settled():
     noise = 0.02 * rng.normal(size=len(t))
     assert not ss_run._pressure_settled(t, 0.95 + noise, 5.0, win)
     assert ss_run._pressure_settled(t, 1.0 + noise, 5.0, win)
+
+
+def test_resume_passes_over_a_restart_with_its_box_flip_pending(tmp_path):
+    """A restart file of shear or production at which fix deform's box flip is pending (the
+    index carries flip_pending=1) is not resumed exactly (dem.ss_deck.resumable): the harness
+    resumes from the one before it; the others, and preparation's, are."""
+    from dem.runfolder import RunFolder
+
+    p = ss_deck.plan(ss())
+    (tmp_path / "restart").mkdir()
+    lines = [f"SHEARBAND restart {p.n_prep} prep",
+             f"SHEARBAND restart {p.n_prep + p.n_seg} shear pyy_restart=1.0 flip_pending=0",
+             f"SHEARBAND restart {p.n_prep + 2 * p.n_seg} prod pyy_restart=0.5 flip_pending=1"]
+    (tmp_path / "restart" / "index.txt").write_text("".join(f"{ln}\n" for ln in lines))
+    for k in range(3):
+        (tmp_path / "restart" / f"step.{p.n_prep + k * p.n_seg}.restart").write_text("x")
+    restarts = RunFolder(tmp_path).restarts()
+    assert restarts[2].carry == {"pyy_restart": "0.5", "flip_pending": "1"}
+    assert [ss_deck.resumable(p, r.step, r.phase, r.carry) for r in restarts] == [True, True, False]
+    assert 'flip_pending=$(abs(xy*(1.0/lx))>0.5:%.0f)' in ss_deck.render_deck(p)
