@@ -13,7 +13,8 @@ kills shows, every resume after the first being from a file a resumed invocation
 what LAMMPS cannot give: a
 production resumed between two dump frames (the harness passes over a restart at a frame,
 dem.deck.resumable) loses chunks.dat's block across its restart (fix ave/chunk's partial sums
-are not in a restart file), which state.json and summary.json name under tables_resumed.
+are not in a restart file), which state.json and summary.json name under tables_resumed.  (SS
+passes over a restart at which fix deform's box flip is pending, dem.ss_deck.resumable.)
 
 Opt-in (``-m resume``; .ci/run runs it after the default selection): four DEM runs and twelve
 restarts of LAMMPS take about two minutes on one rank.
@@ -185,8 +186,6 @@ def test_bb_resumed_anywhere_is_the_uninterrupted_run(tmp_path):
     _kill_and_resume_everywhere(scene, tmp_path, p.n_seg, p.n_dump)
 
 
-@pytest.mark.xfail(strict=True, reason="an SS run resumed in shear or production does not follow the uninterrupted "
-                   "one to the last digit (it stops at another step); the state the restart misses is not found")
 def test_ss_resumed_anywhere_is_the_uninterrupted_run(tmp_path):
     from dem.ss_deck import plan
 
