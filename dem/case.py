@@ -44,9 +44,10 @@ class Case(Protocol):
     def summarise(self, folder: Path, scene: Scene, plan, state: dict) -> dict:
         """summary.json of a finished run."""
 
-    def resumable(self, plan, step: int, phase: str) -> bool:
-        """Whether a run resumed from the restart file at ``step`` (of a segment of ``phase``)
-        follows the uninterrupted run's trajectory to the last digit."""
+    def resumable(self, plan, step: int, phase: str, carry: dict | None = None) -> bool:
+        """Whether a run resumed from the restart file at ``step`` (of a segment of ``phase``,
+        with the state ``carry`` its index line holds) follows the uninterrupted run's
+        trajectory to the last digit."""
 
     def resume_gaps(self, plan, step: int, phase: str) -> tuple[str, ...]:
         """The tables that lose a block across a resume from that restart."""

@@ -18,14 +18,11 @@ class SimpleShear:
     is_current = staticmethod(deck.is_current)
     policy = SimpleShearPolicy
     summarise = staticmethod(summarise)
+    resumable = staticmethod(deck.resumable)
 
     @staticmethod
     def plan_in(scene, folder):
         return deck.plan(scene)
-
-    @staticmethod
-    def resumable(plan, step: int, phase: str) -> bool:
-        return True
 
     @staticmethod
     def resume_gaps(plan, step: int, phase: str) -> tuple[str, ...]:
