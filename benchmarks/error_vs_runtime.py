@@ -279,7 +279,7 @@ def _run(scene, runs: Path):
     return s
 
 
-def _within(a, sa, b, sb, k=2.0):
+def within(a, sa, b, sb, k=2.0):
     return abs(a - b) <= k * math.hypot(sa, sb)
 
 
@@ -287,7 +287,7 @@ def _against(s: dict, ref: dict):
     """(s/p, its s.e., distance to the reference run's s/p, within 2 combined s.e.?) of a summary."""
     sp, se = s["stress_ratio"]["mean"], s["stress_ratio"]["se"]
     r = ref["stress_ratio"]
-    return sp, se, sp - r["mean"], _within(sp, se, r["mean"], r["se"])
+    return sp, se, sp - r["mean"], within(sp, se, r["mean"], r["se"])
 
 
 def _series(summaries: dict, prefix: str, values):

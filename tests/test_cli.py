@@ -107,7 +107,7 @@ def test_a_multi_line_error_shows_its_first_line(monkeypatch, capsys):
     def fail(args):
         raise _TwoLines()
 
-    monkeypatch.setattr("comparison.cli.theory._cmd_solve", fail)
+    monkeypatch.setattr("comparison.cli.theory.cmd_solve", fail)
     rc = main(["solve", "--case", "BB", "--U", "1"])
     err = capsys.readouterr().err.strip()
     assert rc == 1 and len(err.splitlines()) == 1 and "Lost atoms" in err

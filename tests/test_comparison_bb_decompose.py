@@ -48,7 +48,7 @@ def test_split_by_hand():
                       "paper + DEM walls": {"available": True, "s/p": 0.35, "delta/d": 9.5,
                                             "distance": {q: 0.05 for q in D.QUANTITIES}},
                       "calibrated": {"available": False}, "calibrated + DEM walls": {"available": False}}}
-    s = D._split(d)["paper"]
+    s = D.gap_shares(d)["paper"]
     # s/p gap (DEM - theory) 0.10 of which the DEM walls remove 0.05: half the walls', half the bulk's
     assert s["s/p"]["walls_share"] == pytest.approx(0.5) and s["s/p"]["bulk_share"] == pytest.approx(0.5)
     assert s["delta/d"]["gap"] == pytest.approx(-1.0) and s["delta/d"]["walls_share"] == pytest.approx(0.5)

@@ -111,7 +111,7 @@ def test_realised_wall_density_against_psi(layout):
 def test_random_array_is_disordered_and_plain_adsorption_has_holes():
     rng = np.random.default_rng(3)
     L = 20.0
-    rsa = W._rsa(200, L, L, rng)
+    rsa = W.random_sequential_adsorption(200, L, L, rng)
     # the premise: a plain random array at the density of psi = pi/4 has holes wider than d
     assert W.circumradii(rsa, L, L).max() > 1.0
     bottom, _ = W.build_walls(math.pi / 4, 400.0, "random", seed=11)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dem import order, run
-from dem.ss import deck as ss_deck, frames as ss_analysis, policy as ss_run
+from dem.ss import deck as ss_deck, frames as ss_analysis, policy as ss_run, summary as ss_summary
 from dem.runfolder import read_table
 from theory.kit.errors import ParameterError
 from theory.kit.scene import MIN_SS_SPHERES, Scene
@@ -184,11 +184,11 @@ def test_stop_reason_names_the_limit_that_ended_production():
     max_time: the summary names which (here max_time = 50 at gamma_dot = 0.1 ends it before
     max_strain = 20, at t = 200)."""
     sp = {"mean": 0.4, "se": 0.04}
-    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "max_time"
-    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 500.0}))) == "max_strain"
-    assert ss_run.production_stop_reason(sp, ss_deck.plan(ss())) == "max_strain"
+    assert ss_summary.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "max_time"
+    assert ss_summary.production_stop_reason(sp, ss_deck.plan(ss(dem={"max_time": 500.0}))) == "max_strain"
+    assert ss_summary.production_stop_reason(sp, ss_deck.plan(ss())) == "max_strain"
     done = {"mean": 0.4, "se": 0.001}
-    assert ss_run.production_stop_reason(done, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "target_se"
+    assert ss_summary.production_stop_reason(done, ss_deck.plan(ss(dem={"max_time": 50.0}))) == "target_se"
 
 
 # ---------------------------------------------------------------------------- LAMMPS
@@ -293,8 +293,8 @@ def test_shear_ends_only_when_the_controller_has_settled():
     t = np.linspace(0, 20, 2001)
     win = 5.0
     noise = 0.02 * rng.normal(size=len(t))
-    assert not ss_run._pressure_settled(t, 0.95 + noise, 5.0, win)
-    assert ss_run._pressure_settled(t, 1.0 + noise, 5.0, win)
+    assert not ss_run.pressure_settled(t, 0.95 + noise, 5.0, win)
+    assert ss_run.pressure_settled(t, 1.0 + noise, 5.0, win)
 
 
 def test_resume_passes_over_a_restart_with_its_box_flip_pending(tmp_path):

@@ -159,10 +159,10 @@ def test_every_dataset_of_results_h5_has_units_and_one_origin_of_y(extracted, tm
 
 
 def test_every_dataset_of_paper_h5_has_units_and_a_description(tmp_path):
-    from theory.figures import _write_h5
+    from theory.figures import write_h5
     from theory.paper import paper_curves
 
-    _write_h5(paper_curves(2), tmp_path / "paper.h5")
+    write_h5(paper_curves(2), tmp_path / "paper.h5")
     found = _datasets(tmp_path / "paper.h5")
     _assert_described(found, {"EE/U", "EE/stress_ratio", "EE/status", "fig5/U=0.5/Q", "fig6/bed_thickness"})
 

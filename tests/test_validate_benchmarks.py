@@ -58,8 +58,8 @@ def test_recommended_size_and_stiffness():
 
 
 def test_within_two_combined_standard_errors():
-    assert evr._within(1.0, 0.3, 1.8, 0.4)          # |0.8| <= 2 * 0.5
-    assert not evr._within(1.0, 0.3, 2.01, 0.4)
+    assert evr.within(1.0, 0.3, 1.8, 0.4)          # |0.8| <= 2 * 0.5
+    assert not evr.within(1.0, 0.3, 2.01, 0.4)
 
 
 def test_stability_rows_from_a_dem_extreme_table(tmp_path):

@@ -130,7 +130,7 @@ PAPER_UNITS = {
 }
 
 
-def _write_h5(data: PaperData, path: Path):
+def write_h5(data: PaperData, path: Path):
     import h5py
 
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
@@ -186,7 +186,7 @@ def write_paper(out: Path, n_points: int = 60, explore: bool = True, progress=sy
                 "Made by `shearband paper`. Verdicts: holds, partly (the overall direction matches but the "
                 "curve is not monotone, or only part of a compound claim holds), fails.\n\n" + claims_markdown(rows))
     atomic_write(out / "claims.json", json.dumps({"claims": rows, "extra": data.extra}, indent=1, default=float))
-    _write_h5(data, out / "paper.h5")
+    write_h5(data, out / "paper.h5")
     held = sum(r["verdict"] == "holds" for r in rows)
     say(f"wrote {out}/fig2-6.png, rheology.png, claims.md, claims.json, paper.h5 "
         f"({held}/{len(rows)} claims hold; {time.perf_counter() - t0:.1f} s in all)")

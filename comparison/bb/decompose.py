@@ -126,11 +126,11 @@ def decompose_run(run, model=None, slip: str = "contact", profiles=None, model_n
         out["profiles"][name] = {"y": c.profiles["theory_y"].tolist(), "nu": c.profiles["theory_nu"].tolist(),
                                  "u_over_U": c.profiles["theory_u_over_U"].tolist(),
                                  "sqrtT": c.profiles["theory_sqrtT"].tolist()}
-    out["split"] = _split(out)
+    out["split"] = gap_shares(out)
     return out
 
 
-def _split(d: dict) -> dict:
+def gap_shares(d: dict) -> dict:
     """Walls' and bulk's shares of each gap, for the paper's bulk and the calibrated one."""
     v = d["variants"]
     res = {}

@@ -120,14 +120,14 @@ def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> N
                        help="no progress (a bar on a terminal, else a line every 30 s)")
 
 
-def _cmd_deck(args) -> int:
+def cmd_deck(args) -> int:
     scene = _scene(args)
     path = case_of(scene).write_deck(scene, args.out, exact=args.exact_out)
     print(path)
     return EXIT_OK
 
 
-def _cmd_run(args) -> int:
+def cmd_run(args) -> int:
     if args.np < 1:
         raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
     scene = _scene(args)
@@ -173,10 +173,10 @@ def register(subparsers) -> None:
     sub.required = True
     d = sub.add_parser("deck", help="write the LAMMPS deck of a scene (no run)")
     _add_dem_arguments(d)
-    d.set_defaults(func=_cmd_deck)
+    d.set_defaults(func=cmd_deck)
     r = sub.add_parser("run", help="run (or resume) a scene's DEM with a progress bar")
     _add_dem_arguments(r)
     add_launch_arguments(r)
     r.add_argument("--echo", action="store_true", help="echo LAMMPS's screen output")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
-    r.set_defaults(func=_cmd_run)
+    r.set_defaults(func=cmd_run)

@@ -32,7 +32,7 @@ MAX_PAPER_POINTS = 10_000
 
 
 # ---------------------------------------------------------------------- theory subcommands
-def _cmd_solve(args) -> int:
+def cmd_solve(args) -> int:
     spec = model_spec(args, args.scene)
     scene = scene_from_args(args)
     walls = {}
@@ -72,7 +72,7 @@ def _json_default(obj):
         return str(obj)
 
 
-def _cmd_paper(args) -> int:
+def cmd_paper(args) -> int:
     out = Path(args.out)
     write_paper(out, n_points=args.points)
     return EXIT_OK
@@ -81,7 +81,7 @@ def _cmd_paper(args) -> int:
 SWEEP_PARAMS = ("U", "H", "psi", "e", "epsilon", "nu_s")
 
 
-def _cmd_sweep(args) -> int:
+def cmd_sweep(args) -> int:
     import numpy as np
 
 
@@ -118,7 +118,7 @@ def _cmd_sweep(args) -> int:
     return EXIT_OK if all(s.converged or s.status == "no_solution" for s in sols) else EXIT_FAILED
 
 
-def _cmd_simple_shear(args) -> int:
+def cmd_simple_shear(args) -> int:
     import numpy as np
 
 
@@ -166,7 +166,7 @@ def _cmd_simple_shear(args) -> int:
     return EXIT_OK
 
 
-def _cmd_transition(args) -> int:
+def cmd_transition(args) -> int:
     import numpy as np
 
     if not (args.H > 0):
@@ -213,7 +213,7 @@ def register(sub) -> None:
                                  "of Eq. 12 (positive: the wall is a source, as Q_B), in p (p/rho)^1/2")):
         p.add_argument(flag, dest=flag[2:].replace("-", "_"), type=float, nargs="+", metavar=metavar,
                        help=f"hybrid solve (BE, BB): impose {what}; one value (both walls) or two (bottom top, BB)")
-    p.set_defaults(func=_cmd_solve)
+    p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("sweep", help="continuation along U (or H, psi, e, epsilon, nu_s)")
     add_scene_arguments(p)
@@ -225,7 +225,7 @@ def register(sub) -> None:
                    help=f"number of values, 2 to {MAX_SWEEP_POINTS} (default 30)")
     p.add_argument("--log", action="store_true", help="geometric spacing")
     add_model_argument(p)
-    add_output(p, _cmd_sweep, json_help="print a JSON list")
+    add_output(p, cmd_sweep, json_help="print a JSON list")
 
     p = sub.add_parser("simple-shear", help="homogeneous simple shear: nu, s/p and T against I (or against nu), "
                        "and the yield ratio")
@@ -233,20 +233,20 @@ def register(sub) -> None:
     p.add_argument("--I", type=float, nargs="+", help="inertial numbers u' d/(p/rho)^(1/2) > 0 (instead of --nu)")
     _material_flags(p)
     add_model_argument(p)
-    add_output(p, _cmd_simple_shear)
+    add_output(p, cmd_simple_shear)
 
     p = sub.add_parser("transition", help="BB -> BE transition at hold-up H (Fig. 6)")
     p.add_argument("--H", type=float, default=10.0)
     p.add_argument("--psi", type=str)
     _material_flags(p)
-    add_output(p, _cmd_transition)
+    add_output(p, cmd_transition)
 
     p = sub.add_parser("paper", help="write Figs. 2-6 of the paper and the table of its claims")
     p.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     p.add_argument("--points", type=int_in("--points", 2, MAX_PAPER_POINTS, "a curve needs two; each "
                                            "point solves seven curves: 1e4 take up to 2 GB"), default=60,
                    help=f"points per curve, 2 to {MAX_PAPER_POINTS} (default 60)")
-    p.set_defaults(func=_cmd_paper)
+    p.set_defaults(func=cmd_paper)
 
 
 if __name__ == "__main__":

@@ -148,7 +148,7 @@ def _min_pair_distance(xz, Lx, Lz):
     return dist[:, 1].min()
 
 
-def _rsa(n, Lx, Lz, rng, max_tries=2_000_000):
+def random_sequential_adsorption(n, Lx, Lz, rng, max_tries=2_000_000):
     """Random sequential adsorption of n disks of diameter 1 in a periodic Lx x Lz cell."""
     cell = 1.0
     ncx, ncz = max(1, int(Lx // cell)), max(1, int(Lz // cell))

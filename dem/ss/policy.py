@@ -79,7 +79,7 @@ def decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: fl
         ok = np.isfinite(nu[m])
         sp = -ss["Pxy"][m] / ss["Pyy"][m]
         start, scan_from = stats.steady_scan(t[ok], [sp[ok], nu[m][ok]], win, t0, scan_from)
-        if start is not None and not _pressure_settled(t, ss["Pyy"][m], start, win):
+        if start is not None and not pressure_settled(t, ss["Pyy"][m], start, win):
             return None, start + win / 2  # the windows agree but the box still moves: look further on
         return start, scan_from
 
@@ -90,7 +90,7 @@ def decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: fl
     return boundary_decision(ss, step, phase, first, win, p.dem, steady, stop, scan_from, steady_start, production)
 
 
-def _pressure_settled(t, pyy, start: float, win: float) -> bool:
+def pressure_settled(t, pyy, start: float, win: float) -> bool:
     """Whether the mean P_yy over the two windows from `start` is p = 1 within STEADY_SIGMAS
     standard errors: the integral controller has done its work (while the box still compacts
     or dilates, <P_yy> stays off p by the drift of ln L_y over GAIN strains, and s/p and nu may
