@@ -62,4 +62,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks.common import run_with_page
+
+    run_with_page("bench-calibrate", "Calibration from homogeneous-shear runs: time and recovery", main)

@@ -251,4 +251,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("bench-dem", "DEM: particle-steps and wall time to the s/p verdict", lambda: main() and 0)

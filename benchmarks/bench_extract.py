@@ -112,4 +112,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("bench-extract", "Extraction of profiles from dumps: speed", lambda: main() and 0)

@@ -126,4 +126,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("bench-ss", "Homogeneous simple shear DEM: cost to its targets", lambda: main() and 0)

@@ -52,3 +52,45 @@ def write_results_page(name: str, title: str, body: str, command: str):
     tmp.write_text(head + body.rstrip() + "\n")
     os.replace(tmp, path)
     return path
+
+
+class _Tee:
+    def __init__(self, out):
+        self.out, self.parts = out, []
+
+    def write(self, s):
+        self.parts.append(s)
+        return self.out.write(s)
+
+    def flush(self):
+        self.out.flush()
+
+    def __getattr__(self, name):
+        return getattr(self.out, name)
+
+
+def run_with_page(name: str, title: str, main) -> None:
+    """Run a benchmark's ``main()`` with what it prints also kept, and when it ends well (exit
+    status 0) write that printout as its results page, docs/results/<name>.md
+    (:func:`write_results_page`, with the command line that ran it); then exit with its status."""
+    import sys
+    from pathlib import Path
+
+    tee = _Tee(sys.stdout)
+    sys.stdout = tee
+    try:
+        code = main()
+    except SystemExit as exc:
+        code = exc.code
+    finally:
+        sys.stdout = tee.out
+    if code in (0, None):
+        script = Path(sys.argv[0])
+        try:
+            script = script.resolve().relative_to(Path(__file__).resolve().parents[1])
+        except ValueError:
+            pass
+        command = " ".join(["python", str(script), *sys.argv[1:]])
+        page = write_results_page(name, title, "```\n" + "".join(tee.parts).rstrip() + "\n```\n", command)
+        print(f"wrote {page}")
+    sys.exit(code)

@@ -88,4 +88,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("dem-extreme", "DEM on stiff and extreme cases", lambda: main() and 0)

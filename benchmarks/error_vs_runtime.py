@@ -531,4 +531,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("error-vs-runtime", "Error against run time: theory and DEM", lambda: main() and 0)

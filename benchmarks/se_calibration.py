@@ -110,4 +110,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks.common import run_with_page
+
+    run_with_page("se-calibration", "Are the standard errors honest?", main)

@@ -19,11 +19,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from theory import reference, solve, sweep
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from theory import reference, solve, sweep  # noqa: E402
 from theory import solver as S
 from theory.model import Model
 
@@ -123,4 +127,6 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks.common import run_with_page
+
+    run_with_page("theory-extreme", "The theory on extreme cases", lambda: main() and 0)
