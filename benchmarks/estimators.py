@@ -1,7 +1,9 @@
 """Which statistic of s/p has the smallest honest standard error per unit of production time?
 
     python benchmarks/estimators.py [--bb-root /work/main/runs/bb] [--ss-root DIR ...]
-                                    [--cache /tmp/estimators-cache] [--no-page]
+                                    [--out /tmp/estimators-cache] [--no-page]
+
+--out is the cache of what the dumps give (one .npz per run; a few seconds per run to make).
 
 Reads finished run folders only (no LAMMPS).  For each BB run the window is the production
 between its first and last dump frame; every candidate is computed on it and its standard error
