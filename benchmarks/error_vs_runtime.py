@@ -56,7 +56,7 @@ BVP_TOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 PIECE_MESHES = (6, 8, 10, 12, 16, 20, 24)
 BASE = {"case": "BB", "U": 1.0, "H": 10.0, "psi": "pi/4", "e": 0.7, "mu": 0.5}
 T_LONG, T_SIZE = 300.0, 100.0
-#: Wall area of the long run (16 d^2 drifts for hundreds of time units: see docs/validation.md).
+#: Wall area of the long run (16 d^2 drifts for hundreds of time units: docs/results/error-vs-runtime.md).
 A_LONG = 36.0
 AREAS = (9.0, 16.0, 36.0, 64.0)
 STIFFNESS = (1.0e3, 1.0e4, 1.0e5)

@@ -20,7 +20,7 @@ class Case(Protocol):
     #: What LAMMPS writes in the run folder: tables (rows appended) and dumps (frames appended).
     tables: tuple[str, ...]
     dumps: tuple[str, ...]
-    #: What a finished run whose deck is not the one this version writes is told.
+    #: What a finished run whose deck is not the one this code writes is told.
     stale_note: str
 
     def plan(self, scene: Scene):
@@ -36,7 +36,7 @@ class Case(Protocol):
         """Write deck.in (and what it reads) into the run folder; return deck.in's path."""
 
     def is_current(self, folder: Path, plan) -> bool:
-        """Whether the folder's deck is exactly the one this version writes for ``plan``."""
+        """Whether the folder's deck is exactly the one this code writes for ``plan``."""
 
     def policy(self, scene: Scene, plan, folder: Path | None = None):
         """The control policy (:class:`dem.control.ControlPolicy`) of a run."""

@@ -12,7 +12,7 @@ longest blocks allowed (n / MIN_BLOCKS samples) are then shorter than the correl
 plateau is never reached, and the estimate is too small.  The gap under a wall free to move at
 fixed pressure is such a series (at H = 5, U = 1 its fast correlation time alone is 3-4 time
 units, and on productions of 30 blocking gave half the true standard error;
-benchmarks/se_calibration.py, docs/validation.md "Standard errors of short series").
+python benchmarks/se_calibration.py, docs/results/se-calibration.md).
 :func:`estimate`, which the summary and the stopping rule use, therefore takes the larger of
 the blocking estimate and Geyer's initial monotone sequence estimate (Geyer 1992, Statist.
 Sci. 7, 473), which sums the autocorrelation function up to where its pair sums stop being

@@ -275,7 +275,7 @@ def measure(rf, profiles, comparison, solution=None, model=None, progress=None) 
     frictional = bool(scene.mu) or bool(scene.dem and scene.dem.mu_wall)
     if frictional and not dump.has_spin:
         raise ParameterError("production.dump", None, f"{rf.path}: a frictional run's dump needs omegax omegay "
-                             "omegaz for the dissipation at the contact points (made by an earlier deck; run it again)")
+                             "omegaz for the dissipation at the contact points (its deck did not dump them; run it again)")
     kn = float(scene.dem.stiffness if scene.dem else 1e4)
     sums = contact_sums(dump, iter_contacts(rf.contacts), kn, progress)
     forces = wall_forces(rf)

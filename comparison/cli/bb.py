@@ -154,7 +154,7 @@ def cmd_decompose(args) -> int:
     out = make_folder(args.out)   # after every run's decomposition: a refused run leaves no folder
     files = []
     for d in results:
-        f = out / f"decomposition-{d['run']}.png"
+        f = out / f"decomposition-{Path(d['folder']).name}.png"   # the run folder's name: one file a run
         decompose.plot(d, f)
         files.append(str(f))
     if len(results) > 1:

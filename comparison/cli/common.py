@@ -67,15 +67,17 @@ def add_output(p: argparse.ArgumentParser, func, *, json_help: str = "print one 
     p.set_defaults(func=func)
 
 
-def add_scene_arguments(parser: argparse.ArgumentParser, scene_file: bool = True) -> None:
+def add_scene_arguments(parser: argparse.ArgumentParser, scene_file: bool = True,
+                        cases: tuple[str, ...] = CASES) -> None:
     """The scene flags shared by every subcommand that takes a scene.
 
-    Either a scene file (positional ``SCENE``) or ``--case`` with the parameter flags.
+    Either a scene file (positional ``SCENE``) or ``--case`` (one of ``cases``) with the
+    parameter flags.
     """
     if scene_file:
         parser.add_argument("scene", nargs="?", metavar="SCENE", help="scene TOML file (inputs/*.toml)")
     g = parser.add_argument_group("scene parameters (paper defaults for what is not given)")
-    g.add_argument("--case", type=str.upper, help=f"one of {', '.join(CASES)}")
+    g.add_argument("--case", type=str.upper, help=f"one of {', '.join(cases)}")
     g.add_argument("--U", type=float, help="top-wall velocity in (p/rho)^(1/2)")
     g.add_argument("--psi", type=str, help="bumpiness in radians, or e.g. pi/4 (BE, BB)")
     g.add_argument("--H", type=float, help="hold-up: flowing spheres per unit wall area d^2 (BB)")

@@ -14,8 +14,7 @@ from comparison.cli.common import EXIT_OK, add_dem_flags, add_scene_arguments, d
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
-from dem.cases import case_of
-from dem.cases import run
+from dem.cases import CASES, case_of, run
 
 
 _SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
@@ -73,7 +72,7 @@ def _scene(args):
 
 
 def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
-    add_scene_arguments(p)
+    add_scene_arguments(p, cases=tuple(CASES))
     g = add_dem_flags(p, "DEM settings (the [dem] table of a scene file)")
     g.add_argument("--no-stresses", dest="no_stresses", action="store_true", help="do not dump contacts")
     s = p.add_argument_group("case SS (homogeneous simple shear in a periodic box)")
@@ -85,7 +84,7 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
 
 
 #: MPI ranks of a DEM run, the one default of every command that runs LAMMPS (dem run, validate,
-#: sweep-dem): on the small scenes one rank finishes as soon as two (docs/validation.md).
+#: sweep-dem): on the small scenes one rank finishes as soon as two (python benchmarks/bench_dem.py: throughput on 1 and 2 ranks).
 DEFAULT_NP = 1
 
 

@@ -356,14 +356,14 @@ def resume_gaps(p: Plan, step: int, phase: str) -> tuple[str, ...]:
 
 
 def is_current(folder, p: Plan) -> bool:
-    """Whether a run folder's deck.in and walls.data are what this version writes for the plan
+    """Whether a run folder's deck.in and walls.data are what this code writes for the plan
     (a finished folder is reused by its scene's hash; after a change to the deck, its results
     come from the older deck)."""
     return blocks.holds(folder, {"deck.in": render_deck(p), "walls.data": render_walls_data(p)})
 
 
-STALE_NOTE = ("made by an earlier version of the deck (deck.in or walls.data differ from what this version "
-              "writes); its results are reused as they are; delete the folder to run it again")
+STALE_NOTE = ("made by another version of the deck (its deck.in or walls.data differ from those this code "
+              "writes for the scene); its results are reused as they are; delete the folder to run it again")
 
 
 def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = None) -> Path:

@@ -299,5 +299,5 @@ def is_current(folder, p: SSPlan) -> bool:
     return blocks.holds(folder, {"deck.in": render_deck(p)})
 
 
-STALE_NOTE = ("made by an earlier version of the SS deck (deck.in differs from what this version writes); its "
-              "results are reused as they are; delete the folder to run it again")
+STALE_NOTE = ("made by another version of the SS deck (its deck.in differs from the one this code writes for the "
+              "scene); its results are reused as they are; delete the folder to run it again")

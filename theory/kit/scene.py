@@ -121,7 +121,7 @@ MAX_DEM_SPHERES = 1_000_000
 MAX_SEED = 2**31 - 1
 #: Fewest time steps per binary collision time: below pi/2 the velocity-Verlet integration of
 #: a contact is unstable (LAMMPS fails at 1.5); 8 is the coarsest step the stability matrix ran
-#: within the theory's regime (docs/validation.md).
+#: within the theory's regime (python benchmarks/stability_matrix.py, docs/results/stability-matrix.md).
 MIN_TIMESTEP = 8.0
 
 
