@@ -36,7 +36,9 @@ def test_each_piece_converges_spectrally(dilute):
     for k, nu in enumerate(sol.nu.reshape(sol.pieces, n)):
         c = np.abs(cheb.coefficients(nu))
         kk = np.arange(2, n // 2)
-        slope = np.polyfit(kk, np.log(np.maximum(c[kk], 1e-300)), 1)[0]
+        # the odd coefficients of the symmetric middle piece are at roundoff (one may be exactly
+        # 0): floored at roundoff of the leading one
+        slope = np.polyfit(kk, np.log(np.maximum(c[kk], 1e-15 * c[0])), 1)[0]
         assert slope < -0.5, (k, slope)  # each further coefficient at least e^0.5 smaller
     # the same profile as one series over the whole gap, on 161 nodes (five times as many as a
     # piece): its tail is still far above the pieces' (algebraic decay across the kink)

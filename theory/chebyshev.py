@@ -117,6 +117,15 @@ def interpolate(values: np.ndarray, xi_new) -> np.ndarray:
     return values @ barycentric_matrix(x, np.atleast_1d(t)).T
 
 
+@lru_cache(maxsize=64)
+def resampling_matrix(N_old: int, N_new: int) -> np.ndarray:
+    """The matrix that interpolates values at N_old + 1 Lobatto nodes to N_new + 1 of them."""
+    x = np.cos(np.pi * np.arange(N_old + 1) / N_old)
+    M = barycentric_matrix(x, 1.0 - 2.0 * grid(N_new)[0])
+    M.setflags(write=False)
+    return M
+
+
 def coefficients(values: np.ndarray) -> np.ndarray:
     """Chebyshev coefficients of the interpolant through values at the Lobatto nodes."""
     values = np.asarray(values, dtype=float)

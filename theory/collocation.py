@@ -71,8 +71,7 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
         z.shape[:-1] + (2 * N,))
     # boundary rows: flux at each end.  Q(0) = Q_in(bottom); Q(delta) = -Q_in(top)
     nub, nut = (nu[:, 0], nu[:, N]) if batch else (float(nu[0]), float(nu[N]))
-    (qb, qb_n, qb_s), (ub, ub_n, ub_s) = _flux_and_slip(m, problem.bottom, nub, s)
-    (qt, qt_n, qt_s), (ut, ut_n, ut_s) = _flux_and_slip(m, problem.top, nut, s)
+    ((qb, qb_n, qb_s), (ub, ub_n, ub_s)), ((qt, qt_n, qt_s), (ut, ut_n, ut_s)) = _both_walls(problem, nub, nut, s)
     iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
     R[..., iB] = Q[..., 0] - qb
     R[..., iT] = Q[..., N] + qt
@@ -119,6 +118,18 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
         Jm[..., iC, :n1] = (-(6.0 / math.pi) * dc) * (W * x)
         Jm[..., iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
     return R, Jm
+
+
+def _both_walls(problem: Problem, nub, nut, s):
+    """The flux and slip triples of :func:`theory.problem._flux_and_slip` at the bottom and at
+    the top; for a stack of states with the same kind of wall at both ends, in one evaluation."""
+    m = problem.model
+    if isinstance(nub, np.ndarray) and problem.bottom == problem.top:
+        B = len(nub)
+        both = _flux_and_slip(m, problem.bottom, np.concatenate((nub, nut)), np.concatenate((s, s)))
+        halves = [[(v[:B], v[B:]) if isinstance(v, np.ndarray) else (v, v) for v in triple] for triple in both]
+        return tuple(tuple(tuple(h[k] for h in triple) for triple in halves) for k in (0, 1))
+    return _flux_and_slip(m, problem.bottom, nub, s), _flux_and_slip(m, problem.top, nut, s)
 
 
 _SIGNS = np.array([[1.0], [-1.0]])  # +delta on the w rows, -delta on the Q rows
@@ -194,6 +205,16 @@ def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
     return np.concatenate([vals[0], vals[1], [s, delta]])
 
 
+def resample_stack(Z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
+    """:func:`resample` of each row of a stack of state vectors."""
+    B = Z.shape[0]
+    out = np.empty((B, 2 * N_new + 4))
+    n1 = N_old + 1
+    out[:, :2 * N_new + 2] = (Z[:, :2 * n1].reshape(B, 2, n1) @ cheb.resampling_matrix(N_old, N_new).T).reshape(B, -1)
+    out[:, -2:] = Z[:, -2:]
+    return out
+
+
 def residual_check(problem: Problem, z: np.ndarray, N: int) -> float:
     """Independent check of a solution between the collocation nodes.
 
@@ -235,8 +256,7 @@ def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
     prod, diss = (dl * sl * sl) * B, (dl / sl) * C
     r2 = np.abs(dQ_t - (prod - diss)).max(axis=1) / (prod + diss).max(axis=1)
     nu = nu_all[:, Mt:]
-    (qb, _, _), (ub, _, _) = _flux_and_slip(m, problem.bottom, nu[:, 0], s)
-    (qt, _, _), (ut, _, _) = _flux_and_slip(m, problem.top, nu[:, -1], s)
+    ((qb, _, _), (ub, _, _)), ((qt, _, _), (ut, _, _)) = _both_walls(problem, nu[:, 0], nu[:, -1], s)
     W = cheb.grid(N)[2]
     u_int = delta * s * (B_all[:, Mt:] @ W)
     r = np.maximum(r1, r2)
@@ -279,7 +299,9 @@ def _nodes_needed(problem, z, N, tol) -> int:
         logc = np.log(np.maximum(c[k] / scale, 1e-300))
         if logc.max() <= math.log(tol):
             continue
-        slope, intercept = np.polyfit(k, logc, 1)
+        kc = k - k.mean()  # least-squares line through (k, logc)
+        slope = float(kc @ logc) / float(kc @ kc)
+        intercept = float(logc.mean()) - slope * float(k.mean())
         if slope < -0.05:  # geometric decay: extrapolate the fitted line down to tol
             need = max(need, int(math.ceil((intercept - math.log(tol)) / -slope)) + 2)
         else:

@@ -1,8 +1,8 @@
 """Continuation along a parameter (U, H, psi, or one of the model's): a cubic Hermite predictor
 with tangents from the factorised Jacobian and step halving where Newton fails; the fallback
 of a single solve (continuation from a velocity where a cold start is reliable); and the
-sweeps along U, point by point or batched (anchors by continuation, the points between them
-solved together by one stacked Newton iteration)."""
+sweeps along U, point by point or batched (one point alone, the others in waves outwards from
+it, each wave solved together by one stacked Newton iteration)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from theory.collocation import _check_batch, _resolution_batch, _unpack, resample, residual
+from theory.collocation import _check_batch, _nodes_needed, _resolution_batch, _unpack, resample, resample_stack, residual
 from theory.newton import NODES_INITIAL, NODES_MAX, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
 from theory.problem import Problem, _check_tol, _collapse_limit
 from theory.solution import Solution, _build_solution, _no_band, _no_shear
@@ -21,7 +21,9 @@ CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 tim
 ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)
 FALLBACK_RATIO = 1.2  # continuation from an anchor changes U by at most this factor per step
 BATCH_MIN_POINTS = 6    # sweeps of fewer (solvable) points go point by point
-ANCHOR_RATIO = 4.0      # anchors of a batched sweep are at most this factor apart in U
+WAVES = 3               # a batched sweep plans to cover each side of its start in this many waves
+WAVE_GROWTH = 2.0       # ... each wave whose points all pass reaching this factor further in ln U
+WAVE_STEP_MIN = 0.02    # ... and each that fails half as far, down to this reach
 
 
 def _solve_with_fallback(problem, case, params, tol, nodes, max_nodes, guess, limit, t0):
@@ -191,27 +193,29 @@ def _sweep_sorted(problem, case, params, Us, tol, max_nodes) -> list[Solution]:
     return out
 
 
-def _anchors(Us: np.ndarray) -> list[int]:
-    """Indices into the ascending, positive Us: the one nearest U = 1, and outwards from it the
-    farthest value within ANCHOR_RATIO of the last anchor, up to both ends."""
-    k = int(np.argmin(np.abs(np.log(Us))))
-    idx = [k]
-    i = k
-    while i < len(Us) - 1:
-        j = max(i + 1, int(np.searchsorted(Us, Us[i] * ANCHOR_RATIO, side="right")) - 1)
-        idx.append(j)
-        i = j
-    i = k
-    while i > 0:
-        j = min(i - 1, int(np.searchsorted(Us, Us[i] / ANCHOR_RATIO, side="left")))
-        idx.append(j)
-        i = j
-    return idx
+def _wave(L, solved, edge, side, start, reach):
+    """The unsolved indices beyond ``edge`` on ``side`` (+1 or -1) within ``reach`` of ``start``
+    in ln U (at least the next one)."""
+    out = []
+    j = edge + side
+    while 0 <= j < len(L) and (not out or abs(L[j] - L[start]) <= reach):
+        if not solved[j]:
+            out.append(j)
+        j += side
+    return out
 
 
 def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] | None:
     """The batched sweep of :func:`sweep` over the ascending Us, or None where it does not apply
-    (too few points, or an anchor that does not converge: then every point goes by continuation)."""
+    (too few points, or a start that does not converge: then every point goes by continuation).
+
+    One single solve at the value nearest U = 1, then waves outwards in both directions: every
+    unsolved point within a distance in ln U of the last solved point on its side, predicted by
+    the cubic Hermite extrapolant of the last two there, all solved together by the stacked
+    Newton iteration; the distance doubles after a wave whose points all pass and halves after
+    one where a point fails, and a point that fails first in its wave is solved alone by
+    continuation from the last solved one.  The residual check comes last, over every stacked
+    point at once; a point that fails it is solved alone too."""
     limit = _collapse_limit(problem, case)
     U_min = limit.get("U_min", 0.0)
     ok = np.flatnonzero(Us > U_min)
@@ -223,58 +227,136 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
         sol = _no_shear(case, 0.0, params, t0) if Us[i] == 0 else _no_band(case, float(Us[i]), params, limit, t0)
         out[i] = dataclasses.replace(sol, limit=limit)
     Uv = Us[ok]
-    anchor_idx = _anchors(Uv)
-    k0 = anchor_idx[0]
-    ups = [i for i in anchor_idx if i >= k0]
-    downs = [i for i in anchor_idx if i < k0]
-    first = _continue(problem, case, params, [Uv[i] for i in ups], tol, max_nodes)
-    start = first[0] if first and first[0].converged else None
-    second = _continue(problem, case, params, [Uv[i] for i in downs], tol, max_nodes, start=start)
-    anchors = dict(zip(ups + downs, first + second))
-    if not all(s.converged and s._lu is not None for s in anchors.values()):
-        return None
-    for i, sol in anchors.items():
-        out[ok[i]] = sol
-    # the anchors' states and tangents d z/d ln U, all on the finest anchor mesh
-    N = max(s._N for s in anchors.values())
-    table = {}
-    for i, sol in anchors.items():
-        t = _tangent(sol._problem, "U", sol.U, sol)
-        if t is None:
-            return None
-        n0 = sol._N
-        table[i] = (math.log(sol.U), resample(sol._z, n0, N), resample(t * sol.U, n0, N), sol)
-    marks = sorted(table)
-    rest = [i for i in range(len(Uv)) if i not in table]
-    if not rest:
-        return out
+    L = np.log(Uv)
+    M = len(Uv)
+    k0 = int(np.argmin(np.abs(L)))
     t0 = time.perf_counter()
-    Z = np.empty((len(rest), 2 * N + 4))
-    for r, i in enumerate(rest):
-        j = int(np.searchsorted(marks, i))
-        (s0, z0, d0, _), (s1, z1, d1, _) = table[marks[j - 1]], table[marks[j]]
-        # repeated values of U share an anchor's state
-        Z[r] = z0 if s1 == s0 else _hermite(s0, z0, d0, s1, z1, d1, math.log(Uv[i]))
-    Ur = Uv[rest]
-    with np.errstate(all="ignore"):
-        Z, done, iters = _newton_batch(problem, Z, Ur, N, tol)
-        res = _resolution_batch(problem, Z, N, Ur)
-        check, ub, ut = _check_batch(problem, Z, N, Ur)
-    passed = done & (res <= tol) & (check <= max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR))
-    share = (time.perf_counter() - t0) / len(rest)
-    for r, i in enumerate(rest):
-        p = dataclasses.replace(problem, U=float(Ur[r]))
-        if passed[r]:
-            # solve_time: the stacked iteration's time, shared among its points
-            sol = _build_solution(p, case, params, Z[r], N, "converged", int(iters[r]), t0, float(res[r]),
-                                  slips=(float(ub[r]), float(ut[r])), residual=float(check[r]), limit=limit,
-                                  solve_time=share)
-        else:  # point by point, by continuation from the nearest anchor (in ln U)
-            a = min(marks, key=lambda m: abs(table[m][0] - math.log(Ur[r])))
-            asol = table[a][3]
-            t_sol = time.perf_counter()
-            prev = [(asol.U, asol._z, asol._N, _tangent(asol._problem, "U", asol.U, asol))]
-            sol = _step_to(problem, case, params, "U", float(Ur[r]), prev, tol, max_nodes, 0, p)
-            sol = dataclasses.replace(sol, solve_time=time.perf_counter() - t_sol, limit=limit)
-        out[ok[i]] = sol
+    p0 = _at_U(problem, float(Uv[k0]))
+    first = _solve_with_fallback(p0, case, params, tol, None, max_nodes, None, limit, t0)
+    t = _tangent(p0, "U", first.U, first) if first.converged else None
+    if t is None:
+        return None
+    singles = {k0: first}        # points solved alone: their Solutions
+    stacked = {}                 # points solved in a stack: (z, N, iterations, resolution, time share)
+    front = {+1: [(first.U, first._z, first._N, t)], -1: [(first.U, first._z, first._N, t)]}
+    records = {k0: front[1][0]}  # (U, z, N, dz/dU) of every solved point, for the fallbacks
+    solved = np.zeros(M, dtype=bool)
+    solved[k0] = True
+    edge = {+1: k0, -1: k0}
+    # reaches that cover each side in WAVES waves, each twice as far as the last
+    span = {side: abs(L[-1 if side > 0 else 0] - L[k0]) * (1 + 1e-12) for side in (1, -1)}
+    step = {side: max(span[side] / (2 ** WAVES - 1), WAVE_STEP_MIN) for side in (1, -1)}
+    reach = dict(step)
+    N = first._N
+    nu_s = problem.model.nu_s
+    while True:
+        sides = {side: _wave(L, solved, edge[side], side, k0, reach[side]) for side in (+1, -1)}
+        wave = sides[+1] + sides[-1]
+        if not wave:
+            break
+        tw = time.perf_counter()
+        Z = np.empty((len(wave), 2 * N + 4))
+        for r, j in enumerate(wave):
+            z, Nz = _predict(front[1 if j > k0 else -1], float(Uv[j]), nu_s, log=True)
+            Z[r] = z if Nz == N else resample(z, Nz, N)
+        Ur = Uv[wave]
+        with np.errstate(all="ignore"):
+            N_new = _mesh_for(problem, Z, N, Ur, tol, max_nodes)
+            if N_new != N:  # the predicted profiles are not resolved: a finer mesh for this wave on
+                Z, N = resample_stack(Z, N, N_new), N_new
+            Z, done, iters, T = _newton_batch(problem, Z, Ur, N, tol)
+            res = _resolution_batch(problem, Z, N, Ur)
+            passed = done & (res <= tol)
+            Nr = np.full(len(wave), N)
+            under = np.flatnonzero(done & (res > tol))
+            N_new = _mesh_for(problem, Z[under], N, Ur[under], tol, max_nodes) if under.size else N
+            if N_new != N:  # converged but not resolved: once more on a finer mesh
+                Zu = resample_stack(Z[under], N, N_new)
+                Zu, du, iu, Tu = _newton_batch(problem, Zu, Ur[under], N_new, tol)
+                ru = _resolution_batch(problem, Zu, N_new, Ur[under])
+                N = N_new
+                Z, T = list(Z), list(T)  # rows on two meshes
+                for k, r in enumerate(under):
+                    Z[r], T[r], iters[r], res[r], Nr[r] = Zu[k], Tu[k], iters[r] + iu[k], ru[k], N_new
+                    passed[r] = du[k] and ru[k] <= tol
+        share = (time.perf_counter() - tw) / len(wave)
+        r = 0
+        for side in (+1, -1):
+            idx = sides[side]
+            rows = range(r, r + len(idx))
+            r += len(idx)
+            clean = True
+            for k, j in zip(rows, idx):
+                if not (clean and passed[k]):
+                    clean = False
+                    continue
+                rec = (float(Uv[j]), Z[k], int(Nr[k]), T[k])
+                stacked[j] = (Z[k], int(Nr[k]), int(iters[k]), float(res[k]), share)
+                records[j] = rec
+                front[side] = [front[side][-1], rec]
+                solved[j] = True
+                edge[side] = j
+            if clean:
+                step[side] *= WAVE_GROWTH
+                reach[side] += step[side]
+                continue
+            step[side] = max(0.5 * step[side], WAVE_STEP_MIN)
+            reach[side] = abs(L[edge[side]] - L[k0]) + step[side]
+            j = idx[0]
+            if solved[j]:
+                continue
+            # the first point of the wave failed: alone, by continuation from the last solved one
+            sol = _alone(problem, case, params, float(Uv[j]), front[side], tol, max_nodes, limit)
+            singles[j] = sol
+            solved[j] = True
+            edge[side] = j
+            if sol.converged and sol._lu is not None:
+                tj = _tangent(sol._problem, "U", sol.U, sol)
+                if tj is not None:
+                    records[j] = (sol.U, sol._z, sol._N, tj)
+                    front[side] = [front[side][-1], records[j]]
+    # the residual check of every stacked point, one stack per mesh
+    for Nc in sorted({v[1] for v in stacked.values()}):
+        idx = [j for j, v in stacked.items() if v[1] == Nc]
+        Zc = np.array([stacked[j][0] for j in idx])
+        with np.errstate(all="ignore"):
+            check, ub, ut = _check_batch(problem, Zc, Nc, Uv[idx])
+        bound = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
+        for k, j in enumerate(idx):
+            z, Nz, it, res, share = stacked[j]
+            p = _at_U(problem, float(Uv[j]))
+            if check[k] <= bound:
+                tb = time.perf_counter()
+                out[ok[j]] = _build_solution(p, case, params, z, Nz, "converged", it, tb, res,
+                                             slips=(float(ub[k]), float(ut[k])), residual=float(check[k]),
+                                             limit=limit, solve_time=share)
+            else:  # alone, by continuation from the nearest other solved point (in ln U)
+                near = min((i for i in records if i != j), key=lambda i: abs(L[i] - L[j]))
+                out[ok[j]] = _alone(problem, case, params, float(Uv[j]), [records[near]], tol, max_nodes, limit)
+    for j, sol in singles.items():
+        out[ok[j]] = sol
     return out
+
+
+def _mesh_for(problem, Z, N, U, tol, max_nodes) -> int:
+    """N for a stack of states on N intervals: N where their Chebyshev tails are below tol, else
+    the finest that :func:`theory.collocation._nodes_needed` asks for (at least N + 4, at most
+    2N and max_nodes)."""
+    res = _resolution_batch(problem, Z, N, U)
+    over = np.flatnonzero(~(res <= tol))
+    if not over.size:
+        return N
+    need = min(_nodes_needed(problem, Z[int(np.argmax(np.where(res <= tol, -np.inf, np.nan_to_num(res, nan=np.inf))))],
+                             N, tol), 2 * N)
+    return min(max(N + 4, need), max(N, max_nodes))
+
+
+def _at_U(problem: Problem, U: float) -> Problem:
+    return dataclasses.replace(problem, U=U)
+
+
+def _alone(problem, case, params, U, prev, tol, max_nodes, limit) -> Solution:
+    """One point by continuation from ``prev`` (the last one or two solved points), timed."""
+    t0 = time.perf_counter()
+    sol = _step_to(problem, case, params, "U", U, prev, tol, max_nodes, 0, _at_U(problem, U))
+    return dataclasses.replace(sol, solve_time=time.perf_counter() - t0, limit=limit)

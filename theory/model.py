@@ -44,6 +44,7 @@ import numpy as np
 
 from theory.kit.errors import ParameterError
 from theory.f2forms import F2Scale, as_f2
+from theory.fastpath import PaperCoefficients
 from theory.kit.tomlfile import check_range
 
 SQRT_PI = math.sqrt(math.pi)
@@ -319,6 +320,11 @@ class Model:
         self._cB = math.sqrt(self.a1) / (k * self.a2_table)
         self._cC = self.a3 * k * self.a2_table * self.a1**-2.5
         self._g0_takes = _takes(type(self.g0_form), self.g0_form)
+        f0 = self.f0_form
+        self._fast = (PaperCoefficients(self.nu_s, f0.coeff, f0.nu_0, f0.nu_c, self.epsilon,
+                                        math.sqrt(self.a2_table / self.a3), self._cA, self._cB, self._cC)
+                      if type(self.g0_form) is G0Paper and type(f0) is F0Paper and f0.exponent == 1.5
+                      and self._f2_constant is not None else None)  # the paper's forms: few operations
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
@@ -399,6 +405,9 @@ class Model:
         With ``T = 1/f1`` (Eq. 2) the system (7)-(9) reads ``nu' = Q A``, ``u' = s B`` and
         ``Q' = s^2 B - C/s``; returns ``(A, A', B, B', C, C')``.
         """
+        fast = self._fast
+        if fast is not None and x is not None and fast.applies(x):
+            return fast.interior(x)
         ph, ph1, ph2 = self.phi(nu, x)
         f0, f01 = self.f0_form.derivatives(nu, self)
         r, lr1 = self._f2_log(nu, x)
@@ -410,6 +419,9 @@ class Model:
 
     def interior_values(self, nu, x=None):
         """``(A, B, C)`` of :meth:`interior` without the derivatives (cheaper)."""
+        fast = self._fast
+        if fast is not None and x is not None and fast.applies(x):
+            return fast.interior(x, derivatives=False)
         ph, ph1, _ = self.phi(nu, x, order=1)
         f0 = self.f0_form.derivatives(nu, self)[0]
         return self._abc(ph, ph1, f0, self._f2_log(nu, x)[0])[:3]
@@ -460,6 +472,9 @@ class Model:
         """(g0, g0', phi, phi', f0, f0') at boundary values of nu: floats for one value (without
         numpy), arrays for an array of them (one boundary of a batch of problems)."""
         if isinstance(nu, np.ndarray) and nu.ndim:
+            fast = self._fast
+            if fast is not None and fast.applies(fast.nu_s - nu):
+                return fast.point(nu)
             g, g1, _ = self._g0(nu, None, 1)
             f0, f01 = self.f0_form.derivatives(nu, self)
         else:

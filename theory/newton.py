@@ -160,44 +160,64 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
                 status = "out_of_domain" if _max_step(problem, z, dz, N) < DAMPING_MIN else "max_iterations"
                 return z, status, it, lu
             trial = z + alpha * dz
-            with np.errstate(all="ignore"):
-                Rt, _ = residual(problem, trial, N, jacobian=False)
+            with np.errstate(all="ignore"):  # a full step is usually taken: its Jacobian with it
+                Rt, Jt = residual(problem, trial, N, jacobian=alpha == 1.0)
             if np.isfinite(Rt).all():
                 dbar = _lu_solve(lu, Rt)
                 if float((np.abs(dbar) / sc).max()) <= (1.0 - alpha / 4.0) * norm:
                     break
             alpha /= 2.0
         z = trial
-        R, Jm = residual(problem, z, N)
+        R, Jm = (Rt, Jt) if Jt is not None else residual(problem, z, N)
         fresh, prev = True, math.inf
     return z, "max_iterations", max_iter, lu
+
+
+def _stack_norms(Za, dZ, N, U):
+    """The scaled step norm of :func:`newton` for each of a stack of states and steps."""
+    n1 = N + 1
+    qs = _flux_scales(Za, N, U)
+    return np.maximum(np.maximum(np.abs(dZ[:, :n1]).max(axis=1), np.abs(dZ[:, n1:2 * n1]).max(axis=1) / qs),
+                      np.maximum(np.abs(dZ[:, 2 * n1] / Za[:, 2 * n1]), np.abs(dZ[:, 2 * n1 + 1] / Za[:, 2 * n1 + 1])))
+
+
+def _factor_steps(J, R, rows, lus, dZ):
+    """LU factors of the stacked Jacobians J (one per row of ``rows``) into ``lus`` and the
+    Newton steps -J^(-1) R into dZ; a singular or non-finite matrix gets a NaN step."""
+    getrf, getrs = _lapack()
+    for k, i in enumerate(rows):
+        lu, piv, info = getrf(J[k])
+        if info != 0:
+            lus[i] = None
+            dZ[k] = np.nan
+            continue
+        lus[i] = (lu, piv)
+        dZ[k] = -getrs(lu, piv, R[k])[0]
 
 
 def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: float):
     """Full Newton steps, with a fresh Jacobian each, for a stack of states of problems that
     differ only in U; stops each by the tests of :func:`newton`.  A point whose step is not
     small, not finite or not contracting is dropped (done False) for the caller to redo.
-    Returns (Z, done, iterations)."""
+    Returns (Z, done, iterations, T) with T the tangents dz/dU of the points done (from their
+    last factorised Jacobian; NaN rows elsewhere)."""
     B, n = Z.shape
     n1 = N + 1
+    Z = Z.copy()
     done = np.zeros(B, dtype=bool)
     iters = np.zeros(B, dtype=int)
     prev = np.full(B, np.inf)
+    lus: list = [None] * B
     act = np.arange(B)
     w_empty = problem.model._w_empty
     for it in range(1, BATCH_MAX_ITER + 1):
         if not act.size:
             break
-        Za = Z[act]
-        R, J = residual(problem, Za, N, U=U[act])
-        try:
-            dZ = -np.linalg.solve(J, R[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # a singular matrix somewhere: let each point go alone
-            break
-        s, delta = Za[:, 2 * n1], Za[:, 2 * n1 + 1]
-        qs = _flux_scales(Za, N, U[act])
-        norm = np.maximum(np.maximum(np.abs(dZ[:, :n1]).max(axis=1), np.abs(dZ[:, n1:2 * n1]).max(axis=1) / qs),
-                          np.maximum(np.abs(dZ[:, 2 * n1]) / np.abs(s), np.abs(dZ[:, 2 * n1 + 1]) / np.abs(delta)))
+        Za, Ua = Z[act], U[act]
+        dZ = np.empty_like(Za)
+        R, J = residual(problem, Za, N, U=Ua)
+        _factor_steps(J, R, act, lus, dZ)
+        norm = _stack_norms(Za, dZ, N, Ua)
         good = (norm < BATCH_FULL_STEP) & (Za[:, :n1].max(axis=1) + 2.0 * norm < w_empty) & (norm < prev[act])
         theta = norm / prev[act]
         conv = good & ((norm < tol) | ((theta > 0) & (theta < CHORD_CONTRACTION)
@@ -207,7 +227,13 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
         prev[act] = norm
         done[act[conv]] = True
         act = act[good & ~conv]
-    return Z, done, iters
+    T = np.full((B, n), np.nan)
+    e = np.zeros(n)
+    e[2 * N + 2] = 1.0  # dR/dU = -e on the velocity row, so dz/dU = J^(-1) e
+    getrs = _lapack()[1]
+    for i in np.flatnonzero(done):
+        T[i] = getrs(*lus[i], e)[0]
+    return Z, done, iters, T
 
 
 def solve_problem(problem: Problem, tol: float = 1e-10, nodes: int = NODES_INITIAL, max_nodes: int = NODES_MAX,

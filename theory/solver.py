@@ -20,8 +20,9 @@ near convergence; N raised until the Chebyshev coefficients of nu and Q have dec
 tolerance.  A result labelled ``converged`` has also passed an independent residual check of
 the ODEs and boundary conditions on a uniform grid between the nodes.  Sweeps continue along a
 parameter with a cubic Hermite predictor (tangents from the factorised Jacobian) and halve the
-step where Newton fails; a sweep along U continues only through anchors and solves the points
-between them together, one Newton iteration on the stacked systems (:func:`sweep`).
+step where Newton fails; a sweep along U solves one point alone and the others in waves
+outwards from it, each wave's points together, one Newton iteration on the stacked systems
+(:func:`sweep`).
 
 The work is split by responsibility: :mod:`theory.problem` (boundaries and problems),
 :mod:`theory.collocation` (the discretisation), :mod:`theory.newton` (the iteration and the
@@ -142,11 +143,12 @@ def sweep(case: str, U_values: Sequence[float], *, e=None, epsilon=None, nu_s=No
 
     Continuation starts at the value nearest U = 1 (where a cold start is reliable) and goes
     outwards in both directions, with a tangent predictor and step halving where Newton fails.
-    With ``batch`` (the default) and at least BATCH_MIN_POINTS values, continuation visits
-    only anchors at most a factor ANCHOR_RATIO apart in U; the points between them start
-    from the Hermite interpolant of the anchors and are solved together by one stacked Newton
-    iteration, each point accepted by the same tests as a single solve (any that fails one is
-    solved again by continuation from its nearest anchor).  ``wall_slip`` and ``wall_flux``
+    With ``batch`` (the default) and at least BATCH_MIN_POINTS values, only the value nearest
+    U = 1 is solved alone; the others go in WAVES waves outwards from it, each wave's points
+    started from the Hermite extrapolant of the last two solved points on their side and
+    solved together by one stacked Newton iteration, each point accepted by the same tests as
+    a single solve (any that fails one is solved again by continuation from a solved
+    neighbour).  ``wall_slip`` and ``wall_flux``
     impose wall values, and ``wall_law`` a wall law, as in :func:`solve`.
     """
     U_values = [_check_U(U) for U in U_values]
