@@ -43,7 +43,7 @@ def __getattr__(name):
     elif name == "RunFolder":
         import dem.runfolder as module
     elif name in ("DumpError", "RunFolderError"):
-        import theory.kit.errors as module   # RunFolderError is dem's
+        import theory.kit.errors as module  # RunFolderError is dem's
     else:
         raise AttributeError(f"module 'comparison' has no attribute {name!r}")
     return getattr(module, name)

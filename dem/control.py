@@ -20,10 +20,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from theory.kit.files import atomic_write
-
 from dem import stats
 from dem.runfolder import CONTROL
+from theory.kit.files import atomic_write
 
 #: Production lasts at least this many windows and table rows before the error may stop it.
 MIN_PROD_WINDOWS = 2

@@ -15,11 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from theory.kit.files import atomic_write, make_folder
-from theory.kit.scene import DemSettings, Scene, SSDemSettings
-
 from dem import contact
 from theory.kit.errors import RunFolderError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.scene import DemSettings, Scene, SSDemSettings
 
 #: Handshake: LAMMPS checks control.in every CONTROL_SLEEP_SHORT s for the first
 #: CONTROL_SHORT_TRIES checks, then every CONTROL_SLEEP_LONG s, and quits after CONTROL_TRIES.

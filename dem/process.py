@@ -20,9 +20,7 @@ import time
 from collections import deque
 from pathlib import Path
 
-from theory.kit.errors import ParameterError
-
-from theory.kit.errors import LaunchError, RankError
+from theory.kit.errors import LaunchError, ParameterError, RankError
 
 #: Words of a command line that mark a process as part of a LAMMPS run.
 LAUNCHED = (b"lmp", b"mpirun", b"mpiexec", b"hydra", b"srun")

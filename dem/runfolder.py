@@ -25,12 +25,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
+from theory.kit.errors import ParameterError, RunFolderError
 from theory.kit.files import atomic_write
 from theory.kit.numfmt import finite as finite_float
 from theory.kit.scene import Scene
-
-from theory.kit.errors import RunFolderError
 
 SUMMARY = "summary.json"
 STATE = "state.json"

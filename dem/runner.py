@@ -28,18 +28,25 @@ import signal
 import sys
 import time
 
-from theory.kit.errors import ParameterError
-from theory.kit.files import atomic_write, make_folder
-from theory.kit.scene import Scene
-
 from dem import process
 from dem.case import Case
 from dem.control import phase_at, write_control
-from theory.kit.errors import LammpsError, RankError, RunFolderError
 from dem.process import find_lmp, launch_command
 from dem.progress import Progress
-from dem.runfolder import (PHASES, SUMMARY, RunFolder, TableTail, read_phases, read_state, rotate_log, run_clock,
-                        write_state)
+from dem.runfolder import (
+    PHASES,
+    SUMMARY,
+    RunFolder,
+    TableTail,
+    read_phases,
+    read_state,
+    rotate_log,
+    run_clock,
+    write_state,
+)
+from theory.kit.errors import LammpsError, ParameterError, RankError, RunFolderError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.scene import Scene
 
 log = logging.getLogger(__name__)
 

@@ -12,8 +12,24 @@ import time
 
 import numpy as np
 
-from theory.collocation import _check_batch, _nodes_needed, _resolution_batch, _unpack, resample, resample_stack, residual
-from theory.newton import NODES_INITIAL, NODES_MAX, RESIDUAL_FACTOR, RESIDUAL_FLOOR, _lu_solve, _newton_batch, _solve_problem
+from theory.collocation import (
+    _check_batch,
+    _nodes_needed,
+    _resolution_batch,
+    _unpack,
+    resample,
+    resample_stack,
+    residual,
+)
+from theory.newton import (
+    NODES_INITIAL,
+    NODES_MAX,
+    RESIDUAL_FACTOR,
+    RESIDUAL_FLOOR,
+    _lu_solve,
+    _newton_batch,
+    _solve_problem,
+)
 from theory.problem import Problem, _check_tol, _collapse_limit
 from theory.solution import Solution, _build_solution, _no_band, _no_shear
 

@@ -8,6 +8,7 @@ converged solutions of :func:`theory.sweep` along it.
 from __future__ import annotations
 
 import numpy as np
+
 from theory.solver import sweep
 
 #: Points of a curve, and its span around the runs' U values (factors of the smallest and the

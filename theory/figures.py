@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from theory.kit.files import atomic_path, atomic_write, save_figure
+from theory.kit.provenance import write_dataset, write_h5_attrs
 from theory.model import Model
 from theory.paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
-from theory.kit.provenance import write_dataset, write_h5_attrs
-from theory.solution import PROFILE_UNITS
 from theory.simple_shear import rheology
+from theory.solution import PROFILE_UNITS
 
 
 def _plt():

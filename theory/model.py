@@ -42,9 +42,9 @@ from typing import Callable
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
 from theory.f2forms import F2Scale, as_f2
 from theory.fastpath import PaperCoefficients
+from theory.kit.errors import ParameterError
 from theory.kit.tomlfile import check_range
 
 SQRT_PI = math.sqrt(math.pi)

@@ -63,10 +63,10 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from theory.kit.errors import ParameterError
 from theory.f2forms import F2Cutoff, F2Power, F2Scale
-from theory.model import F0Paper, G0Paper, Model
+from theory.kit.errors import ParameterError
 from theory.kit.tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
+from theory.model import F0Paper, G0Paper, Model
 from theory.walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, wall_build
 
 FORMAT = 1

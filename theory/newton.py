@@ -11,8 +11,17 @@ import time
 import numpy as np
 
 from theory import pieces
-from theory.collocation import (_flux_scale, _flux_scales, _nodes_needed, _resolution, _residual_check, cold_guess,
-                          resample, residual, to_nu)
+from theory.collocation import (
+    _flux_scale,
+    _flux_scales,
+    _nodes_needed,
+    _residual_check,
+    _resolution,
+    cold_guess,
+    resample,
+    residual,
+    to_nu,
+)
 from theory.problem import Problem, _check_tol
 from theory.solution import TERMINATION_MESSAGES, Solution, _build_solution
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from theory.kit.errors import ParameterError
-from theory.model import Model
 from theory.kit.scene import CASES
+from theory.model import Model
 
 
 @dataclass(frozen=True)

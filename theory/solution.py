@@ -15,7 +15,6 @@ from theory.collocation import _unpack, to_nu
 from theory.kit.errors import ParameterError
 from theory.problem import Problem, _flux_and_slip
 
-
 #: What each status means (the habit of scipy's solve_bvp TERMINATION_MESSAGES).
 TERMINATION_MESSAGES = {
     "converged": "Newton converged, the Chebyshev coefficients decayed to the tolerance and the "

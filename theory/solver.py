@@ -45,10 +45,17 @@ from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 from theory.model import F0Paper, Model
 from theory.newton import NODES_MAX, newton, solve_problem  # noqa: F401
-from theory.problem import (Boundary, Problem, _check_tol, _check_U, _collapse_limit, be_collapse_limit,  # noqa: F401
-                            imposed, make_problem)
-from theory.solution import (REGIME_MESSAGES, TERMINATION_MESSAGES, THIN_BAND_THICKNESS, Solution,  # noqa: F401
-                             _solution_of)
+from theory.problem import (  # noqa: F401
+    Boundary,
+    Problem,
+    _check_tol,
+    _check_U,
+    _collapse_limit,
+    be_collapse_limit,
+    imposed,
+    make_problem,
+)
+from theory.solution import REGIME_MESSAGES, TERMINATION_MESSAGES, THIN_BAND_THICKNESS, Solution, _solution_of  # noqa: F401
 
 
 def _model_and_params(case, e, epsilon, nu_s, psi, H, g0, f0, mu=None, model=None):

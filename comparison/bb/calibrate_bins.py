@@ -29,20 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.inversion import closures
-from theory.kit.numfmt import num
-from theory.model import Model
-from theory.modelfile import spec_of
-from theory.model import G0Paper
-from theory.model import F0Paper
-from theory import solve_scene
 from comparison.bb.compare import compare_run
 from comparison.measure.extract import extract_run
 from dem.runfolder import RunFolder
-from theory.kit.errors import RunFolderError
-from theory.kit.numfmt import to_json
-
+from theory import solve_scene
+from theory.inversion import closures
+from theory.kit.errors import ParameterError, RunFolderError
+from theory.kit.numfmt import num, to_json
+from theory.model import F0Paper, G0Paper, Model
+from theory.modelfile import spec_of
 
 HOMOGENEOUS_TOL = 0.2   # |Q'| / (s u') below which a bin counts as locally homogeneous
 WINDOW = 1.0            # half-width (in d) of the straight-line fits for u', T', T''

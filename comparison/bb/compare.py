@@ -24,13 +24,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.kit.numfmt import num, to_error
+from comparison.bb import walls as walls_mod
 from comparison.measure.extract import extract_run
 from dem.runfolder import RunFolder
 from theory import solve_scene
-from theory.kit.errors import RunFolderError
-from comparison.bb import walls as walls_mod
+from theory.kit.errors import ParameterError, RunFolderError
+from theory.kit.numfmt import num, to_error
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {

@@ -28,17 +28,17 @@ and Q_B = s u_slip - D_wall.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
+from comparison.bb.compare import compare, compare_run
+from comparison.measure.extract import extract_run
+from dem.runfolder import RunFolder
+from theory import solve_scene
 from theory.kit.errors import ParameterError
 from theory.kit.files import save_figure
 from theory.kit.numfmt import format_pm
-
-from theory import solve_scene
 from theory.modelfile import spec_of
-from comparison.bb.compare import compare, compare_run
-from dem.runfolder import RunFolder
-from comparison.measure.extract import extract_run
 
 #: each variant: its letter, its legend, its colour and line style in the figures
 VARIANT = {"paper": ("(a)", "paper bulk, Eqs. 11-12", "C0", "-"),

@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
-from theory.kit.numfmt import num
-
 from comparison.bb.compare import TOLERANCES, markdown_table, tolerance_lines
 from comparison.bb.walls import markdown
+from theory.kit.numfmt import num
 
 
 @dataclass

@@ -29,14 +29,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.kit.numfmt import format_pm
-from theory.walllaw import PowerLawWall, describe_build, same_build, wall_build
-
-from theory.uncertainty import CHI2_DROP
-from dem.runfolder import RunFolder
 from comparison.bb.compare import compare_run
+from dem.runfolder import RunFolder
+from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write
+from theory.kit.numfmt import format_pm
+from theory.uncertainty import CHI2_DROP
+from theory.walllaw import PowerLawWall, describe_build, same_build, wall_build
 
 #: the two laws fitted, each (quantity, coefficient name, exponent name, default exponent)
 LAWS = (("slip", "slip_coeff", "slip_exponent", 1.0),

@@ -37,13 +37,12 @@ import math
 
 import numpy as np
 
+from comparison.measure.blocking import blocked_se
+from comparison.measure.reader import FastDump, check_contact_header, iter_contacts
+from dem.runfolder import read_columns
+from dem.stats import estimate
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
-
-from comparison.measure.blocking import blocked_se
-from dem.stats import estimate
-from dem.runfolder import read_columns
-from comparison.measure.reader import FastDump, check_contact_header, iter_contacts
 
 WALLS = ("bottom", "top")
 #: Atom types: flowing spheres, bottom wall, top wall (dem's run-folder contract).

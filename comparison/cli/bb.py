@@ -7,21 +7,21 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-
-from comparison.cli.common import (EXIT_OK, add_model_argument, add_output, add_run_folders, open_bb_runs, positive_float as _positive,
-                                   positive_int as _pos_int, show)
+from comparison.bb import decompose
+from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH, analyse, check_same_flow
+from comparison.bb.bands import report as bands_report
+from comparison.bb.compare import MAX_WALL_OFFSET, WALL_OFFSET, compare_run, markdown_table, plot_runs, tolerance_lines
+from comparison.cli.common import EXIT_OK, add_model_argument, add_output, add_run_folders, open_bb_runs, show
+from comparison.cli.common import positive_float as _positive
+from comparison.cli.common import positive_int as _pos_int
 from theory import solve_scene
+from theory.curves import against_u, u_grid
 from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write, make_folder, save_figure
 from theory.kit.numfmt import to_json
 from theory.kit.tomlfile import check_range
 from theory.modelfile import load, solve_kwargs
 from theory.uncertainty import solution_se
-from comparison.bb import decompose
-from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH, analyse, check_same_flow
-from comparison.bb.bands import report as bands_report
-from comparison.bb.compare import MAX_WALL_OFFSET, WALL_OFFSET, compare_run, markdown_table, plot_runs, tolerance_lines
-from theory.curves import against_u, u_grid
 
 
 # ---------------------------------------------------------------------- compare

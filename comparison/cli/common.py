@@ -9,15 +9,13 @@ import math
 import os
 from pathlib import Path
 
-
+from comparison.measure.extract import check_bb_run, check_run_bins
 from dem.runfolder import RunFolder
 from theory.kit.errors import FileWriteError, ParameterError
 from theory.kit.files import make_folder
 from theory.kit.numfmt import to_json
 from theory.kit.scene import CASES, Scene
 from theory.modelfile import load
-from comparison.measure.extract import check_bb_run, check_run_bins
-
 
 #: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

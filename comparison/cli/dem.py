@@ -11,11 +11,10 @@ import json
 from pathlib import Path
 
 from comparison.cli.common import EXIT_OK, add_dem_flags, add_scene_arguments, dem_flags, scene_from_args
+from dem.cases import CASES, case_of, run
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
-from dem.cases import CASES, case_of, run
-
 
 _SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
 _BB_ONLY_FLAGS = ("wall_area", "wall_layout")

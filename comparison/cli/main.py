@@ -28,12 +28,12 @@ import warnings
 # (`/usr/bin/time python -c 'import numpy'` on the 2-core machine: 0.27 s of CPU, 0.17 s with one).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from comparison.cli import dem as dem_cli  # noqa: E402 - after the BLAS setting
-from comparison.cli import theory as theory_cli  # noqa: E402
-from comparison.cli import bb as bb_cli  # noqa: E402
+from comparison.cli import bb as bb_cli  # noqa: E402 - after the BLAS setting
+from comparison.cli import dem as dem_cli  # noqa: E402
 from comparison.cli import measure as measure_cli  # noqa: E402
 from comparison.cli import pipeline as pipeline_cli  # noqa: E402
 from comparison.cli import ss as ss_cli  # noqa: E402
+from comparison.cli import theory as theory_cli  # noqa: E402
 from comparison.cli.common import EXIT_FAILED, EXIT_OK, Parser  # noqa: E402
 from theory.kit.errors import ShearbandError  # noqa: E402
 from theory.kit.provenance import shearband_version  # noqa: E402

@@ -6,15 +6,14 @@ import argparse
 import json
 from pathlib import Path
 
-
-from comparison.cli.common import (EXIT_OK, add_output, add_reader_argument,
-                                   check_writable, open_bb_runs, positive_float as _positive,
-                                   positive_int as _pos_int)
+from comparison.cli.common import EXIT_OK, add_output, add_reader_argument, check_writable, open_bb_runs
+from comparison.cli.common import positive_float as _positive
+from comparison.cli.common import positive_int as _pos_int
+from comparison.measure.consistency import run_checks
+from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import to_error, to_json
 from theory.kit.scene import Scene
-from comparison.measure.consistency import run_checks
-from comparison.measure.extract import RUN_FLOW_TYPES, Extraction, extract_run
 
 
 def _types(text):

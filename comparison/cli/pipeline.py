@@ -11,21 +11,26 @@ import shlex
 import sys
 from pathlib import Path
 
+from comparison.cli.common import (
+    DEM_OVERRIDES,
+    EXIT_FAILED,
+    EXIT_OK,
+    add_dem_flags,
+    add_model_argument,
+    add_output,
+    add_reader_argument,
+    dem_flags,
+    show,
+)
 from comparison.cli.dem import LMP_HELP, add_launch_arguments
-from comparison.cli.common import (DEM_OVERRIDES, EXIT_FAILED, EXIT_OK, add_dem_flags, add_model_argument, add_output,
-                                   add_reader_argument, dem_flags, show)
-from theory.kit.errors import ParameterError
-from theory.kit.numfmt import format_pm
-
-from theory.kit.scene import Scene
-from comparison.pipeline.cluster import SRUN_MPI
-from theory.kit.numfmt import to_json
-from comparison.pipeline.validate import validate
-from theory.modelfile import load
-from comparison.pipeline.sweeps import run_sweep
-from comparison.pipeline.validate import check_scene
-from comparison.pipeline.cluster import write_slurm
+from comparison.pipeline.cluster import SRUN_MPI, write_slurm
 from comparison.pipeline.gather import gather
+from comparison.pipeline.sweeps import run_sweep
+from comparison.pipeline.validate import check_scene, validate
+from theory.kit.errors import ParameterError
+from theory.kit.numfmt import format_pm, to_json
+from theory.kit.scene import Scene
+from theory.modelfile import load
 
 
 def load_scene(path, overrides: dict | None = None):

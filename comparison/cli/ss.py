@@ -7,19 +7,18 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-
-from comparison.cli.common import (EXIT_OK, add_output, add_run_folders, positive_float as _positive,
-                                   show)
+from comparison.bb.calibrate_bins import calibrate_runs
+from comparison.bb.compare import compare_run
+from comparison.bb.walllaw import calibrate_walls, write_report
+from comparison.cli.common import EXIT_OK, add_output, add_run_folders, show
+from comparison.cli.common import positive_float as _positive
+from comparison.measure.extract import extract_run
+from comparison.ss.calibrate import calibrate_homogeneous
+from comparison.ss.fit import run_case
 from dem.runfolder import RunFolder
 from theory import solve_scene
 from theory.kit.errors import ParameterError
 from theory.modelfile import spec_of
-from comparison.bb.calibrate_bins import calibrate_runs
-from comparison.bb.compare import compare_run
-from comparison.bb.walllaw import calibrate_walls, write_report
-from comparison.measure.extract import extract_run
-from comparison.ss.calibrate import calibrate_homogeneous
-from comparison.ss.fit import run_case
 
 
 # ---------------------------------------------------------------------- calibrate

@@ -8,20 +8,27 @@ import json
 import math
 from pathlib import Path
 
-from comparison.cli.common import (EXIT_FAILED, EXIT_OK, MATERIAL_FLAGS, add_model_argument, add_output,
-                                   add_scene_arguments, int_in, model_spec, scene_from_args)
+from comparison.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    MATERIAL_FLAGS,
+    add_model_argument,
+    add_output,
+    add_scene_arguments,
+    int_in,
+    model_spec,
+    scene_from_args,
+)
+from theory.figures import write_paper
 from theory.kit.errors import ParameterError, SolverError
 from theory.kit.numfmt import finite, format_pm, num
 from theory.kit.scene import Scene
-from theory.modelfile import solve_kwargs
-from theory.solver import solve_scene
-from theory.uncertainty import solution_se
-from theory.figures import write_paper
-from theory.solver import continuation, sweep
 from theory.model import Model
+from theory.modelfile import solve_kwargs
 from theory.simple_shear import at_inertial
+from theory.solver import continuation, solve_scene, sweep
 from theory.transition import transition
-
+from theory.uncertainty import solution_se
 
 #: Most values of one sweep (``sweep --n``): each solution keeps its profiles (up to 20 KB on
 #: NODES_MAX nodes) and takes milliseconds to seconds, so 1e5 of them stay within 2 GB and hours.

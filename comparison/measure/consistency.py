@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from dem.runfolder import read_chunks
 
 #: A profile value agrees with its reference when within this many standard errors.

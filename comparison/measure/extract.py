@@ -14,14 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-
-from theory.kit.errors import DumpError, NotComputedError
 from comparison.measure.profiles import AXES, ProfileAccumulator, Profiles, check_axes
 from comparison.measure.reader import READERS, check_contact_header, count_frames, iter_contacts
 from comparison.measure.slabs import make_edges
-from dem.runfolder import RunFolder
-from dem.runfolder import read_chunks
+from dem.runfolder import RunFolder, read_chunks
+from theory.kit.errors import DumpError, NotComputedError, ParameterError
 
 log = logging.getLogger(__name__)
 

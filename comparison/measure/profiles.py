@@ -53,14 +53,11 @@ import math
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.kit.numfmt import finite
-
 from comparison.measure import blocking
-from theory.kit.errors import NotComputedError
 from comparison.measure.slabs import scatter, segment_slab_fractions, sphere_slab_volumes
-from comparison.measure.store import write_profiles
-from comparison.measure.store import read_profiles
+from comparison.measure.store import read_profiles, write_profiles
+from theory.kit.errors import NotComputedError, ParameterError
+from theory.kit.numfmt import finite
 
 AXES = {"x": 0, "y": 1, "z": 2}
 

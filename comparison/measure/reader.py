@@ -40,11 +40,8 @@ from typing import Iterator
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-
 from dem.dumps import READ_ERRORS, open_text, read_frames, unreadable
-
-from theory.kit.errors import DumpError
+from theory.kit.errors import DumpError, ParameterError
 
 #: Coordinate conventions, in the order MDAnalysis tries them.
 CONVENTIONS = {

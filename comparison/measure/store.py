@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.files import atomic_write, make_folder
-
 from theory.kit.errors import ProfilesFileError
+from theory.kit.files import atomic_write, make_folder
 from theory.kit.provenance import write_dataset, write_h5_attrs
 
 FORMAT = "shearband-profiles/1"

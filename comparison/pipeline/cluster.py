@@ -36,11 +36,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from theory.kit.errors import ParameterError
-from dem.process import LMP_ENV, find_executable
-from theory.kit.scene import Scene
-from theory.kit.files import atomic_write, make_folder
 from comparison.pipeline.validate import check_scene
+from dem.process import LMP_ENV, find_executable
+from theory.kit.errors import ParameterError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.scene import Scene
 
 LAUNCHERS = ("srun", "mpirun")
 #: srun's MPI plugin for the srun launcher: the pip-installed MPICH needs pmi2 (SLURM's default

@@ -15,18 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.kit.scene import Scene
-
 from comparison.bb.bands import band_widths
-from theory.kit.numfmt import to_json
-from dem import RunFolder
-from comparison.pipeline.validate import summary_row
 from comparison.bb.compare import compare_run
 from comparison.pipeline.report_sweep import markdown, plot
-from theory.kit.files import atomic_write, make_folder
 from comparison.pipeline.ss_sweep import gather_ss, is_ss_folder
+from comparison.pipeline.validate import summary_row
+from dem import RunFolder
 from theory.curves import against_u, u_grid
+from theory.kit.errors import ParameterError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.numfmt import to_json
+from theory.kit.scene import Scene
 
 #: Points of each theory curve in the figure.
 CURVE_POINTS = 30

@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.model import PAPER_BE_SLOPES
-from theory.kit.numfmt import num, to_error
-
 from comparison.bb.bands import RATE_FRACTION, SMOOTH
 from theory.kit.files import save_figure
+from theory.kit.numfmt import num, to_error
+from theory.model import PAPER_BE_SLOPES
 
 
 def markdown(rows, curves, missing=()) -> str:

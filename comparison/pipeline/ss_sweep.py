@@ -14,17 +14,16 @@ import json
 import math
 from pathlib import Path
 
-from theory.kit.errors import ParameterError
-from theory.kit.files import atomic_write, make_folder
-from theory.kit.numfmt import format_pm, num
-from dem.cases import run
-from theory.kit.errors import ShearbandError
-from theory.model import Model
-from theory.simple_shear import at_inertial
-from theory.kit.scene import Scene
-from dem.runfolder import RunFolder
 from comparison.pipeline.jobs import run_scenes
 from comparison.pipeline.validate import default_out
+from dem.cases import run
+from dem.runfolder import RunFolder
+from theory.kit.errors import ParameterError, ShearbandError
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.numfmt import format_pm, num
+from theory.kit.scene import Scene
+from theory.model import Model
+from theory.simple_shear import at_inertial
 
 COLUMNS = ("stress_ratio", "volume_fraction", "inertial_number", "temperature", "pressure_measured")
 

@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import sys
 
+from comparison.pipeline import validate as V
+from comparison.pipeline.gather import gather
+from comparison.pipeline.jobs import cores, plan_jobs, run_scenes  # noqa: F401 - plan_jobs is part of this module's interface
+from comparison.pipeline.ss_sweep import run_ss_sweep
+from comparison.pipeline.validate import default_out
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import num
 from theory.kit.scene import Scene
-
-from comparison.pipeline.jobs import cores, plan_jobs, run_scenes  # noqa: F401 - plan_jobs is part of this module's interface
-from comparison.pipeline import validate as V
-from comparison.pipeline.gather import gather
-from comparison.pipeline.validate import default_out
-from comparison.pipeline.ss_sweep import run_ss_sweep
 
 
 def _worker(scene: Scene, out: str, np: int) -> dict:

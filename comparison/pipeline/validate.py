@@ -36,34 +36,26 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError, ShearbandError, SolverError
-from theory.kit.files import atomic_write, make_folder, save_figure
-from theory.kit.numfmt import format_pm
-from theory.kit.scene import Scene
-from theory.kit.numfmt import to_json
-from dem.cases import case_of, plan, run, write_deck
-from dem.process import LMP_ENV, find_lmp
-from theory.modelfile import ModelSpec, load
-from theory.kit.provenance import versions
-from theory.kit.provenance import write_dataset, write_h5_attrs
-from theory.solution import PROFILE_UNITS
-from comparison.bb.compare import FIGURE_PROFILES
-from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file
-from dem.runfolder import RunFolder
-from comparison.measure.store import read_attrs
-from theory import solve_scene
-from theory.modelfile import solve_kwargs
-from theory.uncertainty import solution_se
-from comparison.measure.profiles import Profiles
-from comparison.bb.compare import Comparison
-from dem.progress import terminal_columns
+from comparison.bb.compare import FIGURE_PROFILES, Comparison, compare_run, plot_runs
+from comparison.bb.report_validation import ReportData, render
 from comparison.measure.consistency import run_checks
 from comparison.measure.extract import extract_run
-from comparison.bb.compare import compare_run
+from comparison.measure.profiles import Profiles
+from comparison.measure.store import QUANTITY_UNITS, STRESS_SIGN, hdf5_file, read_attrs
+from dem.cases import case_of, plan, run, write_deck
+from dem.process import LMP_ENV, find_lmp
+from dem.progress import terminal_columns
+from dem.runfolder import RunFolder
+from theory import solve_scene
 from theory.curves import against_u, u_grid
-from comparison.bb.compare import plot_runs
-from comparison.bb.report_validation import ReportData, render
-
+from theory.kit.errors import ParameterError, ShearbandError, SolverError
+from theory.kit.files import atomic_write, make_folder, save_figure
+from theory.kit.numfmt import format_pm, to_json
+from theory.kit.provenance import versions, write_dataset, write_h5_attrs
+from theory.kit.scene import Scene
+from theory.modelfile import ModelSpec, load, solve_kwargs
+from theory.solution import PROFILE_UNITS
+from theory.uncertainty import solution_se
 
 log = logging.getLogger(__name__)
 

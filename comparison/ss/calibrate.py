@@ -41,19 +41,16 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-
 from comparison.ss import fit as hom
-
 from comparison.ss.fit import BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE  # noqa: F401 - the verdicts' bars
-from theory.uncertainty import CHI2_DROP
-from theory.model import Model
+from comparison.ss.report import figure, markdown
 from theory import modelfile
-from theory.kit.provenance import versions
-from comparison.ss.report import markdown
+from theory.kit.errors import ParameterError
 from theory.kit.files import atomic_write, make_folder
-from comparison.ss.report import figure
 from theory.kit.numfmt import to_json
+from theory.kit.provenance import versions
+from theory.model import Model
+from theory.uncertainty import CHI2_DROP
 
 #: Parameter sets the selection may add to the minimal set, in the order they are tried: each
 #: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's parameters).

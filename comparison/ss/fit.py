@@ -37,11 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.runfolder import RunFolder
+from theory.f2forms import F2Cutoff, F2Power
 from theory.inversion import closures
 from theory.kit.errors import ParameterError, RunFolderError
-from theory.f2forms import F2Cutoff, F2Power
 from theory.model import F0Paper, G0Paper, Model
 from theory.simple_shear import at_inertial
+
 #: the bars of the calibration's verdicts (comparison.ss.calibrate, its report)
 BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 #: Parameters the fit can free, with bounds; the minimal set is always free.  A free f2.exponent

@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from comparison.ss.fit import BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE
-from theory.uncertainty import CHI2_DROP
 from theory.kit.files import save_figure
 from theory.simple_shear import at_inertial
+from theory.uncertainty import CHI2_DROP
 
 
 def _pm(v, s, digits=4):

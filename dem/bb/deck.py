@@ -18,14 +18,21 @@ from pathlib import Path
 
 import numpy as np
 
+from dem import contact
+from dem import deckblocks as blocks
+from dem.bb import walls
+from dem.deckblocks import (  # noqa: F401  (dem.bb.deck's names for the run folder)
+    CONTROL_SHORT_TRIES,
+    CONTROL_SLEEP_LONG,
+    CONTROL_SLEEP_SHORT,
+    CONTROL_TRIES,
+    banner,
+    number,
+    resolve_folder,
+    run_folder_name,
+)
 from theory.kit.errors import ParameterError
 from theory.kit.scene import DemSettings, Scene
-
-from dem import contact
-from dem.bb import walls
-from dem import deckblocks as blocks
-from dem.deckblocks import CONTROL_SHORT_TRIES, CONTROL_SLEEP_LONG, CONTROL_SLEEP_SHORT, CONTROL_TRIES, banner, number
-from dem.deckblocks import resolve_folder, run_folder_name  # noqa: F401  (dem.bb.deck's names for the run folder)
 
 #: Volume fraction of the dilute random insertion of the flowing spheres.
 INSERT_FRACTION = 0.25

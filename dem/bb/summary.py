@@ -13,15 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.scene import Scene
-
 from dem import order, stats
 from dem.bb import walls as wallmod
-from dem.bb.policy import wall_series
 from dem.bb.deck import wall_geometry
-from theory.kit.errors import RunFolderError
+from dem.bb.policy import wall_series
 from dem.runfolder import RunFolder
 from dem.summary import OVERLAP_LIMIT, provenance
+from theory.kit.errors import RunFolderError
+from theory.kit.scene import Scene
+
 
 def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     """The summary of a plane-shear run between walls (BB)."""

@@ -29,13 +29,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from theory.kit.errors import ParameterError
-from theory.kit.scene import Scene
-
 from dem import contact
 from dem import deckblocks as blocks
-from dem.deckblocks import banner, number
-from dem.deckblocks import resolve_folder, run_folder_name  # noqa: F401  (dem.ss.deck's names for the run folder)
+from dem.deckblocks import banner, number, resolve_folder, run_folder_name  # noqa: F401  (dem.ss.deck's names for the run folder)
+from theory.kit.errors import ParameterError
+from theory.kit.scene import Scene
 
 #: Volume fraction of the random insertion, and of the compaction at rest that follows it
 #: (frictional spheres, frictionless ones): below every steady state of the set but close to

@@ -20,11 +20,10 @@ from typing import ClassVar
 
 import numpy as np
 
-
 from dem import stats
-from dem.ss import deck as deckmod
 from dem.control import ControlPolicy, boundary_decision
 from dem.runfolder import TableTail, read_table
+from dem.ss import deck as deckmod
 
 #: Steady-state windows, in strain (and at least T_WINDOW_MIN time units).
 WINDOW_STRAIN = 0.5

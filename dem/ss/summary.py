@@ -21,6 +21,7 @@ from dem.summary import OVERLAP_LIMIT, provenance
 from theory.kit.errors import RunFolderError
 from theory.kit.scene import Scene
 
+
 def production_stop_reason(sp: dict, p: deckmod.SSPlan) -> str:
     """Why production ended, from the estimate of s/p over it: "target_se" when its standard
     error met the target, else the limit the deck ran to (its t_prod, :attr:`SSPlan.max_time`):

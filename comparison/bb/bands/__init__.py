@@ -68,14 +68,26 @@ import math
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.model import PAPER_BE_SLOPES
-
-from comparison.bb.bands.measure import (BED_RATE_FRACTION, BIN_WIDTH, CENTRE, DEFINITIONS, GROUPS, MIN_JUMP, RATE_FRACTION, SHEARED,
-                      SMOOTH, U_FRACTION, band_widths, slope, spread)
+from comparison.bb.bands.measure import (
+    BED_RATE_FRACTION,
+    BIN_WIDTH,
+    CENTRE,
+    DEFINITIONS,
+    GROUPS,
+    MIN_JUMP,
+    RATE_FRACTION,
+    SHEARED,
+    SMOOTH,
+    U_FRACTION,
+    band_widths,
+    slope,
+    spread,
+)
 from comparison.bb.bands.run import in_regime, measure_run, series_se
 from comparison.bb.bands.theory import bb_profile, composite_profile, theory_bands
 from dem.runfolder import RunFolder
+from theory.kit.errors import ParameterError
+from theory.model import PAPER_BE_SLOPES
 
 __all__ = ["analyse", "check_same_flow", "band_widths", "measure_run", "theory_bands", "composite_profile", "bb_profile", "slope",
            "spread", "series_se", "in_regime", "DEFINITIONS", "SHEARED", "BED_RATE_FRACTION", "BIN_WIDTH", "CENTRE",

@@ -10,11 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from comparison.bb.bands import BED_RATE_FRACTION, DEFINITIONS, SHEARED, in_regime
 from theory.kit.files import atomic_path
 from theory.kit.numfmt import format_pm, num
 from theory.model import BED_FRACTION, PAPER_BE_SLOPES
-
-from comparison.bb.bands import BED_RATE_FRACTION, DEFINITIONS, SHEARED, in_regime
 
 
 def _table(head: str, rows) -> list[str]:

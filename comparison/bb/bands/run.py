@@ -9,20 +9,26 @@ from pathlib import Path
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-from theory.model import BED_FRACTION
-
+from comparison.bb.bands.measure import (
+    BIN_WIDTH,
+    CENTRE,
+    DEFINITIONS,
+    GROUPS,
+    RATE_FRACTION,
+    SMOOTH,
+    _number,
+    band_widths,
+    spread,
+)
 from comparison.bb.compare import WALL_OFFSET
-from comparison.bb.bands.measure import (BIN_WIDTH, CENTRE, DEFINITIONS, GROUPS, RATE_FRACTION, SMOOTH, _number, band_widths,
-                      spread)
 from comparison.measure.extract import extract_run
 from comparison.measure.profiles import Profiles
-from dem.runfolder import RunFolder
-from dem.stats import estimate
-from dem.runfolder import read_columns
 from dem.bb.policy import wall_series
-from dem.runfolder import TRACTIONS
+from dem.runfolder import TRACTIONS, RunFolder, read_columns
+from dem.stats import estimate
 from dem.summary import OVERLAP_LIMIT
+from theory.kit.errors import ParameterError
+from theory.model import BED_FRACTION
 
 
 def measure_run(run, *, groups=GROUPS, bin_width=BIN_WIDTH, start=0.0, rate_fraction=RATE_FRACTION,

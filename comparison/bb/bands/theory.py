@@ -8,10 +8,9 @@ import math
 
 import numpy as np
 
-from theory.kit.errors import ParameterError
-
 from comparison.bb.bands.measure import CENTRE, RATE_FRACTION, SMOOTH, band_widths
 from theory import solve
+from theory.kit.errors import ParameterError
 from theory.transition import transition
 
 
