@@ -1,0 +1,639 @@
+"""Time-step study: how coarse may dt = t_c/X be before the DEM answers change?
+
+    python benchmarks/dt_study.py [--out runs/dt-study] [--np 1] [--timesteps 100,50,25,15]
+                                  [--scenes bb,ss-mu0.5-i0.5,...] [--quick] [--no-collisions]
+                                  [--lock FILE] [--lmp PATH] [--no-page]
+
+Every DEM run goes through the command line, ``shearband dem run ... --timestep X --json --out
+OUT``, and is read back from its run folder's ``summary.json`` (the stable contract; no package
+module is imported).  A scene already finished in ``--out`` is read back, not run again: the
+harness returns a finished folder of the same scene as it is.
+
+Scenes (``--scenes``, comma-separated keys; default all, in this order):
+
+* ``bb``: the default BB scene, ``inputs/validate-bb-small.toml``;
+* ``ss-mu0.5-i0.5``, ``ss-mu0.5-i0.05``, ``ss-mu0-i0.5``, ``ss-mu0-i0.05``: homogeneous simple
+  shear, ``--case SS --I I --mu MU --n-spheres 500 --target-se 0.02`` (mu = 0 with
+  ``--nu-s 0.636``, which the command line requires for a frictionless material).
+
+``--quick`` is ``--scenes bb --timesteps 100,50`` (collisions at every X of ``--timesteps``).
+
+For each run: s/p and its standard error (``stress_ratio``), nu and T, the energy closure, the
+largest overlap, the particle-steps and the wall time.
+
+* BB: nu and T^(1/2) are the core means of ``shearband compare RUN --json`` (its rows
+  ``nu (core)``, ``T^1/2 (core)``), and the energy closure is that command's ``energy`` block
+  (power put in by the top wall against the dissipation in all contacts, from the contact dump
+  with spins: ``(power_in - dissipation_total)/power_in``).
+* SS: nu and T are the summary's ``volume_fraction`` and ``temperature``.  The summary holds no
+  energy balance, so it is measured here from the run's dumps: power in ``-P_xy gamma_dot =
+  (s/p) P_yy gamma_dot`` per unit volume (summary), dissipation in the normal dashpots,
+  ``-sum (f_n - k_n overlap) v_n / V`` over the pairs of each ``contacts.dump`` frame, with the
+  relative normal velocity from ``production.dump`` at the same step (Lees-Edwards images get
+  ``gamma_dot L_y`` in x).  Frictionless runs dissipate only there, so their closure is
+  ``(power - D_n)/power``; frictional SS dumps carry no spins, so the tangential part cannot be
+  measured and only ``D_n/power`` is given.
+* the largest overlap: the summary's ``regime.max_overlap``, the largest of the instantaneous
+  values ``1 - min distance`` that diag.dat samples (every row, about 0.05 time units apart).
+* particle-steps: all atoms (wall spheres included) times the summary's ``steps``.
+
+Binary collisions at each X: a small LAMMPS input made of the pieces of the deck that
+``shearband dem deck inputs/validate-bb-small.toml --timestep X`` writes (its parameter
+variables, its contact lines from ``pair_style`` to ``timestep``, its ``nve/sphere`` and
+``freeze`` fixes), as tests/test_dem_collision.py does, with pairs of spheres approaching at a
+relative speed v: head on (flow-flow), oblique at 45 degrees (flow-flow, mu = 0.5 as in the
+deck), and head on against a frozen bottom-wall sphere.  Every step is printed; the realised
+restitution is ``-(v_rel . n) after / (v_rel . n) before``, n the line of centres at the last
+step before contact and the first after it.
+
+Decision: a dt passes when every scene's s/p at that dt agrees with its s/p at t_c/100 within
+one combined standard error, ``|a - b| <= (se_a^2 + se_b^2)^(1/2)``, and the realised
+restitution of every head-on collision (flow-flow, flow-wall) is within 0.5 % of the asked e.
+The oblique collision's normal restitution differs from e at any dt (the line of centres turns
+during the contact), so it is shown against its own t_c/100 value and does not decide.  The recommended X is the smallest one (largest dt)
+for which it and every finer dt pass.  nu, T and the closure are shown beside, with their own
+distances, and do not enter the decision.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.common import parser, write_results_page  # noqa: E402
+
+REFERENCE = 100.0
+E_TOL = 0.005
+SCENES = {
+    "bb": ["inputs/validate-bb-small.toml"],
+    "ss-mu0.5-i0.5": ["--case", "SS", "--I", "0.5", "--mu", "0.5", "--n-spheres", "500", "--target-se", "0.02"],
+    "ss-mu0.5-i0.05": ["--case", "SS", "--I", "0.05", "--mu", "0.5", "--n-spheres", "500", "--target-se", "0.02"],
+    "ss-mu0-i0.5": ["--case", "SS", "--I", "0.5", "--mu", "0", "--nu-s", "0.636", "--n-spheres", "500",
+                    "--target-se", "0.02"],
+    "ss-mu0-i0.05": ["--case", "SS", "--I", "0.05", "--mu", "0", "--nu-s", "0.636", "--n-spheres", "500",
+                     "--target-se", "0.02"],
+}
+
+
+def cli() -> list[str]:
+    """The shearband command line, run by the Python that runs this script, from the checkout
+    this script is in (so a worktree runs its own code)."""
+    return [sys.executable, "-c", "from comparison.cli import main; main()"]
+
+
+def env() -> dict:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = str(ROOT) + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
+    return e
+
+
+def locked(cmd: list[str], lock: str | None) -> list[str]:
+    return ["flock", lock, *cmd] if lock else cmd
+
+
+def fmt(x, spec=".4f"):
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def pm(m, s, spec=".4f"):
+    if m is None or not math.isfinite(m):
+        return "n/a"
+    return f"{m:{spec}} ± {s:{spec.lstrip('+')}}" if s is not None and math.isfinite(s) else f"{m:{spec}}"
+
+
+# --------------------------------------------------------------------------------------------
+# runs
+# --------------------------------------------------------------------------------------------
+
+def dem_run(key: str, x: float, args) -> dict:
+    """Run (or read back) one scene at dt = t_c/x; the summary with ``run_folder`` and the
+    wall time of this call."""
+    cmd = [*cli(), "dem", "run", *SCENES[key], "--timestep", f"{x:g}", "--np", str(args.np),
+           "--json", "--no-progress", "--out", str(args.out)]
+    if args.lmp:
+        cmd += ["--lmp", args.lmp]
+    t0 = time.perf_counter()
+    print(f"[{time.strftime('%H:%M:%S')}] {key} at t_c/{x:g} ...", flush=True)
+    r = subprocess.run(locked(cmd, args.lock), cwd=ROOT, env=env(), capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{key} at t_c/{x:g} failed (exit {r.returncode}):\n{r.stderr[-3000:]}{r.stdout[-2000:]}")
+    summary = None
+    for line in r.stdout.splitlines():
+        if line.startswith("{"):
+            try:
+                d = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if "run_folder" in d:
+                summary = d
+    if summary is None:
+        raise SystemExit(f"{key} at t_c/{x:g}: no JSON summary in the output:\n{r.stdout[-2000:]}")
+    folder = Path(summary["run_folder"])
+    summary = {**json.loads((folder / "summary.json").read_text()), "run_folder": str(folder)}
+    print(f"    {folder.name}: {time.perf_counter() - t0:.1f} s in this call, "
+          f"run wall time {summary.get('wall_time_s', math.nan):.1f} s", flush=True)
+    return summary
+
+
+def finished(key: str, x: float, args) -> dict | None:
+    """The summary of the scene's finished run folder in --out, or None: the folder's name comes
+    from ``shearband dem deck`` (it names folders as ``dem run`` does), nothing is run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        r = subprocess.run([*cli(), "dem", "deck", *SCENES[key], "--timestep", f"{x:g}", "--out", tmp],
+                           cwd=ROOT, env=env(), capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"dem deck failed:\n{r.stderr}")
+        name = next(Path(tmp).glob("*/deck.in")).parent.name
+    f = Path(args.out) / name / "summary.json"
+    try:
+        s = json.loads(f.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return {**s, "run_folder": str(f.parent)} if s.get("complete") else None
+
+
+def bb_compare(folder: Path) -> dict:
+    """``shearband compare RUN --json`` (into RUN/../<run>.compare, read back when there)."""
+    out = folder.parent / (folder.name + ".compare")
+    cached = out / "dt-study-compare.json"
+    if cached.exists():
+        return json.loads(cached.read_text())
+    r = subprocess.run([*cli(), "compare", str(folder), "--json", "--out", str(out)], cwd=ROOT, env=env(),
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"compare {folder} failed:\n{r.stderr[-3000:]}")
+    data = json.loads(r.stdout[r.stdout.index("{"):])
+    out.mkdir(parents=True, exist_ok=True)
+    cached.write_text(json.dumps(data))
+    return data
+
+
+def _one_comparison(data: dict) -> dict:
+    if "rows" in data:
+        return data
+    for k in ("comparisons", "runs", "results"):
+        if k in data and data[k]:
+            v = data[k]
+            return v[0] if isinstance(v, list) else next(iter(v.values()))
+    raise SystemExit(f"compare --json: no comparison found (keys {sorted(data)})")
+
+
+def bb_row(s: dict) -> dict:
+    c = _one_comparison(bb_compare(Path(s["run_folder"])))
+    rows = {r["quantity"]: r for r in c["rows"]}
+    en = c.get("energy") or {}
+    sqrt_t = rows.get("T^1/2 (core)", {}).get("dem")
+    return {
+        "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
+        "nu": rows.get("nu (core)", {}).get("dem"), "nu_se": None,
+        "T": sqrt_t ** 2 if sqrt_t is not None else None, "T_se": None, "T_what": "T (core), (T^1/2 core mean)^2",
+        "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
+        "closure": en.get("closure"), "closure_se": en.get("closure_se"),
+        "closure_what": "(P_in - D)/P_in, compare --json energy" if en.get("closure") is not None
+        else f"n/a ({en.get('unavailable', 'no energy block')})",
+        "max_overlap": s["regime"]["max_overlap"],
+        "particle_steps": (s["n_flow"] + s["n_wall"]) * s["steps"],
+        "wall_time_s": s["wall_time_s"], "steps": s["steps"], "stop": s["stop_reason"],
+        "t_production": s["t_production"],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# SS energy balance from the dumps
+# --------------------------------------------------------------------------------------------
+
+def _frames(path: Path):
+    """LAMMPS text dump frames: (step, box lines, column names, rows as list of str lists)."""
+    with open(path) as f:
+        while True:
+            line = f.readline()
+            if not line:
+                return
+            if not line.startswith("ITEM: TIMESTEP"):
+                continue
+            step = int(f.readline())
+            f.readline()                       # ITEM: NUMBER OF ...
+            n = int(f.readline())
+            head = f.readline()                # ITEM: BOX BOUNDS ...
+            box = [f.readline().split() for _ in range(3)]
+            cols = f.readline().split()[2:]
+            rows = [f.readline().split() for _ in range(n)]
+            yield step, head, box, cols, rows
+
+
+def ss_energy(s: dict) -> dict:
+    """Normal-dashpot dissipation per unit volume over the contact frames, against the power
+    (s/p) P_yy gamma_dot per unit volume of the summary."""
+    import numpy as np
+
+    folder = Path(s["run_folder"])
+    cache = folder.parent / (folder.name + ".energy.json")
+    if cache.exists():
+        return json.loads(cache.read_text())
+    cfile, pfile = folder / "contacts.dump", folder / "production.dump"
+    if not cfile.exists() or not pfile.exists():
+        return {"unavailable": "no contacts.dump or production.dump"}
+    kn = float(s["scene"]["dem"].get("stiffness") or 1e4)
+    gd = s["shear_rate"]["mean"]
+    contact_frames = {}
+    for step, _, _, cols, rows in _frames(cfile):
+        if rows:
+            contact_frames[step] = (cols, np.array(rows, dtype=float))
+    d_n = []
+    for step, head, box, cols, rows in _frames(pfile):
+        if step not in contact_frames:
+            continue
+        a = np.array(rows, dtype=float)
+        ix = {c: i for i, c in enumerate(cols)}
+        ids = a[:, ix["id"]].astype(int)
+        order = np.zeros(ids.max() + 1, dtype=int)
+        order[ids] = np.arange(len(ids))
+        pos = a[:, [ix["x"], ix["y"], ix["z"]]]
+        vel = a[:, [ix["vx"], ix["vy"], ix["vz"]]]
+        ylo, yhi = float(box[1][0]), float(box[1][1])
+        zlo, zhi = float(box[2][0]), float(box[2][1])
+        xy = float(box[0][2]) if len(box[0]) > 2 else 0.0
+        xlo_b, xhi_b = float(box[0][0]), float(box[0][1])
+        lx = (xhi_b - max(0.0, xy)) - (xlo_b - min(0.0, xy))
+        ly, lz = yhi - ylo, zhi - zlo
+        vol = lx * ly * lz
+        ccols, c = contact_frames[step]
+        cx = {n: i for i, n in enumerate(ccols)}
+        i1 = order[c[:, cx["id1"]].astype(int)]
+        i2 = order[c[:, cx["id2"]].astype(int)]
+        b = c[:, [cx["bx"], cx["by"], cx["bz"]]]
+        fn = c[:, [cx["fn_x"], cx["fn_y"], cx["fn_z"]]]
+        r = np.linalg.norm(b, axis=1)
+        n = b / r[:, None]
+        # the image of 2 next to 1 is k boxes up in y: it streams k gamma_dot L_y faster in x
+        k = np.rint((pos[i1, 1] - b[:, 1] - pos[i2, 1]) / ly)
+        v2 = vel[i2].copy()
+        v2[:, 0] += k * gd * ly
+        vn = np.einsum("ij,ij->i", vel[i1] - v2, n)
+        f_damp = np.einsum("ij,ij->i", fn, n) - kn * (1.0 - r)
+        d_n.append(float(-np.sum(f_damp * vn) / vol))
+    if not d_n:
+        return {"unavailable": "no contact frame matched a production frame"}
+    d_n = np.array(d_n)
+    power = s["stress_ratio"]["mean"] * s["pressure_measured"]["mean"] * gd
+    power_se = power * math.hypot(s["stress_ratio"]["se"] / s["stress_ratio"]["mean"],
+                                  s["pressure_measured"]["se"] / s["pressure_measured"]["mean"])
+    dn, dn_se = float(d_n.mean()), float(d_n.std(ddof=1) / math.sqrt(len(d_n))) if len(d_n) > 1 else math.nan
+    ratio = dn / power
+    ratio_se = ratio * math.hypot(dn_se / dn, power_se / power)
+    out = {"power": power, "power_se": power_se, "D_n": dn, "D_n_se": dn_se, "frames": len(d_n),
+           "D_n_over_power": ratio, "D_n_over_power_se": ratio_se}
+    cache.write_text(json.dumps(out))
+    return out
+
+
+def ss_row(s: dict) -> dict:
+    en = ss_energy(s)
+    frictionless = float(s["scene"].get("mu", 0.0)) == 0.0
+    if "unavailable" in en:
+        closure, closure_se, what = None, None, f"n/a ({en['unavailable']})"
+    elif frictionless:
+        closure, closure_se = 1.0 - en["D_n_over_power"], en["D_n_over_power_se"]
+        what = f"(P - D_n)/P from the dumps ({en['frames']} contact frames)"
+    else:
+        closure, closure_se = None, None
+        what = (f"D_n/P = {en['D_n_over_power']:.3f} ± {en['D_n_over_power_se']:.3f} "
+                f"(tangential part not measurable: no spins in the dump)")
+    return {
+        "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
+        "nu": s["volume_fraction"]["mean"], "nu_se": s["volume_fraction"]["se"],
+        "T": s["temperature"]["mean"], "T_se": s["temperature"]["se"], "T_what": "T (summary)",
+        "gap": None, "gap_se": None,
+        "closure": closure, "closure_se": closure_se, "closure_what": what, "energy": en,
+        "max_overlap": s["regime"]["max_overlap"],
+        "particle_steps": s["n_spheres"] * s["steps"],
+        "wall_time_s": s["wall_time_s"], "steps": s["steps"], "stop": s["stop_reason"],
+        "t_production": s["t_production"], "strain_production": s.get("strain_production"),
+        "homogeneous": s["regime"].get("homogeneous_simple_shear"),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# binary collisions
+# --------------------------------------------------------------------------------------------
+
+def deck_pieces(x: float, args) -> tuple[list[str], list[str], list[str], float]:
+    """The parameter variables, contact lines and wall fixes of the default BB deck at t_c/x,
+    written by ``shearband dem deck``; and the asked e."""
+    with tempfile.TemporaryDirectory() as tmp:
+        r = subprocess.run([*cli(), "dem", "deck", *SCENES["bb"], "--timestep", f"{x:g}", "--out", tmp],
+                           cwd=ROOT, env=env(), capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"dem deck failed:\n{r.stderr}")
+        text = next(Path(tmp).glob("*/deck.in")).read_text()
+    lines = text.splitlines()
+    units = next(i for i, ln in enumerate(lines) if ln.startswith("units"))
+    params = [ln for ln in lines[:units] if ln.startswith("variable")]
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("pair_style"))
+    stop = next(i for i, ln in enumerate(lines) if ln.startswith("timestep"))
+    contact = [ln for ln in lines[start:stop + 1] if not ln.lstrip().startswith("#")]
+    fixes = list(dict.fromkeys(ln for ln in lines if re.match(r"fix\s+(integrate|bottom_wall)\s", ln)))
+    e = float(re.search(r"^variable e\s+index\s+(\S+)", text, re.M).group(1))
+    return params, contact, fixes, e
+
+
+#: (kind, speed of approach): pairs of atoms ids (a, b); b is the bottom-wall sphere for "wall"
+KINDS = ("head-on", "oblique 45°", "wall head-on")
+#: the collisions whose realised e decides: head on, where the line of centres stays put.  In an
+#: oblique collision it turns during the contact (by about v_t t_c / d), which couples the
+#: tangential into the normal velocity: its -v_n'/v_n differs from e by an amount that grows
+#: with the speed, at any dt, so it is shown against its own t_c/100 value instead
+E_DECIDES = ("head-on", "wall head-on")
+SPEEDS = (0.5, 0.1)
+
+
+def collide(x: float, args, lmp: str) -> dict:
+    params, contact, fixes, e = deck_pieces(x, args)
+    atoms, vel, pairs = [], [], []
+    gap = 0.02                                   # surface separation at the start
+    for j, v in enumerate(SPEEDS):
+        z = 2.0 + 4.0 * j
+        # head on: along y, closing speed v
+        atoms += [(1, 2.0, 2.0, z), (1, 2.0, 3.0 + gap, z)]
+        vel += [v / 2, -v / 2]
+        pairs.append(("head-on", v, len(atoms) - 1, len(atoms)))
+        # oblique: centres offset by sin 45 deg in x; the line of centres closes at v cos 45
+        s = math.sqrt(0.5) * (1.0 + gap)
+        atoms += [(1, 6.0, 2.0, z), (1, 6.0 + s, 2.0 + s, z)]
+        vel += [v / 2, -v / 2]
+        pairs.append(("oblique 45°", v, len(atoms) - 1, len(atoms)))
+        # against a frozen bottom-wall sphere
+        atoms += [(2, 10.0, 0.0, z), (1, 10.0, 1.0 + gap, z)]
+        vel += [0.0, -v]
+        pairs.append(("wall head-on", v, len(atoms), len(atoms) - 1))
+    n = len(atoms)
+    thermo = ["step"] + [f"v_{q}{i}" for i in range(1, n + 1) for q in ("x", "y", "z", "vx", "vy", "vz")]
+    deck = [*params,
+            "units lj", "atom_style sphere", "atom_modify map array", "dimension 3", "boundary p f p",
+            "comm_modify vel yes", "newton off",
+            "region box block 0 14 -3 10 0 10 units box", "create_box 3 box",
+            *[f"create_atoms {t} single {ax} {ay} {az} units box" for t, ax, ay, az in atoms],
+            "set type * diameter 1.0", "set type * density 1.0",
+            "group flow type 1", "group bottom type 2", "group top type 3",
+            "velocity all set 0.0 0.0 0.0 units box",
+            *[f"set atom {i + 1} vy {vel[i]!r}" for i in range(n) if vel[i] != 0.0],
+            *contact, *fixes,
+            *[f"variable {q}{i} equal {q}[{i}]" for i in range(1, n + 1) for q in ("x", "y", "z", "vx", "vy", "vz")],
+            "thermo 1", "thermo_style custom " + " ".join(thermo), "thermo_modify norm no format float %.15g",
+            f"run $(round({(gap + 0.1) / min(SPEEDS) + 0.2:.3f}/v_dt))",
+            'print "DT $(dt:%.17g) TC $(v_t_c:%.17g)"']
+    with tempfile.TemporaryDirectory() as tmp:
+        Path(tmp, "collide.in").write_text("\n".join(deck) + "\n")
+        r = subprocess.run(locked([lmp, "-in", "collide.in", "-log", "none", "-var", "p", "0.0"], args.lock),
+                           cwd=tmp, capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise SystemExit(f"collision deck at t_c/{x:g} failed:\n{r.stdout[-3000:]}")
+    import numpy as np
+
+    rows = [ln.split() for ln in r.stdout.splitlines()
+            if re.match(r"^\s*\d+(\s+\S+){%d}\s*$" % (len(thermo) - 1), ln)]
+    a = np.array(rows, dtype=float)
+    m = re.search(r"^DT (\S+) TC (\S+)$", r.stdout, re.M)
+    out = {"e": e, "x": x, "dt": float(m.group(1)), "t_c": float(m.group(2)), "pairs": []}
+    for kind, v, i, j in pairs:
+        ci, cj = 1 + 6 * (i - 1), 1 + 6 * (j - 1)
+        d = a[:, ci:ci + 3] - a[:, cj:cj + 3]
+        w = a[:, ci + 3:ci + 6] - a[:, cj + 3:cj + 6]
+        dist = np.linalg.norm(d, axis=1)
+        touch = np.nonzero(dist < 1.0)[0]
+        if len(touch) == 0 or touch[-1] + 1 >= len(a):
+            out["pairs"].append({"kind": kind, "v": v, "e_realised": math.nan, "contact_steps": 0})
+            continue
+        before, after = touch[0] - 1, touch[-1] + 1
+        nb, na = d[before] / dist[before], d[after] / dist[after]
+        e_r = -float(w[after] @ na) / float(w[before] @ nb)
+        out["pairs"].append({"kind": kind, "v": v, "e_realised": e_r, "contact_steps": int(len(touch)),
+                             "max_overlap": float(1.0 - dist[touch].min()), "rel_error": e_r / e - 1.0})
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the tables and the decision
+# --------------------------------------------------------------------------------------------
+
+def distance(a, a_se, b, b_se):
+    if a is None or b is None or a_se is None or b_se is None:
+        return None
+    c = math.hypot(a_se, b_se)
+    return (a - b) / c if c > 0 else None
+
+
+def main() -> None:
+    ap = parser(__doc__, "runs/dt-study", np=True)
+    ap.set_defaults(np=1)
+    ap.add_argument("--timesteps", default="100,50,25,15", help="values of X, dt = t_c/X (default 100,50,25,15; "
+                    "100 is the reference and is always run)")
+    ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated subset of {', '.join(SCENES)}")
+    ap.add_argument("--quick", action="store_true", help="only bb at t_c/100 and t_c/50")
+    ap.add_argument("--no-collisions", action="store_true", help="leave out the binary collisions")
+    ap.add_argument("--lock", default=None, help="run every LAMMPS process under `flock FILE` (a shared machine)")
+    ap.add_argument("--lmp", default=None, help="the LAMMPS executable (default: the lmp beside this Python, else PATH)")
+    ap.add_argument("--no-page", action="store_true", help="print the tables only, write no docs/results page")
+    ap.add_argument("--no-run", action="store_true", help="start no DEM run: read back the runs finished in --out "
+                    "and list the others as not run")
+    args = ap.parse_args()
+    if args.quick:
+        args.scenes, args.timesteps = "bb", "100,50"
+    xs = sorted({float(v) for v in args.timesteps.split(",")} | {REFERENCE}, reverse=True)
+    keys = [k.strip() for k in args.scenes.split(",") if k.strip()]
+    for k in keys:
+        if k not in SCENES:
+            raise SystemExit(f"--scenes: unknown scene {k!r}; known: {', '.join(SCENES)}")
+    args.out = Path(args.out).resolve()
+    lmp = args.lmp or (str(Path(sys.executable).parent / "lmp") if (Path(sys.executable).parent / "lmp").exists()
+                       else shutil.which("lmp"))
+    load0 = os.getloadavg()
+    t_start = time.perf_counter()
+
+    coll = {}
+    if not args.no_collisions:
+        for x in xs:
+            coll[x] = collide(x, args, lmp)
+            print(f"collisions at t_c/{x:g}: " + ", ".join(
+                f"{p['kind']} v={p['v']:g}: e={p['e_realised']:.5f}" for p in coll[x]["pairs"]), flush=True)
+
+    res: dict = {}
+    for k in keys:
+        for x in xs:
+            s = finished(k, x, args) if args.no_run else dem_run(k, x, args)
+            if s is None:
+                print(f"{k} at t_c/{x:g}: no finished run in {args.out}", flush=True)
+                continue
+            res[(k, x)] = bb_row(s) if k == "bb" else ss_row(s)
+            res[(k, x)]["folder"] = Path(s["run_folder"]).name
+
+    load1 = os.getloadavg()
+    body = render(keys, xs, res, coll, args, load0, load1, time.perf_counter() - t_start)
+    print(body)
+    if not args.no_page:
+        command = "python benchmarks/dt_study.py " + " ".join(sys.argv[1:])
+        print("wrote", write_results_page("dt-study", "Time-step study: dt = t_c/X", body, command.strip()))
+
+
+def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
+    L = []
+    L.append("Each DEM run was made by `shearband dem run ... --timestep X --json` (dt = t_c/X, t_c the "
+             "binary collision time of two flowing spheres) and read from its `summary.json`; the BB energy "
+             "closure and core nu, T come from `shearband compare RUN --json`; the SS energy terms from the "
+             "run's dumps (the script's docstring says how). `z` is the distance from the t_c/100 run of the same "
+             "scene in combined standard errors, (a - b)/(se_a^2 + se_b^2)^(1/2).")
+    L.append("")
+    L.append(f"Load average at the start {load0[0]:.2f}, at the end {load1[0]:.2f} (1 min): the machine was "
+             f"shared, so wall times are upper bounds for an idle machine; particle-steps measure the cost "
+             f"without the load. This call took {elapsed:.0f} s (runs read back cost nothing).")
+    L.append("")
+    L.append("## DEM runs")
+    L.append("")
+    L.append("| scene | X | s/p | z(s/p) | nu | T | gap (BB, wall centre planes) | energy closure | max overlap | particle-steps | "
+             "wall s | stop |")
+    L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for k in keys:
+        ref = res.get((k, REFERENCE))
+        for x in xs:
+            r = res.get((k, x))
+            if r is None:
+                continue
+            z = distance(r["sp"], r["sp_se"], ref["sp"], ref["sp_se"]) if ref and x != REFERENCE else None
+            t_spec = ".5f"
+            closure = pm(r["closure"], r["closure_se"], "+.4f") if r["closure"] is not None else r["closure_what"]
+            L.append(f"| {k} | {x:g} | {pm(r['sp'], r['sp_se'])} | {fmt(z, '+.2f') if z is not None else ''} | "
+                     f"{pm(r['nu'], r['nu_se'])} | {pm(r['T'], r['T_se'], t_spec)} | "
+                     f"{pm(r['gap'], r['gap_se'], '.3f') if r['gap'] is not None else ''} | {closure} | "
+                     f"{fmt(r['max_overlap'], '.5f')} | {r['particle_steps']:.3g} | {fmt(r['wall_time_s'], '.0f')} | "
+                     f"{r['stop']} |")
+    L.append("")
+    L.append("T: BB, the core mean of T^(1/2) squared (no error given by compare); SS, the summary's T with its "
+             "error. nu: BB, the core mean (no error); SS, the summary's. Energy closure: BB, "
+             "(power in - dissipation)/power in of `compare --json`'s `energy` block; SS mu = 0, "
+             "(power - normal dashpot dissipation)/power from the dumps; SS mu = 0.5, only D_n/P can be measured "
+             "(the dumps carry no spins). Max overlap: the summary's `regime.max_overlap`, in d, the largest "
+             "of diag.dat's instantaneous samples. Particle-steps: all atoms (wall spheres included) times steps.")
+    L.append("")
+    # other quantities' distances
+    L.append("Distances of the other quantities from t_c/100 (in combined standard errors where both "
+             "have one; else the relative difference):")
+    L.append("")
+    L.append("| scene | X | nu | T | gap / closure |")
+    L.append("| --- | --- | --- | --- | --- |")
+    for k in keys:
+        ref = res.get((k, REFERENCE))
+        if not ref:
+            continue
+        for x in xs:
+            r = res.get((k, x))
+            if r is None or x == REFERENCE:
+                continue
+
+            def d(q):
+                zz = distance(r[q], r.get(q + "_se"), ref[q], ref.get(q + "_se"))
+                if zz is not None:
+                    return f"z = {zz:+.2f}"
+                if r[q] is None or ref[q] is None:
+                    return "n/a"
+                return f"{100 * (r[q] / ref[q] - 1):+.2f} %"
+            last = d("gap") if k == "bb" else (
+                f"closure z = {distance(r['closure'], r['closure_se'], ref['closure'], ref['closure_se']):+.2f}"
+                if r["closure"] is not None and ref["closure"] is not None else "n/a")
+            if k == "bb" and r["closure"] is not None and ref["closure"] is not None:
+                last += f"; closure z = {distance(r['closure'], r['closure_se'], ref['closure'], ref['closure_se']):+.2f}"
+            L.append(f"| {k} | {x:g} | {d('nu')} | {d('T')} | {last} |")
+    L.append("")
+    if coll:
+        L.append("## Binary collisions")
+        L.append("")
+        e = next(iter(coll.values()))["e"]
+        L.append(f"Asked e = {e:g}. Realised e = -(v_rel . n) after / (v_rel . n) before, from a LAMMPS input "
+                 f"made of the default BB deck's contact lines at each X (see the docstring); in brackets its "
+                 f"relative error, then the steps in contact.")
+        L.append("")
+        head = [f"{kind}, v = {v:g}" for v in SPEEDS for kind in KINDS]
+        L.append("| X | dt | " + " | ".join(head) + " |")
+        L.append("| --- | --- | " + " | ".join("---" for _ in head) + " |")
+        for x in xs:
+            c = coll[x]
+            by = {(p["kind"], p["v"]): p for p in c["pairs"]}
+            cells = []
+            for v in SPEEDS:
+                for kind in KINDS:
+                    p = by[(kind, v)]
+                    cells.append(f"{p['e_realised']:.5f} ({100 * p.get('rel_error', math.nan):+.2f} %, "
+                                 f"{p['contact_steps']})")
+            L.append(f"| {x:g} | {c['dt']:.3e} | " + " | ".join(cells) + " |")
+        L.append("")
+        ref = {(p["kind"], p["v"]): p["e_realised"] for p in coll[REFERENCE]["pairs"]}
+        L.append("Realised e against the same collision at t_c/100 (relative difference): " + "; ".join(
+            f"t_c/{x:g}: " + ", ".join(f"{p['kind']} v = {p['v']:g} {100 * (p['e_realised'] / ref[(p['kind'], p['v'])] - 1):+.2f} %"
+                                       for p in coll[x]["pairs"]) for x in xs if x != REFERENCE) + ".")
+        L.append("")
+    # decision
+    L.append("## Decision")
+    L.append("")
+    verdicts = {}
+    for x in xs:
+        if x == REFERENCE:
+            continue
+        why = []
+        ok = True
+        for k in keys:
+            r, ref = res.get((k, x)), res.get((k, REFERENCE))
+            if r is None or ref is None:
+                why.append(f"{k}: not run, not compared")
+                continue
+            z = distance(r["sp"], r["sp_se"], ref["sp"], ref["sp_se"])
+            if abs(z) > 1.0:
+                ok = False
+                why.append(f"{k}: s/p z = {z:+.2f}")
+        if coll:
+            worst = max((p for p in coll[x]["pairs"] if p["kind"] in E_DECIDES),
+                        key=lambda p: abs(p.get("rel_error", math.inf)))
+            if not abs(worst.get("rel_error", math.inf)) <= E_TOL:
+                ok = False
+                why.append(f"e: {worst['kind']} v = {worst['v']:g} off by {100 * worst['rel_error']:+.2f} %")
+        verdicts[x] = (ok, why)
+    recommended = REFERENCE
+    for x in xs[1:]:
+        if not any((k, x) in res for k in keys):
+            break
+        if verdicts[x][0]:
+            recommended = x
+        else:
+            break
+    for x in xs[1:]:
+        ok, why = verdicts[x]
+        if not any((k, x) in res for k in keys):
+            L.append(f"- t_c/{x:g}: not run")
+            continue
+        L.append(f"- t_c/{x:g}: {'passes' if ok else 'fails'}" + (f" ({'; '.join(why)})" if why else
+                 " (every scene's s/p within one combined standard error of t_c/100, every head-on realised e "
+                 f"within {100 * E_TOL:g} %)"))
+    L.append("")
+    L.append(f"Rule: a dt passes when every scene run ({', '.join(keys)}) has its s/p within one combined "
+             f"standard error of its t_c/100 run and every head-on realised restitution is within {100 * E_TOL:g} % of e"
+             + ("" if coll else " (collisions not measured in this call)") +
+             "; the recommendation is the largest dt that passes with every finer dt passing too.")
+    L.append("")
+    L.append(f"**Recommended: dt = t_c/{recommended:g}.**")
+    L.append("")
+    L.append(f"Run folders: `{args.out}` (not in git); the SS energy terms are cached beside each run folder "
+             f"(`<run>.energy.json`), the BB comparisons in `<run>.compare/`.")
+    return "\n".join(L)
+
+
+if __name__ == "__main__":
+    main()
