@@ -42,13 +42,16 @@ Binary collisions at each X: a small LAMMPS input made of the pieces of the deck
 variables, its contact lines from ``pair_style`` to ``timestep``, its ``nve/sphere`` and
 ``freeze`` fixes), as tests/test_dem_collision.py does, with pairs of spheres approaching at a
 relative speed v: head on (flow-flow), oblique at 45 degrees (flow-flow, mu = 0.5 as in the
-deck), and head on against a frozen bottom-wall sphere.  Every step is printed; the realised
-restitution is ``-(v_rel . n) after / (v_rel . n) before``, n the line of centres at the last
-step before contact and the first after it.
+deck), and head on against a frozen bottom-wall sphere, each at PHASES = 32 impact phases (the
+contact begins at j/32 of a step after a step: at coarse dt the realised e depends on it).  Every
+step is dumped; the realised restitution is ``-(v_rel . n) after / (v_rel . n) before``, n the
+line of centres at the last step before contact and the first after it; the decision takes the
+mean over the phases (what a flow, whose collisions begin at any phase, sees).
 
 Decision: a dt passes when every scene's s/p at that dt agrees with its s/p at t_c/100 within
 one combined standard error, ``|a - b| <= (se_a^2 + se_b^2)^(1/2)``, and the realised
-restitution of every head-on collision (flow-flow, flow-wall) is within 0.5 % of the asked e.
+restitution of every head-on collision (flow-flow, flow-wall; mean over the phases) is within
+0.5 % of the asked e.
 The oblique collision's normal restitution differs from e at any dt (the line of centres turns
 during the contact), so it is shown against its own t_c/100 value and does not decide.  The recommended X is the smallest one (largest dt)
 for which it and every finer dt pass.  nu, T and the closure are shown beside, with their own
@@ -356,70 +359,98 @@ KINDS = ("head-on", "oblique 45°", "wall head-on")
 #: with the speed, at any dt, so it is shown against its own t_c/100 value instead
 E_DECIDES = ("head-on", "wall head-on")
 SPEEDS = (0.5, 0.1)
+#: the smallest surface separation at the start
+GAP = 0.002
+#: impact phases: the contact begins at a fraction j/PHASES of a step after a step (the starting
+#: gaps differ by v dt / PHASES), as the collisions of a flow begin anywhere between two steps
+PHASES = 32
 
 
 def collide(x: float, args, lmp: str) -> dict:
+    """Every pair's realised e at t_c/x, and per (kind, v) their mean, smallest and largest."""
+    import numpy as np
+
     params, contact, fixes, e = deck_pieces(x, args)
+    import hashlib
+
+    # read back a measurement of the same deck pieces and the same set of collisions in --out
+    key = hashlib.sha256(json.dumps([params, contact, fixes, SPEEDS, KINDS, PHASES, GAP]).encode()).hexdigest()[:16]
+    cache = Path(args.out) / f"collisions-{x:g}-{key}.json"
+    if cache.exists():
+        return json.loads(cache.read_text())
+    # the deck's dt, from the comment of its dt line ("# here 0.00107..."): the phases' gaps
+    dt = float(re.search(r"#\s*here\s+(\S+)", next(ln for ln in params if re.match(r"variable dt\s", ln))).group(1))
     atoms, vel, pairs = [], [], []
-    gap = 0.02                                   # surface separation at the start
-    for j, v in enumerate(SPEEDS):
-        z = 2.0 + 4.0 * j
-        # head on: along y, closing speed v
-        atoms += [(1, 2.0, 2.0, z), (1, 2.0, 3.0 + gap, z)]
-        vel += [v / 2, -v / 2]
-        pairs.append(("head-on", v, len(atoms) - 1, len(atoms)))
-        # oblique: centres offset by sin 45 deg in x; the line of centres closes at v cos 45
-        s = math.sqrt(0.5) * (1.0 + gap)
-        atoms += [(1, 6.0, 2.0, z), (1, 6.0 + s, 2.0 + s, z)]
-        vel += [v / 2, -v / 2]
-        pairs.append(("oblique 45°", v, len(atoms) - 1, len(atoms)))
-        # against a frozen bottom-wall sphere
-        atoms += [(2, 10.0, 0.0, z), (1, 10.0, 1.0 + gap, z)]
-        vel += [0.0, -v]
-        pairs.append(("wall head-on", v, len(atoms), len(atoms) - 1))
+    cell = 0
+    for v in SPEEDS:
+        for kind in KINDS:
+            for j in range(PHASES):
+                cx, cz = 2.0 + 4.0 * (cell % 8), 2.0 + 4.0 * (cell // 8)
+                cell += 1
+                gap = GAP + j / PHASES * v * dt    # surface separation
+                if kind == "head-on":              # along y, closing speed v
+                    atoms += [(1, cx, 2.0, cz), (1, cx, 3.0 + gap, cz)]
+                    vel += [v / 2, -v / 2]
+                    pairs.append((kind, v, j, len(atoms) - 1, len(atoms)))
+                elif kind == "oblique 45°":        # centres offset by about sin 45 deg in x
+                    s = math.sqrt(0.5)
+                    atoms += [(1, cx, 2.0, cz), (1, cx + s, 2.0 + s + gap, cz)]
+                    vel += [v / 2, -v / 2]
+                    pairs.append((kind, v, j, len(atoms) - 1, len(atoms)))
+                else:                              # against a frozen bottom-wall sphere
+                    atoms += [(2, cx, 0.0, cz), (1, cx, 1.0 + gap, cz)]
+                    vel += [0.0, -v]
+                    pairs.append((kind, v, j, len(atoms), len(atoms) - 1))
     n = len(atoms)
-    thermo = ["step"] + [f"v_{q}{i}" for i in range(1, n + 1) for q in ("x", "y", "z", "vx", "vy", "vz")]
+    lx, lz = 32.0, 4.0 * (-(-cell // 8))
+    t_run = (GAP + 2 * max(SPEEDS) * dt) / min(SPEEDS) + 0.1   # approach, then the longest contact (0.023) and more
     deck = [*params,
             "units lj", "atom_style sphere", "atom_modify map array", "dimension 3", "boundary p f p",
             "comm_modify vel yes", "newton off",
-            "region box block 0 14 -3 10 0 10 units box", "create_box 3 box",
-            *[f"create_atoms {t} single {ax} {ay} {az} units box" for t, ax, ay, az in atoms],
+            f"region box block 0 {lx:g} -3 10 0 {lz:g} units box", "create_box 3 box",
+            *[f"create_atoms {ty} single {ax!r} {ay!r} {az!r} units box" for ty, ax, ay, az in atoms],
             "set type * diameter 1.0", "set type * density 1.0",
             "group flow type 1", "group bottom type 2", "group top type 3",
             "velocity all set 0.0 0.0 0.0 units box",
             *[f"set atom {i + 1} vy {vel[i]!r}" for i in range(n) if vel[i] != 0.0],
             *contact, *fixes,
-            *[f"variable {q}{i} equal {q}[{i}]" for i in range(1, n + 1) for q in ("x", "y", "z", "vx", "vy", "vz")],
-            "thermo 1", "thermo_style custom " + " ".join(thermo), "thermo_modify norm no format float %.15g",
-            f"run $(round({(gap + 0.1) / min(SPEEDS) + 0.2:.3f}/v_dt))",
+            "dump traj all custom 1 traj.dump id x y z vx vy vz",
+            "dump_modify traj sort id format float %.15g",
+            "thermo 100000",
+            f"run $(round({t_run:.3f}/v_dt))",
             'print "DT $(dt:%.17g) TC $(v_t_c:%.17g)"']
     with tempfile.TemporaryDirectory() as tmp:
         Path(tmp, "collide.in").write_text("\n".join(deck) + "\n")
         r = subprocess.run(locked([lmp, "-in", "collide.in", "-log", "none", "-var", "p", "0.0"], args.lock),
-                           cwd=tmp, capture_output=True, text=True, timeout=600)
-    if r.returncode != 0:
-        raise SystemExit(f"collision deck at t_c/{x:g} failed:\n{r.stdout[-3000:]}")
-    import numpy as np
-
-    rows = [ln.split() for ln in r.stdout.splitlines()
-            if re.match(r"^\s*\d+(\s+\S+){%d}\s*$" % (len(thermo) - 1), ln)]
-    a = np.array(rows, dtype=float)
+                           cwd=tmp, capture_output=True, text=True, timeout=1200)
+        if r.returncode != 0:
+            raise SystemExit(f"collision deck at t_c/{x:g} failed:\n{r.stdout[-3000:]}")
+        frames = [np.array(rows, dtype=float) for _, _, _, _, rows in _frames(Path(tmp, "traj.dump"))]
+    a = np.stack(frames)                            # step, atom (sorted by id), id x y z vx vy vz
     m = re.search(r"^DT (\S+) TC (\S+)$", r.stdout, re.M)
-    out = {"e": e, "x": x, "dt": float(m.group(1)), "t_c": float(m.group(2)), "pairs": []}
-    for kind, v, i, j in pairs:
-        ci, cj = 1 + 6 * (i - 1), 1 + 6 * (j - 1)
-        d = a[:, ci:ci + 3] - a[:, cj:cj + 3]
-        w = a[:, ci + 3:ci + 6] - a[:, cj + 3:cj + 6]
+    out = {"e": e, "x": x, "dt": float(m.group(1)), "t_c": float(m.group(2)), "pairs": [], "summary": []}
+    for kind, v, j, i, k in pairs:
+        d = a[:, i - 1, 1:4] - a[:, k - 1, 1:4]
+        w = a[:, i - 1, 4:7] - a[:, k - 1, 4:7]
         dist = np.linalg.norm(d, axis=1)
         touch = np.nonzero(dist < 1.0)[0]
-        if len(touch) == 0 or touch[-1] + 1 >= len(a):
-            out["pairs"].append({"kind": kind, "v": v, "e_realised": math.nan, "contact_steps": 0})
+        if len(touch) == 0 or touch[0] == 0 or touch[-1] + 1 >= len(a):
+            out["pairs"].append({"kind": kind, "v": v, "phase": j, "e_realised": math.nan, "contact_steps": 0})
             continue
         before, after = touch[0] - 1, touch[-1] + 1
         nb, na = d[before] / dist[before], d[after] / dist[after]
         e_r = -float(w[after] @ na) / float(w[before] @ nb)
-        out["pairs"].append({"kind": kind, "v": v, "e_realised": e_r, "contact_steps": int(len(touch)),
-                             "max_overlap": float(1.0 - dist[touch].min()), "rel_error": e_r / e - 1.0})
+        out["pairs"].append({"kind": kind, "v": v, "phase": j, "e_realised": e_r, "contact_steps": int(len(touch)),
+                             "max_overlap": float(1.0 - dist[touch].min())})
+    for v in SPEEDS:
+        for kind in KINDS:
+            es = np.array([q["e_realised"] for q in out["pairs"] if q["kind"] == kind and q["v"] == v])
+            steps = [q["contact_steps"] for q in out["pairs"] if q["kind"] == kind and q["v"] == v]
+            out["summary"].append({"kind": kind, "v": v, "e_mean": float(np.mean(es)), "e_min": float(np.min(es)),
+                                   "e_max": float(np.max(es)), "rel_error": float(np.mean(es)) / e - 1.0,
+                                   "steps_min": int(min(steps)), "steps_max": int(max(steps))})
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps(out))
     return out
 
 
@@ -466,7 +497,8 @@ def main() -> None:
         for x in xs:
             coll[x] = collide(x, args, lmp)
             print(f"collisions at t_c/{x:g}: " + ", ".join(
-                f"{p['kind']} v={p['v']:g}: e={p['e_realised']:.5f}" for p in coll[x]["pairs"]), flush=True)
+                f"{p['kind']} v={p['v']:g}: e={p['e_mean']:.5f} ({p['e_min']:.4f}..{p['e_max']:.4f})"
+                for p in coll[x]["summary"]), flush=True)
 
     res: dict = {}
     for k in keys:
@@ -559,27 +591,23 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
         L.append("")
         e = next(iter(coll.values()))["e"]
         L.append(f"Asked e = {e:g}. Realised e = -(v_rel . n) after / (v_rel . n) before, from a LAMMPS input "
-                 f"made of the default BB deck's contact lines at each X (see the docstring); in brackets its "
-                 f"relative error, then the steps in contact.")
+                 f"made of the default BB deck's contact lines at each X (see the docstring), for {PHASES} impact "
+                 f"phases (contact beginning at j/{PHASES} of a step after a step, j = 0..{PHASES - 1}) of each kind "
+                 f"and closing speed v: their mean, smallest and largest, the mean's relative error, the mean "
+                 f"against the same collisions at t_c/100, and the steps in contact.")
         L.append("")
-        head = [f"{kind}, v = {v:g}" for v in SPEEDS for kind in KINDS]
-        L.append("| X | dt | " + " | ".join(head) + " |")
-        L.append("| --- | --- | " + " | ".join("---" for _ in head) + " |")
+        L.append("| X | dt | collision | v | e mean | error of mean | e min | e max | mean vs t_c/100 | steps in contact |")
+        L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        ref = {(q["kind"], q["v"]): q["e_mean"] for q in coll[REFERENCE]["summary"]} if REFERENCE in coll else {}
         for x in xs:
             c = coll[x]
-            by = {(p["kind"], p["v"]): p for p in c["pairs"]}
-            cells = []
-            for v in SPEEDS:
-                for kind in KINDS:
-                    p = by[(kind, v)]
-                    cells.append(f"{p['e_realised']:.5f} ({100 * p.get('rel_error', math.nan):+.2f} %, "
-                                 f"{p['contact_steps']})")
-            L.append(f"| {x:g} | {c['dt']:.3e} | " + " | ".join(cells) + " |")
-        L.append("")
-        ref = {(p["kind"], p["v"]): p["e_realised"] for p in coll[REFERENCE]["pairs"]}
-        L.append("Realised e against the same collision at t_c/100 (relative difference): " + "; ".join(
-            f"t_c/{x:g}: " + ", ".join(f"{p['kind']} v = {p['v']:g} {100 * (p['e_realised'] / ref[(p['kind'], p['v'])] - 1):+.2f} %"
-                                       for p in coll[x]["pairs"]) for x in xs if x != REFERENCE) + ".")
+            for q in c["summary"]:
+                r0 = ref.get((q["kind"], q["v"]))
+                vs = f"{100 * (q['e_mean'] / r0 - 1):+.2f} %" if r0 else ""
+                steps = (f"{q['steps_min']}" if q["steps_min"] == q["steps_max"]
+                         else f"{q['steps_min']}-{q['steps_max']}")
+                L.append(f"| {x:g} | {c['dt']:.3e} | {q['kind']} | {q['v']:g} | {q['e_mean']:.5f} | "
+                         f"{100 * q['rel_error']:+.2f} % | {q['e_min']:.5f} | {q['e_max']:.5f} | {vs} | {steps} |")
         L.append("")
     # decision
     L.append("## Decision")
@@ -600,11 +628,12 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
                 ok = False
                 why.append(f"{k}: s/p z = {z:+.2f}")
         if coll:
-            worst = max((p for p in coll[x]["pairs"] if p["kind"] in E_DECIDES),
+            worst = max((p for p in coll[x]["summary"] if p["kind"] in E_DECIDES),
                         key=lambda p: abs(p.get("rel_error", math.inf)))
             if not abs(worst.get("rel_error", math.inf)) <= E_TOL:
                 ok = False
-                why.append(f"e: {worst['kind']} v = {worst['v']:g} off by {100 * worst['rel_error']:+.2f} %")
+                why.append(f"e: {worst['kind']} v = {worst['v']:g} off by {100 * worst['rel_error']:+.2f} % "
+                           f"on the mean of {PHASES} phases (range {worst['e_min']:.4f} to {worst['e_max']:.4f})")
         verdicts[x] = (ok, why)
     recommended = REFERENCE
     for x in xs[1:]:
