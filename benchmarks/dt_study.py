@@ -89,6 +89,13 @@ SCENES = {
 }
 
 
+def scene_args(key: str) -> list[str]:
+    """The command-line scene of a key: a scene of SCENES, or ``SCENE@seedN`` (the same with
+    ``--seed N``: a replicate; the plain scene's seed derives from its hash, so from X too)."""
+    m = re.fullmatch(r"(.+)@seed(\d+)", key)
+    return [*SCENES[m.group(1)], "--seed", m.group(2)] if m else SCENES[key]
+
+
 def cli() -> list[str]:
     """The shearband command line, run by the Python that runs this script, from the checkout
     this script is in (so a worktree runs its own code)."""
@@ -122,7 +129,7 @@ def pm(m, s, spec=".4f"):
 def dem_run(key: str, x: float, args) -> dict:
     """Run (or read back) one scene at dt = t_c/x; the summary with ``run_folder`` and the
     wall time of this call."""
-    cmd = [*cli(), "dem", "run", *SCENES[key], "--timestep", f"{x:g}", "--np", str(args.np),
+    cmd = [*cli(), "dem", "run", *scene_args(key), "--timestep", f"{x:g}", "--np", str(args.np),
            "--json", "--no-progress", "--out", str(args.out)]
     if args.lmp:
         cmd += ["--lmp", args.lmp]
@@ -153,7 +160,7 @@ def finished(key: str, x: float, args) -> dict | None:
     """The summary of the scene's finished run folder in --out, or None: the folder's name comes
     from ``shearband dem deck`` (it names folders as ``dem run`` does), nothing is run."""
     with tempfile.TemporaryDirectory() as tmp:
-        r = subprocess.run([*cli(), "dem", "deck", *SCENES[key], "--timestep", f"{x:g}", "--out", tmp],
+        r = subprocess.run([*cli(), "dem", "deck", *scene_args(key), "--timestep", f"{x:g}", "--out", tmp],
                            cwd=ROOT, env=env(), capture_output=True, text=True)
         if r.returncode != 0:
             raise SystemExit(f"dem deck failed:\n{r.stderr}")
@@ -199,6 +206,8 @@ def bb_row(s: dict) -> dict:
     sqrt_t = rows.get("T^1/2 (core)", {}).get("dem")
     return {
         "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
+        "sp_reliable": s["stress_ratio"].get("se_reliable"), "sp_neff": s["stress_ratio"].get("n_eff"),
+        "production": f"t = {s['t_production']:.0f}",
         "nu": rows.get("nu (core)", {}).get("dem"), "nu_se": None,
         "T": sqrt_t ** 2 if sqrt_t is not None else None, "T_se": None, "T_what": "T (core), (T^1/2 core mean)^2",
         "gap": s["gap"]["mean"], "gap_se": s["gap"]["se"],
@@ -315,6 +324,10 @@ def ss_row(s: dict) -> dict:
                 f"(tangential part not measurable: no spins in the dump)")
     return {
         "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
+        "sp_reliable": s["stress_ratio"].get("se_reliable"), "sp_neff": s["stress_ratio"].get("n_eff"),
+        "production": f"strain {s.get('strain_production', math.nan):.1f}",
+        "nu_neff": s["volume_fraction"].get("n_eff"),
+        "nu_reliable": s["volume_fraction"].get("se_reliable"), "T_reliable": s["temperature"].get("se_reliable"),
         "nu": s["volume_fraction"]["mean"], "nu_se": s["volume_fraction"]["se"],
         "T": s["temperature"]["mean"], "T_se": s["temperature"]["se"], "T_what": "T (summary)",
         "gap": None, "gap_se": None,
@@ -476,6 +489,9 @@ def main() -> None:
     ap.add_argument("--lock", default=None, help="run every LAMMPS process under `flock FILE` (a shared machine)")
     ap.add_argument("--lmp", default=None, help="the LAMMPS executable (default: the lmp beside this Python, else PATH)")
     ap.add_argument("--no-page", action="store_true", help="print the tables only, write no docs/results page")
+    ap.add_argument("--seeds", default="", help="seed replicates: comma-separated seeds; each scene of --scenes "
+                    "runs again with --seed N at each X of --seeds-at (after the main matrix), and is shown beside")
+    ap.add_argument("--seeds-at", default="", help="the X values of the seed replicates (e.g. 15,100)")
     ap.add_argument("--no-run", action="store_true", help="start no DEM run: read back the runs finished in --out "
                     "and list the others as not run")
     args = ap.parse_args()
@@ -510,15 +526,30 @@ def main() -> None:
             res[(k, x)] = bb_row(s) if k == "bb" else ss_row(s)
             res[(k, x)]["folder"] = Path(s["run_folder"]).name
 
+    seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
+    seeds_at = sorted({float(v) for v in args.seeds_at.split(",") if v.strip()}, reverse=True)
+    rep: dict = {}
+    for k in keys:
+        for x in seeds_at:
+            for sd in seeds:
+                kk = f"{k}@seed{sd}"
+                s = finished(kk, x, args) if args.no_run else dem_run(kk, x, args)
+                if s is None:
+                    print(f"{kk} at t_c/{x:g}: no finished run in {args.out}", flush=True)
+                    continue
+                rep[(k, x, sd)] = {"sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
+                                   "reliable": s["stress_ratio"].get("se_reliable"),
+                                   "wall_time_s": s["wall_time_s"], "stop": s["stop_reason"]}
+
     load1 = os.getloadavg()
-    body = render(keys, xs, res, coll, args, load0, load1, time.perf_counter() - t_start)
+    body = render(keys, xs, res, coll, args, load0, load1, time.perf_counter() - t_start, rep)
     print(body)
     if not args.no_page:
         command = "python benchmarks/dt_study.py " + " ".join(sys.argv[1:])
         print("wrote", write_results_page("dt-study", "Time-step study: dt = t_c/X", body, command.strip()))
 
 
-def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
+def render(keys, xs, res, coll, args, load0, load1, elapsed, rep=None) -> str:
     L = []
     L.append("Each DEM run was made by `shearband dem run ... --timestep X --json` (dt = t_c/X, t_c the "
              "binary collision time of two flowing spheres) and read from its `summary.json`; the BB energy "
@@ -532,9 +563,9 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
     L.append("")
     L.append("## DEM runs")
     L.append("")
-    L.append("| scene | X | s/p | z(s/p) | nu | T | gap (BB, wall centre planes) | energy closure | max overlap | particle-steps | "
-             "wall s | stop |")
-    L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    L.append("| scene | X | s/p | z(s/p) | n_eff(s/p) | nu | T | gap (BB, wall centre planes) | energy closure | "
+             "max overlap | production | particle-steps | wall s | stop |")
+    L.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for k in keys:
         ref = res.get((k, REFERENCE))
         for x in xs:
@@ -544,11 +575,16 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
             z = distance(r["sp"], r["sp_se"], ref["sp"], ref["sp_se"]) if ref and x != REFERENCE else None
             t_spec = ".5f"
             closure = pm(r["closure"], r["closure_se"], "+.4f") if r["closure"] is not None else r["closure_what"]
-            L.append(f"| {k} | {x:g} | {pm(r['sp'], r['sp_se'])} | {fmt(z, '+.2f') if z is not None else ''} | "
-                     f"{pm(r['nu'], r['nu_se'])} | {pm(r['T'], r['T_se'], t_spec)} | "
+            flag = "" if r.get("sp_reliable") else " (≥)"
+            L.append(f"| {k} | {x:g} | {pm(r['sp'], r['sp_se'])}{flag} | {fmt(z, '+.2f') if z is not None else ''} | "
+                     f"{fmt(r.get('sp_neff'), '.0f')} | {pm(r['nu'], r['nu_se'])} | {pm(r['T'], r['T_se'], t_spec)} | "
                      f"{pm(r['gap'], r['gap_se'], '.3f') if r['gap'] is not None else ''} | {closure} | "
-                     f"{fmt(r['max_overlap'], '.5f')} | {r['particle_steps']:.3g} | {fmt(r['wall_time_s'], '.0f')} | "
+                     f"{fmt(r['max_overlap'], '.5f')} | {r['production']} | {r['particle_steps']:.3g} | {fmt(r['wall_time_s'], '.0f')} | "
                      f"{r['stop']} |")
+    L.append("")
+    L.append("(≥): the summary's `se_reliable` is false (the blocking estimates had not levelled off, or "
+             "fewer than 50 independent samples): the error is a lower bound. n_eff: the summary's number of "
+             "independent samples of s/p. Production: BB in time units, SS in strain.")
     L.append("")
     L.append("T: BB, the core mean of T^(1/2) squared (no error given by compare); SS, the summary's T with its "
              "error. nu: BB, the core mean (no error); SS, the summary's. Energy closure: BB, "
@@ -575,7 +611,8 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
             def d(q):
                 zz = distance(r[q], r.get(q + "_se"), ref[q], ref.get(q + "_se"))
                 if zz is not None:
-                    return f"z = {zz:+.2f}"
+                    low = r.get(q + "_reliable") is False or ref.get(q + "_reliable") is False
+                    return f"z = {zz:+.2f}" + (" (an error a lower bound)" if low else "")
                 if r[q] is None or ref[q] is None:
                     return "n/a"
                 return f"{100 * (r[q] / ref[q] - 1):+.2f} %"
@@ -608,6 +645,38 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed) -> str:
                          else f"{q['steps_min']}-{q['steps_max']}")
                 L.append(f"| {x:g} | {c['dt']:.3e} | {q['kind']} | {q['v']:g} | {q['e_mean']:.5f} | "
                          f"{100 * q['rel_error']:+.2f} % | {q['e_min']:.5f} | {q['e_max']:.5f} | {vs} | {steps} |")
+        L.append("")
+    if rep:
+        import statistics
+
+        L.append("## Seed replicates")
+        L.append("")
+        L.append("The same scene with `--seed N` (the plain runs' seed derives from the scene's hash, so it differs "
+                 "with X too): z against the plain t_c/100 run, and at each X the scatter of s/p over the plain "
+                 "run and its replicates (sample standard deviation) beside their mean reported standard error. "
+                 "They do not enter the decision.")
+        L.append("")
+        L.append("| scene | X | seed | s/p | z vs t_c/100 | stop |")
+        L.append("| --- | --- | --- | --- | --- | --- |")
+        for (k, x, sd), r in sorted(rep.items(), key=lambda i: (i[0][0], -i[0][1], i[0][2])):
+            ref = res.get((k, REFERENCE))
+            z = distance(r["sp"], r["sp_se"], ref["sp"], ref["sp_se"]) if ref else None
+            L.append(f"| {k} | {x:g} | {sd} | {pm(r['sp'], r['sp_se'])} | {fmt(z, '+.2f')} | {r['stop']} |")
+        L.append("")
+        for k in keys:
+            for x in sorted({i[1] for i in rep if i[0] == k}, reverse=True):
+                vals = [r for (kk, xx, _), r in rep.items() if kk == k and xx == x]
+                if (k, x) in res:
+                    vals.append(res[(k, x)])
+                if len(vals) > 1:
+                    sps = [v["sp"] for v in vals]
+                    L.append(f"- {k} at t_c/{x:g}: {len(vals)} runs, mean s/p {statistics.mean(sps):.4f}, scatter "
+                             f"{statistics.stdev(sps):.4f} against a mean reported s.e. "
+                             f"{statistics.mean(v['sp_se'] for v in vals):.4f}; the mean's z against t_c/100: "
+                             + (fmt(distance(statistics.mean(sps), statistics.stdev(sps) / math.sqrt(len(sps)),
+                                             res[(k, REFERENCE)]["sp"], res[(k, REFERENCE)]["sp_se"]), "+.2f")
+                                if (k, REFERENCE) in res else "n/a")
+                             + " (the mean's error from the scatter)")
         L.append("")
     # decision
     L.append("## Decision")
