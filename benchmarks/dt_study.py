@@ -2,7 +2,8 @@
 
     python benchmarks/dt_study.py [--out runs/dt-study] [--np 1] [--timesteps 100,50,25,15]
                                   [--scenes bb,ss-mu0.5-i0.5,...] [--quick] [--no-collisions]
-                                  [--lock FILE] [--lmp PATH] [--no-page]
+                                  [--seeds 1,2 --seeds-at 15,25 [--seed-scenes bb,...]]
+                                  [--no-run] [--lock FILE] [--lmp PATH] [--no-page]
 
 Every DEM run goes through the command line, ``shearband dem run ... --timestep X --json --out
 OUT``, and is read back from its run folder's ``summary.json`` (the stable contract; no package
@@ -17,6 +18,9 @@ Scenes (``--scenes``, comma-separated keys; default all, in this order):
   ``--nu-s 0.636``, which the command line requires for a frictionless material).
 
 ``--quick`` is ``--scenes bb --timesteps 100,50`` (collisions at every X of ``--timesteps``).
+``--no-run`` starts no DEM run: it reads back what is finished in ``--out`` and lists the rest as
+not run.  ``--seeds`` runs seed replicates (``--seed N``) of the ``--seed-scenes`` at the X of
+``--seeds-at``: the spread of s/p between seeds at one dt, beside the reported errors.
 
 For each run: s/p and its standard error (``stress_ratio``), nu and T, the energy closure, the
 largest overlap, the particle-steps and the wall time.
@@ -491,6 +495,7 @@ def main() -> None:
     ap.add_argument("--no-page", action="store_true", help="print the tables only, write no docs/results page")
     ap.add_argument("--seeds", default="", help="seed replicates: comma-separated seeds; each scene of --scenes "
                     "runs again with --seed N at each X of --seeds-at (after the main matrix), and is shown beside")
+    ap.add_argument("--seed-scenes", default=None, help="the scenes of the seed replicates (default: --scenes)")
     ap.add_argument("--seeds-at", default="", help="the X values of the seed replicates (e.g. 15,100)")
     ap.add_argument("--no-run", action="store_true", help="start no DEM run: read back the runs finished in --out "
                     "and list the others as not run")
@@ -529,7 +534,9 @@ def main() -> None:
     seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
     seeds_at = sorted({float(v) for v in args.seeds_at.split(",") if v.strip()}, reverse=True)
     rep: dict = {}
-    for k in keys:
+    for k in (keys if args.seed_scenes is None else [v.strip() for v in args.seed_scenes.split(",") if v.strip()]):
+        if k not in SCENES:
+            raise SystemExit(f"--seed-scenes: unknown scene {k!r}")
         for x in seeds_at:
             for sd in seeds:
                 kk = f"{k}@seed{sd}"
