@@ -583,7 +583,8 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed, rep=None) -> str:
             t_spec = ".5f"
             closure = pm(r["closure"], r["closure_se"], "+.4f") if r["closure"] is not None else r["closure_what"]
             flag = "" if r.get("sp_reliable") else " (≥)"
-            L.append(f"| {k} | {x:g} | {pm(r['sp'], r['sp_se'])}{flag} | {fmt(z, '+.2f') if z is not None else ''} | "
+            zcell = f"{z:+.2f} ({100 * (r['sp'] / ref['sp'] - 1):+.1f} %)" if z is not None else ""
+            L.append(f"| {k} | {x:g} | {pm(r['sp'], r['sp_se'])}{flag} | {zcell} | "
                      f"{fmt(r.get('sp_neff'), '.0f')} | {pm(r['nu'], r['nu_se'])} | {pm(r['T'], r['T_se'], t_spec)} | "
                      f"{pm(r['gap'], r['gap_se'], '.3f') if r['gap'] is not None else ''} | {closure} | "
                      f"{fmt(r['max_overlap'], '.5f')} | {r['production']} | {r['particle_steps']:.3g} | {fmt(r['wall_time_s'], '.0f')} | "
@@ -734,6 +735,18 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed, rep=None) -> str:
              "; the recommendation is the largest dt that passes with every finer dt passing too.")
     L.append("")
     L.append(f"**Recommended: dt = t_c/{recommended:g}.**")
+    L.append("")
+    L.append("Beside the rule (not part of it): at each X, the s/p distances z of the scenes from their t_c/100 "
+             "runs, their mean and the relative differences; one run per scene and dt, so a z of 1 is crossed "
+             "by about a third of the comparisons of runs that differ in nothing but noise.")
+    L.append("")
+    for x in xs[1:]:
+        zs = [(k, distance(res[(k, x)]["sp"], res[(k, x)]["sp_se"], res[(k, REFERENCE)]["sp"], res[(k, REFERENCE)]["sp_se"]),
+               100 * (res[(k, x)]["sp"] / res[(k, REFERENCE)]["sp"] - 1))
+              for k in keys if (k, x) in res and (k, REFERENCE) in res]
+        if zs:
+            L.append(f"- t_c/{x:g}: z = " + ", ".join(f"{z:+.2f} ({k}, {d:+.1f} %)" for k, z, d in zs)
+                     + f"; mean z {sum(z for _, z, _ in zs) / len(zs):+.2f}, largest |z| {max(abs(z) for _, z, _ in zs):.2f}")
     L.append("")
     L.append(f"Run folders: `{args.out}` (not in git); the SS energy terms are cached beside each run folder "
              f"(`<run>.energy.json`), the BB comparisons in `<run>.compare/`.")
