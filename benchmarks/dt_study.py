@@ -20,7 +20,8 @@ Scenes (``--scenes``, comma-separated keys; default all, in this order):
 ``--quick`` is ``--scenes bb --timesteps 100,50`` (collisions at every X of ``--timesteps``).
 ``--no-run`` starts no DEM run: it reads back what is finished in ``--out`` and lists the rest as
 not run.  ``--seeds`` runs seed replicates (``--seed N``) of the ``--seed-scenes`` at the X of
-``--seeds-at``: the spread of s/p between seeds at one dt, beside the reported errors.
+``--seeds-at`` (``X`` with the seeds of ``--seeds``, ``X:1+2`` with its own): the spread of s/p
+between seeds at one dt, beside the reported errors.
 
 For each run: s/p and its standard error (``stress_ratio``), nu and T, the energy closure, the
 largest overlap, the particle-steps and the wall time.
@@ -496,7 +497,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="", help="seed replicates: comma-separated seeds; each scene of --scenes "
                     "runs again with --seed N at each X of --seeds-at (after the main matrix), and is shown beside")
     ap.add_argument("--seed-scenes", default=None, help="the scenes of the seed replicates (default: --scenes)")
-    ap.add_argument("--seeds-at", default="", help="the X values of the seed replicates (e.g. 15,100)")
+    ap.add_argument("--seeds-at", default="", help="the X values of the seed replicates, each with --seeds or "
+                    "with its own seeds after a colon (e.g. 100:1,25,15)")
     ap.add_argument("--no-run", action="store_true", help="start no DEM run: read back the runs finished in --out "
                     "and list the others as not run")
     args = ap.parse_args()
@@ -532,13 +534,17 @@ def main() -> None:
             res[(k, x)]["folder"] = Path(s["run_folder"]).name
 
     seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
-    seeds_at = sorted({float(v) for v in args.seeds_at.split(",") if v.strip()}, reverse=True)
+    seeds_at = []                     # (X, its seeds): "X" takes --seeds, "X:1+2" its own
+    for v in (v.strip() for v in args.seeds_at.split(",") if v.strip()):
+        xv, _, own = v.partition(":")
+        seeds_at.append((float(xv), [int(s) for s in own.split("+")] if own else seeds))
+    seeds_at.sort(key=lambda i: -i[0])
     rep: dict = {}
     for k in (keys if args.seed_scenes is None else [v.strip() for v in args.seed_scenes.split(",") if v.strip()]):
         if k not in SCENES:
             raise SystemExit(f"--seed-scenes: unknown scene {k!r}")
-        for x in seeds_at:
-            for sd in seeds:
+        for x, x_seeds in seeds_at:
+            for sd in x_seeds:
                 kk = f"{k}@seed{sd}"
                 s = finished(kk, x, args) if args.no_run else dem_run(kk, x, args)
                 if s is None:
@@ -659,17 +665,22 @@ def render(keys, xs, res, coll, args, load0, load1, elapsed, rep=None) -> str:
 
         L.append("## Seed replicates")
         L.append("")
-        L.append("The same scene with `--seed N` (the plain runs' seed derives from the scene's hash, so it differs "
-                 "with X too): z against the plain t_c/100 run, and at each X the scatter of s/p over the plain "
+        L.append("The same scene with `--seed N`. The plain runs' seed derives from the scene's hash, so it "
+                 "differs with X, and with it the insertion and, in BB, the random wall arrays: a plain comparison "
+                 "between two dt is also one between two wall realisations. A replicate is compared with the plain "
+                 "t_c/100 run and with the same seed at t_c/100 (same walls, same insertion) when that ran; and at each X the scatter of s/p over the plain "
                  "run and its replicates (sample standard deviation) beside their mean reported standard error. "
                  "They do not enter the decision.")
         L.append("")
-        L.append("| scene | X | seed | s/p | z vs t_c/100 | stop |")
-        L.append("| --- | --- | --- | --- | --- | --- |")
-        for (k, x, sd), r in sorted(rep.items(), key=lambda i: (i[0][0], -i[0][1], i[0][2])):
+        L.append("| scene | X | seed | s/p | z vs plain t_c/100 | z vs the same seed at t_c/100 | stop |")
+        L.append("| --- | --- | --- | --- | --- | --- | --- |")
+        for (k, x, sd), r in sorted(rep.items(), key=lambda i: (i[0][0], i[0][2], -i[0][1])):
             ref = res.get((k, REFERENCE))
             z = distance(r["sp"], r["sp_se"], ref["sp"], ref["sp_se"]) if ref else None
-            L.append(f"| {k} | {x:g} | {sd} | {pm(r['sp'], r['sp_se'])} | {fmt(z, '+.2f')} | {r['stop']} |")
+            same = rep.get((k, REFERENCE, sd))
+            zs = (f"{distance(r['sp'], r['sp_se'], same['sp'], same['sp_se']):+.2f} "
+                  f"({100 * (r['sp'] / same['sp'] - 1):+.1f} %)" if same and x != REFERENCE else "")
+            L.append(f"| {k} | {x:g} | {sd} | {pm(r['sp'], r['sp_se'])} | {fmt(z, '+.2f')} | {zs} | {r['stop']} |")
         L.append("")
         for k in keys:
             for x in sorted({i[1] for i in rep if i[0] == k}, reverse=True):
