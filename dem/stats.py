@@ -154,23 +154,34 @@ def steady_since(t, series: list, window: float, t0: float) -> float | None:
     return steady_scan(t, series, window, t0)[0]
 
 
-def steady_scan(t, series: list, window: float, t0: float, start: float | None = None) -> tuple[float | None, float]:
+def steady_scan(t, series: list, window: float, t0: float, start: float | None = None,
+                floors: list | None = None) -> tuple[float | None, float]:
     """steady_since, resumable: (the start found or None, the start to try next).  The windows
     tried are t0, t0 + window/2, ...; passing the returned next start back (with more data)
     skips the pairs of windows already complete and rejected, and gives the same answer as a
-    scan from t0 (the same sums, in the same order)."""
+    scan from t0 (the same sums, in the same order).
+
+    ``floors``, one per series (or None): a function ``floor(a, b)`` of the row masks of the two
+    windows giving the least standard error of that series' mean over either window, for a
+    series whose correlations are longer than a window (blocking within one window cannot see
+    them); the error of each window is the larger of its blocking estimate and the floor."""
     t = np.asarray(t)
     start = t0 if start is None else start
+    floors = floors or [None] * len(series)
     if len(t) == 0:
         return None, start
     while start + 2 * window <= t[-1] + 1e-12:
         a = (t > start) & (t <= start + window)
         b = (t > start + window) & (t <= start + 2 * window)
         ok = True
-        for x in series:
+        for x, floor in zip(series, floors):
             x = np.asarray(x)
             ea, eb = blocked_se(x[a]), blocked_se(x[b])
-            if not (abs(ea.mean - eb.mean) <= STEADY_SIGMAS * math.hypot(ea.se, eb.se)):
+            se_a, se_b = ea.se, eb.se
+            if floor is not None:
+                f = floor(a, b)
+                se_a, se_b = max(se_a, f), max(se_b, f)
+            if not (abs(ea.mean - eb.mean) <= STEADY_SIGMAS * math.hypot(se_a, se_b)):
                 ok = False
                 break
         if ok:
