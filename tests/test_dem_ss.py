@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -295,6 +296,51 @@ def test_shear_ends_only_when_the_controller_has_settled():
     noise = 0.02 * rng.normal(size=len(t))
     assert not ss_run.pressure_settled(t, 0.95 + noise, 5.0, win)
     assert ss_run.pressure_settled(t, 1.0 + noise, 5.0, win)
+
+
+def _controlled_shear(seed: int, strain: float, x0: float = 0.0, stiffness: float = 10.0):
+    """ss.dat-like rows (every 0.005 strain at gamma_dot = 0.1) and nu under the deck's height
+    controller, d ln L_y/d gamma = GAIN clip(P_yy - 1, -1, 1): P_yy = 1 - stiffness x + noise
+    (correlated over 5 rows) with x = ln(L_y/L_y steady), nu = 0.58 exp(-x); s/p 0.4 with
+    white noise.  x0 > 0: the box starts 5 % too tall and compacts."""
+    rng = np.random.default_rng(seed)
+    dg, n = 0.005, round(strain / 0.005)
+    phi = math.exp(-1.0 / 5.0)
+    x, xi = x0, 0.0
+    pyy, nu = np.empty(n), np.empty(n)
+    for k in range(n):
+        xi = phi * xi + math.sqrt(1 - phi * phi) * 0.15 * rng.standard_normal()
+        pyy[k] = 1.0 - stiffness * x + xi
+        x += ss_deck.GAIN * dg * min(1.0, max(-1.0, pyy[k] - 1.0))
+        nu[k] = 0.58 * math.exp(-x)
+    ser = {"step": np.arange(1, n + 1) * 10.0, "t": np.arange(1, n + 1) * dg / 0.1, "Pyy": pyy,
+           "Pxy": -(0.4 + 0.01 * rng.standard_normal(n)) * pyy}
+    return ser, nu
+
+
+def _steady_strain(ser, nu, **kw):
+    """The strain at which the SS policy ends shear (boundaries every 20 rows), or None."""
+    p = types.SimpleNamespace(gamma_dot=0.1, dem=None)
+    scan = None
+    for step in ser["step"][19::20]:
+        d = ss_run.decide(ser, nu, int(step), "shear", {"shear": (0, 0.0)}, ss_run.window(p), p, 0, 0, scan, **kw)
+        scan = d["scan_from"]
+        if d["steady"]:
+            return d["t_now"] * p.gamma_dot
+    return None
+
+
+def test_steady_under_the_wandering_controller_within_a_few_windows_and_not_in_compaction():
+    """nu under the integral height controller wanders over strains of order 1/GAIN, 10 times
+    its blocking error within a window of 0.5 strain: with the controller's wander as the floor
+    of its error a steady run ends shear at its first pairs of windows (blocking alone keeps it
+    waiting until two windows agree by chance), and a box that still compacts (P_yy 0.6-0.9,
+    nu 0.552 -> 0.577 over the first 2 strains) is refused until it has settled."""
+    for seed in range(8):
+        ser, nu = _controlled_shear(seed, 4.0)
+        assert _steady_strain(ser, nu) <= 1.5, seed
+        ser, nu = _controlled_shear(seed, 6.0, x0=0.05)
+        assert _steady_strain(ser, nu) >= 2.0, seed
 
 
 def test_resume_passes_over_a_restart_with_its_box_flip_pending(tmp_path):

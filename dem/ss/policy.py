@@ -4,7 +4,8 @@ The same handshake as BB (:mod:`dem.runner`): at the end of every segment the de
 ``control.in`` stamped with that segment's step, and the harness decides from the ss.dat and
 diag.dat rows up to that step only, so a run is deterministic whatever the timing.  Shear
 ends when two consecutive windows of WINDOW_STRAIN strain agree in s/p and nu (dem.stats) and
-the mean P_yy over them is p within their error (the height controller has settled);
+the mean P_yy over them is p within their error (the height controller has settled); the error
+of nu's window mean is at least the controller's wander (:func:`nu_wander_se`);
 production stops when the standard error of s/p is at most target_se of it (after at least
 MIN_PROD_WINDOWS windows and MIN_PROD_ROWS rows), or at max_strain / max_time.
 
@@ -30,6 +31,15 @@ WINDOW_STRAIN = 0.5
 T_WINDOW_MIN = 2.0
 #: Longest shear phase before production starts anyway, in strain.
 S_SHEAR_MAX = 10.0
+#: The least standard error of nu's mean over a window of strain W, in units of
+#: nu GAIN W se(P_yy)/p, se(P_yy) that of P_yy's mean over the later window of the pair
+#: (:func:`nu_wander_se`).  1/sqrt(3) for a P_yy noise shorter than the window; measured 0.8 by
+#: python benchmarks/ss_steady.py on the finished SS runs (runs/ssset, runs/ss;
+#: docs/results/ss-steady.md): over the 116 pairs of windows of their steady parts (from their
+#: production starts on) it gives the differences of nu rms 1.03 of their errors and 6 % of them
+#: beyond STEADY_SIGMAS = 2 (4.6 % for a normal law), against rms 7.7 and 74 % with the
+#: blocking errors alone; 1/sqrt(3) gives rms 1.4 and 10 %.
+NU_WANDER = 0.8
 #: What LAMMPS writes in an SS run folder: tables (rows appended) and dumps.
 TABLES = ("ss.dat", "diag.dat", "press.dat")
 DUMPS = ("production.dump", "contacts.dump")
@@ -67,17 +77,44 @@ def nu_at_steps(d: np.ndarray, steps) -> np.ndarray:
     return out
 
 
+def nu_wander_se(nu, pyy, strain: float, wander: float = NU_WANDER) -> float:
+    """The least standard error of the mean of nu over a window of `strain`, from the rows nu
+    and pyy of a window: the height controller's wander, wander nu GAIN strain se(P_yy)/p.
+
+    nu is N V_sphere/(L_x L_y L_z) with only L_y free, and d ln L_y/d gamma = GAIN (P_yy - p)/p:
+    the difference of the means of ln nu over two consecutive windows is GAIN times the
+    integral of (P_yy - p)/p under a triangle of height 1 over both, of standard deviation
+    GAIN W (2/3)^(1/2) se(P_yy)/p for a P_yy noise correlated over less than W, that of two
+    windows of error nu GAIN W se(P_yy)/(3^(1/2) p) each.  nu's own series, correlated over a
+    strain of order 1/GAIN, hides it from blocking within a window.  The policy passes the
+    later window of a pair: in a transient P_yy drifts most in the earlier one, and a drift
+    taken for noise would widen the error that has to catch it."""
+    if len(nu) == 0:
+        return 0.0
+    se = stats.estimate(pyy).se
+    return float(wander * deckmod.GAIN * strain * np.mean(nu) * se) if math.isfinite(se) else 0.0
+
+
 def decide(ss: dict, nu: np.ndarray, step: int, phase: str, first: dict, win: float, p, steady: int, stop: int,
-           scan_from) -> dict:
+           scan_from, wander: float = NU_WANDER) -> dict:
     """The SS decision at the segment boundary `step` (:func:`dem.control.boundary_decision`):
     steady when two consecutive windows agree in s/p and nu and the mean P_yy over them is p
-    within their error; the error of s/p that of the ratio of the means."""
+    within their error; the error of s/p that of the ratio of the means; that of nu at least
+    the controller's wander (:func:`nu_wander_se` with `wander`; 0 leaves the blocking error
+    alone)."""
     ss = ss if "t" in ss else {**ss, "t": ss["time"]}
 
     def steady_start(m, t, t0, scan_from):
         ok = np.isfinite(nu[m])
         sp = -ss["Pxy"][m] / ss["Pyy"][m]
-        start, scan_from = stats.steady_scan(t[ok], [sp[ok], nu[m][ok]], win, t0, scan_from)
+        nu_ok, pyy_ok = nu[m][ok], ss["Pyy"][m][ok]
+        strain = win * p.gamma_dot
+
+        def nu_floor(a, b):  # the P_yy noise of the later window (nu_wander_se)
+            return nu_wander_se(nu_ok[b], pyy_ok[b], strain, wander)
+
+        start, scan_from = stats.steady_scan(t[ok], [sp[ok], nu_ok], win, t0, scan_from,
+                                             floors=[None, nu_floor if wander > 0 else None])
         if start is not None and not pressure_settled(t, ss["Pyy"][m], start, win):
             return None, start + win / 2  # the windows agree but the box still moves: look further on
         return start, scan_from
