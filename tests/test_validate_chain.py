@@ -150,7 +150,7 @@ def test_a_finished_run_keeps_its_deck_when_the_stages_before_it_run_again(done)
     assert again.comparison["rows"] == res.comparison["rows"]
 
 
-def test_a_run_made_by_an_earlier_deck_is_reused_and_said_so(done, caplog):
+def test_a_run_made_by_another_deck_is_reused_and_said_so(done, caplog):
     import dem
 
     scene, base, res, _, _ = done
@@ -161,10 +161,10 @@ def test_a_run_made_by_an_earlier_deck_is_reused_and_said_so(done, caplog):
         lines = []
         again = V.validate(scene, res.out, np=1, progress=False, say=lines.append)
         assert again.ran == []
-        assert any("note:" in ln and "earlier version of the deck" in ln for ln in lines), lines
+        assert any("note:" in ln and "another version of the deck" in ln for ln in lines), lines
         with caplog.at_level("WARNING", logger="dem.runner"):
             assert dem.run(scene, res.out / "run", np=1, progress=False, exact=True) == again.summary
-        assert "earlier version of the deck" in caplog.text
+        assert "another version of the deck" in caplog.text
     finally:
         deck.write_text(text)
     lines = []
