@@ -92,7 +92,7 @@ def sweep_dir(tmp_path, monkeypatch):
     """The scripts of two scenes, written by the environment of the stand-ins in bin/ (shearband,
     lmp and mpirun there, as in a virtual environment's bin/); a PATH with sbatch, srun and a
     sinfo that lists a partition of 64 CPUs in front."""
-    import dem.process
+    import comparison.pipeline.cluster
 
     bindir = tmp_path / "bin"
     bindir.mkdir()
@@ -107,7 +107,7 @@ def sweep_dir(tmp_path, monkeypatch):
     path = f"{bindir}:{os.environ['PATH']}"
     monkeypatch.setenv("PATH", path)
     monkeypatch.delenv("SHEARBAND_LMP", raising=False)
-    monkeypatch.setattr(dem.process, "find_executable", lambda name: str(bindir / name))
+    monkeypatch.setattr(comparison.pipeline.cluster, "find_executable", lambda name: str(bindir / name))
     out = tmp_path / "sweep"
     files = write_slurm([ROOT / "inputs" / "validate-bb-small.toml", ROOT / "inputs" / "sweep-bb-h10-u0.5.toml"],
                         out, ntasks=3, time="00:20:00", partition="big", setup=["export FROM_SETUP=yes"],
