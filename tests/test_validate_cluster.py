@@ -32,7 +32,8 @@ EXE = {"shearband": GOLDEN_BIN + "shearband", "lmp": GOLDEN_BIN + "lmp"}
 
 #: The srun script of test_array_script_srun_matches_golden_file is the mpirun golden file with
 #: these lines (each found once) replaced: its own resources, queue and setup lines, the lmp of
-#: the module, and srun with MPICH's plugin as the launcher in place of mpirun with a hostfile.
+#: the module, and srun with MPICH's plugin (and MPICH's shared memory off) as the launcher in
+#: place of mpirun with a hostfile.
 SRUN_FOR_MPIRUN = [
     ("#SBATCH --ntasks=8\n", "#SBATCH --ntasks=4\n"),
     ("#SBATCH --time=1-00:00:00\n", "#SBATCH --time=01:30:00\n"),
@@ -41,7 +42,12 @@ SRUN_FOR_MPIRUN = [
     ('cd "$ROOT"\n', 'cd "$ROOT"\nmodule load lammps\nsource ~/venvs/shearband/bin/activate\n'),
     ('HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"\n'
      'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation\n'
-     f'LAUNCHER="{GOLDEN_BIN}mpirun -np $n -hostfile $HOSTS"\n', 'LAUNCHER="srun --mpi=pmi2 --kill-on-bad-exit=1 -n $n"\n'),
+     f'LAUNCHER="{GOLDEN_BIN}mpirun -np $n -hostfile $HOSTS"\n',
+     ("# MPICH names its start-up shared memory (/dev/shm/mpich_shm_*) after srun's job and step id;\n"
+      "# a killed launch leaves the file, and a later job of the same id fails in MPI_Init on it.\n"
+      "# MPIR_CVAR_NOLOCAL=1 keeps MPICH from making it (the ranks talk through UCX's shared memory).\n"
+      'export MPIR_CVAR_NOLOCAL="${MPIR_CVAR_NOLOCAL:-1}"\n'
+      'LAUNCHER="srun --mpi=pmi2 --kill-on-bad-exit=1 -n $n"\n')),
 ]
 
 
@@ -55,7 +61,7 @@ def _srun_golden() -> str:
 
 def _srun_script() -> str:
     return render_array(ENTRIES, GOLDEN_ROOT, shearband=EXE["shearband"], lmp="lmp", ntasks=4, time="01:30:00",
-                        partition="short",
+                        partition="short", launcher="srun",
                         setup=["module load lammps", "source ~/venvs/shearband/bin/activate"])
 
 
@@ -65,7 +71,7 @@ def test_array_script_srun_matches_golden_file():
 
 def test_array_script_mpirun_gather_and_submit_match_golden_files():
     assert render_array(ENTRIES, GOLDEN_ROOT, **EXE, mpirun=GOLDEN_BIN + "mpirun", ntasks=8, time="1-00:00:00",
-                        account="granular", launcher="mpirun") == (DATA / "array-mpirun.sh").read_text()
+                        account="granular") == (DATA / "array-mpirun.sh").read_text()   # the default launcher
     assert render_gather([r for _, r in ENTRIES], GOLDEN_ROOT, shearband=EXE["shearband"],
                          partition="short") == (DATA / "gather.sh").read_text()
     assert render_submit(GOLDEN_ROOT) == (DATA / "submit.sh").read_text()
@@ -110,7 +116,7 @@ def sweep_dir(tmp_path, monkeypatch):
     monkeypatch.setattr(comparison.pipeline.cluster, "find_executable", lambda name: str(bindir / name))
     out = tmp_path / "sweep"
     files = write_slurm([ROOT / "inputs" / "validate-bb-small.toml", ROOT / "inputs" / "sweep-bb-h10-u0.5.toml"],
-                        out, ntasks=3, time="00:20:00", partition="big", setup=["export FROM_SETUP=yes"],
+                        out, ntasks=3, time="00:20:00", partition="big", setup=["export FROM_SETUP=yes"], launcher="srun",
                         say=lambda line: None)
     # the jobs: SLURM's environment, without the environment's bin/ on PATH
     env = {**os.environ, "PATH": f"{bindir / 'slurm'}:/usr/bin:/bin"}
@@ -167,7 +173,7 @@ def test_array_task_runs_validate_on_its_own_scene_with_srun(sweep_dir):
 
 def test_array_task_with_mpirun_writes_a_host_file_of_one_line_per_rank(tmp_path, sweep_dir):
     out, _, env, log = sweep_dir
-    write_slurm([ROOT / "inputs" / "validate-bb-small.toml"], out, ntasks=3, launcher="mpirun", partition="big",
+    write_slurm([ROOT / "inputs" / "validate-bb-small.toml"], out, ntasks=3, partition="big",   # the default: mpirun
                 say=lambda line: None)
     env = {**env, "SLURM_ARRAY_TASK_ID": "0", "SLURM_NTASKS": "3", "SLURM_ARRAY_JOB_ID": "77"}
     _, (srun, shearband) = _bash_ok(out / "array.sh", env, log, cwd="/")

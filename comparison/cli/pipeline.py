@@ -18,7 +18,7 @@ from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 
 from theory.kit.scene import Scene
-from comparison.pipeline.cluster import SRUN_MPI
+from comparison.pipeline.cluster import LAUNCHER, LAUNCHERS, SRUN_MPI
 from theory.kit.numfmt import to_json
 from comparison.pipeline.validate import validate
 from theory.modelfile import load
@@ -77,11 +77,12 @@ def register(subparsers) -> None:
     p.add_argument("--ntasks", type=int, default=4,
                    help="MPI ranks per scene (default 4); refused above the CPUs of the partition where sinfo answers")
     p.add_argument("--time", default="02:00:00", help="time limit per task, [D-]HH:MM:SS (default 02:00:00)")
-    p.add_argument("--launcher", default="srun", choices=("srun", "mpirun"),
-                   help="srun --mpi=MPI (default) or mpirun (the one beside the LAMMPS) with a host file made "
-                   "from the allocation")
-    p.add_argument("--mpi", default=SRUN_MPI, help=f"srun's MPI plugin (default {SRUN_MPI}, for the pip-installed "
-                   "MPICH; 'srun --mpi=list' names a cluster's)")
+    p.add_argument("--launcher", default=LAUNCHER, choices=LAUNCHERS,
+                   help="mpirun (default: the one beside the LAMMPS, with a host file made from the allocation) "
+                   "or srun --mpi=MPI (with MPIR_CVAR_NOLOCAL=1: MPICH's start-up shared memory, named after "
+                   "the job and step id, fails a later job of the same id where a killed launch left it)")
+    p.add_argument("--mpi", default=SRUN_MPI, help=f"srun's MPI plugin with --launcher srun (default {SRUN_MPI}, "
+                   "for the pip-installed MPICH; 'srun --mpi=list' names a cluster's)")
     p.add_argument("--lmp", metavar="PATH", help=LMP_HELP + "; the scripts name it by absolute path, a bare name "
                    "is looked up on the job's PATH after the --setup lines")
     p.add_argument("--setup", action="append", default=[],

@@ -15,11 +15,19 @@ path (a job does not see the submitter's PATH, and an environment called as ``.v
 is never on it); ``--lmp`` (or $SHEARBAND_LMP) names another LAMMPS, a bare name being looked up
 on the job's PATH after the ``--setup`` lines (``--lmp lmp --setup 'module load lammps'``).
 
-The launcher of each task is ``srun --mpi=pmi2 --kill-on-bad-exit=1 -n $SLURM_NTASKS`` (the
-default; ``--mpi`` names another plugin of srun, e.g. pmix; a rank that fails, as in an MPI_Init
-that UCX now and then fails, ends the step instead of leaving the others waiting) or ``mpirun -np $SLURM_NTASKS -hostfile HOSTS`` with a host
-file listing one line per rank of the allocation (``srun hostname``), for an MPI that SLURM does
-not launch itself; the mpirun is the one beside the LAMMPS.  Either way the run checks that LAMMPS
+The launcher of each task is ``mpirun -np $SLURM_NTASKS -hostfile HOSTS`` (the default; the
+mpirun beside the LAMMPS, MPICH's hydra, with a host file listing one line per rank of the
+allocation, from ``srun hostname``) or ``srun --mpi=pmi2 --kill-on-bad-exit=1 -n $SLURM_NTASKS``
+(``--launcher srun``; ``--mpi`` names another plugin of srun, e.g. pmix; a rank that fails ends
+the step instead of leaving the others waiting).  MPICH keeps its start-up exchange in a shared
+memory file named after the PMI job name, /dev/shm/mpich_shm_<hash>_0, left behind by a launch
+that is killed.  Under srun that name is SLURM's job and step id: a later job of the same id (a
+SLURM whose job ids start again at 1, as a fresh one-node SLURM's do) attaches to the stale file
+and fails in MPI_Init ("failed to unpack address, invalid bandwidth 0.00" from UCX, or "Message
+truncated").  hydra names it after its own pid and a random number, so the default launcher does
+not meet it; the srun launcher sets MPIR_CVAR_NOLOCAL=1 (unless --setup sets it), which keeps
+MPICH from making that file (the ranks of a node then talk through the netmod, UCX's own shared
+memory).  docs/validation.md gives the failure counts of each setting.  Either way the run checks that LAMMPS
 ran as one run of that many ranks (dem.process.check_ranks).  Where SLURM answers (``sinfo``),
 ``--ntasks`` above the CPUs of the partition is refused before anything is written.  A task that
 is run again resumes: ``shearband validate`` skips what its report folder already holds, and the
@@ -42,7 +50,9 @@ from theory.kit.scene import Scene
 from theory.kit.files import atomic_write, make_folder
 from comparison.pipeline.validate import check_scene
 
-LAUNCHERS = ("srun", "mpirun")
+LAUNCHERS = ("mpirun", "srun")
+#: The launcher of the job scripts without --launcher (the module's docstring says why).
+LAUNCHER = "mpirun"
 #: srun's MPI plugin for the srun launcher: the pip-installed MPICH needs pmi2 (SLURM's default
 #: MpiDefault=none starts N independent one-rank runs).
 SRUN_MPI = "pmi2"
@@ -159,7 +169,7 @@ def _head(comments, sbatch, partition, account) -> list[str]:
 
 def render_array(entries, root: str, *, shearband: str, lmp: str, mpirun: str = "mpirun", ntasks: int = 4,
                  time: str = "02:00:00", partition: str | None = None, account: str | None = None,
-                 launcher: str = "srun", setup=(), job_name: str = "shearband", simple_shear: bool = False,
+                 launcher: str = LAUNCHER, setup=(), job_name: str = "shearband", simple_shear: bool = False,
                  mpi: str = SRUN_MPI) -> str:
     """The job-array script.  ``entries``: (scene file, report folder) pairs relative to ``root``;
     ``shearband``, ``lmp`` and ``mpirun`` the executables the tasks run (:func:`executables`)."""
@@ -189,7 +199,11 @@ def render_array(entries, root: str, *, shearband: str, lmp: str, mpirun: str = 
     L += list(setup)
     L += ["export OMP_NUM_THREADS=1"]
     if launcher == "srun":
-        L += [f'LAUNCHER="srun --mpi={mpi} --kill-on-bad-exit=1 -n $n"']   # a rank that fails ends the run
+        L += ["# MPICH names its start-up shared memory (/dev/shm/mpich_shm_*) after srun's job and step id;",
+              "# a killed launch leaves the file, and a later job of the same id fails in MPI_Init on it.",
+              "# MPIR_CVAR_NOLOCAL=1 keeps MPICH from making it (the ranks talk through UCX's shared memory).",
+              'export MPIR_CVAR_NOLOCAL="${MPIR_CVAR_NOLOCAL:-1}"',
+              f'LAUNCHER="srun --mpi={mpi} --kill-on-bad-exit=1 -n $n"']   # a rank that fails ends the run
     else:
         L += ['HOSTS="$ROOT/logs/hosts.${SLURM_ARRAY_JOB_ID:-0}_$i"',
               'srun -n "$n" hostname | sort > "$HOSTS"   # one line per rank of this allocation',
@@ -233,7 +247,7 @@ def render_submit(root: str) -> str:
     ]) + "\n"
 
 
-def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str = "02:00:00", launcher="srun",
+def write_slurm(scene_paths, out, *, partition=None, ntasks: int = 4, time: str = "02:00:00", launcher=LAUNCHER,
                 setup=(), account=None, lmp: str | None = None, mpi: str = SRUN_MPI, say=None) -> list[Path]:
     """Write scenes/, array.sh, gather.sh and submit.sh into ``out``; return their paths.
     ``lmp``: the LAMMPS of the jobs (:func:`executables`); ``mpi``: srun's MPI plugin.  ``say``
