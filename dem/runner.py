@@ -61,8 +61,8 @@ def _check_ranks(rf: RunFolder, asked: int, launch: list[str]) -> bool:
     try:
         return process.check_ranks(rf.path, asked, launch)
     except RankError:
-        for *_, f in rf.restarts():
-            f.unlink(missing_ok=True)
+        for r in rf.restarts():
+            r.path.unlink(missing_ok=True)
         raise
 
 

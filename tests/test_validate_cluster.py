@@ -325,6 +325,25 @@ def test_two_one_rank_runs_in_one_folder_are_a_launch_failure(tmp_path):
     assert check_ranks(tmp_path, 2, ["srun", "-n", "2"]) is False   # no grid yet
 
 
+
+def test_a_folder_that_two_runs_wrote_keeps_no_restart(tmp_path):
+    """The run's rank check (dem.runner._check_ranks): the restart files the one-rank runs wrote go."""
+    from dem.runfolder import RunFolder
+    from dem.runner import _check_ranks
+    from theory.kit.errors import RankError
+
+    grid = "  1 by 1 by 1 MPI processor grid\n"
+    (tmp_path / "log.lammps").write_text("LAMMPS (22 Jul 2025)\n" + grid + grid)
+    (tmp_path / "restart").mkdir()
+    (tmp_path / "restart" / "step.1000.restart").write_bytes(b"x")
+    (tmp_path / "restart" / "index.txt").write_text("SHEARBAND restart 1000 prep n=1\n")
+    rf = RunFolder(tmp_path)
+    assert [r.step for r in rf.restarts()] == [1000]
+    with pytest.raises(RankError):
+        _check_ranks(rf, 2, ["srun", "-n", "2"])
+    assert not (tmp_path / "restart" / "step.1000.restart").exists() and rf.restarts() == []
+
+
 # ---------------------------------------------------------------------- the partition holds the request
 def _slurm_cli(tmp_path, sinfo_body, *argv):
     """``shearband slurm`` of the tiny scene in this process, with only a stand-in sinfo (if any)
