@@ -19,16 +19,17 @@ The launcher of each task is ``mpirun -np $SLURM_NTASKS -hostfile HOSTS`` (the d
 mpirun beside the LAMMPS, MPICH's hydra, with a host file listing one line per rank of the
 allocation, from ``srun hostname``) or ``srun --mpi=pmi2 --kill-on-bad-exit=1 -n $SLURM_NTASKS``
 (``--launcher srun``; ``--mpi`` names another plugin of srun, e.g. pmix; a rank that fails ends
-the step instead of leaving the others waiting).  MPICH keeps its start-up exchange in a shared
+the step instead of leaving the others waiting). MPICH keeps its start-up exchange in a shared
 memory file named after the PMI job name, /dev/shm/mpich_shm_<hash>_0, left behind by a launch
-that is killed.  Under srun that name is SLURM's job and step id: a later job of the same id (a
+that is killed. Under srun that name is SLURM's job and step id: a later job of the same id (a
 SLURM whose job ids start again at 1, as a fresh one-node SLURM's do) attaches to the stale file
 and fails in MPI_Init ("failed to unpack address, invalid bandwidth 0.00" from UCX, or "Message
-truncated").  hydra names it after its own pid and a random number, so the default launcher does
-not meet it; the srun launcher sets MPIR_CVAR_NOLOCAL=1 (unless --setup sets it), which keeps
-MPICH from making that file (the ranks of a node then talk through the netmod, UCX's own shared
-memory).  docs/validation.md gives the failure counts of each setting.  Either way the run checks that LAMMPS
-ran as one run of that many ranks (dem.process.check_ranks).  Where SLURM answers (``sinfo``),
+truncated"). hydra's job name holds its mpiexec's pid, so the default launcher does not meet it
+(unless a pid comes round again); the srun launcher sets MPIR_CVAR_NOLOCAL=1 (unless --setup
+sets it), which keeps MPICH from making that file (the ranks of a node then talk through the
+netmod, UCX's own shared memory). docs/validation.md gives the failure counts of each setting.
+Either way the run checks that LAMMPS ran as one run of that many ranks
+(dem.process.check_ranks). Where SLURM answers (``sinfo``),
 ``--ntasks`` above the CPUs of the partition is refused before anything is written.  A task that
 is run again resumes: ``shearband validate`` skips what its report folder already holds, and the
 DEM run resumes from its last restart file.  Its log shows the run's progress lines.
