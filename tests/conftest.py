@@ -6,6 +6,7 @@ the dump writer in ``synthetic.py``; no test module imports another.
 
 from __future__ import annotations
 
+import compileall
 import contextlib
 import json
 import os
@@ -24,6 +25,14 @@ def _lmp_found() -> bool:
     """LAMMPS where the harness looks for it: beside this Python, or on PATH."""
     here = Path(sys.executable).parent / "lmp"
     return (here.exists() and os.access(here, os.X_OK)) or shutil.which("lmp") is not None
+
+
+def pytest_sessionstart(session):
+    """The packages compiled to bytecode once, before the tests: many tests start ``shearband``
+    as a process, and where PYTHONDONTWRITEBYTECODE is set (this machine sets it) each such
+    process would compile every project module it imports again (about 0.6 s a process)."""
+    for package in ("theory", "dem", "comparison"):
+        compileall.compile_dir(str(ROOT / package), quiet=1)
 
 
 def pytest_collection_modifyitems(config, items):
