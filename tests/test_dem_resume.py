@@ -41,7 +41,7 @@ pytestmark = [pytest.mark.dem, pytest.mark.resume]
 ROOT = Path(__file__).resolve().parents[1]
 #: The SS scene: 200 spheres, frictional (the set's tiny SS scene of tests/test_dem_ss.py).
 SS = {"case": "SS", "name": "tiny-ss", "mu": 0.5, "I": 0.3,
-      "dem": {"n_spheres": 200, "target_se": 0.03, "max_strain": 4.0, "seed": 11}}
+      "dem": {"n_spheres": 200, "target_se": 0.02, "max_strain": 4.0, "seed": 11}}
 #: What only the clock decides (module docstring).
 CLOCK_KEYS = ("wall_time_s", "harness_cpu_s", "resumed", "tables_resumed")
 
