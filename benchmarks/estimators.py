@@ -1,6 +1,6 @@
 """Which statistic of s/p has the smallest honest standard error per unit of production time?
 
-    python benchmarks/estimators.py [--bb-root /work/main/runs/bb] [--ss-root DIR ...]
+    python benchmarks/estimators.py [--bb-root runs/bb] [--ss-root DIR ...]
                                     [--out /tmp/estimators-cache] [--no-page]
 
 --out is the cache of what the dumps give (one .npz per run; a few seconds per run to make).
@@ -71,8 +71,8 @@ FIT_BLOCKS = 16
 K_RUN = 4
 K_POOL = (4, 8)
 K_EMP = 8
-BB_ROOT = Path("/work/main/runs/bb")
-SS_ROOTS = (Path("/work/main/runs/ss"), Path("/work/main/runs/ssset"))
+BB_ROOT = ROOT / "runs" / "bb"
+SS_ROOTS = (ROOT / "runs" / "ss", ROOT / "runs" / "ssset")
 DEFAULT_SCENE = "validate-bb-small (U = 1)"
 
 
