@@ -72,7 +72,10 @@ class _Tee:
 def run_with_page(name: str, title: str, main) -> None:
     """Run a benchmark's ``main()`` with what it prints also kept, and when it ends well (exit
     status 0) write that printout as its results page, docs/results/<name>.md
-    (:func:`write_results_page`, with the command line that ran it); then exit with its status."""
+    (:func:`write_results_page`, with the command line that ran it); then exit with its status.
+    A benchmark that another runs as a part of its own (``SHEARBAND_NO_PAGE=1`` in its
+    environment) writes no page of its own."""
+    import os
     import sys
     from pathlib import Path
 
@@ -84,7 +87,7 @@ def run_with_page(name: str, title: str, main) -> None:
         code = exc.code
     finally:
         sys.stdout = tee.out
-    if code in (0, None):
+    if code in (0, None) and os.environ.get("SHEARBAND_NO_PAGE") != "1":
         script = Path(sys.argv[0])
         try:
             script = script.resolve().relative_to(Path(__file__).resolve().parents[1])

@@ -19,6 +19,7 @@ Prints the Markdown table and writes ``stability.md`` and ``stability.json`` int
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -57,7 +58,7 @@ def theory_rows() -> list[dict]:
         out = Path(tmp) / "theory.json"
         t = time.perf_counter()
         p = subprocess.run([sys.executable, str(HERE / "theory_extreme.py"), "--json", str(out)],
-                           capture_output=True, text=True, cwd=ROOT)
+                           capture_output=True, text=True, cwd=ROOT, env={**os.environ, "SHEARBAND_NO_PAGE": "1"})
         if p.returncode != 0:
             return [{"part": "theory", "case": "benchmarks/theory_extreme.py", "outcome": "script failed",
                      "why": (p.stderr.strip().splitlines() or ["?"])[-1]}]
@@ -88,7 +89,8 @@ def dem_script_rows(table: Path, run_it: bool) -> list[dict]:
         return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": "absent",
                  "numbers": "", "why": "the script is not in the repository; the DEM rows below are this script's"}]
     if run_it:
-        p = subprocess.run([sys.executable, str(script), "--out", str(table.parent)], cwd=ROOT)
+        p = subprocess.run([sys.executable, str(script), "--out", str(table.parent)], cwd=ROOT,
+                           env={**os.environ, "SHEARBAND_NO_PAGE": "1"})
         if p.returncode != 0:
             return [{"part": "DEM", "case": "benchmarks/dem_extreme.py", "outcome": f"script exit {p.returncode}",
                      "numbers": "", "why": "see its output above"}]
