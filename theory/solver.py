@@ -44,6 +44,7 @@ from theory.f2forms import F2Scale
 from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 from theory.model import F0Paper, Model
+from theory.modelfile import solve_kwargs
 from theory.newton import NODES_MAX, newton, solve_problem  # noqa: F401
 from theory.problem import (  # noqa: F401
     Boundary,
@@ -207,5 +208,4 @@ def solve_scene(scene: Scene, spec=None, **kw) -> Solution:
     :class:`theory.modelfile.ModelSpec`: :meth:`~theory.modelfile.ModelSpec.solve_kwargs`, which
     also refuses a scene of another material); ``kw``: further keywords of :func:`solve` (tol,
     wall_slip, wall_flux, wall_law).  Every caller that solves a scene solves it here."""
-    params = scene.theory_params() if spec is None else spec.solve_kwargs(scene)
-    return solve(scene.case, scene.U, **params, **kw)
+    return solve(scene.case, scene.U, **solve_kwargs(spec, scene), **kw)

@@ -59,7 +59,6 @@ from theory.uncertainty import solution_se
 
 log = logging.getLogger(__name__)
 
-STAGES = ("theory", "deck", "run", "extract", "compare", "report")
 DEFAULT_ROOT = Path("out") / "validate"
 MARKERS = "stages.json"
 
@@ -368,7 +367,8 @@ STAGE_TABLE = (
     Stage("compare", _Chain.compare_done, _Chain.stage_compare),  # comparison.json, profiles.png, sweep.png
     Stage("report", _Chain.report_done, _Chain.stage_report),     # report.md, results.h5
 )
-assert tuple(st.name for st in STAGE_TABLE) == STAGES
+#: The stages' names, in order.
+STAGES = tuple(st.name for st in STAGE_TABLE)
 
 
 #: The cases validate runs end to end: the DEM run, its extraction and the comparison with the BVP.
