@@ -1,7 +1,7 @@
 """DEM benchmarks: LAMMPS throughput, wall time to 1 % on s/p, the harness's overhead.
 
     python benchmarks/bench_dem.py [--out runs/bench] [--skip-throughput] [--repeat 3] [--np 2]
-                                   [--only small|probe]
+                                   [--only small|probe|verdict]
 
 Run it on an otherwise idle machine (MPICH ranks busy-wait: any other job slows an MPI run a
 lot); the load average is printed at the start, at each run and at the end.
@@ -31,6 +31,14 @@ lot); the load average is printed at the start, at each run and at the end.
    commands it runs to its log), each sleep 0.001 s plus a fork; and the CPU time of the harness's
    own process, while LAMMPS ran and from its start to its exit (LAMMPS excluded): with two
    ranks on two cores, each second of it is taken from a rank.
+
+3. The verdict of the main job's scene (inputs/validate-bb-small.toml: BB, H = 10, U = 1, 360
+   flowing spheres, production to 1 % on s/p) on 1 and 2 ranks, the settings side by side:
+   `shearband dem run` from scratch on each, one after the other, its particle-steps (all atoms,
+   wall spheres included, times steps), wall time and s/p with its error and whether the run
+   confirms it (`se_reliable`).  A run is deterministic for its scene and number of ranks, so the
+   two are two realisations of the same scene: their s/p agree within their combined errors or
+   the ranks change the physics.
 
 The project's modules are compiled to bytecode (their __pycache__ folders, which git ignores)
 before anything is timed, as an installed package has them: Python writes the bytecode at the
@@ -205,6 +213,45 @@ def probe_scene() -> Scene:
                                "dem": {"wall_area": 36.0, "max_time": 75.0}})
 
 
+VALIDATE = ROOT / "inputs" / "validate-bb-small.toml"
+
+
+def verdict(out: Path, ranks=(1, 2)) -> dict:
+    """The main job's scene run to its verdict from scratch on each number of ranks: particle-steps,
+    wall time, s/p and its error; prints a table and returns its rows by ranks."""
+    rows = {}
+    for np_ in ranks:
+        folder = out / f"verdict-np{np_}"
+        shutil.rmtree(folder, ignore_errors=True)
+        t0 = time.monotonic()
+        r = subprocess.run([*SHEARBAND, "dem", "run", str(VALIDATE), "--out", str(folder), "--exact-out",
+                            "--np", str(np_), "--no-progress"], capture_output=True, text=True, env=ENV)
+        e2e = time.monotonic() - t0
+        if r.returncode:
+            raise SystemExit(f"shearband dem run failed: {r.stderr.strip()[-500:]}")
+        s = json.loads((folder / "summary.json").read_text())
+        _, _, work = loop_time((folder / "log.lammps").read_text())
+        rows[np_] = {"steps": s["steps"], "particle_steps": work, "wall": e2e, "lammps": s["wall_time_s"],
+                     "sp": s["stress_ratio"], "stop": s["stop_reason"], "t_production": s["t_production"]}
+        print(f"verdict, {np_} rank(s): {s['steps']} steps, {work:.3e} particle-steps, {e2e:.1f} s end to end "
+              f"(LAMMPS {s['wall_time_s']:.1f} s); load {os.getloadavg()[0]:.2f}", flush=True)
+    print(f"\nThe main job's scene ({VALIDATE.relative_to(ROOT)}) to its verdict, by ranks:\n")
+    print("| ranks | s/p | relative s.e. | se_reliable | stop | production | steps | particle-steps | wall s | LAMMPS s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for np_, w in rows.items():
+        sp = w["sp"]
+        print(f"| {np_} | {format_pm(sp['mean'], sp['se'])} | {sp['se'] / sp['mean']:.4f} | {sp.get('se_reliable')} | "
+              f"{w['stop']} | t = {w['t_production']:.0f} | {w['steps']} | {w['particle_steps']:.3e} | {w['wall']:.1f} | "
+              f"{w['lammps']:.1f} |")
+    if len(rows) == 2:
+        (a, wa), (b, wb) = rows.items()
+        z = (wb["sp"]["mean"] - wa["sp"]["mean"]) / (wa["sp"]["se"] ** 2 + wb["sp"]["se"] ** 2) ** 0.5
+        print(f"\n{b} ranks against {a}: wall time x {wb['wall'] / wa['wall']:.2f}, particle-steps x "
+              f"{wb['particle_steps'] / wa['particle_steps']:.2f}, s/p apart by z = {z:+.2f} combined standard errors; "
+              f"time per particle-step x {(wb['wall'] / wb['particle_steps']) / (wa['wall'] / wa['particle_steps']):.2f}")
+    return rows
+
+
 def compile_project() -> None:
     """The project's modules compiled to bytecode, as an installed package has them (see above)."""
     for package in ("theory", "dem", "comparison"):
@@ -218,7 +265,8 @@ def main(argv=None):
     ap.add_argument("--skip-throughput", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="by-hand/harness pairs after the first harness run (default 3)")
     ap.add_argument("--np", dest="np_", type=int, default=2, help="MPI ranks of every run (default 2)")
-    ap.add_argument("--only", choices=("small", "probe"), help="measure the overhead on one of the two scenes only")
+    ap.add_argument("--only", choices=("small", "probe", "verdict"),
+                    help="measure the overhead on one of the two scenes only, or only the verdict by ranks")
     args = ap.parse_args(argv)
     if args.repeat < 1:
         raise SystemExit("bench_dem.py: --repeat must be at least 1")
@@ -242,11 +290,14 @@ def main(argv=None):
         print(f"{sc.name}: planning the deck (wall arrays by Monte Carlo; `shearband dem deck` does it, `dem run` "
               f"on the deck it wrote reads the walls back): {time.monotonic() - t0:.2f} s")
         results[sc.name] = overhead(sc, out, args.repeat, args.np_)
-    print("harness overhead end to end (target < 3 %; medians, fastest against fastest): "
-          + ", ".join(f"{n} {100 * r['end to end'][0]:+.2f} %, {100 * r['end to end'][1]:+.2f} %"
-                      for n, r in results.items())
-          + "; the harness's CPU over the by-hand wall time: "
-          + ", ".join(f"{n} {100 * r['harness CPU share']:.2f} %" for n, r in results.items()))
+    if args.only in (None, "verdict"):
+        verdict(out)
+    if results:
+        print("harness overhead end to end (target < 3 %; medians, fastest against fastest): "
+              + ", ".join(f"{n} {100 * r['end to end'][0]:+.2f} %, {100 * r['end to end'][1]:+.2f} %"
+                          for n, r in results.items())
+              + "; the harness's CPU over the by-hand wall time: "
+              + ", ".join(f"{n} {100 * r['harness CPU share']:.2f} %" for n, r in results.items()))
     print(f"load average at end: {os.getloadavg()}")
 
 
