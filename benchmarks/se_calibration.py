@@ -19,8 +19,9 @@ wall the script prints, for each L:
   would flag ``se_reliable`` (blocking levelled off and n_eff >= 50).
 
 ``--scene`` takes another scene instead (its production then runs for ``--max-time`` whatever
-its own ``target_se``).  The run folder is reused when it is already complete.  A long run crosses the periodic
-boundary more than 512 times (it is also the check that the deck's image-flag reset works).
+its own ``target_se``; its page is docs/results/se-calibration-<scene file name>.md).  The run
+folder is reused when it is already complete.  A long run crosses the periodic boundary more
+than 512 times (it is also the check that the deck's image-flag reset works).
 """
 
 from __future__ import annotations
@@ -112,4 +113,6 @@ def main(argv=None) -> int:
 if __name__ == "__main__":
     from benchmarks.common import run_with_page
 
-    run_with_page("se-calibration", "Are the standard errors honest?", main)
+    given = sys.argv[sys.argv.index("--scene") + 1] if "--scene" in sys.argv[:-1] else None
+    name = "se-calibration" + (f"-{Path(given).stem}" if given else "")   # one page per scene
+    run_with_page(name, "Are the standard errors honest?" + (f" ({Path(given).stem})" if given else ""), main)
