@@ -13,6 +13,8 @@ wall the script prints, for each L:
 - the root mean square of the standard errors that each piece reports for itself, by blocking
   alone (``dem.stats.blocked_se``) and by the estimator the harness uses
   (``dem.stats.estimate``: the larger of blocking and Geyer's initial monotone sequence);
+- the same for s/p with control variates (``control_variates``: the series less its regression
+  on the two wall pressures and the top wall's velocity, whose long-run means are known);
 - how often two pieces' means differ by more than 3 and 2 of their combined reported standard
   errors (for honest errors and Gaussian means: 0.27 % and 4.6 %);
 - the median effective number of samples n / tau of a piece, and how many pieces the summary
@@ -54,8 +56,21 @@ def scene(max_time: float, path=None) -> Scene:
     return Scene.from_mapping({**base, "name": f"se-calibration-{base.get('name') or base['case']}"})
 
 
-def calibrate(x: np.ndarray, n_piece: int) -> dict:
+def control_variates(y: np.ndarray, controls: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """The series y less its regression on the control series (columns of ``controls``) about
+    their known means ``known``: ``y - (X - known) beta``, beta the least-squares slope of y on X
+    within the piece.  It has y's mean in the long run (each control's mean is known), and the
+    control's fluctuations, which the long-run mean does not keep, leave the series."""
+    xc = controls - controls.mean(axis=0)
+    beta = np.linalg.lstsq(xc, y - y.mean(), rcond=None)[0]
+    return y - (controls - known) @ beta
+
+
+def calibrate(x: np.ndarray, n_piece: int, controls=None, known=None) -> dict:
     pieces = [x[i:i + n_piece] for i in range(0, len(x) - n_piece + 1, n_piece)]
+    if controls is not None:
+        pieces = [control_variates(x[i:i + n_piece], controls[i:i + n_piece], known)
+                  for i in range(0, len(x) - n_piece + 1, n_piece)]
     means = np.array([p.mean() for p in pieces])
     out = {"pieces": len(pieces), "true_se": float(means.std(ddof=1))}
     for name, fn in (("blocking", stats.blocked_se), ("estimate", stats.estimate)):
@@ -90,14 +105,21 @@ def main(argv=None) -> int:
     print("\n| series | L | pieces | true s.e. | blocking: rms s.e. | >3 | >2 | estimate: rms s.e. | >3 | >2 "
           "| median n_eff | se_reliable |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
-    for key, label in SERIES.items():
-        x = np.asarray(ser[key])[m]
+    # s/p with control variates: the two wall pressures (mean p in the long run: the top wall's by
+    # its servo, the bottom's by the layer's momentum balance) and the top wall's velocity
+    # d gap/dt (mean zero); the variant of s/p the estimators study left open
+    gap = np.asarray(ser["gap"])[m]
+    controls = np.column_stack([np.asarray(ser["p_bottom"])[m], np.asarray(ser["p_top"])[m],
+                                np.gradient(gap, dt_row)])
+    known = np.array([1.0, 1.0, 0.0])   # p = 1: the unit of stress
+    for key, label in {**SERIES, "s_over_p_cv": "s/p, control variates"}.items():
+        x = np.asarray(ser["s_over_p" if key == "s_over_p_cv" else key])[m]
         result["series"][key] = {}
         for L in PIECES:
             n = int(round(L / dt_row))
             if len(x) < 4 * n:
                 continue
-            c = calibrate(x, n)
+            c = calibrate(x, n, controls, known) if key == "s_over_p_cv" else calibrate(x, n)
             result["series"][key][f"{L:g}"] = c
             b, e = c["blocking"], c["estimate"]
             print(f"| {label} | {L:g} | {c['pieces']} | {c['true_se']:.4f} | {b['rms_se']:.4f} | "
