@@ -13,7 +13,7 @@ wall the script prints, for each L:
 - the root mean square of the standard errors that each piece reports for itself, by blocking
   alone (``dem.stats.blocked_se``) and by the estimator the harness uses
   (``dem.stats.estimate``: the larger of blocking and Geyer's initial monotone sequence);
-- the same for s/p with control variates (``control_variates``: the series less its regression
+- the same for s/p with control variates (``dem.stats.control_variates``: the series less its regression
   on the two wall pressures and the top wall's velocity, whose long-run means are known);
 - how often two pieces' means differ by more than 3 and 2 of their combined reported standard
   errors (for honest errors and Gaussian means: 0.27 % and 4.6 %);
@@ -40,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
 from dem import RunFolder, run, stats  # noqa: E402
+from dem.bb.policy import wall_controls  # noqa: E402
 from dem.bb.policy import wall_series as _series  # noqa: E402
 from theory.kit.scene import Scene  # noqa: E402
 
@@ -56,20 +57,10 @@ def scene(max_time: float, path=None) -> Scene:
     return Scene.from_mapping({**base, "name": f"se-calibration-{base.get('name') or base['case']}"})
 
 
-def control_variates(y: np.ndarray, controls: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """The series y less its regression on the control series (columns of ``controls``) about
-    their known means ``known``: ``y - (X - known) beta``, beta the least-squares slope of y on X
-    within the piece.  It has y's mean in the long run (each control's mean is known), and the
-    control's fluctuations, which the long-run mean does not keep, leave the series."""
-    xc = controls - controls.mean(axis=0)
-    beta = np.linalg.lstsq(xc, y - y.mean(), rcond=None)[0]
-    return y - (controls - known) @ beta
-
-
 def calibrate(x: np.ndarray, n_piece: int, controls=None, known=None) -> dict:
     pieces = [x[i:i + n_piece] for i in range(0, len(x) - n_piece + 1, n_piece)]
     if controls is not None:
-        pieces = [control_variates(x[i:i + n_piece], controls[i:i + n_piece], known)
+        pieces = [stats.control_variates(x[i:i + n_piece], controls[i:i + n_piece], known)
                   for i in range(0, len(x) - n_piece + 1, n_piece)]
     means = np.array([p.mean() for p in pieces])
     out = {"pieces": len(pieces), "true_se": float(means.std(ddof=1))}
@@ -105,13 +96,7 @@ def main(argv=None) -> int:
     print("\n| series | L | pieces | true s.e. | blocking: rms s.e. | >3 | >2 | estimate: rms s.e. | >3 | >2 "
           "| median n_eff | se_reliable |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
-    # s/p with control variates: the two wall pressures (mean p in the long run: the top wall's by
-    # its servo, the bottom's by the layer's momentum balance) and the top wall's velocity
-    # d gap/dt (mean zero); the variant of s/p the estimators study left open
-    gap = np.asarray(ser["gap"])[m]
-    controls = np.column_stack([np.asarray(ser["p_bottom"])[m], np.asarray(ser["p_top"])[m],
-                                np.gradient(gap, dt_row)])
-    known = np.array([1.0, 1.0, 0.0])   # p = 1: the unit of stress
+    controls, known = wall_controls(ser, m)
     for key, label in {**SERIES, "s_over_p_cv": "s/p, control variates"}.items():
         x = np.asarray(ser["s_over_p" if key == "s_over_p_cv" else key])[m]
         result["series"][key] = {}

@@ -147,6 +147,23 @@ def estimate(x) -> Estimate:
     return Estimate(b.mean, se, b.n, b.block, b.n * se * se / var, b.plateau)
 
 
+def control_variates(y, controls, known) -> np.ndarray:
+    """The series y less its regression on control series of known long-run means:
+    ``y - (X - known) beta``, X the controls (one column each), beta the least-squares slope of
+    y on X over the same rows.  Its mean estimates y's long-run mean as well (each control's
+    own mean converges to ``known``), and the part of y's fluctuations that follows the
+    controls, which the long-run mean does not keep, leaves the series; its standard error is
+    then that of the remaining fluctuations.  For the walls of a BB run the controls are the two
+    wall pressures (the top wall's pinned to p by its servo, the bottom's by the layer's
+    momentum balance) and the top wall's velocity (mean zero)."""
+    y = np.asarray(y, dtype=float)
+    X = np.asarray(controls, dtype=float).reshape(len(y), -1)
+    if len(y) <= X.shape[1] + 1:
+        return y.copy()
+    beta = np.linalg.lstsq(X - X.mean(axis=0), y - y.mean(), rcond=None)[0]
+    return y - (X - np.asarray(known, dtype=float)) @ beta
+
+
 def steady_since(t, series: list, window: float, t0: float) -> float | None:
     """The start time of the first of two consecutive windows (of the given length, after t0)
     whose means agree for every series within ``STEADY_SIGMAS`` combined standard errors;

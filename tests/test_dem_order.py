@@ -121,6 +121,36 @@ def test_estimate_of_white_and_anticorrelated_noise():
     assert math.isinf(stats.estimate(x[:10]).se) and stats.estimate([]).n == 0
 
 
+def test_control_variates_remove_what_the_long_run_mean_does_not_keep():
+    """y = a + w + c (p - 1) + b v with w white (sigma 0.1), p = 1 + (e_i - e_(i-1)) a pinned
+    pressure (its running mean reaches 1 as 1/n, as a servo-held wall's) and v white of known mean
+    0: the mean of y is a; the plain estimate counts the pressure's noise as if it were kept and
+    reports 2.8 times the scatter of the means; the control-variate means scatter as the white part alone (over 300
+    series within 10 %), and their estimate reports that within its own upward bias (the largest
+    of the blocking levels: 0 to +20 % on white noise); an exactly linear y leaves the constant a."""
+    rng = np.random.default_rng(11)
+    n, reps, a, c, b = 2048, 300, 0.43, 0.4, 0.2
+    e = rng.normal(size=(reps, n + 1))
+    p = 1.0 + (e[:, 1:] - e[:, :-1])
+    v = rng.normal(size=(reps, n))
+    y = a + 0.1 * rng.normal(size=(reps, n)) + c * (p - 1.0) + b * v
+    known = np.array([1.0, 0.0])
+    cv = [stats.control_variates(y[k], np.column_stack([p[k], v[k]]), known) for k in range(reps)]
+    exact = 0.1 / math.sqrt(n)   # the white part; v's share leaves with its regression
+    means = np.array([z.mean() for z in cv])
+    rms = lambda x: math.sqrt(float(np.mean(np.square(x))))  # noqa: E731
+    assert abs(means.mean() - a) < 4 * exact / math.sqrt(reps)
+    assert means.std(ddof=1) == pytest.approx(exact, rel=0.1)
+    assert 0.95 * exact < rms([stats.estimate(z).se for z in cv]) < 1.2 * exact
+    # the plain series: its means scatter as w and v, (0.1^2 + b^2)^(1/2)/n^(1/2); its estimate is
+    # the naive error of all three parts, (0.1^2 + b^2 + 2 c^2)^(1/2)/n^(1/2), 2.8 times that
+    assert np.std(y.mean(axis=1), ddof=1) == pytest.approx(math.hypot(0.1, b) / math.sqrt(n), rel=0.1)
+    plain = rms([stats.estimate(r).se for r in y])
+    assert plain == pytest.approx(math.sqrt(0.01 + b * b + 2 * c * c) / math.sqrt(n), rel=0.05)
+    lin = a + c * (p[0] - 1.0) + b * v[0]
+    assert np.allclose(stats.control_variates(lin, np.column_stack([p[0], v[0]]), known), a, atol=1e-12)
+
+
 def test_steady_state_after_a_transient():
     t = np.arange(0, 100, 0.05)
     rng = np.random.default_rng(3)

@@ -32,6 +32,18 @@ def wall_series(w: dict, area: float, p: float = 1.0) -> dict:
             "gap": w["gap"], "step": w["step"]}
 
 
+def wall_controls(ser: dict, m) -> tuple[np.ndarray, np.ndarray]:
+    """The control series of s/p over the rows ``m`` of :func:`wall_series` (for
+    :func:`dem.stats.control_variates`) and their known long-run means: the bottom and top wall
+    pressures (p = 1) and the top wall's velocity, d gap/dt at the rows' median interval (0)."""
+    t = np.asarray(ser["t"])[m]
+    step = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    gap = np.asarray(ser["gap"], dtype=float)[m]
+    v = np.gradient(gap) / step if len(gap) > 1 else np.zeros_like(gap)
+    return (np.column_stack([np.asarray(ser["p_bottom"])[m], np.asarray(ser["p_top"])[m], v]),
+            np.array([1.0, 1.0, 0.0]))
+
+
 def steady_window(U: float, H: float) -> float:
     """Length of one steady-state window for a scene of velocity U and hold-up H."""
     if U <= 0:

@@ -16,7 +16,7 @@ import numpy as np
 from dem import order, stats
 from dem.bb import walls as wallmod
 from dem.bb.deck import wall_geometry
-from dem.bb.policy import wall_series
+from dem.bb.policy import wall_controls, wall_series
 from dem.runfolder import RunFolder
 from dem.summary import OVERLAP_LIMIT, provenance
 from theory.kit.errors import RunFolderError
@@ -31,6 +31,7 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     t0 = state["t_prod_begin"]
     m = ser["t"] > t0 + 1e-9
     sp = stats.estimate(ser["s_over_p"][m])
+    sp_cv = stats.estimate(stats.control_variates(ser["s_over_p"][m], *wall_controls(ser, m)))
     pt, pb = stats.estimate(ser["p_top"][m]), stats.estimate(ser["p_bottom"][m])
     gap = stats.estimate(ser["gap"][m])
     yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])  # means only
@@ -74,6 +75,9 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     return {
         "complete": True,
         "stress_ratio": sp.as_dict(),
+        "stress_ratio_control_variates": {
+            **sp_cv.as_dict(), "definition": "the walls' s/p less its regression on the two wall pressures and the "
+            "top wall's velocity (known long-run means p, p, 0): dem.stats.control_variates; not the stop rule's"},
         "pressure_measured": {"top": pt.as_dict(), "bottom": pb.as_dict(), "imposed": 1.0},
         "gap": {**gap.as_dict(), "definition": "y_wall_top - y_wall_bottom: distance between the centre planes "
                 "(mean centre heights) of the two walls' spheres, in d",
