@@ -25,9 +25,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from ss_synthetic import make_runs  # noqa: E402
+
 from comparison.ss import fit as hom  # noqa: E402
 from comparison.ss.calibrate import calibrate_homogeneous  # noqa: E402
-from ss_synthetic import make_runs  # noqa: E402
 from theory.model import F0Paper, G0Paper  # noqa: E402
 
 

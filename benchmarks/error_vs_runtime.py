@@ -304,8 +304,8 @@ def _truncations(folder: Path, summary: dict, times) -> list[dict]:
     """s/p, the gap and the profiles from the first T of production of one run."""
     from comparison.measure.extract import extract_run
     from dem import stats
-    from dem.runfolder import RunFolder
     from dem.bb.policy import wall_series as _series
+    from dem.runfolder import RunFolder
 
     rf = RunFolder.open(folder)
     ser = _series(rf.table("walls.dat"), summary["wall_area"])

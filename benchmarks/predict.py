@@ -117,8 +117,8 @@ def predictions(rf, spec):
     {label: Comparison or None}, the calibrated theories' s/p errors, and the run's wall points
     (measured once, in the paper's comparison)."""
     from comparison.bb.compare import compare_run
-    from comparison.measure.extract import extract_run
     from comparison.bb.walllaw import points_of
+    from comparison.measure.extract import extract_run
     from theory import solve, solve_scene
     from theory.uncertainty import solution_se
 
