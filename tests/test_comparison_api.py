@@ -12,7 +12,7 @@ RUN = Path(__file__).parent / "data" / "comparison" / "run"
 
 def test_importing_the_cli_loads_no_heavy_module():
     code = ("import sys, comparison.cli.main; comparison.cli.main.build_parser(); import comparison; "
-            "print([m for m in ('MDAnalysis', 'h5py', 'matplotlib', 'scipy') if m in sys.modules])")
+            "print([m for m in ('MDAnalysis', 'h5py', 'matplotlib', 'scipy', 'numba') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

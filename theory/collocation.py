@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from theory import chebyshev as cheb
+from theory import compiled
 from theory.problem import Problem, _flux_and_slip, _homogeneous
 
 REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
@@ -41,7 +42,11 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
 
     ``z`` may also be a stack of states, shape (B, n), of B problems that differ only in the
     velocity ``U`` (an array of B values): the residuals and Jacobians are then stacked too.
+    The compiled path (:mod:`theory.compiled`) evaluates it where it applies.
     """
+    fast = _compiled_residual(problem, z, N, jacobian, U)
+    if fast is not None:
+        return fast
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
@@ -118,6 +123,22 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
         Jm[..., iC, :n1] = (-(6.0 / math.pi) * dc) * (W * x)
         Jm[..., iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
     return R, Jm
+
+
+def _compiled_residual(problem: Problem, z, N, jacobian, U):
+    """:func:`residual` by the compiled kernel, or None where it does not apply."""
+    args = compiled.setup(problem)
+    if args is None:
+        return None
+    _, _, W, P, PD = cheb.grid(N)
+    Z = np.ascontiguousarray(z if z.ndim == 2 else z[None, :], dtype=float)
+    Uv = np.ascontiguousarray(np.broadcast_to(problem.U if U is None or z.ndim == 1 else U, Z.shape[:1]), dtype=float)
+    R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
+    if not ok:
+        return None
+    if z.ndim == 1:
+        return R[0], (J[0] if jacobian else None)
+    return R, (J if jacobian else None)
 
 
 def _both_walls(problem: Problem, nub, nut, s):

@@ -10,8 +10,10 @@ import time
 
 import numpy as np
 
-from theory import pieces
+from theory import chebyshev as cheb
+from theory import compiled, pieces
 from theory.collocation import (
+    FLUX_FLOOR,
     _flux_scale,
     _flux_scales,
     _nodes_needed,
@@ -210,6 +212,14 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
     small, not finite or not contracting is dropped (done False) for the caller to redo.
     Returns (Z, done, iterations, T) with T the tangents dz/dU of the points done (from their
     last factorised Jacobian; NaN rows elsewhere)."""
+    args = compiled.setup(problem)
+    if args is not None:  # the compiled iteration, where it applies
+        _, _, W, P, PD = cheb.grid(N)
+        Zc, done, iters, T, ok = compiled.kernels().newton_batch(
+            np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(U, dtype=float), N, P, PD, W, *args, tol,
+            BATCH_MAX_ITER, BATCH_FULL_STEP, CHORD_CONTRACTION, STOP_FACTOR, FLUX_FLOOR)
+        if ok:
+            return Zc, done, iters, T
     B, n = Z.shape
     n1 = N + 1
     Z = Z.copy()

@@ -1,0 +1,423 @@
+"""An optional compiled path (numba) for the paper's model: the residual and Jacobian of the
+collocation system of :mod:`theory.collocation` and the stacked Newton iteration of
+:func:`theory.newton._newton_batch`, with a small dense LU per point, in loops over the nodes.
+
+It applies where :mod:`theory.fastpath` does (the paper's g0 and f0, a constant f2 ratio, every
+node above nu = 0.4) and the walls are erodible, bumpy (Eqs. 11-12) or adiabatic, without
+imposed wall values or a wall law; elsewhere, or without numba (``pip install -e '.[fast]'``),
+or with ``SHEARBAND_COMPILED=0`` in the environment, the numpy path runs.  The formulas are
+those of :class:`theory.fastpath.PaperCoefficients` and of the wall terms of
+:class:`theory.model.Model`, so both paths agree to roundoff.  numba is imported at the first
+solve, not with the package; ``cache=True`` keeps the machine code on disk (beside this file,
+or in ``NUMBA_CACHE_DIR``), so the compilation is paid once per machine.
+
+The kernels are plain Python functions below; :func:`kernels` compiles them, replacing each in
+this module's namespace by its compiled version so that the kernels call compiled helpers.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+
+import numpy as np
+
+_KERNELS: list[str] = []  # names of the functions to compile, helpers first
+
+
+def _kernel(f):
+    _KERNELS.append(f.__name__)
+    return f
+
+
+ENABLED = os.environ.get("SHEARBAND_COMPILED", "1") != "0"
+_WALL = {"erodible": 0, "bumpy": 1, "adiabatic": 2}
+_CLOSURE = {"bed_bottom": 0, "bed_top": 1, "holdup": 2}
+_SLIP_C = math.pi / (12.0 * math.sqrt(2.0))
+_ROOT_HALF_PI = math.sqrt(math.pi / 2.0)
+_SIX_PI = 6.0 / math.pi
+
+
+@functools.cache
+def kernels():
+    """The compiled kernels (a namespace), or None where numba is not installed."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    g = globals()
+    for name in _KERNELS:
+        g[name] = numba.njit(cache=True, error_model="numpy")(g[name])
+    return _Namespace({name: g[name] for name in _KERNELS})
+
+
+class _Namespace:
+    def __init__(self, d):
+        self.__dict__.update(d)
+
+
+def available() -> bool:
+    """Whether the compiled path can run (numba installed and not switched off)."""
+    return ENABLED and kernels() is not None
+
+
+def setup(problem):
+    """(constants, wall kinds, wall constants, closure) of a problem for the kernels, or None
+    where the compiled path does not apply (other forms, imposed wall values, a wall law, or
+    the compiled path switched off or not installed)."""
+    m = problem.model
+    fast = m._fast
+    if fast is None or not ENABLED:
+        return None
+    walls = (problem.bottom, problem.top)
+    if any(b.slip is not None or b.flux is not None or b.law is not None for b in walls):
+        return None
+    key = (walls, problem.closure, problem.H)
+    cache = m.__dict__.setdefault("_compiled_setup", {})
+    got = cache.get(key)
+    if got is None:
+        if kernels() is None:
+            return None
+        c = np.array([fast.nu_s, fast.x_dilute, fast.Dinv, fast.c, fast.nu_0, fast.nu_c, fast.R, fast.cA,
+                      fast.cB, fast.cC, fast.kf, m.a1, m.a2_table, m.M, m.epsilon, m._f2_constant, m._w_bed,
+                      problem.H if problem.H is not None else 0.0, m._w_empty])
+        kinds = np.array([_WALL[b.kind] for b in walls], dtype=np.int64)
+        wc = np.zeros((2, 5))
+        for k, b in enumerate(walls):
+            if b.kind == "bumpy":
+                wc[k] = m.bumpy_constants(b.psi)
+        got = cache[key] = (c, kinds, wc, _CLOSURE[problem.closure])
+    return got
+
+
+# ---------------------------------------------------------------------- kernels
+@_kernel
+def _coefficients(c, x, out):
+    """(nu, A, A', B, B', C, C') of :meth:`theory.fastpath.PaperCoefficients.interior` at one
+    x = nu_s - nu into ``out``; False where the paper's formulas do not hold (nu <= 0.4, or x
+    not finite)."""
+    if not (x < c[1]) or not (x > 0.0):
+        return False
+    nus, Dinv = c[0], c[2]
+    nu = nus - x
+    iom = 1.0 / ((1.0 - nus) + x)
+    iom3 = iom * iom * iom
+    gcs = ((1.0 - 0.5 * nus) + 0.5 * x) * iom3
+    iom4 = iom3 * iom
+    gcs1 = ((2.5 - nus) + x) * iom4
+    rx = 1.0 / x
+    q = (2.0 * nus - 0.8) - x
+    f = (x * Dinv) * q
+    f1 = ((0.8 - 2.0 * nus) * Dinv) + (2.0 * Dinv) * x
+    g = f * gcs + 2.0 * (rx - q * Dinv)
+    rx2 = rx * rx
+    g1 = f1 * gcs + f * gcs1 + 2.0 * (rx2 - Dinv)
+    gcs2 = ((9.0 - 3.0 * nus) + 3.0 * x) * (iom4 * iom)
+    g2 = (2.0 * f1) * gcs1 + f * gcs2 - (2.0 * Dinv) * gcs + 4.0 * (rx2 * rx)
+    gap = 1.0 / ((c[5] - nus) + x)
+    K = 1.0 + (c[3] * gap) * (nu - c[4])
+    f0 = c[6] * K * math.sqrt(K)
+    lf01 = (c[10] * gap * gap) / K
+    nu2 = nu * nu
+    ph = nu2 * g
+    ph1 = (2.0 * nu) * g + nu2 * g1
+    rt = math.sqrt(ph)
+    ir = 1.0 / rt
+    A = c[7] * (ph * rt) / ph1
+    B = c[8] * ir
+    C = (c[9] * ir) / f0
+    ph2 = 2.0 * g + (4.0 * nu) * g1 + nu2 * g2
+    lp = ph1 / ph
+    hl = -0.5 * lp
+    out[0], out[1], out[2], out[3] = nu, A, A * (1.5 * lp - ph2 / ph1), B
+    out[4], out[5], out[6] = hl * B, C, C * (hl - lf01)
+    return True
+
+
+@_kernel
+def _wall(c, kind, wc, nu, s, out):
+    """The flux into the flow and the slip at a wall, each with d/dnu and d/ds, into ``out``
+    (q, q_nu, q_s, u, u_nu, u_s): :meth:`theory.model.Model.erodible_flux` and
+    :meth:`theory.model.Model.bumpy_flux` with the paper's g0 and f0."""
+    for k in range(6):
+        out[k] = 0.0
+    if kind == 2:
+        return
+    nus, Dinv = c[0], c[2]
+    x = nus - nu
+    iom = 1.0 / ((1.0 - nus) + x)
+    iom3 = iom * iom * iom
+    gcs = ((1.0 - 0.5 * nus) + 0.5 * x) * iom3
+    gcs1 = ((2.5 - nus) + x) * (iom3 * iom)
+    rx = 1.0 / x
+    q = (2.0 * nus - 0.8) - x
+    f = (x * Dinv) * q
+    f1 = ((0.8 - 2.0 * nus) * Dinv) + (2.0 * Dinv) * x
+    g = f * gcs + 2.0 * (rx - q * Dinv)
+    g1 = f1 * gcs + f * gcs1 + 2.0 * (rx * rx - Dinv)
+    gap = 1.0 / ((c[5] - nus) + x)
+    K = 1.0 + (c[3] * gap) * (nu - c[4])
+    f0 = c[6] * K * math.sqrt(K)
+    f01 = f0 * ((c[10] * gap * gap) / K)
+    nu2 = nu * nu
+    ph = nu2 * g
+    ph1 = (2.0 * nu) * g + nu2 * g1
+    a1, a2, M, eps, r = c[11], c[12], c[13], c[14], c[15]
+    L = f0 * s * a1 / (a2 * r)
+    if kind == 0:
+        qe = -2.0 * math.sqrt(3.0 * M * (1.0 - eps) / (math.pi * L * a1 * ph))
+        out[0], out[1], out[2] = qe, qe * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * qe / s
+        return
+    D, k1, k2, kq, sin2 = wc[0], wc[1], wc[2], wc[3], wc[4]
+    G, G1 = nu * g, g + nu * g1
+    Bc = _SLIP_C * (1.0 + 5.0 / (8.0 * G))
+    Bc1 = -_SLIP_C * 5.0 / (8.0 * G * G) * G1
+    coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
+    coef1 = -k1 * sin2 * Bc1 / D
+    ra = math.sqrt(a1 * ph)
+    base = _ROOT_HALF_PI * s / ra
+    uB = coef * base
+    duB = base * (coef1 - 0.5 * coef * ph1 / ph)
+    duBs = uB / s
+    diss = kq * (1.0 - eps) / (ra * L)
+    out[0], out[1], out[2] = s * uB - diss, s * duB - diss * (-0.5 * ph1 / ph - f01 / f0), uB + s * duBs + diss / s
+    out[3], out[4], out[5] = uB, duB, duBs
+
+
+@_kernel
+def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
+    """The residual of :func:`theory.collocation.residual` at one state z into R and, with
+    ``jac``, its Jacobian into J (every entry written); ``work`` is (9, N + 1) scratch.
+    False where the paper's formulas do not hold at a node."""
+    n1 = N + 1
+    n = 2 * n1 + 2
+    i_s, i_d = 2 * n1, 2 * n1 + 1
+    s, d = z[i_s], z[i_d]
+    x, nu, Ax, F0, F1 = work[0], work[1], work[2], work[3], work[4]
+    dw, dq, ds, wb = work[5], work[6], work[7], work[8]
+    co = np.empty(7)
+    integral = 0.0
+    holdup = 0.0
+    for j in range(n1):
+        xj = math.exp(z[j])
+        if not _coefficients(c, xj, co):
+            return False
+        A, A1, B, B1, C, C1 = co[1], co[2], co[3], co[4], co[5], co[6]
+        x[j], nu[j] = xj, co[0]
+        Ax[j] = A / xj
+        Qj = z[n1 + j]
+        F0[j] = Qj * Ax[j]                                 # -dw/dxi / delta
+        F1[j] = (s * s) * B - C * (1.0 / s)                # dQ/dxi / delta
+        dw[j] = d * (Qj * (A1 + Ax[j]))                    # -d/dw of delta Q A/x
+        dq[j] = d * ((s * s) * B1 - C1 * (1.0 / s)) * xj   # -d/dw of delta (s^2 B - C/s)
+        ds[j] = (-2.0 * d * s) * B - (d / (s * s)) * C     # -d/ds of the same
+        wb[j] = W[j] * B1 * xj
+        integral += W[j] * B
+        holdup += W[j] * co[0]
+    for i in range(N):
+        a = 0.0
+        b = 0.0
+        p0 = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        for j in range(n1):
+            a += PD[i, j] * z[j]
+            b += PD[i, j] * z[n1 + j]
+            p0 += P[i, j] * F0[j]
+            p1 += P[i, j] * F1[j]
+            p2 += P[i, j] * ds[j]
+        R[i] = a + d * p0
+        R[N + i] = b - d * p1
+        if jac:
+            for j in range(n1):
+                J[i, j] = PD[i, j] - P[i, j] * dw[j]
+                J[i, n1 + j] = P[i, j] * (d * Ax[j])
+                J[N + i, j] = P[i, j] * dq[j]
+                J[N + i, n1 + j] = PD[i, j]
+            J[i, i_s] = 0.0
+            J[i, i_d] = p0
+            J[N + i, i_s] = p2
+            J[N + i, i_d] = -p1
+    wall_b = np.empty(6)
+    wall_t = np.empty(6)
+    _wall(c, kinds[0], wc[0], nu[0], s, wall_b)
+    _wall(c, kinds[1], wc[1], nu[N], s, wall_t)
+    iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
+    R[iB] = z[n1] - wall_b[0]
+    R[iT] = z[2 * n1 - 1] + wall_t[0]
+    R[iU] = d * s * integral + wall_b[3] + wall_t[3] - U
+    if closure == 0:
+        R[iC] = z[0] - c[16]
+    elif closure == 1:
+        R[iC] = z[N] - c[16]
+    else:
+        R[iC] = _SIX_PI * d * holdup - c[17]
+    if not jac:
+        return True
+    for r in range(iB, n):
+        for j in range(n):
+            J[r, j] = 0.0
+    J[iB, n1] = 1.0
+    J[iB, 0] = wall_b[1] * x[0]
+    J[iB, i_s] = -wall_b[2]
+    J[iT, 2 * n1 - 1] = 1.0
+    J[iT, N] = -wall_t[1] * x[N]
+    J[iT, i_s] = wall_t[2]
+    for j in range(n1):
+        J[iU, j] = (-d * s) * wb[j]
+    J[iU, 0] -= wall_b[4] * x[0]
+    J[iU, N] -= wall_t[4] * x[N]
+    J[iU, i_s] = d * integral + wall_b[5] + wall_t[5]
+    J[iU, i_d] = s * integral
+    if closure == 0:
+        J[iC, 0] = 1.0
+    elif closure == 1:
+        J[iC, N] = 1.0
+    else:
+        for j in range(n1):
+            J[iC, j] = (-_SIX_PI * d) * (W[j] * x[j])
+        J[iC, i_d] = _SIX_PI * holdup
+    return True
+
+
+@_kernel
+def stack_residual(Z, U, N, P, PD, W, c, kinds, wc, closure, jac):
+    """(R, J, ok) of a stack of states Z (B, n) at velocities U (B,); J is (B, n, n) (empty
+    without ``jac``); ok is False where the paper's formulas do not hold at some node."""
+    B, n = Z.shape
+    R = np.empty((B, n))
+    J = np.empty((B, n, n) if jac else (B, 0, 0))
+    Jb = np.empty((n, n))
+    work = np.empty((9, N + 1))
+    for b in range(B):
+        if not _residual(Z[b], U[b], N, P, PD, W, c, kinds, wc, closure, jac, R[b], Jb, work):
+            return R, J, False
+        if jac:
+            J[b] = Jb
+    return R, J, True
+
+
+@_kernel
+def _lu(A, piv):
+    """LU factors with partial pivoting of A, in place (LAPACK getrf's layout, pivots 0-based);
+    False if a pivot is zero or not finite."""
+    n = A.shape[0]
+    tmp = np.empty(n)
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            v = abs(A[i, k])
+            if v > big:
+                big, p = v, i
+        piv[k] = p
+        if not (big > 0.0) or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        m = n - k - 1
+        for j in range(m):  # the pivot row apart, so that the update below vectorises
+            tmp[j] = A[k, k + 1 + j]
+        for i in range(k + 1, n):
+            f = A[i, k] * inv
+            A[i, k] = f
+            if f != 0.0:
+                row = A[i, k + 1:]
+                for j in range(m):
+                    row[j] -= f * tmp[j]
+    return True
+
+
+@_kernel
+def _lu_solve(A, piv, b, out):
+    """x = A^(-1) b from the factors of :func:`_lu` into ``out``."""
+    n = A.shape[0]
+    for i in range(n):
+        out[i] = b[i]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            out[k], out[p] = out[p], out[k]
+    for i in range(n):
+        v = out[i]
+        for j in range(i):
+            v -= A[i, j] * out[j]
+        out[i] = v
+    for i in range(n - 1, -1, -1):
+        v = out[i]
+        for j in range(i + 1, n):
+            v -= A[i, j] * out[j]
+        out[i] = v / A[i, i]
+
+
+@_kernel
+def newton_batch(Z0, U, N, P, PD, W, c, kinds, wc, closure, tol, max_iter, full_step, contraction, stop,
+                 flux_floor):
+    """:func:`theory.newton._newton_batch` of a stack of states: full Newton steps with a fresh
+    Jacobian each, every point stopped by the same tests.  Returns (Z, done, iterations, T,
+    ok); ok is False where the paper's formulas stop holding at a node (the caller then runs
+    the numpy path from the start)."""
+    B, n = Z0.shape
+    n1 = N + 1
+    Z = Z0.copy()
+    done = np.zeros(B, dtype=np.bool_)
+    active = np.ones(B, dtype=np.bool_)
+    iters = np.zeros(B, dtype=np.int64)
+    prev = np.full(B, np.inf)
+    LU = np.empty((B, n, n))
+    piv = np.empty((B, n), dtype=np.int64)
+    R = np.empty(n)
+    dz = np.empty(n)
+    work = np.empty((9, n1))
+    w_empty = c[18]
+    T = np.full((B, n), np.nan)
+    for it in range(1, max_iter + 1):
+        left = False
+        for b in range(B):
+            if not active[b]:
+                continue
+            left = True
+            z = Z[b]
+            if not _residual(z, U[b], N, P, PD, W, c, kinds, wc, closure, True, R, LU[b], work):
+                return Z, done, iters, T, False
+            norm = np.nan
+            wmax = -np.inf
+            for j in range(n1):
+                wmax = max(wmax, z[j])
+            if _lu(LU[b], piv[b]):
+                _lu_solve(LU[b], piv[b], R, dz)
+                qs = 0.0
+                for j in range(n1, 2 * n1):
+                    qs = max(qs, abs(z[j]))
+                qs = max(max(qs, flux_floor * abs(z[2 * n1]) * U[b]), 1e-300)
+                norm = 0.0
+                for j in range(n):
+                    dz[j] = -dz[j]
+                    v = abs(dz[j]) / qs if n1 <= j < 2 * n1 else abs(dz[j]) / (abs(z[j]) if j >= 2 * n1 else 1.0)
+                    if not (v <= norm):
+                        norm = v if math.isfinite(v) else np.nan
+                        if not math.isfinite(v):
+                            break
+            good = norm < full_step and wmax + 2.0 * norm < w_empty and norm < prev[b]
+            theta = norm / prev[b]
+            conv = good and (norm < tol or (theta > 0.0 and theta < contraction
+                                            and theta * norm / (1.0 - theta) < stop * tol))
+            if good:
+                for j in range(n):
+                    z[j] += dz[j]
+            iters[b] = it
+            prev[b] = norm
+            if conv:
+                done[b] = True
+            active[b] = good and not conv
+        if not left:
+            break
+    e = np.zeros(n)
+    e[2 * N + 2] = 1.0  # dR/dU = -e on the velocity row, so dz/dU = J^(-1) e
+    for b in range(B):
+        if done[b]:
+            _lu_solve(LU[b], piv[b], e, T[b])
+    return Z, done, iters, T, True
