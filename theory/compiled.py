@@ -319,15 +319,25 @@ def _lu(A, piv):
                 A[k, j], A[p, j] = A[p, j], A[k, j]
         inv = 1.0 / A[k, k]
         m = n - k - 1
-        for j in range(m):  # the pivot row apart, so that the update below vectorises
+        for j in range(m):  # the pivot row apart, so that the updates below vectorise
             tmp[j] = A[k, k + 1 + j]
-        for i in range(k + 1, n):
+        i = k + 1
+        while i < n:  # two rows at a time: each element of the pivot row loaded once for both
             f = A[i, k] * inv
             A[i, k] = f
-            if f != 0.0:
-                row = A[i, k + 1:]
+            r1 = A[i, k + 1:]
+            if i + 1 < n:
+                g = A[i + 1, k] * inv
+                A[i + 1, k] = g
+                r2 = A[i + 1, k + 1:]
                 for j in range(m):
-                    row[j] -= f * tmp[j]
+                    t = tmp[j]
+                    r1[j] -= f * t
+                    r2[j] -= g * t
+            else:
+                for j in range(m):
+                    r1[j] -= f * tmp[j]
+            i += 2
     return True
 
 
