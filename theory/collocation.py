@@ -125,14 +125,19 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
     return R, Jm
 
 
+def _c(a):
+    """A C-contiguous float array (the one layout the kernels are compiled for)."""
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def _compiled_residual(problem: Problem, z, N, jacobian, U):
     """:func:`residual` by the compiled kernel, or None where it does not apply."""
     args = compiled.setup(problem)
     if args is None:
         return None
     _, _, W, P, PD = cheb.grid(N)
-    Z = np.ascontiguousarray(z if z.ndim == 2 else z[None, :], dtype=float)
-    Uv = np.ascontiguousarray(np.broadcast_to(problem.U if U is None or z.ndim == 1 else U, Z.shape[:1]), dtype=float)
+    Z = _c(z if z.ndim == 2 else z[None, :])
+    Uv = _c(np.broadcast_to(problem.U if U is None or z.ndim == 1 else U, Z.shape[:1]))
     R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
     if not ok:
         return None
@@ -254,6 +259,13 @@ def _residual_check(problem: Problem, z: np.ndarray, N: int):
 
 def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
     """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
+    args = compiled.setup(problem)
+    if args is not None:
+        r, ub, ut, ok = compiled.kernels().check_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N,
+                                                       cheb.check_grid_stacked(N)[1], cheb.grid(N)[2], *args,
+                                                       FLUX_FLOOR)
+        if ok:
+            return r, ub, ut
     m = problem.model
     n1 = N + 1
     Q = Z[:, n1:2 * n1]
@@ -301,10 +313,13 @@ def _resolution(problem, z, N) -> float:
 def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
     """:func:`_resolution` of each of a stack of states: the largest of the last three Chebyshev
     coefficients of nu relative to its mean, and of Q relative to the flux scale."""
+    T = cheb.tail_matrix(N)
+    if compiled.setup(problem) is not None:
+        return compiled.kernels().resolution_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N, T,
+                                                   problem.model.nu_s, FLUX_FLOOR)
     n1 = N + 1
     nu = problem.model.nu_s - np.exp(Z[:, :n1])
     Q = Z[:, n1:2 * n1]
-    T = cheb.tail_matrix(N)
     qs = _flux_scales(Z, N, U)
     return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
 
