@@ -43,7 +43,7 @@ import scipy.integrate  # noqa: E402
 
 from benchmarks.common import parser, write_results_page  # noqa: E402
 from benchmarks.timing import best_cpu_time  # noqa: E402
-from theory import reference, solve, sweep  # noqa: E402
+from theory import compiled, reference, solve, sweep  # noqa: E402
 from theory.kit.files import make_folder  # noqa: E402
 from theory.model import Model  # noqa: E402
 from theory.paper import CURVES  # noqa: E402
@@ -346,6 +346,8 @@ def main():
     refs = references()
     tols = [1e-7, 1e-8, 1e-9] if args.quick else [1e-4, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12]
     say(f"load average before timing: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    say("compiled path (theory/compiled.py, numba): " + ("on" if compiled.available() else
+        "off (numba not installed, or SHEARBAND_COMPILED=0): the numpy path"))
     tables = {}
     for batch, title in ((True, "theory.sweep, batched (the default)"), (False, "point-by-point continuation")):
         if args.quick and not batch:
@@ -374,8 +376,10 @@ def main():
         for r in sp:
             say(f"{r['case']:>4} {r['U']:5g} {r['tol']:8.0e} {r['time_ms']:8.2f} {r['nodes']:6d} "
                 f"{r['err_stress_ratio']:10.1e} {r['err_thickness']:10.1e}")
-        say(f"\n   command line, cold (python start, imports, one BB solve): {cli_cold_start():.2f} s; "
-            f"nothing is compiled, so there is no first-call cost beyond imports")
+        cold = cli_cold_start()
+        say(f"\n   command line, cold (python start, imports, one BB solve): {cold:.2f} s"
+            + ("; with the compiled kernels loaded from numba's cache (compiled once per machine)"
+               if compiled.available() else "; nothing is compiled, so there is no first-call cost beyond imports"))
         result["single"] = sp
 
     if best:
