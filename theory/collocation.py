@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from theory import chebyshev as cheb
+from theory import compiled
 from theory.problem import Problem, _flux_and_slip, _homogeneous
 
 REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
@@ -41,7 +42,11 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
 
     ``z`` may also be a stack of states, shape (B, n), of B problems that differ only in the
     velocity ``U`` (an array of B values): the residuals and Jacobians are then stacked too.
+    The compiled path (:mod:`theory.compiled`) evaluates it where it applies.
     """
+    fast = _compiled_residual(problem, z, N, jacobian, U)
+    if fast is not None:
+        return fast
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
@@ -118,6 +123,27 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
         Jm[..., iC, :n1] = (-(6.0 / math.pi) * dc) * (W * x)
         Jm[..., iC, 2 * n1 + 1] = (6.0 / math.pi) * holdup
     return R, Jm
+
+
+def _c(a):
+    """A C-contiguous float array (the one layout the kernels are compiled for)."""
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _compiled_residual(problem: Problem, z, N, jacobian, U):
+    """:func:`residual` by the compiled kernel, or None where it does not apply."""
+    args = compiled.setup(problem)
+    if args is None:
+        return None
+    _, _, W, P, PD = cheb.grid(N)
+    Z = _c(z if z.ndim == 2 else z[None, :])
+    Uv = _c(np.broadcast_to(problem.U if U is None or z.ndim == 1 else U, Z.shape[:1]))
+    R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
+    if not ok:
+        return None
+    if z.ndim == 1:
+        return R[0], (J[0] if jacobian else None)
+    return R, (J if jacobian else None)
 
 
 def _both_walls(problem: Problem, nub, nut, s):
@@ -233,6 +259,13 @@ def _residual_check(problem: Problem, z: np.ndarray, N: int):
 
 def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
     """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
+    args = compiled.setup(problem)
+    if args is not None:
+        r, ub, ut, ok = compiled.kernels().check_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N,
+                                                       cheb.check_grid_stacked(N)[1], cheb.grid(N)[2], *args,
+                                                       FLUX_FLOOR)
+        if ok:
+            return r, ub, ut
     m = problem.model
     n1 = N + 1
     Q = Z[:, n1:2 * n1]
@@ -280,10 +313,13 @@ def _resolution(problem, z, N) -> float:
 def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
     """:func:`_resolution` of each of a stack of states: the largest of the last three Chebyshev
     coefficients of nu relative to its mean, and of Q relative to the flux scale."""
+    T = cheb.tail_matrix(N)
+    if compiled.setup(problem) is not None:
+        return compiled.kernels().resolution_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N, T,
+                                                   problem.model.nu_s, FLUX_FLOOR)
     n1 = N + 1
     nu = problem.model.nu_s - np.exp(Z[:, :n1])
     Q = Z[:, n1:2 * n1]
-    T = cheb.tail_matrix(N)
     qs = _flux_scales(Z, N, U)
     return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
 
