@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from theory import chebyshev as cheb
-from theory import reference, solve, sweep
+from theory import compiled, reference, solve, sweep
 from theory import newton as newton_module
 from theory import solver as S
 from theory.kit.errors import ParameterError
@@ -219,6 +219,7 @@ def test_status_singular(monkeypatch):
         return R, (None if Jm is None else np.zeros_like(Jm))
 
     monkeypatch.setattr(newton_module, "residual", singular)
+    monkeypatch.setattr(compiled, "ENABLED", False)  # the numpy path, which calls that residual
     sol = S.solve_problem(S.make_problem("EE", 1.0, Model()))
     assert sol.status == "singular"
 

@@ -328,6 +328,9 @@ def _nodes_needed(problem, z, N, tol) -> int:
     """N at which the coefficients should reach tol, from their geometric decay rate."""
     w, Q, _, _ = _unpack(z, N)
     nu = to_nu(problem, w)
+    if compiled.setup(problem) is not None:  # the fit compiled, the coefficients as below
+        return compiled.kernels().nodes_needed(cheb.coefficients(nu), cheb.coefficients(Q), N, float(np.mean(nu)),
+                                               _flux_scale(problem, z, N), tol, REFINE_FACTOR)
     need = N
     for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
         c = np.abs(cheb.coefficients(v))

@@ -1,6 +1,7 @@
 """An optional compiled path (numba) for the paper's model: the residual and Jacobian of the
-collocation system of :mod:`theory.collocation` and the stacked Newton iteration of
-:func:`theory.newton._newton_batch`, with a small dense LU per point, in loops over the nodes.
+collocation system of :mod:`theory.collocation`, its residual check and coefficient-tail gauge
+(here), and the Newton iterations and the continuation along U that use them
+(:mod:`theory.compiled_newton`), in loops over the nodes with a small dense LU per point.
 
 It applies where :mod:`theory.fastpath` does (the paper's g0 and f0, a constant f2 ratio, every
 node above nu = 0.4) and the walls are erodible, bumpy (Eqs. 11-12) or adiabatic, without
@@ -8,26 +9,35 @@ imposed wall values or a wall law; elsewhere, or without numba (``pip install -e
 or with ``SHEARBAND_COMPILED=0`` in the environment, the numpy path runs.  The formulas are
 those of :class:`theory.fastpath.PaperCoefficients` and of the wall terms of
 :class:`theory.model.Model`, so both paths agree to roundoff.  numba is imported at the first
-solve, not with the package; ``cache=True`` keeps the machine code on disk (beside this file,
-or in ``NUMBA_CACHE_DIR``), so the compilation is paid once per machine.
+solve, not with the package; ``cache=True`` keeps the machine code on disk (in
+``__pycache__/numba-<hash of the two kernel files>`` beside this file, or under
+``NUMBA_CACHE_DIR``), so the compilation is paid once per machine and version of the kernels.
 
-The kernels are plain Python functions below; :func:`kernels` compiles them, replacing each in
-this module's namespace by its compiled version so that the kernels call compiled helpers.
+The kernels are plain Python functions marked by :func:`_kernel`; :func:`kernels` compiles
+them, replacing each in the namespaces of both kernel modules by its compiled version so that
+the kernels call compiled helpers.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 
-_KERNELS: list[str] = []  # names of the functions to compile, helpers first
+_PENDING: list = []      # (module namespace, name) of the kernels not compiled yet
+_MODULES: dict = {}      # the namespaces of the kernel modules, by id
+_COMPILED: dict = {}     # id of a kernel's Python function -> its compiled version
+_SOURCES = ("compiled.py", "compiled_newton.py")  # the files of the kernels, which key their cache
 
 
 def _kernel(f):
-    _KERNELS.append(f.__name__)
+    """Mark f to be compiled by :func:`kernels`."""
+    _PENDING.append((f.__globals__, f.__name__))
+    _MODULES[id(f.__globals__)] = f.__globals__
     return f
 
 
@@ -39,22 +49,55 @@ _ROOT_HALF_PI = math.sqrt(math.pi / 2.0)
 _SIX_PI = 6.0 / math.pi
 
 
+class _Namespace:
+    pass
+
+
+_NS = _Namespace()
+
+
 @functools.cache
-def kernels():
-    """The compiled kernels (a namespace), or None where numba is not installed."""
+def _numba():
     try:
         import numba
     except ImportError:
         return None
-    g = globals()
-    for name in _KERNELS:
-        g[name] = numba.njit(cache=True, error_model="numpy")(g[name])
-    return _Namespace({name: g[name] for name in _KERNELS})
+    return numba
 
 
-class _Namespace:
-    def __init__(self, d):
-        self.__dict__.update(d)
+def kernels():
+    """The compiled kernels (a namespace), or None where numba is not installed."""
+    numba = _numba()
+    if numba is None:
+        return None
+    if _PENDING:
+        _compile(numba)
+    return _NS
+
+
+def _cache_dir(user: str) -> str:
+    """numba's cache folder for this version of the kernel files (numba itself keys each
+    function's cache on its own file only, not on the helpers it calls from another)."""
+    here = Path(__file__).parent
+    h = hashlib.sha1(b"".join((here / name).read_bytes() for name in _SOURCES)).hexdigest()[:12]
+    return str((Path(user) if user else here / "__pycache__") / f"numba-{h}")
+
+
+def _compile(numba):
+    saved = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = _cache_dir(saved)
+    try:
+        while _PENDING:
+            g, name = _PENDING.pop(0)
+            f = g[name]
+            _COMPILED[id(f)] = numba.njit(cache=True, error_model="numpy")(f)
+            setattr(_NS, name, _COMPILED[id(f)])
+        for g in _MODULES.values():  # each module's kernels and the helpers it took from the other
+            for key, v in list(g.items()):
+                if id(v) in _COMPILED:
+                    g[key] = _COMPILED[id(v)]
+    finally:
+        numba.config.CACHE_DIR = saved
 
 
 def available() -> bool:
@@ -299,141 +342,6 @@ def stack_residual(Z, U, N, P, PD, W, c, kinds, wc, closure, jac):
 
 
 @_kernel
-def _lu(A, piv):
-    """LU factors with partial pivoting of A, in place (LAPACK getrf's layout, pivots 0-based);
-    False if a pivot is zero or not finite."""
-    n = A.shape[0]
-    tmp = np.empty(n)
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            v = abs(A[i, k])
-            if v > big:
-                big, p = v, i
-        piv[k] = p
-        if not (big > 0.0) or not math.isfinite(big):
-            return False
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-        inv = 1.0 / A[k, k]
-        m = n - k - 1
-        for j in range(m):  # the pivot row apart, so that the updates below vectorise
-            tmp[j] = A[k, k + 1 + j]
-        i = k + 1
-        while i < n:  # two rows at a time: each element of the pivot row loaded once for both
-            f = A[i, k] * inv
-            A[i, k] = f
-            r1 = A[i, k + 1:]
-            if i + 1 < n:
-                g = A[i + 1, k] * inv
-                A[i + 1, k] = g
-                r2 = A[i + 1, k + 1:]
-                for j in range(m):
-                    t = tmp[j]
-                    r1[j] -= f * t
-                    r2[j] -= g * t
-            else:
-                for j in range(m):
-                    r1[j] -= f * tmp[j]
-            i += 2
-    return True
-
-
-@_kernel
-def _lu_solve(A, piv, b, out):
-    """x = A^(-1) b from the factors of :func:`_lu` into ``out``."""
-    n = A.shape[0]
-    for i in range(n):
-        out[i] = b[i]
-    for k in range(n):
-        p = piv[k]
-        if p != k:
-            out[k], out[p] = out[p], out[k]
-    for i in range(n):
-        v = out[i]
-        for j in range(i):
-            v -= A[i, j] * out[j]
-        out[i] = v
-    for i in range(n - 1, -1, -1):
-        v = out[i]
-        for j in range(i + 1, n):
-            v -= A[i, j] * out[j]
-        out[i] = v / A[i, i]
-
-
-@_kernel
-def newton_batch(Z0, U, N, P, PD, W, c, kinds, wc, closure, tol, max_iter, full_step, contraction, stop,
-                 flux_floor):
-    """:func:`theory.newton._newton_batch` of a stack of states: full Newton steps with a fresh
-    Jacobian each, every point stopped by the same tests.  Returns (Z, done, iterations, T,
-    ok); ok is False where the paper's formulas stop holding at a node (the caller then runs
-    the numpy path from the start)."""
-    B, n = Z0.shape
-    n1 = N + 1
-    Z = Z0.copy()
-    done = np.zeros(B, dtype=np.bool_)
-    active = np.ones(B, dtype=np.bool_)
-    iters = np.zeros(B, dtype=np.int64)
-    prev = np.full(B, np.inf)
-    LU = np.empty((B, n, n))
-    piv = np.empty((B, n), dtype=np.int64)
-    R = np.empty(n)
-    dz = np.empty(n)
-    work = np.empty((9, n1))
-    w_empty = c[18]
-    T = np.full((B, n), np.nan)
-    for it in range(1, max_iter + 1):
-        left = False
-        for b in range(B):
-            if not active[b]:
-                continue
-            left = True
-            z = Z[b]
-            if not _residual(z, U[b], N, P, PD, W, c, kinds, wc, closure, True, R, LU[b], work):
-                return Z, done, iters, T, False
-            norm = np.nan
-            wmax = -np.inf
-            for j in range(n1):
-                wmax = max(wmax, z[j])
-            if _lu(LU[b], piv[b]):
-                _lu_solve(LU[b], piv[b], R, dz)
-                qs = 0.0
-                for j in range(n1, 2 * n1):
-                    qs = max(qs, abs(z[j]))
-                qs = max(max(qs, flux_floor * abs(z[2 * n1]) * U[b]), 1e-300)
-                norm = 0.0
-                for j in range(n):
-                    dz[j] = -dz[j]
-                    v = abs(dz[j]) / qs if n1 <= j < 2 * n1 else abs(dz[j]) / (abs(z[j]) if j >= 2 * n1 else 1.0)
-                    if not (v <= norm):
-                        norm = v if math.isfinite(v) else np.nan
-                        if not math.isfinite(v):
-                            break
-            good = norm < full_step and wmax + 2.0 * norm < w_empty and norm < prev[b]
-            theta = norm / prev[b]
-            conv = good and (norm < tol or (theta > 0.0 and theta < contraction
-                                            and theta * norm / (1.0 - theta) < stop * tol))
-            if good:
-                for j in range(n):
-                    z[j] += dz[j]
-            iters[b] = it
-            prev[b] = norm
-            if conv:
-                done[b] = True
-            active[b] = good and not conv
-        if not left:
-            break
-    e = np.zeros(n)
-    e[2 * N + 2] = 1.0  # dR/dU = -e on the velocity row, so dz/dU = J^(-1) e
-    for b in range(B):
-        if done[b]:
-            _lu_solve(LU[b], piv[b], e, T[b])
-    return Z, done, iters, T, True
-
-
-@_kernel
 def _flux_scale(z, N, U, flux_floor):
     """:func:`theory.collocation._flux_scales` of one state."""
     qs = 0.0
@@ -535,31 +443,73 @@ def check_batch(Z, U, N, E2, W, c, kinds, wc, closure, flux_floor):
 
 
 @_kernel
+def _resolution_one(z, N, U, T, nu_s, flux_floor, nu):
+    """:func:`theory.collocation._resolution` of one state (``nu`` is N + 1 scratch)."""
+    n1 = N + 1
+    mean = 0.0
+    for j in range(n1):
+        nu[j] = nu_s - math.exp(z[j])
+        mean += nu[j]
+    mean /= n1
+    tn = 0.0
+    tq = 0.0
+    for k in range(T.shape[0]):
+        a = 0.0
+        q = 0.0
+        for j in range(n1):
+            a += T[k, j] * nu[j]
+            q += T[k, j] * z[n1 + j]
+        if a != a or q != q:
+            return np.nan
+        tn = max(tn, abs(a))
+        tq = max(tq, abs(q))
+    return max(tn / mean, tq / _flux_scale(z, N, U, flux_floor))
+
+
+@_kernel
 def resolution_batch(Z, U, N, T, nu_s, flux_floor):
     """:func:`theory.collocation._resolution_batch` of a stack of states."""
     B = Z.shape[0]
-    n1 = N + 1
     out = np.empty(B)
-    nu = np.empty(n1)
+    nu = np.empty(N + 1)
     for b in range(B):
-        z = Z[b]
-        mean = 0.0
-        for j in range(n1):
-            nu[j] = nu_s - math.exp(z[j])
-            mean += nu[j]
-        mean /= n1
-        tn = 0.0
-        tq = 0.0
-        nan = False
-        for k in range(T.shape[0]):
-            a = 0.0
-            q = 0.0
-            for j in range(n1):
-                a += T[k, j] * nu[j]
-                q += T[k, j] * z[n1 + j]
-            if a != a or q != q:
-                nan = True
-            tn = max(tn, abs(a))
-            tq = max(tq, abs(q))
-        out[b] = np.nan if nan else max(tn / mean, tq / _flux_scale(z, N, U[b], flux_floor))
+        out[b] = _resolution_one(Z[b], N, U[b], T, nu_s, flux_floor, nu)
     return out
+
+
+@_kernel
+def nodes_needed(cn, cq, N, mean, qs, tol, refine_factor):
+    """:func:`theory.collocation._nodes_needed` from the Chebyshev coefficients of nu and Q
+    (``cn``, ``cq``) and their scales (the mean of nu, the flux scale)."""
+    lt = math.log(tol)
+    need = N
+    k0 = N // 2
+    m = N + 1 - k0
+    logc = np.empty(m)
+    for which in range(2):
+        scale = mean if which == 0 else qs
+        top = -np.inf
+        for i in range(m):
+            a = cn[k0 + i] if which == 0 else cq[k0 + i]
+            logc[i] = math.log(max(abs(a) / scale, 1e-300))
+            top = max(top, logc[i])
+        if top <= lt:
+            continue
+        km = k0 + 0.5 * (m - 1)
+        lm = 0.0
+        for i in range(m):
+            lm += logc[i]
+        lm /= m
+        num = 0.0
+        den = 0.0
+        for i in range(m):
+            kc = k0 + i - km
+            num += kc * logc[i]
+            den += kc * kc
+        slope = num / den
+        intercept = lm - slope * km
+        if slope < -0.05:  # geometric decay: extrapolate the fitted line down to tol
+            need = max(need, int(math.ceil((intercept - lt) / -slope)) + 2)
+        else:
+            need = max(need, int(math.ceil(N * refine_factor)))
+    return need

@@ -12,7 +12,9 @@ import time
 
 import numpy as np
 
+from theory import compiled
 from theory.collocation import (
+    REFINE_FACTOR,
     _check_batch,
     _nodes_needed,
     _resolution_batch,
@@ -29,6 +31,7 @@ from theory.newton import (
     _lu_solve,
     _newton_batch,
     _solve_problem,
+    _walk,
 )
 from theory.problem import Problem, _check_tol, _collapse_limit
 from theory.solution import Solution, _build_solution, _no_band, _no_shear
@@ -244,7 +247,6 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
         out[i] = dataclasses.replace(sol, limit=limit)
     Uv = Us[ok]
     L = np.log(Uv)
-    M = len(Uv)
     k0 = int(np.argmin(np.abs(L)))
     t0 = time.perf_counter()
     p0 = _at_U(problem, float(Uv[k0]))
@@ -253,9 +255,44 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     if t is None:
         return None
     singles = {k0: first}        # points solved alone: their Solutions
-    stacked = {}                 # points solved in a stack: (z, N, iterations, resolution, time share)
-    front = {+1: [(first.U, first._z, first._N, t)], -1: [(first.U, first._z, first._N, t)]}
-    records = {k0: front[1][0]}  # (U, z, N, dz/dU) of every solved point, for the fallbacks
+    stacked = {}                 # points solved together: (z, N, iterations, resolution, time share)
+    records = {k0: (first.U, first._z, first._N, t)}  # (U, z, N, dz/dU) of every solved point, for the fallbacks
+    go = _walked if compiled.setup(problem) is not None else _waves
+    go(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records)
+    # the residual check of every point solved together, one stack per mesh
+    for Nc in sorted({v[1] for v in stacked.values()}):
+        idx = [j for j, v in stacked.items() if v[1] == Nc]
+        Zc = np.array([stacked[j][0] for j in idx])
+        with np.errstate(all="ignore"):
+            check, ub, ut = _check_batch(problem, Zc, Nc, Uv[idx])
+        bound = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
+        for k, j in enumerate(idx):
+            z, Nz, it, res, share = stacked[j]
+            p = _at_U(problem, float(Uv[j]))
+            if check[k] <= bound:
+                tb = time.perf_counter()
+                out[ok[j]] = _build_solution(p, case, params, z, Nz, "converged", it, tb, res,
+                                             slips=(float(ub[k]), float(ut[k])), residual=float(check[k]),
+                                             limit=limit, solve_time=share)
+            else:  # alone, by continuation from the nearest other solved point (in ln U)
+                near = min((i for i in records if i != j), key=lambda i: abs(L[i] - L[j]))
+                sol = _alone(problem, case, params, float(Uv[j]), [records[near]], tol, max_nodes, limit)
+                if sol.status == "residual" and Nz < max_nodes:  # resolved by the tail gauge, not between the nodes
+                    finer = _resampled(records[near], min(int(math.ceil(Nz * REFINE_FACTOR)), max_nodes))
+                    again = _alone(problem, case, params, float(Uv[j]), [finer], tol, max_nodes, limit)
+                    sol = again if again.converged else sol
+                out[ok[j]] = sol
+    for j, sol in singles.items():
+        out[ok[j]] = sol
+    return out
+
+
+def _waves(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records):
+    """The points of a batched sweep in waves (the numpy path): see :func:`_sweep_batched`."""
+    L = np.log(Uv)
+    M = len(Uv)
+    first = singles[k0]
+    front = {+1: [records[k0]], -1: [records[k0]]}
     solved = np.zeros(M, dtype=bool)
     solved[k0] = True
     edge = {+1: k0, -1: k0}
@@ -331,27 +368,62 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
                 if tj is not None:
                     records[j] = (sol.U, sol._z, sol._N, tj)
                     front[side] = [front[side][-1], records[j]]
-    # the residual check of every stacked point, one stack per mesh
-    for Nc in sorted({v[1] for v in stacked.values()}):
-        idx = [j for j, v in stacked.items() if v[1] == Nc]
-        Zc = np.array([stacked[j][0] for j in idx])
-        with np.errstate(all="ignore"):
-            check, ub, ut = _check_batch(problem, Zc, Nc, Uv[idx])
-        bound = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
-        for k, j in enumerate(idx):
-            z, Nz, it, res, share = stacked[j]
-            p = _at_U(problem, float(Uv[j]))
-            if check[k] <= bound:
-                tb = time.perf_counter()
-                out[ok[j]] = _build_solution(p, case, params, z, Nz, "converged", it, tb, res,
-                                             slips=(float(ub[k]), float(ut[k])), residual=float(check[k]),
-                                             limit=limit, solve_time=share)
-            else:  # alone, by continuation from the nearest other solved point (in ln U)
-                near = min((i for i in records if i != j), key=lambda i: abs(L[i] - L[j]))
-                out[ok[j]] = _alone(problem, case, params, float(Uv[j]), [records[near]], tol, max_nodes, limit)
-    for j, sol in singles.items():
-        out[ok[j]] = sol
-    return out
+
+
+def _walked(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records):
+    """The points of a batched sweep by the compiled path: on each side of the start, one point
+    after another by :func:`theory.newton._walk` (each predicted from the last two solved),
+    on a finer mesh from the first point whose coefficient tail is above tol on, and a point
+    that does not converge solved alone by continuation (step halving) from the last solved."""
+    for side in (+1, -1):
+        idx = list(range(k0 + 1, len(Uv))) if side > 0 else list(range(k0 - 1, -1, -1))
+        front = [records[k0]]
+        N = records[k0][2]
+        pos, guess, extra = 0, None, 0
+        while pos < len(idx):
+            if any(r[2] != N for r in front):  # the front on this mesh
+                front = [r if r[2] == N else _resampled(r, N) for r in front]
+            tw = time.perf_counter()
+            with np.errstate(all="ignore"):
+                Z, T, iters, res, k, code = _walk(problem, Uv[idx[pos:]], front, N, tol, guess)
+            share = (time.perf_counter() - tw) / (k + (code != 0))
+            for r in range(k):
+                j = idx[pos + r]
+                rec = (float(Uv[j]), Z[r], N, T[r])
+                stacked[j] = (Z[r], N, int(iters[r]) + (extra if r == 0 else 0), float(res[r]), share)
+                records[j] = rec
+                front = [front[-1], rec]
+            if k:
+                extra = 0
+            pos += k
+            guess = None
+            if code == 0:
+                break
+            j = idx[pos]
+            if code == 2:  # converged but not resolved: again on a finer mesh, from that state
+                N_new = _finer(problem, Z[k], N, tol, max_nodes)
+                if N_new > N:
+                    guess = resample_stack(Z[k:k + 1], N, N_new)[0]
+                    extra += int(iters[k])
+                    N = N_new
+                    continue
+            sol = _alone(problem, case, params, float(Uv[j]), front, tol, max_nodes, limit)
+            singles[j] = sol
+            pos += 1
+            extra = 0
+            if sol.converged and sol._lu is not None:
+                tj = _tangent(sol._problem, "U", sol.U, sol)
+                if tj is not None:
+                    records[j] = (sol.U, sol._z, sol._N, tj)
+                    front = [front[-1], records[j]]
+                    N = max(N, sol._N)
+
+
+def _resampled(record, N):
+    """A solved point's (U, z, N, dz/dU) on N intervals."""
+    U, z, Nz, t = record
+    zt = resample_stack(np.vstack((z, t)), Nz, N)
+    return U, zt[0], N, zt[1]
 
 
 def _mesh_for(problem, Z, N, U, tol, max_nodes) -> int:
@@ -362,9 +434,14 @@ def _mesh_for(problem, Z, N, U, tol, max_nodes) -> int:
     over = np.flatnonzero(~(res <= tol))
     if not over.size:
         return N
-    need = min(_nodes_needed(problem, Z[int(np.argmax(np.where(res <= tol, -np.inf, np.nan_to_num(res, nan=np.inf))))],
-                             N, tol), 2 * N)
-    return min(max(N + 4, need), max(N, max_nodes))
+    return _finer(problem, Z[int(np.argmax(np.where(res <= tol, -np.inf, np.nan_to_num(res, nan=np.inf))))], N, tol,
+                  max_nodes)
+
+
+def _finer(problem, z, N, tol, max_nodes) -> int:
+    """The N that :func:`theory.collocation._nodes_needed` asks for a state on N intervals whose
+    tail is above tol: at least N + 4, at most 2N and max_nodes."""
+    return min(max(N + 4, min(_nodes_needed(problem, z, N, tol), 2 * N)), max(N, max_nodes))
 
 
 def _at_U(problem: Problem, U: float) -> Problem:

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from theory import chebyshev as cheb
-from theory import compiled, pieces
+from theory import compiled, compiled_newton, pieces
 from theory.collocation import (
     FLUX_FLOOR,
     _flux_scale,
@@ -108,14 +108,27 @@ def _fresh_step(problem: Problem, z: np.ndarray, N: int, sc: np.ndarray):
     return R, Jm, lu, dz, float((np.abs(dz) / sc).max())
 
 
+_STATUSES = ("converged", "singular", "out_of_domain", "max_iterations")  # the codes of compiled_newton.newton
+
+
 def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int = MAX_ITER):
     """Damped Newton iteration with chord steps near convergence.
 
     Far from the solution each step gets a fresh Jacobian and affine-invariant damping
     (accepted when the simplified Newton correction shrinks).  Once the scaled steps are small,
     the factorised Jacobian is reused (chord steps) while they contract by CHORD_CONTRACTION.
-    Returns ``(z, status, iterations, lu)``; ``lu`` factorises a Jacobian near ``z``.
+    Returns ``(z, status, iterations, lu)``; ``lu`` factorises a Jacobian near ``z``.  The
+    compiled path (:func:`theory.compiled_newton.newton`) runs it where it applies.
     """
+    args = compiled.setup(problem)
+    if args is not None:
+        _, _, W, P, PD = cheb.grid(N)
+        z, status, it, LU, piv, factored, ok = compiled_newton.kernels().newton(
+            np.ascontiguousarray(z0, dtype=float), float(problem.U), N, P, PD, W, *args, tol, max_iter,
+            FULL_STEP_BELOW, CHORD_CONTRACTION, STOP_FACTOR, ROUNDOFF_STEP, DAMPING_MIN, MAX_LOG_STEP,
+            FRACTION_TO_BOUNDARY, FLUX_FLOOR)
+        if ok:
+            return z, _STATUSES[status], it, ((LU, piv.astype(np.int32)) if factored else None)
     z = z0.copy()
     R, Jm = residual(problem, z, N)
     if not np.isfinite(R).all():
@@ -212,14 +225,6 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
     small, not finite or not contracting is dropped (done False) for the caller to redo.
     Returns (Z, done, iterations, T) with T the tangents dz/dU of the points done (from their
     last factorised Jacobian; NaN rows elsewhere)."""
-    args = compiled.setup(problem)
-    if args is not None:  # the compiled iteration, where it applies
-        _, _, W, P, PD = cheb.grid(N)
-        Zc, done, iters, T, ok = compiled.kernels().newton_batch(
-            np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(U, dtype=float), N, P, PD, W, *args, tol,
-            BATCH_MAX_ITER, BATCH_FULL_STEP, CHORD_CONTRACTION, STOP_FACTOR, FLUX_FLOOR)
-        if ok:
-            return Zc, done, iters, T
     B, n = Z.shape
     n1 = N + 1
     Z = Z.copy()
@@ -253,6 +258,24 @@ def _newton_batch(problem: Problem, Z: np.ndarray, U: np.ndarray, N: int, tol: f
     for i in np.flatnonzero(done):
         T[i] = getrs(*lus[i], e)[0]
     return Z, done, iters, T
+
+
+def _walk(problem: Problem, targets: np.ndarray, front: list, N: int, tol: float, guess=None):
+    """Continuation through the velocities ``targets`` in turn by the compiled kernel
+    (:func:`theory.compiled_newton.walk`), from ``front``, the last one or two solved points as
+    (U, z, N, dz/dU) on N intervals; the first point from ``guess`` where it is given.
+    Returns (Z, T, iterations, tails, points solved, code): code 0 where every point passed,
+    1 where the next one did not converge, 2 where it converged with its coefficient tail above
+    tol (its state the row reached); None where the compiled path does not apply."""
+    args = compiled.setup(problem)
+    if args is None:
+        return None
+    _, _, W, P, PD = cheb.grid(N)
+    (v0, z0, _, t0), (v1, z1, _, t1) = front[0], front[-1]
+    return compiled_newton.kernels().walk(
+        np.ascontiguousarray(targets, dtype=float), v0, z0, t0, v1, z1, t1, len(front) == 2,
+        z1 if guess is None else guess, guess is not None, N, P, PD, W, cheb.tail_matrix(N), *args, tol,
+        BATCH_MAX_ITER, BATCH_FULL_STEP, CHORD_CONTRACTION, STOP_FACTOR, FULL_STEP_BELOW, FLUX_FLOOR)
 
 
 def solve_problem(problem: Problem, tol: float = 1e-10, nodes: int = NODES_INITIAL, max_nodes: int = NODES_MAX,
