@@ -6,6 +6,7 @@ The state is z = [w, Q, s, delta] on N + 1 Lobatto nodes, w = ln(nu_s - nu)."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -177,17 +178,29 @@ def _flux_scale(problem: Problem, z, N) -> float:
 GUESS_GRID = 48  # values of nu_s - nu (geometric, from nu_s - 0.3 to 1e-9 nu_s) the cold start scans
 
 
+@functools.lru_cache(maxsize=16)
+def _guess_grid(nu_s: float) -> np.ndarray:
+    """The values of nu_s - nu that :func:`_holdup_fraction` scans (read-only)."""
+    x = np.geomspace(nu_s - 0.3, nu_s * 1e-9, GUESS_GRID)
+    x.setflags(write=False)
+    return x
+
+
 def _holdup_fraction(problem: Problem) -> float:
     """The uniform nu of homogeneous shear with the problem's hold-up and velocity (both walls'
     slips included): the root of the velocity mismatch, bracketed on a geometric grid of
     nu_s - nu in one vectorised evaluation and placed by linear interpolation in ln(nu_s - nu);
     nu_s (1 - 1e-6) where there is no sign change.  A starting guess only."""
     m = problem.model
-    x = np.geomspace(m.nu_s - 0.3, m.nu_s * 1e-9, GUESS_GRID)
+    x = _guess_grid(m.nu_s)
     nu = m.nu_s - x
+    same = problem.bottom == problem.top  # one evaluation for both walls
     with np.errstate(all="ignore"):
         s, rate = m.simple_shear(nu, x)
-        slip = sum(np.broadcast_to(_flux_and_slip(m, b, nu, s)[1][0], nu.shape) for b in (problem.bottom, problem.top))
+        slip = sum(np.broadcast_to(_flux_and_slip(m, b, nu, s)[1][0], nu.shape)
+                   for b in ((problem.bottom,) if same else (problem.bottom, problem.top)))
+        if same:
+            slip = 2.0 * slip
         mis = problem.U - slip - rate * math.pi * problem.H / (6.0 * nu)
     cap = m.nu_s * (1 - 1e-6)
     if not (np.isfinite(mis[0]) and np.isfinite(mis[-1])) or mis[0] * mis[-1] >= 0:

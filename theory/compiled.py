@@ -351,95 +351,100 @@ def _flux_scale(z, N, U, flux_floor):
 
 
 @_kernel
+def _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, out):
+    """The residual check of one state into ``out`` (r, u_bottom, u_top); False where the
+    paper's formulas do not hold at a node or a check point."""
+    n1 = N + 1
+    Mt = E2.shape[0] // 2
+    out[0], out[1], out[2] = np.inf, np.nan, np.nan
+    nus = c[0]
+    s, d = z[2 * n1], z[2 * n1 + 1]
+    bad = False
+    for j in range(n1):
+        if not (nus - math.exp(z[j]) > 0.0):
+            bad = True
+    rows = np.empty((4, Mt))
+    for i in range(Mt):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for j in range(n1):
+            a0 += E2[i, j] * z[j]
+            a1 += E2[Mt + i, j] * z[j]
+            a2 += E2[i, j] * z[n1 + j]
+            a3 += E2[Mt + i, j] * z[n1 + j]
+        rows[0, i], rows[1, i], rows[2, i], rows[3, i] = a0, a1, a2, a3
+        if not (nus - math.exp(a0) > 0.0):
+            bad = True
+    if bad:
+        return True
+    co = np.empty(7)
+    qs = _flux_scale(z, N, U, flux_floor)
+    e1 = 0.0
+    axmax = 0.0
+    e2 = 0.0
+    pdmax = 0.0
+    finite = True
+    for i in range(Mt):
+        x = math.exp(rows[0, i])
+        if not _coefficients(c, x, co):
+            return False
+        Ax = co[1] / x
+        prod = (d * s * s) * co[3]
+        diss = (d / s) * co[5]
+        v1 = abs(rows[1, i] + d * rows[2, i] * Ax)
+        v2 = abs(rows[3, i] - (prod - diss))
+        if not (math.isfinite(v1) and math.isfinite(v2) and math.isfinite(Ax) and math.isfinite(prod + diss)):
+            finite = False
+        e1 = max(e1, v1)
+        axmax = max(axmax, Ax)
+        e2 = max(e2, v2)
+        pdmax = max(pdmax, prod + diss)
+    integral = 0.0
+    holdup = 0.0
+    for j in range(n1):
+        x = math.exp(z[j])
+        if not _coefficients(c, x, co):
+            return False
+        integral += W[j] * co[3]
+        holdup += W[j] * co[0]
+    nu0 = nus - math.exp(z[0])
+    nuN = nus - math.exp(z[N])
+    wall_b = np.empty(6)
+    wall_t = np.empty(6)
+    _wall(c, kinds[0], wc[0], nu0, s, wall_b)
+    _wall(c, kinds[1], wc[1], nuN, s, wall_t)
+    terms = np.empty(6)
+    terms[0] = e1 / max(d * axmax * qs, 1e-300)
+    terms[1] = e2 / pdmax
+    terms[2] = abs(z[n1] - wall_b[0]) / qs
+    terms[3] = abs(z[2 * n1 - 1] + wall_t[0]) / qs
+    terms[4] = abs(d * s * integral + wall_b[3] + wall_t[3] - U) / max(U, 1e-300)
+    if closure == 2:
+        terms[5] = abs(_SIX_PI * d * holdup - c[17]) / c[17]
+    else:
+        terms[5] = abs((nu0 if closure == 0 else nuN) - c[19]) / c[19]
+    worst = 0.0
+    for k in range(6):
+        if not math.isfinite(terms[k]):
+            finite = False
+        worst = max(worst, terms[k])
+    out[0], out[1], out[2] = (worst if finite else np.inf), wall_b[3], wall_t[3]
+    return True
+
+
+@_kernel
 def check_batch(Z, U, N, E2, W, c, kinds, wc, closure, flux_floor):
     """(r, u_bottom, u_top, ok) of :func:`theory.collocation._check_batch`; ok is False where the
     paper's formulas do not hold at a node or a check point (the caller then takes the numpy
     path)."""
     B = Z.shape[0]
-    n1 = N + 1
-    Mt = E2.shape[0] // 2
-    r = np.empty(B)
-    ub = np.full(B, np.nan)
-    ut = np.full(B, np.nan)
-    co = np.empty(7)
-    wall_b = np.empty(6)
-    wall_t = np.empty(6)
-    nus = c[0]
+    out = np.empty((3, B))
     for b in range(B):
-        z = Z[b]
-        s, d = z[2 * n1], z[2 * n1 + 1]
-        bad = False
-        for j in range(n1):
-            if not (nus - math.exp(z[j]) > 0.0):
-                bad = True
-        rows = np.empty((4, Mt))
-        for i in range(Mt):
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            a3 = 0.0
-            for j in range(n1):
-                a0 += E2[i, j] * z[j]
-                a1 += E2[Mt + i, j] * z[j]
-                a2 += E2[i, j] * z[n1 + j]
-                a3 += E2[Mt + i, j] * z[n1 + j]
-            rows[0, i], rows[1, i], rows[2, i], rows[3, i] = a0, a1, a2, a3
-            if not (nus - math.exp(a0) > 0.0):
-                bad = True
-        if bad:
-            r[b] = np.inf
-            continue
-        qs = _flux_scale(z, N, U[b], flux_floor)
-        e1 = 0.0
-        axmax = 0.0
-        e2 = 0.0
-        pdmax = 0.0
-        finite = True
-        for i in range(Mt):
-            x = math.exp(rows[0, i])
-            if not _coefficients(c, x, co):
-                return r, ub, ut, False
-            Ax = co[1] / x
-            prod = (d * s * s) * co[3]
-            diss = (d / s) * co[5]
-            v1 = abs(rows[1, i] + d * rows[2, i] * Ax)
-            v2 = abs(rows[3, i] - (prod - diss))
-            if not (math.isfinite(v1) and math.isfinite(v2) and math.isfinite(Ax) and math.isfinite(prod + diss)):
-                finite = False
-            e1 = max(e1, v1)
-            axmax = max(axmax, Ax)
-            e2 = max(e2, v2)
-            pdmax = max(pdmax, prod + diss)
-        integral = 0.0
-        holdup = 0.0
-        for j in range(n1):
-            x = math.exp(z[j])
-            if not _coefficients(c, x, co):
-                return r, ub, ut, False
-            integral += W[j] * co[3]
-            holdup += W[j] * co[0]
-        nu0 = nus - math.exp(z[0])
-        nuN = nus - math.exp(z[N])
-        _wall(c, kinds[0], wc[0], nu0, s, wall_b)
-        _wall(c, kinds[1], wc[1], nuN, s, wall_t)
-        ub[b], ut[b] = wall_b[3], wall_t[3]
-        terms = np.empty(6)
-        terms[0] = e1 / max(d * axmax * qs, 1e-300)
-        terms[1] = e2 / pdmax
-        terms[2] = abs(z[n1] - wall_b[0]) / qs
-        terms[3] = abs(z[2 * n1 - 1] + wall_t[0]) / qs
-        terms[4] = abs(d * s * integral + wall_b[3] + wall_t[3] - U[b]) / max(U[b], 1e-300)
-        if closure == 2:
-            terms[5] = abs(_SIX_PI * d * holdup - c[17]) / c[17]
-        else:
-            terms[5] = abs((nu0 if closure == 0 else nuN) - c[19]) / c[19]
-        worst = 0.0
-        for k in range(6):
-            if not math.isfinite(terms[k]):
-                finite = False
-            worst = max(worst, terms[k])
-        r[b] = worst if finite else np.inf
-    return r, ub, ut, True
+        if not _check_one(Z[b], U[b], N, E2, W, c, kinds, wc, closure, flux_floor, out[:, b]):
+            return out[0], out[1], out[2], False
+    return out[0], out[1], out[2], True
 
 
 @_kernel

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from theory.compiled import _flux_scale, _kernel, _residual, _resolution_one, kernels
+from theory.compiled import _check_one, _flux_scale, _kernel, _residual, _resolution_one, kernels
 
 __all__ = ["kernels"]  # the compiled kernels, this module's among them
 
@@ -323,15 +323,16 @@ def _predict(out, v0, z0, t0, v1, z1, t1, two, target, w_empty, N):
 
 
 @_kernel
-def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, Tt, c, kinds, wc, closure, tol,
+def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, Tt, E2, c, kinds, wc, closure, tol,
          max_iter, full_step, contraction, stop, chord_below, flux_floor):
     """Continuation through the velocities ``targets`` in turn, one point after another: each
     predicted from the last two solved (at first (v0, z0, t0) and (v1, z1, t1), or the second
     alone where not ``two``; the first from ``guess`` where ``use_guess``), solved by
     :func:`_point_newton` and gauged by the coefficient tail.  Stops at the first point that
     does not converge (code 1) or converges unresolved (tail above tol, code 2; its state is
-    the row reached).  Returns (Z, T, iterations, tails, points solved, code) with T the
-    tangents dz/dU."""
+    the row reached); each point that passes gets the residual check between the nodes too.
+    Returns (Z, T, iterations, tails, checks, points solved, code) with T the tangents dz/dU
+    and the rows of checks (r, u_bottom, u_top) of :func:`theory.compiled._check_one`."""
     K = targets.shape[0]
     n = z1.shape[0]
     n1 = N + 1
@@ -339,6 +340,7 @@ def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, Tt
     T = np.full((K, n), np.nan)
     iters = np.zeros(K, dtype=np.int64)
     res = np.full(K, np.nan)
+    chk = np.full((K, 3), np.nan)
     a0 = z0.copy()
     b0 = t0.copy()
     a1 = z1.copy()
@@ -363,12 +365,14 @@ def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, Tt
                                  stop, chord_below, flux_floor, LU, piv, R, dz, work)
         iters[k] = it
         if not conv:
-            return Z, T, iters, res, k, 1
+            return Z, T, iters, res, chk, k, 1
         _lu_solve(LU, piv, e, T[k])
         res[k] = _resolution_one(z, N, U, Tt, c[0], flux_floor, nu)
         if not (res[k] <= tol):
-            return Z, T, iters, res, k, 2
+            return Z, T, iters, res, chk, k, 2
+        if not _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, chk[k]):
+            chk[k, 0] = np.inf
         for j in range(n):
             a0[j], b0[j], a1[j], b1[j] = a1[j], b1[j], z[j], T[k, j]
         v0, v1, two = v1, U, True
-    return Z, T, iters, res, K, 0
+    return Z, T, iters, res, chk, K, 0

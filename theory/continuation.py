@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from theory import chebyshev as cheb
 from theory import compiled
 from theory.collocation import (
     REFINE_FACTOR,
@@ -34,7 +35,7 @@ from theory.newton import (
     _walk,
 )
 from theory.problem import Problem, _check_tol, _collapse_limit
-from theory.solution import Solution, _build_solution, _no_band, _no_shear
+from theory.solution import TERMINATION_MESSAGES, Solution, _no_band, _no_shear
 
 CONTINUATION_HALVINGS = 5  # a failed continuation step is split at most 2^5 times
 ANCHOR_VELOCITIES = (1.0, 0.5, 2.0, 0.3, 3.0, 5.0, 10.0)
@@ -255,36 +256,54 @@ def _sweep_batched(problem, case, params, Us, tol, max_nodes) -> list[Solution] 
     if t is None:
         return None
     singles = {k0: first}        # points solved alone: their Solutions
-    stacked = {}                 # points solved together: (z, N, iterations, resolution, time share)
+    stacked = {}                 # points solved together: (z, N, iterations, tail, time share[, check, slips])
     records = {k0: (first.U, first._z, first._N, t)}  # (U, z, N, dz/dU) of every solved point, for the fallbacks
     go = _walked if compiled.setup(problem) is not None else _waves
     go(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records)
-    # the residual check of every point solved together, one stack per mesh
-    for Nc in sorted({v[1] for v in stacked.values()}):
-        idx = [j for j, v in stacked.items() if v[1] == Nc]
-        Zc = np.array([stacked[j][0] for j in idx])
+    # the residual check of every point solved together and not checked yet, one stack per mesh
+    for Nc in sorted({v[1] for v in stacked.values() if len(v) == 5}):
+        idx = [j for j, v in stacked.items() if v[1] == Nc and len(v) == 5]
         with np.errstate(all="ignore"):
-            check, ub, ut = _check_batch(problem, Zc, Nc, Uv[idx])
-        bound = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
+            check, ub, ut = _check_batch(problem, np.array([stacked[j][0] for j in idx]), Nc, Uv[idx])
         for k, j in enumerate(idx):
-            z, Nz, it, res, share = stacked[j]
-            p = _at_U(problem, float(Uv[j]))
-            if check[k] <= bound:
-                tb = time.perf_counter()
-                out[ok[j]] = _build_solution(p, case, params, z, Nz, "converged", it, tb, res,
-                                             slips=(float(ub[k]), float(ut[k])), residual=float(check[k]),
-                                             limit=limit, solve_time=share)
-            else:  # alone, by continuation from the nearest other solved point (in ln U)
-                near = min((i for i in records if i != j), key=lambda i: abs(L[i] - L[j]))
-                sol = _alone(problem, case, params, float(Uv[j]), [records[near]], tol, max_nodes, limit)
-                if sol.status == "residual" and Nz < max_nodes:  # resolved by the tail gauge, not between the nodes
-                    finer = _resampled(records[near], min(int(math.ceil(Nz * REFINE_FACTOR)), max_nodes))
-                    again = _alone(problem, case, params, float(Uv[j]), [finer], tol, max_nodes, limit)
-                    sol = again if again.converged else sol
-                out[ok[j]] = sol
+            stacked[j] += (float(check[k]), float(ub[k]), float(ut[k]))
+    bound = max(RESIDUAL_FACTOR * tol, RESIDUAL_FLOOR)
+    for Nc in sorted({v[1] for v in stacked.values()}):
+        passed = [(j, v) for j, v in sorted(stacked.items()) if v[1] == Nc and v[5] <= bound]
+        for (j, _), sol in zip(passed, _converged_stack(problem, case, params, limit, Uv, passed, Nc)):
+            out[ok[j]] = sol
+    for j in sorted(stacked):
+        z, Nz, it, res, share, check, ub, ut = stacked[j]
+        if not check <= bound:  # alone, by continuation from the nearest other solved point (in ln U)
+            near = min((i for i in records if i != j), key=lambda i: abs(L[i] - L[j]))
+            sol = _alone(problem, case, params, float(Uv[j]), [records[near]], tol, max_nodes, limit)
+            if sol.status == "residual" and Nz < max_nodes:  # resolved by the tail gauge, not between the nodes
+                finer = _resampled(records[near], min(int(math.ceil(Nz * REFINE_FACTOR)), max_nodes))
+                again = _alone(problem, case, params, float(Uv[j]), [finer], tol, max_nodes, limit)
+                sol = again if again.converged else sol
+            out[ok[j]] = sol
     for j, sol in singles.items():
         out[ok[j]] = sol
     return out
+
+
+def _converged_stack(problem, case, params, limit, Uv, items, N) -> list[Solution]:
+    """The Solutions that :func:`theory.solution._build_solution` makes of points solved
+    together on N intervals that passed every test, items (j, stacked entry), built from
+    stacked arrays."""
+    if not items:
+        return []
+    n1 = N + 1
+    Z = np.array([v[0] for _, v in items])
+    nu = problem.model.nu_s - np.exp(Z[:, :n1])
+    y = Z[:, 2 * n1 + 1:] * cheb.grid(N)[0]
+    Q = Z[:, n1:2 * n1].copy()
+    msg = TERMINATION_MESSAGES["converged"]
+    return [Solution(case=case, U=float(Uv[j]), params=params, status="converged", message=msg,
+                     stress_ratio=float(z[2 * n1]), thickness=float(z[2 * n1 + 1]), y=y[k], nu=nu[k], Q=Q[k],
+                     slip_bottom=ub, slip_top=ut, iterations=it, nodes=n1, residual=check, resolution=res,
+                     solve_time=share, limit=limit, _z=z, _problem=_at_U(problem, float(Uv[j])))
+            for k, (j, (z, _, it, res, share, check, ub, ut)) in enumerate(items)]
 
 
 def _waves(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records):
@@ -385,12 +404,13 @@ def _walked(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stack
                 front = [r if r[2] == N else _resampled(r, N) for r in front]
             tw = time.perf_counter()
             with np.errstate(all="ignore"):
-                Z, T, iters, res, k, code = _walk(problem, Uv[idx[pos:]], front, N, tol, guess)
+                Z, T, iters, res, chk, k, code = _walk(problem, Uv[idx[pos:]], front, N, tol, guess)
             share = (time.perf_counter() - tw) / (k + (code != 0))
             for r in range(k):
                 j = idx[pos + r]
                 rec = (float(Uv[j]), Z[r], N, T[r])
-                stacked[j] = (Z[r], N, int(iters[r]) + (extra if r == 0 else 0), float(res[r]), share)
+                stacked[j] = (Z[r], N, int(iters[r]) + (extra if r == 0 else 0), float(res[r]), share,
+                              float(chk[r, 0]), float(chk[r, 1]), float(chk[r, 2]))
                 records[j] = rec
                 front = [front[-1], rec]
             if k:
@@ -445,7 +465,7 @@ def _finer(problem, z, N, tol, max_nodes) -> int:
 
 
 def _at_U(problem: Problem, U: float) -> Problem:
-    return dataclasses.replace(problem, U=U)
+    return Problem(problem.model, problem.bottom, problem.top, U, problem.H)
 
 
 def _alone(problem, case, params, U, prev, tol, max_nodes, limit) -> Solution:

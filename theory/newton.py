@@ -264,9 +264,10 @@ def _walk(problem: Problem, targets: np.ndarray, front: list, N: int, tol: float
     """Continuation through the velocities ``targets`` in turn by the compiled kernel
     (:func:`theory.compiled_newton.walk`), from ``front``, the last one or two solved points as
     (U, z, N, dz/dU) on N intervals; the first point from ``guess`` where it is given.
-    Returns (Z, T, iterations, tails, points solved, code): code 0 where every point passed,
-    1 where the next one did not converge, 2 where it converged with its coefficient tail above
-    tol (its state the row reached); None where the compiled path does not apply."""
+    Returns (Z, T, iterations, tails, checks, points solved, code): code 0 where every point
+    passed, 1 where the next one did not converge, 2 where it converged with its coefficient
+    tail above tol (its state the row reached); checks the rows (residual check, slip at the
+    bottom, at the top) of the points that passed; None where the compiled path does not apply."""
     args = compiled.setup(problem)
     if args is None:
         return None
@@ -274,7 +275,8 @@ def _walk(problem: Problem, targets: np.ndarray, front: list, N: int, tol: float
     (v0, z0, _, t0), (v1, z1, _, t1) = front[0], front[-1]
     return compiled_newton.kernels().walk(
         np.ascontiguousarray(targets, dtype=float), v0, z0, t0, v1, z1, t1, len(front) == 2,
-        z1 if guess is None else guess, guess is not None, N, P, PD, W, cheb.tail_matrix(N), *args, tol,
+        z1 if guess is None else guess, guess is not None, N, P, PD, W, cheb.tail_matrix(N),
+        cheb.check_grid_stacked(N)[1], *args, tol,
         BATCH_MAX_ITER, BATCH_FULL_STEP, CHORD_CONTRACTION, STOP_FACTOR, FULL_STEP_BELOW, FLUX_FLOOR)
 
 
