@@ -34,11 +34,16 @@ _COMPILED: dict = {}     # id of a kernel's Python function -> its compiled vers
 _SOURCES = ("compiled.py", "compiled_newton.py")  # the files of the kernels, which key their cache
 
 
-def _kernel(f):
-    """Mark f to be compiled by :func:`kernels`."""
-    _PENDING.append((f.__globals__, f.__name__))
-    _MODULES[id(f.__globals__)] = f.__globals__
-    return f
+def _kernel(f=None, *, reassociate=False):
+    """Mark f to be compiled by :func:`kernels`; with ``reassociate``, its sums may be
+    reordered (and multiply-adds fused) so that the loops over the nodes vectorise: for the
+    linear algebra, never for the closed forms of the coefficients (NaN and inf keep their
+    meaning either way)."""
+    def mark(f):
+        _PENDING.append((f.__globals__, f.__name__, reassociate))
+        _MODULES[id(f.__globals__)] = f.__globals__
+        return f
+    return mark if f is None else mark(f)
 
 
 ENABLED = os.environ.get("SHEARBAND_COMPILED", "1") != "0"
@@ -88,9 +93,10 @@ def _compile(numba):
     numba.config.CACHE_DIR = _cache_dir(saved)
     try:
         while _PENDING:
-            g, name = _PENDING.pop(0)
+            g, name, reassociate = _PENDING.pop(0)
             f = g[name]
-            _COMPILED[id(f)] = numba.njit(cache=True, error_model="numpy")(f)
+            _COMPILED[id(f)] = numba.njit(cache=True, error_model="numpy",
+                                          fastmath={"reassoc", "contract"} if reassociate else False)(f)
             setattr(_NS, name, _COMPILED[id(f)])
         for g in _MODULES.values():  # each module's kernels and the helpers it took from the other
             for key, v in list(g.items()):
@@ -228,7 +234,7 @@ def _wall(c, kind, wc, nu, s, out):
     out[3], out[4], out[5] = uB, duB, duBs
 
 
-@_kernel
+@_kernel(reassociate=True)
 def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
     """The residual of :func:`theory.collocation.residual` at one state z into R and, with
     ``jac``, its Jacobian into J (every entry written); ``work`` is (9, N + 1) scratch.
@@ -350,7 +356,7 @@ def _flux_scale(z, N, U, flux_floor):
     return max(max(qs, flux_floor * abs(z[2 * N + 2]) * U), 1e-300)
 
 
-@_kernel
+@_kernel(reassociate=True)
 def _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, out):
     """The residual check of one state into ``out`` (r, u_bottom, u_top); False where the
     paper's formulas do not hold at a node or a check point."""
@@ -447,7 +453,7 @@ def check_batch(Z, U, N, E2, W, c, kinds, wc, closure, flux_floor):
     return out[0], out[1], out[2], True
 
 
-@_kernel
+@_kernel(reassociate=True)
 def _resolution_one(z, N, U, T, nu_s, flux_floor, nu):
     """:func:`theory.collocation._resolution` of one state (``nu`` is N + 1 scratch)."""
     n1 = N + 1

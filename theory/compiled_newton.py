@@ -14,7 +14,7 @@ from theory.compiled import _check_one, _flux_scale, _kernel, _residual, _resolu
 __all__ = ["kernels"]  # the compiled kernels, this module's among them
 
 
-@_kernel
+@_kernel(reassociate=True)
 def _lu(A, piv):
     """LU factors with partial pivoting of A, in place (LAPACK getrf's layout, pivots 0-based);
     False if a pivot is zero or not finite."""
@@ -38,26 +38,31 @@ def _lu(A, piv):
         for j in range(m):  # the pivot row apart, so that the updates below vectorise
             tmp[j] = A[k, k + 1 + j]
         i = k + 1
-        while i < n:  # two rows at a time: each element of the pivot row loaded once for both
+        while i + 3 < n:  # four rows at a time: each element of the pivot row loaded once for all
+            f0 = A[i, k] * inv
+            f1 = A[i + 1, k] * inv
+            f2 = A[i + 2, k] * inv
+            f3 = A[i + 3, k] * inv
+            A[i, k], A[i + 1, k], A[i + 2, k], A[i + 3, k] = f0, f1, f2, f3
+            r0, r1, r2, r3 = A[i, k + 1:], A[i + 1, k + 1:], A[i + 2, k + 1:], A[i + 3, k + 1:]
+            for j in range(m):
+                t = tmp[j]
+                r0[j] -= f0 * t
+                r1[j] -= f1 * t
+                r2[j] -= f2 * t
+                r3[j] -= f3 * t
+            i += 4
+        while i < n:
             f = A[i, k] * inv
             A[i, k] = f
-            r1 = A[i, k + 1:]
-            if i + 1 < n:
-                g = A[i + 1, k] * inv
-                A[i + 1, k] = g
-                r2 = A[i + 1, k + 1:]
-                for j in range(m):
-                    t = tmp[j]
-                    r1[j] -= f * t
-                    r2[j] -= g * t
-            else:
-                for j in range(m):
-                    r1[j] -= f * tmp[j]
-            i += 2
+            r = A[i, k + 1:]
+            for j in range(m):
+                r[j] -= f * tmp[j]
+            i += 1
     return True
 
 
-@_kernel
+@_kernel(reassociate=True)
 def _lu_solve(A, piv, b, out):
     """x = A^(-1) b from the factors of :func:`_lu` into ``out``."""
     n = A.shape[0]
