@@ -131,6 +131,13 @@ def _c(a):
     return np.ascontiguousarray(a, dtype=float)
 
 
+def _each(U, B: int) -> np.ndarray:
+    """The velocities of B stacked states: U itself where it is one per state, else U B times."""
+    if isinstance(U, np.ndarray) and U.shape == (B,):
+        return _c(U)
+    return np.full(B, float(np.asarray(U).reshape(-1)[0]) if np.ndim(U) else float(U))
+
+
 def _compiled_residual(problem: Problem, z, N, jacobian, U):
     """:func:`residual` by the compiled kernel, or None where it does not apply."""
     args = compiled.setup(problem)
@@ -138,7 +145,7 @@ def _compiled_residual(problem: Problem, z, N, jacobian, U):
         return None
     _, _, W, P, PD = cheb.grid(N)
     Z = _c(z if z.ndim == 2 else z[None, :])
-    Uv = _c(np.broadcast_to(problem.U if U is None or z.ndim == 1 else U, Z.shape[:1]))
+    Uv = _each(problem.U if U is None or z.ndim == 1 else U, Z.shape[0])
     R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
     if not ok:
         return None
@@ -239,8 +246,7 @@ def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
     if N_old == N_new:
         return z.copy()
     w, Q, s, delta = _unpack(z, N_old)
-    xi = cheb.grid(N_new)[0]
-    vals = cheb.interpolate(np.vstack([w, Q]), xi)
+    vals = np.vstack([w, Q]) @ cheb.resampling_matrix(N_old, N_new).T
     return np.concatenate([vals[0], vals[1], [s, delta]])
 
 
@@ -274,7 +280,7 @@ def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
     """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
     args = compiled.setup(problem)
     if args is not None:
-        r, ub, ut, ok = compiled.kernels().check_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N,
+        r, ub, ut, ok = compiled.kernels().check_batch(_c(Z), _each(U, Z.shape[0]), N,
                                                        cheb.check_grid_stacked(N)[1], cheb.grid(N)[2], *args,
                                                        FLUX_FLOOR)
         if ok:
@@ -328,7 +334,7 @@ def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
     coefficients of nu relative to its mean, and of Q relative to the flux scale."""
     T = cheb.tail_matrix(N)
     if compiled.setup(problem) is not None:
-        return compiled.kernels().resolution_batch(_c(Z), _c(np.broadcast_to(U, Z.shape[:1])), N, T,
+        return compiled.kernels().resolution_batch(_c(Z), _each(U, Z.shape[0]), N, T,
                                                    problem.model.nu_s, FLUX_FLOOR)
     n1 = N + 1
     nu = problem.model.nu_s - np.exp(Z[:, :n1])
@@ -342,8 +348,8 @@ def _nodes_needed(problem, z, N, tol) -> int:
     w, Q, _, _ = _unpack(z, N)
     nu = to_nu(problem, w)
     if compiled.setup(problem) is not None:  # the fit compiled, the coefficients as below
-        return compiled.kernels().nodes_needed(cheb.coefficients(nu), cheb.coefficients(Q), N, float(np.mean(nu)),
-                                               _flux_scale(problem, z, N), tol, REFINE_FACTOR)
+        return compiled.kernels().nodes_needed(cheb.coefficients(nu), cheb.coefficients(Q), nu, z, N, float(problem.U),
+                                               tol, FLUX_FLOOR, REFINE_FACTOR)
     need = N
     for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
         c = np.abs(cheb.coefficients(v))

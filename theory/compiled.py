@@ -489,9 +489,14 @@ def resolution_batch(Z, U, N, T, nu_s, flux_floor):
 
 
 @_kernel
-def nodes_needed(cn, cq, N, mean, qs, tol, refine_factor):
+def nodes_needed(cn, cq, nu, z, N, U, tol, flux_floor, refine_factor):
     """:func:`theory.collocation._nodes_needed` from the Chebyshev coefficients of nu and Q
-    (``cn``, ``cq``) and their scales (the mean of nu, the flux scale)."""
+    (``cn``, ``cq``), nu and the state z at velocity U."""
+    mean = 0.0
+    for v in nu:
+        mean += v
+    mean /= N + 1
+    qs = _flux_scale(z, N, U, flux_floor)
     lt = math.log(tol)
     need = N
     k0 = N // 2
