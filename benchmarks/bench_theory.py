@@ -4,7 +4,8 @@
 
 1. Work-precision: the full set of paper curves (EE; BE for the three (psi, mu) pairs; BB for
    H = 5, 10, 50; 30 values of U in [0.1, 3] each) with theory.sweep (batched: one point alone,
-   the others in waves outwards from it, one stacked Newton iteration per wave) and point by point
+   then each side of it by the compiled path one point after another in one compiled call, or by
+   the numpy path in waves, one stacked Newton iteration per wave) and point by point
    (batch=False): total CPU time and the largest error of any point against a tight reference
    (tol 1e-13, point-by-point continuation), at several tolerances.
 2. Single cold solves, the cost a command-line user sees.
