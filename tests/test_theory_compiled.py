@@ -14,8 +14,9 @@ from theory.newton import _lu_solve, _newton_batch, newton
 from theory.paper import CURVES
 from theory.problem import make_problem
 
-needs_numba = pytest.mark.skipif(compiled.kernels() is None,
-                                 reason="numba is not installed (the optional extra: pip install -e '.[fast]')")
+needs_numba = pytest.mark.skipif(not compiled.available(),
+                                 reason="numba is not installed (the optional extra: pip install -e '.[fast]') "
+                                        "or SHEARBAND_COMPILED=0")
 PROBLEMS = [("EE", {}), ("BE", {"psi": math.pi / 4}), ("BB", {"psi": math.pi / 4, "H": 10})]
 
 
