@@ -15,10 +15,11 @@
    previous solution, sampled on a fresh uniform mesh so that the mesh does not grow from point
    to point), at the loosest of its tolerances that reaches 1e-8 in s/p and delta on every
    point; on the 90-point set of EE, BE psi = pi/4 and BB H = 10 and on the paper set (210
-   points).  The collocation sweep and the baseline are timed interleaved (sweep, baseline,
-   sweep), in CPU time of this process (time.process_time) and in wall time, because the
-   machine may be loaded; the ratio uses the CPU times.  Both are checked against the
-   reference; the results page is docs/results/bench-theory.md.
+   points); theory.sweep likewise at the loosest of the tolerances of section 1a that reaches
+   1e-8 on every point of the paper set.  The collocation sweep and the baseline are timed
+   interleaved (sweep, baseline, sweep), in CPU time of this process (time.process_time) and in
+   wall time, because the machine may be loaded; the ratio uses the CPU times.  Both are
+   checked against the reference; the results page is docs/results/bench-theory.md.
 Single-threaded BLAS is forced so that "one core" holds.
 """
 
@@ -345,7 +346,7 @@ def main():
 
     print("reference solutions (tol 1e-13) ...", flush=True)
     refs = references()
-    tols = [1e-7, 1e-8, 1e-9] if args.quick else [1e-4, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12]
+    tols = [2e-7, 1e-7, 1e-8, 1e-9] if args.quick else [1e-4, 1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12]
     say(f"load average before timing: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     say("compiled path (theory/compiled.py, numba): " + ("on" if compiled.available() else
         "off (numba not installed, or SHEARBAND_COMPILED=0): the numpy path"))
@@ -360,13 +361,13 @@ def main():
             say(f"{r['tol']:8.0e} {r['time_total_s']:9.4f} {r['time_per_point_ms']:9.3f} {r['mean_nodes']:6.1f} "
                 f"{r['max_err_stress_ratio']:12.2e} {r['max_err_thickness']:14.2e}")
         ok = [r for r in wp if r["max_err_stress_ratio"] < 1e-8 and r["max_err_thickness"] < 1e-8]
-        cheapest = min(ok, key=lambda r: r["time_total_s"]) if ok else None
-        if cheapest:
-            say(f"   cheapest tolerance with every point below 1e-8: tol {cheapest['tol']:.0e}, "
-                f"{cheapest['time_total_s'] * 1e3:.1f} ms for the whole set")
+        loosest = max(ok, key=lambda r: r["tol"]) if ok else None
+        if loosest:
+            say(f"   loosest tolerance with every point below 1e-8: tol {loosest['tol']:.0e}, "
+                f"{loosest['time_total_s'] * 1e3:.1f} ms for the whole set")
     wp = tables[True]
     ok = [r for r in wp if r["max_err_stress_ratio"] < 1e-8 and r["max_err_thickness"] < 1e-8]
-    best = min(ok, key=lambda r: r["time_total_s"]) if ok else None
+    best = max(ok, key=lambda r: r["tol"]) if ok else None  # as for the baseline: the loosest that reaches 1e-8
     result = {"work_precision": wp, "work_precision_point_by_point": tables.get(False)}
 
     sp = []
