@@ -6,11 +6,13 @@ The state is z = [w, Q, s, delta] on N + 1 Lobatto nodes, w = ln(nu_s - nu)."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from theory import chebyshev as cheb
+from theory import compiled
 from theory.problem import Problem, _flux_and_slip, _homogeneous
 
 REFINE_FACTOR = 1.5       # growth of N when the coefficients have not decayed
@@ -41,7 +43,11 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
 
     ``z`` may also be a stack of states, shape (B, n), of B problems that differ only in the
     velocity ``U`` (an array of B values): the residuals and Jacobians are then stacked too.
+    The compiled path (:mod:`theory.compiled`) evaluates it where it applies.
     """
+    fast = _compiled_residual(problem, z, N, jacobian, U)
+    if fast is not None:
+        return fast
     xi, D, W, P, PD = cheb.grid(N)
     m = problem.model
     n1 = N + 1
@@ -120,6 +126,34 @@ def residual(problem: Problem, z: np.ndarray, N: int, jacobian: bool = True, U=N
     return R, Jm
 
 
+def _c(a):
+    """A C-contiguous float array (the one layout the kernels are compiled for)."""
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _each(U, B: int) -> np.ndarray:
+    """The velocities of B stacked states: U itself where it is one per state, else U B times."""
+    if isinstance(U, np.ndarray) and U.shape == (B,):
+        return _c(U)
+    return np.full(B, float(np.asarray(U).reshape(-1)[0]) if np.ndim(U) else float(U))
+
+
+def _compiled_residual(problem: Problem, z, N, jacobian, U):
+    """:func:`residual` by the compiled kernel, or None where it does not apply."""
+    args = compiled.setup(problem)
+    if args is None:
+        return None
+    _, _, W, P, PD = cheb.grid(N)
+    Z = _c(z if z.ndim == 2 else z[None, :])
+    Uv = _each(problem.U if U is None or z.ndim == 1 else U, Z.shape[0])
+    R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
+    if not ok:
+        return None
+    if z.ndim == 1:
+        return R[0], (J[0] if jacobian else None)
+    return R, (J if jacobian else None)
+
+
 def _both_walls(problem: Problem, nub, nut, s):
     """The flux and slip triples of :func:`theory.problem._flux_and_slip` at the bottom and at
     the top; for a stack of states with the same kind of wall at both ends, in one evaluation."""
@@ -151,17 +185,29 @@ def _flux_scale(problem: Problem, z, N) -> float:
 GUESS_GRID = 48  # values of nu_s - nu (geometric, from nu_s - 0.3 to 1e-9 nu_s) the cold start scans
 
 
+@functools.lru_cache(maxsize=16)
+def _guess_grid(nu_s: float) -> np.ndarray:
+    """The values of nu_s - nu that :func:`_holdup_fraction` scans (read-only)."""
+    x = np.geomspace(nu_s - 0.3, nu_s * 1e-9, GUESS_GRID)
+    x.setflags(write=False)
+    return x
+
+
 def _holdup_fraction(problem: Problem) -> float:
     """The uniform nu of homogeneous shear with the problem's hold-up and velocity (both walls'
     slips included): the root of the velocity mismatch, bracketed on a geometric grid of
     nu_s - nu in one vectorised evaluation and placed by linear interpolation in ln(nu_s - nu);
     nu_s (1 - 1e-6) where there is no sign change.  A starting guess only."""
     m = problem.model
-    x = np.geomspace(m.nu_s - 0.3, m.nu_s * 1e-9, GUESS_GRID)
+    x = _guess_grid(m.nu_s)
     nu = m.nu_s - x
+    same = problem.bottom == problem.top  # one evaluation for both walls
     with np.errstate(all="ignore"):
         s, rate = m.simple_shear(nu, x)
-        slip = sum(np.broadcast_to(_flux_and_slip(m, b, nu, s)[1][0], nu.shape) for b in (problem.bottom, problem.top))
+        slip = sum(np.broadcast_to(_flux_and_slip(m, b, nu, s)[1][0], nu.shape)
+                   for b in ((problem.bottom,) if same else (problem.bottom, problem.top)))
+        if same:
+            slip = 2.0 * slip
         mis = problem.U - slip - rate * math.pi * problem.H / (6.0 * nu)
     cap = m.nu_s * (1 - 1e-6)
     if not (np.isfinite(mis[0]) and np.isfinite(mis[-1])) or mis[0] * mis[-1] >= 0:
@@ -200,8 +246,7 @@ def resample(z: np.ndarray, N_old: int, N_new: int) -> np.ndarray:
     if N_old == N_new:
         return z.copy()
     w, Q, s, delta = _unpack(z, N_old)
-    xi = cheb.grid(N_new)[0]
-    vals = cheb.interpolate(np.vstack([w, Q]), xi)
+    vals = np.vstack([w, Q]) @ cheb.resampling_matrix(N_old, N_new).T
     return np.concatenate([vals[0], vals[1], [s, delta]])
 
 
@@ -233,6 +278,13 @@ def _residual_check(problem: Problem, z: np.ndarray, N: int):
 
 def _check_batch(problem: Problem, Z: np.ndarray, N: int, U: np.ndarray):
     """The residual check (and slips) of B states Z (B, n) of problems differing only in U."""
+    args = compiled.setup(problem)
+    if args is not None:
+        r, ub, ut, ok = compiled.kernels().check_batch(_c(Z), _each(U, Z.shape[0]), N,
+                                                       cheb.check_grid_stacked(N)[1], cheb.grid(N)[2], *args,
+                                                       FLUX_FLOOR)
+        if ok:
+            return r, ub, ut
     m = problem.model
     n1 = N + 1
     Q = Z[:, n1:2 * n1]
@@ -280,10 +332,13 @@ def _resolution(problem, z, N) -> float:
 def _resolution_batch(problem: Problem, Z: np.ndarray, N: int, U) -> np.ndarray:
     """:func:`_resolution` of each of a stack of states: the largest of the last three Chebyshev
     coefficients of nu relative to its mean, and of Q relative to the flux scale."""
+    T = cheb.tail_matrix(N)
+    if compiled.setup(problem) is not None:
+        return compiled.kernels().resolution_batch(_c(Z), _each(U, Z.shape[0]), N, T,
+                                                   problem.model.nu_s, FLUX_FLOOR)
     n1 = N + 1
     nu = problem.model.nu_s - np.exp(Z[:, :n1])
     Q = Z[:, n1:2 * n1]
-    T = cheb.tail_matrix(N)
     qs = _flux_scales(Z, N, U)
     return np.maximum(np.abs(nu @ T.T).max(axis=1) / nu.mean(axis=1), np.abs(Q @ T.T).max(axis=1) / qs)
 
@@ -292,6 +347,9 @@ def _nodes_needed(problem, z, N, tol) -> int:
     """N at which the coefficients should reach tol, from their geometric decay rate."""
     w, Q, _, _ = _unpack(z, N)
     nu = to_nu(problem, w)
+    if compiled.setup(problem) is not None:  # the fit compiled, the coefficients as below
+        return compiled.kernels().nodes_needed(cheb.coefficients(nu), cheb.coefficients(Q), nu, z, N, float(problem.U),
+                                               tol, FLUX_FLOOR, REFINE_FACTOR)
     need = N
     for v, scale in ((nu, float(np.mean(nu))), (Q, _flux_scale(problem, z, N))):
         c = np.abs(cheb.coefficients(v))
