@@ -40,6 +40,15 @@ from comparison.ss.fit import SSPoints, read_ss_run  # noqa: E402
 from theory.model import G0Paper  # noqa: E402
 
 
+#: largest singular point of the power forms (G0Paper takes nu_s below 0.64)
+NU_F_MAX = 0.6399
+
+
+def _nu_f0(nu):
+    """First guess of nu_f: 0.01 above the densest run, inside (nu_max, NU_F_MAX)."""
+    return min(nu.max() + 0.01, 0.5 * (nu.max() + NU_F_MAX))
+
+
 def _power(p, nu, I):
     c, a, nuf = p
     return c * (1.0 - nu / nuf) ** -a
@@ -54,10 +63,10 @@ def _kinetic(p, nu, I):
 FORMS = {
     "table-I": (lambda p, nu, I: np.ones_like(nu), None, None, None),
     "scale": (lambda p, nu, I: np.full_like(nu, p[0]), lambda nu: [1.0], lambda nu: [0.05], [20.0]),
-    "power": (_power, lambda nu: [1.0, 0.1, nu.max() + 0.01], lambda nu: [0.05, 0.0, nu.max() + 1e-4],
-              [20.0, 2.0, 0.6399]),
-    "power+kinetic": (_kinetic, lambda nu: [1.0, 0.1, nu.max() + 0.01, 0.1],
-                      lambda nu: [0.05, 0.0, nu.max() + 1e-4, -5.0], [20.0, 2.0, 0.6399, 50.0]),
+    "power": (_power, lambda nu: [1.0, 0.1, _nu_f0(nu)], lambda nu: [0.05, 0.0, nu.max() + 1e-4],
+              [20.0, 2.0, NU_F_MAX]),
+    "power+kinetic": (_kinetic, lambda nu: [1.0, 0.1, _nu_f0(nu), 0.1],
+                      lambda nu: [0.05, 0.0, nu.max() + 1e-4, -5.0], [20.0, 2.0, NU_F_MAX, 50.0]),
     "power-in-I": (lambda p, nu, I: p[0] * I ** -p[1], lambda nu: [1.0, 0.1], lambda nu: [0.05, -2.0],
                    [20.0, 2.0]),
 }

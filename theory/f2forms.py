@@ -99,6 +99,52 @@ class F2Cutoff:
         return _power_ratio(self.scale, self.exponent, self.cutoff, nu, x, model.nu_s)
 
 
+@dataclass(frozen=True)
+class F2Kinetic:
+    """``f2 = scale (1 - nu/nu_s)^(-exponent) (1 + kinetic/(nu g0)) a2 phi``: :class:`F2Power`
+    times a kinetic part.  Table I's f2 is the collisional viscosity of a dense flow; the full
+    viscosity of Lun et al. (1984, J. Fluid Mech. 140, 223) adds a kinetic (streaming) part
+    whose ratio to the collisional one falls as 1/(nu g0), so that the ratio to Table I's can
+    rise again on the dilute side (where a frictional flow's does in homogeneous shear:
+    python benchmarks/f2_forms.py).  ``kinetic = 0`` is F2Power; g0 is the model's own form.
+    """
+
+    scale: float = 1.0
+    exponent: float = 0.0
+    kinetic: float = 0.0
+    params = ("scale", "exponent", "kinetic")
+
+    def __post_init__(self):
+        check_range("scale", self.scale, 0.0, None)
+        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+        check_range("kinetic", self.kinetic, 0.0, F2_KINETIC_MAX, lo_open=False)
+
+    @property
+    def constant(self):
+        return float(self.scale) if self.exponent == 0 and self.kinetic == 0 else None
+
+    def ratio(self, nu, x, model):
+        """``(r, dr/dnu)``: the power part's times ``k = 1 + kinetic/(nu g0)``, with
+        ``dk/dnu = -kinetic (g0 + nu g0')/(nu g0)^2``."""
+        r, dr = _power_ratio(self.scale, self.exponent, 0.0, nu, x, model.nu_s)
+        if self.kinetic == 0:
+            return r, dr
+        scalar = not (isinstance(nu, np.ndarray) and nu.ndim)
+        nu_a = np.atleast_1d(np.asarray(nu, dtype=float))
+        x_a = None if x is None else np.atleast_1d(np.asarray(x, dtype=float))
+        g, g1, _ = model._g0(nu_a, x_a, 1)
+        q = nu_a * g
+        k = 1.0 + self.kinetic / q
+        dk = -self.kinetic * (g + nu_a * g1) / (q * q)
+        out, dout = r * k, dr * k + r * dk
+        return (float(out[0]), float(dout[0])) if scalar else (out, dout)
+
+
+#: largest kinetic coefficient an F2Kinetic form accepts (at nu g0 = 1, the dilute end, it would
+#: multiply Table I's f2 by 51)
+F2_KINETIC_MAX = 50.0
+
+
 def _power_ratio(scale, exponent, cutoff, nu, x, nus):
     """``r = scale ((nu_s - nu + cutoff)/(nu_s + cutoff))^(-exponent)`` and ``dr/dnu =
     exponent r/(nu_s - nu + cutoff)`` (x = nu_s - nu when known exactly); a constant for exponent 0."""
@@ -121,5 +167,5 @@ def as_f2(obj, f2_scale: float = 1.0):
         raise ParameterError("f2_scale", f2_scale, "give either an f2 form or f2_scale, not both")
     if not hasattr(obj, "ratio") or not hasattr(obj, "scale"):
         raise ParameterError("f2", obj, "must be an f2 form with ratio(nu, x, model) and a scale (F2Scale, F2Power, "
-                             "F2Cutoff)")
+                             "F2Cutoff, F2Kinetic)")
     return obj

@@ -23,7 +23,8 @@ software versions::
     exponent = 1.5
 
     [f2]                 # optional: f2 = r(nu) a2 phi, r of the form (default F2Scale, scale 1: Table I's)
-    form = "F2Power"     # F2Scale (scale), F2Power (scale, exponent), F2Cutoff (scale, exponent, cutoff)
+    form = "F2Power"     # F2Scale (scale), F2Power (scale, exponent), F2Cutoff (scale, exponent, cutoff),
+                         # F2Kinetic (scale, exponent, kinetic)
     scale = 1.1
     exponent = 0.05
 
@@ -63,7 +64,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from theory.f2forms import F2Cutoff, F2Power, F2Scale
+from theory.f2forms import F2Cutoff, F2Kinetic, F2Power, F2Scale
 from theory.kit.errors import ParameterError
 from theory.kit.tomlfile import check_range, dumps, read  # noqa: F401  (dumps writes a model file)
 from theory.model import F0Paper, G0Paper, Model
@@ -72,7 +73,7 @@ from theory.walllaw import BUILD_KEYS, WALL_FORMS, describe_build, same_build, w
 FORMAT = 1
 G0_FORMS = {"G0Paper": G0Paper}
 F0_FORMS = {"F0Paper": F0Paper}
-F2_FORMS = {"F2Scale": F2Scale, "F2Power": F2Power, "F2Cutoff": F2Cutoff}
+F2_FORMS = {"F2Scale": F2Scale, "F2Power": F2Power, "F2Cutoff": F2Cutoff, "F2Kinetic": F2Kinetic}
 SECTIONS = ("format", "description", "created", "material", "g0", "f0", "f2", "fit", "runs", "software", "walls")
 
 

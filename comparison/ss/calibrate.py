@@ -13,7 +13,7 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
 1. Start from the minimal set (g0.nu_s, f0.coeff; f2 Table I's).
 2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
    chosen set: single parameters and the f2 forms' sets (f2.exponent makes f2 an F2Power,
-   f2.cutoff an F2Cutoff and needs f2.exponent).  A candidate of k parameters *passes* when chi2
+   f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic).  A candidate of k parameters *passes* when chi2
    falls by more than :func:`chi2_drop` (k) (:data:`~theory.uncertainty.CHI2_DROP` for one,
    the same significance for more) and the held-out error does not rise; of those that pass, the
    most significant fall of chi2 (the smallest chance of a fall as large by noise) is kept.
@@ -53,9 +53,10 @@ from theory.model import Model
 from theory.uncertainty import CHI2_DROP
 
 #: Parameter sets the selection may add to the minimal set, in the order they are tried: each
-#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's parameters).
+#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's, F2Kinetic's parameters).
 CANDIDATES = (("f0.exponent",), ("f0.nu_c",), ("f0.nu_0",), ("f2.scale",), ("f2.exponent",),
-              ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"), ("f2.scale", "f2.exponent", "f2.cutoff"))
+              ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"), ("f2.scale", "f2.exponent", "f2.cutoff"),
+              ("f2.kinetic",), ("f2.exponent", "f2.kinetic"), ("f2.scale", "f2.exponent", "f2.kinetic"))
 
 
 def chi2_drop(k: int) -> float:
@@ -131,11 +132,14 @@ def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
 
 
 def _candidates(names):
-    """The candidate sets less what is chosen (none empty, none twice; a cutoff only with an exponent)."""
+    """The candidate sets less what is chosen (none empty, none twice; a cutoff only with an
+    exponent; a cutoff and a kinetic part, of two forms, never together)."""
     out = []
     for c in CANDIDATES:
         added = tuple(q for q in c if q not in names)
-        if added and added not in out and ("f2.cutoff" not in c or "f2.exponent" in c):
+        both = {*names, *c}
+        if (added and added not in out and ("f2.cutoff" not in c or "f2.exponent" in c)
+                and not {"f2.cutoff", "f2.kinetic"} <= both):
             out.append(added)
     return out
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem.runfolder import RunFolder
-from theory.f2forms import F2Cutoff, F2Power
+from theory.f2forms import F2Cutoff, F2Kinetic, F2Power
 from theory.inversion import closures
 from theory.kit.errors import ParameterError, RunFolderError
 from theory.model import F0Paper, G0Paper, Model
@@ -46,9 +46,11 @@ from theory.simple_shear import at_inertial
 #: the bars of the calibration's verdicts (comparison.ss.calibrate, its report)
 BAR_RELATIVE, BAR_Z, HOLDOUT_RELATIVE = 0.03, 2.0, 0.03
 #: Parameters the fit can free, with bounds; the minimal set is always free.  A free f2.exponent
-#: makes the f2 form an F2Power, a free f2.cutoff an F2Cutoff (it needs f2.exponent).
+#: makes the f2 form an F2Power, a free f2.cutoff an F2Cutoff (it needs f2.exponent), a free
+#: f2.kinetic an F2Kinetic.
 BOUNDS = {"g0.nu_s": (0.45, 0.64), "f0.coeff": (1e-3, 1e3), "f0.nu_0": (0.0, 0.58), "f0.nu_c": (0.58, 0.74),
-          "f0.exponent": (0.1, 5.0), "f2.scale": (0.2, 5.0), "f2.exponent": (0.0, 1.0), "f2.cutoff": (1e-4, 0.2)}
+          "f0.exponent": (0.1, 5.0), "f2.scale": (0.2, 5.0), "f2.exponent": (0.0, 1.0), "f2.cutoff": (1e-4, 0.2),
+          "f2.kinetic": (0.0, 20.0)}
 MINIMAL = ("g0.nu_s", "f0.coeff")
 ALIASES = {"f2_scale": "f2.scale"}   # another spelling --free accepts
 COVARIANCE_JITTER = 1e-9  # relative diagonal added to each run's covariance (inputs without error)
@@ -189,19 +191,25 @@ def parameter_names(free) -> list:
     if "f2.cutoff" in names and "f2.exponent" not in names:
         raise ParameterError("--free", "f2.cutoff",
                              "needs f2.exponent free too (without an exponent the cutoff does nothing)")
+    if "f2.cutoff" in names and "f2.kinetic" in names:
+        raise ParameterError("--free", "f2.kinetic", "is a parameter of F2Kinetic, f2.cutoff one of F2Cutoff: free one")
     return names
 
 
 def f2_form_for(names, base_form):
-    """The f2 form a fit of ``names`` uses: F2Cutoff when f2.cutoff is named, F2Power when
-    f2.exponent is, else ``base_form`` (F2Scale by default); the base's parameters carried over."""
+    """The f2 form a fit of ``names`` uses: F2Cutoff when f2.cutoff is named, F2Kinetic when
+    f2.kinetic is, F2Power when f2.exponent is, else ``base_form`` (F2Scale by default); the
+    base's parameters carried over."""
 
-    kind = F2Cutoff if "f2.cutoff" in names else F2Power if "f2.exponent" in names else None
+    kind = (F2Cutoff if "f2.cutoff" in names else F2Kinetic if "f2.kinetic" in names
+            else F2Power if "f2.exponent" in names else None)
     if kind is None or type(base_form) is kind:
         return base_form
     kw = {"scale": base_form.scale, "exponent": getattr(base_form, "exponent", 0.0)}
     if kind is F2Cutoff:
         kw["cutoff"] = F2Cutoff.cutoff
+    if kind is F2Kinetic:
+        kw["kinetic"] = getattr(base_form, "kinetic", 0.0)
     return kind(**kw)
 
 

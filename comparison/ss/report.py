@@ -67,7 +67,7 @@ def markdown(cal) -> str:
                  "same significance, in brackets) and the held-out error "
                  f"({held}: the RMS over runs of the relative errors of s/p and nu) does not rise; the passing "
                  "candidate of the most significant fall is kept; stop when none passes. f2.exponent makes f2 an "
-                 "F2Power, f2.cutoff an F2Cutoff. chi2 always includes the measured f2 ratio.")
+                 "F2Power, f2.cutoff an F2Cutoff, f2.kinetic an F2Kinetic. chi2 always includes the measured f2 ratio.")
     L.append("")
     L.append("| round | parameters | values if freed | chi2 | fall of chi2 (needed) | held-out error | passes | kept |")
     L.append("|---|---|---|---|---|---|---|---|")
@@ -87,7 +87,7 @@ def markdown(cal) -> str:
     L.append("")
     L.append("| parameter | paper | fitted | s.e. |")
     L.append("|---|---|---|---|")
-    paper_vals = {"g0.nu_s": cal.paper.nu_s, "f2.scale": 1.0, "f2.exponent": 0.0}
+    paper_vals = {"g0.nu_s": cal.paper.nu_s, "f2.scale": 1.0, "f2.exponent": 0.0, "f2.kinetic": 0.0}
     for n, x, s in zip(f.names, f.values, f.se):
         pv = paper_vals.get(n, getattr(cal.paper.f0_form, n[3:], math.nan) if n.startswith("f0.") else math.nan)
         L.append(f"| {n} | {pv:.5g} | {x:.5g} | {s:.2g} |")
