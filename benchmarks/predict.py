@@ -1,10 +1,10 @@
 """The prediction test: calibrate the bulk on homogeneous shear and the walls on some BB runs, then
 predict BB scenes the fit never saw, before comparing with their DEM runs.
 
-    python benchmarks/predict.py --runs runs --mu 0.5 [--ss-I 0.05 0.1 0.2 0.4] [--walls-H 5 20]
+    python benchmarks/predict.py --runs runs/ss runs/bb --mu 0.5 [--ss-I 0.05 0.1 0.2 0.4] [--walls-H 5 20]
                                  [--out out/predict-mu05] [--results docs/prediction-mu05.md]
 
-It finds the finished run folders below ``--runs`` (any folder holding a summary.json):
+It finds the finished run folders below the folders ``--runs`` (any folder holding a summary.json):
 
 * the bulk set: SS runs of friction ``--mu`` at the inertial numbers ``--ss-I`` with
   ``--ss-n`` spheres (default 500);
@@ -65,7 +65,8 @@ def select(runs, args):
     bb = [rf for rf in runs if rf.scene.case == "BB" and _close(rf.scene.mu, mu)]
     walls = [rf for rf in bb if _close(rf.scene.U, 1.0) and any(_close(rf.scene.H, h) for h in args.walls_H)]
     if not walls:
-        raise SystemExit(f"predict: no BB runs of mu = {mu} at U = 1 and H in {args.walls_H} below {args.runs}")
+        raise SystemExit(f"predict: no BB runs of mu = {mu} at U = 1 and H in {args.walls_H} below "
+                         f"{', '.join(map(str, args.runs))}")
     build = wall_build(walls[0].scene)
     walls = [rf for rf in walls if same_build(wall_build(rf.scene), build)]
     targets = [rf for rf in bb if rf not in walls and same_build(wall_build(rf.scene), build)]
@@ -164,7 +165,8 @@ def leave_one_out(spec, points_by_run, runs):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runs", type=Path, default=Path("runs"), help="folder searched for run folders (default runs)")
+    ap.add_argument("--runs", type=Path, nargs="+", default=[Path("runs/ss"), Path("runs/bb")],
+                    help="folders searched for run folders (default runs/ss runs/bb)")
     ap.add_argument("--mu", type=float, default=0.5, help="friction of the runs (default 0.5)")
     ap.add_argument("--ss-I", dest="ss_I", type=float, nargs="+", default=[0.05, 0.1, 0.2, 0.4])
     ap.add_argument("--ss-n", dest="ss_n", type=int, default=500, help="spheres of the SS runs (default 500)")
@@ -179,12 +181,12 @@ def main(argv=None) -> int:
     from theory import modelfile
     from theory.kit.numfmt import format_pm
 
-    ss, walls, targets = select(find_runs(args.runs), args)
+    ss, walls, targets = select([rf for root in args.runs for rf in find_runs(root)], args)
     print(f"bulk: {len(ss)} SS runs; walls: {len(walls)} BB runs; targets: {len(targets)} BB runs", flush=True)
     cal, cal_cmd = calibrate(ss, walls, out / "cal")
     spec = modelfile.load(out / "cal" / "model.toml")
     L = [f"# Prediction test, mu = {args.mu:g}", "",
-         f"Written by `python benchmarks/predict.py --runs {_rel(args.runs)} --mu {args.mu:g}` on "
+         f"Written by `python benchmarks/predict.py --runs {' '.join(_rel(r) for r in args.runs)} --mu {args.mu:g}` on "
          f"{datetime.date.today().isoformat()} ({platform.machine()}, {os.cpu_count()} cores, Python "
          f"{platform.python_version()}).", "",
          "## Calibration", "", "```sh", cal_cmd, "```", ""]
