@@ -3,13 +3,23 @@
 ``tiny``: the tiny BB scene of the DEM run tests.  ``tiny_toml``: a tiny BB scene file of the
 validate and sweep tests (16 d^2 walls, at most 10 time units).  ``deck_parts``: the parameter,
 contact and wall-fix lines of a rendered deck, for the tests that build small decks from the
-real one.
+real one.  ``kill_tree``: a harness process killed with every LAMMPS process it started.
+``parameter_error``: the ParameterError a call raises.  ``central_differences``: a Jacobian by
+finite differences.  ``assert_interior_matches_reference``: the ODE functions of a model against
+the printed equations.
 """
 
 from __future__ import annotations
 
 import re
+import signal
 
+import numpy as np
+import pytest
+
+from dem.process import descendants, kill_processes
+from theory import reference
+from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 
 TINY = dict(case="BB", U=1.0, H=5.0, psi="pi/4", dem={"wall_area": 25.0, "max_time": 30.0, "target_se": 0.02})
@@ -47,3 +57,46 @@ def deck_parts(text: str) -> tuple[list[str], list[str], list[str]]:
     fixes = list(dict.fromkeys(ln for ln in lines if re.match(r"fix\s+(integrate|bottom_wall|top_load|top_wall)\s", ln)))
     load = [ln for ln in lines if ln.startswith("variable load")]
     return params, contact, load + fixes
+
+
+def kill_tree(proc) -> list[int]:
+    """Kill (SIGKILL) the process ``proc`` (a Popen started in a session of its own) and every
+    process it started: the MPI launcher puts the LAMMPS ranks in sessions of their own, so they
+    are named one by one.  Waits for ``proc``; returns the pids killed."""
+    pids = [proc.pid] + descendants(proc.pid)
+    kill_processes(pids, signal.SIGKILL)
+    proc.wait()
+    return pids
+
+
+def parameter_error(make, *args, **kw) -> ParameterError:
+    """The ParameterError that ``make(*args, **kw)`` raises (the test fails where it raises none)."""
+    with pytest.raises(ParameterError) as info:
+        make(*args, **kw)
+    return info.value
+
+
+def central_differences(f, z: np.ndarray, rel: float) -> np.ndarray:
+    """The Jacobian of the vector function ``f`` at ``z`` by central differences, the step of
+    entry k ``rel * max(1, |z[k]|)``."""
+    columns = []
+    for k in range(z.size):
+        h = rel * max(1.0, abs(z[k]))
+        zp, zm = z.copy(), z.copy()
+        zp[k] += h
+        zm[k] -= h
+        columns.append((f(zp) - f(zm)) / (2 * h))
+    return np.stack(columns, axis=1)
+
+
+def assert_interior_matches_reference(m, printed) -> None:
+    """The ODE right-hand sides of ``m`` (``m.interior``: A, B, C) on seven volume fractions of
+    the dense range against :func:`theory.reference.rhs` of ``printed`` (the model as the printed
+    equations read it)."""
+    nu = np.linspace(0.5, 0.585, 7)
+    Q, s = -0.03, 0.42
+    A, _, B, _, C, _ = m.interior(nu)
+    dnu, du, dQ = reference.rhs(printed, nu, Q, s)
+    np.testing.assert_allclose(Q * A, dnu, rtol=1e-13)
+    np.testing.assert_allclose(s * B, du, rtol=1e-13)
+    np.testing.assert_allclose(s * s * B - C / s, dQ, rtol=1e-12)

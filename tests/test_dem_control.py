@@ -229,17 +229,15 @@ def test_deck_into_another_scenes_run_is_refused(tmp_path):
     for name, text in files.items():
         (run / name).write_text(text)
     root = Path(__file__).resolve().parents[1]
-    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "deck", "--case", "BB", "--U", "1.0",
-                        "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
-                       cwd=root, capture_output=True, text=True, timeout=120)
+    deck = [sys.executable, "-m", "comparison.cli.main", "dem", "deck", "--case", "BB", "--U", "1.0", "--H", "5",
+            "--wall-area", "16", "--out", str(run), "--exact-out"]
+    r = subprocess.run(deck, cwd=root, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "another scene" in lines[0] and "other" in lines[0], r.stderr
     assert {p.name: p.read_text() for p in run.iterdir()} == files
     # the scene's own folder, or one with only another scene's deck (no run), takes the deck
     (run / "summary.json").unlink()
-    r = subprocess.run([sys.executable, "-m", "comparison.cli.main", "dem", "deck", "--case", "BB", "--U", "1.0",
-                        "--H", "5", "--wall-area", "16", "--out", str(run), "--exact-out"],
-                       cwd=root, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(deck, cwd=root, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert Scene.load(run / "scene.toml").U == 1.0

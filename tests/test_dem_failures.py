@@ -106,31 +106,30 @@ def _failed_launch(tmp_path, capsys, launcher: str, *flags) -> tuple[str, Path]:
 
 
 @pytest.mark.dem  # finds lmp (the launcher never starts it)
-def test_a_launcher_that_fails_at_once_says_so_and_names_no_log(tmp_path, capsys):
-    err, folder = _failed_launch(tmp_path, capsys, "false")
-    assert err == ("shearband dem: error: the launcher 'false' ended (return code 1) before LAMMPS wrote its log: "
-                   "no output\n")
-    assert not (folder / "log.lammps").exists()
+class TestALauncherThatNeverStartsLammps:
+    """``dem run`` under a launcher that fails (:func:`_failed_launch`): what the error says."""
 
+    def test_a_launcher_that_fails_at_once_says_so_and_names_no_log(self, tmp_path, capsys):
+        err, folder = _failed_launch(tmp_path, capsys, "false")
+        assert err == ("shearband dem: error: the launcher 'false' ended (return code 1) before LAMMPS wrote its log: "
+                       "no output\n")
+        assert not (folder / "log.lammps").exists()
 
-@pytest.mark.dem  # finds lmp (the launcher never starts it)
-def test_a_failing_launcher_is_quoted_and_shown_whole_with_v(tmp_path, capsys):
-    launcher = "sh -c 'echo starting; echo hydra: cannot connect to host >&2; exit 3' sh"
-    err, folder = _failed_launch(tmp_path, capsys, launcher)
-    assert len(err.splitlines()) == 1 and "log.lammps" not in err and not (folder / "log.lammps").exists()
-    assert "(return code 3)" in err and err.rstrip().endswith("last output line 'hydra: cannot connect to host'")
-    err, _ = _failed_launch(tmp_path, capsys, launcher, "-v")
-    lines = err.splitlines()
-    i = next(k for k, ln in enumerate(lines) if ln.startswith("shearband dem: error: "))
-    assert lines[i + 1:] == ["starting", "hydra: cannot connect to host"]
+    def test_a_failing_launcher_is_quoted_and_shown_whole_with_v(self, tmp_path, capsys):
+        launcher = "sh -c 'echo starting; echo hydra: cannot connect to host >&2; exit 3' sh"
+        err, folder = _failed_launch(tmp_path, capsys, launcher)
+        assert len(err.splitlines()) == 1 and "log.lammps" not in err and not (folder / "log.lammps").exists()
+        assert "(return code 3)" in err and err.rstrip().endswith("last output line 'hydra: cannot connect to host'")
+        err, _ = _failed_launch(tmp_path, capsys, launcher, "-v")
+        lines = err.splitlines()
+        i = next(k for k, ln in enumerate(lines) if ln.startswith("shearband dem: error: "))
+        assert lines[i + 1:] == ["starting", "hydra: cannot connect to host"]
 
-
-@pytest.mark.dem  # finds lmp (the launcher never starts it)
-def test_a_launcher_that_fails_after_lammps_started_names_the_log(tmp_path, capsys):
-    launcher = "sh -c 'echo LAMMPS started > log.lammps; echo rank 0 exited on signal 9; exit 137' sh"
-    err, folder = _failed_launch(tmp_path, capsys, launcher)
-    assert err == (f"shearband dem: error: LAMMPS failed (return code 137): last output line "
-                   f"'rank 0 exited on signal 9' (see {folder / 'log.lammps'})\n")
+    def test_a_launcher_that_fails_after_lammps_started_names_the_log(self, tmp_path, capsys):
+        launcher = "sh -c 'echo LAMMPS started > log.lammps; echo rank 0 exited on signal 9; exit 137' sh"
+        err, folder = _failed_launch(tmp_path, capsys, launcher)
+        assert err == (f"shearband dem: error: LAMMPS failed (return code 137): last output line "
+                       f"'rank 0 exited on signal 9' (see {folder / 'log.lammps'})\n")
 
 
 def test_wall_area_1_is_refused_as_a_failure_before_any_work(tmp_path):

@@ -23,7 +23,6 @@ restarts of LAMMPS take about two minutes on one rank.
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -32,8 +31,8 @@ from pathlib import Path
 import pytest
 
 from dem import RunFolder, run
-from dem.process import alive, descendants, kill_processes
-from helpers import tiny
+from dem.process import alive
+from helpers import kill_tree, tiny
 from theory.kit.scene import Scene
 
 pytestmark = [pytest.mark.dem, pytest.mark.resume]
@@ -98,9 +97,7 @@ def _run_and_kill_after(scene_file: Path, folder: Path, step: int) -> None:
         else:
             pytest.fail(f"the run ended or hung before its restart at step {step}: {proc.stderr.read()[-2000:]}")
     finally:
-        pids = [proc.pid] + descendants(proc.pid)
-        kill_processes(pids, signal.SIGKILL)
-        proc.wait()
+        pids = kill_tree(proc)
     lammps = json.loads((folder / "state.json").read_text()).get("lammps_pids", [])
     for _ in range(100):  # the ranks are gone before the resume (the harness refuses otherwise)
         if not alive(pids) and not alive(lammps):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -18,9 +17,9 @@ import pytest
 import dem
 from dem import RunFolder, run
 from theory.kit.errors import LammpsError
-from dem.process import alive as _alive, descendants, kill_processes
+from dem.process import alive as _alive
 from dem.runfolder import WALLS_COLUMNS, read_table
-from helpers import tiny
+from helpers import kill_tree, tiny
 from theory.kit.scene import Scene
 
 pytestmark = pytest.mark.dem
@@ -180,14 +179,21 @@ def test_two_runs_of_a_scene_are_identical(tiny_run, tmp_path):
     assert state["steady_decided_step"] == s["step_production_begin"]
 
 
+def _run_by_hand(folder: Path, np: int, t_prod: int) -> None:
+    """``mpirun -np NP lmp -in deck.in`` in ``folder`` (one time unit of preparation and of
+    shear, ``t_prod`` of production), which must end well."""
+    bin_ = Path(sys.executable).parent
+    cmd = [str(bin_ / "mpirun"), "-np", str(np), str(bin_ / "lmp"),
+           "-in", "deck.in", "-var", "t_prep", "1", "-var", "t_shear", "1", "-var", "t_prod", str(t_prod)]
+    r = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:]
+
+
 def test_deck_runs_by_hand_without_the_harness(tmp_path):
     """`mpirun -np 2 lmp -in deck.in` (control = 0) never waits for a control.in."""
     scene = tiny("byhand")
     folder = dem.write_deck(scene, tmp_path).parent
-    cmd = [str(Path(sys.executable).parent / "mpirun"), "-np", "2", str(Path(sys.executable).parent / "lmp"),
-           "-in", "deck.in", "-var", "t_prep", "1", "-var", "t_shear", "1", "-var", "t_prod", "2"]
-    r = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout[-2000:]
+    _run_by_hand(folder, np=2, t_prod=2)
     assert not (folder / "control.in").exists()
     events = [ln.split()[1:3] for ln in (folder / "phases.txt").read_text().splitlines()]
     assert [e[0] if e[0] == "done" else e[1] for e in events] == ["prep", "shear", "prod", "done"]
@@ -215,11 +221,7 @@ def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path):
             pytest.fail("the run never reached production")
         state = json.loads((folder / "state.json").read_text())
     finally:
-        # kill the harness and every LAMMPS process it started (the MPI launcher puts the ranks
-        # in sessions of their own, so they are named one by one)
-        pids = [proc.pid] + descendants(proc.pid)
-        kill_processes(pids, signal.SIGKILL)
-        proc.wait()
+        pids = kill_tree(proc)  # the harness and every LAMMPS process it started
     t_kill = time.monotonic()
     killed = json.loads((folder / "state.json").read_text())["wall_time_s"]  # as the resumed run reads it
     time.sleep(0.5)
@@ -280,10 +282,7 @@ def test_a_copied_deck_runs_beyond_its_first_segment(tmp_path):
     copy.mkdir()
     for name in ("deck.in", "walls.data"):
         shutil.copy(written / name, copy / name)
-    cmd = [str(Path(sys.executable).parent / "mpirun"), "-np", "1", str(Path(sys.executable).parent / "lmp"),
-           "-in", "deck.in", "-var", "t_prep", "1", "-var", "t_shear", "1", "-var", "t_prod", "1"]
-    r = subprocess.run(cmd, cwd=copy, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout[-2000:]
+    _run_by_hand(copy, np=1, t_prod=1)
     events = [ln.split()[1:3] for ln in (copy / "phases.txt").read_text().splitlines()]
     assert [e[0] if e[0] == "done" else e[1] for e in events] == ["prep", "shear", "prod", "done"]
     assert len(list((copy / "restart").glob("step.*.restart"))) >= 3

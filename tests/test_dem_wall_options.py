@@ -15,6 +15,8 @@ from dem.bb import walls as W
 from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 
+from helpers import parameter_error
+
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "inputs" / "validate-bb-small.toml"
 MU_WALL_LINE = "pair_coeff      1 2*3 hooke ${kn} ${e} damping coeff_restitution &"
@@ -66,10 +68,9 @@ def test_new_keys_keep_the_identity_of_older_scenes():
                                        ({"wall_layout": "hexagon"}, "wall_layout"),
                                        ({"wall_length": -3.0}, "wall_length")])
 def test_bad_values_are_parameter_errors(dem, name):
-    with pytest.raises(ParameterError) as exc:
-        _scene(**dem)
-    assert exc.value.name == name
-    assert "\n" not in str(exc.value)
+    err = parameter_error(_scene, **dem)
+    assert err.name == name
+    assert "\n" not in str(err)
 
 
 @pytest.mark.parametrize("flag, value", [("mu_wall", "-0.1"), ("psi_convention", "area")])

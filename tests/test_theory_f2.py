@@ -15,9 +15,17 @@ from theory.f2forms import F2Cutoff, F2Power, F2Scale
 from theory.model import F0Paper, J_of, Model
 from theory.simple_shear import at_inertial
 
+from helpers import assert_interior_matches_reference, central_differences
+
 E, EPS, NUS = 0.7, 0.53, 0.587
 POWER = F2Power(scale=1.15, exponent=0.12)
 CUTOFF = F2Cutoff(scale=1.1, exponent=0.3, cutoff=0.005)
+
+
+@pytest.fixture(params=[POWER, CUTOFF], ids=["power", "cutoff"])
+def form(request):
+    """Each f2 form with an exponent: the power form and the one with a cutoff."""
+    return request.param
 
 
 def richardson(f, x, h=1e-6):
@@ -78,7 +86,6 @@ def test_forms_reduce_to_one_another():
         np.testing.assert_allclose(x, y, rtol=1e-14)
 
 
-@pytest.mark.parametrize("form", [POWER, CUTOFF])
 def test_ratio_and_its_derivative_by_hand(form):
     m = Model(E, EPS, NUS, f2=form)
     for nu in (0.5, 0.57, 0.586):
@@ -89,7 +96,6 @@ def test_ratio_and_its_derivative_by_hand(form):
         assert m.f2_ratio(np.array([nu]), np.array([NUS - nu]))[0][0] == pytest.approx(r[0], rel=1e-13)
 
 
-@pytest.mark.parametrize("form", [POWER, CUTOFF])
 def test_interior_and_boundary_derivatives_match_finite_differences(form):
     m = Model(E, EPS, NUS, f2=form)
     for nu in (0.52, 0.57, 0.585):
@@ -110,16 +116,10 @@ def test_interior_and_boundary_derivatives_match_finite_differences(form):
     assert qa_nu[0] == pytest.approx(qb_nu, rel=1e-13)
 
 
-@pytest.mark.parametrize("form", [POWER, CUTOFF])
 def test_functions_and_boundary_terms_match_the_printed_equations_with_f2_by_hand(form):
     m, hand = Model(E, EPS, NUS, f2=form), HandF2(form)
-    nu = np.linspace(0.5, 0.585, 7)
-    Q, s = -0.03, 0.42
-    A, _, B, _, C, _ = m.interior(nu)
-    dnu, du, dQ = reference.rhs(hand, nu, Q, s)
-    np.testing.assert_allclose(Q * A, dnu, rtol=1e-13)
-    np.testing.assert_allclose(s * B, du, rtol=1e-13)
-    np.testing.assert_allclose(s * s * B - C / s, dQ, rtol=1e-12)
+    assert_interior_matches_reference(m, hand)
+    s = 0.42
     for x in (0.55, 0.581):
         assert m.erodible_flux(x, s)[0] == pytest.approx(reference.Q_E(hand, x, s), rel=1e-13)
         assert m.bumpy_flux(x, s, math.pi / 4)[0][0] == pytest.approx(reference.Q_B(hand, x, s, math.pi / 4),
@@ -133,19 +133,11 @@ def test_collocation_jacobian_matches_finite_differences_with_a_power_f2():
         z = collocation.cold_guess(problem, N)
         z = z + 1e-3 * np.sin(np.arange(z.size))          # off the uniform state: every entry matters
         R, Jm = collocation.residual(problem, z, N)
-        fd = np.empty_like(Jm)
-        for k in range(z.size):
-            h = 1e-6 * max(1.0, abs(z[k]))
-            zp, zm = z.copy(), z.copy()
-            zp[k] += h
-            zm[k] -= h
-            fd[:, k] = (collocation.residual(problem, zp, N, jacobian=False)[0]
-                        - collocation.residual(problem, zm, N, jacobian=False)[0]) / (2 * h)
+        fd = central_differences(lambda x: collocation.residual(problem, x, N, jacobian=False)[0], z, 1e-6)
         np.testing.assert_allclose(Jm, fd, rtol=1e-5, atol=1e-7 * np.abs(Jm).max())
 
 
 # ---------------------------------------------------------------------- simple shear
-@pytest.mark.parametrize("form", [POWER, CUTOFF])
 def test_simple_shear_against_the_hand_formula(form):
     m = Model(E, EPS, NUS, f2=form)
     for nu in (0.5, 0.56, 0.585):

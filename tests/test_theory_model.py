@@ -9,6 +9,8 @@ from theory import reference
 from theory.kit.errors import ParameterError
 from theory.model import F0Paper, G0Paper, J_of, M_of, Model
 
+from helpers import assert_interior_matches_reference
+
 
 def J_printed(e):
     return (1 + e) / 2 + (math.pi / 4) * (3 * e - 1) * (1 + e) ** 2 / (2 * (1 - e) * (11 - e))
@@ -95,13 +97,7 @@ def test_f0_derivative_and_divergence_at_064():
 
 def test_interior_functions_match_the_printed_equations():
     m = Model()
-    nu = np.linspace(0.5, 0.585, 7)
-    Q, s = -0.03, 0.42
-    A, _, B, _, C, _ = m.interior(nu)
-    dnu, du, dQ = reference.rhs(m, nu, Q, s)
-    np.testing.assert_allclose(Q * A, dnu, rtol=1e-13)
-    np.testing.assert_allclose(s * B, du, rtol=1e-13)
-    np.testing.assert_allclose(s * s * B - C / s, dQ, rtol=1e-12)
+    assert_interior_matches_reference(m, m)
 
 
 def test_interior_derivatives_match_finite_differences():

@@ -9,11 +9,14 @@ import numpy as np
 import pytest
 
 from theory import solve
+from theory.f2forms import F2Cutoff, F2Power, F2Scale
 from theory.kit.errors import ParameterError
 from theory.model import F0Paper, G0Paper, Model
 from theory import modelfile
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The f2 of the model files whose every form's parameters are changed.
+POWER_F2 = F2Power(1.2, 0.1)
 
 
 def run_cli(*args):
@@ -48,18 +51,27 @@ def test_round_trip(tmp_path):
     assert m.nu_s == 0.6012345678901234 and m.f2_scale == 1.25
 
 
-@pytest.mark.parametrize("edit, key", [
-    (lambda t: t.replace('form = "G0Paper"', 'form = "G0Other"'), "g0.form"),
-    (lambda t: t.replace("nu_s = 0.6", "nu_s = 0.7"), "g0.nu_s"),
-    (lambda t: t.replace("coeff = 2.0\n", ""), "f0.coeff"),
-    (lambda t: t.replace("coeff = 2.0", "coeff = 2.0\nbogus = 1"), "f0.bogus"),
-    (lambda t: t.replace("format = 1", "format = 7"), "format"),
-    (lambda t: t.replace("epsilon = 0.53", 'epsilon = "x"'), "material.epsilon"),
-    (lambda t: t + "\n[extra]\na = 1\n", "extra"),
-    (lambda t: t.replace("[g0]", "[g0"), "not valid TOML"),
+@pytest.mark.parametrize("f2, edit, key", [
+    (1.0, lambda t: t.replace('form = "G0Paper"', 'form = "G0Other"'), "g0.form"),
+    (1.0, lambda t: t.replace("nu_s = 0.6", "nu_s = 0.7"), "g0.nu_s"),
+    (1.0, lambda t: t.replace("coeff = 2.0\n", ""), "f0.coeff"),
+    (1.0, lambda t: t.replace("coeff = 2.0", "coeff = 2.0\nbogus = 1"), "f0.bogus"),
+    (1.0, lambda t: t.replace("format = 1", "format = 7"), "format"),
+    (1.0, lambda t: t.replace("epsilon = 0.53", 'epsilon = "x"'), "material.epsilon"),
+    (1.0, lambda t: t + "\n[extra]\na = 1\n", "extra"),
+    (1.0, lambda t: t.replace("[g0]", "[g0"), "not valid TOML"),
+    # every form's parameters are range-checked at load (a file with a power f2: all the forms)
+    (POWER_F2, lambda t: t.replace("nu_c = 0.64", "nu_c = 0.59"), "f0.nu_c"),          # nu_c below nu_s = 0.6
+    (POWER_F2, lambda t: t.replace("nu_0 = 0.49", "nu_0 = 0.64"), "f0.nu_0"),          # nu_0 not below nu_c
+    (POWER_F2, lambda t: t.replace("coeff = 2.0", "coeff = 0.0"), "f0.coeff"),
+    (POWER_F2, lambda t: t.replace("exponent = 1.5", "exponent = -1.5"), "f0.exponent"),
+    (POWER_F2, lambda t: t.replace('form = "F2Power"', 'form = "F2Other"'), "f2.form"),
+    (POWER_F2, lambda t: t.replace("exponent = 0.1\n", "exponent = -0.1\n"), "f2.exponent"),
+    (POWER_F2, lambda t: t.replace("exponent = 0.1\n", "exponent = 0.1\ncutoff = 0.1\n"), "f2.cutoff"),
+    (POWER_F2, lambda t: t.replace("scale = 1.2", "scale = 0"), "f2.scale"),
 ])
-def test_bad_files_are_one_line_errors(tmp_path, edit, key):
-    path = _write(tmp_path)
+def test_bad_files_are_one_line_errors(tmp_path, f2, edit, key):
+    path = _write(tmp_path, f2_scale=f2)
     path.write_text(edit(path.read_text()))
     with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
         modelfile.load(path)
@@ -67,6 +79,9 @@ def test_bad_files_are_one_line_errors(tmp_path, edit, key):
         r = run_cli("solve", "--case", "BB", "--U", "1", "--model", str(path))
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "g0.nu_s" in r.stderr and "Traceback" not in r.stderr
+    if key == "f0.nu_c":   # the "converged" s/p of f0 negative in (nu_c, nu_s) is refused: one line, exit 2
+        r = run_cli("simple-shear", "--I", "0.1", "--model", str(path))
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "f0.nu_c" in r.stderr
 
 
 @pytest.mark.long
@@ -130,8 +145,6 @@ def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
 
 
 def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
-    from theory.f2forms import F2Cutoff, F2Power, F2Scale
-
     for form in (F2Power(1.1234567891, 0.0512345), F2Cutoff(1.05, 0.3, 0.004), F2Scale(1.3)):
         path = _write(tmp_path, f2_scale=form)
         spec = modelfile.load(path)
@@ -148,31 +161,7 @@ def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
     assert old.f2 == F2Scale(1.3) and old.hash == modelfile.load(path).hash
 
 
-@pytest.mark.parametrize("edit, key", [
-    (lambda t: t.replace("nu_c = 0.64", "nu_c = 0.59"), "f0.nu_c"),          # nu_c below nu_s = 0.6
-    (lambda t: t.replace("nu_0 = 0.49", "nu_0 = 0.64"), "f0.nu_0"),          # nu_0 not below nu_c
-    (lambda t: t.replace("coeff = 2.0", "coeff = 0.0"), "f0.coeff"),
-    (lambda t: t.replace("exponent = 1.5", "exponent = -1.5"), "f0.exponent"),
-    (lambda t: t.replace('form = "F2Power"', 'form = "F2Other"'), "f2.form"),
-    (lambda t: t.replace("exponent = 0.1\n", "exponent = -0.1\n"), "f2.exponent"),
-    (lambda t: t.replace("exponent = 0.1\n", "exponent = 0.1\ncutoff = 0.1\n"), "f2.cutoff"),
-    (lambda t: t.replace("scale = 1.2", "scale = 0"), "f2.scale"),
-])
-def test_every_forms_parameters_are_range_checked_at_load(tmp_path, edit, key):
-    from theory.f2forms import F2Power
-
-    path = _write(tmp_path, f2_scale=F2Power(1.2, 0.1))
-    path.write_text(edit(path.read_text()))
-    with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
-        modelfile.load(path)
-    if key == "f0.nu_c":   # the "converged" s/p of f0 negative in (nu_c, nu_s) is refused: one line, exit 2
-        r = run_cli("simple-shear", "--I", "0.1", "--model", str(path))
-        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "f0.nu_c" in r.stderr
-
-
 def test_simple_shear_with_a_power_f2_has_no_yield_ratio(tmp_path):
-    from theory.f2forms import F2Power
-
     path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=F2Power(1.2, 0.1))
     r = run_cli("simple-shear", "--model", str(path), "--json")
     assert r.returncode == 0, r.stderr

@@ -14,6 +14,8 @@ from theory.model import Model
 from theory.problem import make_problem
 from theory.walllaw import PowerLawWall, same_build
 
+from helpers import central_differences, parameter_error
+
 PSI = math.pi / 4
 LAW = PowerLawWall(slip_coeff=3.0, dissipation_coeff=0.27)
 
@@ -65,13 +67,7 @@ def test_the_collocation_jacobian_with_a_wall_law_matches_finite_differences():
     pr = sol.profile(y)
     z = np.concatenate([np.log(m.nu_s - pr["nu"]), pr["Q"], [sol.stress_ratio * 1.01, sol.thickness * 0.99]])
     R, J = residual(problem, z, N)
-    fd = np.empty_like(J)
-    for k in range(len(z)):
-        h = 1e-7 * max(1.0, abs(z[k]))
-        zp, zm = z.copy(), z.copy()
-        zp[k] += h
-        zm[k] -= h
-        fd[:, k] = (residual(problem, zp, N, jacobian=False)[0] - residual(problem, zm, N, jacobian=False)[0]) / (2 * h)
+    fd = central_differences(lambda x: residual(problem, x, N, jacobian=False)[0], z, 1e-7)
     rows = slice(2 * N, 2 * N + 3)  # the boundary rows and the velocity condition carry the law
     np.testing.assert_allclose(J[rows], fd[rows], rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(J, fd, rtol=1e-4, atol=1e-6)
@@ -97,9 +93,7 @@ def test_the_solution_says_which_conditions_held():
                                       ({"slip_coeff": 1.0, "dissipation_coeff": 0.1, "slip_exponent": 9.0},
                                        "slip_exponent")])
 def test_bad_law_parameters_name_the_parameter(kw, name):
-    with pytest.raises(ParameterError) as info:
-        PowerLawWall(**kw)
-    assert info.value.name == name
+    assert parameter_error(PowerLawWall, **kw).name == name
 
 
 def test_a_law_and_imposed_values_together_are_refused():
@@ -160,9 +154,7 @@ def test_a_bad_walls_section_is_refused_naming_the_key(tmp_path, change, key):
 
     walls = LAW.to_mapping() | {"build": {"wall_layout": "random", "psi": PSI, "psi_convention": "density"}}
     data = mapping(0.7, 0.53, G0Paper(0.587), F0Paper(), walls=walls | change)
-    with pytest.raises(ParameterError) as info:
-        from_mapping(data, "m.toml")
-    assert info.value.name == key
+    assert parameter_error(from_mapping, data, "m.toml").name == key
 
 
 def test_sweep_with_a_model_file_solves_every_point_with_its_wall_law(tmp_path, shearband_json):

@@ -106,78 +106,69 @@ def swept(tmp_path_factory):
 
 @pytest.mark.dem
 @pytest.mark.long
-def test_sweep_runs_both_scenes_at_once(swept):
-    base, scenes, res, lines = swept
-    assert res["failed"] == [] and res["jobs"] == 2
-    spans = []
-    for s in scenes:
-        m = json.loads((base / "validate" / f"{s.name}-{s.short_hash}" / "stages.json").read_text())
-        end = datetime.fromisoformat(m["run"]["finished"]).timestamp()
-        spans.append((end - m["run"]["seconds"], end))
-    (a0, a1), (b0, b1) = spans
-    overlap = min(a1, b1) - max(a0, b0)
-    assert overlap > 0.5 * min(a1 - a0, b1 - b0), spans     # the two DEM runs ran side by side
-    assert sum("[1/2]" in ln or "[2/2]" in ln for ln in lines) == 2
+class TestTwoTinyRunsAtOnce:
+    """The sweep of the ``swept`` fixture: two tiny scenes run side by side, their reports gathered."""
 
+    def test_sweep_runs_both_scenes_at_once(self, swept):
+        base, scenes, res, lines = swept
+        assert res["failed"] == [] and res["jobs"] == 2
+        spans = []
+        for s in scenes:
+            m = json.loads((base / "validate" / f"{s.name}-{s.short_hash}" / "stages.json").read_text())
+            end = datetime.fromisoformat(m["run"]["finished"]).timestamp()
+            spans.append((end - m["run"]["seconds"], end))
+        (a0, a1), (b0, b1) = spans
+        overlap = min(a1, b1) - max(a0, b0)
+        assert overlap > 0.5 * min(a1 - a0, b1 - b0), spans     # the two DEM runs ran side by side
+        assert sum("[1/2]" in ln or "[2/2]" in ln for ln in lines) == 2
 
-@pytest.mark.dem
-@pytest.mark.long
-def test_gathered_rows_are_the_runs_numbers_beside_the_theory(swept):
-    base, scenes, res, _ = swept
-    rows = {r["name"]: r for r in res["rows"]}
-    assert sorted(rows) == ["stiny-a", "stiny-b"]
-    for s in scenes:
-        summary = json.loads((base / "validate" / f"{s.name}-{s.short_hash}" / "run" / "summary.json").read_text())
-        r = rows[s.name]
-        assert r["dem_stress_ratio"] == pytest.approx(summary["stress_ratio"]["mean"], rel=1e-12)
-        assert r["theory_stress_ratio"] == pytest.approx(solve("BB", s.U, H=5.0).stress_ratio, rel=1e-9)
-    md = (base / "sweep" / "sweep.md").read_text()
-    assert "| stiny-a | BB | 5 | 0.8 |" in md and "| stiny-b | BB | 5 | 1.6 |" in md
-    assert (base / "sweep" / "sweep.png").stat().st_size > 10_000
-    data = json.loads((base / "sweep" / "sweep.json").read_text())
-    curve = data["theory"]["BB H=5"]
-    # the theory curve passes through the theory value of each run
-    for s in scenes:
-        assert float(np.interp(s.U, curve["U"], curve["stress_ratio"])) == pytest.approx(
-            rows[s.name]["theory_stress_ratio"], rel=2e-3)
+    def test_gathered_rows_are_the_runs_numbers_beside_the_theory(self, swept):
+        base, scenes, res, _ = swept
+        rows = {r["name"]: r for r in res["rows"]}
+        assert sorted(rows) == ["stiny-a", "stiny-b"]
+        for s in scenes:
+            summary = json.loads((base / "validate" / f"{s.name}-{s.short_hash}" / "run" / "summary.json").read_text())
+            r = rows[s.name]
+            assert r["dem_stress_ratio"] == pytest.approx(summary["stress_ratio"]["mean"], rel=1e-12)
+            assert r["theory_stress_ratio"] == pytest.approx(solve("BB", s.U, H=5.0).stress_ratio, rel=1e-9)
+        md = (base / "sweep" / "sweep.md").read_text()
+        assert "| stiny-a | BB | 5 | 0.8 |" in md and "| stiny-b | BB | 5 | 1.6 |" in md
+        assert (base / "sweep" / "sweep.png").stat().st_size > 10_000
+        data = json.loads((base / "sweep" / "sweep.json").read_text())
+        curve = data["theory"]["BB H=5"]
+        # the theory curve passes through the theory value of each run
+        for s in scenes:
+            assert float(np.interp(s.U, curve["U"], curve["stress_ratio"])) == pytest.approx(
+                rows[s.name]["theory_stress_ratio"], rel=2e-3)
 
+    def test_gather_of_bare_run_folders_gives_the_same_rows(self, swept, tmp_path):
+        base, scenes, res, _ = swept
+        runs = [base / "validate" / f"{s.name}-{s.short_hash}" / "run" for s in scenes]
+        again = gather(runs, tmp_path / "g")
+        by = {r["name"]: r for r in again["rows"]}
+        for r in res["rows"]:
+            assert by[r["name"]]["dem_stress_ratio"] == pytest.approx(r["dem_stress_ratio"], rel=1e-12)
+            assert by[r["name"]]["dem_thickness"] == pytest.approx(r["dem_thickness"], rel=1e-12)
 
-@pytest.mark.dem
-@pytest.mark.long
-def test_gather_of_bare_run_folders_gives_the_same_rows(swept, tmp_path):
-    base, scenes, res, _ = swept
-    runs = [base / "validate" / f"{s.name}-{s.short_hash}" / "run" for s in scenes]
-    again = gather(runs, tmp_path / "g")
-    by = {r["name"]: r for r in again["rows"]}
-    for r in res["rows"]:
-        assert by[r["name"]]["dem_stress_ratio"] == pytest.approx(r["dem_stress_ratio"], rel=1e-12)
-        assert by[r["name"]]["dem_thickness"] == pytest.approx(r["dem_thickness"], rel=1e-12)
+    def test_gather_allow_missing_lists_the_unfinished(self, swept, tmp_path):
+        base, scenes, res, _ = swept
+        empty = tmp_path / "never-ran"
+        empty.mkdir()
+        d = base / "validate" / f"{scenes[0].name}-{scenes[0].short_hash}"
+        p = subprocess.run(SHEARBAND + ["gather", str(d), str(empty), "--out", str(tmp_path / "g"), "--allow-missing",
+                                        "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert p.returncode == 0, p.stderr
+        data = json.loads(p.stdout)
+        assert [r["name"] for r in data["rows"]] == [scenes[0].name]
+        assert data["missing"][0]["folder"] == str(empty)
+        assert "never-ran" in (tmp_path / "g" / "sweep.md").read_text()
 
-
-@pytest.mark.dem
-@pytest.mark.long
-def test_gather_allow_missing_lists_the_unfinished(swept, tmp_path):
-    base, scenes, res, _ = swept
-    empty = tmp_path / "never-ran"
-    empty.mkdir()
-    d = base / "validate" / f"{scenes[0].name}-{scenes[0].short_hash}"
-    p = subprocess.run(SHEARBAND + ["gather", str(d), str(empty), "--out", str(tmp_path / "g"), "--allow-missing",
-                                    "--json"], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert p.returncode == 0, p.stderr
-    data = json.loads(p.stdout)
-    assert [r["name"] for r in data["rows"]] == [scenes[0].name]
-    assert data["missing"][0]["folder"] == str(empty)
-    assert "never-ran" in (tmp_path / "g" / "sweep.md").read_text()
-
-
-@pytest.mark.dem
-@pytest.mark.long
-def test_a_second_sweep_reuses_every_report(swept, monkeypatch):
-    base, scenes, res, _ = swept
-    folders = [base / "validate" / f"{s.name}-{s.short_hash}" for s in scenes]
-    before = [json.loads((f / "stages.json").read_text()) for f in folders]
-    again = run_sweep(scenes, root=base / "validate", out=base / "sweep2", jobs=2, np=1, say=lambda s: None)
-    assert again["failed"] == []
-    assert [r["dem_stress_ratio"] for r in again["rows"]] == [r["dem_stress_ratio"] for r in res["rows"]]
-    # a stage that ran again would have rewritten its marker (time and seconds)
-    assert [json.loads((f / "stages.json").read_text()) for f in folders] == before
+    def test_a_second_sweep_reuses_every_report(self, swept, monkeypatch):
+        base, scenes, res, _ = swept
+        folders = [base / "validate" / f"{s.name}-{s.short_hash}" for s in scenes]
+        before = [json.loads((f / "stages.json").read_text()) for f in folders]
+        again = run_sweep(scenes, root=base / "validate", out=base / "sweep2", jobs=2, np=1, say=lambda s: None)
+        assert again["failed"] == []
+        assert [r["dem_stress_ratio"] for r in again["rows"]] == [r["dem_stress_ratio"] for r in res["rows"]]
+        # a stage that ran again would have rewritten its marker (time and seconds)
+        assert [json.loads((f / "stages.json").read_text()) for f in folders] == before
