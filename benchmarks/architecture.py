@@ -65,23 +65,33 @@ def modules(root: Path = ROOT) -> dict[str, Path]:
     return out
 
 
+def _package(name: str, path: Path) -> list[str]:
+    """The dotted parts of the package a module's relative imports start from."""
+    return name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+
+
+def imported(node: ast.AST, package: list[str]) -> list[tuple[str, str]] | None:
+    """What an import statement names, as (module, name) pairs, a relative module made absolute
+    from ``package`` (:func:`_package`): ``import a.b`` gives ("a.b", ""), ``from m import x``
+    ("m", "x"); None for a node that is no import."""
+    if isinstance(node, ast.Import):
+        return [(a.name, "") for a in node.names]
+    if isinstance(node, ast.ImportFrom):
+        mod = node.module or ""
+        if node.level:
+            mod = ".".join(package[: len(package) - node.level + 1] + ([mod] if mod else []))
+        return [(mod, a.name) for a in node.names]
+    return None
+
+
 def imports(name: str, path: Path, known: dict) -> set[str]:
     """The project modules that ``name`` imports anywhere in its file."""
     tree = ast.parse(path.read_text(), str(path))
-    is_pkg = path.name == "__init__.py"
-    base = name.split(".") if is_pkg else name.split(".")[:-1]
+    package = _package(name, path)
     found = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            targets = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            mod = node.module or ""
-            if node.level:
-                mod = ".".join(base[: len(base) - node.level + 1] + ([mod] if mod else []))
-            targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in known else mod for a in node.names]
-        else:
-            continue
-        for t in targets:
+        for mod, attr in imported(node, package) or ():
+            t = f"{mod}.{attr}" if attr and f"{mod}.{attr}" in known else mod
             while t and t not in known:          # a name inside a module: the module
                 t = t.rpartition(".")[0]
             if t and t != name:
@@ -203,13 +213,8 @@ def inner_imports(root: Path = ROOT) -> list[str]:
             if path.name == "__init__.py" and fn.name == "__getattr__" and fn in tree.body:
                 continue
             for node in ast.walk(fn):
-                if isinstance(node, ast.Import):
-                    mods = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom):
-                    mods = [node.module or ""] if not node.level else ["."]
-                else:
-                    continue
-                if any(m == "." or m.split(".")[0] in PACKAGES for m in mods):
+                named = imported(node, _package(name, path))
+                if named and any(mod.split(".")[0] in PACKAGES for mod, _ in named):
                     out.append(f"{path.relative_to(root)}:{node.lineno}")
     return sorted(set(out))
 
