@@ -204,14 +204,28 @@ def _one_comparison(data: dict) -> dict:
     raise SystemExit(f"compare --json: no comparison found (keys {sorted(data)})")
 
 
+def summary_of(key: str, x: float, args) -> dict | None:
+    """The summary of the scene ``key`` at dt = t_c/x: run (:func:`dem_run`), or with
+    ``--no-run`` read back (:func:`finished`); None, said on stdout, where there is none."""
+    s = finished(key, x, args) if args.no_run else dem_run(key, x, args)
+    if s is None:
+        print(f"{key} at t_c/{x:g}: no finished run in {args.out}", flush=True)
+    return s
+
+
+def _stress_ratio(s: dict) -> dict:
+    """A row's s/p of the summary ``s``: mean, standard error, whether it is reliable, n_eff."""
+    sp = s["stress_ratio"]
+    return {"sp": sp["mean"], "sp_se": sp["se"], "sp_reliable": sp.get("se_reliable"), "sp_neff": sp.get("n_eff")}
+
+
 def bb_row(s: dict) -> dict:
     c = _one_comparison(bb_compare(Path(s["run_folder"])))
     rows = {r["quantity"]: r for r in c["rows"]}
     en = c.get("energy") or {}
     sqrt_t = rows.get("T^1/2 (core)", {}).get("dem")
     return {
-        "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
-        "sp_reliable": s["stress_ratio"].get("se_reliable"), "sp_neff": s["stress_ratio"].get("n_eff"),
+        **_stress_ratio(s),
         "production": f"t = {s['t_production']:.0f}",
         "nu": rows.get("nu (core)", {}).get("dem"), "nu_se": None,
         "T": sqrt_t ** 2 if sqrt_t is not None else None, "T_se": None, "T_what": "T (core), (T^1/2 core mean)^2",
@@ -328,8 +342,7 @@ def ss_row(s: dict) -> dict:
         what = (f"D_n/P = {en['D_n_over_power']:.3f} ± {en['D_n_over_power_se']:.3f} "
                 f"(tangential part not measurable: no spins in the dump)")
     return {
-        "sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
-        "sp_reliable": s["stress_ratio"].get("se_reliable"), "sp_neff": s["stress_ratio"].get("n_eff"),
+        **_stress_ratio(s),
         "production": f"strain {s.get('strain_production', math.nan):.1f}",
         "nu_neff": s["volume_fraction"].get("n_eff"),
         "nu_reliable": s["volume_fraction"].get("se_reliable"), "T_reliable": s["temperature"].get("se_reliable"),
@@ -526,9 +539,8 @@ def main() -> None:
     res: dict = {}
     for k in keys:
         for x in xs:
-            s = finished(k, x, args) if args.no_run else dem_run(k, x, args)
+            s = summary_of(k, x, args)
             if s is None:
-                print(f"{k} at t_c/{x:g}: no finished run in {args.out}", flush=True)
                 continue
             res[(k, x)] = bb_row(s) if k == "bb" else ss_row(s)
             res[(k, x)]["folder"] = Path(s["run_folder"]).name
@@ -546,9 +558,8 @@ def main() -> None:
         for x, x_seeds in seeds_at:
             for sd in x_seeds:
                 kk = f"{k}@seed{sd}"
-                s = finished(kk, x, args) if args.no_run else dem_run(kk, x, args)
+                s = summary_of(kk, x, args)
                 if s is None:
-                    print(f"{kk} at t_c/{x:g}: no finished run in {args.out}", flush=True)
                     continue
                 rep[(k, x, sd)] = {"sp": s["stress_ratio"]["mean"], "sp_se": s["stress_ratio"]["se"],
                                    "reliable": s["stress_ratio"].get("se_reliable"),
