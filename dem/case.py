@@ -51,3 +51,18 @@ class Case(Protocol):
 
     def resume_gaps(self, plan, step: int, phase: str) -> tuple[str, ...]:
         """The tables that lose a block across a resume from that restart."""
+
+
+class DeckCase:
+    """A :class:`Case` whose deck-side functions are those of its deck module (``plan``,
+    ``plan_in``, ``resolve_folder``, ``write_deck``, ``is_current``, ``resumable``,
+    ``resume_gaps`` and its ``STALE_NOTE``), with its name, the files LAMMPS writes, its control
+    policy and its summary."""
+
+    def __init__(self, name: str, deck, *, tables: tuple[str, ...], dumps: tuple[str, ...], policy, summarise):
+        self.name, self.tables, self.dumps = name, tables, dumps
+        self.policy, self.summarise = policy, summarise
+        self.stale_note = deck.STALE_NOTE
+        self.plan, self.plan_in = deck.plan, deck.plan_in
+        self.resolve_folder, self.write_deck, self.is_current = deck.resolve_folder, deck.write_deck, deck.is_current
+        self.resumable, self.resume_gaps = deck.resumable, deck.resume_gaps

@@ -272,6 +272,18 @@ def render_deck(p: SSPlan) -> str:
     return blocks.deck_text(L)
 
 
+def plan_in(scene: Scene, folder) -> SSPlan:
+    """The plan of a scene for a folder that may already hold its deck: :func:`plan` (the SS deck
+    reads nothing back)."""
+    return plan(scene)
+
+
+def resume_gaps(p: SSPlan, step: int, phase: str) -> tuple[str, ...]:
+    """The tables that lose a block across a resume from that restart (:meth:`dem.case.Case.resume_gaps`):
+    none in the SS deck."""
+    return ()
+
+
 def resumable(p: SSPlan, step: int, phase: str, carry: dict | None = None) -> bool:
     """Whether a run resumed from the restart file at `step` (ending a segment of `phase`, with
     the index's `carry`) follows the uninterrupted run's trajectory to the last digit: not when
