@@ -91,15 +91,12 @@ def scene_from_args(args: argparse.Namespace, dem: dict | None = None) -> Scene:
     path = getattr(args, "scene", None)
     if path:
         scene = Scene.load(path)
-        if args.case is None and args.U is None and not any(v is not None for v in flags.values()) and not dem:
+        given = {k: v for k, v in {**flags, "case": args.case, "U": args.U}.items() if v is not None}
+        if not given and not dem:
             return scene
         base = scene.to_dict()
         base.pop("dem", None)
-        merged = {**base, **{k: v for k, v in flags.items() if v is not None}}
-        if args.case is not None:
-            merged["case"] = args.case
-        if args.U is not None:
-            merged["U"] = args.U
+        merged = {**base, **given}
         dem_table = dict(scene.to_dict().get("dem", {}))
         dem_table.update(dem or {})
         if dem_table:
