@@ -371,6 +371,15 @@ def write_folder(scene: Scene, out_dir, exact: bool, files: dict[str, str]) -> P
     return folder / "deck.in"
 
 
+def write_deck(scene: Scene, out_dir, exact: bool, plan_, plan, files) -> Path:
+    """Write the scene's run folder (:func:`write_folder`) with the files ``files(p)`` (name:
+    text) of its plan ``p``: ``plan_`` where it is the scene's, else ``plan(scene)``, made only
+    after :func:`refuse_other_run` has passed the folder; return the deck's path."""
+    refuse_other_run(scene, out_dir, exact)
+    p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
+    return write_folder(scene, out_dir, exact, files(p))
+
+
 #: Files that only a run leaves in its folder (a deck alone has none of them).
 RUN_MARKS = ("summary.json", "state.json", "phases.txt", "restart/index.txt")
 

@@ -376,12 +376,14 @@ STALE_NOTE = ("made by another version of the deck (its deck.in or walls.data di
 def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: Plan | None = None) -> Path:
     """Write scene.toml, walls.data and deck.in into the run folder; return the deck's path.
     Each file is written whole or not at all; a folder that cannot be written is a
-    FileWriteError (exit code 1)."""
-    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan (the walls' Monte Carlo)
-    p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
+    FileWriteError (exit code 1); a folder of another scene's run is refused before the plan (the
+    walls' Monte Carlo)."""
+    return blocks.write_deck(scene, out_dir, exact, plan_, plan, _folder_files)
+
+
+def _folder_files(p: Plan) -> dict[str, str]:
     data = render_walls_data(p)
-    return blocks.write_folder(scene, out_dir, exact, {"walls.data": data, "deck.in": render_deck(p),
-                                                       WALLS_GEOMETRY: render_wall_geometry(p, data)})
+    return {"walls.data": data, "deck.in": render_deck(p), WALLS_GEOMETRY: render_wall_geometry(p, data)}
 
 
 #: The wall arrays' geometry, measured when they are built (walls.data beside it).

@@ -300,9 +300,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: SSPlan | None 
     """Write scene.toml and deck.in into the run folder; return the deck's path.  Each file is
     written whole or not at all; a folder that cannot be written is a FileWriteError (exit
     code 1)."""
-    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan
-    p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
-    return blocks.write_folder(scene, out_dir, exact, {"deck.in": render_deck(p)})
+    return blocks.write_deck(scene, out_dir, exact, plan_, plan, lambda p: {"deck.in": render_deck(p)})
 
 
 def is_current(folder, p: SSPlan) -> bool:
