@@ -272,6 +272,18 @@ def render_deck(p: SSPlan) -> str:
     return blocks.deck_text(L)
 
 
+def plan_in(scene: Scene, folder) -> SSPlan:
+    """The plan of a scene for a folder that may already hold its deck: :func:`plan` (the SS deck
+    reads nothing back)."""
+    return plan(scene)
+
+
+def resume_gaps(p: SSPlan, step: int, phase: str) -> tuple[str, ...]:
+    """The tables that lose a block across a resume from that restart (:meth:`dem.case.Case.resume_gaps`):
+    none in the SS deck."""
+    return ()
+
+
 def resumable(p: SSPlan, step: int, phase: str, carry: dict | None = None) -> bool:
     """Whether a run resumed from the restart file at `step` (ending a segment of `phase`, with
     the index's `carry`) follows the uninterrupted run's trajectory to the last digit: not when
@@ -288,9 +300,7 @@ def write_deck(scene: Scene, out_dir, exact: bool = False, plan_: SSPlan | None 
     """Write scene.toml and deck.in into the run folder; return the deck's path.  Each file is
     written whole or not at all; a folder that cannot be written is a FileWriteError (exit
     code 1)."""
-    blocks.refuse_other_run(scene, out_dir, exact)  # before the plan
-    p = plan_ if plan_ is not None and plan_.scene == scene else plan(scene)
-    return blocks.write_folder(scene, out_dir, exact, {"deck.in": render_deck(p)})
+    return blocks.write_deck(scene, out_dir, exact, plan_, plan, lambda p: {"deck.in": render_deck(p)})
 
 
 def is_current(folder, p: SSPlan) -> bool:
