@@ -104,7 +104,7 @@ def scene_args(key: str) -> list[str]:
 def cli() -> list[str]:
     """The shearband command line, run by the Python that runs this script, from the checkout
     this script is in (so a worktree runs its own code)."""
-    return [sys.executable, "-c", "from comparison.cli import main; main()"]
+    return [sys.executable, "-c", "import sys; from comparison.cli.main import main; sys.exit(main())"]
 
 
 def env() -> dict:
