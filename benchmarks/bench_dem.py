@@ -33,13 +33,12 @@ lot); the load average is printed at the start, at each run and at the end.
    ranks on two cores, each second of it is taken from a rank.
 
 3. The verdict of the main job's scene (inputs/validate-bb-small.toml: BB, H = 10, U = 1, 360
-   flowing spheres, production to 1 % on s/p), the settings side by side: as shipped on 1 rank,
-   on 2 ranks, and with `--estimator control-variates` at the scene's own seed.  `shearband dem
-   run` from scratch on each, one after the other: its particle-steps (all atoms, wall spheres
-   included, times steps), wall time and s/p with its error and whether the run confirms it
-   (`se_reliable`), and the walls' s/p beside it.  A run is deterministic for its scene and number
-   of ranks, so the 2-rank run is another realisation of the same scene: their s/p agree within
-   their combined errors or the ranks change the physics.
+   flowing spheres, production to 1 % on s/p) on 1 and 2 ranks, the settings side by side:
+   `shearband dem run` from scratch on each, one after the other, its particle-steps (all atoms,
+   wall spheres included, times steps), wall time and s/p with its error and whether the run
+   confirms it (`se_reliable`).  A run is deterministic for its scene and number of ranks, so the
+   two are two realisations of the same scene: their s/p agree within their combined errors or
+   the ranks change the physics.
 
 The project's modules are compiled to bytecode (their __pycache__ folders, which git ignores)
 before anything is timed, as an installed package has them: Python writes the bytecode at the
@@ -217,53 +216,39 @@ def probe_scene() -> Scene:
 VALIDATE = ROOT / "inputs" / "validate-bb-small.toml"
 
 
-def verdict_variants() -> list[tuple[str, list[str], int]]:
-    """(label, extra flags, ranks) of the verdict runs: the scene as shipped on 1 and 2 ranks, and
-    with the control-variate estimator at the scene's own seed (the same walls and insertion, so
-    the same trajectory until it stops)."""
-    seed = Scene.load(VALIDATE).seed
-    return [("walls, 1 rank (the scene as shipped)", [], 1),
-            ("walls, 2 ranks", [], 2),
-            ("control-variates, 1 rank", ["--estimator", "control-variates", "--seed", str(seed)], 1)]
-
-
-def verdict(out: Path) -> dict:
-    """The main job's scene run to its verdict from scratch with each setting of
-    :func:`verdict_variants`: particle-steps, wall time, s/p and its error; prints a table and
-    returns its rows by label."""
+def verdict(out: Path, ranks=(1, 2)) -> dict:
+    """The main job's scene run to its verdict from scratch on each number of ranks: particle-steps,
+    wall time, s/p and its error; prints a table and returns its rows by ranks."""
     rows = {}
-    for k, (label, flags, np_) in enumerate(verdict_variants()):
-        folder = out / f"verdict-{k}"
+    for np_ in ranks:
+        folder = out / f"verdict-np{np_}"
         shutil.rmtree(folder, ignore_errors=True)
         t0 = time.monotonic()
-        r = subprocess.run([*SHEARBAND, "dem", "run", str(VALIDATE), *flags, "--out", str(folder), "--exact-out",
+        r = subprocess.run([*SHEARBAND, "dem", "run", str(VALIDATE), "--out", str(folder), "--exact-out",
                             "--np", str(np_), "--no-progress"], capture_output=True, text=True, env=ENV)
         e2e = time.monotonic() - t0
         if r.returncode:
             raise SystemExit(f"shearband dem run failed: {r.stderr.strip()[-500:]}")
         s = json.loads((folder / "summary.json").read_text())
         _, _, work = loop_time((folder / "log.lammps").read_text())
-        rows[label] = {"steps": s["steps"], "particle_steps": work, "wall": e2e, "lammps": s["wall_time_s"],
-                       "sp": s["stress_ratio"], "walls": s.get("stress_ratio_walls", s["stress_ratio"]),
-                       "stop": s["stop_reason"], "t_production": s["t_production"], "flags": " ".join(flags)}
-        print(f"verdict, {label}: {s['steps']} steps, {work:.3e} particle-steps, {e2e:.1f} s end to end "
+        rows[np_] = {"steps": s["steps"], "particle_steps": work, "wall": e2e, "lammps": s["wall_time_s"],
+                     "sp": s["stress_ratio"], "stop": s["stop_reason"], "t_production": s["t_production"]}
+        print(f"verdict, {np_} rank(s): {s['steps']} steps, {work:.3e} particle-steps, {e2e:.1f} s end to end "
               f"(LAMMPS {s['wall_time_s']:.1f} s); load {os.getloadavg()[0]:.2f}", flush=True)
-    print(f"\nThe main job's scene ({VALIDATE.relative_to(ROOT)}) to its verdict (`shearband dem run SCENE [flags] "
-          "--np N`):\n")
-    print("| setting | flags | s/p (its estimator) | relative s.e. | se_reliable | s/p (walls) | stop | production | "
-          "particle-steps | wall s | LAMMPS s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for label, w in rows.items():
-        sp, wl = w["sp"], w["walls"]
-        print(f"| {label} | {w['flags']} | {format_pm(sp['mean'], sp['se'])} | {sp['se'] / sp['mean']:.4f} | "
-              f"{sp.get('se_reliable')} | {format_pm(wl['mean'], wl['se'])} | {w['stop']} | t = {w['t_production']:.0f} | "
-              f"{w['particle_steps']:.3e} | {w['wall']:.1f} | {w['lammps']:.1f} |")
-    base_label, base = next(iter(rows.items()))
-    print()
-    for label, w in list(rows.items())[1:]:
-        z = (w["sp"]["mean"] - base["sp"]["mean"]) / (base["sp"]["se"] ** 2 + w["sp"]["se"] ** 2) ** 0.5
-        print(f"- {label} against {base_label}: particle-steps x {w['particle_steps'] / base['particle_steps']:.2f}, "
-              f"wall time x {w['wall'] / base['wall']:.2f}, s/p apart by z = {z:+.2f} combined standard errors")
+    print(f"\nThe main job's scene ({VALIDATE.relative_to(ROOT)}) to its verdict, by ranks:\n")
+    print("| ranks | s/p | relative s.e. | se_reliable | stop | production | steps | particle-steps | wall s | LAMMPS s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for np_, w in rows.items():
+        sp = w["sp"]
+        print(f"| {np_} | {format_pm(sp['mean'], sp['se'])} | {sp['se'] / sp['mean']:.4f} | {sp.get('se_reliable')} | "
+              f"{w['stop']} | t = {w['t_production']:.0f} | {w['steps']} | {w['particle_steps']:.3e} | {w['wall']:.1f} | "
+              f"{w['lammps']:.1f} |")
+    if len(rows) == 2:
+        (a, wa), (b, wb) = rows.items()
+        z = (wb["sp"]["mean"] - wa["sp"]["mean"]) / (wa["sp"]["se"] ** 2 + wb["sp"]["se"] ** 2) ** 0.5
+        print(f"\n{b} ranks against {a}: wall time x {wb['wall'] / wa['wall']:.2f}, particle-steps x "
+              f"{wb['particle_steps'] / wa['particle_steps']:.2f}, s/p apart by z = {z:+.2f} combined standard errors; "
+              f"time per particle-step x {(wb['wall'] / wb['particle_steps']) / (wa['wall'] / wa['particle_steps']):.2f}")
     return rows
 
 

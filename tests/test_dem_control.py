@@ -61,26 +61,6 @@ def test_stop_decision_at_the_target_standard_error():
     assert _decide(tiny_noise, step(100), "prod", first, 5.0, dem, 1, 0)["stop"] == 0
 
 
-def test_stop_decision_with_the_control_variate_estimator():
-    """s/p = 0.4 + white noise + 0.4 (p_top - 1), p_top held at 1 by a servo (its noise a
-    difference, so its running mean reaches 1 as 1/n): the walls' estimate counts the pressure's
-    noise and does not reach 0.3 %; with ``estimator = "control-variates"`` the stop rule's
-    error is that of dem.stats.control_variates' series, the white part's 0.01/n^(1/2), and it stops."""
-    rng = np.random.default_rng(8)
-    n = 4000
-    e = rng.standard_normal(n + 1)
-    p_top = 1.0 + (e[1:] - e[:-1])
-    sp = 0.4 + 0.01 * rng.standard_normal(n) + 0.4 * (p_top - 1.0)
-    ser = {**_series(n, sp), "p_top": p_top, "p_bottom": np.ones(n) + 0.01 * rng.standard_normal(n)}
-    first = {"shear": (0, 0.0), "prod": (0, 0.0)}
-    walls = _decide(ser, n * STEPS_PER_ROW, "prod", first, 5.0, DemSettings(target_se=0.003).validate(), 1, 0)
-    cv_dem = DemSettings(target_se=0.003, estimator="control-variates").validate()
-    cv = _decide(ser, n * STEPS_PER_ROW, "prod", first, 5.0, cv_dem, 1, 0)
-    assert walls["stop"] == 0 and walls["se"] > 0.003 * 0.4
-    assert cv["stop"] == 1 and cv["se"] <= 0.003 * 0.4
-    assert math.isclose(cv["se"], 0.01 / math.sqrt(n), rel_tol=0.25) and abs(cv["sp"] - 0.4) < 4 * cv["se"]
-
-
 def test_phase_of_a_segment_is_that_of_the_mark_before_its_end():
     marks = [("prep", 0, 0.0), ("shear", 3000, 10.0), ("prod", 9000, 30.0), ("prod", 12000, 40.0), ("done", 15000, 50.0)]
     # a mark at step S opens the segment after S: the segment ending at S is of the phase before

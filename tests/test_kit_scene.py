@@ -157,16 +157,3 @@ def test_simple_shear_and_transition_commands(shearband, shearband_json):
     d = shearband_json("transition", "--H", "10", "--json")
     assert d["U_ri"] < d["U_split"] < d["U_fill"]
     assert shearband("transition", "--H", "-1").returncode == 2
-
-
-def test_the_estimator_is_an_optional_dem_key():
-    """[dem] estimator: left out of the hash when not given (the shipped scenes keep their run
-    folders), in it when given; an unknown value is refused in one line naming the allowed ones."""
-    base = Scene.load(ROOT / "inputs" / "validate-bb-small.toml")
-    d = base.to_dict()
-    assert "estimator" not in d["dem"]
-    d["dem"]["estimator"] = "control-variates"
-    assert Scene.from_mapping(d).short_hash != base.short_hash
-    d["dem"]["estimator"] = "median"
-    with pytest.raises(ParameterError, match="walls, control-variates"):
-        Scene.from_mapping(d)

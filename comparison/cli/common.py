@@ -14,7 +14,7 @@ from dem.runfolder import RunFolder
 from theory.kit.errors import FileWriteError, ParameterError
 from theory.kit.files import make_folder
 from theory.kit.numfmt import to_json
-from theory.kit.scene import CASES, ESTIMATORS, Scene
+from theory.kit.scene import CASES, Scene
 from theory.modelfile import load
 
 #: Exit codes: success, a failure of the work (no convergence, LAMMPS, I/O), bad input.
@@ -206,10 +206,8 @@ DEM_FLAGS = (
     ("--mu-wall", "mu_wall", float, "friction of flow-wall contacts (default: mu)"),
     ("--psi-convention", "psi_convention", str, "how the array realises psi: density (default), spacing or resting"),
     ("--wall-length", "wall_length", float, "wall length in the flow direction, d (default: a nearly square wall)"),
-    ("--estimator", "estimator", ESTIMATORS, "statistic of s/p production stops on: walls (the two walls' tractions, "
-     "the default) or control-variates (less their regression on the wall pressures and the top wall's velocity)"),
 )
-DEM_OVERRIDES = ("max_time", "target_se", "wall_area", "estimator")
+DEM_OVERRIDES = ("max_time", "target_se", "wall_area")
 
 
 def add_dem_flags(p: argparse.ArgumentParser, title: str, only: tuple[str, ...] | None = None):

@@ -17,7 +17,7 @@ from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
 
 _SS_DEM_FLAGS = ("n_spheres", "stiffness", "timestep", "target_se", "max_strain", "max_time", "seed")
-_BB_ONLY_FLAGS = ("wall_area", "wall_layout", "estimator")
+_BB_ONLY_FLAGS = ("wall_area", "wall_layout")
 
 
 def _ss_scene(args):

@@ -44,23 +44,6 @@ def wall_controls(ser: dict, m) -> tuple[np.ndarray, np.ndarray]:
             np.array([1.0, 1.0, 0.0]))
 
 
-def production_estimate(ser: dict, rows, dem) -> stats.Estimate:
-    """The estimate of s/p over the production rows ``rows`` (a mask of :func:`wall_series`)
-    with the statistic the scene's ``[dem] estimator`` names: the walls' tractions, or those
-    less their control variates (:func:`wall_controls`)."""
-    x = np.asarray(ser["s_over_p"])[rows]
-    if getattr(dem, "estimator", None) == "control-variates":
-        return stats.estimate(stats.control_variates(x, *wall_controls(ser, rows)))
-    return stats.estimate(x)
-
-
-def _rows_after(m, mp):
-    """The mask over all rows of the rows ``mp`` picks among those of ``m``."""
-    out = np.zeros(len(m), dtype=bool)
-    out[np.flatnonzero(m)[mp]] = True
-    return out
-
-
 def steady_window(U: float, H: float) -> float:
     """Length of one steady-state window for a scene of velocity U and hold-up H."""
     if U <= 0:
@@ -81,7 +64,7 @@ def decide(ser: dict, step: int, phase: str, first: dict, window: float, dem, st
         return stats.steady_scan(t, [ser["s_over_p"][m], ser["gap"][m]], window, t0, scan_from)
 
     def production(m, mp):
-        est = production_estimate(ser, m & _rows_after(m, mp), dem)
+        est = stats.estimate(ser["s_over_p"][m][mp])
         return est.mean, est.se, est.n
 
     return boundary_decision(ser, step, phase, first, window, dem, steady, stop, scan_from, steady_start, production)

@@ -30,10 +30,8 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     ser = wall_series(w, p.wall_area)
     t0 = state["t_prod_begin"]
     m = ser["t"] > t0 + 1e-9
-    sp_walls = stats.estimate(ser["s_over_p"][m])
+    sp = stats.estimate(ser["s_over_p"][m])
     sp_cv = stats.estimate(stats.control_variates(ser["s_over_p"][m], *wall_controls(ser, m)))
-    estimator = p.dem.estimator or "walls"
-    sp = sp_cv if estimator == "control-variates" else sp_walls
     pt, pb = stats.estimate(ser["p_top"][m]), stats.estimate(ser["p_bottom"][m])
     gap = stats.estimate(ser["gap"][m])
     yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])  # means only
@@ -76,11 +74,10 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
                                       and regime["steady_detected"] and not regime["crystallised"])
     return {
         "complete": True,
-        "stress_ratio": {**sp.as_dict(), "estimator": estimator},
-        "stress_ratio_walls": {**sp_walls.as_dict(), "definition": "the mean of the two walls' shear tractions over p"},
+        "stress_ratio": sp.as_dict(),
         "stress_ratio_control_variates": {
             **sp_cv.as_dict(), "definition": "the walls' s/p less its regression on the two wall pressures and the "
-            "top wall's velocity (known long-run means p, p, 0): dem.stats.control_variates"},
+            "top wall's velocity (known long-run means p, p, 0): dem.stats.control_variates; not the stop rule's"},
         "pressure_measured": {"top": pt.as_dict(), "bottom": pb.as_dict(), "imposed": 1.0},
         "gap": {**gap.as_dict(), "definition": "y_wall_top - y_wall_bottom: distance between the centre planes "
                 "(mean centre heights) of the two walls' spheres, in d",

@@ -65,11 +65,7 @@ WALL_LAYOUTS = ("random", "regular", "square")
 PSI_CONVENTIONS = ("density", "spacing", "resting")
 #: [dem] keys added after the first scenes were hashed: left out of the hash when not given,
 #: so older scenes keep their identity and their run folders.
-OPTIONAL_DEM_KEYS = ("mu_wall", "psi_convention", "wall_length", "estimator")
-#: The statistics of s/p a BB run's stop rule can use (``dem.bb.policy``): "walls", the mean of
-#: the two walls' shear tractions (the default); "control-variates", the same less its
-#: regression on the two wall pressures and the top wall's velocity (``dem.stats.control_variates``).
-ESTIMATORS = ("walls", "control-variates")
+OPTIONAL_DEM_KEYS = ("mu_wall", "psi_convention", "wall_length")
 
 
 #: A scene's name names its run and report folders (``<name>-<short hash>``): one plain file-name
@@ -150,8 +146,6 @@ class DemSettings:
                  square cell of the wall area); the cell is then about wall_area / wall_length
                  wide in z (whole even rows with the density within 5 %: Lx can exceed it by
                  up to two lattice steps).
-    estimator:   the statistic of s/p production stops on and summary.json's stress_ratio
-                 (ESTIMATORS; default "walls"); summary.json carries both.
     """
 
     wall_area: float = 100.0
@@ -165,7 +159,6 @@ class DemSettings:
     mu_wall: float | None = None
     psi_convention: str | None = None
     wall_length: float | None = None
-    estimator: str | None = None
 
     def validate(self, where: str = "") -> "DemSettings":
         w = f"{where}[dem]" if where else "[dem]"
@@ -187,8 +180,6 @@ class DemSettings:
             if self.wall_layout == "random" and self.psi_convention != "density":
                 raise ParameterError("psi_convention", self.psi_convention, "a random wall array realises psi "
                                      "by its density only (use wall_layout = 'regular' or 'square')", w)
-        if self.estimator is not None and self.estimator not in ESTIMATORS:
-            raise ParameterError("estimator", self.estimator, f"must be one of {', '.join(ESTIMATORS)}", w)
         if self.wall_length is not None:
             check_range("wall_length", self.wall_length, 0, None, where=w)
             if self.wall_length * self.wall_length > 25 * self.wall_area:
