@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 from comparison.cli.common import EXIT_OK, add_dem_flags, add_scene_arguments, dem_flags, scene_from_args
@@ -82,9 +83,12 @@ def _add_dem_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exact-out", dest="exact_out", action="store_true", help="use --out itself as the run folder")
 
 
-#: MPI ranks of a DEM run, the one default of every command that runs LAMMPS (dem run, validate,
-#: sweep-dem): on the small scenes one rank finishes as soon as two (python benchmarks/bench_dem.py: throughput on 1 and 2 ranks).
+#: MPI ranks of a DEM run of `dem run` and `sweep-dem` (a sweep runs cores // np scenes at once).
 DEFAULT_NP = 1
+#: MPI ranks of the main job, `validate`: 2 where the machine has 2 cores or more, on which the
+#: default scene reaches its verdict in 0.81 of the wall time of one rank (python
+#: benchmarks/bench_dem.py --only verdict; docs/results/bench-dem.md).
+VALIDATE_NP = 2 if (os.cpu_count() or 1) >= 2 else 1
 
 
 def launcher_line(text: str) -> str:
@@ -107,9 +111,9 @@ LMP_HELP = ("the LAMMPS executable: a path, or a name looked up on PATH (e.g. 'l
             "without it $SHEARBAND_LMP, else the lmp beside the Python that runs shearband, else lmp on PATH")
 
 
-def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True) -> None:
-    """``--np`` (and ``--launcher``, ``--lmp``, ``--no-progress``), with the one default of every command."""
-    p.add_argument("--np", type=int, default=DEFAULT_NP, help=f"MPI ranks (default {DEFAULT_NP})")
+def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True, np: int = DEFAULT_NP) -> None:
+    """``--np`` (and ``--launcher``, ``--lmp``, ``--no-progress``), with the command's default ranks."""
+    p.add_argument("--np", type=int, default=np, help=f"MPI ranks (default {np})")
     if launcher:
         p.add_argument("--launcher", type=launcher_line, help="MPI launcher instead of 'mpirun -np N', e.g. "
                        "'srun --mpi=pmi2 -n 4' or 'mpirun -np 8 -hostfile hosts'")

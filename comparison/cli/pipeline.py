@@ -22,7 +22,7 @@ from comparison.cli.common import (
     dem_flags,
     show,
 )
-from comparison.cli.dem import LMP_HELP, add_launch_arguments
+from comparison.cli.dem import LMP_HELP, VALIDATE_NP, add_launch_arguments
 from comparison.pipeline.cluster import LAUNCHER, LAUNCHERS, SRUN_MPI, write_slurm
 from comparison.pipeline.gather import gather
 from comparison.pipeline.sweeps import run_sweep
@@ -58,7 +58,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("validate", help="theory, DEM deck, run, extraction, comparison and report for one scene")
     p.add_argument("scene", metavar="SCENE", help="scene TOML with a [dem] table (e.g. inputs/validate-bb-small.toml)")
     p.add_argument("--out", help="report folder (default out/validate/<scene name>-<short hash>)")
-    add_launch_arguments(p)
+    add_launch_arguments(p, np=VALIDATE_NP)
     add_reader_argument(p)
     add_model_argument(p, "the theory uses its forms; the report goes to OUT/model-<hash>/ and the DEM run of "
                        "OUT/run is reused")

@@ -77,7 +77,8 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
         "stress_ratio": sp.as_dict(),
         "stress_ratio_control_variates": {
             **sp_cv.as_dict(), "definition": "the walls' s/p less its regression on the two wall pressures and the "
-            "top wall's velocity (known long-run means p, p, 0): dem.stats.control_variates; not the stop rule's"},
+            "top wall's velocity (known long-run means p, p, 0): dem.stats.control_variates; not the stop rule's (its "
+            "error is too small at H = 10: docs/results/se-calibration-validate-bb-small.md)"},
         "pressure_measured": {"top": pt.as_dict(), "bottom": pb.as_dict(), "imposed": 1.0},
         "gap": {**gap.as_dict(), "definition": "y_wall_top - y_wall_bottom: distance between the centre planes "
                 "(mean centre heights) of the two walls' spheres, in d",
