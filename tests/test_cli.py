@@ -41,9 +41,12 @@ def test_every_package_registers_its_subcommands():
 
 
 def test_the_same_flag_has_the_same_default_everywhere():
+    """One default of the ranks for a DEM run and a sweep (one rank a scene, the sweep filling the
+    cores with scenes); the main job, validate, on two ranks where there are two cores."""
     parser = build_parser()
     nps = {name: _default(_subparser(parser, *name.split()), "np") for name in ("dem run", "validate", "sweep-dem")}
-    assert set(nps.values()) == {1}, nps
+    assert nps["dem run"] == nps["sweep-dem"] == 1, nps
+    assert nps["validate"] == (2 if (os.cpu_count() or 1) >= 2 else 1), nps
     readers = {name: _default(_subparser(parser, name), "reader") for name in ("extract", "validate")}
     assert set(readers.values()) == {"numpy"}, readers
 
