@@ -11,6 +11,7 @@ the printed equations.
 
 from __future__ import annotations
 
+import math
 import re
 import signal
 
@@ -18,7 +19,7 @@ import numpy as np
 import pytest
 
 from dem.process import descendants, kill_processes
-from theory import reference
+from theory import reference, solve
 from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 
@@ -100,3 +101,18 @@ def assert_interior_matches_reference(m, printed) -> None:
     np.testing.assert_allclose(Q * A, dnu, rtol=1e-13)
     np.testing.assert_allclose(s * B, du, rtol=1e-13)
     np.testing.assert_allclose(s * s * B - C / s, dQ, rtol=1e-12)
+
+
+def assert_bb_solve_matches_reference(model, hand, U: float = 1.0) -> None:
+    """A BB solve (H = 10, psi = pi/4) of ``model`` against the independent solve_bvp formulation
+    (``theory.reference``) reading ``hand``, a model whose f2 is written out by hand: s/p and
+    delta to 1e-8, from the solve's own profile, nudged, as the reference's guess."""
+    sol = solve("BB", U, model=model)
+    assert sol.converged, sol.message
+    xi, y, p = reference.guess_from(sol)
+    p = (p[0] * 1.03, p[1] * 0.97)
+    s, delta, res = reference.solve_reference("BB", U, hand, psi=math.pi / 4, H=10.0,
+                                              guess=(xi, y * np.array([[1.0], [1.0], [0.9], [1.0]]), p), tol=1e-9)
+    assert res.status == 0, res.message
+    assert s == pytest.approx(sol.stress_ratio, rel=1e-8)
+    assert delta == pytest.approx(sol.thickness, rel=1e-8)

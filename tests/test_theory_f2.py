@@ -10,12 +10,12 @@ import pytest
 
 from theory import collocation, reference, solve
 from theory import solver as S
-from theory.kit.errors import ParameterError
 from theory.f2forms import F2Cutoff, F2Power, F2Scale
+from theory.kit.errors import ParameterError
 from theory.model import F0Paper, J_of, Model
 from theory.simple_shear import at_inertial
 
-from helpers import assert_interior_matches_reference, central_differences
+from helpers import assert_bb_solve_matches_reference, assert_interior_matches_reference, central_differences
 
 E, EPS, NUS = 0.7, 0.53, 0.587
 POWER = F2Power(scale=1.15, exponent=0.12)
@@ -171,13 +171,7 @@ def test_bb_solve_with_a_power_f2_agrees_with_the_reference_formulation():
     assert sol.params["f2"] == repr(POWER)
     plain = solve("BB", 1.0)
     assert sol.stress_ratio > plain.stress_ratio * 1.05      # a larger f2: a larger s/p
-    xi, y, p = reference.guess_from(sol)
-    p = (p[0] * 1.03, p[1] * 0.97)
-    s, delta, res = reference.solve_reference("BB", 1.0, HandF2(POWER), psi=math.pi / 4, H=10.0,
-                                              guess=(xi, y * np.array([[1.0], [1.0], [0.9], [1.0]]), p), tol=1e-9)
-    assert res.status == 0, res.message
-    assert s == pytest.approx(sol.stress_ratio, rel=1e-8)
-    assert delta == pytest.approx(sol.thickness, rel=1e-8)
+    assert_bb_solve_matches_reference(m, HandF2(POWER))
 
 
 def test_scale_form_solves_as_the_scaled_model_and_exponent_zero_is_the_scale():

@@ -4,15 +4,14 @@ solve_bvp formulation with f2 written out by hand, the model file, and the fit's
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
-from theory import reference, solve
 from theory.f2forms import F2Kinetic, F2Power
 from theory.kit.errors import ParameterError
 from theory.model import Model
+
+from helpers import assert_bb_solve_matches_reference
 
 E, EPS, NUS = 0.7, 0.53, 0.587
 KIN = F2Kinetic(scale=0.8, exponent=0.1, kinetic=2.0)
@@ -69,16 +68,7 @@ def test_kinetic_zero_is_the_power_form_and_ranges_are_checked():
 
 
 def test_bb_solve_agrees_with_the_reference_formulation():
-    m = Model(E, EPS, NUS, f2=KIN)
-    sol = solve("BB", 1.0, model=m)
-    assert sol.converged, sol.message
-    xi, y, p = reference.guess_from(sol)
-    p = (p[0] * 1.03, p[1] * 0.97)
-    s, delta, res = reference.solve_reference("BB", 1.0, HandF2(KIN), psi=math.pi / 4, H=10.0,
-                                              guess=(xi, y * np.array([[1.0], [1.0], [0.9], [1.0]]), p), tol=1e-9)
-    assert res.status == 0, res.message
-    assert s == pytest.approx(sol.stress_ratio, rel=1e-8)
-    assert delta == pytest.approx(sol.thickness, rel=1e-8)
+    assert_bb_solve_matches_reference(Model(E, EPS, NUS, f2=KIN), HandF2(KIN))
 
 
 def test_the_model_file_reads_it_back(tmp_path):

@@ -45,8 +45,21 @@ class F2Scale:
         return float(self.scale), 0.0
 
 
+class _PowerForm:
+    """What the power forms share: the ranges of scale and exponent, and the ratio's constant."""
+
+    def _check_power(self):
+        check_range("scale", self.scale, 0.0, None)
+        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+
+    @property
+    def constant(self):
+        """The ratio where it does not depend on nu (exponent 0 and no kinetic part), else None."""
+        return float(self.scale) if self.exponent == 0 and getattr(self, "kinetic", 0.0) == 0 else None
+
+
 @dataclass(frozen=True)
-class F2Power:
+class F2Power(_PowerForm):
     """``f2 = scale (1 - nu/nu_s)^(-exponent) a2 phi``, with nu_s that of the model's g0 form.
 
     The ratio to Table I's rises towards jamming; ``ln r = ln scale - exponent ln((nu_s - nu)/nu_s)``
@@ -61,12 +74,7 @@ class F2Power:
     params = ("scale", "exponent")
 
     def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
-
-    @property
-    def constant(self):
-        return float(self.scale) if self.exponent == 0 else None
+        self._check_power()
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu)``."""
@@ -74,7 +82,7 @@ class F2Power:
 
 
 @dataclass(frozen=True)
-class F2Cutoff:
+class F2Cutoff(_PowerForm):
     """``f2 = scale ((nu_s - nu + cutoff)/(nu_s + cutoff))^(-exponent) a2 phi``: :class:`F2Power`
     with a finite limit at jamming, ``scale (1 + nu_s/cutoff)^exponent`` (and so a finite yield
     stress ratio); ``cutoff -> 0`` is F2Power, ``exponent = 0`` F2Scale.  ``r = scale`` at nu = 0.
@@ -86,13 +94,8 @@ class F2Cutoff:
     params = ("scale", "exponent", "cutoff")
 
     def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+        self._check_power()
         check_range("cutoff", self.cutoff, 0.0, 1.0)
-
-    @property
-    def constant(self):
-        return float(self.scale) if self.exponent == 0 else None
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu + cutoff)``."""
@@ -100,7 +103,7 @@ class F2Cutoff:
 
 
 @dataclass(frozen=True)
-class F2Kinetic:
+class F2Kinetic(_PowerForm):
     """``f2 = scale (1 - nu/nu_s)^(-exponent) (1 + kinetic/(nu g0)) a2 phi``: :class:`F2Power`
     times a kinetic part.  Table I's f2 is the collisional viscosity of a dense flow; the full
     viscosity of Lun et al. (1984, J. Fluid Mech. 140, 223) adds a kinetic (streaming) part
@@ -115,13 +118,8 @@ class F2Kinetic:
     params = ("scale", "exponent", "kinetic")
 
     def __post_init__(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+        self._check_power()
         check_range("kinetic", self.kinetic, 0.0, F2_KINETIC_MAX, lo_open=False)
-
-    @property
-    def constant(self):
-        return float(self.scale) if self.exponent == 0 and self.kinetic == 0 else None
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``: the power part's times ``k = 1 + kinetic/(nu g0)``, with
