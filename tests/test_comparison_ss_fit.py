@@ -2,15 +2,17 @@
 them, honest errors, the f2 scale, hold-out, and model.toml read back by --model."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 from comparison.ss import fit as hom
-from comparison.ss.calibrate import calibrate_homogeneous
+from comparison.ss.calibrate import calibrate_homogeneous, log_chance
 from ss_synthetic import make_runs
 from theory import modelfile
 from theory.kit.errors import ParameterError
@@ -233,3 +235,17 @@ def test_a_fit_that_predicts_worse_than_the_paper_is_not_returned(tmp_path):
     assert d["heldout_mode"] == "leave-one-out" and d["paper_kept"]
     assert d["prediction_error"]["paper"]["fitted"]["combined"] < 1e-6 < d["prediction_error"]["fit"]["fitted"]["combined"]
     assert "model.toml holds the paper's forms" in (out / "calibration.md").read_text()
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("drop", [40.0, 2000.0, 6000.0])
+def test_log_chance_of_a_fall_of_chi2_beyond_scipys_range(drop, k):
+    """ln P(chi2_k > drop) against the tail integral done by quadrature,
+    ln Gamma(k/2, x) = -x + ln int_0^inf (x + u)^(k/2 - 1) e^-u du at x = drop/2, less ln Gamma(k/2):
+    where scipy's logsf is -inf (falls above about 1500) as where it is not; and for one fall,
+    fewer parameters are the more significant."""
+    x, a = drop / 2, k / 2
+    tail = quad(lambda u: ((x + u) / x) ** (a - 1) * math.exp(-u), 0, math.inf)[0]
+    exact = -x + (a - 1) * math.log(x) + math.log(tail) - math.lgamma(a)
+    assert log_chance(drop, k) == pytest.approx(exact, rel=1e-6, abs=1e-6)
+    assert log_chance(drop, 1) < log_chance(drop, 2) < log_chance(drop, 3)

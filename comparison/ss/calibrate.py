@@ -106,11 +106,25 @@ def _loo_error(names, fitted, fit_runs, e, eps) -> dict:
     return prediction_error(heldout_rows(names, fitted, fit_runs, [], e, eps))
 
 
+def log_chance(drop: float, k: int) -> float:
+    """ln P(chi2_k > drop): the chance of a fall of chi2 this large from k parameters the data do
+    not need.  scipy's logsf is -inf beyond a fall of about 1500; there the leading terms of the
+    asymptotic series of the upper incomplete gamma function, ln Gamma(k/2, x) ~ (k/2 - 1) ln x
+    - x + ln(1 + (k/2 - 1)/x) at x = drop/2, keep falls of different k comparable (for the same
+    fall, fewer parameters are the more significant)."""
+    from scipy.stats import chi2
+
+    drop = max(float(drop), 0.0)
+    value = float(chi2.logsf(drop, k))
+    if math.isfinite(value):
+        return value
+    x, a = 0.5 * drop, 0.5 * k
+    return (a - 1.0) * math.log(x) - x + math.log1p((a - 1.0) / x) - math.lgamma(a)
+
+
 def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
     """Free ``added`` on top of ``base_fit`` (of ``names``): its fit, fall of chi2, significance
     and held-out error."""
-    from scipy.stats import chi2
-
     label = " + ".join(added)
     try:
         g = _fit(fit_runs, e, eps, names + list(added), start=base_fit.model)
@@ -125,7 +139,7 @@ def _trial(names, added, base_fit, fit_runs, hold_runs, e, eps, base_err):
     idx = [g.names.index(c) for c in added]
     return {"parameter": label, "added": list(added), "value": [float(g.values[i]) for i in idx],
             "se": [float(g.se[i]) for i in idx], "chi2": g.chi2, "chi2_before": base_fit.chi2, "drop": drop,
-            "drop_needed": need, "log_chance": float(chi2.logsf(max(drop, 0.0), len(added))),
+            "drop_needed": need, "log_chance": log_chance(drop, len(added)),
             "heldout_before": base_err["combined"], "heldout": err["combined"],
             "passes": bool(drop > need and err["combined"] <= base_err["combined"]), "demanded": bool(drop > need),
             "status": g.status, "fit": g, "error": err}
