@@ -57,6 +57,14 @@ def scene(max_time: float, path=None) -> Scene:
     return Scene.from_mapping({**base, "name": f"se-calibration-{base.get('name') or base['case']}"})
 
 
+def _shown(path: Path) -> str:
+    """A path as printed: relative to the checkout where it lies in it (no machine path on a page)."""
+    try:
+        return str(Path(path).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def calibrate(x: np.ndarray, n_piece: int, controls=None, known=None) -> dict:
     pieces = [x[i:i + n_piece] for i in range(0, len(x) - n_piece + 1, n_piece)]
     if controls is not None:
@@ -86,7 +94,7 @@ def main(argv=None) -> int:
     t0 = time.monotonic()
     s = run(sc, args.out, np=args.np, progress=True)
     folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
-    print(f"run: {folder}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
+    print(f"run: {_shown(folder)}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
           f"(this call {time.monotonic() - t0:.0f} s); stop reason {s['stop_reason']}")
     w = RunFolder(folder).table("walls.dat")
     ser = _series(w, s["wall_area"])
@@ -113,7 +121,7 @@ def main(argv=None) -> int:
                   f"{100 * c['flagged_reliable']:.0f} % |")
     out = Path(args.out) / f"{sc.name}.json"
     out.write_text(json.dumps(result, indent=1))
-    print(f"\nwrote {out}")
+    print(f"\nwrote {_shown(out)}")
     return 0
 
 
