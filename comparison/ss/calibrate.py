@@ -13,8 +13,8 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
 1. Start from the minimal set (g0.nu_s, f0.coeff; f2 Table I's).
 2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
    chosen set: single parameters and the f2 forms' sets (f2.exponent makes f2 an F2Power,
-   f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic).  A candidate of k parameters *passes* when chi2
-   falls by more than :func:`chi2_drop` (k) (:data:`~theory.uncertainty.CHI2_DROP` for one,
+   f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic).  A candidate of k
+   parameters *passes* when chi2 falls by more than :func:`chi2_drop` (k) (:data:`~theory.uncertainty.CHI2_DROP` for one,
    the same significance for more) and the held-out error does not rise; of those that pass, the
    most significant fall of chi2 (the smallest chance of a fall as large by noise) is kept.
    Stop when none passes.
@@ -53,7 +53,8 @@ from theory.model import Model
 from theory.uncertainty import CHI2_DROP
 
 #: Parameter sets the selection may add to the minimal set, in the order they are tried: each
-#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's, F2Kinetic's parameters).
+#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's and F2Kinetic's
+#: parameters).
 CANDIDATES = (("f0.exponent",), ("f0.nu_c",), ("f0.nu_0",), ("f2.scale",), ("f2.exponent",),
               ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"), ("f2.scale", "f2.exponent", "f2.cutoff"),
               ("f2.kinetic",), ("f2.exponent", "f2.kinetic"), ("f2.scale", "f2.exponent", "f2.kinetic"))
