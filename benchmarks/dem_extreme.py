@@ -42,7 +42,7 @@ def scene_for(key, value, wall_area, max_time, target):
     elif key is not None:
         d["dem"][key] = value
     label = "base" if key is None else f"{key}={value:g}"
-    return label, Scene.from_mapping({**d, "name": "extreme-" + label.replace("=", "")})
+    return label, Scene.from_mapping({**d, "name": "extreme-" + label.replace("=", "").replace("+", "")})
 
 
 def main(argv=None):
