@@ -18,7 +18,6 @@ scatter to reported error above 1 means the reported errors are too small.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -29,9 +28,9 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import parser  # noqa: E402
 from dem import stats  # noqa: E402
-from dem.runfolder import RunFolder  # noqa: E402
-from dem.ss.policy import nu_wander_se  # noqa: E402
-from dem.ss.summary import series  # noqa: E402
+from dem.runfolder import RunFolder, read_table  # noqa: E402
+from dem.ss.deck import DIAG_COLUMNS  # noqa: E402
+from dem.ss.policy import nu_wander_se, ratio_estimate, series  # noqa: E402
 
 WINDOWS = (0.5, 1.0, 2.0, 3.0)
 
@@ -41,13 +40,13 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x * x)))
 
 
-def windows(folder: Path) -> list[dict]:
-    """Per window length: the scatter of the window means of nu, T, s/p and their reported errors."""
-    s = json.loads((folder / "summary.json").read_text())
+def windows(folder: Path, s: dict) -> list[dict]:
+    """Per window length: the scatter of the window means of nu, T, s/p and their reported errors
+    (``s`` the run's summary)."""
     rate = s["shear_rate"]["mean"]
     ss = series(folder)
-    diag = np.loadtxt(folder / "diag.dat", comments="#", ndmin=2)
-    t_nu, nu = diag[:, 0] * s["dt"], diag[:, 3]
+    diag = read_table(folder / "diag.dat", DIAG_COLUMNS)   # as the SS summary reads it
+    t_nu, nu = diag[:, 1], diag[:, 3]
     t, pyy, pxy, T = ss["time"], ss["Pyy"], ss["Pxy"], ss["T"]
     start = s["t_steady"] * rate
     end = min(t_nu.max(), t.max()) * rate
@@ -65,10 +64,9 @@ def windows(folder: Path) -> list[dict]:
             e_T = stats.estimate(T[ks])
             got["T"].append(e_T.mean)
             got["T_se"].append(e_T.se)
-            r = float(-pxy[ks].mean() / pyy[ks].mean())   # the summary's ratio of means, delta-method error
-            e_sp = stats.estimate(r + (-pxy[ks] - r * pyy[ks]) / pyy[ks].mean())
-            got["sp"].append(r)
-            got["sp_se"].append(e_sp.se)
+            e_sp = ratio_estimate(-pxy[ks], pyy[ks])   # the summary's s/p and its error
+            got["sp"].append(e_sp["mean"])
+            got["sp_se"].append(e_sp["se"])
         if len(got["nu"]) < 3:
             continue
         rows.append({"W": W, "n": len(got["nu"]), **{k: np.array(v) for k, v in got.items()}})
@@ -93,7 +91,7 @@ def main() -> int:
         print("| W (strain) | windows | nu: scatter | reported | wander floor | scatter/reported | "
               "T: scatter | reported | scatter/reported | s/p: scatter | reported | scatter/reported |")
         print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-        for w in windows(rf.path):
+        for w in windows(rf.path, s):
             sn, rn = np.std(w["nu"], ddof=1), rms(w["nu_se"])
             sT, rT = np.std(w["T"], ddof=1), rms(w["T_se"])
             ss_, rs = np.std(w["sp"], ddof=1), rms(w["sp_se"])
