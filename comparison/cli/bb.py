@@ -11,7 +11,7 @@ from comparison.bb import decompose
 from comparison.bb.bands import BIN_WIDTH, CENTRE, GROUPS, RATE_FRACTION, SMOOTH, analyse, check_same_flow
 from comparison.bb.bands import report as bands_report
 from comparison.bb.compare import MAX_WALL_OFFSET, WALL_OFFSET, compare_run, markdown_table, plot_runs, tolerance_lines
-from comparison.cli.common import EXIT_OK, add_model_argument, add_output, add_run_folders, open_bb_runs, show
+from comparison.cli.common import EXIT_OK, add_model_argument, add_output, add_run_command, open_bb_runs, show
 from comparison.cli.common import positive_float as _positive
 from comparison.cli.common import positive_int as _pos_int
 from theory import solve_scene
@@ -85,26 +85,6 @@ def _theory_curves(folders, spec=None):
 
 
 # ---------------------------------------------------------------------- bands
-def _register_bands(subparsers) -> None:
-    p = subparsers.add_parser("bands", help="band thickness of BB runs (central bed or not) against U, "
-                              "beside the theory's BE bands and the paper's slopes")
-    add_run_folders(p, "finished dem run folders (same H and material)")
-    p.add_argument("--groups", type=_pos_int("--groups"), default=GROUPS,
-                   help=f"time groups of production for the standard errors (default {GROUPS})")
-    p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,
-                   help=f"slab width in d (default {BIN_WIDTH:g})")
-    p.add_argument("--start", type=float, default=0.0,
-                   help="measure from this time on (or the start of production, if later; default 0)")
-    p.add_argument("--rate-fraction", dest="rate_fraction", type=float, default=RATE_FRACTION,
-                   help=f"bed where du/dy is below this fraction of its wall value (default {RATE_FRACTION:g})")
-    p.add_argument("--smooth", type=_positive("--smooth"), default=SMOOTH,
-                   help=f"window of the shear rate and the nu running mean, d (default {SMOOTH:g})")
-    p.add_argument("--centre", type=_positive("--centre"), default=CENTRE,
-                   help=f"half-width of the central window, d (default {CENTRE:g})")
-    add_output(p, cmd_bands, out="folder for bands.md, bands.json, bands.png, bands-profiles.png (default out/bands)",
-               default="out/bands")
-
-
 def cmd_bands(args) -> int:
 
     if args.groups < 2:
@@ -126,16 +106,6 @@ def cmd_bands(args) -> int:
     files = [str(out / n) for n in ("bands.md", "bands.json", "bands.png", "bands-profiles.png")]
     show(args, {"files": files, **res}, md, files)
     return EXIT_OK
-
-
-def _register_decompose(subparsers) -> None:
-    p = subparsers.add_parser("decompose", help="split the theory-DEM gap of BB runs into the bulk's and the walls' "
-                              "(up to five solutions against the DEM)")
-    add_run_folders(p, "finished BB run folders")
-    add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
-    p.add_argument("--slip", default="contact", choices=decompose.SLIPS,
-                   help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
-    add_output(p, cmd_decompose, out="output folder (default decomposition/)", default="decomposition")
 
 
 def cmd_decompose(args) -> int:
@@ -169,13 +139,34 @@ def cmd_decompose(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("compare", help="solve the theory for run folders' scenes and compare with the DEM")
-    add_run_folders(p)
+    p = add_run_command(subparsers, "compare", "solve the theory for run folders' scenes and compare with the DEM")
     p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), help="slab width in d (default 0.25)")
     p.add_argument("--wall-offset", dest="wall_offset", type=float, default=WALL_OFFSET,
                    help=f"theory boundary above the wall-sphere centre plane, in d (default {WALL_OFFSET:g})")
     add_model_argument(p)
     add_output(p, cmd_compare, out="output folder (default RUN/comparison, or comparison/ for several runs)")
 
-    _register_decompose(subparsers)
-    _register_bands(subparsers)
+    p = add_run_command(subparsers, "decompose", "split the theory-DEM gap of BB runs into the bulk's and the walls' "
+                        "(up to five solutions against the DEM)", runs="finished BB run folders")
+    add_model_argument(p, "the calibrated bulk of (b) and (d); without it they are not available")
+    p.add_argument("--slip", default="contact", choices=decompose.SLIPS,
+                   help="measured slip imposed: contact-weighted (default) or the profile at the boundary plane")
+    add_output(p, cmd_decompose, out="output folder (default decomposition/)", default="decomposition")
+
+    p = add_run_command(subparsers, "bands", "band thickness of BB runs (central bed or not) against U, "
+                        "beside the theory's BE bands and the paper's slopes",
+                        runs="finished dem run folders (same H and material)")
+    p.add_argument("--groups", type=_pos_int("--groups"), default=GROUPS,
+                   help=f"time groups of production for the standard errors (default {GROUPS})")
+    p.add_argument("--bin-width", dest="bin_width", type=_positive("--bin-width"), default=BIN_WIDTH,
+                   help=f"slab width in d (default {BIN_WIDTH:g})")
+    p.add_argument("--start", type=float, default=0.0,
+                   help="measure from this time on (or the start of production, if later; default 0)")
+    p.add_argument("--rate-fraction", dest="rate_fraction", type=float, default=RATE_FRACTION,
+                   help=f"bed where du/dy is below this fraction of its wall value (default {RATE_FRACTION:g})")
+    p.add_argument("--smooth", type=_positive("--smooth"), default=SMOOTH,
+                   help=f"window of the shear rate and the nu running mean, d (default {SMOOTH:g})")
+    p.add_argument("--centre", type=_positive("--centre"), default=CENTRE,
+                   help=f"half-width of the central window, d (default {CENTRE:g})")
+    add_output(p, cmd_bands, out="folder for bands.md, bands.json, bands.png, bands-profiles.png (default out/bands)",
+               default="out/bands")

@@ -164,9 +164,12 @@ def add_reader_argument(p: argparse.ArgumentParser) -> None:
                         f"default {DEFAULT_READER})")
 
 
-def add_run_folders(p: argparse.ArgumentParser, help: str | None = None) -> None:
-    """The ``RUN_DIR`` positional (``args.runs``) of every command that reads finished run folders."""
-    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help=help)
+def add_run_command(subparsers, name: str, help: str, runs: str | None = None) -> argparse.ArgumentParser:
+    """The parser of a subcommand ``name`` (``help``) that reads finished run folders: with the
+    ``RUN_DIR`` positional (``args.runs``, its help ``runs``) of every such command."""
+    p = subparsers.add_parser(name, help=help)
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help=runs)
+    return p
 
 
 def open_bb_runs(paths, command: str, bin_width=None) -> list:

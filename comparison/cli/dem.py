@@ -122,6 +122,12 @@ def add_launch_arguments(p: argparse.ArgumentParser, launcher: bool = True, np: 
                        help="no progress (a bar on a terminal, else a line every 30 s)")
 
 
+def check_np(value: int, name: str = "--np") -> None:
+    """Refuse MPI ranks below one (``--np``, or the flag ``name`` that gives them)."""
+    if value < 1:
+        raise ParameterError(name, value, "must be a positive integer (MPI ranks)")
+
+
 def cmd_deck(args) -> int:
     scene = _scene(args)
     path = case_of(scene).write_deck(scene, args.out, exact=args.exact_out)
@@ -130,8 +136,7 @@ def cmd_deck(args) -> int:
 
 
 def cmd_run(args) -> int:
-    if args.np < 1:
-        raise ParameterError("--np", args.np, "must be a positive integer (MPI ranks)")
+    check_np(args.np)
     scene = _scene(args)
 
     folder = case_of(scene).resolve_folder(scene, args.out, args.exact_out)

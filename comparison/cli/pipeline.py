@@ -22,7 +22,7 @@ from comparison.cli.common import (
     dem_flags,
     show,
 )
-from comparison.cli.dem import LMP_HELP, VALIDATE_NP, add_launch_arguments
+from comparison.cli.dem import LMP_HELP, VALIDATE_NP, add_launch_arguments, check_np
 from comparison.pipeline.cluster import LAUNCHER, LAUNCHERS, SRUN_MPI, write_slurm
 from comparison.pipeline.gather import gather
 from comparison.pipeline.sweeps import run_sweep
@@ -47,11 +47,6 @@ def load_scene(path, overrides: dict | None = None):
         data["dem"] = {**data["dem"], **{k: float(v) for k, v in overrides.items()}}
         scene = Scene.from_mapping(data, where=Path(path).name)
     return scene
-
-
-def _check_np(value, name="--np"):
-    if value < 1:
-        raise ParameterError(name, value, "must be a positive integer (MPI ranks)")
 
 
 def register(subparsers) -> None:
@@ -105,7 +100,7 @@ def register(subparsers) -> None:
 
 
 def cmd_validate(args) -> int:
-    _check_np(args.np)
+    check_np(args.np)
     scene = load_scene(args.scene, dem_flags(args, DEM_OVERRIDES))
     model = None
     if args.model:
@@ -128,7 +123,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sweep_dem(args) -> int:
-    _check_np(args.np)
+    check_np(args.np)
 
     scenes = [load_scene(p, dem_flags(args, DEM_OVERRIDES)) for p in args.scenes]   # all checked before any work
     for s, p in zip(scenes, args.scenes):
@@ -140,7 +135,7 @@ def cmd_sweep_dem(args) -> int:
 
 
 def cmd_slurm(args) -> int:
-    _check_np(args.ntasks, "--ntasks")
+    check_np(args.ntasks, "--ntasks")
     files = write_slurm(args.scenes, args.out, partition=args.partition, ntasks=args.ntasks, time=args.time,
                         launcher=args.launcher, setup=args.setup, account=args.account, lmp=args.lmp, mpi=args.mpi)
     for f in files:

@@ -10,7 +10,7 @@ from pathlib import Path
 from comparison.bb.calibrate_bins import calibrate_runs
 from comparison.bb.compare import compare_run
 from comparison.bb.walllaw import calibrate_walls, write_report
-from comparison.cli.common import EXIT_OK, add_output, add_run_folders, show
+from comparison.cli.common import EXIT_OK, add_output, add_run_command, show
 from comparison.cli.common import positive_float as _positive
 from comparison.measure.extract import extract_run
 from comparison.ss.calibrate import calibrate_homogeneous
@@ -77,9 +77,8 @@ def _bb_before_after(runs, model, bin_width) -> list:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("calibrate", help="measure g0, f2, f0 in homogeneous-shear (SS) runs (or, weaker, "
-                              "in the core bins of BB runs); fit the g0 and f0 forms; write model.toml")
-    add_run_folders(p)
+    p = add_run_command(subparsers, "calibrate", "measure g0, f2, f0 in homogeneous-shear (SS) runs (or, weaker, "
+                        "in the core bins of BB runs); fit the g0 and f0 forms; write model.toml")
     p.add_argument("--holdout", nargs="+", default=[], metavar="RUN_DIR",
                    help="SS runs left out of the fit; the report gives the fitted theory's prediction error on them")
     p.add_argument("--free", nargs="+", default=None, metavar="PARAM",
