@@ -23,6 +23,7 @@ name and renamed, so nothing half-written looks complete.
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import logging
 import math
@@ -154,6 +155,20 @@ class Stage:
     body: Callable[["_Chain"], str]
 
 
+def not_done_on(*errors: type[Exception]):
+    """A stage's done-test that answers False (the stage is to run) where it raises one of
+    ``errors``: the stage's output missing, unreadable or not what the test reads."""
+    def wrap(test: Callable[["_Chain"], bool]) -> Callable[["_Chain"], bool]:
+        @functools.wraps(test)
+        def done(chain: "_Chain") -> bool:
+            try:
+                return test(chain)
+            except errors:
+                return False
+        return done
+    return wrap
+
+
 class _Chain:
     def __init__(self, scene: Scene, out: Path, np_: int, launcher, progress: bool, reader: str, say,
                  model=None, run_dir: Path | None = None, own_say: bool = False, lmp=None):
@@ -197,34 +212,26 @@ class _Chain:
         atomic_write(self.out / MARKERS, json.dumps(self.markers, indent=2) + "\n")
 
     # whether each stage's output is complete for this scene (and model): the stage table's done-tests
+    @not_done_on(OSError, ValueError, KeyError, TypeError)
     def theory_done(self) -> bool:
-        try:
-            return self.marked("theory") and self._load_theory() is not None
-        except (OSError, ValueError, KeyError, TypeError):
-            return False
+        return self.marked("theory") and self._load_theory() is not None
 
+    @not_done_on(OSError, ValueError, ShearbandError)
     def deck_done(self) -> bool:
-        try:
-            return (self.marked("deck") and (self.run_dir / "deck.in").is_file()
-                    and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
-        except (OSError, ValueError, ShearbandError):
-            return False
+        return (self.marked("deck") and (self.run_dir / "deck.in").is_file()
+                and Scene.load(self.run_dir / "scene.toml").hash == self.scene.hash)
 
     def run_done(self) -> bool:
         return RunFolder(self.run_dir).complete
 
+    @not_done_on(OSError, ValueError, KeyError, ShearbandError)
     def extract_done(self) -> bool:
         f = self.out / "profiles.h5"
-        try:
-            return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
-        except (OSError, ValueError, KeyError, ShearbandError):
-            return False
+        return f.is_file() and read_attrs(f).get("scene_hash") == self.scene.hash
 
+    @not_done_on(OSError, ValueError, AttributeError)
     def compare_done(self) -> bool:
-        try:
-            return self.marked("compare") and json.loads((self.out / "comparison.json").read_text()).get("rows") is not None
-        except (OSError, ValueError, AttributeError):
-            return False
+        return self.marked("compare") and json.loads((self.out / "comparison.json").read_text()).get("rows") is not None
 
     def report_done(self) -> bool:
         return self.marked("report") and (self.out / "report.md").is_file() and (self.out / "results.h5").is_file()
