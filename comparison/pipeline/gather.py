@@ -10,6 +10,7 @@ at U/2 that each band of a bed-split flow sees) and writes ``sweep.md``, ``sweep
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -69,10 +70,8 @@ def _row_of(folder: Path) -> dict:
     if fp.get("y") and row.get("dem_thickness"):
         y = np.array([np.nan if v is None else v for v in fp["y"]], dtype=float)
         u = np.array([np.nan if v is None else v for v in fp["u_over_U"]], dtype=float)
-        try:
+        with contextlib.suppress(ParameterError):   # band None where band_widths refuses the profile
             row["band"] = band_thickness(y, u, row["dem_thickness"])
-        except ParameterError:
-            row["band"] = None
     return row
 
 
