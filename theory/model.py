@@ -45,6 +45,7 @@ import numpy as np
 from theory.f2forms import F2Scale, as_f2
 from theory.fastpath import PaperCoefficients
 from theory.kit.errors import ParameterError
+from theory.kit.numfmt import call_repr
 from theory.kit.tomlfile import check_range
 
 SQRT_PI = math.sqrt(math.pi)
@@ -328,9 +329,9 @@ class Model:
         self._bumpy_cache: dict = {}
 
     def __repr__(self):
-        f2 = "" if self.f2_form == F2Scale() else f", f2={self.f2_form!r}"
-        return (f"Model(e={self.e!r}, epsilon={self.epsilon!r}, nu_s={self.nu_s!r}, "
-                f"g0={self.g0_form!r}, f0={self.f0_form!r}, bed_fraction={self.bed_fraction!r}{f2})")
+        f2 = {} if self.f2_form == F2Scale() else {"f2": self.f2_form}   # the default form not shown
+        return call_repr("Model", e=self.e, epsilon=self.epsilon, nu_s=self.nu_s, g0=self.g0_form, f0=self.f0_form,
+                         bed_fraction=self.bed_fraction, **f2)
 
     @property
     def f2_scale(self) -> float:

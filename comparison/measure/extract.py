@@ -19,6 +19,7 @@ from comparison.measure.reader import READERS, check_contact_header, count_frame
 from comparison.measure.slabs import make_edges
 from dem.runfolder import RunFolder, read_chunks
 from theory.kit.errors import DumpError, NotComputedError, ParameterError
+from theory.kit.numfmt import call_repr
 
 log = logging.getLogger(__name__)
 
@@ -117,8 +118,8 @@ class Extraction:
         self.timing = None
 
     def __repr__(self):
-        return (f"Extraction(dumps={[str(d.path) for d in self.dumps]}, bin_width={self.bin_width}, "
-                f"axis={self.axis!r}, block_frames={self.block_frames})")
+        return call_repr("Extraction", dumps=[str(d.path) for d in self.dumps], bin_width=self.bin_width,
+                         axis=self.axis, block_frames=self.block_frames)
 
     @property
     def results(self) -> Profiles:

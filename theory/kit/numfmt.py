@@ -3,7 +3,8 @@
 A value that is missing, not a number, infinite or nan prints as ``-`` (right-aligned to the
 width when one is given), so that a table of partial results keeps its columns.  A value with a
 standard error prints to the precision of its error (:func:`format_pm`, :func:`to_error`): the
-error to two significant digits, the value to the same decimal place.
+error to two significant digits, the value to the same decimal place.  An object's repr shows
+the arguments it was made with (:func:`call_repr`).
 """
 
 from __future__ import annotations
@@ -73,6 +74,12 @@ def format_pm(x, se, spec: str = ".4g") -> str:
     for an error of 0, and ``x`` alone (to ``spec``) when the error is not a finite number."""
     v, e = to_error(x, se, spec)
     return v if v == MISSING or e == MISSING else f"{v} ± {e}"
+
+
+def call_repr(name: str, **fields) -> str:
+    """``name(key=value, ...)``, each value by its repr: the repr of an object made with these
+    arguments."""
+    return f"{name}({', '.join(f'{k}={v!r}' for k, v in fields.items())})"
 
 
 def to_json(obj) -> str:
