@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from theory.kit.files import atomic_path, atomic_write, save_figure
-from theory.kit.provenance import write_dataset, write_h5_attrs
+from theory.kit.provenance import dataset_units, write_dataset, write_h5_attrs
 from theory.model import Model
 from theory.paper import CURVES, FIG5_U, PaperData, claims, claims_markdown, paper_curves
 from theory.simple_shear import rheology
@@ -116,18 +116,8 @@ def fig_rheology(path: Path):
     _save(fig, path)
 
 
-#: Units and meaning of the datasets of paper.h5 (the profiles of Fig. 5: PROFILE_UNITS).
-PAPER_UNITS = {
-    "U": ("(p/rho)^1/2", "the top wall's velocity of each solve"),
-    "stress_ratio": ("1", "s/p of each solve (NaN where it did not converge)"),
-    "thickness": ("d", "band thickness delta of each solve (NaN where it did not converge)"),
-    "status": ("text", "status of each solve (theory.solution.TERMINATION_MESSAGES)"),
-    "bb_stress_ratio": ("1", "s/p on the BB branch (NaN where the BB centre is above nu_bed)"),
-    "bb_centre": ("1", "volume fraction at the centre y = delta/2 on the BB branch"),
-    "be_stress_ratio": ("1", "s/p of two BE bands, each sheared at U/2, and a bed (NaN where there is none)"),
-    "be_thickness": ("d", "thickness delta of each of the two BE bands"),
-    "bed_thickness": ("d", "thickness Delta of the erodible bed between the two BE bands"),
-}
+#: Units and meaning of the datasets of paper.h5 (datasets.toml's [paper]; the profiles of Fig. 5: PROFILE_UNITS).
+PAPER_UNITS = dataset_units("paper")
 
 
 def write_h5(data: PaperData, path: Path):

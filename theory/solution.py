@@ -13,6 +13,7 @@ import numpy as np
 from theory import chebyshev as cheb
 from theory.collocation import _unpack, to_nu
 from theory.kit.errors import ParameterError
+from theory.kit.provenance import dataset_units
 from theory.problem import Problem, _flux_and_slip
 
 #: What each status means (the habit of scipy's solve_bvp TERMINATION_MESSAGES).
@@ -28,15 +29,9 @@ TERMINATION_MESSAGES = {
     "no_solution": "No steady solution exists for these parameters.",
 }
 
-#: Units and meaning of a solution's profiles (at its Chebyshev nodes), for the results files.
-PROFILE_UNITS = {
-    "y": ("d", "position across the band, from the theory's lower boundary (0 <= y <= delta)"),
-    "nu": ("1", "volume fraction"),
-    "u": ("(p/rho)^1/2", "mean velocity along the flow"),
-    "T": ("p/rho", "granular temperature"),
-    "Q": ("p (p/rho)^1/2", "flux of fluctuation energy along +y: Q(0) enters the flow through the lower "
-                           "boundary, -Q(delta) through the upper one"),
-}
+#: Units and meaning of a solution's profiles (at its Chebyshev nodes), for the results files
+#: (datasets.toml's [solution]).
+PROFILE_UNITS = dataset_units("solution")
 
 #: Bands thinner than this (in d) are flagged: the continuum theory assumes many particles across.
 THIN_BAND_THICKNESS = 1.0

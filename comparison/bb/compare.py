@@ -30,6 +30,7 @@ from dem.runfolder import RunFolder
 from theory import solve_scene
 from theory.kit.errors import ParameterError, RunFolderError
 from theory.kit.numfmt import num, to_error
+from theory.kit.provenance import dataset_units
 
 #: Tolerances of the verdicts: (value, meaning).
 TOLERANCES = {
@@ -40,21 +41,10 @@ TOLERANCES = {
     "sqrtT": (0.20, "RMS relative difference of T^(1/2) in the core"),
 }
 
-#: The profiles of the figure (``Comparison.profiles``): units and meaning, for results.h5.  Every
-#: position is from the theory's lower boundary (the DEM's mapped by ``y - (y_wall_bottom + wall_offset)``).
-FIGURE_PROFILES = {
-    "y": ("d", "centres of the DEM bins that hold flow (nu > 0.001, a finite T)"),
-    "nu": ("1", "DEM volume fraction"),
-    "nu_se": ("1", "standard error of the DEM volume fraction"),
-    "u_over_U": ("1", "DEM mean velocity along the flow over the top wall's velocity U"),
-    "u_over_U_se": ("1", "standard error of u/U"),
-    "sqrtT": ("(p/rho)^1/2", "square root of the DEM granular temperature"),
-    "sqrtT_se": ("(p/rho)^1/2", "standard error of T^1/2"),
-    "theory_y": ("d", "positions across the theory's band, 0 to delta"),
-    "theory_nu": ("1", "the theory's volume fraction at theory_y"),
-    "theory_u_over_U": ("1", "the theory's mean velocity over U at theory_y"),
-    "theory_sqrtT": ("(p/rho)^1/2", "square root of the theory's granular temperature at theory_y"),
-}
+#: The profiles of the figure (``Comparison.profiles``): units and meaning, for results.h5 (datasets.toml's
+#: [figure]).  Every position is from the theory's lower boundary (the DEM's mapped by
+#: ``y - (y_wall_bottom + wall_offset)``).
+FIGURE_PROFILES = dataset_units("figure")
 
 WALL_OFFSET = 0.5   # theory boundary above the wall-sphere centre plane, in d
 MAX_WALL_OFFSET = 1.0   # its largest value: the centre of a sphere resting on the wall spheres' tops

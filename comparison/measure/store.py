@@ -21,57 +21,21 @@ import numpy as np
 
 from theory.kit.errors import ProfilesFileError
 from theory.kit.files import atomic_write, make_folder
-from theory.kit.provenance import write_dataset, write_h5_attrs
+from theory.kit.provenance import dataset_units, stress_sign, write_dataset, write_h5_attrs
 
 FORMAT = "shearband-profiles/1"
 
-#: The sign of every stress of comparison/measure/profiles.py (its sums and profiles): LAMMPS's, compressive positive.
-STRESS_SIGN = ("compressive positive (LAMMPS's compute pressure): sigma_ab = [sum m c_a c_b + sum r_a f_b] / V, "
-               "r the branch vector from the second centre to the first, f the force on the first")
+#: The sign of every stress of comparison/measure/profiles.py (its sums and profiles): LAMMPS's, compressive
+#: positive (datasets.toml's stress_sign).
+STRESS_SIGN = stress_sign()
 
-#: Units and meaning of each per-block sum (per bin where it has a bin axis), for the files.
-SUM_UNITS = {
-    "n_frames": ("1", "frames in the block"),
-    "n_contact_frames": ("1", "frames in the block with a contact frame"),
-    "vol_flow": ("d^3", "sum over frames of the volume of the flowing spheres inside the slab"),
-    "vol_all": ("d^3", "sum over frames of the volume of all spheres (wall spheres too) inside the slab"),
-    "count": ("1", "sum over frames of the number of flowing-sphere centres in the slab"),
-    "vx_count": ("(p/rho)^1/2", "sum over those centres of their velocity along the flow"),
-    "mass": ("rho d^3", "sum of w m, w the fraction of a flowing sphere's volume in the slab"),
-    "mom": ("rho d^3 (p/rho)^1/2", "sum of w m v (x, y, z)"),
-    "cmass": ("rho d^3", "sum of m over the flowing-sphere centres in the slab"),
-    "cmom": ("rho d^3 (p/rho)^1/2", "sum of m v (x, y, z) over the flowing-sphere centres in the slab"),
-    "cmy": ("rho d^4", "sum of m y over the flowing-sphere centres in the slab"),
-    "kin": ("p d^3", "sum of w m c_a c_b (3 x 3), c the velocity about the local mean velocity; " + STRESS_SIGN),
-    "contact": ("p d^3", "sum over contacts of r_a f_b (3 x 3) times the fraction of the branch vector inside "
-                         "the slab; " + STRESS_SIGN),
-    "outside": ("d^3", "sum over frames of the volume of the flowing spheres outside the bins"),
-    "sphere_volume": ("d^3", "sum over frames of the volume of all spheres, from their radii"),
-    "chunk_count": ("1", "sum over frames of the number of flowing-sphere centres in each bin of the chunk "
-                         "edges (meta: chunk_edges)"),
-    "chunk_vx": ("(p/rho)^1/2", "sum over those centres of their velocity along the flow"),
-}
+#: Units and meaning of each per-block sum (per bin where it has a bin axis), for the files (datasets.toml's
+#: [sums]).
+SUM_UNITS = dataset_units("sums")
 
-#: Units and meaning of each profile (per bin; the tensors per bin and component), for the files;
-#: its standard error ``NAME_se`` has the same units.
-QUANTITY_UNITS = {
-    "nu": ("1", "volume fraction of the flowing spheres (exact sphere-slab volumes)"),
-    "nu_all": ("1", "volume fraction of all spheres (wall spheres too)"),
-    "n": ("d^-3", "number density of the flowing-sphere centres"),
-    "vx_count": ("(p/rho)^1/2", "mean velocity along the flow of the flowing-sphere centres in the bin "
-                                "(what LAMMPS's fix ave/chunk gives)"),
-    "u": ("(p/rho)^1/2", "mean velocity along the flow, mass-weighted by the volume in the slab"),
-    "T": ("p/rho", "granular temperature: a third of the mean square velocity about the local mean velocity"),
-    "sqrtT": ("(p/rho)^1/2", "square root of the granular temperature T"),
-    "sigma_xy": ("p", "shear stress sigma[y, x], the x-traction on planes of constant y, kinetic plus contact; "
-                      "negative when the top wall moves at +U, the theory's s is -sigma_xy; " + STRESS_SIGN),
-    "sigma_yy": ("p", "normal stress sigma[y, y] on planes of constant y, kinetic plus contact, the pressure p "
-                      "of the theory; " + STRESS_SIGN),
-    "sigma": ("p", "stress tensor [bin, a, b], kinetic plus contact; " + STRESS_SIGN),
-    "sigma_kin": ("p", "kinetic part of the stress tensor [bin, a, b], sum w m c_a c_b / V; " + STRESS_SIGN),
-    "sigma_contact": ("p", "contact part of the stress tensor [bin, a, b], sum r_a f_b / V (NaN without contact "
-                           "frames); " + STRESS_SIGN),
-}
+#: Units and meaning of each profile (per bin; the tensors per bin and component), for the files
+#: (datasets.toml's [quantities]); its standard error ``NAME_se`` has the same units.
+QUANTITY_UNITS = dataset_units("quantities")
 
 
 @contextlib.contextmanager

@@ -1,15 +1,25 @@
-"""Provenance attached to every results file: software versions, time, and the scene."""
+"""Provenance attached to every results file: software versions, time, and the scene.
+
+Each dataset of a results file says its units and meaning (:func:`write_dataset`); those of the
+datasets the harness writes by name are one schema, ``datasets.toml`` beside this module, read
+by :func:`dataset_units`.
+"""
 
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import platform
+import tomllib
 from importlib import metadata
 from pathlib import Path
 
 #: pyproject.toml of a source tree (the folder above the packages).
 PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
+
+#: The schema of the results files' datasets: ``[table]`` of ``name = [units, description]``.
+DATASETS = Path(__file__).with_name("datasets.toml")
 
 
 def shearband_version() -> str:
@@ -25,6 +35,31 @@ def shearband_version() -> str:
         return str(tomllib.loads(PYPROJECT.read_text())["project"]["version"])
     except (OSError, ValueError, KeyError):
         return "unknown"
+
+
+@functools.cache
+def _datasets() -> dict:
+    """datasets.toml, read once: its ``stress_sign`` and each table as name -> (units,
+    description), every ``{stress_sign}`` of a description replaced by the stress_sign."""
+    with DATASETS.open("rb") as fh:
+        schema = tomllib.load(fh)
+    sign = schema.pop("stress_sign")
+    tables = {table: {name: (units, what.replace("{stress_sign}", sign)) for name, (units, what) in rows.items()}
+              for table, rows in schema.items()}
+    return {"stress_sign": sign, "tables": tables}
+
+
+def dataset_units(table: str) -> dict[str, tuple[str, str]]:
+    """name -> (units, description) of each dataset of ``table`` of datasets.toml (``sums``,
+    ``quantities``, ``solution``, ``paper``, ``figure``), the arguments of :func:`write_dataset`
+    after the data."""
+    return dict(_datasets()["tables"][table])
+
+
+def stress_sign() -> str:
+    """The sign convention of the harness's stresses (datasets.toml's ``stress_sign``): the
+    ``stress_sign`` attribute of the files that hold stresses."""
+    return _datasets()["stress_sign"]
 
 
 def versions() -> dict:
