@@ -25,13 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.bb.policy import steady_window, wall_series  # noqa: E402
-from dem.runfolder import RunFolder  # noqa: E402
+from benchmarks.common import parser, run_with_page
+from dem import stats
+from dem.bb.policy import steady_window, wall_series
+from dem.runfolder import RunFolder
 
 FACTORS = (1.0, 0.5, 0.25)
 
@@ -100,6 +97,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bb-startup", "BB start-up: what the steady-state test needs", main)

@@ -21,15 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
+from benchmarks.common import ROOT, run_with_page
+from comparison.ss import fit as hom
+from comparison.ss.calibrate import calibrate_homogeneous
+from theory.model import F0Paper, G0Paper
 
+sys.path.insert(0, str(ROOT / "tests"))      # the tests' made-up SS runs (tests/ is no package)
 from ss_synthetic import make_runs  # noqa: E402
-
-from comparison.ss import fit as hom  # noqa: E402
-from comparison.ss.calibrate import calibrate_homogeneous  # noqa: E402
-from theory.model import F0Paper, G0Paper  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -63,6 +61,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bench-calibrate", "Calibration from homogeneous-shear runs: time and recovery", main)

@@ -60,13 +60,11 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from dem.cases import plan, write_deck  # noqa: E402
-from dem.process import find_executable  # noqa: E402
-from theory.kit.numfmt import format_pm  # noqa: E402
-from theory.kit.scene import Scene  # noqa: E402
+from benchmarks.common import ROOT, run_with_page
+from dem.cases import plan, write_deck
+from dem.process import find_executable
+from theory.kit.numfmt import format_pm
+from theory.kit.scene import Scene
 
 SMALL = ROOT / "inputs" / "dem-bb-small.toml"
 #: The shearband command of this checkout and environment.
@@ -302,6 +300,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bench-dem", "DEM: particle-steps and wall time to the s/p verdict", lambda: main() and 0)

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.common import ROOT, run_with_page
+from comparison.measure.extract import Extraction
 
-from comparison.measure.extract import Extraction  # noqa: E402
-from tests.synthetic import write_contacts, write_dump  # noqa: E402  (the tests' dump writer)
+sys.path.insert(0, str(ROOT / "tests"))      # the tests' dump writer (tests/ is no package)
+from synthetic import write_contacts, write_dump  # noqa: E402
 
 
 def synthetic(folder: Path, atoms: int, frames: int, seed: int = 1):
@@ -112,6 +112,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bench-extract", "Extraction of profiles from dumps: speed", lambda: main() and 0)

@@ -27,12 +27,10 @@ import argparse
 import json
 import os
 import shutil
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.common import ROOT, run_with_page
 
 
 def _load() -> str:
@@ -126,6 +124,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bench-ss", "Homogeneous simple shear DEM: cost to its targets", lambda: main() and 0)

@@ -35,12 +35,8 @@ import math  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 import scipy.integrate  # noqa: E402
 
 from benchmarks.common import parser, write_results_page  # noqa: E402

@@ -1,9 +1,18 @@
-"""The start of every benchmark script's command line: its description, ``--out`` and, for the
-scripts that run LAMMPS, ``--np``; the scripts with a theory and a DEM part can leave either out."""
+"""What the benchmark scripts share: the checkout's root, the start of their command line (its
+description, ``--out`` and, for the scripts that run LAMMPS, ``--np``; the scripts with a theory
+and a DEM part can leave either out) and their results pages in docs/results/."""
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import os
+import platform
+import sys
+from pathlib import Path
+
+#: The checkout's root: the folder that holds benchmarks/, docs/, inputs/ and runs/.
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def parser(doc: str, out: str, *, brief: bool = False, np: bool = False, parts: bool = False) -> argparse.ArgumentParser:
@@ -24,16 +33,21 @@ def parser(doc: str, out: str, *, brief: bool = False, np: bool = False, parts: 
     return ap
 
 
-def write_results_page(name: str, title: str, body: str, command: str):
-    """Write ``docs/results/<name>.md``: the benchmark's own results page, with its title, the
-    command that wrote it, the date and the machine (CPU model, cores, Python), then ``body``
-    (Markdown). Written atomically; returns its path."""
-    import datetime
-    import os
-    import platform
-    from pathlib import Path
+def command_line() -> str:
+    """The command that runs this process's script: ``python``, the script's path from the
+    checkout's root (as given where it lies elsewhere), its arguments."""
+    script = Path(sys.argv[0])
+    try:
+        script = script.resolve().relative_to(ROOT)
+    except ValueError:
+        pass
+    return " ".join(["python", str(script), *sys.argv[1:]])
 
-    root = Path(__file__).resolve().parents[1]
+
+def write_results_page(name: str, title: str, body: str, command: str | None = None):
+    """Write ``docs/results/<name>.md``: the benchmark's own results page, with its title, the
+    command that wrote it (default :func:`command_line`), the date and the machine (CPU model,
+    cores, Python), then ``body`` (Markdown). Written atomically; returns its path."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -43,10 +57,10 @@ def write_results_page(name: str, title: str, body: str, command: str):
     except OSError:
         pass
     head = (f"# {title}\n\n"
-            f"Written by `{command}` on {datetime.date.today().isoformat()}; machine: {cpu}, "
+            f"Written by `{command or command_line()}` on {datetime.date.today().isoformat()}; machine: {cpu}, "
             f"{os.cpu_count()} cores, Python {platform.python_version()}. Run the command again to "
             f"measure this machine; the page is rewritten whole.\n\n")
-    path = root / "docs" / "results" / f"{name}.md"
+    path = ROOT / "docs" / "results" / f"{name}.md"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(head + body.rstrip() + "\n")
@@ -72,13 +86,8 @@ class _Tee:
 def run_with_page(name: str, title: str, main) -> None:
     """Run a benchmark's ``main()`` with what it prints also kept, and when it ends well (exit
     status 0) write that printout as its results page, docs/results/<name>.md
-    (:func:`write_results_page`, with the command line that ran it); then exit with its status.
-    A benchmark that another runs as a part of its own (``SHEARBAND_NO_PAGE=1`` in its
-    environment) writes no page of its own."""
-    import os
-    import sys
-    from pathlib import Path
-
+    (:func:`write_results_page`, with the command line that ran it); then exit with its status. A benchmark that another runs as a part of its own
+    (``SHEARBAND_NO_PAGE=1`` in its environment) writes no page of its own."""
     tee = _Tee(sys.stdout)
     sys.stdout = tee
     try:
@@ -88,12 +97,6 @@ def run_with_page(name: str, title: str, main) -> None:
     finally:
         sys.stdout = tee.out
     if code in (0, None) and os.environ.get("SHEARBAND_NO_PAGE") != "1":
-        script = Path(sys.argv[0])
-        try:
-            script = script.resolve().relative_to(Path(__file__).resolve().parents[1])
-        except ValueError:
-            pass
-        command = " ".join(["python", str(script), *sys.argv[1:]])
-        page = write_results_page(name, title, "```\n" + "".join(tee.parts).rstrip() + "\n```\n", command)
+        page = write_results_page(name, title, "```\n" + "".join(tee.parts).rstrip() + "\n```\n")
         print(f"wrote {page}")
     sys.exit(code)

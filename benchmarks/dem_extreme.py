@@ -14,17 +14,12 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import run  # noqa: E402
-from theory.kit.files import make_folder  # noqa: E402
-from theory.kit.scene import Scene  # noqa: E402
+from benchmarks.common import ROOT, parser, run_with_page
+from dem import run
+from theory.kit.files import make_folder
+from theory.kit.scene import Scene
 
 VARIANTS = {
     "stiffness": [("stiffness", v) for v in (1e3, 1e5, 1e6)],
@@ -88,6 +83,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("dem-extreme", "DEM on stiff and extreme cases", lambda: main() and 0)

@@ -76,10 +76,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser, write_results_page  # noqa: E402
+from benchmarks.common import ROOT, parser, write_results_page
 
 REFERENCE = 100.0
 E_TOL = 0.005

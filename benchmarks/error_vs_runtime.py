@@ -34,20 +34,15 @@ import concurrent.futures as cf
 import math
 import os
 import re
-import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-sys.path.insert(0, str(ROOT))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from benchmarks.common import parser  # noqa: E402
-from benchmarks.timing import best_cpu_time  # noqa: E402
-from theory.kit.files import atomic_write, make_folder  # noqa: E402
-from theory.kit.numfmt import format_pm  # noqa: E402
+from benchmarks.common import parser, run_with_page
+from benchmarks.timing import best_cpu_time
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.numfmt import format_pm
 
 TOLS = (1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12)
 MESHES = (4, 6, 8, 12, 16, 24, 32)
@@ -531,6 +526,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("error-vs-runtime", "Error against run time: theory and DEM", lambda: main() and 0)

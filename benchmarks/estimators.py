@@ -60,12 +60,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser, write_results_page  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.runfolder import RunFolder, read_table  # noqa: E402
+from benchmarks.common import ROOT, parser, write_results_page
+from dem import stats
+from dem.runfolder import RunFolder, read_table
 
 FIT_BLOCKS = 16
 K_RUN = 4

@@ -32,13 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from comparison.ss.fit import SSPoints, read_ss_run  # noqa: E402
-from theory.model import G0Paper  # noqa: E402
-
+from benchmarks.common import parser, run_with_page
+from comparison.ss.fit import SSPoints, read_ss_run
+from theory.model import G0Paper
 
 #: largest singular point of the power forms (G0Paper takes nu_s below 0.64)
 NU_F_MAX = 0.6399
@@ -136,6 +132,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("f2-forms", "The f2 ratio: which forms the homogeneous-shear data fit", main)

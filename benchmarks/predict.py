@@ -33,8 +33,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.common import ROOT
 
 LABELS = ("paper", "calibrated bulk", "calibrated bulk + wall law")
 

@@ -35,14 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import RunFolder, run, stats  # noqa: E402
-from dem.bb.policy import wall_controls  # noqa: E402
-from dem.bb.policy import wall_series as _series  # noqa: E402
-from theory.kit.scene import Scene  # noqa: E402
+from benchmarks.common import ROOT, parser, run_with_page
+from dem import RunFolder, run, stats
+from dem.bb.policy import wall_controls
+from dem.bb.policy import wall_series as _series
+from theory.kit.scene import Scene
 
 PIECES = (30.0, 60.0, 100.0, 200.0)
 SERIES = {"s_over_p": "s/p", "gap": "gap", "p_top": "p top"}
@@ -126,8 +123,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     given = sys.argv[sys.argv.index("--scene") + 1] if "--scene" in sys.argv[:-1] else None
     name = "se-calibration" + (f"-{Path(given).stem}" if given else "")   # one page per scene
     run_with_page(name, "Are the standard errors honest?" + (f" ({Path(given).stem})" if given else ""), main)

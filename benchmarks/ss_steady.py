@@ -36,15 +36,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import run_with_page
+from benchmarks.common import ROOT, run_with_page
 from dem import stats
 from dem.runfolder import read_phases, read_table
 from dem.ss import deck as deckmod

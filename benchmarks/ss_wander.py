@@ -23,14 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.runfolder import RunFolder, read_table  # noqa: E402
-from dem.ss.deck import DIAG_COLUMNS  # noqa: E402
-from dem.ss.policy import nu_wander_se, ratio_estimate, series  # noqa: E402
+from benchmarks.common import parser, run_with_page
+from dem import stats
+from dem.runfolder import RunFolder, read_table
+from dem.ss.deck import DIAG_COLUMNS
+from dem.ss.policy import nu_wander_se, ratio_estimate, series
 
 WINDOWS = (0.5, 1.0, 2.0, 3.0)
 
@@ -103,6 +100,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("ss-wander", "SS production errors against one long run", main)

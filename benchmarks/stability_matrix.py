@@ -26,13 +26,11 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-sys.path.insert(0, str(ROOT))
+from benchmarks.common import ROOT, parser, run_with_page
+from theory.kit.files import atomic_write, make_folder
+from theory.kit.numfmt import format_pm, num
 
-from benchmarks.common import parser  # noqa: E402
-from theory.kit.files import atomic_write, make_folder  # noqa: E402
-from theory.kit.numfmt import format_pm, num  # noqa: E402
+HERE = Path(__file__).resolve().parent
 
 TINY = {"case": "BB", "U": 1.0, "H": 5.0, "psi": "pi/4",
         "dem": {"wall_area": 16.0, "max_time": 10.0, "target_se": 0.05}}
@@ -196,6 +194,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("stability-matrix", "Numerical stability on stiff and extreme cases", lambda: main() and 0)

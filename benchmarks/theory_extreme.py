@@ -19,15 +19,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from theory import reference, solve, sweep  # noqa: E402
+from benchmarks.common import run_with_page
+from theory import reference, solve, sweep
 from theory import solver as S
 from theory.model import Model
 
@@ -127,6 +124,4 @@ def main():
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("theory-extreme", "The theory on extreme cases", lambda: main() and 0)
