@@ -84,19 +84,22 @@ class _Tee:
 
 
 def run_with_page(name: str, title: str, main) -> None:
-    """Run a benchmark's ``main()`` with what it prints also kept, and when it ends well (exit
-    status 0) write that printout as its results page, docs/results/<name>.md
-    (:func:`write_results_page`, with the command line that ran it); then exit with its status. A benchmark that another runs as a part of its own
+    """Run a benchmark's ``main()`` with what it prints also kept, and when it returns well
+    (status 0 or None; not when it exits, as ``--help`` does) write that printout as its results
+    page, docs/results/<name>.md (:func:`write_results_page`, with the command line that ran
+    it); then exit with its status. A benchmark that another runs as a part of its own
     (``SHEARBAND_NO_PAGE=1`` in its environment) writes no page of its own."""
     tee = _Tee(sys.stdout)
     sys.stdout = tee
+    returned = False
     try:
         code = main()
+        returned = True
     except SystemExit as exc:
         code = exc.code
     finally:
         sys.stdout = tee.out
-    if code in (0, None) and os.environ.get("SHEARBAND_NO_PAGE") != "1":
+    if returned and code in (0, None) and os.environ.get("SHEARBAND_NO_PAGE") != "1":
         page = write_results_page(name, title, "```\n" + "".join(tee.parts).rstrip() + "\n```\n")
         print(f"wrote {page}")
     sys.exit(code)
