@@ -20,12 +20,9 @@ No LAMMPS: the replay is a pure function of the tables.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-from benchmarks.common import parser, run_with_page
+from benchmarks.common import finished_runs, run_with_page
 from dem import stats
 from dem.bb.policy import steady_window, wall_series
 from dem.runfolder import RunFolder
@@ -33,11 +30,8 @@ from dem.runfolder import RunFolder
 FACTORS = (1.0, 0.5, 0.25)
 
 
-def replay(path: Path) -> dict | None:
-    rf = RunFolder(path)
+def replay(rf: RunFolder) -> dict:
     s, scene = rf.summary, rf.scene
-    if scene.case != "BB":
-        return None
     ser = wall_series(rf.table("walls.dat"), s["wall_area"])
     t, sp, gap = np.asarray(ser["t"]), np.asarray(ser["s_over_p"]), np.asarray(ser["gap"])
     t0, t_own = s["t_shear_begin"], s["t_steady"]
@@ -62,14 +56,8 @@ def replay(path: Path) -> dict | None:
     return rows
 
 
-def main() -> int:
-    ap = parser(__doc__, "out/bb-startup")
-    ap.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    args = ap.parse_args()
-    found = [r for r in (replay(Path(p)) for p in args.runs if (Path(p) / "summary.json").is_file()) if r]
-    if not found:
-        print("error: no finished BB run folder among the arguments", file=sys.stderr)
-        return 2
+def main() -> None:
+    found = [replay(rf) for rf in finished_runs(__doc__, "BB")]
     print("| run | H | U | mu | preparation | shear to steady | production | start-up share | window | "
           + " | ".join(f"x {f:g}: start, saved, z(s/p)" for f in FACTORS) + " |")
     print("| --- " * (9 + len(FACTORS)) + "|")
@@ -93,7 +81,6 @@ def main() -> int:
     print("Times in time units d (rho/p)^(1/2), from the run's start; start: the replayed production start; saved: "
           "the run's own start less it (production time the start-up would give); z: the rows between the two starts "
           "against the run's production, in combined standard errors ('-': less than a window of rows).")
-    return 0
 
 
 if __name__ == "__main__":

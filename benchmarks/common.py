@@ -1,6 +1,7 @@
 """What the benchmark scripts share: the checkout's root, the start of their command line (its
-description, ``--out`` and, for the scripts that run LAMMPS, ``--np``; the scripts with a theory
-and a DEM part can leave either out) and their results pages in docs/results/."""
+description, ``--out``, the run folders they read, ``--np`` for the scripts that run LAMMPS,
+``--no-dem`` and ``--no-theory`` for those with both parts, ``--no-page``) and their results
+pages in docs/results/."""
 
 from __future__ import annotations
 
@@ -11,26 +12,57 @@ import platform
 import sys
 from pathlib import Path
 
+from dem.runfolder import RunFolder
+
 #: The checkout's root: the folder that holds benchmarks/, docs/, inputs/ and runs/.
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def parser(doc: str, out: str, *, brief: bool = False, np: bool = False, parts: bool = False) -> argparse.ArgumentParser:
+def parser(doc: str, out: str | None = None, *, brief: bool = False, np: bool = False, parts: bool = False,
+           runs: bool = False, page: bool = False) -> argparse.ArgumentParser:
     """An ArgumentParser described by the script's docstring ``doc`` (its first line with
-    ``brief``, else the whole text as written), with ``--out`` (the output folder, default
-    ``out``); ``np`` adds ``--np`` (MPI ranks of each LAMMPS run, default 2), ``parts`` adds
-    ``--no-dem`` and ``--no-theory``."""
+    ``brief``, else the whole text as written), with ``--out`` (the output folder, a Path,
+    default ``out``) where ``out`` is given; ``runs`` adds the positional run folders (one or
+    more RUN_DIR, Paths), ``np`` adds ``--np`` (MPI ranks of each LAMMPS run, default 2),
+    ``parts`` adds ``--no-dem`` and ``--no-theory``, ``page`` adds ``--no-page`` (for a script
+    that writes its results page itself)."""
     if brief:
         ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     else:
         ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=out, help=f"output folder (default {out})")
+    if runs:
+        ap.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR", help="run folders")
+    if out is not None:
+        ap.add_argument("--out", type=Path, default=Path(out), help=f"output folder (default {out})")
     if np:
         ap.add_argument("--np", type=int, default=2, help="MPI ranks of each LAMMPS run (default 2)")
     if parts:
         ap.add_argument("--no-dem", action="store_true", help="leave out the DEM part (no LAMMPS)")
         ap.add_argument("--no-theory", action="store_true", help="leave out the theory part")
+    if page:
+        ap.add_argument("--no-page", action="store_true", help="print only; write no docs/results page")
     return ap
+
+
+def finished_runs(doc: str, case: str) -> list[RunFolder]:
+    """The command line of a script that reads finished run folders (described by its docstring
+    ``doc``; :func:`parser` with ``runs``): the finished runs of the case ``case`` ("BB", "SS")
+    among its RUN_DIR arguments, in their order. The other folders are skipped, each with a line
+    on stderr; none left is an argument error (exit status 2)."""
+    ap = parser(doc, runs=True)
+    found = []
+    for path in ap.parse_args().runs:
+        rf = RunFolder(path)
+        why = rf.problem()
+        if why is None and rf.scene.case != case:
+            why = f"is a run of case {rf.scene.case}, not {case}"
+        if why is None:
+            found.append(rf)
+        else:
+            print(f"skipped {path}: {why}", file=sys.stderr)
+    if not found:
+        ap.error(f"no finished {case} run folder among the arguments")
+    return found
 
 
 def command_line() -> str:

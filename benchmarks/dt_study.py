@@ -167,7 +167,7 @@ def finished(key: str, x: float, args) -> dict | None:
         if r.returncode != 0:
             raise SystemExit(f"dem deck failed:\n{r.stderr}")
         name = next(Path(tmp).glob("*/deck.in")).parent.name
-    f = Path(args.out) / name / "summary.json"
+    f = args.out / name / "summary.json"
     try:
         s = json.loads(f.read_text())
     except (OSError, json.JSONDecodeError):
@@ -403,7 +403,7 @@ def collide(x: float, args, lmp: str) -> dict:
 
     # read back a measurement of the same deck pieces and the same set of collisions in --out
     key = hashlib.sha256(json.dumps([params, contact, fixes, SPEEDS, KINDS, PHASES, GAP]).encode()).hexdigest()[:16]
-    cache = Path(args.out) / f"collisions-{x:g}-{key}.json"
+    cache = args.out / f"collisions-{x:g}-{key}.json"
     if cache.exists():
         return json.loads(cache.read_text())
     # the deck's dt, from the comment of its dt line ("# here 0.00107..."): the phases' gaps
@@ -477,7 +477,7 @@ def collide(x: float, args, lmp: str) -> dict:
             out["summary"].append({"kind": kind, "v": v, "e_mean": float(np.mean(es)), "e_min": float(np.min(es)),
                                    "e_max": float(np.max(es)), "rel_error": float(np.mean(es)) / e - 1.0,
                                    "steps_min": int(min(steps)), "steps_max": int(max(steps))})
-    Path(args.out).mkdir(parents=True, exist_ok=True)
+    args.out.mkdir(parents=True, exist_ok=True)
     cache.write_text(json.dumps(out))
     return out
 
@@ -494,7 +494,7 @@ def distance(a, a_se, b, b_se):
 
 
 def main() -> None:
-    ap = parser(__doc__, "runs/dt-study", np=True)
+    ap = parser(__doc__, "runs/dt-study", np=True, page=True)
     ap.set_defaults(np=1)
     ap.add_argument("--timesteps", default="100,50,25,15", help="values of X, dt = t_c/X (default 100,50,25,15; "
                     "100 is the reference and is always run)")
@@ -503,7 +503,6 @@ def main() -> None:
     ap.add_argument("--no-collisions", action="store_true", help="leave out the binary collisions")
     ap.add_argument("--lock", default=None, help="run every LAMMPS process under `flock FILE` (a shared machine)")
     ap.add_argument("--lmp", default=None, help="the LAMMPS executable (default: the lmp beside this Python, else PATH)")
-    ap.add_argument("--no-page", action="store_true", help="print the tables only, write no docs/results page")
     ap.add_argument("--seeds", default="", help="seed replicates: comma-separated seeds; each scene of --scenes "
                     "runs again with --seed N at each X of --seeds-at (after the main matrix), and is shown beside")
     ap.add_argument("--seed-scenes", default=None, help="the scenes of the seed replicates (default: --scenes)")
@@ -519,7 +518,7 @@ def main() -> None:
     for k in keys:
         if k not in SCENES:
             raise SystemExit(f"--scenes: unknown scene {k!r}; known: {', '.join(SCENES)}")
-    args.out = Path(args.out).resolve()
+    args.out = args.out.resolve()
     lmp = args.lmp or (str(Path(sys.executable).parent / "lmp") if (Path(sys.executable).parent / "lmp").exists()
                        else shutil.which("lmp"))
     load0 = os.getloadavg()
@@ -566,8 +565,7 @@ def main() -> None:
     body = render(keys, xs, res, coll, args, load0, load1, time.perf_counter() - t_start, rep)
     print(body)
     if not args.no_page:
-        command = "python benchmarks/dt_study.py " + " ".join(sys.argv[1:])
-        print("wrote", write_results_page("dt-study", "Time-step study: dt = t_c/X", body, command.strip()))
+        print("wrote", write_results_page("dt-study", "Time-step study: dt = t_c/X", body))
 
 
 def render(keys, xs, res, coll, args, load0, load1, elapsed, rep=None) -> str:

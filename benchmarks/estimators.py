@@ -305,12 +305,10 @@ def ss_report(folders) -> tuple[list[str], dict]:
 
 # ---------------------------------------------------------------------------- main
 def main(argv=None) -> int:
-    ap = parser(__doc__, "/tmp/estimators-cache", brief=True)
+    ap = parser(__doc__, "/tmp/estimators-cache", brief=True, page=True)
     ap.add_argument("--bb-root", default=str(BB_ROOT))
     ap.add_argument("--ss-root", nargs="*", default=[str(r) for r in SS_ROOTS])
-    ap.add_argument("--no-page", action="store_true", help="print only; do not write docs/results/estimators.md")
     args = ap.parse_args(argv)
-    cache = Path(args.out)
     body = []
 
     def say(text=""):
@@ -327,7 +325,7 @@ def main(argv=None) -> int:
         "of the paired difference series. honesty: scatter of K = 4 sub-window means over the rms of their "
         "reported errors.\n")
     for f in runs:
-        r = bb_candidates(f, cache)
+        r = bb_candidates(f, args.out)
         sc = r["scene"]
         say(f"### {r['name']}\n")
         say(f"H = {sc.H:g}, U = {sc.U:g}, mu = {sc.mu:g}, wall area {r['summary']['wall_area']:.0f}; window "
@@ -428,12 +426,9 @@ def main(argv=None) -> int:
             say(f"| {name} | {math.sqrt(np.sum(z ** 2) / dof):.2f} ({dof:.0f}) |")
         say()
 
-    text = "\n".join(body)
     if not args.no_page:
-        cmd = "python benchmarks/estimators.py" + ("" if argv is None else " " + " ".join(argv))
-        path = write_results_page("estimators", "Estimators of s/p: standard error per unit of production time",
-                                  text, cmd)
-        print(f"wrote {path}")
+        print("wrote", write_results_page("estimators", "Estimators of s/p: standard error per unit of production time",
+                                          "\n".join(body)))
     return 0
 
 

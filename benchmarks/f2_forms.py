@@ -27,12 +27,10 @@ A form fits when chi2/dof is within 3 standard deviations of 1 (chi2 < dof + 3 (
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import parser, run_with_page
+from benchmarks.common import finished_runs, run_with_page
 from comparison.ss.fit import SSPoints, read_ss_run
 from theory.model import G0Paper
 
@@ -88,19 +86,11 @@ def fit_form(name, nu, nu_se, I, r, r_se):
     return tuple(res.x), float(z @ z), z * z
 
 
-def main() -> int:
-    ap = parser(__doc__, "out/f2-forms")
-    ap.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    args = ap.parse_args()
+def main() -> None:
     sets: dict = {}
-    for path in args.runs:
-        if not (Path(path) / "summary.json").is_file():
-            continue
-        run = read_ss_run(path)
+    for rf in finished_runs(__doc__, "SS"):
+        run = read_ss_run(rf.path)
         sets.setdefault(run.mu, []).append(run)
-    if not sets:
-        print("error: no finished SS run folder among the arguments", file=sys.stderr)
-        return 2
     for mu in sorted(sets):
         runs = sorted(sets[mu], key=lambda r: r.I)
         left = [r.name for r in runs if not r.regime_ok]
@@ -128,7 +118,6 @@ def main() -> int:
             print(f"| {name} | {', '.join(f'{v:.4g}' for v in params)} | {chi2:.1f} | {dof} | {chi2 / dof:.2f} | "
                   f"{'yes' if fits else 'no'} | I = {I[worst]:.3g}: {per[worst]:.1f} |")
     print("\nParameters: scale c; power c, a, nu_f; power+kinetic c, a, nu_f, k; power-in-I c, b.")
-    return 0
 
 
 if __name__ == "__main__":

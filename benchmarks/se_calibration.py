@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     sc = scene(args.max_time, args.scene)
     t0 = time.monotonic()
     s = run(sc, args.out, np=args.np, progress=True)
-    folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
+    folder = args.out / f"{sc.name}-{sc.short_hash}"
     print(f"run: {_shown(folder)}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
           f"(this call {time.monotonic() - t0:.0f} s); stop reason {s['stop_reason']}")
     w = RunFolder(folder).table("walls.dat")
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
                   f"{100 * b['pairs_over_3']:.1f} % | {100 * b['pairs_over_2']:.1f} % | {e['rms_se']:.4f} | "
                   f"{100 * e['pairs_over_3']:.1f} % | {100 * e['pairs_over_2']:.1f} % | {c['median_n_eff']:.0f} | "
                   f"{100 * c['flagged_reliable']:.0f} % |")
-    out = Path(args.out) / f"{sc.name}.json"
+    out = args.out / f"{sc.name}.json"
     out.write_text(json.dumps(result, indent=1))
     print(f"\nwrote {_shown(out)}")
     return 0

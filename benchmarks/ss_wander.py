@@ -18,14 +18,13 @@ scatter to reported error above 1 means the reported errors are too small.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import parser, run_with_page
+from benchmarks.common import finished_runs, run_with_page
 from dem import stats
-from dem.runfolder import RunFolder, read_table
+from dem.runfolder import read_table
 from dem.ss.deck import DIAG_COLUMNS
 from dem.ss.policy import nu_wander_se, ratio_estimate, series
 
@@ -70,16 +69,9 @@ def windows(folder: Path, s: dict) -> list[dict]:
     return rows
 
 
-def main() -> int:
-    ap = parser(__doc__, "out/ss-wander")
-    ap.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    args = ap.parse_args()
-    for path in args.runs:
-        rf = RunFolder(path)
+def main() -> None:
+    for rf in finished_runs(__doc__, "SS"):
         s, scene = rf.summary, rf.scene
-        if scene.case != "SS":
-            print(f"error: {path} is a {scene.case} run; this script reads SS runs", file=sys.stderr)
-            return 2
         print(f"\n## {rf.path.name}: I = {scene.I:g}, mu = {scene.mu:g}, {s['n_spheres']} spheres, production "
               f"{s['strain_production']:.2f} strains\n")
         print(f"Its summary: nu = {s['volume_fraction']['mean']:.5f} ± {s['volume_fraction']['se']:.5f}, "
@@ -96,7 +88,6 @@ def main() -> int:
                   f"{sT:.2e} | {rT:.2e} | {sT / rT:.2f} | {ss_:.4f} | {rs:.4f} | {ss_ / rs:.2f} |")
     print("\nScatter: the sample standard deviation of the window means; reported: the rms of the windows' own "
           "errors (dem.stats.estimate, as in summary.json); wander floor: dem.ss.policy.nu_wander_se over the window.")
-    return 0
 
 
 if __name__ == "__main__":
