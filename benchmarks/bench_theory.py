@@ -62,10 +62,14 @@ def solve_bvp_log(case, U, m, psi=None, H=None, guess=None, tol=1e-6, max_nodes=
     n = 4 if bb else 3
     c6 = 6.0 / math.pi
 
+    def nu_x(l):
+        """nu and x = nu_s - nu of l = ln(1 - nu/nu_s) (an array or a number)."""
+        x = nus * np.exp(l)
+        return nus - x, x
+
     def fun(xi, y, p):
         s, d = p
-        x = nus * np.exp(y[0])
-        nu = nus - x
+        nu, x = nu_x(y[0])
         A, B, C = m.interior_values(nu, x)
         out = np.empty((n, xi.size))
         out[0] = -d * y[2] * A / x
@@ -77,8 +81,7 @@ def solve_bvp_log(case, U, m, psi=None, H=None, guess=None, tol=1e-6, max_nodes=
 
     def fun_jac(xi, y, p):
         s, d = p
-        x = nus * np.exp(y[0])
-        nu = nus - x
+        nu, x = nu_x(y[0])
         A, A1, B, B1, C, C1 = m.interior(nu, x)
         Q = y[2]
         k = xi.size
@@ -99,10 +102,6 @@ def solve_bvp_log(case, U, m, psi=None, H=None, guess=None, tol=1e-6, max_nodes=
             Jp[3, 1] = c6 * nu
         return J, Jp
 
-    def nu_x(l):
-        x = nus * math.exp(l)
-        return nus - x, x
-
     l_bed = math.log1p(-m.nu_bed / nus)
 
     def bc_all(ya, yb, p):
@@ -111,31 +110,26 @@ def solve_bvp_log(case, U, m, psi=None, H=None, guess=None, tol=1e-6, max_nodes=
         nb, xb = nu_x(yb[0])
         r = np.zeros(n + 2)
         Ja, Jb, Jp = np.zeros((n + 2, n)), np.zeros((n + 2, n)), np.zeros((n + 2, 2))
-        # r0: u(0) - slip_bottom;  r1: u(1) - (U - slip_top);  r2: Q(0) - q_bottom;  r3: Q(1) + q_top
+        # the walls' values, each (value, d/d nu, d/d s): the flux q and the slip u
         if case == "BB":
-            (qa, qa_n, qa_s), (ua, ua_n, ua_s) = m.bumpy_flux(na, s, psi)
+            qa, ua = m.bumpy_flux(na, s, psi)
         else:
-            (qa, qa_n, qa_s), (ua, ua_n, ua_s) = m.erodible_flux(na, s), (0.0, 0.0, 0.0)
+            qa, ua = m.erodible_flux(na, s), (0.0, 0.0, 0.0)
         if case == "EE":
-            (qb, qb_n, qb_s), (ub, ub_n, ub_s) = m.erodible_flux(nb, s), (0.0, 0.0, 0.0)
+            qb, ub = m.erodible_flux(nb, s), (0.0, 0.0, 0.0)
         else:
-            (qb, qb_n, qb_s), (ub, ub_n, ub_s) = m.bumpy_flux(nb, s, psi)
-        r[0] = ya[1] - ua
-        Ja[0, 1] = 1.0
-        Ja[0, 0] = ua_n * xa
-        Jp[0, 0] = -ua_s
-        r[1] = yb[1] - U + ub
-        Jb[1, 1] = 1.0
-        Jb[1, 0] = -ub_n * xb
-        Jp[1, 0] = ub_s
-        r[2] = ya[2] - qa
-        Ja[2, 2] = 1.0
-        Ja[2, 0] = qa_n * xa
-        Jp[2, 0] = -qa_s
-        r[3] = yb[2] + qb
-        Jb[3, 2] = 1.0
-        Jb[3, 0] = -qb_n * xb
-        Jp[3, 0] = qb_s
+            qb, ub = m.bumpy_flux(nb, s, psi)
+        # r_i = y_j - c + sign v at one wall, v one of its values (d nu/d l = -x)
+        bottom, top = (ya, xa, Ja), (yb, xb, Jb)
+        for i, (y, x, J), j, (v, v_n, v_s), sign, c in (
+                (0, bottom, 1, ua, -1.0, 0.0),     # u(0) - slip_bottom
+                (1, top, 1, ub, 1.0, U),           # u(1) - (U - slip_top)
+                (2, bottom, 2, qa, -1.0, 0.0),     # Q(0) - q_bottom
+                (3, top, 2, qb, 1.0, 0.0)):        # Q(1) + q_top
+            r[i] = y[j] - c + sign * v
+            J[i, j] = 1.0
+            J[i, 0] = -sign * v_n * x
+            Jp[i, 0] = sign * v_s
         if bb:
             r[4] = ya[3]
             Ja[4, 3] = 1.0
