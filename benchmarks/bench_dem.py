@@ -129,6 +129,19 @@ def write_scene_deck(scene: Scene, folder: Path) -> Path:
     return folder
 
 
+def dem_run(command: list[str], scene_file: Path, folder: Path, np_: int) -> tuple[dict, float, str]:
+    """`shearband dem run` (``command``: SHEARBAND or SHEARBAND_TIMED) of ``scene_file`` into
+    ``folder`` itself (--exact-out) on ``np_`` ranks, without progress lines: its summary, the
+    command's wall time (end to end) and what it wrote to stderr."""
+    t0 = time.monotonic()
+    r = subprocess.run([*command, "dem", "run", str(scene_file), "--out", str(folder), "--exact-out",
+                        "--np", str(np_), "--no-progress"], capture_output=True, text=True, env=ENV)
+    e2e = time.monotonic() - t0
+    if r.returncode:
+        raise SystemExit(f"shearband dem run failed: {r.stderr.strip()[-2000:]}")
+    return json.loads((folder / "summary.json").read_text()), e2e, r.stderr
+
+
 def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
     """`shearband dem run` against the same deck run by hand (`mpirun -np N lmp -in deck.in` with
     the shear and production times the harness ended up with), both on a folder where
@@ -143,19 +156,12 @@ def overhead(scene: Scene, out: Path, repeat: int, np_: int) -> dict:
     for k in range(2 * repeat + 1):
         if k % 2 == 0:
             folder = write_scene_deck(scene, out / f"{label}-harness-{k // 2}")
-            t0 = time.monotonic()
-            r = subprocess.run([*SHEARBAND_TIMED, "dem", "run", str(folder / "scene.toml"), "--out", str(folder),
-                                "--exact-out", "--np", str(np_), "--no-progress"], capture_output=True, text=True,
-                               env=ENV)
-            e2e = time.monotonic() - t0
-            if r.returncode:
-                raise SystemExit(f"shearband dem run failed: {r.stderr}")
-            s = json.loads((folder / "summary.json").read_text())
+            s, e2e, err = dem_run(SHEARBAND_TIMED, folder / "scene.toml", folder, np_)
             text = (folder / "log.lammps").read_text()
             t, steps, _ = loop_time(text)
             runs.append(("harness", s["steps"], t, s["wall_time_s"], e2e))
             waits.append((len(re.findall(r"^shell sleep", text, re.M)), len(re.findall(r"^include +control.in", text, re.M))))
-            whole = float(re.findall(r"harness process CPU (\S+)", r.stderr)[-1])
+            whole = float(re.findall(r"harness process CPU (\S+)", err)[-1])
             cpu.append((s["harness_cpu_s"], whole))
             sp = s["stress_ratio"]
             print(f"{label}: harness, {np_} rank(s): s/p = {format_pm(sp['mean'], sp['se'])} (relative "
@@ -221,13 +227,7 @@ def verdict(out: Path, ranks=(1, 2)) -> dict:
     for np_ in ranks:
         folder = out / f"verdict-np{np_}"
         shutil.rmtree(folder, ignore_errors=True)
-        t0 = time.monotonic()
-        r = subprocess.run([*SHEARBAND, "dem", "run", str(VALIDATE), "--out", str(folder), "--exact-out",
-                            "--np", str(np_), "--no-progress"], capture_output=True, text=True, env=ENV)
-        e2e = time.monotonic() - t0
-        if r.returncode:
-            raise SystemExit(f"shearband dem run failed: {r.stderr.strip()[-500:]}")
-        s = json.loads((folder / "summary.json").read_text())
+        s, e2e, _ = dem_run(SHEARBAND, VALIDATE, folder, np_)
         _, _, work = loop_time((folder / "log.lammps").read_text())
         rows[np_] = {"steps": s["steps"], "particle_steps": work, "wall": e2e, "lammps": s["wall_time_s"],
                      "sp": s["stress_ratio"], "stop": s["stop_reason"], "t_production": s["t_production"]}
