@@ -6,8 +6,8 @@
                                   [--no-run] [--lock FILE] [--lmp PATH] [--no-page]
 
 Every DEM run goes through the command line, ``shearband dem run ... --timestep X --json --out
-OUT``, and is read back from its run folder's ``summary.json`` (the stable contract; no package
-module is imported).  A scene already finished in ``--out`` is read back, not run again: the
+OUT``, and is read back from its run folder's ``summary.json`` (the stable contract); the dumps
+(the SS energy balance, the collisions) are read by the project's reader, ``dem.dumps``.  A scene already finished in ``--out`` is read back, not run again: the
 harness returns a finished folder of the same scene as it is.
 
 Scenes (``--scenes``, comma-separated keys; default all, in this order):
@@ -77,6 +77,8 @@ import time
 from pathlib import Path
 
 from benchmarks.common import ROOT, parser, write_results_page
+from dem import dumps
+from dem.ss.frames import iter_frames
 
 REFERENCE = 100.0
 E_TOL = 0.005
@@ -241,25 +243,6 @@ def bb_row(s: dict) -> dict:
 # SS energy balance from the dumps
 # --------------------------------------------------------------------------------------------
 
-def _frames(path: Path):
-    """LAMMPS text dump frames: (step, box lines, column names, rows as list of str lists)."""
-    with open(path) as f:
-        while True:
-            line = f.readline()
-            if not line:
-                return
-            if not line.startswith("ITEM: TIMESTEP"):
-                continue
-            step = int(f.readline())
-            f.readline()                       # ITEM: NUMBER OF ...
-            n = int(f.readline())
-            head = f.readline()                # ITEM: BOX BOUNDS ...
-            box = [f.readline().split() for _ in range(3)]
-            cols = f.readline().split()[2:]
-            rows = [f.readline().split() for _ in range(n)]
-            yield step, head, box, cols, rows
-
-
 def ss_energy(s: dict) -> dict:
     """Normal-dashpot dissipation per unit volume over the contact frames, against the power
     (s/p) P_yy gamma_dot per unit volume of the summary."""
@@ -274,34 +257,22 @@ def ss_energy(s: dict) -> dict:
         return {"unavailable": "no contacts.dump or production.dump"}
     kn = float(s["scene"]["dem"].get("stiffness") or 1e4)
     gd = s["shear_rate"]["mean"]
-    contact_frames = {}
-    for step, _, _, cols, rows in _frames(cfile):
-        if rows:
-            contact_frames[step] = (cols, np.array(rows, dtype=float))
+    contact_frames = {c["step"]: c for c in iter_frames(cfile, "local") if len(c["id1"])}
     d_n = []
-    for step, head, box, cols, rows in _frames(pfile):
-        if step not in contact_frames:
+    for fr in iter_frames(pfile):
+        c = contact_frames.get(fr["step"])
+        if c is None:
             continue
-        a = np.array(rows, dtype=float)
-        ix = {c: i for i, c in enumerate(cols)}
-        ids = a[:, ix["id"]].astype(int)
+        ids = fr["id"].astype(int)
         order = np.zeros(ids.max() + 1, dtype=int)
         order[ids] = np.arange(len(ids))
-        pos = a[:, [ix["x"], ix["y"], ix["z"]]]
-        vel = a[:, [ix["vx"], ix["vy"], ix["vz"]]]
-        ylo, yhi = float(box[1][0]), float(box[1][1])
-        zlo, zhi = float(box[2][0]), float(box[2][1])
-        xy = float(box[0][2]) if len(box[0]) > 2 else 0.0
-        xlo_b, xhi_b = float(box[0][0]), float(box[0][1])
-        lx = (xhi_b - max(0.0, xy)) - (xlo_b - min(0.0, xy))
-        ly, lz = yhi - ylo, zhi - zlo
-        vol = lx * ly * lz
-        ccols, c = contact_frames[step]
-        cx = {n: i for i, n in enumerate(ccols)}
-        i1 = order[c[:, cx["id1"]].astype(int)]
-        i2 = order[c[:, cx["id2"]].astype(int)]
-        b = c[:, [cx["bx"], cx["by"], cx["bz"]]]
-        fn = c[:, [cx["fn_x"], cx["fn_y"], cx["fn_z"]]]
+        pos = np.column_stack([fr["x"], fr["y"], fr["z"]])
+        vel = np.column_stack([fr["vx"], fr["vy"], fr["vz"]])
+        ly, vol = fr["box"]["ly"], fr["box"]["volume"]
+        i1 = order[c["id1"].astype(int)]
+        i2 = order[c["id2"].astype(int)]
+        b = np.column_stack([c["bx"], c["by"], c["bz"]])
+        fn = np.column_stack([c["fn_x"], c["fn_y"], c["fn_z"]])
         r = np.linalg.norm(b, axis=1)
         n = b / r[:, None]
         # the image of 2 next to 1 is k boxes up in y: it streams k gamma_dot L_y faster in x
@@ -453,7 +424,7 @@ def collide(x: float, args, lmp: str) -> dict:
                            cwd=tmp, capture_output=True, text=True, timeout=1200)
         if r.returncode != 0:
             raise SystemExit(f"collision deck at t_c/{x:g} failed:\n{r.stdout[-3000:]}")
-        frames = [np.array(rows, dtype=float) for _, _, _, _, rows in _frames(Path(tmp, "traj.dump"))]
+        frames = [f.rows for f in dumps.frames(Path(tmp, "traj.dump"))]
     a = np.stack(frames)                            # step, atom (sorted by id), id x y z vx vy vz
     m = re.search(r"^DT (\S+) TC (\S+)$", r.stdout, re.M)
     out = {"e": e, "x": x, "dt": float(m.group(1)), "t_c": float(m.group(2)), "pairs": [], "summary": []}
