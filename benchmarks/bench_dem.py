@@ -300,4 +300,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    run_with_page("bench-dem", "DEM: particle-steps and wall time to the s/p verdict", lambda: main() and 0)
+    run_with_page("bench-dem", "DEM: particle-steps and wall time to the s/p verdict", main)

@@ -112,4 +112,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    run_with_page("bench-extract", "Extraction of profiles from dumps: speed", lambda: main() and 0)
+    run_with_page("bench-extract", "Extraction of profiles from dumps: speed", main)

@@ -124,4 +124,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    run_with_page("bench-ss", "Homogeneous simple shear DEM: cost to its targets", lambda: main() and 0)
+    run_with_page("bench-ss", "Homogeneous simple shear DEM: cost to its targets", main)

@@ -83,4 +83,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    run_with_page("dem-extreme", "DEM on stiff and extreme cases", lambda: main() and 0)
+    run_with_page("dem-extreme", "DEM on stiff and extreme cases", main)

@@ -526,4 +526,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    run_with_page("error-vs-runtime", "Error against run time: theory and DEM", lambda: main() and 0)
+    run_with_page("error-vs-runtime", "Error against run time: theory and DEM", main)

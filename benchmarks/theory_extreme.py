@@ -124,4 +124,4 @@ def main():
 
 
 if __name__ == "__main__":
-    run_with_page("theory-extreme", "The theory on extreme cases", lambda: main() and 0)
+    run_with_page("theory-extreme", "The theory on extreme cases", main)
