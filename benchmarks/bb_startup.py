@@ -20,27 +20,18 @@ No LAMMPS: the replay is a pure function of the tables.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.bb.policy import steady_window, wall_series  # noqa: E402
-from dem.runfolder import RunFolder  # noqa: E402
+from benchmarks.common import finished_runs, run_with_page
+from dem import stats
+from dem.bb.policy import steady_window, wall_series
+from dem.runfolder import RunFolder
 
 FACTORS = (1.0, 0.5, 0.25)
 
 
-def replay(path: Path) -> dict | None:
-    rf = RunFolder(path)
+def replay(rf: RunFolder) -> dict:
     s, scene = rf.summary, rf.scene
-    if scene.case != "BB":
-        return None
     ser = wall_series(rf.table("walls.dat"), s["wall_area"])
     t, sp, gap = np.asarray(ser["t"]), np.asarray(ser["s_over_p"]), np.asarray(ser["gap"])
     t0, t_own = s["t_shear_begin"], s["t_steady"]
@@ -65,14 +56,8 @@ def replay(path: Path) -> dict | None:
     return rows
 
 
-def main() -> int:
-    ap = parser(__doc__, "out/bb-startup")
-    ap.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    args = ap.parse_args()
-    found = [r for r in (replay(Path(p)) for p in args.runs if (Path(p) / "summary.json").is_file()) if r]
-    if not found:
-        print("error: no finished BB run folder among the arguments", file=sys.stderr)
-        return 2
+def main() -> None:
+    found = [replay(rf) for rf in finished_runs(__doc__, "BB")]
     print("| run | H | U | mu | preparation | shear to steady | production | start-up share | window | "
           + " | ".join(f"x {f:g}: start, saved, z(s/p)" for f in FACTORS) + " |")
     print("| --- " * (9 + len(FACTORS)) + "|")
@@ -96,10 +81,7 @@ def main() -> int:
     print("Times in time units d (rho/p)^(1/2), from the run's start; start: the replayed production start; saved: "
           "the run's own start less it (production time the start-up would give); z: the rows between the two starts "
           "against the run's production, in combined standard errors ('-': less than a window of rows).")
-    return 0
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("bb-startup", "BB start-up: what the steady-state test needs", main)

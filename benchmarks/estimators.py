@@ -60,12 +60,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser, write_results_page  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.runfolder import RunFolder, read_table  # noqa: E402
+from benchmarks.common import ROOT, parser, write_results_page
+from dem import stats
+from dem.runfolder import RunFolder, read_table
 
 FIT_BLOCKS = 16
 K_RUN = 4
@@ -308,12 +305,10 @@ def ss_report(folders) -> tuple[list[str], dict]:
 
 # ---------------------------------------------------------------------------- main
 def main(argv=None) -> int:
-    ap = parser(__doc__, "/tmp/estimators-cache", brief=True)
+    ap = parser(__doc__, "/tmp/estimators-cache", brief=True, page=True)
     ap.add_argument("--bb-root", default=str(BB_ROOT))
     ap.add_argument("--ss-root", nargs="*", default=[str(r) for r in SS_ROOTS])
-    ap.add_argument("--no-page", action="store_true", help="print only; do not write docs/results/estimators.md")
     args = ap.parse_args(argv)
-    cache = Path(args.out)
     body = []
 
     def say(text=""):
@@ -330,7 +325,7 @@ def main(argv=None) -> int:
         "of the paired difference series. honesty: scatter of K = 4 sub-window means over the rms of their "
         "reported errors.\n")
     for f in runs:
-        r = bb_candidates(f, cache)
+        r = bb_candidates(f, args.out)
         sc = r["scene"]
         say(f"### {r['name']}\n")
         say(f"H = {sc.H:g}, U = {sc.U:g}, mu = {sc.mu:g}, wall area {r['summary']['wall_area']:.0f}; window "
@@ -431,12 +426,9 @@ def main(argv=None) -> int:
             say(f"| {name} | {math.sqrt(np.sum(z ** 2) / dof):.2f} ({dof:.0f}) |")
         say()
 
-    text = "\n".join(body)
     if not args.no_page:
-        cmd = "python benchmarks/estimators.py" + ("" if argv is None else " " + " ".join(argv))
-        path = write_results_page("estimators", "Estimators of s/p: standard error per unit of production time",
-                                  text, cmd)
-        print(f"wrote {path}")
+        print("wrote", write_results_page("estimators", "Estimators of s/p: standard error per unit of production time",
+                                          "\n".join(body)))
     return 0
 
 

@@ -35,14 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import RunFolder, run, stats  # noqa: E402
-from dem.bb.policy import wall_controls  # noqa: E402
-from dem.bb.policy import wall_series as _series  # noqa: E402
-from theory.kit.scene import Scene  # noqa: E402
+from benchmarks.common import ROOT, parser, run_with_page
+from dem import RunFolder, run, stats
+from dem.bb.policy import wall_controls
+from dem.bb.policy import wall_series as _series
+from theory.kit.scene import Scene
 
 PIECES = (30.0, 60.0, 100.0, 200.0)
 SERIES = {"s_over_p": "s/p", "gap": "gap", "p_top": "p top"}
@@ -93,7 +90,7 @@ def main(argv=None) -> int:
     sc = scene(args.max_time, args.scene)
     t0 = time.monotonic()
     s = run(sc, args.out, np=args.np, progress=True)
-    folder = Path(args.out) / f"{sc.name}-{sc.short_hash}"
+    folder = args.out / f"{sc.name}-{sc.short_hash}"
     print(f"run: {_shown(folder)}  production {s['t_production']:.0f} time units, wall time {s['wall_time_s']:.0f} s "
           f"(this call {time.monotonic() - t0:.0f} s); stop reason {s['stop_reason']}")
     w = RunFolder(folder).table("walls.dat")
@@ -119,15 +116,13 @@ def main(argv=None) -> int:
                   f"{100 * b['pairs_over_3']:.1f} % | {100 * b['pairs_over_2']:.1f} % | {e['rms_se']:.4f} | "
                   f"{100 * e['pairs_over_3']:.1f} % | {100 * e['pairs_over_2']:.1f} % | {c['median_n_eff']:.0f} | "
                   f"{100 * c['flagged_reliable']:.0f} % |")
-    out = Path(args.out) / f"{sc.name}.json"
+    out = args.out / f"{sc.name}.json"
     out.write_text(json.dumps(result, indent=1))
     print(f"\nwrote {_shown(out)}")
     return 0
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     given = sys.argv[sys.argv.index("--scene") + 1] if "--scene" in sys.argv[:-1] else None
     name = "se-calibration" + (f"-{Path(given).stem}" if given else "")   # one page per scene
     run_with_page(name, "Are the standard errors honest?" + (f" ({Path(given).stem})" if given else ""), main)

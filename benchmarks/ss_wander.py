@@ -18,19 +18,15 @@ scatter to reported error above 1 means the reported errors are too small.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from benchmarks.common import parser  # noqa: E402
-from dem import stats  # noqa: E402
-from dem.runfolder import RunFolder, read_table  # noqa: E402
-from dem.ss.deck import DIAG_COLUMNS  # noqa: E402
-from dem.ss.policy import nu_wander_se, ratio_estimate, series  # noqa: E402
+from benchmarks.common import finished_runs, run_with_page
+from dem import stats
+from dem.runfolder import read_table
+from dem.ss.deck import DIAG_COLUMNS
+from dem.ss.policy import nu_wander_se, ratio_estimate, series
 
 WINDOWS = (0.5, 1.0, 2.0, 3.0)
 
@@ -73,16 +69,9 @@ def windows(folder: Path, s: dict) -> list[dict]:
     return rows
 
 
-def main() -> int:
-    ap = parser(__doc__, "out/ss-wander")
-    ap.add_argument("runs", nargs="+", metavar="RUN_DIR")
-    args = ap.parse_args()
-    for path in args.runs:
-        rf = RunFolder(path)
+def main() -> None:
+    for rf in finished_runs(__doc__, "SS"):
         s, scene = rf.summary, rf.scene
-        if scene.case != "SS":
-            print(f"error: {path} is a {scene.case} run; this script reads SS runs", file=sys.stderr)
-            return 2
         print(f"\n## {rf.path.name}: I = {scene.I:g}, mu = {scene.mu:g}, {s['n_spheres']} spheres, production "
               f"{s['strain_production']:.2f} strains\n")
         print(f"Its summary: nu = {s['volume_fraction']['mean']:.5f} ± {s['volume_fraction']['se']:.5f}, "
@@ -99,10 +88,7 @@ def main() -> int:
                   f"{sT:.2e} | {rT:.2e} | {sT / rT:.2f} | {ss_:.4f} | {rs:.4f} | {ss_ / rs:.2f} |")
     print("\nScatter: the sample standard deviation of the window means; reported: the rms of the windows' own "
           "errors (dem.stats.estimate, as in summary.json); wander floor: dem.ss.policy.nu_wander_se over the window.")
-    return 0
 
 
 if __name__ == "__main__":
-    from benchmarks.common import run_with_page
-
     run_with_page("ss-wander", "SS production errors against one long run", main)
