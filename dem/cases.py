@@ -12,8 +12,9 @@ from pathlib import Path
 from dem import runner
 from dem.bb.case import CASE as PLANE_SHEAR
 from dem.case import Case
+from dem.runfolder import RunFolder
 from dem.ss.case import CASE as SIMPLE_SHEAR
-from theory.kit.errors import ParameterError
+from theory.kit.errors import ParameterError, RunFolderError
 from theory.kit.scene import Scene
 
 #: The cases, by the scene's ``case``.
@@ -31,6 +32,15 @@ def case_of(scene: Scene) -> Case:
 def run(scene: Scene, out_dir, np: int = 2, **kwargs) -> dict:
     """Run (or resume, or read back) the DEM of a scene (:func:`dem.runner.run` with its case)."""
     return runner.run(case_of(scene), scene, out_dir, np=np, **kwargs)
+
+
+def resummarise(folder) -> dict:
+    """Write a finished run folder's summary.json again by its case's summary
+    (:func:`dem.runner.resummarise`)."""
+    rf = RunFolder(folder)
+    if (problem := rf.problem()) is not None:
+        raise RunFolderError(rf.path, problem)
+    return runner.resummarise(case_of(rf.scene), rf.path)
 
 
 def plan(scene: Scene):

@@ -271,6 +271,20 @@ def run(case: Case, scene: Scene, out_dir, np: int = 2, launcher=None, progress:
     rf.prune_restarts()
     if state.get("resumed"):
         rf.tidy(case.tables)
+    return _write_summary(case, folder, scene, p, state)
+
+
+def _write_summary(case: Case, folder, scene: Scene, p, state: dict) -> dict:
     summary = case.summarise(folder, scene, p, state)
     atomic_write(folder / SUMMARY, json.dumps(summary, indent=2, allow_nan=True) + "\n")
     return summary
+
+
+def resummarise(case: Case, folder) -> dict:
+    """Write a finished run's summary.json again, from its tables, dumps and state by this
+    harness's summary (the run itself is not touched); return it.  A folder that holds no
+    finished run is a RunFolderError."""
+    rf = RunFolder(folder)
+    if (problem := rf.problem()) is not None:
+        raise RunFolderError(rf.path, problem)
+    return _write_summary(case, rf.path, rf.scene, case.plan_in(rf.scene, rf.path), read_state(rf.path))

@@ -7,8 +7,11 @@ plan, state) and returning the dict written to summary.json.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from dem.process import lammps_version
 from theory.kit.provenance import shearband_version
@@ -16,6 +19,23 @@ from theory.kit.scene import Scene
 
 #: Regime limits (the theory describes rigid, collisional, disordered flow between walls in contact).
 OVERLAP_LIMIT = 0.01
+#: The overlap the regime is judged by: this quantile, over the production's diag rows, of the
+#: largest overlap in the box at each row (in d).  The largest over the whole production is an
+#: extreme that grows with the production's length and scatters from run to run: two runs of one
+#: SS state point (mu = 0, I = 0.5) of 6 and 9.5 strains give 0.0155 and 0.0083, with quantiles
+#: 0.0075 and 0.0074 (runs of python benchmarks/ss_repeat.py, docs/results/ss-repeat.md).
+OVERLAP_QUANTILE = 0.99
+
+
+def overlap_regime(row_max) -> dict:
+    """The overlap entries of a summary's regime from the largest overlap of each diag row of the
+    production: that largest over the production (``max_overlap``, reported), its
+    OVERLAP_QUANTILE quantile (``overlap_p99``) and ``overlap_ok``, the quantile at most
+    OVERLAP_LIMIT (False without rows)."""
+    a = np.asarray(row_max, dtype=float)
+    q = float(np.quantile(a, OVERLAP_QUANTILE)) if len(a) else math.nan
+    return {"max_overlap": float(a.max()) if len(a) else math.nan, "overlap_p99": q,
+            "overlap_quantile": OVERLAP_QUANTILE, "overlap_limit": OVERLAP_LIMIT, "overlap_ok": bool(q <= OVERLAP_LIMIT)}
 
 
 def provenance(folder: Path, scene: Scene, state: dict) -> dict:

@@ -336,3 +336,24 @@ def _dump_frames(path: Path):
         frames.append((step, cols, rows))
         i = j + 1 + n
     return frames
+
+
+def test_summarise_writes_the_run_s_own_summary_again(tiny_run, tmp_path, shearband):
+    """``dem summarise`` recomputes summary.json from the folder's files: on a finished run it is
+    the summary the run wrote (the same JSON, key for key), and the run's files are untouched;
+    a folder that holds no finished run is refused in one line, exit 2."""
+    import shutil
+
+    _, folder, s = tiny_run
+    copy = tmp_path / folder.name
+    shutil.copytree(folder, copy)
+    (copy / "summary.json").write_text(json.dumps({**s, "stress_ratio": {"mean": 0.0, "se": 0.0}}))
+    before = {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file() and f.name != "summary.json"}
+    r = shearband("dem", "summarise", str(copy))
+    assert r.returncode == 0, r.stderr
+    again = json.loads((copy / "summary.json").read_text())
+    assert json.dumps(again, sort_keys=True) == json.dumps(s, sort_keys=True)
+    assert {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file() and f.name != "summary.json"} == before
+    (tmp_path / "empty").mkdir()
+    r = shearband("dem", "summarise", str(tmp_path / "empty"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "summary.json" in r.stderr

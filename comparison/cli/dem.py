@@ -1,7 +1,8 @@
-"""``shearband dem deck`` and ``shearband dem run``.
+"""``shearband dem deck``, ``shearband dem run`` and ``shearband dem summarise``.
 
 ``dem deck`` prints the deck's path; ``dem run`` prints its numbers and then, on the last line,
-the run folder (``run_folder`` in its ``--json`` object), which the comparison's commands read.
+the run folder (``run_folder`` in its ``--json`` object), which the comparison's commands read;
+``dem summarise`` writes finished runs' summary.json again with this harness's summary.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import os
 from pathlib import Path
 
 from comparison.cli.common import EXIT_OK, add_dem_flags, add_scene_arguments, dem_flags, scene_from_args
-from dem.cases import CASES, case_of, run
+from dem.cases import CASES, case_of, resummarise, run
 from theory.kit.errors import ParameterError
 from theory.kit.numfmt import format_pm
 from theory.kit.scene import Scene
@@ -160,6 +161,15 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def cmd_summarise(args) -> int:
+    for folder in args.runs:
+        summary = resummarise(folder)
+        sp = summary["stress_ratio"]
+        print(f"{folder}: summary.json written again (s/p = {format_pm(sp['mean'], sp['se'])}, "
+              f"overlap_ok = {summary['regime']['overlap_ok']})")
+    return EXIT_OK
+
+
 def _print_ss(summary: dict) -> None:
     def f(key):
         return format_pm(summary[key]["mean"], summary[key]["se"])
@@ -187,3 +197,7 @@ def register(subparsers) -> None:
     r.add_argument("--echo", action="store_true", help="echo LAMMPS's screen output")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
     r.set_defaults(func=cmd_run)
+    m = sub.add_parser("summarise", help="write finished run folders' summary.json again with this harness's "
+                       "summary (the runs are not touched)")
+    m.add_argument("runs", nargs="+", metavar="RUN_DIR", help="finished dem run folders")
+    m.set_defaults(func=cmd_summarise)

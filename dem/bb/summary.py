@@ -18,7 +18,7 @@ from dem.bb import walls as wallmod
 from dem.bb.deck import wall_geometry
 from dem.bb.policy import wall_controls, wall_series
 from dem.runfolder import RunFolder
-from dem.summary import OVERLAP_LIMIT, provenance
+from dem.summary import overlap_regime, provenance
 from theory.kit.errors import RunFolderError
 from theory.kit.scene import Scene
 
@@ -37,7 +37,6 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     yb, yt = stats.blocked_se(w["y_wall_bottom"][m]), stats.blocked_se(w["y_wall_top"][m])  # means only
     diag = rf.table("diag.dat")
     dm = diag["time"] > t0 + 1e-9
-    max_overlap = float(diag["max_overlap"][dm].max()) if dm.any() else math.nan
     clear_min = float(min(diag["clear_bottom"][dm].min(), diag["clear_top"][dm].min())) if dm.any() else math.nan
     lift_rows = int(np.sum(w["Ftop_y"][m] <= 0.0))
     t_end = float(ser["t"][-1]) if len(ser["t"]) else math.nan
@@ -45,9 +44,7 @@ def plane_shear_summary(folder: Path, scene: Scene, p, state: dict) -> dict:
     stop_reason = "target_se" if stats.reached_target(sp.mean, sp.se, p.dem.target_se) else "max_time"
     steps_total = int(w["step"][-1]) if len(w["step"]) else 0
     regime = {
-        "max_overlap": max_overlap,
-        "overlap_limit": OVERLAP_LIMIT,
-        "overlap_ok": bool(max_overlap <= OVERLAP_LIMIT),
+        **overlap_regime(diag["max_overlap"][dm]),
         "min_clearance": clear_min,
         "escaped_none": bool(clear_min > 0),
         "top_wall_lift_rows": lift_rows,

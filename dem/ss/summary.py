@@ -17,7 +17,7 @@ from dem.runfolder import read_table
 from dem.ss import deck as deckmod
 from dem.ss import frames as ss_analysis
 from dem.ss.policy import nu_at_steps, ratio_estimate, series
-from dem.summary import OVERLAP_LIMIT, provenance
+from dem.summary import overlap_regime, provenance
 from theory.kit.errors import RunFolderError
 from theory.kit.scene import Scene
 
@@ -56,12 +56,11 @@ def summarise(folder: Path, scene: Scene, p: deckmod.SSPlan, state: dict) -> dic
         raise RunFolderError(str(folder), f"production.dump holds {a['n_spheres']} spheres, the deck asked for {p.n} "
                              "(insertion incomplete?)")
     slope = stats.estimate(a["profile_slopes"])
-    max_overlap = float(diag[dm, 5].max()) if dm.any() else math.nan
     t_end = float(ss["time"][-1])
     stop_reason = production_stop_reason(sp, p)
     band = a["banding"]
     regime = {
-        "max_overlap": max_overlap, "overlap_limit": OVERLAP_LIMIT, "overlap_ok": bool(max_overlap <= OVERLAP_LIMIT),
+        **overlap_regime(diag[dm, 5]),
         "q6_mean": a["q6_mean"], "solid_fraction": a["solid_fraction"],
         "solid_fraction_limit": order.CRYSTAL_FRACTION,
         "crystallised": bool(a["solid_fraction"] > order.CRYSTAL_FRACTION),

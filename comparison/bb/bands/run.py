@@ -26,7 +26,7 @@ from comparison.measure.profiles import Profiles
 from dem.bb.policy import wall_series
 from dem.runfolder import TRACTIONS, RunFolder, read_columns
 from dem.stats import estimate
-from dem.summary import OVERLAP_LIMIT
+from dem.summary import overlap_regime
 from theory.kit.errors import ParameterError
 from theory.model import BED_FRACTION
 
@@ -172,19 +172,20 @@ def _window_series(col, dc, area, t0) -> dict:
     if dc is not None and "time" in dc and "max_overlap" in dc:
         k = dc["time"] > t0
         if k.any():
-            out["max_overlap"] = float(dc["max_overlap"][k].max())
+            out.update(overlap_regime(dc["max_overlap"][k]))
             if "clear_bottom" in dc and "clear_top" in dc:
                 out["min_clearance"] = float(min(dc["clear_bottom"][k].min(), dc["clear_top"][k].min()))
     return out
 
 
 def in_regime(m) -> bool | None:
-    """The dem regime rule (overlap below 1 % of d, no lift-off, not crystallised, steady state
-    detected, no escape) with overlap, lift-off and escape taken over the measured window."""
+    """The dem regime rule (overlap below 1 % of d by :func:`dem.summary.overlap_regime`, no
+    lift-off, not crystallised, steady state detected, no escape) with overlap, lift-off and
+    escape taken over the measured window."""
     w, rg = m["window"], m["regime"]
-    if "max_overlap" not in w:
+    if "overlap_ok" not in w:
         return None
 
-    return bool(w["max_overlap"] <= OVERLAP_LIMIT and w.get("lift_rows", 1) == 0
+    return bool(w["overlap_ok"] and w.get("lift_rows", 1) == 0
                 and w.get("min_clearance", 1.0) > 0 and not rg.get("crystallised")
                 and rg.get("steady_detected") is not False)
