@@ -7,8 +7,8 @@ For every finished SS run folder under the sets given, the shear-phase decisions
 and diag.dat up to it, as the policy sees them while LAMMPS runs, twice: with the errors of the
 window means from blocking alone (``wander = 0``) and with nu's error floored by the height
 controller's wander (``wander = NU_WANDER``, the harness's rule).  The first replay gives the
-run's own production start back (checked against state.json; a run that reached S_SHEAR_MAX
-starts production there).  Where a rule would go on past the run's own production start, the
+run's own production start back for a run made with it, the second for a run made with the
+floor (checked against state.json; a run that reached S_SHEAR_MAX starts production there).  Where a rule would go on past the run's own production start, the
 replay goes on in the production rows (the same shear under the same controller); a run that
 reaches S_SHEAR_MAX without a verdict starts production at the limit.
 
@@ -187,13 +187,14 @@ def main(argv=None) -> int:
     print("1-2. Production start (strain of shear) and its check against the run's own production")
     print(f"{'run':<24} {'set':<6} {'blocking':>9} {'floor':>7} {'saved':>6}   {'z s/p, nu (extra rows)':>22}"
           f"   {'z s/p, nu (same length)':>23}")
-    saved_by_set, saved_mu05, n_mismatch = {}, 0.0, 0
+    saved_by_set, saved_mu05 = {}, 0.0
+    given_back = {"blocking": 0, "floor": 0, "neither": 0}
     checks = []
     for r in runs:
         s_old, f_old = replay(r, 0.0)
         s_new, f_new = replay(r, policy.NU_WANDER)
-        if s_old != r["state"]["step_prod_begin"]:
-            n_mismatch += 1
+        own = r["state"]["step_prod_begin"]
+        given_back["blocking" if s_old == own else "floor" if s_new == own else "neither"] += 1
         g_old, g_new = strain_at(r, s_old), strain_at(r, s_new)
         saved = g_old - g_new
         setname = r["folder"].parent.name
@@ -211,8 +212,9 @@ def main(argv=None) -> int:
     total = sum(saved_by_set.values())
     print(f"\nstrain of shear saved: mu = 0.5 set (ssset) {saved_mu05:.2f}; "
           + "; ".join(f"{k} {v:.2f}" for k, v in saved_by_set.items()) + f"; all sets {total:.2f}")
-    print(f"replay with blocking errors against the runs' own production starts (state.json): "
-          f"{len(runs) - n_mismatch}/{len(runs)} the same")
+    print(f"the runs' own production starts (state.json) given back by the replay: "
+          f"{len(runs) - given_back['neither']}/{len(runs)} (by the blocking errors' {given_back['blocking']}, "
+          f"by the floor's {given_back['floor']}: the rule each run was made with)")
     if checks:
         zs = np.array([[c["z_sp"], c["z_nu"]] for c in checks])
         print(f"checks of the new starts: {len(checks)}, max |z| s/p {np.abs(zs[:, 0]).max():.2f}, "

@@ -35,10 +35,10 @@ S_SHEAR_MAX = 10.0
 #: nu GAIN W se(P_yy)/p, se(P_yy) that of P_yy's mean over the later window of the pair
 #: (:func:`nu_wander_se`).  1/sqrt(3) for a P_yy noise shorter than the window; measured 0.8 by
 #: python benchmarks/ss_steady.py on the finished SS runs (runs/ssset, runs/ss;
-#: docs/results/ss-steady.md): over the 116 pairs of windows of their steady parts (from their
-#: production starts on) it gives the differences of nu rms 1.03 of their errors and 6 % of them
-#: beyond STEADY_SIGMAS = 2 (4.6 % for a normal law), against rms 7.7 and 74 % with the
-#: blocking errors alone; 1/sqrt(3) gives rms 1.4 and 10 %.
+#: docs/results/ss-steady.md): over the 658 pairs of windows of their steady parts (from their
+#: production starts on) it gives the differences of nu rms 0.92 of their errors and 5 % of them
+#: beyond STEADY_SIGMAS = 2 (4.6 % for a normal law), against rms 7.4 and 79 % with the
+#: blocking errors alone.
 NU_WANDER = 0.8
 #: What LAMMPS writes in an SS run folder: tables (rows appended) and dumps.
 TABLES = ("ss.dat", "diag.dat", "press.dat")
