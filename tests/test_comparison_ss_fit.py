@@ -22,6 +22,7 @@ from theory.simple_shear import at_inertial
 
 ROOT = Path(__file__).resolve().parents[1]
 I_SET = np.geomspace(0.01, 0.5, 10)
+DATA = Path(__file__).resolve().parent / "data"
 TRUE_G0, TRUE_F0 = G0Paper(0.600), F0Paper(coeff=2.4)
 
 
@@ -211,6 +212,25 @@ def test_default_rule_finds_an_f2_rising_towards_jamming(tmp_path):
         assert abs(row["temperature"]["relative"]) < 0.1
     md = (out / "calibration.md").read_text()
     assert "held-out error" in md and "F2Power" in md and "T fitted" in md
+
+
+@pytest.mark.long
+def test_default_rule_frees_f2_and_f0_together_where_neither_alone_helps():
+    """The measured 1000-sphere SS set at mu = 0.1 (tests/data/ss-mu01-set, I = 0.01 to 0.5): an f2
+    form alone and f0.nu_c alone each fall chi2 but raise the held-out error, so a rule that frees
+    one set at a time stops at F2Power's exponent and misses I = 0.5 by 4 %; freed together they
+    lower the held-out error, the rule keeps them, and the fit meets the bar (s/p and nu within
+    3 % or 2 DEM standard errors) at every I."""
+    cal = calibrate_homogeneous(sorted(p for p in (DATA / "ss-mu01-set").iterdir() if p.is_dir()))
+    first = {tuple(t["added"]): t for t in cal.rounds[0]}
+    for alone in (("f2.scale", "f2.exponent"), ("f0.nu_c",)):
+        t = first[alone]
+        assert t["demanded"] and t["heldout"] > t["heldout_before"], t["parameter"]
+    together = first[("f2.scale", "f2.exponent", "f0.nu_c")]
+    assert together["passes"] and together["heldout"] < together["heldout_before"]
+    assert {"f2.scale", "f2.exponent", "f0.nu_c"} <= set(cal.fit.names)
+    v = cal.verdicts()
+    assert v["met"] and len(v["fitted_within_bar"]) == 7
 
 
 @pytest.mark.long

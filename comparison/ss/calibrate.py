@@ -12,8 +12,9 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
 
 1. Start from the minimal set (g0.nu_s, f0.coeff; f2 Table I's).
 2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
-   chosen set: single parameters and the f2 forms' sets (f2.exponent makes f2 an F2Power,
-   f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic).  A candidate of k
+   chosen set: a further f0 parameter, an f2 form's set (f2.exponent makes f2 an F2Power,
+   f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic), or an f2 form's set
+   with an f0 parameter.  A candidate of k
    parameters *passes* when chi2 falls by more than :func:`chi2_drop` (k)
    (:data:`~theory.uncertainty.CHI2_DROP` for one, the same significance for more) and the
    held-out error does not rise; of those that pass, the most significant fall of chi2 (the
@@ -53,12 +54,20 @@ from theory.kit.provenance import versions
 from theory.model import Model
 from theory.uncertainty import CHI2_DROP
 
-#: Parameter sets the selection may add to the minimal set, in the order they are tried: each
-#: further f0 parameter, and the f2 forms (F2Scale's scale, F2Power's, F2Cutoff's and F2Kinetic's
-#: parameters).
-CANDIDATES = (("f0.exponent",), ("f0.nu_c",), ("f0.nu_0",), ("f2.scale",), ("f2.exponent",),
-              ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"), ("f2.scale", "f2.exponent", "f2.cutoff"),
-              ("f2.kinetic",), ("f2.exponent", "f2.kinetic"), ("f2.scale", "f2.exponent", "f2.kinetic"))
+#: Each further f0 parameter the selection may free.
+F0_CANDIDATES = (("f0.exponent",), ("f0.nu_c",), ("f0.nu_0",))
+#: The f2 forms' parameter sets (F2Scale's scale, F2Power's, F2Cutoff's and F2Kinetic's).
+F2_CANDIDATES = (("f2.scale",), ("f2.exponent",), ("f2.scale", "f2.exponent"), ("f2.exponent", "f2.cutoff"),
+                 ("f2.scale", "f2.exponent", "f2.cutoff"), ("f2.kinetic",), ("f2.exponent", "f2.kinetic"),
+                 ("f2.scale", "f2.exponent", "f2.kinetic"))
+#: Parameter sets the selection may add to the minimal set, in the order they are tried: an f0
+#: parameter, an f2 form, and an f2 form with an f0 parameter together.  f2 and f0 trade off in
+#: s/p (f2 sets the stress at a given temperature, f0 the dissipation that sets the temperature), so
+#: the data may demand both where neither alone lowers the held-out error: at mu = 0.1 (the
+#: 1000-sphere set of docs/findings.md) f2.scale + f2.exponent alone raise it from 1.6 to 4.3 %,
+#: f0.nu_c alone to 5.0 %, and the three together lower it to 1.2 %, with chi2/dof 5.3 against 106
+#: for the set chosen without them.
+CANDIDATES = F0_CANDIDATES + F2_CANDIDATES + tuple(f2 + f0 for f2 in F2_CANDIDATES for f0 in F0_CANDIDATES)
 
 
 def chi2_drop(k: int) -> float:

@@ -62,7 +62,8 @@ def markdown(cal) -> str:
                  "no selection. The table gives each further parameter freed on top of it.")
     else:
         L.append("Rule: start from the minimal set (g0.nu_s, f0.coeff; Table I's f2); each round free each candidate "
-                 "set (a further f0 parameter, or an f2 form's parameters) on top of the chosen set; a candidate of k "
+                 "set (a further f0 parameter, an f2 form's parameters, or both together) on top of the chosen set; "
+                 "a candidate of k "
                  f"parameters passes when chi2 falls by more than {CHI2_DROP:g} for k = 1 (for k > 1 the point of the "
                  "same significance, in brackets) and the held-out error "
                  f"({held}: the RMS over runs of the relative errors of s/p and nu) does not rise; the passing "
