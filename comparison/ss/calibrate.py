@@ -64,7 +64,7 @@ F2_CANDIDATES = (("f2.scale",), ("f2.exponent",), ("f2.scale", "f2.exponent"), (
 #: parameter, an f2 form, and an f2 form with an f0 parameter together.  f2 and f0 trade off in
 #: s/p (f2 sets the stress at a given temperature, f0 the dissipation that sets the temperature), so
 #: the data may demand both where neither alone lowers the held-out error: at mu = 0.1 (the
-#: 1000-sphere set of docs/findings.md) f2.scale + f2.exponent alone raise it from 1.6 to 4.3 %,
+#: 1000-sphere set of docs/findings.md) f2.scale + f2.exponent alone raise it from 2.1 to 4.3 %,
 #: f0.nu_c alone to 5.0 %, and the three together lower it to 1.2 %, with chi2/dof 5.3 against 106
 #: for the set chosen without them.
 CANDIDATES = F0_CANDIDATES + F2_CANDIDATES + tuple(f2 + f0 for f2 in F2_CANDIDATES for f0 in F0_CANDIDATES)
