@@ -9,7 +9,7 @@ parameters (``comparison.ss.fit``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -45,12 +45,23 @@ class F2Scale:
         return float(self.scale), 0.0
 
 
-class _PowerForm:
-    """What the power forms share: the ranges of scale and exponent, and the ratio's constant."""
+def _parameter(default: float, **allowed):
+    """A parameter of a power form: a dataclass field with its default and the range it must lie
+    in (the keywords of :func:`theory.kit.tomlfile.check_range`), checked on construction."""
+    return field(default=default, metadata={"allowed": allowed})
 
-    def _check_power(self):
-        check_range("scale", self.scale, 0.0, None)
-        check_range("exponent", self.exponent, 0.0, F2_EXPONENT_MAX, lo_open=False)
+
+@dataclass(frozen=True)
+class _PowerForm:
+    """What the power forms share: scale and exponent, the check of every parameter against its
+    range (in field order) and the ratio's constant."""
+
+    scale: float = _parameter(1.0, lo=0.0)
+    exponent: float = _parameter(0.0, lo=0.0, hi=F2_EXPONENT_MAX, lo_open=False)
+
+    def __post_init__(self):
+        for f in fields(self):
+            check_range(f.name, getattr(self, f.name), **f.metadata["allowed"])
 
     @property
     def constant(self):
@@ -69,12 +80,7 @@ class F2Power(_PowerForm):
     ratio (:meth:`Model.yield_stress_ratio` returns inf).
     """
 
-    scale: float = 1.0
-    exponent: float = 0.0
     params = ("scale", "exponent")
-
-    def __post_init__(self):
-        self._check_power()
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu)``."""
@@ -88,18 +94,17 @@ class F2Cutoff(_PowerForm):
     stress ratio); ``cutoff -> 0`` is F2Power, ``exponent = 0`` F2Scale.  ``r = scale`` at nu = 0.
     """
 
-    scale: float = 1.0
-    exponent: float = 0.0
-    cutoff: float = 0.01
+    cutoff: float = _parameter(0.01, lo=0.0, hi=1.0)
     params = ("scale", "exponent", "cutoff")
-
-    def __post_init__(self):
-        self._check_power()
-        check_range("cutoff", self.cutoff, 0.0, 1.0)
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``; ``dr/dnu = exponent r/(nu_s - nu + cutoff)``."""
         return _power_ratio(self.scale, self.exponent, self.cutoff, nu, x, model.nu_s)
+
+
+#: largest kinetic coefficient an F2Kinetic form accepts (at nu g0 = 1, the dilute end, it would
+#: multiply Table I's f2 by 51)
+F2_KINETIC_MAX = 50.0
 
 
 @dataclass(frozen=True)
@@ -112,14 +117,8 @@ class F2Kinetic(_PowerForm):
     python benchmarks/f2_forms.py).  ``kinetic = 0`` is F2Power; g0 is the model's own form.
     """
 
-    scale: float = 1.0
-    exponent: float = 0.0
-    kinetic: float = 0.0
+    kinetic: float = _parameter(0.0, lo=0.0, hi=F2_KINETIC_MAX, lo_open=False)
     params = ("scale", "exponent", "kinetic")
-
-    def __post_init__(self):
-        self._check_power()
-        check_range("kinetic", self.kinetic, 0.0, F2_KINETIC_MAX, lo_open=False)
 
     def ratio(self, nu, x, model):
         """``(r, dr/dnu)``: the power part's times ``k = 1 + kinetic/(nu g0)``, with
@@ -136,11 +135,6 @@ class F2Kinetic(_PowerForm):
         dk = -self.kinetic * (g + nu_a * g1) / (q * q)
         out, dout = r * k, dr * k + r * dk
         return (float(out[0]), float(dout[0])) if scalar else (out, dout)
-
-
-#: largest kinetic coefficient an F2Kinetic form accepts (at nu g0 = 1, the dilute end, it would
-#: multiply Table I's f2 by 51)
-F2_KINETIC_MAX = 50.0
 
 
 def _power_ratio(scale, exponent, cutoff, nu, x, nus):
