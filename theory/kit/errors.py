@@ -11,6 +11,7 @@ system).
 from __future__ import annotations
 
 import shlex
+import string
 from pathlib import Path
 
 
@@ -20,7 +21,9 @@ class ShearbandError(Exception):
     A subclass passes its structured fields to this constructor by name: each is kept as an
     attribute and their values, in the order given, are the exception's ``args`` (as the built-in
     exceptions keep theirs).  Its one-line message is ``template`` filled from those attributes,
-    or built in ``__str__`` where it is more than one sentence around the fields.
+    or built in ``__str__`` where it is more than one sentence around the fields.  An error with
+    a template takes exactly the template's fields, by position in the template's order or by
+    name, and needs no constructor of its own.
     """
 
     #: The exit code of the command line: 2 is bad input.
@@ -29,8 +32,20 @@ class ShearbandError(Exception):
     template = ""
 
     def __init__(self, *args, **fields):
+        if self.template:
+            fields, args = self._template_fields(args, fields), ()
         vars(self).update(fields)
         super().__init__(*args, *fields.values())
+
+    @classmethod
+    def _template_fields(cls, args, fields) -> dict:
+        """The template's fields, in its order, from their values by position then by name."""
+        names = list(dict.fromkeys(name for _, name, _, _ in string.Formatter().parse(cls.template) if name))
+        given = dict(zip(names, args))
+        if len(args) > len(names) or given.keys() & fields.keys() or given.keys() | fields.keys() != set(names):
+            raise TypeError(f"{cls.__name__}() takes each of {', '.join(names)} once, by position or by name "
+                            f"(got {len(args)} by position, {', '.join(fields) or 'none'} by name)")
+        return {name: given[name] if name in given else fields[name] for name in names}
 
     def __str__(self) -> str:
         return self.template.format_map(vars(self)) if self.template else super().__str__()
@@ -83,8 +98,6 @@ class SolverError(WorkError, RuntimeError):
 
     template = "{status}: {message}"
 
-    def __init__(self, status: str, message: str):
-        super().__init__(status=status, message=message)
 
 class LammpsError(WorkError, RuntimeError):
     """LAMMPS stopped with an error or without finishing its deck.
@@ -188,6 +201,3 @@ class NotComputedError(ShearbandError, RuntimeError):
     """A result was read before it was computed."""
 
     template = "{what} is not computed yet: {how}"
-
-    def __init__(self, what: str, how: str):
-        super().__init__(what=what, how=how)
