@@ -378,15 +378,12 @@ def _waves(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacke
             if solved[j]:
                 continue
             # the first point of the wave failed: alone, by continuation from the last solved one
-            sol = _alone(problem, case, params, float(Uv[j]), front[side], tol, max_nodes, limit)
-            singles[j] = sol
+            rec = _kept_alone(j, _alone(problem, case, params, float(Uv[j]), front[side], tol, max_nodes, limit),
+                              singles, records)
             solved[j] = True
             edge[side] = j
-            if sol.converged and sol._lu is not None:
-                tj = _tangent(sol._problem, "U", sol.U, sol)
-                if tj is not None:
-                    records[j] = (sol.U, sol._z, sol._N, tj)
-                    front[side] = [front[side][-1], records[j]]
+            if rec is not None:
+                front[side] = [front[side][-1], rec]
 
 
 def _walked(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stacked, records):
@@ -427,16 +424,26 @@ def _walked(problem, case, params, Uv, k0, tol, max_nodes, limit, singles, stack
                     extra += int(iters[k])
                     N = N_new
                     continue
-            sol = _alone(problem, case, params, float(Uv[j]), front, tol, max_nodes, limit)
-            singles[j] = sol
+            rec = _kept_alone(j, _alone(problem, case, params, float(Uv[j]), front, tol, max_nodes, limit),
+                              singles, records)
             pos += 1
             extra = 0
-            if sol.converged and sol._lu is not None:
-                tj = _tangent(sol._problem, "U", sol.U, sol)
-                if tj is not None:
-                    records[j] = (sol.U, sol._z, sol._N, tj)
-                    front = [front[-1], records[j]]
-                    N = max(N, sol._N)
+            if rec is not None:
+                front = [front[-1], rec]
+                N = max(N, rec[2])
+
+
+def _kept_alone(j, sol, singles, records):
+    """Keep point j of a batched sweep, solved alone as ``sol``, in ``singles``; where it converged
+    with a tangent along U, also its record (U, z, N, dz/dU) in ``records``, which is returned
+    (else None)."""
+    singles[j] = sol
+    if sol.converged and sol._lu is not None:
+        tj = _tangent(sol._problem, "U", sol.U, sol)
+        if tj is not None:
+            records[j] = (sol.U, sol._z, sol._N, tj)
+            return records[j]
+    return None
 
 
 def _resampled(record, N):
