@@ -138,15 +138,25 @@ def _each(U, B: int) -> np.ndarray:
     return np.full(B, float(np.asarray(U).reshape(-1)[0]) if np.ndim(U) else float(U))
 
 
-def _compiled_residual(problem: Problem, z, N, jacobian, U):
-    """:func:`residual` by the compiled kernel, or None where it does not apply."""
+def _compiled_operands(problem: Problem, N: int):
+    """(N, P, PD, W, constants, wall kinds, wall constants, closure): what the compiled kernels
+    of the collocation system take of problem on N intervals (:func:`theory.compiled.setup`
+    and the grid), or None where the compiled path does not apply."""
     args = compiled.setup(problem)
     if args is None:
         return None
     _, _, W, P, PD = cheb.grid(N)
+    return (N, P, PD, W, *args)
+
+
+def _compiled_residual(problem: Problem, z, N, jacobian, U):
+    """:func:`residual` by the compiled kernel, or None where it does not apply."""
+    operands = _compiled_operands(problem, N)
+    if operands is None:
+        return None
     Z = _c(z if z.ndim == 2 else z[None, :])
     Uv = _each(problem.U if U is None or z.ndim == 1 else U, Z.shape[0])
-    R, J, ok = compiled.kernels().stack_residual(Z, Uv, N, P, PD, W, *args, jacobian)
+    R, J, ok = compiled.kernels().stack_residual(Z, Uv, *operands, jacobian)
     if not ok:
         return None
     if z.ndim == 1:

@@ -328,7 +328,7 @@ def _predict(out, v0, z0, t0, v1, z1, t1, two, target, w_empty, N):
 
 
 @_kernel
-def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, Tt, E2, c, kinds, wc, closure, tol,
+def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, c, kinds, wc, closure, Tt, E2, tol,
          max_iter, full_step, contraction, stop, chord_below, flux_floor):
     """Continuation through the velocities ``targets`` in turn, one point after another: each
     predicted from the last two solved (at first (v0, z0, t0) and (v1, z1, t1), or the second

@@ -11,9 +11,10 @@ import time
 import numpy as np
 
 from theory import chebyshev as cheb
-from theory import compiled, compiled_newton, pieces
+from theory import compiled_newton, pieces
 from theory.collocation import (
     FLUX_FLOOR,
+    _compiled_operands,
     _flux_scale,
     _flux_scales,
     _nodes_needed,
@@ -120,11 +121,10 @@ def newton(problem: Problem, z0: np.ndarray, N: int, tol: float, max_iter: int =
     Returns ``(z, status, iterations, lu)``; ``lu`` factorises a Jacobian near ``z``.  The
     compiled path (:func:`theory.compiled_newton.newton`) runs it where it applies.
     """
-    args = compiled.setup(problem)
-    if args is not None:
-        _, _, W, P, PD = cheb.grid(N)
+    operands = _compiled_operands(problem, N)
+    if operands is not None:
         z, status, it, LU, piv, factored, ok = compiled_newton.kernels().newton(
-            np.ascontiguousarray(z0, dtype=float), float(problem.U), N, P, PD, W, *args, tol, max_iter,
+            np.ascontiguousarray(z0, dtype=float), float(problem.U), *operands, tol, max_iter,
             FULL_STEP_BELOW, CHORD_CONTRACTION, STOP_FACTOR, ROUNDOFF_STEP, DAMPING_MIN, MAX_LOG_STEP,
             FRACTION_TO_BOUNDARY, FLUX_FLOOR)
         if ok:
@@ -268,15 +268,14 @@ def _walk(problem: Problem, targets: np.ndarray, front: list, N: int, tol: float
     passed, 1 where the next one did not converge, 2 where it converged with its coefficient
     tail above tol (its state the row reached); checks the rows (residual check, slip at the
     bottom, at the top) of the points that passed; None where the compiled path does not apply."""
-    args = compiled.setup(problem)
-    if args is None:
+    operands = _compiled_operands(problem, N)
+    if operands is None:
         return None
-    _, _, W, P, PD = cheb.grid(N)
     (v0, z0, _, t0), (v1, z1, _, t1) = front[0], front[-1]
     return compiled_newton.kernels().walk(
         np.ascontiguousarray(targets, dtype=float), v0, z0, t0, v1, z1, t1, len(front) == 2,
-        z1 if guess is None else guess, guess is not None, N, P, PD, W, cheb.tail_matrix(N),
-        cheb.check_grid_stacked(N)[1], *args, tol,
+        z1 if guess is None else guess, guess is not None, *operands, cheb.tail_matrix(N),
+        cheb.check_grid_stacked(N)[1], tol,
         BATCH_MAX_ITER, BATCH_FULL_STEP, CHORD_CONTRACTION, STOP_FACTOR, FULL_STEP_BELOW, FLUX_FLOOR)
 
 
