@@ -134,6 +134,14 @@ def _finite(R):
 
 
 @_kernel
+def _workspace(n, n1):
+    """The arrays of a Newton iteration on one state of n unknowns (n1 nodes): (LU, piv, R, dz,
+    work) for the factors and pivots of the Jacobian, the residual, the step and the scratch of
+    :func:`theory.compiled._residual`."""
+    return np.empty((n, n)), np.empty(n, dtype=np.int64), np.empty(n), np.empty(n), np.empty((9, n1))
+
+
+@_kernel
 def _fresh(z, U, N, P, PD, W, c, kinds, wc, closure, R, LU, piv, dz, work, flux_floor):
     """The residual, Jacobian and its factors at z, and the Newton step with its norm; (ok,
     factored, norm) with ok False where the paper's formulas do not hold at a node."""
@@ -156,15 +164,9 @@ def newton(z0, U, N, P, PD, W, c, kinds, wc, closure, tol, max_iter, full_below,
     n1 = N + 1
     w_empty = c[18]
     z = z0.copy()
-    LU = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    R = np.empty(n)
-    Rt = np.empty(n)
-    dz = np.empty(n)
-    dbar = np.empty(n)
-    trial = np.empty(n)
-    work = np.empty((9, n1))
-    Jt = np.empty((n, n))
+    LU, piv, R, dz, work = _workspace(n, n1)
+    trial, Rt, dbar = np.empty(n), np.empty(n), np.empty(n)  # a damped step's trial state, its residual and step
+    Jt = np.empty((n, n))  # a Jacobian before it is factored into LU
     if not _residual(z, U, N, P, PD, W, c, kinds, wc, closure, True, R, Jt, work):
         return z, 2, 0, LU, piv, False, False
     if not _finite(R):
@@ -350,11 +352,7 @@ def walk(targets, v0, z0, t0, v1, z1, t1, two, guess, use_guess, N, P, PD, W, c,
     b0 = t0.copy()
     a1 = z1.copy()
     b1 = t1.copy()
-    LU = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
-    R = np.empty(n)
-    dz = np.empty(n)
-    work = np.empty((9, n1))
+    LU, piv, R, dz, work = _workspace(n, n1)
     nu = np.empty(n1)
     e = np.zeros(n)
     e[2 * N + 2] = 1.0  # dR/dU = -e on the velocity row, so dz/dU = J^(-1) e
