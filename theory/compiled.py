@@ -6,16 +6,17 @@ collocation system of :mod:`theory.collocation`, its residual check and coeffici
 It applies where :mod:`theory.fastpath` does (the paper's g0 and f0, a constant f2 ratio, every
 node above nu = 0.4) and the walls are erodible, bumpy (Eqs. 11-12) or adiabatic, without
 imposed wall values or a wall law; elsewhere, or without numba (``pip install -e '.[fast]'``),
-or with ``SHEARBAND_COMPILED=0`` in the environment, the numpy path runs.  The formulas are
-those of :class:`theory.fastpath.PaperCoefficients` and of the wall terms of
-:class:`theory.model.Model`, so both paths agree to roundoff.  numba is imported at the first
-solve, not with the package; ``cache=True`` keeps the machine code on disk (in
-``__pycache__/numba-<hash of the two kernel files>`` beside this file, or under
+or with ``SHEARBAND_COMPILED=0`` in the environment, the numpy path runs.  The coefficients
+are the formulas of :mod:`theory.fastpath` themselves, compiled here, and the wall terms those
+of :class:`theory.model.Model`, so both paths agree to roundoff.  numba is imported at the
+first solve, not with the package; ``cache=True`` keeps the machine code on disk (in
+``__pycache__/numba-<hash of the kernel and formula files>`` beside this file, or under
 ``NUMBA_CACHE_DIR``), so the compilation is paid once per machine and version of the kernels.
 
-The kernels are plain Python functions marked by :func:`_kernel`; :func:`kernels` compiles
-them, replacing each in the namespaces of both kernel modules by its compiled version so that
-the kernels call compiled helpers.
+The kernels are plain Python functions marked by :func:`_kernel` (the formulas of
+theory.fastpath by :func:`_formula`); :func:`kernels` compiles them, replacing each in the
+namespaces of both kernel modules by its compiled version so that the kernels call compiled
+helpers.
 """
 
 from __future__ import annotations
@@ -24,14 +25,18 @@ import functools
 import hashlib
 import math
 import os
+import types
 from pathlib import Path
 
 import numpy as np
 
+from theory import fastpath
+
 _PENDING: list = []      # (module namespace, name) of the kernels not compiled yet
 _MODULES: dict = {}      # the namespaces of the kernel modules, by id
 _COMPILED: dict = {}     # id of a kernel's Python function -> its compiled version
-_SOURCES = ("compiled.py", "compiled_newton.py")  # the files of the kernels, which key their cache
+_SOURCES = ("compiled.py", "compiled_newton.py", "fastpath.py")  # the files of the kernels, which key their cache
+_FORMULAS: dict = dict(vars(fastpath))  # the names that the kernels' copies of the formulas read
 
 
 def _kernel(f=None, *, reassociate=False):
@@ -46,10 +51,17 @@ def _kernel(f=None, *, reassociate=False):
     return mark if f is None else mark(f)
 
 
+def _formula(f):
+    """A formula of :mod:`theory.fastpath` as a kernel: a copy of f that reads a copy of that
+    module's names (``_FORMULAS``), where the formulas it calls are compiled too, while
+    theory.fastpath keeps f itself for numpy's arrays."""
+    copy = _FORMULAS[f.__name__] = types.FunctionType(f.__code__, _FORMULAS, f.__name__, f.__defaults__)
+    return _kernel(copy)
+
+
 ENABLED = os.environ.get("SHEARBAND_COMPILED", "1") != "0"
 _WALL = {"erodible": 0, "bumpy": 1, "adiabatic": 2}
 _CLOSURE = {"bed_bottom": 0, "bed_top": 1, "holdup": 2}
-_SLIP_C = math.pi / (12.0 * math.sqrt(2.0))
 _ROOT_HALF_PI = math.sqrt(math.pi / 2.0)
 _SIX_PI = 6.0 / math.pi
 
@@ -128,8 +140,7 @@ def setup(problem):
     if got is None:
         if kernels() is None:
             return None
-        c = np.array([fast.nu_s, fast.x_dilute, fast.Dinv, fast.c, fast.nu_0, fast.nu_c, fast.R, fast.cA,
-                      fast.cB, fast.cC, fast.kf, m.a1, m.a2_table, m.M, m.epsilon, m._f2_constant, m._w_bed,
+        c = np.array([*fast.constants, m.a1, m.a2_table, m.M, m.epsilon, m._f2_constant, m._w_bed,
                       problem.H if problem.H is not None else 0.0, m._w_empty, m.nu_bed])
         kinds = np.array([_WALL[b.kind] for b in walls], dtype=np.int64)
         wc = np.zeros((2, 5))
@@ -141,46 +152,20 @@ def setup(problem):
 
 
 # ---------------------------------------------------------------------- kernels
+g0_terms = _formula(fastpath.g0_terms)
+f0_terms = _formula(fastpath.f0_terms)
+interior_terms = _formula(fastpath.interior_terms)
+point_terms = _formula(fastpath.point_terms)
+slip_coefficient = _formula(fastpath.slip_coefficient)
+
+
 @_kernel
 def _coefficients(c, x, out):
-    """(nu, A, A', B, B', C, C') of :meth:`theory.fastpath.PaperCoefficients.interior` at one
-    x = nu_s - nu into ``out``; False where the paper's formulas do not hold (nu <= 0.4, or x
-    not finite)."""
+    """(nu, A, A', B, B', C, C') of :func:`theory.fastpath.interior_terms` at one x = nu_s - nu
+    into ``out``; False where the paper's formulas do not hold (nu <= 0.4, or x not finite)."""
     if not (x < c[1]) or not (x > 0.0):
         return False
-    nus, Dinv = c[0], c[2]
-    nu = nus - x
-    iom = 1.0 / ((1.0 - nus) + x)
-    iom3 = iom * iom * iom
-    gcs = ((1.0 - 0.5 * nus) + 0.5 * x) * iom3
-    iom4 = iom3 * iom
-    gcs1 = ((2.5 - nus) + x) * iom4
-    rx = 1.0 / x
-    q = (2.0 * nus - 0.8) - x
-    f = (x * Dinv) * q
-    f1 = ((0.8 - 2.0 * nus) * Dinv) + (2.0 * Dinv) * x
-    g = f * gcs + 2.0 * (rx - q * Dinv)
-    rx2 = rx * rx
-    g1 = f1 * gcs + f * gcs1 + 2.0 * (rx2 - Dinv)
-    gcs2 = ((9.0 - 3.0 * nus) + 3.0 * x) * (iom4 * iom)
-    g2 = (2.0 * f1) * gcs1 + f * gcs2 - (2.0 * Dinv) * gcs + 4.0 * (rx2 * rx)
-    gap = 1.0 / ((c[5] - nus) + x)
-    K = 1.0 + (c[3] * gap) * (nu - c[4])
-    f0 = c[6] * K * math.sqrt(K)
-    lf01 = (c[10] * gap * gap) / K
-    nu2 = nu * nu
-    ph = nu2 * g
-    ph1 = (2.0 * nu) * g + nu2 * g1
-    rt = math.sqrt(ph)
-    ir = 1.0 / rt
-    A = c[7] * (ph * rt) / ph1
-    B = c[8] * ir
-    C = (c[9] * ir) / f0
-    ph2 = 2.0 * g + (4.0 * nu) * g1 + nu2 * g2
-    lp = ph1 / ph
-    hl = -0.5 * lp
-    out[0], out[1], out[2], out[3] = nu, A, A * (1.5 * lp - ph2 / ph1), B
-    out[4], out[5], out[6] = hl * B, C, C * (hl - lf01)
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6] = interior_terms(c, x, True)
     return True
 
 
@@ -193,43 +178,20 @@ def _wall(c, kind, wc, nu, s, out):
         out[k] = 0.0
     if kind == 2:
         return
-    nus, Dinv = c[0], c[2]
-    x = nus - nu
-    iom = 1.0 / ((1.0 - nus) + x)
-    iom3 = iom * iom * iom
-    gcs = ((1.0 - 0.5 * nus) + 0.5 * x) * iom3
-    gcs1 = ((2.5 - nus) + x) * (iom3 * iom)
-    rx = 1.0 / x
-    q = (2.0 * nus - 0.8) - x
-    f = (x * Dinv) * q
-    f1 = ((0.8 - 2.0 * nus) * Dinv) + (2.0 * Dinv) * x
-    g = f * gcs + 2.0 * (rx - q * Dinv)
-    g1 = f1 * gcs + f * gcs1 + 2.0 * (rx * rx - Dinv)
-    gap = 1.0 / ((c[5] - nus) + x)
-    K = 1.0 + (c[3] * gap) * (nu - c[4])
-    f0 = c[6] * K * math.sqrt(K)
-    f01 = f0 * ((c[10] * gap * gap) / K)
-    nu2 = nu * nu
-    ph = nu2 * g
-    ph1 = (2.0 * nu) * g + nu2 * g1
+    g, g1, ph, ph1, f0, f01 = point_terms(c, nu)
     a1, a2, M, eps, r = c[11], c[12], c[13], c[14], c[15]
     L = f0 * s * a1 / (a2 * r)
     if kind == 0:
         qe = -2.0 * math.sqrt(3.0 * M * (1.0 - eps) / (math.pi * L * a1 * ph))
         out[0], out[1], out[2] = qe, qe * (-0.5 * ph1 / ph - 0.5 * f01 / f0), -0.5 * qe / s
         return
-    D, k1, k2, kq, sin2 = wc[0], wc[1], wc[2], wc[3], wc[4]
-    G, G1 = nu * g, g + nu * g1
-    Bc = _SLIP_C * (1.0 + 5.0 / (8.0 * G))
-    Bc1 = -_SLIP_C * 5.0 / (8.0 * G * G) * G1
-    coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
-    coef1 = -k1 * sin2 * Bc1 / D
+    coef, coef1 = slip_coefficient(nu, g, g1, wc[0], wc[1], wc[2], wc[4])
     ra = math.sqrt(a1 * ph)
     base = _ROOT_HALF_PI * s / ra
     uB = coef * base
     duB = base * (coef1 - 0.5 * coef * ph1 / ph)
     duBs = uB / s
-    diss = kq * (1.0 - eps) / (ra * L)
+    diss = wc[3] * (1.0 - eps) / (ra * L)
     out[0], out[1], out[2] = s * uB - diss, s * duB - diss * (-0.5 * ph1 / ph - f01 / f0), uB + s * duBs + diss / s
     out[3], out[4], out[5] = uB, duB, duBs
 

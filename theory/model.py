@@ -43,7 +43,7 @@ from typing import Callable
 import numpy as np
 
 from theory.f2forms import F2Scale, as_f2
-from theory.fastpath import PaperCoefficients
+from theory.fastpath import PaperCoefficients, slip_coefficient
 from theory.kit.errors import ParameterError
 from theory.kit.tomlfile import check_range
 
@@ -524,12 +524,7 @@ class Model:
     def _slip(self, nu, s, psi, point):
         D, k1, k2, _, sin2 = self.bumpy_constants(psi)
         g, g1, ph, ph1, _, _ = point
-        G, G1 = nu * g, g + nu * g1
-        c = math.pi / (12.0 * math.sqrt(2.0))
-        Bc = c * (1.0 + 5.0 / (8.0 * G))
-        Bc1 = -c * 5.0 / (8.0 * G * G) * G1
-        coef = (1.0 - k1 * (1.0 + Bc) * sin2) / D + k2
-        coef1 = -k1 * sin2 * Bc1 / D
+        coef, coef1 = slip_coefficient(nu, g, g1, D, k1, k2, sin2)
         base = math.sqrt(math.pi / 2.0) * s / (self.a1 * ph) ** 0.5
         uB = coef * base
         return uB, base * (coef1 - 0.5 * coef * ph1 / ph), uB / s
