@@ -32,31 +32,33 @@ import numpy as np
 
 from theory import fastpath
 
-_PENDING: list = []      # (module namespace, name) of the kernels not compiled yet
+_PENDING: list = []      # (module namespace, name, reassociate, inline) of the kernels not compiled yet
 _MODULES: dict = {}      # the namespaces of the kernel modules, by id
 _COMPILED: dict = {}     # id of a kernel's Python function -> its compiled version
 _SOURCES = ("compiled.py", "compiled_newton.py", "fastpath.py")  # the files of the kernels, which key their cache
 _FORMULAS: dict = dict(vars(fastpath))  # the names that the kernels' copies of the formulas read
 
 
-def _kernel(f=None, *, reassociate=False):
+def _kernel(f=None, *, reassociate=False, inline=False):
     """Mark f to be compiled by :func:`kernels`; with ``reassociate``, its sums may be
     reordered (and multiply-adds fused) so that the loops over the nodes vectorise: for the
     linear algebra, never for the closed forms of the coefficients (NaN and inf keep their
-    meaning either way)."""
+    meaning either way).  With ``inline``, f is compiled into each kernel that calls it, so
+    that a small helper costs no call in a loop; it then takes that kernel's ``reassociate``,
+    which is why the formulas of theory.fastpath are called only by kernels without it."""
     def mark(f):
-        _PENDING.append((f.__globals__, f.__name__, reassociate))
+        _PENDING.append((f.__globals__, f.__name__, reassociate, inline))
         _MODULES[id(f.__globals__)] = f.__globals__
         return f
     return mark if f is None else mark(f)
 
 
 def _formula(f):
-    """A formula of :mod:`theory.fastpath` as a kernel: a copy of f that reads a copy of that
-    module's names (``_FORMULAS``), where the formulas it calls are compiled too, while
+    """A formula of :mod:`theory.fastpath` as an inlined kernel: a copy of f that reads a copy
+    of that module's names (``_FORMULAS``), where the formulas it calls are compiled too, while
     theory.fastpath keeps f itself for numpy's arrays."""
     copy = _FORMULAS[f.__name__] = types.FunctionType(f.__code__, _FORMULAS, f.__name__, f.__defaults__)
-    return _kernel(copy)
+    return _kernel(copy, inline=True)
 
 
 ENABLED = os.environ.get("SHEARBAND_COMPILED", "1") != "0"
@@ -105,10 +107,11 @@ def _compile(numba):
     numba.config.CACHE_DIR = _cache_dir(saved)
     try:
         while _PENDING:
-            g, name, reassociate = _PENDING.pop(0)
+            g, name, reassociate, inline = _PENDING.pop(0)
             f = g[name]
             _COMPILED[id(f)] = numba.njit(cache=True, error_model="numpy",
-                                          fastmath={"reassoc", "contract"} if reassociate else False)(f)
+                                          fastmath={"reassoc", "contract"} if reassociate else False,
+                                          inline="always" if inline else "never")(f)
             setattr(_NS, name, _COMPILED[id(f)])
         for g in _MODULES.values():  # each module's kernels and the helpers it took from the other
             for key, v in list(g.items()):
@@ -160,12 +163,15 @@ slip_coefficient = _formula(fastpath.slip_coefficient)
 
 
 @_kernel
-def _coefficients(c, x, out):
-    """(nu, A, A', B, B', C, C') of :func:`theory.fastpath.interior_terms` at one x = nu_s - nu
-    into ``out``; False where the paper's formulas do not hold (nu <= 0.4, or x not finite)."""
+def _coefficients(c, w, out):
+    """(nu, A, A', B, B', C, C') of :func:`theory.fastpath.interior_terms`, and x = nu_s - nu,
+    at one value of the solver's variable w = ln x, into ``out`` (8); False where the paper's
+    formulas do not hold (nu <= 0.4, or x not finite)."""
+    x = math.exp(w)
     if not (x < c[1]) or not (x > 0.0):
         return False
     out[0], out[1], out[2], out[3], out[4], out[5], out[6] = interior_terms(c, x, True)
+    out[7] = x
     return True
 
 
@@ -196,25 +202,59 @@ def _wall(c, kind, wc, nu, s, out):
     out[3], out[4], out[5] = uB, duB, duBs
 
 
-@_kernel(reassociate=True)
-def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
-    """The residual of :func:`theory.collocation.residual` at one state z into R and, with
-    ``jac``, its Jacobian into J (every entry written); ``work`` is (9, N + 1) scratch.
-    False where the paper's formulas do not hold at a node."""
+@_kernel(reassociate=True, inline=True)
+def _row_products(A, i, u, ku, v, kv):
+    """Row i of A times u[ku:ku + m] and times v[kv:kv + m] (m = A.shape[1]), in one pass over
+    the row."""
+    a = 0.0
+    b = 0.0
+    for j in range(A.shape[1]):
+        a += A[i, j] * u[ku + j]
+        b += A[i, j] * v[kv + j]
+    return a, b
+
+
+@_kernel(inline=True)
+def _mean(v):
+    """The mean of the entries of v, summed in order."""
+    t = 0.0
+    for a in v:
+        t += a
+    return t / v.shape[0]
+
+
+@_kernel(inline=True)
+def _walls(z, U, N, c, kinds, wc, nu, integral):
+    """The walls at both ends of a state z (with nu at its nodes): the bottom's and the top's
+    (q, q_nu, q_s, u, u_nu, u_s) of :func:`_wall`, and the residuals of the flux conditions at
+    the bottom and the top and of the velocity condition (rows 2N to 2N + 2 of
+    :func:`_residual`), with ``integral`` the quadrature of B over the nodes."""
     n1 = N + 1
-    n = 2 * n1 + 2
-    i_s, i_d = 2 * n1, 2 * n1 + 1
-    s, d = z[i_s], z[i_d]
+    s, d = z[2 * n1], z[2 * n1 + 1]
+    wall_b = np.empty(6)
+    wall_t = np.empty(6)
+    _wall(c, kinds[0], wc[0], nu[0], s, wall_b)
+    _wall(c, kinds[1], wc[1], nu[N], s, wall_t)
+    return wall_b, wall_t, z[n1] - wall_b[0], z[2 * n1 - 1] + wall_t[0], d * s * integral + wall_b[3] + wall_t[3] - U
+
+
+@_kernel(reassociate=True, inline=True)
+def _nodes(z, N, W, c, work):
+    """The terms of :func:`_residual` at the nodes of a state z into the rows of ``work`` (9,
+    N + 1): x, nu, A/x, the fluxes F0, F1 and the derivatives dw, dq, ds, wb; returns (ok, the
+    quadratures of B and of nu over the nodes), ok False where the paper's formulas do not hold
+    at a node."""
+    n1 = N + 1
+    s, d = z[2 * n1], z[2 * n1 + 1]
     x, nu, Ax, F0, F1 = work[0], work[1], work[2], work[3], work[4]
     dw, dq, ds, wb = work[5], work[6], work[7], work[8]
-    co = np.empty(7)
+    co = np.empty(8)
     integral = 0.0
     holdup = 0.0
     for j in range(n1):
-        xj = math.exp(z[j])
-        if not _coefficients(c, xj, co):
-            return False
-        A, A1, B, B1, C, C1 = co[1], co[2], co[3], co[4], co[5], co[6]
+        if not _coefficients(c, z[j], co):
+            return False, 0.0, 0.0
+        A, A1, B, B1, C, C1, xj = co[1], co[2], co[3], co[4], co[5], co[6], co[7]
         x[j], nu[j] = xj, co[0]
         Ax[j] = A / xj
         Qj = z[n1 + j]
@@ -226,7 +266,24 @@ def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
         wb[j] = W[j] * B1 * xj
         integral += W[j] * B
         holdup += W[j] * co[0]
-    for i in range(N):
+    return True, integral, holdup
+
+
+@_kernel(reassociate=True)
+def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
+    """The residual of :func:`theory.collocation.residual` at one state z into R and, with
+    ``jac``, its Jacobian into J (every entry written); ``work`` is (9, N + 1) scratch.
+    False where the paper's formulas do not hold at a node."""
+    n1 = N + 1
+    n = 2 * n1 + 2
+    i_s, i_d = 2 * n1, 2 * n1 + 1
+    s, d = z[i_s], z[i_d]
+    ok, integral, holdup = _nodes(z, N, W, c, work)
+    if not ok:
+        return False
+    x, nu, Ax, F0, F1 = work[0], work[1], work[2], work[3], work[4]
+    dw, dq, ds, wb = work[5], work[6], work[7], work[8]
+    for i in range(N):  # the five products of row i in one pass over the rows of PD and P
         a = 0.0
         b = 0.0
         p0 = 0.0
@@ -250,14 +307,8 @@ def _residual(z, U, N, P, PD, W, c, kinds, wc, closure, jac, R, J, work):
             J[i, i_d] = p0
             J[N + i, i_s] = p2
             J[N + i, i_d] = -p1
-    wall_b = np.empty(6)
-    wall_t = np.empty(6)
-    _wall(c, kinds[0], wc[0], nu[0], s, wall_b)
-    _wall(c, kinds[1], wc[1], nu[N], s, wall_t)
     iB, iT, iU, iC = 2 * N, 2 * N + 1, 2 * N + 2, 2 * N + 3
-    R[iB] = z[n1] - wall_b[0]
-    R[iT] = z[2 * n1 - 1] + wall_t[0]
-    R[iU] = d * s * integral + wall_b[3] + wall_t[3] - U
+    wall_b, wall_t, R[iB], R[iT], R[iU] = _walls(z, U, N, c, kinds, wc, nu, integral)
     if closure == 0:
         R[iC] = z[0] - c[16]
     elif closure == 1:
@@ -331,23 +382,15 @@ def _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, out):
     for j in range(n1):
         if not (nus - math.exp(z[j]) > 0.0):
             bad = True
-    rows = np.empty((4, Mt))
+    rows = np.empty((4, Mt))  # w, w', Q and Q' at the check points
     for i in range(Mt):
-        a0 = 0.0
-        a1 = 0.0
-        a2 = 0.0
-        a3 = 0.0
-        for j in range(n1):
-            a0 += E2[i, j] * z[j]
-            a1 += E2[Mt + i, j] * z[j]
-            a2 += E2[i, j] * z[n1 + j]
-            a3 += E2[Mt + i, j] * z[n1 + j]
-        rows[0, i], rows[1, i], rows[2, i], rows[3, i] = a0, a1, a2, a3
-        if not (nus - math.exp(a0) > 0.0):
+        rows[0, i], rows[2, i] = _row_products(E2, i, z, 0, z, n1)
+        rows[1, i], rows[3, i] = _row_products(E2, Mt + i, z, 0, z, n1)
+        if not (nus - math.exp(rows[0, i]) > 0.0):
             bad = True
     if bad:
         return True
-    co = np.empty(7)
+    co = np.empty(8)
     qs = _flux_scale(z, N, U, flux_floor)
     e1 = 0.0
     axmax = 0.0
@@ -355,10 +398,9 @@ def _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, out):
     pdmax = 0.0
     finite = True
     for i in range(Mt):
-        x = math.exp(rows[0, i])
-        if not _coefficients(c, x, co):
+        if not _coefficients(c, rows[0, i], co):
             return False
-        Ax = co[1] / x
+        Ax = co[1] / co[7]
         prod = (d * s * s) * co[3]
         diss = (d / s) * co[5]
         v1 = abs(rows[1, i] + d * rows[2, i] * Ax)
@@ -369,30 +411,22 @@ def _check_one(z, U, N, E2, W, c, kinds, wc, closure, flux_floor, out):
         axmax = max(axmax, Ax)
         e2 = max(e2, v2)
         pdmax = max(pdmax, prod + diss)
-    integral = 0.0
-    holdup = 0.0
-    for j in range(n1):
-        x = math.exp(z[j])
-        if not _coefficients(c, x, co):
-            return False
-        integral += W[j] * co[3]
-        holdup += W[j] * co[0]
-    nu0 = nus - math.exp(z[0])
-    nuN = nus - math.exp(z[N])
-    wall_b = np.empty(6)
-    wall_t = np.empty(6)
-    _wall(c, kinds[0], wc[0], nu0, s, wall_b)
-    _wall(c, kinds[1], wc[1], nuN, s, wall_t)
+    work = np.empty((9, n1))
+    ok, integral, holdup = _nodes(z, N, W, c, work)
+    if not ok:
+        return False
+    nu = work[1]
+    wall_b, wall_t, r_b, r_t, r_u = _walls(z, U, N, c, kinds, wc, nu, integral)
     terms = np.empty(6)
     terms[0] = e1 / max(d * axmax * qs, 1e-300)
     terms[1] = e2 / pdmax
-    terms[2] = abs(z[n1] - wall_b[0]) / qs
-    terms[3] = abs(z[2 * n1 - 1] + wall_t[0]) / qs
-    terms[4] = abs(d * s * integral + wall_b[3] + wall_t[3] - U) / max(U, 1e-300)
+    terms[2] = abs(r_b) / qs
+    terms[3] = abs(r_t) / qs
+    terms[4] = abs(r_u) / max(U, 1e-300)
     if closure == 2:
         terms[5] = abs(_SIX_PI * d * holdup - c[17]) / c[17]
     else:
-        terms[5] = abs((nu0 if closure == 0 else nuN) - c[19]) / c[19]
+        terms[5] = abs(nu[0 if closure == 0 else N] - c[19]) / c[19]
     worst = 0.0
     for k in range(6):
         if not math.isfinite(terms[k]):
@@ -419,19 +453,13 @@ def check_batch(Z, U, N, E2, W, c, kinds, wc, closure, flux_floor):
 def _resolution_one(z, N, U, T, nu_s, flux_floor, nu):
     """:func:`theory.collocation._resolution` of one state (``nu`` is N + 1 scratch)."""
     n1 = N + 1
-    mean = 0.0
     for j in range(n1):
         nu[j] = nu_s - math.exp(z[j])
-        mean += nu[j]
-    mean /= n1
+    mean = _mean(nu)
     tn = 0.0
     tq = 0.0
     for k in range(T.shape[0]):
-        a = 0.0
-        q = 0.0
-        for j in range(n1):
-            a += T[k, j] * nu[j]
-            q += T[k, j] * z[n1 + j]
+        a, q = _row_products(T, k, nu, 0, z, n1)
         if a != a or q != q:
             return np.nan
         tn = max(tn, abs(a))
@@ -454,10 +482,7 @@ def resolution_batch(Z, U, N, T, nu_s, flux_floor):
 def nodes_needed(cn, cq, nu, z, N, U, tol, flux_floor, refine_factor):
     """:func:`theory.collocation._nodes_needed` from the Chebyshev coefficients of nu and Q
     (``cn``, ``cq``), nu and the state z at velocity U."""
-    mean = 0.0
-    for v in nu:
-        mean += v
-    mean /= N + 1
+    mean = _mean(nu)
     qs = _flux_scale(z, N, U, flux_floor)
     lt = math.log(tol)
     need = N
@@ -474,10 +499,7 @@ def nodes_needed(cn, cq, nu, z, N, U, tol, flux_floor, refine_factor):
         if top <= lt:
             continue
         km = k0 + 0.5 * (m - 1)
-        lm = 0.0
-        for i in range(m):
-            lm += logc[i]
-        lm /= m
+        lm = _mean(logc)
         num = 0.0
         den = 0.0
         for i in range(m):
