@@ -56,13 +56,19 @@ def shearband():
 
 
 @pytest.fixture
-def shearband_json(shearband):
-    """Run ``shearband ARGS...`` as :func:`shearband` does, assert that it exits 0 and return
-    what it printed, parsed as JSON."""
-    def run(*args, **kw):
-        r = shearband(*args, **kw)
-        assert r.returncode == 0, r.stderr
-        return json.loads(r.stdout)
+def shearband_json(capsys, monkeypatch):
+    """Run ``shearband ARGS...`` in this process (:func:`comparison.cli.main`, from the project
+    root or ``cwd``), assert that it exits 0 and return what it printed, parsed as JSON.  The
+    JSON contract does not need a process of its own; :func:`shearband` tests the process."""
+    from comparison.cli.main import main
+
+    def run(*args, cwd=ROOT):
+        with monkeypatch.context() as m:
+            m.chdir(cwd)
+            rc = main([str(a) for a in args])
+        out = capsys.readouterr()
+        assert rc == 0, out.err
+        return json.loads(out.out)
     return run
 
 

@@ -11,9 +11,14 @@ the printed equations.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import os
 import re
 import signal
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,3 +121,24 @@ def assert_bb_solve_matches_reference(model, hand, U: float = 1.0) -> None:
     assert res.status == 0, res.message
     assert s == pytest.approx(sol.stress_ratio, rel=1e-8)
     assert delta == pytest.approx(sol.thickness, rel=1e-8)
+
+
+def cli(*args, cwd=None) -> subprocess.CompletedProcess:
+    """``shearband ARGS...`` run in this process (:func:`comparison.cli.main`, from ``cwd``, the
+    project root by default): its exit status, stdout and stderr as a CompletedProcess, as a
+    process of its own would give them (argparse's exits included).  For tests of what the
+    command prints and returns; the process itself is the ``shearband`` fixture's."""
+    from comparison.cli.main import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    argv = [str(a) for a in args]
+    try:
+        os.chdir(cwd or Path(__file__).resolve().parents[1])
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(argv)
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else 1
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(["shearband", *argv], code, out.getvalue(), err.getvalue())

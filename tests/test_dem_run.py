@@ -19,7 +19,7 @@ from dem import RunFolder, run
 from theory.kit.errors import LammpsError
 from dem.process import alive as _alive
 from dem.runfolder import WALLS_COLUMNS, read_table
-from helpers import kill_tree, tiny
+from helpers import cli, kill_tree, tiny
 from theory.kit.scene import Scene
 
 pytestmark = pytest.mark.dem
@@ -338,7 +338,7 @@ def _dump_frames(path: Path):
     return frames
 
 
-def test_summarise_writes_the_run_s_own_summary_again(tiny_run, tmp_path, shearband):
+def test_summarise_writes_the_run_s_own_summary_again(tiny_run, tmp_path):
     """``dem summarise`` recomputes summary.json from the folder's files: on a finished run it is
     the summary the run wrote (the same JSON, key for key), and the run's files are untouched;
     a folder that holds no finished run is refused in one line, exit 2."""
@@ -349,11 +349,11 @@ def test_summarise_writes_the_run_s_own_summary_again(tiny_run, tmp_path, shearb
     shutil.copytree(folder, copy)
     (copy / "summary.json").write_text(json.dumps({**s, "stress_ratio": {"mean": 0.0, "se": 0.0}}))
     before = {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file() and f.name != "summary.json"}
-    r = shearband("dem", "summarise", str(copy))
+    r = cli("dem", "summarise", copy)
     assert r.returncode == 0, r.stderr
     again = json.loads((copy / "summary.json").read_text())
     assert json.dumps(again, sort_keys=True) == json.dumps(s, sort_keys=True)
     assert {f.name: f.read_bytes() for f in copy.iterdir() if f.is_file() and f.name != "summary.json"} == before
     (tmp_path / "empty").mkdir()
-    r = shearband("dem", "summarise", str(tmp_path / "empty"))
+    r = cli("dem", "summarise", tmp_path / "empty")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "summary.json" in r.stderr

@@ -1,8 +1,6 @@
 """Model files: round trip, one-line errors, and ``--model`` doing what the fitted forms say."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +11,7 @@ from theory.f2forms import F2Cutoff, F2Power, F2Scale
 from theory.kit.errors import ParameterError
 from theory.model import F0Paper, G0Paper, Model
 from theory import modelfile
+from helpers import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The f2 of the model files whose every form's parameters are changed.
@@ -20,7 +19,7 @@ POWER_F2 = F2Power(1.2, 0.1)
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "comparison.cli.main", *args], capture_output=True, text=True, cwd=ROOT)
+    return cli(*args)
 
 
 def _write(tmp_path, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0), f2_scale=1.0, **extra):
