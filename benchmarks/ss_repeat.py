@@ -4,8 +4,9 @@
 
 The run folders are SS runs; those of the same state point (the same I, material, contact
 model and number of spheres), made with different seeds (a different target_se or max_strain
-gives a different scene hash and so a different seed), form the pairs: here the 1000-sphere sets at 1 % and at 0.5 % target
-error of s/p (runs/superseded/ssset-1pc and runs/ssset, docs/findings.md).  For s/p, nu, T and
+gives a different scene hash and so a different seed), form the pairs: here the 1000-sphere
+sets at 1 % and at 0.5 % target error of s/p (runs/superseded/ssset-1pc and runs/ssset,
+docs/findings.md).  For s/p, nu, T and
 I, z = (b - a)/sqrt(se_a^2 + se_b^2) with each run's own error from summary.json; honest errors
 give z of unit variance: rms 1, about 5 % of them beyond 2.  The rms of z estimates the factor
 by which the errors are too small (a chi-square of n pairs: its 95 % range is printed).
@@ -43,10 +44,10 @@ def pairs(runs) -> list[tuple]:
     for rf in runs:
         groups.setdefault(state_point(rf.scene), []).append(rf)
     out = []
-    for key, runs in sorted(groups.items()):
-        runs.sort(key=lambda r: r.summary["strain_production"])
-        name = runs[0].scene.name or f"I = {key[0]:g}, mu = {key[4]:g}, {key[5]} spheres"
-        out += [(name, a, b) for a, b in combinations(runs, 2)]
+    for key, group in sorted(groups.items()):
+        group.sort(key=lambda r: r.summary["strain_production"])
+        name = group[0].scene.name or f"I = {key[0]:g}, mu = {key[4]:g}, {key[5]} spheres"
+        out += [(name, a, b) for a, b in combinations(group, 2)]
     return out
 
 
