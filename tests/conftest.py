@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from helpers import cli
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -56,33 +58,21 @@ def shearband():
 
 
 @pytest.fixture
-def shearband_json(capsys, monkeypatch):
-    """Run ``shearband ARGS...`` in this process (:func:`comparison.cli.main`, from the project
-    root or ``cwd``), assert that it exits 0 and return what it printed, parsed as JSON.  The
-    JSON contract does not need a process of its own; :func:`shearband` tests the process."""
-    from comparison.cli.main import main
-
+def shearband_json():
+    """Run ``shearband ARGS...`` in this process (:func:`helpers.cli`, from the project root or
+    ``cwd``), assert that it exits 0 and return what it printed, parsed as JSON.  The JSON
+    contract does not need a process of its own; :func:`shearband` tests the process."""
     def run(*args, cwd=ROOT):
-        with monkeypatch.context() as m:
-            m.chdir(cwd)
-            rc = main([str(a) for a in args])
-        out = capsys.readouterr()
-        assert rc == 0, out.err
-        return json.loads(out.out)
+        r = cli(*args, cwd=cwd)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)
     return run
 
 
 @pytest.fixture
-def main_json(capsys):
-    """Run ``shearband ARGV`` in this process (:func:`comparison.cli.main`), assert that it
-    returns 0 and return what it printed, parsed as JSON."""
-    from comparison.cli.main import main
-
-    def run(argv):
-        rc = main(argv)
-        assert rc == 0
-        return json.loads(capsys.readouterr().out)
-    return run
+def main_json(shearband_json):
+    """:func:`shearband_json` with the arguments as one list."""
+    return lambda argv: shearband_json(*argv)
 
 
 @pytest.fixture

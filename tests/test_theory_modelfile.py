@@ -18,10 +18,6 @@ ROOT = Path(__file__).resolve().parents[1]
 POWER_F2 = F2Power(1.2, 0.1)
 
 
-def run_cli(*args):
-    return cli(*args)
-
-
 def _write(tmp_path, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0), f2_scale=1.0, **extra):
     text = modelfile.dumps(modelfile.mapping(0.7, 0.53, g0, f0, f2_scale, **extra), header="test model")
     path = tmp_path / "model.toml"
@@ -75,18 +71,18 @@ def test_bad_files_are_one_line_errors(tmp_path, f2, edit, key):
     with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
         modelfile.load(path)
     if key == "g0.nu_s":   # and on the command line: one line, exit code 2
-        r = run_cli("solve", "--case", "BB", "--U", "1", "--model", str(path))
+        r = cli("solve", "--case", "BB", "--U", "1", "--model", str(path))
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "g0.nu_s" in r.stderr and "Traceback" not in r.stderr
     if key == "f0.nu_c":   # the "converged" s/p of f0 negative in (nu_c, nu_s) is refused: one line, exit 2
-        r = run_cli("simple-shear", "--I", "0.1", "--model", str(path))
+        r = cli("simple-shear", "--I", "0.1", "--model", str(path))
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "f0.nu_c" in r.stderr
 
 
 @pytest.mark.long
 def test_model_changes_solve_as_the_forms_say(tmp_path):
     path = _write(tmp_path)
-    r = run_cli("solve", "--case", "BB", "--U", "1", "--H", "10", "--model", str(path), "--json")
+    r = cli("solve", "--case", "BB", "--U", "1", "--H", "10", "--model", str(path), "--json")
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
     want = solve("BB", 1.0, H=10, g0=G0Paper(0.6), f0=F0Paper(coeff=2.0))
@@ -96,18 +92,18 @@ def test_model_changes_solve_as_the_forms_say(tmp_path):
     assert abs(got["stress_ratio"] / paper.stress_ratio - 1) > 0.05
     assert got["nu_s"] == 0.6
     # a scene of another material is refused, naming the mismatch
-    r = run_cli("solve", "--case", "BB", "--U", "1", "--mu", "0.1", "--model", str(path))
+    r = cli("solve", "--case", "BB", "--U", "1", "--mu", "0.1", "--model", str(path))
     assert r.returncode == 2 and "epsilon" in r.stderr
     # sweep takes it too, along U and along H
-    r = run_cli("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "10", "--max", "12", "--n", "2",
+    r = cli("sweep", "--case", "BB", "--U", "1", "--along", "H", "--min", "10", "--max", "12", "--n", "2",
                 "--model", str(path), "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)[0]["stress_ratio"] == pytest.approx(want.stress_ratio, rel=1e-8)
-    assert run_cli("sweep", "--case", "BB", "--U", "1", "--along", "e", "--model", str(path)).returncode == 2
+    assert cli("sweep", "--case", "BB", "--U", "1", "--along", "e", "--model", str(path)).returncode == 2
 
 
 def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
-    r = run_cli("simple-shear", "--I", "0.01", "0.1", "--json")
+    r = cli("simple-shear", "--I", "0.01", "0.1", "--json")
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)["rows"]
     assert [set(("I", "nu", "stress_ratio", "temperature")) <= set(x) for x in rows] == [True, True]
@@ -119,11 +115,11 @@ def test_simple_shear_by_inertial_number_with_a_model(tmp_path):
         assert x["temperature"] == pytest.approx(1 / m.f1(x["nu"]), rel=1e-8)
     # an f2 scale k multiplies s/p of simple shear by k^(2/3) at fixed nu: (f2/f1)(f3/(f0 f2))^(1/3)
     path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=1.2)
-    r = run_cli("simple-shear", "--nu", "0.55", "--model", str(path), "--json")
+    r = cli("simple-shear", "--nu", "0.55", "--model", str(path), "--json")
     scaled = json.loads(r.stdout)["rows"][0]["stress_ratio"]
     assert scaled == pytest.approx(m.simple_shear(np.array([0.55]))[0][0] * 1.2 ** (2 / 3), rel=1e-12)
-    assert run_cli("simple-shear", "--I", "0", "--json").returncode == 2
-    assert run_cli("simple-shear", "--I", "0.1", "--nu", "0.5").returncode == 2
+    assert cli("simple-shear", "--I", "0", "--json").returncode == 2
+    assert cli("simple-shear", "--I", "0.1", "--nu", "0.5").returncode == 2
 
 
 def test_compare_with_a_model_uses_its_forms(tmp_path, capsys):
@@ -162,10 +158,10 @@ def test_f2_forms_round_trip_and_a_plain_scale_reads_as_f2scale(tmp_path):
 
 def test_simple_shear_with_a_power_f2_has_no_yield_ratio(tmp_path):
     path = _write(tmp_path, G0Paper(0.587), F0Paper(), f2_scale=F2Power(1.2, 0.1))
-    r = run_cli("simple-shear", "--model", str(path), "--json")
+    r = cli("simple-shear", "--model", str(path), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["yield_stress_ratio"] is None and d["model"]["f2"] == {"form": "F2Power", "scale": 1.2, "exponent": 0.1}
     assert d["rows"][-1]["nu"] == pytest.approx(0.587) and d["rows"][-1]["stress_ratio"] is None
-    r = run_cli("simple-shear", "--model", str(path))
+    r = cli("simple-shear", "--model", str(path))
     assert r.returncode == 0 and "yield stress ratio: none" in r.stdout and "diverges at nu_s" in r.stdout
