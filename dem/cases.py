@@ -14,7 +14,7 @@ from dem.bb.case import CASE as PLANE_SHEAR
 from dem.case import Case
 from dem.runfolder import RunFolder
 from dem.ss.case import CASE as SIMPLE_SHEAR
-from theory.kit.errors import ParameterError, RunFolderError
+from theory.kit.errors import ParameterError
 from theory.kit.scene import Scene
 
 #: The cases, by the scene's ``case``.
@@ -36,11 +36,10 @@ def run(scene: Scene, out_dir, np: int = 2, **kwargs) -> dict:
 
 def resummarise(folder) -> dict:
     """Write a finished run folder's summary.json again by its case's summary
-    (:func:`dem.runner.resummarise`)."""
-    rf = RunFolder(folder)
-    if (problem := rf.problem()) is not None:
-        raise RunFolderError(rf.path, problem)
-    return runner.resummarise(case_of(rf.scene), rf.path)
+    (:func:`dem.runner.resummarise`); a folder that holds no finished run is a RunFolderError
+    (:meth:`RunFolder.open`)."""
+    rf = RunFolder.open(folder)
+    return runner.resummarise(case_of(rf.scene), rf)
 
 
 def plan(scene: Scene):

@@ -280,11 +280,8 @@ def _write_summary(case: Case, folder, scene: Scene, p, state: dict) -> dict:
     return summary
 
 
-def resummarise(case: Case, folder) -> dict:
-    """Write a finished run's summary.json again, from its tables, dumps and state by this
-    harness's summary (the run itself is not touched); return it.  A folder that holds no
-    finished run is a RunFolderError."""
-    rf = RunFolder(folder)
-    if (problem := rf.problem()) is not None:
-        raise RunFolderError(rf.path, problem)
+def resummarise(case: Case, rf: RunFolder) -> dict:
+    """Write the summary.json of ``rf``, a finished run folder (:meth:`RunFolder.open`), again,
+    from its tables, dumps and state by this harness's summary (the run itself is not touched);
+    return it."""
     return _write_summary(case, rf.path, rf.scene, case.plan_in(rf.scene, rf.path), read_state(rf.path))
