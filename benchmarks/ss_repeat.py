@@ -132,6 +132,14 @@ def main() -> None:
     print("| --- | --- | ---: | ---: | ---: |")
     for lab, how, z in honesty(zs, zi):
         print(f"| {lab} | {how} | {np.sqrt(np.mean(z * z)):.2f} | {np.mean(np.abs(z) > 2):.0%} | {np.max(np.abs(z)):.2f} |")
+    print("\nThe overlaps of each pair (regime in summary.json, in d): the largest of the production, and the "
+          "99 % quantile over its rows of the largest at each row (dem.summary.overlap_regime, the regime's).\n")
+    print("| scene | largest a | largest b | quantile a | quantile b |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for name, ra, rb in found:
+        a, b = ra.summary["regime"], rb.summary["regime"]
+        print(f"| {name} | {a['max_overlap']:.4f} | {b['max_overlap']:.4f} | {a['overlap_p99']:.4f} | "
+              f"{b['overlap_p99']:.4f} |")
 
 if __name__ == "__main__":
     run_with_page("ss-repeat", "SS errors against independent runs of the same state point", main)

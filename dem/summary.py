@@ -23,7 +23,7 @@ OVERLAP_LIMIT = 0.01
 #: largest overlap in the box at each row (in d).  The largest over the whole production is an
 #: extreme that grows with the production's length and scatters from run to run: two runs of one
 #: SS state point (mu = 0, I = 0.5) of 6 and 9.5 strains give 0.0155 and 0.0083, with quantiles
-#: 0.0075 and 0.0074 (runs of python benchmarks/ss_repeat.py, docs/results/ss-repeat.md).
+#: 0.0075 and 0.0074 (the overlaps table of python benchmarks/ss_repeat.py, docs/results/ss-repeat.md).
 OVERLAP_QUANTILE = 0.99
 
 

@@ -14,11 +14,10 @@ Which parameters the data demand (the default, no ``--free``), by this rule (:fu
 2. Each round, free each candidate set of :data:`CANDIDATES` (less what is chosen) on top of the
    chosen set: a further f0 parameter, an f2 form's set (f2.exponent makes f2 an F2Power,
    f2.cutoff an F2Cutoff and needs f2.exponent, f2.kinetic an F2Kinetic), or an f2 form's set
-   with an f0 parameter.  A candidate of k
-   parameters *passes* when chi2 falls by more than :func:`chi2_drop` (k)
-   (:data:`~theory.uncertainty.CHI2_DROP` for one, the same significance for more) and the
-   held-out error does not rise; of those that pass, the most significant fall of chi2 (the
-   smallest chance of a fall as large by noise, :func:`log_chance`) is kept.
+   with an f0 parameter.  A candidate of k parameters *passes* when chi2 falls by more than
+   :func:`chi2_drop` (k) (:data:`~theory.uncertainty.CHI2_DROP` for one, the same significance
+   for more) and the held-out error does not rise; of those that pass, the most significant
+   fall of chi2 (the smallest chance of a fall as large by noise, :func:`log_chance`) is kept.
    Stop when none passes.
 3. The held-out error (:func:`prediction_error`: the RMS of the relative errors of s/p and nu at
    the runs' I) is that of every out-of-sample prediction (:func:`heldout_rows`): each fitted run
